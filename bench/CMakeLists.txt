@@ -1,0 +1,7 @@
+find_package(benchmark REQUIRED)
+# One folder per area; each owns its CMakeLists.txt.
+foreach(area model step)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
