@@ -1,1 +1,15 @@
-# filled in by the model work
+# Analytic LWR4 model: generated code (model/gen/, from model/lwr4.json by
+# model/generator/generate.py) behind the hand-written facade in include/.
+# Embedded code: fixed-size Eigen, no exceptions, no RTTI, no heap.
+add_library(lwrctl_model STATIC src/lwr4.cpp)
+target_include_directories(lwrctl_model PUBLIC
+  ${CMAKE_CURRENT_SOURCE_DIR}/include
+  ${CMAKE_CURRENT_SOURCE_DIR}/gen)
+target_link_libraries(lwrctl_model PUBLIC Eigen3::Eigen)
+target_compile_features(lwrctl_model PUBLIC cxx_std_20)
+lwrctl_embedded(lwrctl_model)
+
+# Where the generator and its input live (the regeneration test needs them).
+set(LWRCTL_MODEL_GENERATOR ${CMAKE_CURRENT_SOURCE_DIR}/generator/generate.py CACHE INTERNAL "")
+set(LWRCTL_MODEL_PARAMS ${CMAKE_CURRENT_SOURCE_DIR}/lwr4.json CACHE INTERNAL "")
+set(LWRCTL_MODEL_GEN_DIR ${CMAKE_CURRENT_SOURCE_DIR}/gen CACHE INTERNAL "")

@@ -1,1 +1,25 @@
-# filled in by the sim_host work
+# Bullet plant, scenarios, runner (host only; docs/architecture.md).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(BULLET64 REQUIRED IMPORTED_TARGET bullet-float64)
+find_package(nlohmann_json 3 REQUIRED)
+
+add_library(lwrctl_sim STATIC
+  src/description.cpp
+  src/plant.cpp
+  src/scenario.cpp
+)
+target_include_directories(lwrctl_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# Imported targets: their headers are SYSTEM, so Bullet's warnings stay out of -Werror.
+target_link_libraries(lwrctl_sim PUBLIC Eigen3::Eigen PkgConfig::BULLET64 nlohmann_json::nlohmann_json)
+# The runner finds model/lwr4.json, the scenarios and the plot script in the source tree.
+target_compile_definitions(lwrctl_sim PUBLIC LWRCTL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/..")
+lwrctl_warnings(lwrctl_sim)
+
+# The closed loop needs the controller (firmware/) and the model.
+if(TARGET lwrctl_firmware)
+  target_sources(lwrctl_sim PRIVATE src/runner.cpp)
+  target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model)
+  add_executable(lwrctl-sim src/main.cpp)
+  target_link_libraries(lwrctl-sim PRIVATE lwrctl_sim)
+  lwrctl_warnings(lwrctl-sim)
+endif()

@@ -1,0 +1,133 @@
+#pragma once
+// Configuration of the controller-observer, set before the control loop
+// (Controller::configure). All quantities SI, base frame.
+#include <array>
+#include <cstdint>
+
+#include "lwrctl/firmware/task_stack.hpp"
+
+namespace lwrctl::firmware {
+
+// Gains of one task. Only the fields of the task's kind are used; for position
+// and orientation tasks only the entries of the task's axes are used.
+struct TaskGains {
+  // Position (eq. 24): xdd_c = xdd_d + kp (x_d - x) + kd (xd_d - xd) - comp,
+  //   kp [1/s^2], kd [1/s] per base axis; xd is the MEASURED task velocity
+  //   Jbar_i qd (eq. 24 printed as "-K_d d/dt(x_d - x)" would be anti-damping).
+  // Orientation (eq. 25): wd_c = kp eps_de - kd omega_bar - comp, per base axis.
+  Vec3 kp = Vec3::Zero();
+  Vec3 kd = Vec3::Zero();
+  // Force (eq. 23): xdd_c = kf_p f~ + kf_i int f~ dt - kf_d xd_f - comp with
+  //   f~ = f_d - f_f, kf_p [(m/s^2)/N], kf_i [(m/s^2)/(N s)], kf_d [1/s].
+  double kf_p = 0.0;
+  double kf_i = 0.0;
+  double kf_d = 0.0;
+  double force_integral_limit = 0.0;  // anti-windup: |int f~ dt| <= this [N s]
+};
+
+// Set point of one task (regulation; the velocity/acceleration feed-forwards
+// default to zero as in the paper).
+struct TaskTarget {
+  Vec3 x_d = Vec3::Zero();    // position task: desired point position [m]
+  Vec3 xd_d = Vec3::Zero();   // position task: desired velocity [m/s]
+  Vec3 xdd_d = Vec3::Zero();  // position task: desired acceleration [m/s^2]
+  Mat3 R_d = Mat3::Identity();  // orientation task: desired tool rotation (base frame)
+  double f_d = 0.0;  // force task: desired force the robot applies to the environment [N]
+};
+
+struct TaskConfig {
+  TaskGains gains;
+  TaskTarget target;
+};
+
+enum class ObserverDiscretization : std::uint8_t {
+  kEuler,      // reply to reviewers, Algorithm 1 (pole 1 - K dt)
+  kTrapezoid,  // reply to reviewers eq. (II), solved for r_k: divides by (1 + K dt / 2)
+};
+
+struct ObserverConfig {
+  Vec7 gain = Vec7::Constant(50.0);  // K_obs (diagonal) [1/s], eq. 21
+  ObserverDiscretization discretization = ObserverDiscretization::kTrapezoid;
+  // Observer compensation -Lambda_i^-1 Jbar_i^#T r in eq. 23-25. false = the
+  // paper's "without observer" runs (the residual is still computed and output).
+  bool compensation = true;
+};
+
+// Null-space compliance, eq. 26. The gains are JOINT-SPACE quantities, so their
+// meaning does not depend on the null-space basis Z_{r-1}:
+//   K_r,p = diag(stiffness), and the damping of eq. 26 is B_r = Z D Z^T with
+//   D = diag(damping), i.e. the joint damping torque -D qd projected onto the null
+//   space. The resulting torque is identical for every basis.
+// Stability of the explicit loop: dt * lambda_max(Lambda_r^-1 B_r) < 2 (joint 7 has
+// only ~2.4e-4 kg m^2 in the null space of Cases I/III: keep damping[6] ~ 0.2).
+struct NullSpaceConfig {
+  Vec7 q_d = Vec7::Zero();                        // desired joint configuration [rad]
+  Vec7 stiffness = Vec7::Constant(10.0);          // K_r,p diagonal [N m/rad]
+  Vec7 damping = (Vec7() << 2, 2, 2, 2, 1, 1, 0.2).finished();  // D diagonal [N m s/rad]
+};
+
+// Null-space basis (eq. 8). Ott's analytic basis: J_aug,i = [J_a J_b] with J_a the
+// columns in ott_columns[i] (bit j = joint j+1, popcount = rows of J_aug,i);
+// Z_i = [-(J_a^-1 J_b)^T, I] in that column order. When the reciprocal condition
+// number of J_a drops below svd_rcond the SVD basis is used for that cycle (the
+// torque does not depend on the basis, so switching is seamless).
+template <int MainLevels>
+struct BasisConfig {
+  std::array<std::uint8_t, static_cast<std::size_t>(MainLevels)> ott_columns{};
+  double svd_rcond = 1e-3;
+};
+
+// Damped least squares (Remark 4) on Lambda_i = (Jbar_i M^-1 Jbar_i^T)^-1.
+// Singularity measure s = smallest pivot of the unpivoted Cholesky factor of
+// A_i = Jbar_i M^-1 Jbar_i^T (s >= lambda_min(A_i); units of A: 1/kg for
+// translational rows). If s < threshold: Lambda_i = (A_i + delta^2 I)^-1 with
+// delta^2 = max_damping * (1 - (s / threshold)^2), continuous in s.
+struct DlsConfig {
+  double threshold = 1e-3;    // [1/kg]: effective task mass above 1000 kg counts as singular
+  double max_damping = 1e-3;  // delta^2 at s = 0 (caps Lambda at ~1/max_damping)
+};
+
+// Section 5.4 fallback: when max_j |tau_ext,j| / tau_ext_limit_j > 1 the main tasks
+// are suspended and the arm becomes a joint impedance (Z_{r-1} = I in eq. 26,
+// anchored at the configuration where the fallback engaged); after the ratio has
+// stayed below exit_fraction for hold_time the tasks are blended back.
+struct FallbackConfig {
+  bool enabled = true;
+  Vec7 tau_ext_limit = Vec7::Constant(40.0);  // [N m]
+  double exit_fraction = 0.5;                 // hysteresis, in (0, 1)
+  double hold_time = 0.5;                     // [s]
+  double blend_in_time = 0.02;                // tasks -> impedance [s]
+  double blend_out_time = 1.0;                // impedance -> tasks [s]
+  Vec7 stiffness = Vec7::Constant(50.0);      // joint impedance K [N m/rad]
+  Vec7 damping = (Vec7() << 5, 5, 3, 3, 1, 1, 0.2).finished();  // joint impedance D [N m s/rad]
+};
+
+// Input guard and monitoring limits. The model's Params give q_min, q_max,
+// qd_max and tau_max.
+struct SafetyConfig {
+  double torque_scale = 1.0;        // saturate at torque_scale * tau_max
+  double joint_limit_margin = 0.05;  // [rad] monitoring flag inside the limits
+  double q_invalid_margin = 0.3;     // [rad] beyond the limits = sensor fault -> safe hold
+  double qd_invalid_factor = 3.0;    // |qd| > factor * qd_max = sensor fault -> safe hold
+  double f_max = 500.0;              // [N] |f_tip| above = sensor fault -> safe hold
+  double dt_max = 0.05;              // [s] dt outside (0, dt_max] -> safe hold
+};
+
+template <class Stack>
+struct Config {
+  std::array<TaskConfig, static_cast<std::size_t>(Stack::kNumTasks)> tasks{};  // flat task index
+  NullSpaceConfig null_space{};
+  ObserverConfig observer{};
+  BasisConfig<Stack::kMainLevels> basis{};
+  DlsConfig dls{};
+  FallbackConfig fallback{};
+  SafetyConfig safety{};
+  // Feed-forward J_f^T f_f of the measured tip force (eq. 19) and its exclusion
+  // from the observer (eq. 21). J_f = translational tool-tip Jacobian, f_f = the
+  // full 3-vector Input::f_tip. Defaults to true iff the stack has a force task;
+  // when false, f_tip is ignored and any tip contact shows up in r.
+  bool tip_force_feedforward = Stack::kHasForceTask;
+  double nominal_dt = 1e-3;  // [s] only for the start() stability check of the null space
+};
+
+}  // namespace lwrctl::firmware

@@ -1,0 +1,141 @@
+#pragma once
+// The controller-observer of Karami et al. (2019): prioritized force, position
+// and orientation tasks with projected Jacobians (eq. 6-15), null-space
+// compliance (eq. 26), the torque law (eq. 19) and the generalized-momentum
+// observer (eq. 21), plus the safety layer (saturation, monitoring, input guard,
+// damped least squares, section 5.4 fallback). docs/controller.md has the design.
+//
+// Usage (one instance per arm; fixed size, no heap, no exceptions, no clocks):
+//
+//   using namespace lwrctl::firmware;
+//   Controller<CaseIII> ctrl(lwrctl::model::nominal_params());
+//   Config<CaseIII> cfg = default_config<CaseIII>();   // then set targets/gains
+//   if (ctrl.configure(cfg) != Status::kOk) ...;
+//   if (ctrl.start(q0, qd0, f0) != Status::kOk) ...;  // observer p(0) = M(q0) qd0
+//   every cycle: const Output<CaseIII>& out = ctrl.step({q, qd, f_tip, dt});  // apply out.tau
+//
+// Sign conventions (docs/architecture.md): M qdd + C qd + g = tau - tau_ext - J_f^T f_f;
+// r -> -tau_ext; f_f (Input::f_tip) is the force the ROBOT applies to the environment.
+#include <array>
+#include <cstdint>
+
+#include "lwrctl/firmware/config.hpp"
+#include "lwrctl/firmware/observer.hpp"
+#include "lwrctl/firmware/projection.hpp"
+#include "lwrctl/firmware/safety.hpp"
+#include "lwrctl/firmware/status.hpp"
+#include "lwrctl/firmware/task_law.hpp"
+#include "lwrctl/firmware/task_stack.hpp"
+#include "lwrctl/model/lwr4.hpp"
+
+namespace lwrctl::firmware {
+
+// Measurements of one control cycle.
+struct Input {
+  Vec7 q = Vec7::Zero();      // joint positions [rad]
+  Vec7 qd = Vec7::Zero();     // joint velocities [rad/s]
+  Vec3 f_tip = Vec3::Zero();  // force the ROBOT applies to the environment at the tool
+                              // tip, base frame [N] (negative z when pressing down)
+  double dt = 1e-3;           // time elapsed since the previous cycle (or start()) [s]
+};
+
+template <class Stack>
+struct Output {
+  Vec7 tau = Vec7::Zero();          // torque to apply (saturated) [N m]
+  Vec7 tau_command = Vec7::Zero();  // torque before saturation [N m]
+  Vec7 residual = Vec7::Zero();     // observer residual r_k after this cycle (eq. 21)
+  Vec7 tau_ext_estimate = Vec7::Zero();  // -r_k: estimated accidental external torque
+  // Per task (flat task index): position: x_d - x (only the task's axes, others 0) [m];
+  // orientation: eps_de, vector part of the quaternion of R_d R_e^T (shortest) ;
+  // force: [0] = f~ = f_d - f_f [N].
+  std::array<Vec3, static_cast<std::size_t>(Stack::kNumTasks)> task_error{};
+  // Per task: measured task velocity Jbar_i qd on the task's rows (same layout).
+  std::array<Vec3, static_cast<std::size_t>(Stack::kNumTasks)> task_velocity{};
+  double force_error = 0.0;     // f~ of the first force task (0 if none) [N]
+  double force_integral = 0.0;  // int f~ dt of the first force task [N s]
+  Vec7 null_space_error = Vec7::Zero();  // q_d - q (eq. 26) [rad]
+  // Singularity measure of each main level (smallest Cholesky pivot of
+  // Jbar_i M^-1 Jbar_i^T, see DlsConfig) and which basis each level used.
+  std::array<double, static_cast<std::size_t>(Stack::kMainLevels)> singularity_measure{};
+  std::array<BasisMethod, static_cast<std::size_t>(Stack::kMainLevels)> basis{};
+  double fallback_blend = 0.0;  // 0 = eq. 19 tasks, 1 = joint impedance (section 5.4)
+  Mode mode = Mode::kNotStarted;
+  StatusFlags status{};
+};
+
+template <class Stack>
+class Controller {
+ public:
+  using StackType = Stack;
+  using ConfigType = Config<Stack>;
+  using OutputType = Output<Stack>;
+  static constexpr int kNumTasks = Stack::kNumTasks;
+
+  explicit Controller(const model::Params& params) noexcept;
+
+  // Validates and stores the configuration (gains, targets, limits). Not real-time
+  // critical but heap-free too. Resets the controller to "not started".
+  [[nodiscard]] Status configure(const Config<Stack>& config) noexcept;
+
+  // Arms the controller at the measured state: observer p(0) = M(q0) qd0, r(0) = 0,
+  // force integrators zero, fallback off. Checks the null-space damping bound at q0
+  // (Status::kNullSpaceUnstable) and the inputs.
+  [[nodiscard]] Status start(const Vec7& q0, const Vec7& qd0, const Vec3& f0) noexcept;
+
+  // Changes the task set points between cycles (validated like configure()).
+  [[nodiscard]] Status set_targets(
+      const std::array<TaskTarget, static_cast<std::size_t>(Stack::kNumTasks)>& targets) noexcept;
+  // Changes the null-space desired configuration q_d between cycles.
+  [[nodiscard]] Status set_null_space_target(const Vec7& q_d) noexcept;
+
+  // One control cycle. Never allocates, never produces a non-finite torque; the
+  // returned reference stays valid until the next call.
+  const Output<Stack>& step(const Input& in) noexcept;
+
+  [[nodiscard]] const Config<Stack>& config() const noexcept { return config_; }
+  [[nodiscard]] const model::Params& params() const noexcept { return params_; }
+  // Internals of the last valid cycle (projected Jacobians, bases, ...), for tests and logs.
+  [[nodiscard]] const Projection<Stack>& projection() const noexcept { return proj_; }
+  [[nodiscard]] const model::Workspace& model_workspace() const noexcept { return mws_; }
+  [[nodiscard]] const MomentumObserver& observer() const noexcept { return observer_; }
+  [[nodiscard]] bool started() const noexcept { return started_; }
+
+ private:
+  void compute_task_torque(const Input& in, Vec7& tau_tasks) noexcept;
+  void compute_impedance_torque(const Input& in, Vec7& tau_imp) noexcept;
+  void fill_jacobians() noexcept;
+  void safe_hold(std::uint32_t reason) noexcept;
+
+  model::Params params_;
+  model::Workspace mws_{};
+  Config<Stack> config_{};
+  Projection<Stack> proj_{};
+  MomentumObserver observer_{};
+  FallbackState fallback_{};
+  Output<Stack> out_{};
+  // Point Jacobians of this cycle (6x7 geometric, base frame) and their derivatives.
+  Mat67 J_tip_ = Mat67::Zero(), Jdot_tip_ = Mat67::Zero();
+  Mat67 J_wrist_ = Mat67::Zero(), Jdot_wrist_ = Mat67::Zero();
+  std::array<double, static_cast<std::size_t>(Stack::kNumTasks)> force_integral_{};
+  Vec7 q_last_valid_ = Vec7::Zero();
+  Vec7 g_last_valid_ = Vec7::Zero();
+  bool configured_ = false;
+  bool started_ = false;
+};
+
+// Defaults for a stack: gains of the reference runs (position 625/50,
+// orientation 400/40, force kf_p 0.08, kf_i 0.5, kf_d 40 against a stiff
+// environment), K_obs = 50, trapezoid observer, paper q_d = {0, pi/6, 0, -pi/2, 0,
+// pi/3, 0} and the Ott column sets of docs/controller.md for the three cases
+// (other stacks: the first well-conditioned set found at q_d; check it).
+template <class Stack>
+[[nodiscard]] Config<Stack> default_config() noexcept;
+
+// The three cases are compiled once into lwrctl_firmware.
+extern template class Controller<CaseI>;
+extern template class Controller<CaseII>;
+extern template class Controller<CaseIII>;
+
+}  // namespace lwrctl::firmware
+
+#include "lwrctl/firmware/controller_impl.hpp"  // IWYU pragma: export

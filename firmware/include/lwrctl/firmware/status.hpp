@@ -1,0 +1,60 @@
+#pragma once
+// Return codes of the fallible calls and the per-cycle status flags of step().
+#include <cstdint>
+
+namespace lwrctl::firmware {
+
+// Result of configure(), start(), set_targets(). [[nodiscard]] on the type makes
+// every function returning it nodiscard.
+enum class [[nodiscard]] Status : std::uint8_t {
+  kOk,
+  kNotConfigured,         // start()/step() before a successful configure()
+  kInvalidGain,           // a gain/limit is negative, non-finite, or a required one is zero
+  kInvalidTarget,         // non-finite target, or R_d not a rotation matrix
+  kInvalidPartition,      // Ott column set: wrong count for the level, or out of range
+  kInvalidInput,          // start(): non-finite or out-of-range q0, qd0, f0
+  kNullSpaceUnstable,     // start(): D * dt / lambda_min(Lambda_r) >= 2 at q0 (see Config)
+  kSingularStart,         // start(): a task level is singular (DLS active) at q0
+};
+
+// Bits of StatusFlags::bits, set by step() for the cycle that produced the output.
+enum class Flag : std::uint32_t {
+  kNotStarted = 1u << 0,          // step() before start(): output is zero torque
+  kInputNonFinite = 1u << 1,      // NaN/Inf in q, qd, f_tip or dt: safe-hold output
+  kInputOutOfRange = 1u << 2,     // |q| beyond limits + margin, |qd| > factor * qd_max,
+                                  // |f_tip| > f_max or dt outside (0, dt_max]: safe-hold output
+  kTorqueSaturated = 1u << 3,     // at least one joint clipped to +-tau_max (see saturated_joints)
+  kJointLimit = 1u << 4,          // q outside [q_min + margin, q_max - margin] (monitoring)
+  kVelocityLimit = 1u << 5,       // |qd| > qd_max (monitoring)
+  kSingular = 1u << 6,            // damped least squares active on some level (Remark 4)
+  kBasisSvd = 1u << 7,            // SVD null-space basis used on some level (Ott partition
+                                  // ill-conditioned)
+  kExternalTorqueHigh = 1u << 8,  // |tau_ext estimate| above the fallback limit this cycle
+  kFallback = 1u << 9,            // section 5.4 joint impedance engaged (blend > 0)
+  kForceIntegralClamped = 1u << 10,  // eq. 23 anti-windup clamp active
+  kObserverCompensationOff = 1u << 11,  // configured "without observer" run
+};
+
+struct StatusFlags {
+  std::uint32_t bits = 0;
+  std::uint8_t saturated_joints = 0;  // bit j: joint j+1 clipped this cycle
+  std::uint8_t limit_joints = 0;      // bit j: joint j+1 near/over its position limit
+  std::uint8_t velocity_joints = 0;   // bit j: joint j+1 over its velocity limit
+
+  [[nodiscard]] constexpr bool has(Flag f) const noexcept {
+    return (bits & static_cast<std::uint32_t>(f)) != 0;
+  }
+  constexpr void set(Flag f) noexcept { bits |= static_cast<std::uint32_t>(f); }
+};
+
+// What the torque of this cycle is made of.
+enum class Mode : std::uint8_t {
+  kNotStarted,
+  kTasks,          // eq. 19 with all levels
+  kToImpedance,    // blending from eq. 19 to joint impedance (fallback engaging)
+  kImpedance,      // section 5.4: Z = I in eq. 26, main tasks suspended
+  kToTasks,        // blending back from joint impedance to eq. 19
+  kSafeHold,       // invalid input: gravity torque of the last valid q, clipped
+};
+
+}  // namespace lwrctl::firmware

@@ -1,0 +1,127 @@
+// Facade over the generated LWR4 model (model/gen/lwr4_gen.hpp). Every function here is
+// straight-line code on fixed-size data; the only branch is the dispatch on the Frame
+// enumerator (never on the state).
+#include "lwrctl/model/lwr4.hpp"
+
+#include <cmath>
+
+#include "lwr4_gen.hpp"
+
+namespace lwrctl::model {
+namespace {
+
+// sin/cos of q once per cycle (7 sincos calls are a sizeable part of a cycle).
+void update_sincos(Workspace& ws, const Vec7& q) {
+  ws.q = q;
+  for (std::size_t i = 0; i < kNumJoints; ++i) {
+    const double qi = q(static_cast<Eigen::Index>(i)) + gen::kThetaOffset[i];
+    ws.sin_q(static_cast<Eigen::Index>(i)) = std::sin(qi);
+    ws.cos_q(static_cast<Eigen::Index>(i)) = std::cos(qi);
+  }
+}
+
+void update_tool_frame(const Params& params, Workspace& ws) {
+  const Pose& flange = ws.frame[index(Frame::kFlange)];
+  Pose& tool = ws.frame[index(Frame::kTool)];
+  tool.R = flange.R;
+  tool.p = flange.p + flange.R * params.tool_tip_in_flange;
+}
+
+// The tool frame is the flange frame shifted by the tool tip: a point on it is a point on link 7.
+struct LinkPoint {
+  std::size_t link;  // 0-based DH frame index 0..6
+  Vec3 offset;       // in that frame
+};
+
+LinkPoint to_link_point(const Workspace& ws, Frame frame, const Vec3& offset) {
+  if (frame == Frame::kTool) {
+    const Pose& flange = ws.frame[index(Frame::kFlange)];
+    const Pose& tool = ws.frame[index(Frame::kTool)];
+    // Tool tip expressed in the flange frame, recovered from the stored tool frame.
+    const Vec3 tip = flange.R.transpose() * (tool.p - flange.p);
+    return {index(Frame::kFlange), tip + offset};
+  }
+  return {index(frame), offset};
+}
+
+}  // namespace
+
+Params nominal_params() {
+  Params p{};
+  for (Eigen::Index i = 0; i < 7; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    p.q_max(i) = gen::kQMax[k];
+    p.q_min(i) = -gen::kQMax[k];
+    p.qd_max(i) = gen::kQdMax[k];
+    p.tau_max(i) = gen::kTauMax[k];
+  }
+  p.tool_tip_in_flange = Vec3(gen::kToolTipInFlange[0], gen::kToolTipInFlange[1], gen::kToolTipInFlange[2]);
+  p.gravity = Vec3(gen::kGravity[0], gen::kGravity[1], gen::kGravity[2]);
+  return p;
+}
+
+void update_kinematics(const Params& params, Workspace& ws, const Vec7& q) {
+  update_sincos(ws, q);
+  gen::kinematics<double>(ws);
+  update_tool_frame(params, ws);
+}
+
+void update_dynamics(const Params& params, Workspace& ws, const Vec7& q, const Vec7& qd) {
+  update_sincos(ws, q);
+  ws.qd = qd;
+  gen::dynamics<double>(ws, params.gravity);
+  update_tool_frame(params, ws);
+}
+
+void point_jacobian(const Workspace& ws, Frame frame, const Vec3& offset, Mat67& J) {
+  const LinkPoint lp = to_link_point(ws, frame, offset);
+  switch (lp.link) {
+    case 0: gen::point_jacobian_1<double>(ws, lp.offset, J); break;
+    case 1: gen::point_jacobian_2<double>(ws, lp.offset, J); break;
+    case 2: gen::point_jacobian_3<double>(ws, lp.offset, J); break;
+    case 3: gen::point_jacobian_4<double>(ws, lp.offset, J); break;
+    case 4: gen::point_jacobian_5<double>(ws, lp.offset, J); break;
+    case 5: gen::point_jacobian_6<double>(ws, lp.offset, J); break;
+    default: gen::point_jacobian_7<double>(ws, lp.offset, J); break;
+  }
+}
+
+void point_jacobian_dot(const Workspace& ws, Frame frame, const Vec3& offset, Mat67& Jdot) {
+  const LinkPoint lp = to_link_point(ws, frame, offset);
+  switch (lp.link) {
+    case 0: gen::point_jacobian_dot_1<double>(ws, lp.offset, Jdot); break;
+    case 1: gen::point_jacobian_dot_2<double>(ws, lp.offset, Jdot); break;
+    case 2: gen::point_jacobian_dot_3<double>(ws, lp.offset, Jdot); break;
+    case 3: gen::point_jacobian_dot_4<double>(ws, lp.offset, Jdot); break;
+    case 4: gen::point_jacobian_dot_5<double>(ws, lp.offset, Jdot); break;
+    case 5: gen::point_jacobian_dot_6<double>(ws, lp.offset, Jdot); break;
+    default: gen::point_jacobian_dot_7<double>(ws, lp.offset, Jdot); break;
+  }
+}
+
+void point_jacobian_dot_qd(const Workspace& ws, Frame frame, const Vec3& offset, Vec6& jdot_qd) {
+  const LinkPoint lp = to_link_point(ws, frame, offset);
+  switch (lp.link) {
+    case 0: gen::point_jacobian_dot_qd_1<double>(ws, lp.offset, jdot_qd); break;
+    case 1: gen::point_jacobian_dot_qd_2<double>(ws, lp.offset, jdot_qd); break;
+    case 2: gen::point_jacobian_dot_qd_3<double>(ws, lp.offset, jdot_qd); break;
+    case 3: gen::point_jacobian_dot_qd_4<double>(ws, lp.offset, jdot_qd); break;
+    case 4: gen::point_jacobian_dot_qd_5<double>(ws, lp.offset, jdot_qd); break;
+    case 5: gen::point_jacobian_dot_qd_6<double>(ws, lp.offset, jdot_qd); break;
+    default: gen::point_jacobian_dot_qd_7<double>(ws, lp.offset, jdot_qd); break;
+  }
+}
+
+Vec3 point_position(const Workspace& ws, Frame frame, const Vec3& offset) {
+  const Pose& f = ws.frame[index(frame)];
+  return f.p + f.R * offset;
+}
+
+void inverse_dynamics(const Params& params, Workspace& ws, const Vec7& q, const Vec7& qd, const Vec7& qdd,
+                      Vec7& tau) {
+  update_sincos(ws, q);
+  ws.qd = qd;
+  gen::rnea<double>(ws, qdd, params.gravity, tau);
+}
+
+}  // namespace lwrctl::model

@@ -1,0 +1,138 @@
+#pragma once
+// Bullet (float64) btMultiBody plant of the 7R arm, built at run time from the robot
+// parameter file. Featherstone's articulated-body dynamics in Bullet are an
+// implementation independent of the generated model: agreement between the two is
+// evidence that both are right (tests/sim/plant_test.cpp).
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "lwrctl/sim/description.hpp"
+
+namespace lwrctl::sim {
+
+// A scripted "human" push: a world-frame force at a point fixed on a link, applied as
+// link force plus r x f torque every step, with smooth (cosine) ramps at both ends.
+struct Push {
+  std::string interval;     // the paper's interval label: "A", "B", "C", "D"
+  int link = 1;             // 1..7
+  Vec3 point = Vec3::Zero();  // in DH frame `link`
+  Vec3 force = Vec3::Zero();  // world frame, N, at full value
+  double t_start = 0, t_end = 0;  // s; zero outside [t_start, t_end]
+  double ramp = 0.2;              // s; full value in [t_start + ramp, t_end - ramp]
+  [[nodiscard]] double scale(double t) const;
+};
+
+// A static box whose contact with the tool is a spring-damper (eq. 40: K_env, C_env).
+struct PlatformOptions {
+  bool enabled = false;
+  Vec3 top_center = Vec3::Zero();          // m, world; centre of the top face
+  Vec3 half_extents = Vec3(0.15, 0.15, 0.02);
+  double stiffness = 5000;                 // N/m
+  double damping = 50;                     // N s/m
+  double friction = 0.5;                   // Coulomb coefficient tool-platform
+};
+
+struct SensorOptions {
+  double encoder_counts_per_rev = 0;  // 0: no quantization of q
+  double q_noise = 0, qd_noise = 0;   // standard deviations, rad and rad/s
+  bool one_cycle_delay = false;       // q, qd and force are one cycle old
+  double force_noise = 0;             // N, standard deviation per axis
+  std::uint64_t seed = 1;
+};
+
+// Plant-side model errors (the controller's model stays nominal).
+struct MismatchOptions {
+  double mass_scale = 1.0;     // scales every link mass and inertia
+  double inertia_scale = 1.0;  // extra factor on the inertias only
+  Vec7 viscous = Vec7::Zero(); // N m s/rad
+  Vec7 coulomb = Vec7::Zero(); // N m, as a velocity constraint with bounded impulse
+};
+
+struct PlantOptions {
+  double dt = 0.001;            // s, fixed step
+  int solver_iterations = 50;   // contact solver (PGS) iterations
+  double tool_radius = 0.005;   // m; tool-tip sphere, its lowest point is the tool tip
+  PlatformOptions platform;
+  SensorOptions sensor;
+  MismatchOptions mismatch;
+};
+
+struct Measurement {
+  Vec7 q = Vec7::Zero(), qd = Vec7::Zero();
+  // Force the robot applies to the environment at the tool tip, base frame (the F/T
+  // sensor reading in the convention of f_f, eq. 40: negative z when pressing down).
+  Vec3 tip_force = Vec3::Zero();
+};
+
+struct Pose {
+  Mat3 R = Mat3::Identity();
+  Vec3 p = Vec3::Zero();
+};
+
+class Plant {
+ public:
+  Plant(const RobotDescription&, const PlantOptions&);
+  ~Plant();
+  Plant(const Plant&) = delete;
+  Plant& operator=(const Plant&) = delete;
+
+  void reset(const Vec7& q, const Vec7& qd);
+  void set_pushes(std::vector<Push> pushes) { pushes_ = std::move(pushes); }
+
+  // One fixed step of dt with the commanded joint torques (plus friction and pushes).
+  void step(const Vec7& tau_cmd);
+
+  [[nodiscard]] double time() const { return time_; }
+  [[nodiscard]] double dt() const { return opt_.dt; }
+  [[nodiscard]] Vec7 q() const;
+  [[nodiscard]] Vec7 qd() const;
+  // (qd after - qd before) / dt of the last step: the articulated-body acceleration.
+  [[nodiscard]] const Vec7& qdd() const { return qdd_; }
+  // Sensor readings after the last step, with the configured quantization/noise/delay.
+  Measurement measure();
+
+  // Ground truth, all from Bullet's state.
+  [[nodiscard]] Pose frame(int i) const;  // DH frame i (0 = base, 7 = flange), world
+  [[nodiscard]] Vec3 tool_tip() const;
+  [[nodiscard]] Mat67 point_jacobian(int link, const Vec3& point_in_dh) const;
+  // Contact force on the robot's tool from the platform (contact impulses / dt).
+  [[nodiscard]] const Vec3& contact_force_on_tool() const { return contact_force_; }
+  // Contact force on the other links (unintended contacts), and its joint torque.
+  [[nodiscard]] const Vec7& tau_other_contacts() const { return tau_other_contacts_; }
+  // True tau_ext of the pushes active in the last step: -sum J_c^T F (eq. 1 sign).
+  [[nodiscard]] const Vec7& tau_ext_pushes() const { return tau_ext_pushes_; }
+  // Friction torque applied in the last step (viscous + Coulomb).
+  [[nodiscard]] const Vec7& tau_friction() const { return tau_friction_; }
+  // Platform top minus the lowest point of the tool sphere (> 0: penetration).
+  [[nodiscard]] double penetration() const;
+  [[nodiscard]] int num_multibody_constraints() const;
+  [[nodiscard]] int num_coulomb_motors() const;
+  // Link (1..7) properties as built in Bullet: mass, principal inertia, COM (world).
+  [[nodiscard]] double link_mass(int link) const;
+  [[nodiscard]] Vec3 link_com(int link) const;
+  [[nodiscard]] Mat3 link_inertia_world(int link) const;
+  [[nodiscard]] double linear_damping() const;
+  [[nodiscard]] double angular_damping() const;
+  [[nodiscard]] bool gyro_term() const;
+
+ private:
+  struct Bullet;
+  void read_contacts();
+  RobotDescription desc_;
+  PlantOptions opt_;
+  std::unique_ptr<Bullet> bt_;
+  std::vector<Push> pushes_;
+  std::array<Mat3, kJoints> principal_{};  // DH frame i -> Bullet link frame (principal axes)
+  double time_ = 0;
+  Vec7 qdd_ = Vec7::Zero(), tau_friction_ = Vec7::Zero(), tau_ext_pushes_ = Vec7::Zero();
+  Vec7 tau_other_contacts_ = Vec7::Zero();
+  Vec3 contact_force_ = Vec3::Zero();
+  Measurement delayed_;
+  bool have_delayed_ = false;
+  std::mt19937_64 rng_;
+};
+
+}  // namespace lwrctl::sim

@@ -1,0 +1,63 @@
+#pragma once
+// Scenario files (sim_host/scenarios/*.json): the paper's case studies as data.
+// Parsing errors throw ScenarioError with the file and the field path, e.g.
+//   "case1.json: field 'pushes[2].force': expected an array of 3 numbers".
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lwrctl/sim/description.hpp"
+#include "lwrctl/sim/plant.hpp"
+
+namespace lwrctl::sim {
+
+struct ScenarioError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+enum class StackKind { kCaseI, kCaseII, kCaseIII };
+
+struct TaskScenario {
+  std::string kind;   // "force", "position", "orientation"
+  std::string point;  // "tool_tip", "wrist"
+  bool hold = true;   // target = the value at q0 (position, orientation)
+  Vec3 x_d = Vec3::Zero();  // position target (only the task's axes matter)
+  Vec3 kp = Vec3::Zero(), kd = Vec3::Zero();
+  double f_d = 0, kf_p = 0, kf_i = 0, kf_d = 0, integral_limit = 0;
+  std::string label;  // for tables and plots, e.g. "tip xy (level 1)"
+};
+
+struct Interval {
+  std::string name;
+  double start = 0, end = 0;
+};
+
+struct Scenario {
+  std::filesystem::path file;
+  std::string name, description;
+  StackKind stack = StackKind::kCaseIII;
+  double duration = 10, dt = 1e-3;
+  Vec7 q0 = Vec7::Zero(), qd0 = Vec7::Zero();
+  std::vector<TaskScenario> tasks;
+  std::optional<Vec7> null_q_d;  // default: q0
+  Vec7 null_stiffness = Vec7::Constant(10), null_damping = (Vec7() << 2, 2, 2, 2, 1, 1, 0.2).finished();
+  double observer_gain = 50;
+  std::string discretization = "trapezoid";
+  bool fallback_enabled = true;
+  double fallback_limit = 40;  // N m on every joint
+  PlantOptions plant;
+  std::optional<double> platform_gap_below_tip;  // m; else plant.platform.top_center
+  std::vector<Push> pushes;
+  std::vector<Interval> intervals;
+  std::filesystem::path robot_file;
+  int csv_every = 2;  // log every n-th cycle
+};
+
+Scenario load_scenario(const std::filesystem::path& file);
+// "case1" -> <source>/sim_host/scenarios/case1.json; a path is used as is.
+std::filesystem::path scenario_path(const std::string& name_or_path);
+const char* stack_name(StackKind);
+
+}  // namespace lwrctl::sim

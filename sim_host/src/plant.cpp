@@ -1,0 +1,384 @@
+#include "lwrctl/sim/plant.hpp"
+
+#include <BulletCollision/CollisionShapes/btBoxShape.h>
+#include <BulletCollision/CollisionShapes/btCompoundShape.h>
+#include <BulletCollision/CollisionShapes/btCylinderShape.h>
+#include <BulletCollision/CollisionShapes/btSphereShape.h>
+#include <BulletDynamics/Featherstone/btMultiBody.h>
+#include <BulletDynamics/Featherstone/btMultiBodyConstraintSolver.h>
+#include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
+#include <BulletDynamics/Featherstone/btMultiBodyJointMotor.h>
+#include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
+#include <btBulletDynamicsCommon.h>
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+namespace lwrctl::sim {
+namespace {
+
+// Collision filter groups: robot links collide only with the environment, never with
+// each other (adjacent cylinders overlap at the joints by construction).
+constexpr int kGroupRobot = 1 << 6;
+constexpr int kGroupEnv = 1 << 7;
+
+btVector3 bt(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
+Vec3 eig(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
+btMatrix3x3 bt(const Mat3& m) {
+  return {m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)};
+}
+Mat3 eig(const btMatrix3x3& m) {
+  Mat3 r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = m[i][j];
+  return r;
+}
+
+void dh_zero(const DhRow& r, Mat3& R, Vec3& t) {
+  const double ct = std::cos(r.theta_offset), st = std::sin(r.theta_offset);
+  const double ca = std::cos(r.alpha), sa = std::sin(r.alpha);
+  R << ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0, sa, ca;
+  t << r.a * ct, r.a * st, r.d;
+}
+
+}  // namespace
+
+double Push::scale(double t) const {
+  if (t < t_start || t > t_end) return 0.0;
+  const double r = std::max(ramp, 1e-9);
+  const double up = std::clamp((t - t_start) / r, 0.0, 1.0);
+  const double down = std::clamp((t_end - t) / r, 0.0, 1.0);
+  const double s = std::min(up, down);
+  return 0.5 - 0.5 * std::cos(std::numbers::pi * s);  // C1-smooth ramp
+}
+
+struct Plant::Bullet {
+  btDefaultCollisionConfiguration config;
+  btCollisionDispatcher dispatcher{&config};
+  btDbvtBroadphase broadphase;
+  btMultiBodyConstraintSolver solver;
+  btMultiBodyDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
+  std::unique_ptr<btMultiBody> mb;
+  std::vector<std::unique_ptr<btCollisionShape>> shapes;
+  std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders;
+  std::vector<std::unique_ptr<btMultiBodyJointMotor>> motors;
+  std::unique_ptr<btCollisionObject> platform;
+  btTransform tool_center_in_link7;  // Bullet link-7 frame
+  btAlignedObjectArray<btQuaternion> scratch_q;
+  btAlignedObjectArray<btVector3> scratch_m;
+
+  Bullet() = default;
+  ~Bullet() {
+    for (auto& m : motors) world.removeMultiBodyConstraint(m.get());
+    if (platform) world.removeCollisionObject(platform.get());
+    for (auto& c : colliders) world.removeCollisionObject(c.get());
+    if (mb) world.removeMultiBody(mb.get());
+  }
+  void sync() {
+    mb->forwardKinematics(scratch_q, scratch_m);
+    mb->updateCollisionObjectWorldTransforms(scratch_q, scratch_m);
+  }
+};
+
+Plant::Plant(const RobotDescription& d, const PlantOptions& o)
+    : desc_(d), opt_(o), bt_(std::make_unique<Bullet>()), rng_(o.sensor.seed) {
+  if (!(o.dt > 0)) throw std::invalid_argument("plant: dt must be positive");
+  auto& w = bt_->world;
+  w.setGravity(bt(d.gravity));
+  w.getSolverInfo().m_numIterations = o.solver_iterations;
+  w.getSolverInfo().m_solverMode |=
+      SOLVER_USE_2_FRICTION_DIRECTIONS | SOLVER_DISABLE_VELOCITY_DEPENDENT_FRICTION_DIRECTION;
+
+  // Fixed base at the world origin (DH frame 0), no sleeping.
+  bt_->mb = std::make_unique<btMultiBody>(kJoints, 0.0, btVector3(0, 0, 0), true, false);
+  btMultiBody& mb = *bt_->mb;
+  mb.setBaseWorldTransform(btTransform::getIdentity());
+
+  // Bullet puts each link frame at the link COM with axes along the principal axes of
+  // inertia (diagonal inertia). principal_[i] holds those axes in DH frame i+1.
+  std::array<Vec3, kJoints> pm;
+  for (std::size_t i = 0; i < kJoints; ++i) {
+    Eigen::SelfAdjointEigenSolver<Mat3> es(d.links[i].inertia_about_com);
+    Mat3 P = es.eigenvectors();
+    if (P.determinant() < 0) P.col(2) *= -1.0;
+    principal_[i] = P;
+    pm[i] = es.eigenvalues();
+  }
+  const double ms = o.mismatch.mass_scale, is = o.mismatch.inertia_scale;
+  for (std::size_t k = 0; k < kJoints; ++k) {  // Bullet link k = robot link k + 1
+    Mat3 R0;
+    Vec3 t0;
+    dh_zero(d.dh[k], R0, t0);  // DH frame k+1 in DH frame k at q = 0
+    const Mat3& P = principal_[k];
+    const Mat3 Pparent = k == 0 ? Mat3::Identity() : principal_[k - 1];
+    const Vec3 cparent = k == 0 ? Vec3::Zero() : d.links[k - 1].com;
+    // Everything in DH frame k (the frame whose z axis is joint k+1):
+    const Mat3 R_this = R0 * P;                      // this link's Bullet axes
+    const Mat3 R_parent_this = Pparent.transpose() * R_this;
+    btQuaternion rot_parent_to_this;
+    bt(Mat3(R_parent_this.transpose())).getRotation(rot_parent_to_this);
+    const Vec3 axis_this = R_this.transpose() * Vec3::UnitZ();
+    const Vec3 parent_com_to_pivot = Pparent.transpose() * (-cparent);  // pivot: origin of DH frame k
+    const Vec3 pivot_to_com = R_this.transpose() * (t0 + R0 * d.links[k].com);
+    const int ki = static_cast<int>(k);
+    mb.setupRevolute(ki, d.links[k].mass * ms, bt(Vec3(pm[k] * ms * is)), ki - 1, rot_parent_to_this,
+                     bt(axis_this), bt(parent_com_to_pivot), bt(pivot_to_com), true);
+  }
+  mb.finalizeMultiDof();
+  // Bullet's defaults (0.04) would act as a phantom external torque.
+  mb.setLinearDamping(0.0);
+  mb.setAngularDamping(0.0);
+  mb.setUseGyroTerm(true);
+  mb.setHasSelfCollision(false);
+  mb.setCanSleep(false);
+  w.addMultiBody(&mb);
+
+  // Collision shapes: the geometry cylinders (centred on the COM, axis = the principal
+  // axis with the cylinder's axial moment m r^2 / 2); link 7 carries the tool sphere.
+  for (std::size_t k = 0; k < kJoints; ++k) {
+    const LinkDescription& L = d.links[k];
+    auto compound = std::make_unique<btCompoundShape>();
+    std::unique_ptr<btCollisionShape> child;
+    btTransform local = btTransform::getIdentity();
+    if (k + 1 < kJoints) {
+      const double axial = 0.5 * L.mass * L.radius * L.radius;
+      Eigen::Index ax = 0;
+      (pm[k].array() - axial).abs().minCoeff(&ax);
+      const double h = 0.5 * L.length, r = L.radius;
+      if (ax == 0) child = std::make_unique<btCylinderShapeX>(btVector3(h, r, r));
+      else if (ax == 1) child = std::make_unique<btCylinderShape>(btVector3(r, h, r));
+      else child = std::make_unique<btCylinderShapeZ>(btVector3(r, r, h));
+    } else {
+      child = std::make_unique<btSphereShape>(o.tool_radius);
+      const Vec3 c = d.tool_tip_in_flange - o.tool_radius * Vec3::UnitZ() - L.com;
+      local.setOrigin(bt(Vec3(principal_[k].transpose() * c)));
+      bt_->tool_center_in_link7 = local;
+    }
+    child->setMargin(0.0005);
+    compound->addChildShape(local, child.get());
+    auto col = std::make_unique<btMultiBodyLinkCollider>(&mb, static_cast<int>(k));
+    col->setCollisionShape(compound.get());
+    // Stiffness "infinite" and damping 0 on the robot side so the combined contact
+    // parameters are exactly the platform's K_env, C_env (Bullet adds dampings and
+    // combines stiffnesses in series).
+    col->setContactStiffnessAndDamping(BT_LARGE_FLOAT, 0.0);
+    col->setFriction(1.0);
+    col->setRestitution(0.0);
+    col->setActivationState(DISABLE_DEACTIVATION);
+    w.addCollisionObject(col.get(), kGroupRobot, kGroupEnv);
+    mb.getLink(static_cast<int>(k)).m_collider = col.get();
+    bt_->shapes.push_back(std::move(child));
+    bt_->shapes.push_back(std::move(compound));
+    bt_->colliders.push_back(std::move(col));
+  }
+
+  if (o.platform.enabled) {
+    const auto& p = o.platform;
+    auto box = std::make_unique<btBoxShape>(bt(p.half_extents));
+    auto obj = std::make_unique<btCollisionObject>();
+    obj->setCollisionShape(box.get());
+    btTransform tr = btTransform::getIdentity();
+    tr.setOrigin(bt(Vec3(p.top_center - Vec3(0, 0, p.half_extents.z()))));
+    obj->setWorldTransform(tr);
+    obj->setCollisionFlags(obj->getCollisionFlags() | btCollisionObject::CF_STATIC_OBJECT);
+    obj->setContactStiffnessAndDamping(p.stiffness, p.damping);  // eq. 40
+    obj->setFriction(p.friction);
+    obj->setRestitution(0.0);
+    w.addCollisionObject(obj.get(), kGroupEnv, kGroupRobot);
+    bt_->shapes.push_back(std::move(box));
+    bt_->platform = std::move(obj);
+  }
+
+  // Unmodelled Coulomb friction as a velocity motor with target 0 and an impulse bound
+  // fc dt: implicit, so it sticks without chattering even on the light wrist joints.
+  for (int k = 0; k < kJoints; ++k) {
+    const double fc = o.mismatch.coulomb[k];
+    if (fc > 0) {
+      auto m = std::make_unique<btMultiBodyJointMotor>(&mb, k, 0.0, fc * o.dt);
+      w.addMultiBodyConstraint(m.get());
+      bt_->motors.push_back(std::move(m));
+    }
+  }
+  reset(Vec7::Zero(), Vec7::Zero());
+}
+
+Plant::~Plant() = default;
+
+void Plant::reset(const Vec7& q, const Vec7& qd) {
+  btMultiBody& mb = *bt_->mb;
+  for (int i = 0; i < kJoints; ++i) {
+    mb.setJointPos(i, q[i]);
+    mb.setJointVel(i, qd[i]);
+  }
+  bt_->sync();
+  time_ = 0;
+  qdd_.setZero();
+  tau_friction_.setZero();
+  tau_ext_pushes_.setZero();
+  tau_other_contacts_.setZero();
+  contact_force_.setZero();
+  have_delayed_ = false;
+}
+
+Vec7 Plant::q() const {
+  Vec7 v;
+  for (int i = 0; i < kJoints; ++i) v[i] = bt_->mb->getJointPos(i);
+  return v;
+}
+Vec7 Plant::qd() const {
+  Vec7 v;
+  for (int i = 0; i < kJoints; ++i) v[i] = bt_->mb->getJointVel(i);
+  return v;
+}
+
+Pose Plant::frame(int i) const {
+  Pose f;
+  if (i <= 0) return f;
+  const int k = i - 1;
+  const btMultiBody& mb = *bt_->mb;
+  const Mat3 Rb = eig(mb.localFrameToWorld(k, btMatrix3x3::getIdentity()));
+  const Vec3 com = eig(mb.localPosToWorld(k, btVector3(0, 0, 0)));
+  const std::size_t ks = static_cast<std::size_t>(k);
+  f.R = Rb * principal_[ks].transpose();
+  f.p = com - f.R * desc_.links[ks].com;
+  return f;
+}
+
+Vec3 Plant::tool_tip() const {
+  const Pose f = frame(7);
+  return f.R * desc_.tool_tip_in_flange + f.p;
+}
+
+Mat67 Plant::point_jacobian(int link, const Vec3& point_in_dh) const {
+  const Pose f = frame(link);
+  const Vec3 p = f.R * point_in_dh + f.p;
+  const btMultiBody& mb = *bt_->mb;
+  Mat67 J = Mat67::Zero();
+  for (int j = 0; j < link; ++j) {
+    // Bullet's m_dVector is the pivot-to-COM offset in the link frame.
+    const Vec3 axis = eig(mb.localDirToWorld(j, mb.getLink(j).getAxisTop(0)));
+    const Vec3 pivot = eig(mb.localPosToWorld(j, -mb.getLink(j).m_dVector));
+    J.block<3, 1>(0, j) = axis.cross(p - pivot);
+    J.block<3, 1>(3, j) = axis;
+  }
+  return J;
+}
+
+double Plant::penetration() const {
+  if (!opt_.platform.enabled) return 0.0;
+  const Pose f = frame(7);
+  const Vec3 c = f.R * (desc_.tool_tip_in_flange - opt_.tool_radius * Vec3::UnitZ()) + f.p;
+  return opt_.platform.top_center.z() - (c.z() - opt_.tool_radius);
+}
+
+int Plant::num_multibody_constraints() const { return bt_->world.getNumMultiBodyConstraints(); }
+int Plant::num_coulomb_motors() const { return static_cast<int>(bt_->motors.size()); }
+double Plant::link_mass(int link) const { return bt_->mb->getLinkMass(link - 1); }
+Vec3 Plant::link_com(int link) const { return eig(bt_->mb->localPosToWorld(link - 1, btVector3(0, 0, 0))); }
+Mat3 Plant::link_inertia_world(int link) const {
+  const Mat3 Rb = eig(bt_->mb->localFrameToWorld(link - 1, btMatrix3x3::getIdentity()));
+  const Vec3 I = eig(bt_->mb->getLinkInertia(link - 1));
+  return Rb * I.asDiagonal() * Rb.transpose();
+}
+double Plant::linear_damping() const { return bt_->mb->getLinearDamping(); }
+double Plant::angular_damping() const { return bt_->mb->getAngularDamping(); }
+bool Plant::gyro_term() const { return bt_->mb->getUseGyroTerm(); }
+
+void Plant::step(const Vec7& tau_cmd) {
+  btMultiBody& mb = *bt_->mb;
+  const Vec7 qd0 = qd();
+  // Viscous friction explicit (stable for the gains used: b dt / I << 2).
+  Vec7 tau = tau_cmd;
+  tau_friction_ = -opt_.mismatch.viscous.cwiseProduct(qd0);
+  tau += tau_friction_;
+  for (int i = 0; i < kJoints; ++i) mb.addJointTorque(i, tau[i]);
+
+  tau_ext_pushes_.setZero();
+  for (const Push& p : pushes_) {
+    const double s = p.scale(time_);
+    if (s <= 0) continue;
+    const Vec3 F = s * p.force;
+    const Pose f = frame(p.link);
+    const Vec3 c = f.R * p.point + f.p;
+    const Vec3 com = link_com(p.link);
+    mb.addLinkForce(p.link - 1, bt(F));
+    mb.addLinkTorque(p.link - 1, bt(Vec3((c - com).cross(F))));
+    tau_ext_pushes_ -= point_jacobian(p.link, p.point).topRows<3>().transpose() * F;  // eq. 1 sign
+  }
+
+  bt_->world.stepSimulation(opt_.dt, 0, opt_.dt);
+  time_ += opt_.dt;
+  qdd_ = (qd() - qd0) / opt_.dt;
+  for (const auto& m : bt_->motors) {
+    const int link = m->getLinkA();
+    tau_friction_[link] += m->getAppliedImpulse(0) / opt_.dt;
+  }
+  read_contacts();
+}
+
+void Plant::read_contacts() {
+  contact_force_.setZero();
+  tau_other_contacts_.setZero();
+  if (!bt_->platform) return;
+  btCollisionDispatcher& disp = bt_->dispatcher;
+  for (int m = 0; m < disp.getNumManifolds(); ++m) {
+    const btPersistentManifold* man = disp.getManifoldByIndexInternal(m);
+    const btCollisionObject* a = man->getBody0();
+    const btCollisionObject* b = man->getBody1();
+    double sign = 1.0;  // impulse on body 0 is +n lambda (normal points from B to A)
+    const btCollisionObject* robot = a;
+    if (a == bt_->platform.get()) {
+      robot = b;
+      sign = -1.0;
+    } else if (b != bt_->platform.get()) {
+      continue;
+    }
+    const btMultiBodyLinkCollider* col = btMultiBodyLinkCollider::upcast(robot);
+    if (!col) continue;
+    for (int c = 0; c < man->getNumContacts(); ++c) {
+      const btManifoldPoint& pt = man->getContactPoint(c);
+      const btVector3 imp = pt.m_normalWorldOnB * pt.getAppliedImpulse() +
+                            pt.m_lateralFrictionDir1 * pt.m_appliedImpulseLateral1 +
+                            pt.m_lateralFrictionDir2 * pt.m_appliedImpulseLateral2;
+      const Vec3 f = sign * eig(imp) / opt_.dt;  // on the robot
+      const int link = col->m_link + 1;
+      if (link == kJoints) {
+        contact_force_ += f;
+      } else {
+        // Unintended contact of an arm link with the platform: part of tau_ext.
+        const Vec3 pw = eig(sign > 0 ? pt.getPositionWorldOnA() : pt.getPositionWorldOnB());
+        const Pose fr = frame(link);
+        const Vec3 local = fr.R.transpose() * (pw - fr.p);
+        tau_other_contacts_ -= point_jacobian(link, local).topRows<3>().transpose() * f;
+      }
+    }
+  }
+}
+
+Measurement Plant::measure() {
+  Measurement m;
+  m.q = q();
+  m.qd = qd();
+  m.tip_force = -contact_force_;  // the robot's force on the environment
+  const SensorOptions& s = opt_.sensor;
+  if (s.encoder_counts_per_rev > 0) {
+    const double res = 2.0 * std::numbers::pi / s.encoder_counts_per_rev;
+    for (int i = 0; i < kJoints; ++i) m.q[i] = std::round(m.q[i] / res) * res;
+  }
+  std::normal_distribution<double> n(0.0, 1.0);
+  if (s.q_noise > 0)
+    for (int i = 0; i < kJoints; ++i) m.q[i] += s.q_noise * n(rng_);
+  if (s.qd_noise > 0)
+    for (int i = 0; i < kJoints; ++i) m.qd[i] += s.qd_noise * n(rng_);
+  if (s.force_noise > 0)
+    for (int i = 0; i < 3; ++i) m.tip_force[i] += s.force_noise * n(rng_);
+  if (!s.one_cycle_delay) return m;
+  const Measurement out = have_delayed_ ? delayed_ : m;
+  delayed_ = m;
+  have_delayed_ = true;
+  return out;
+}
+
+}  // namespace lwrctl::sim

@@ -1,0 +1,336 @@
+// The projection chain on random SPD inertias and random Jacobians (no robot model):
+// eq. 8, 13, 14, 15, idempotence of T_i, n_r, the time derivatives against a
+// central finite difference, dLambda_r/dt = mu_r + mu_r^T, basis independence of
+// the torque (Ott vs SVD basis) and the damped least squares.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "lwrctl/firmware/projection.hpp"
+#include "lwrctl/firmware/task_law.hpp"
+
+namespace lwrctl::firmware {
+namespace {
+
+// A random smooth state along a time parameter s: M(s) = M0 + s (C + C^T) + s^2 M2
+// (so dM/ds = C + C^T at s = 0, like the Christoffel C of the model) and
+// J(s) = J0 + s J1 + s^2 J2 for every level.
+template <class Stack>
+struct RandomCurve {
+  Mat7 M0, C, M2;
+  std::array<Mat67, 4> J0{}, J1{}, J2{};  // one 6x7 block per level (first rows used)
+
+  explicit RandomCurve(std::mt19937& rng) {
+    std::normal_distribution<double> n(0.0, 1.0);
+    auto rnd = [&](auto& m) {
+      for (int i = 0; i < m.rows(); ++i)
+        for (int j = 0; j < m.cols(); ++j) m(i, j) = n(rng);
+    };
+    Mat7 A;
+    rnd(A);
+    M0 = A * A.transpose() + 0.5 * Mat7::Identity();
+    rnd(C);
+    rnd(M2);
+    M2 = 0.1 * (M2 * M2.transpose());
+    for (int l = 0; l < 4; ++l) {
+      rnd(J0[static_cast<std::size_t>(l)]);
+      rnd(J1[static_cast<std::size_t>(l)]);
+      rnd(J2[static_cast<std::size_t>(l)]);
+    }
+  }
+
+  void set(Projection<Stack>& p, double s) const {
+    p.M = M0 + s * (C + C.transpose()) + s * s * M2;
+    p.M_dot = (C + C.transpose()) + 2.0 * s * M2;
+    [&]<std::size_t... I>(std::index_sequence<I...>) {
+      (
+          [&] {
+            auto& L = p.template level<static_cast<int>(I)>();
+            constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+            L.J = (J0[I] + s * J1[I] + s * s * J2[I]).template topRows<N>();
+            L.Jdot = (J1[I] + 2.0 * s * J2[I]).template topRows<N>();
+          }(),
+          ...);
+    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  }
+};
+
+template <class Stack>
+BasisConfig<Stack::kMainLevels> ott_basis() {
+  BasisConfig<Stack::kMainLevels> b{};
+  for (int i = 0; i < Stack::kMainLevels; ++i)
+    b.ott_columns[static_cast<std::size_t>(i)] =
+        static_cast<std::uint8_t>((1u << Stack::aug_dim(i)) - 1u);  // first m columns
+  b.svd_rcond = 1e-6;
+  return b;
+}
+
+template <class Stack>
+BasisConfig<Stack::kMainLevels> svd_basis() {
+  auto b = ott_basis<Stack>();
+  b.svd_rcond = 0.999999999;  // rcond <= 1 always: forces the SVD branch
+  return b;
+}
+
+// J_aug,r = [Jbar_1; ...; Jbar_r] and [Jbar_1^# ... Jbar_r^#] (eq. 15).
+template <class Stack>
+void stack_all(const Projection<Stack>& p, Mat7& Jaug, Mat7& Jinv) {
+  int row = 0;
+  [&]<std::size_t... I>(std::index_sequence<I...>) {
+    (
+        [&] {
+          const auto& L = p.template level<static_cast<int>(I)>();
+          constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+          Jaug.template middleRows<N>(row) = L.Jbar;
+          Jinv.template middleCols<N>(row) = L.Jbar_pinv;
+          row += N;
+        }(),
+        ...);
+  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  Jaug.template bottomRows<Stack::kNullDim>() = p.null.Jbar;
+  Jinv.template rightCols<Stack::kNullDim>() = p.null.Z.transpose();  // eq. 11, i = r
+}
+
+template <class T>
+class ProjectionTest : public ::testing::Test {};
+using Stacks = ::testing::Types<CaseI, CaseII, CaseIII>;
+TYPED_TEST_SUITE(ProjectionTest, Stacks);
+
+TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
+  using Stack = TypeParam;
+  std::mt19937 rng(1234);
+  DlsConfig dls{};
+  dls.threshold = 1e-12;  // random well-conditioned data: no damping
+  for (const bool use_svd : {false, true}) {
+    for (int trial = 0; trial < 50; ++trial) {
+      RandomCurve<Stack> curve(rng);
+      Projection<Stack> p;
+      curve.set(p, 0.0);
+      const auto basis = use_svd ? svd_basis<Stack>() : ott_basis<Stack>();
+      (void)project<Stack>(basis, dls, p);
+      const Mat7 Minv = p.M.inverse();
+      EXPECT_EQ(Stack::kNullDim, 7 - Stack::kMainDim);
+      EXPECT_EQ(p.null.Z.rows(), Stack::kNullDim);
+
+      std::array<Eigen::Matrix<double, 6, 7>, 4> Jbars{};  // padded copies for eq. 14
+      std::array<int, 4> dims{};
+      [&]<std::size_t... I>(std::index_sequence<I...>) {
+        (
+            [&] {
+              const auto& L = p.template level<static_cast<int>(I)>();
+              using LW = std::remove_reference_t<decltype(L)>;
+              constexpr int N = LW::kDim;
+              // eq. 8: J_aug,i Z_i^T = 0, Z_i of full row rank 7 - m_i
+              EXPECT_LT((L.Jaug * L.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+              Eigen::JacobiSVD<Mat<LW::kNull, 7>> zs(L.Z);
+              EXPECT_GT(zs.singularValues().minCoeff(), 1e-6);
+              // consistent basis derivative: J Zdot^T + Jdot Z^T = 0
+              EXPECT_LT((L.Jaug * L.Z_dot.transpose() + L.Jaug_dot * L.Z.transpose())
+                            .cwiseAbs()
+                            .maxCoeff(),
+                        1e-8);
+              // T_{i-1} idempotent (i > 1) and T Z^T = Z^T of the level above
+              EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-9);
+              if constexpr (I > 0) {
+                const auto& U = p.template level<static_cast<int>(I) - 1>();
+                EXPECT_LT((L.T * U.Z.transpose() - U.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+                // eq. 13: J_aug,i-1 Jbar_i^# = 0
+                EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-9);
+              }
+              // Lambda_i = (Jbar M^-1 Jbar^T)^-1 without damping
+              EXPECT_LT((L.Lambda * (L.Jbar * Minv * L.Jbar.transpose()) - Mat<N, N>::Identity())
+                            .cwiseAbs()
+                            .maxCoeff(),
+                        1e-8);
+              Jbars[I].setZero();
+              Jbars[I].template topRows<N>() = L.Jbar;
+              dims[I] = N;
+            }(),
+            ...);
+      }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+      // eq. 13 for level r: J_aug,r-1 Jbar_r^# = J_aug,r-1 Z_{r-1}^T = 0
+      const auto& last = p.template level<Stack::kMainLevels - 1>();
+      EXPECT_LT((last.Jaug * p.null.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+      // eq. 14: Jbar_j M^-1 Jbar_i^T = 0 for i != j (main levels and level r)
+      for (int i = 0; i < Stack::kMainLevels; ++i) {
+        const auto Ji = Jbars[static_cast<std::size_t>(i)].topRows(dims[static_cast<std::size_t>(i)]);
+        for (int j = 0; j < Stack::kMainLevels; ++j) {
+          if (i == j) continue;
+          const auto Jj =
+              Jbars[static_cast<std::size_t>(j)].topRows(dims[static_cast<std::size_t>(j)]);
+          EXPECT_LT((Jj * Minv * Ji.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+        }
+        EXPECT_LT((p.null.Jbar * Minv * Ji.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+      }
+      // eq. 15: J_aug,r^-1 = [Jbar_1^# ... Jbar_r^#]
+      Mat7 Jaug, Jinv;
+      stack_all(p, Jaug, Jinv);
+      EXPECT_LT((Jaug * Jinv - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-8);
+      EXPECT_LT((Jinv * Jaug - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-8);
+      // Lambda_r = Z M Z^T and Jbar_r = Lambda_r^-1 Z M (eq. 6, i = r)
+      EXPECT_LT((p.null.Lambda - p.null.Z * p.M * p.null.Z.transpose()).cwiseAbs().maxCoeff(),
+                1e-9);
+    }
+  }
+}
+
+// d/dt of Jbar_i (basis independent), of Jbar_r and Lambda_r (Ott basis: a smooth
+// function of the state) against a central difference with step 1e-6.
+TYPED_TEST(ProjectionTest, DerivativesMatchFiniteDifference) {
+  using Stack = TypeParam;
+  std::mt19937 rng(99);
+  DlsConfig dls{};
+  dls.threshold = 1e-12;
+  const double h = 1e-6;
+  const auto basis = ott_basis<Stack>();
+  for (int trial = 0; trial < 30; ++trial) {
+    RandomCurve<Stack> curve(rng);
+    Projection<Stack> p0, pp, pm;
+    curve.set(p0, 0.0);
+    curve.set(pp, h);
+    curve.set(pm, -h);
+    (void)project<Stack>(basis, dls, p0);
+    (void)project<Stack>(basis, dls, pp);
+    (void)project<Stack>(basis, dls, pm);
+    [&]<std::size_t... I>(std::index_sequence<I...>) {
+      (
+          [&] {
+            constexpr int i = static_cast<int>(I);
+            const auto& L = p0.template level<i>();
+            const auto fd = ((pp.template level<i>().Jbar - pm.template level<i>().Jbar) / (2 * h)).eval();
+            const double scale = 1.0 + fd.cwiseAbs().maxCoeff();
+            EXPECT_LT((L.Jbar_dot - fd).cwiseAbs().maxCoeff() / scale, 1e-6) << "level " << i;
+            const auto fdz = ((pp.template level<i>().Z - pm.template level<i>().Z) / (2 * h)).eval();
+            EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()),
+                      1e-6);
+          }(),
+          ...);
+    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+    const auto fdr = ((pp.null.Jbar - pm.null.Jbar) / (2 * h)).eval();
+    EXPECT_LT((p0.null.Jbar_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()),
+              1e-6);
+    const auto fdl = ((pp.null.Lambda - pm.null.Lambda) / (2 * h)).eval();
+    EXPECT_LT((p0.null.Lambda_dot - fdl).cwiseAbs().maxCoeff() / (1.0 + fdl.cwiseAbs().maxCoeff()),
+              1e-6);
+    // mu_r = Z C Z^T - Lambda_r dJbar_r/dt Z^T as a matrix: dLambda_r/dt = mu_r + mu_r^T
+    const auto& n = p0.null;
+    const auto mu = (n.Z * curve.C * n.Z.transpose() - n.Lambda * n.Jbar_dot * n.Z.transpose()).eval();
+    EXPECT_LT((n.Lambda_dot - mu - mu.transpose()).cwiseAbs().maxCoeff() /
+                  (1.0 + n.Lambda_dot.cwiseAbs().maxCoeff()),
+              1e-9);
+  }
+}
+
+// The torque of every level, including the null space with the joint-space D and
+// K_r,p, is the same for the Ott and the SVD basis.
+TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
+  using Stack = TypeParam;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  DlsConfig dls{};
+  dls.threshold = 1e-12;
+  NullSpaceConfig ns{};
+  ns.damping << 6, 5, 4, 3, 2, 1, 0.5;
+  ns.stiffness << 30, 20, 10, 10, 5, 5, 2;
+  for (int trial = 0; trial < 30; ++trial) {
+    RandomCurve<Stack> curve(rng);
+    Projection<Stack> po, ps;
+    curve.set(po, 0.0);
+    curve.set(ps, 0.0);
+    (void)project<Stack>(ott_basis<Stack>(), dls, po);
+    (void)project<Stack>(svd_basis<Stack>(), dls, ps);
+    ASSERT_EQ(po.template level<0>().basis, BasisMethod::kOtt);
+    ASSERT_EQ(ps.template level<0>().basis, BasisMethod::kSvd);
+    Vec7 qd, qerr, r;
+    for (int j = 0; j < 7; ++j) {
+      qd(j) = n01(rng);
+      qerr(j) = n01(rng);
+      r(j) = n01(rng);
+    }
+    Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
+    add_null_space_torque(po.null, curve.C, qd, qerr, ns, to);
+    add_null_space_torque(ps.null, curve.C, qd, qerr, ns, ts);
+    EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
+    [&]<std::size_t... I>(std::index_sequence<I...>) {
+      (
+          [&] {
+            constexpr int i = static_cast<int>(I);
+            const auto& Lo = po.template level<i>();
+            const auto& Ls = ps.template level<i>();
+            constexpr int N = std::remove_reference_t<decltype(Lo)>::kDim;
+            Mat<N, 1> acc;
+            for (int k = 0; k < N; ++k) acc(k) = n01(rng);
+            Vec7 a = Vec7::Zero(), b = Vec7::Zero();
+            add_level_torque(Lo, Mat<N, 1>(acc + observer_compensation(Lo, r)), qd, a);
+            add_level_torque(Ls, Mat<N, 1>(acc + observer_compensation(Ls, r)), qd, b);
+            EXPECT_LT((a - b).cwiseAbs().maxCoeff() / (1.0 + a.cwiseAbs().maxCoeff()), 1e-9);
+          }(),
+          ...);
+    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  }
+}
+
+// Sum of the observer compensation over the main levels is -(I - Jbar_r^T Z) r: the
+// null space gets none (so eq. 50 holds with or without the observer).
+TYPED_TEST(ProjectionTest, CompensationLeavesNullSpaceUntouched) {
+  using Stack = TypeParam;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  DlsConfig dls{};
+  dls.threshold = 1e-12;
+  RandomCurve<Stack> curve(rng);
+  Projection<Stack> p;
+  curve.set(p, 0.0);
+  (void)project<Stack>(ott_basis<Stack>(), dls, p);
+  Vec7 r;
+  for (int j = 0; j < 7; ++j) r(j) = n01(rng);
+  Vec7 tau = Vec7::Zero();
+  const Vec7 qd = Vec7::Zero();
+  [&]<std::size_t... I>(std::index_sequence<I...>) {
+    (add_level_torque(p.template level<static_cast<int>(I)>(),
+                      observer_compensation(p.template level<static_cast<int>(I)>(), r), qd, tau),
+     ...);
+  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  // qd = 0, so the dJbar/dt qd terms vanish and only the compensation remains.
+  const Vec7 expected = -(Mat7::Identity() - p.null.Jbar.transpose() * p.null.Z) * r;
+  EXPECT_LT((tau - expected).cwiseAbs().maxCoeff(), 1e-9);
+  // Generalized force seen by the null space (Jbar_r^#T = Z): Z tau = -Z r + (Z Jbar_r^T) Z r = 0.
+  EXPECT_LT((p.null.Z * tau).cwiseAbs().maxCoeff(), 1e-9);
+}
+
+TEST(DampedLeastSquares, ContinuousAndBounded) {
+  DlsConfig cfg{};
+  cfg.threshold = 1e-2;
+  cfg.max_damping = 1e-2;
+  DlsWork<2> w;
+  Mat<2, 2> Lambda;
+  bool damped = false;
+  // Well conditioned: exact inverse.
+  Mat<2, 2> A;
+  A << 2.0, 0.3, 0.3, 1.0;
+  const double s = damped_task_inertia<2>(A, cfg, w, Lambda, damped);
+  EXPECT_FALSE(damped);
+  EXPECT_NEAR(s, 1.0 - 0.09 / 2.0, 1e-12);  // second Cholesky pivot
+  EXPECT_LT((Lambda * A - Mat<2, 2>::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  // Exactly singular: finite and bounded by 1 / max_damping.
+  A << 1.0, 1.0, 1.0, 1.0;
+  (void)damped_task_inertia<2>(A, cfg, w, Lambda, damped);
+  EXPECT_TRUE(damped);
+  EXPECT_TRUE(Lambda.allFinite());
+  EXPECT_LE(Lambda.norm(), 1.0 / cfg.max_damping + 1e-9);
+  // Continuity across the threshold: s just above / below gives the same Lambda.
+  auto at = [&](double pivot) {
+    Mat<2, 2> B;
+    B << 1.0, 0.0, 0.0, pivot;
+    Mat<2, 2> Lb;
+    bool d = false;
+    (void)damped_task_inertia<2>(B, cfg, w, Lb, d);
+    return Lb;
+  };
+  EXPECT_LT((at(cfg.threshold * (1 + 1e-9)) - at(cfg.threshold * (1 - 1e-9))).norm(), 1e-4);
+  // Monotone: below the threshold Lambda(2,2) stays below 1/pivot.
+  EXPECT_LT(at(1e-3)(1, 1), 1e3);
+}
+
+}  // namespace
+}  // namespace lwrctl::firmware
