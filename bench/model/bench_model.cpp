@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <unistd.h>
 #include <map>
 #include <string>
 #include <vector>
@@ -21,6 +22,7 @@
 #include "kdl_reference.hpp"
 #include "lwr4_gen.hpp"
 #include "lwrctl/model/lwr4.hpp"
+#include "lwrctl/model/sincos.hpp"
 
 namespace {
 
@@ -80,10 +82,12 @@ Fixture& fx() {
   return f;
 }
 
+// The facade's branch-free sincos (what update_kinematics/update_dynamics do first).
 void sincos(model::Workspace& ws, const Vec7& q) {
   for (Eigen::Index i = 0; i < 7; ++i) {
-    ws.sin_q(i) = std::sin(q(i));
-    ws.cos_q(i) = std::cos(q(i));
+    const model::SinCos sc = model::sincos(q(i));
+    ws.sin_q(i) = sc.s;
+    ws.cos_q(i) = sc.c;
   }
 }
 
@@ -175,6 +179,37 @@ void gen_rnea(benchmark::State& st) {
     const test::State& s = f.states[i++ & (kNumStates - 1)];
     model::inverse_dynamics(f.params, ws, s.q, s.qd, s.qdd, tau);
     benchmark::DoNotOptimize(tau.data());
+  }
+}
+// update_dynamics alone: sincos, FK, velocity terms, M, C, g.
+void gen_update_dynamics(benchmark::State& st) {
+  Fixture& f = fx();
+  model::Workspace ws;
+  std::size_t i = 0;
+  for (auto _ : st) {
+    const test::State& s = f.states[i++ & (kNumStates - 1)];
+    model::update_dynamics(f.params, ws, s.q, s.qd);
+    benchmark::DoNotOptimize(ws.M.data());
+    benchmark::DoNotOptimize(ws.C.data());
+  }
+}
+// The four point functions of the cycle on a workspace updated once (their own cost).
+void gen_point_functions(benchmark::State& st) {
+  Fixture& f = fx();
+  model::Workspace ws;
+  model::update_dynamics(f.params, ws, f.states[0].q, f.states[0].qd);
+  Mat67 Jt, Jw;
+  Vec6 bt, bw;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(&ws);
+    model::point_jacobian(ws, Frame::kTool, Vec3::Zero(), Jt);
+    model::point_jacobian(ws, Frame::kWrist, Vec3::Zero(), Jw);
+    model::point_jacobian_dot_qd(ws, Frame::kTool, Vec3::Zero(), bt);
+    model::point_jacobian_dot_qd(ws, Frame::kWrist, Vec3::Zero(), bw);
+    benchmark::DoNotOptimize(Jt.data());
+    benchmark::DoNotOptimize(Jw.data());
+    benchmark::DoNotOptimize(bt.data());
+    benchmark::DoNotOptimize(bw.data());
   }
 }
 // One control cycle's set: M, the C matrix, g, J of tool tip and wrist, Jdot qd of both.
@@ -335,6 +370,7 @@ const char* const kPairs[][3] = {
 
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
+  RatioReporter() : ConsoleReporter(isatty(fileno(stdout)) ? OO_ColorTabular : OO_Tabular) {}
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     // CPU time per iteration; with --benchmark_repetitions the median (it replaces the
@@ -383,6 +419,8 @@ BENCHMARK(gen_jdot_qd_tool)->Name("gen/jdot_qd_tool");
 BENCHMARK(kdl_jdot_qd_tool)->Name("kdl/jdot_qd_tool");
 BENCHMARK(gen_rnea)->Name("gen/rnea");
 BENCHMARK(kdl_rnea)->Name("kdl/rnea");
+BENCHMARK(gen_update_dynamics)->Name("gen/update_dynamics");
+BENCHMARK(gen_point_functions)->Name("gen/point_functions");
 BENCHMARK(gen_cycle_set)->Name("gen/cycle_set");
 BENCHMARK(kdl_cycle_set)->Name("kdl/cycle_set");
 

@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
     k.fk = std::max(k.fk, e.fk);
     s.rnea = std::max(s.rnea, f.rnea);
     s.skew = std::max(s.skew, f.skew);
+    s.skew_exact = std::max(s.skew_exact, f.skew_exact);
+    s.jdot_exact = std::max(s.jdot_exact, f.jdot_exact);
     s.jdot_fd_tool = std::max(s.jdot_fd_tool, f.jdot_fd_tool);
     s.jdot_fd_wrist = std::max(s.jdot_fd_wrist, f.jdot_fd_wrist);
     s.jdot_qd_consistency = std::max(s.jdot_qd_consistency, f.jdot_qd_consistency);
@@ -78,7 +80,9 @@ int main(int argc, char** argv) {
       {"Jdot tool tip", "KDL ChainJntToJacDotSolver", k.jdot_tool, 1e-9},
       {"FK frames 1-7, tool", "KDL ChainFkSolverPos_recursive", k.fk, 1e-9},
       {"RNEA tau", "M qdd + C qd + g", s.rnea, 1e-12},
+      {"C + C^T", "dM/dt, dual numbers (exact)", s.skew_exact, 1e-12},
       {"C + C^T", "dM/dt, central difference", s.skew, 1e-8},
+      {"Jdot tool tip, wrist", "dJ/dt, dual numbers (exact)", s.jdot_exact, 1e-12},
       {"Jdot tool tip", "dJ/dt, central difference", s.jdot_fd_tool, 1e-8},
       {"Jdot wrist", "dJ/dt, central difference", s.jdot_fd_wrist, 1e-8},
       {"Jdot qd (direct)", "Jdot * qd", s.jdot_qd_consistency, 1e-12},

@@ -3,20 +3,21 @@
 // enumerator (never on the state).
 #include "lwrctl/model/lwr4.hpp"
 
-#include <cmath>
-
 #include "lwr4_gen.hpp"
+#include "lwrctl/model/sincos.hpp"
 
 namespace lwrctl::model {
 namespace {
 
-// sin/cos of q once per cycle (7 sincos calls are a sizeable part of a cycle).
+// sin/cos of q once per cycle, branch-free (lwrctl/model/sincos.hpp): libm's calls would be
+// about a quarter of the cycle's instructions.
 void update_sincos(Workspace& ws, const Vec7& q) {
   ws.q = q;
   for (std::size_t i = 0; i < kNumJoints; ++i) {
-    const double qi = q(static_cast<Eigen::Index>(i)) + gen::kThetaOffset[i];
-    ws.sin_q(static_cast<Eigen::Index>(i)) = std::sin(qi);
-    ws.cos_q(static_cast<Eigen::Index>(i)) = std::cos(qi);
+    const auto k = static_cast<Eigen::Index>(i);
+    const SinCos sc = sincos(q(k) + gen::kThetaOffset[i]);
+    ws.sin_q(k) = sc.s;
+    ws.cos_q(k) = sc.c;
   }
 }
 

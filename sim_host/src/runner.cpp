@@ -10,6 +10,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <unistd.h>
 
 #include "lwrctl/firmware/controller.hpp"
 #include "lwrctl/model/lwr4.hpp"
@@ -24,25 +25,53 @@ namespace fw = lwrctl::firmware;
 json to_json(const Vec7& v) { return std::vector<double>(v.data(), v.data() + 7); }
 json to_json(const Vec3& v) { return std::vector<double>(v.data(), v.data() + 3); }
 
-// A named time window over which errors are summarized.
+// A named time window (one or more segments) over which errors are summarized.
 struct Window {
   std::string name;
-  double start, end;
-  bool contains(double t) const { return t >= start && t < end; }
+  std::vector<std::pair<double, double>> seg;
+  bool contains(double t) const {
+    for (const auto& [a, b] : seg)
+      if (t >= a && t < b) return true;
+    return false;
+  }
 };
 
 // Scenario intervals, each followed by its recovery window "X+" (until the next
-// interval starts or the run ends), and "all".
+// interval starts or the run ends); "X.hold": the constant part of the pushes in X,
+// 0.3 s after the ramp-up until the ramp-down (the paper's "constant interaction");
+// and "all".
+constexpr double kHoldSettle = 0.3;
 std::vector<Window> make_windows(const Scenario& s, double duration) {
   std::vector<Interval> iv = s.intervals;
   std::sort(iv.begin(), iv.end(), [](const Interval& a, const Interval& b) { return a.start < b.start; });
   std::vector<Window> w;
   for (std::size_t i = 0; i < iv.size(); ++i) {
-    w.push_back({iv[i].name, iv[i].start, std::min(iv[i].end, duration)});
+    w.push_back({iv[i].name, {{iv[i].start, std::min(iv[i].end, duration)}}});
+    Window hold{iv[i].name + ".hold", {}};
+    for (const Push& p : s.pushes)
+      if (p.interval == iv[i].name && p.t_end - p.ramp > p.t_start + p.ramp + kHoldSettle)
+        hold.seg.push_back({p.t_start + p.ramp + kHoldSettle, p.t_end - p.ramp});
+    if (!hold.seg.empty()) w.push_back(hold);
     const double next = i + 1 < iv.size() ? iv[i + 1].start : duration;
-    if (next > iv[i].end + 1e-9) w.push_back({iv[i].name + "+", iv[i].end, next});
+    if (next > iv[i].end + 1e-9) w.push_back({iv[i].name + "+", {{iv[i].end, next}}});
   }
-  w.push_back({"all", 0.0, duration});
+  // "pushes": every push interval (ramps included), i.e. all intervals except I.
+  Window pushes{"pushes", {}};
+  for (const Interval& x : iv)
+    if (x.name != "I") pushes.seg.push_back({x.start, std::min(x.end, duration)});
+  Window all_hold{"all.hold", {}};
+  for (const Window& x : w)
+    if (x.name.size() > 5 && x.name.compare(x.name.size() - 5, 5, ".hold") == 0)
+      all_hold.seg.insert(all_hold.seg.end(), x.seg.begin(), x.seg.end());
+  if (!all_hold.seg.empty()) w.push_back(all_hold);
+  if (!pushes.seg.empty()) w.push_back(pushes);
+  // "after": the recovery windows after the pushes (not after the initial interval I).
+  Window after{"after", {}};
+  for (const Window& x : w)
+    if (x.name.size() > 1 && x.name.back() == '+' && x.name != "I+")
+      after.seg.insert(after.seg.end(), x.seg.begin(), x.seg.end());
+  if (!after.seg.empty()) w.push_back(after);
+  w.push_back({"all", {{0.0, duration}}});
   return w;
 }
 
@@ -173,7 +202,7 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
   const std::vector<Window> windows = make_windows(sc, duration);
   const std::size_t nw = windows.size();
   std::vector<std::vector<Stat>> task_stats(static_cast<std::size_t>(kTasks), std::vector<Stat>(nw));
-  std::vector<Stat> obs_err(nw), obs_true(nw), q_dev(nw);
+  std::vector<Stat> obs_err(nw), obs_true(nw), q_dev(nw), contact_tau(nw);
   std::map<std::string, std::pair<long, double>> flag_events;
   json mode_changes = json::array();
   fw::Mode last_mode = fw::Mode::kNotStarted;
@@ -207,8 +236,9 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
 
   const long steps = std::lround(duration / dt);
   char buf[64];
-  const bool show_progress = ro.progress && duration > 1.0;
-  double next_progress = 0;
+  // Progress on a terminal only (a non-tty log would fill with carriage returns).
+  const bool show_progress = ro.progress && duration > 1.0 && isatty(2);
+  auto next_progress = wall0;
   for (long k = 0; k < steps; ++k) {
     const double t = static_cast<double>(k) * dt;
     const fw::Input in{m.q, m.qd, m.tip_force, dt};
@@ -254,11 +284,16 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
     }
     const Vec7 q_true = plant.q();
     const double obs_e = (out.tau_ext_estimate - tau_ext_true).norm();
+    // The intentional contact's joint torque J_f^T f (excluded from the observer, eq. 21).
+    const double contact = has_force
+        ? (plant.point_jacobian(7, desc.tool_tip_in_flange).topRows<3>().transpose() * f_robot).norm()
+        : 0.0;
     for (std::size_t w = 0; w < nw; ++w) {
       if (!windows[w].contains(t_log)) continue;
       for (std::size_t i = 0; i < static_cast<std::size_t>(kTasks); ++i) task_stats[i][w].add(err_norm[i]);
       obs_err[w].add(obs_e);
       obs_true[w].add(tau_ext_true.norm());
+      contact_tau[w].add(contact);
       q_dev[w].add((q_true - q_d).norm());
     }
     for (const FlagInfo& f : kFlags) {
@@ -313,10 +348,10 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
       csv << line;
     }
     m = plant.measure();
-    if (show_progress && t >= next_progress) {
+    if (show_progress && (k & 255) == 0 && std::chrono::steady_clock::now() >= next_progress) {
       std::fprintf(stderr, "\r  %-8s %-12s t = %5.1f / %.1f s", sc.name.c_str(), ro.tag.c_str(), t, duration);
       std::fflush(stderr);
-      next_progress += 0.5;
+      next_progress += std::chrono::milliseconds(200);
     }
   }
   if (show_progress) std::fprintf(stderr, "\r%70s\r", "");
@@ -340,7 +375,11 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
                               {"damping", po.platform.damping},
                               {"friction", po.platform.friction}}}};
   json jw = json::array();
-  for (const Window& w : windows) jw.push_back({{"name", w.name}, {"start", w.start}, {"end", w.end}});
+  for (const Window& w : windows) {
+    json seg = json::array();
+    for (const auto& [a, b] : w.seg) seg.push_back({a, b});
+    jw.push_back({{"name", w.name}, {"segments", seg}});
+  }
   s["windows"] = jw;
   json ji = json::array();
   for (const Interval& i : sc.intervals) ji.push_back({{"name", i.name}, {"start", i.start}, {"end", i.end}});
@@ -381,7 +420,7 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
   json ow;
   for (std::size_t w = 0; w < nw; ++w)
     ow[windows[w].name] = {{"rms_error", obs_err[w].rms()}, {"rms_true", obs_true[w].rms()},
-                           {"max_true", obs_true[w].max}};
+                           {"max_true", obs_true[w].max}, {"rms_contact_torque", contact_tau[w].rms()}};
   s["observer"] = {{"gain", sc.observer_gain}, {"discretization", sc.discretization}, {"windows", ow}};
   json nd;
   for (std::size_t w = 0; w < nw; ++w) nd[windows[w].name] = {{"max_deviation", q_dev[w].max}, {"rms_deviation", q_dev[w].rms()}};
@@ -437,6 +476,11 @@ std::string comparison_table(const std::vector<std::pair<json, json>>& runs) {
       const std::string unit = tw["unit"];
       for (const json& w : with["windows"]) {
         const std::string name = w["name"];
+        // The table keeps the intervals, the union of the recovery windows and of the
+        // constant-push windows, and the whole run; summary.json has every window.
+        const bool keep = name == "after" || name == "all" || name == "all.hold" || name == "pushes" ||
+                          (name.find('+') == std::string::npos && name.find('.') == std::string::npos);
+        if (!keep) continue;
         const double a = tw["windows"][name]["rms"], b = tn["windows"][name]["rms"];
         char ratio[32];
         std::snprintf(ratio, sizeof ratio, "%.1f", a > 0 ? b / a : 0.0);

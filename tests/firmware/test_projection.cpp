@@ -122,8 +122,7 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
               constexpr int N = LW::kDim;
               // eq. 8: J_aug,i Z_i^T = 0, Z_i of full row rank 7 - m_i
               EXPECT_LT((L.Jaug * L.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
-              Eigen::JacobiSVD<Mat<LW::kNull, 7>> zs(L.Z);
-              EXPECT_GT(zs.singularValues().minCoeff(), 1e-6);
+              EXPECT_GT((L.Z * L.Z.transpose()).determinant(), 1e-9);
               // consistent basis derivative: J Zdot^T + Jdot Z^T = 0
               EXPECT_LT((L.Jaug * L.Z_dot.transpose() + L.Jaug_dot * L.Z.transpose())
                             .cwiseAbs()

@@ -12,7 +12,7 @@ target_link_libraries(lwrctl_model_kdlref PUBLIC lwrctl_model ${orocos_kdl_LIBRA
 target_compile_definitions(lwrctl_model_kdlref PRIVATE LWRCTL_MODEL_PARAMS_PATH="${LWRCTL_MODEL_PARAMS}")
 lwrctl_warnings(lwrctl_model_kdlref)
 
-add_executable(lwrctl_tests_model test_model_kdl.cpp test_model_dual.cpp)
+add_executable(lwrctl_tests_model test_model_kdl.cpp test_model_dual.cpp test_model_sincos.cpp)
 target_link_libraries(lwrctl_tests_model PRIVATE lwrctl_model_kdlref GTest::gtest_main)
 lwrctl_warnings(lwrctl_tests_model)
 gtest_discover_tests(lwrctl_tests_model DISCOVERY_MODE PRE_TEST)

@@ -1,6 +1,7 @@
 #include "model_checks.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include <kdl/chaindynparam.hpp>
 #include <kdl/chainfksolverpos_recursive.hpp>
@@ -8,6 +9,9 @@
 #include <kdl/chainjnttojacsolver.hpp>
 #include <kdl/jacobian.hpp>
 #include <kdl/jntarrayvel.hpp>
+
+#include "dual_workspace.hpp"
+#include "lwr4_gen.hpp"
 
 namespace lwrctl::test {
 namespace {
@@ -62,6 +66,7 @@ struct ModelChecker::Impl {
   KDL::ChainJntToJacDotSolver jdot_tool, jdot_wrist;
   model::Params params;
   model::Workspace ws, ws_plus, ws_minus;
+  DualWorkspace dw;
 };
 
 ModelChecker::ModelChecker(const KdlModel& kdl) : impl_(std::make_unique<Impl>(kdl)) {}
@@ -143,6 +148,34 @@ SelfErrors ModelChecker::against_itself(const State& s) {
   model::update_dynamics(m.params, m.ws_minus, s.q - h * s.qd, s.qd);
   const model::Mat7 mdot = (m.ws_plus.M - m.ws_minus.M) / (2.0 * h);
   e.skew = scaled_error(model::Mat7(m.ws.C + m.ws.C.transpose()), mdot);
+
+  // Exact derivatives along qd: dual numbers through the generated templates.
+  for (int i = 0; i < 7; ++i) {
+    m.dw.sin_q(i) = Dual(std::sin(s.q(i)), std::cos(s.q(i)) * s.qd(i));
+    m.dw.cos_q(i) = Dual(std::cos(s.q(i)), -std::sin(s.q(i)) * s.qd(i));
+    m.dw.qd(i) = Dual(s.qd(i));
+  }
+  DArr<3, 1> grav, zero, tip;
+  for (int i = 0; i < 3; ++i) {
+    grav(i) = Dual(m.params.gravity(i));
+    tip(i) = Dual(m.params.tool_tip_in_flange(i));
+  }
+  model::gen::dynamics<Dual>(m.dw, grav);
+  model::Mat7 mdot_exact;
+  for (int r = 0; r < 7; ++r)
+    for (int c = 0; c < 7; ++c) mdot_exact(r, c) = m.dw.M(r, c).d;
+  e.skew_exact = scaled_error(model::Mat7(m.ws.C + m.ws.C.transpose()), mdot_exact);
+  DArr<6, 7> jt, jw;
+  model::gen::point_jacobian_7<Dual>(m.dw, tip, jt);
+  model::gen::point_jacobian_5<Dual>(m.dw, zero, jw);
+  for (Frame f : {Frame::kTool, Frame::kWrist}) {
+    const DArr<6, 7>& jd = f == Frame::kTool ? jt : jw;
+    Mat67 exact, jdot;
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < 7; ++c) exact(r, c) = jd(r, c).d;
+    model::point_jacobian_dot(m.ws, f, Vec3::Zero(), jdot);
+    e.jdot_exact = std::max(e.jdot_exact, scaled_error(jdot, exact));
+  }
 
   for (Frame f : {Frame::kTool, Frame::kWrist}) {
     Mat67 jp, jm, jdot;

@@ -35,6 +35,8 @@ struct KdlErrors {
 struct SelfErrors {
   double rnea = 0;          // RNEA(q, qd, qdd) vs M qdd + C qd + g
   double skew = 0;          // dM/dt (central difference along qd) vs C + C^T
+  double skew_exact = 0;    // dM/dt (dual numbers through the generated template) vs C + C^T
+  double jdot_exact = 0;    // dJ/dt (dual numbers) vs point_jacobian_dot, tool tip and wrist
   double jdot_fd_tool = 0;  // Jdot vs central difference of J along qd, tool tip
   double jdot_fd_wrist = 0;
   double jdot_qd_consistency = 0;  // point_jacobian_dot_qd vs point_jacobian_dot * qd

@@ -133,6 +133,8 @@ TEST_F(ModelVsKdl, SelfConsistencyOnRandomStates) {
     // Same algebra evaluated two ways: round-off only.
     ASSERT_LE(e.rnea, 1e-12);
     ASSERT_LE(e.jdot_qd_consistency, 1e-12);
+    ASSERT_LE(e.skew_exact, 1e-12);
+    ASSERT_LE(e.jdot_exact, 1e-12);
     // Central differences, h = 1e-5: truncation ~h^2/6 |f'''| ~ 1e-11, cancellation
     // ~eps |f| / h ~ 1e-11 (relative to the norm); 1e-8 bounds both with margin.
     ASSERT_LE(e.skew, 1e-8);

@@ -10,3 +10,18 @@ add_executable(lwrctl_tests_sim_plant_model plant_model_test.cpp)
 target_link_libraries(lwrctl_tests_sim_plant_model PRIVATE lwrctl_sim lwrctl_model GTest::gtest_main)
 lwrctl_warnings(lwrctl_tests_sim_plant_model)
 gtest_discover_tests(lwrctl_tests_sim_plant_model DISCOVERY_MODE PRE_TEST)
+
+# Closed-loop cases and scenario handling (need the controller).
+if(TARGET lwrctl-sim)
+  add_executable(lwrctl_tests_sim_cases cases_test.cpp)
+  target_link_libraries(lwrctl_tests_sim_cases PRIVATE lwrctl_sim GTest::gtest_main)
+  lwrctl_warnings(lwrctl_tests_sim_cases)
+  gtest_discover_tests(lwrctl_tests_sim_cases DISCOVERY_MODE PRE_TEST)
+
+  add_executable(lwrctl_tests_sim_scenario scenario_test.cpp)
+  target_link_libraries(lwrctl_tests_sim_scenario PRIVATE lwrctl_sim GTest::gtest_main)
+  target_compile_definitions(lwrctl_tests_sim_scenario PRIVATE LWRCTL_SIM_EXE="$<TARGET_FILE:lwrctl-sim>")
+  add_dependencies(lwrctl_tests_sim_scenario lwrctl-sim)
+  lwrctl_warnings(lwrctl_tests_sim_scenario)
+  gtest_discover_tests(lwrctl_tests_sim_scenario DISCOVERY_MODE PRE_TEST)
+endif()

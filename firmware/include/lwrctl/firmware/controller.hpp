@@ -131,10 +131,14 @@ class Controller {
 template <class Stack>
 [[nodiscard]] Config<Stack> default_config() noexcept;
 
-// The three cases are compiled once into lwrctl_firmware.
+// The three cases are compiled once into lwrctl_firmware. A translation unit that
+// must compile its own copy (the zero-heap test builds it with EIGEN_RUNTIME_NO_MALLOC
+// and does not link lwrctl_firmware) defines LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES.
+#ifndef LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES
 extern template class Controller<CaseI>;
 extern template class Controller<CaseII>;
 extern template class Controller<CaseIII>;
+#endif
 
 }  // namespace lwrctl::firmware
 

@@ -1,0 +1,178 @@
+#pragma once
+// Shared by the equality test, the benchmark and the callgrind driver of bench/step:
+// the firmware configuration of each paper case translated into the reference's
+// configuration, seeded random states near the paper poses, and a seeded closed-loop
+// sequence (the firmware on the model as the plant) whose states both controllers replay.
+#include <Eigen/Dense>
+#include <algorithm>
+#include <bit>
+#include <cstdint>
+#include <numbers>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "lwrctl/firmware/controller.hpp"
+#include "lwrctl/model/lwr4.hpp"
+#include "lwrctl/reference/controller.hpp"
+
+namespace lwrctl::bench {
+
+namespace fw = lwrctl::firmware;
+namespace ref = lwrctl::reference;
+namespace mdl = lwrctl::model;
+
+#ifndef LWRCTL_MODEL_PARAMS_PATH
+#error "LWRCTL_MODEL_PARAMS_PATH must name model/lwr4.json"
+#endif
+inline const std::string kParamsPath = LWRCTL_MODEL_PARAMS_PATH;
+
+// One control-cycle input.
+struct State {
+  mdl::Vec7 q, qd;
+  mdl::Vec3 f;
+  double dt = 1e-3;
+};
+
+// The firmware's default configuration of a case, as used by every test and benchmark
+// here (the defaults of firmware/include/lwrctl/firmware/controller.hpp).
+template <class Stack>
+fw::Config<Stack> case_config() {
+  return fw::default_config<Stack>();
+}
+
+// The same law in the reference's terms: task list per level, Ott columns, gains, targets.
+template <class Stack>
+ref::Config reference_config(const fw::Config<Stack>& c) {
+  ref::Config r;
+  r.levels.resize(static_cast<std::size_t>(Stack::kMainLevels));
+  for (std::size_t t = 0; t < c.tasks.size(); ++t) {
+    const fw::TaskSpec& s = Stack::kTables.tasks[t];
+    const fw::TaskConfig& tc = c.tasks[t];
+    ref::Task task;
+    task.kind = s.kind == fw::TaskKind::kPosition ? ref::TaskKind::kPosition
+                : s.kind == fw::TaskKind::kForce  ? ref::TaskKind::kForce
+                                                  : ref::TaskKind::kOrientation;
+    task.point = s.point == fw::TaskPoint::kToolTip ? ref::TaskPoint::kToolTip : ref::TaskPoint::kWrist;
+    for (int a = 0; a < 3; ++a)
+      if ((s.axes >> a) & 1u) task.axes.push_back(a);
+    task.kp = tc.gains.kp;
+    task.kd = tc.gains.kd;
+    task.kf_p = tc.gains.kf_p;
+    task.kf_i = tc.gains.kf_i;
+    task.kf_d = tc.gains.kf_d;
+    task.integral_limit = tc.gains.force_integral_limit;
+    task.x_d = tc.target.x_d;
+    task.xd_d = tc.target.xd_d;
+    task.xdd_d = tc.target.xdd_d;
+    task.R_d = tc.target.R_d;
+    task.f_d = tc.target.f_d;
+    r.levels[s.level].tasks.push_back(task);
+  }
+  for (std::size_t i = 0; i < r.levels.size(); ++i)
+    for (int j = 0; j < 7; ++j)
+      if ((c.basis.ott_columns[i] >> j) & 1u) r.levels[i].ott_columns.push_back(j);
+  r.q_d = c.null_space.q_d;
+  r.K_null = c.null_space.stiffness;
+  r.D_null = c.null_space.damping;
+  r.K_obs = c.observer.gain;
+  r.trapezoid = c.observer.discretization == fw::ObserverDiscretization::kTrapezoid;
+  r.compensation = c.observer.compensation;
+  r.svd_rcond = c.basis.svd_rcond;
+  r.dls_threshold = c.dls.threshold;
+  r.dls_max_damping = c.dls.max_damping;
+  r.torque_scale = c.safety.torque_scale;
+  r.tip_force_feedforward = c.tip_force_feedforward;
+  return r;
+}
+
+// A random state near the case's paper pose q_d (section 5): joints within +-0.3 rad
+// (and 0.1 rad inside the limits), velocities within +-0.5 rad/s, a tip force around
+// the Case I set point -5 N z with lateral components.
+template <class Stack>
+State random_state(const fw::Config<Stack>& c, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const mdl::Params p = mdl::nominal_params();
+  State s;
+  for (int j = 0; j < 7; ++j) {
+    const double q = c.null_space.q_d(j) + 0.3 * u(rng);
+    s.q(j) = std::clamp(q, p.q_min(j) + 0.1, p.q_max(j) - 0.1);
+    s.qd(j) = 0.5 * u(rng);
+  }
+  s.f = mdl::Vec3(2.0 * u(rng), 2.0 * u(rng), -5.0 + 3.0 * u(rng));
+  return s;
+}
+
+// Closed loop on the model itself: the firmware controller drives eq. 1,
+// M qdd + C qd + g = tau - tau_ext - J_f^T f_f, integrated with RK4 at 1 kHz (torque held
+// over the cycle). Start 0.05 rad (seeded) away from the paper pose; a 20 N push on the
+// origin of DH frame 3 (tau_ext = -J_c^T F) from 0.2 s to 0.6 s; for stacks with a force
+// task, a platform at the start tip height, K_env = 5000 N/m, C_env = 50 N s/m (eq. 40-41).
+// Returns `n` cycle inputs (the measured f is the environment force of that sample).
+template <class Stack>
+std::vector<State> closed_loop_states(int n, std::uint64_t seed) {
+  const mdl::Params p = mdl::nominal_params();
+  const fw::Config<Stack> cfg = case_config<Stack>();
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  mdl::Vec7 q = cfg.null_space.q_d, qd = mdl::Vec7::Zero();
+  for (int j = 0; j < 7; ++j) q(j) += 0.05 * u(rng);
+  const double dt = 1e-3;
+  mdl::Workspace ws{};
+  mdl::update_kinematics(p, ws, cfg.null_space.q_d);
+  const double z_env = ws.frame[mdl::index(mdl::Frame::kTool)].p.z();
+  const bool contact = Stack::kHasForceTask;
+
+  auto env_force = [&](mdl::Workspace& w) {  // force the robot applies to the platform
+    mdl::Vec3 f = mdl::Vec3::Zero();
+    if (!contact) return f;
+    mdl::Mat67 J;
+    mdl::point_jacobian(w, mdl::Frame::kTool, mdl::Vec3::Zero(), J);
+    const double z = w.frame[mdl::index(mdl::Frame::kTool)].p.z();
+    const double zd = (J.row(2) * w.qd)(0);
+    if (z < z_env) f.z() = -(5000.0 * (z_env - z) - 50.0 * zd);
+    if (f.z() > 0.0) f.z() = 0.0;  // the platform cannot pull
+    return f;
+  };
+  auto accel = [&](const mdl::Vec7& qq, const mdl::Vec7& vv, const mdl::Vec7& tau, double t) {
+    mdl::Workspace w{};
+    mdl::update_dynamics(p, w, qq, vv);
+    mdl::Mat67 Jt, Jc;
+    mdl::point_jacobian(w, mdl::Frame::kTool, mdl::Vec3::Zero(), Jt);
+    mdl::point_jacobian(w, mdl::Frame::kLink3, mdl::Vec3::Zero(), Jc);
+    const mdl::Vec3 F = (t >= 0.2 && t < 0.6) ? mdl::Vec3(0.0, 20.0, 0.0) : mdl::Vec3::Zero();
+    const mdl::Vec7 tau_ext = -Jc.topRows<3>().transpose() * F;
+    const mdl::Vec7 rhs = tau - tau_ext - Jt.topRows<3>().transpose() * env_force(w) - w.C * vv - w.g;
+    return mdl::Vec7(w.M.llt().solve(rhs));
+  };
+
+  fw::Controller<Stack> ctrl(p);
+  std::vector<State> states;
+  if (ctrl.configure(cfg) != fw::Status::kOk) return states;
+  mdl::update_dynamics(p, ws, q, qd);
+  if (ctrl.start(q, qd, env_force(ws)) != fw::Status::kOk) return states;
+  for (int k = 0; k < n; ++k) {
+    mdl::update_dynamics(p, ws, q, qd);
+    const State s{q, qd, env_force(ws), dt};
+    states.push_back(s);
+    const mdl::Vec7 tau = ctrl.step({s.q, s.qd, s.f, s.dt}).tau;
+    const double t = k * dt;
+    const mdl::Vec7 k1q = qd, k1v = accel(q, qd, tau, t);
+    const mdl::Vec7 k2q = qd + 0.5 * dt * k1v, k2v = accel(q + 0.5 * dt * k1q, k2q, tau, t + 0.5 * dt);
+    const mdl::Vec7 k3q = qd + 0.5 * dt * k2v, k3v = accel(q + 0.5 * dt * k2q, k3q, tau, t + 0.5 * dt);
+    const mdl::Vec7 k4q = qd + dt * k3v, k4v = accel(q + dt * k3q, k4q, tau, t + dt);
+    q += dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
+    qd += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+  }
+  return states;
+}
+
+// Eigen dynamic <-> fixed helpers.
+inline Eigen::VectorXd dyn(const mdl::Vec7& v) { return Eigen::VectorXd(v); }
+
+// max_j |a_j - b_j| / max(1, max_j |b_j|): the agreement measure of bench/step.
+inline double rel_diff(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return (a - b).cwiseAbs().maxCoeff() / std::max(1.0, b.cwiseAbs().maxCoeff());
+}
+
+}  // namespace lwrctl::bench
