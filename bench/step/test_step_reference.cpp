@@ -178,7 +178,9 @@ TYPED_TEST(StepVsReference, ClosedLoopSequence) {
   expect_agreement(c, "closed loop, 1000 cycles");
   // The run exercises the observer (the push shows in r) and, with a force task, the integral.
   EXPECT_GT(r_max, 1.0);
-  if (Stack::kHasForceTask) EXPECT_GT(integral_max, 0.1);
+  if (Stack::kHasForceTask) {
+    EXPECT_GT(integral_max, 0.1);
+  }
 }
 
 }  // namespace

@@ -22,6 +22,7 @@ void update_sincos(Workspace& ws, const Vec7& q) {
 }
 
 void update_tool_frame(const Params& params, Workspace& ws) {
+  ws.tool_tip_in_flange = params.tool_tip_in_flange;
   const Pose& flange = ws.frame[index(Frame::kFlange)];
   Pose& tool = ws.frame[index(Frame::kTool)];
   tool.R = flange.R;
@@ -35,13 +36,7 @@ struct LinkPoint {
 };
 
 LinkPoint to_link_point(const Workspace& ws, Frame frame, const Vec3& offset) {
-  if (frame == Frame::kTool) {
-    const Pose& flange = ws.frame[index(Frame::kFlange)];
-    const Pose& tool = ws.frame[index(Frame::kTool)];
-    // Tool tip expressed in the flange frame, recovered from the stored tool frame.
-    const Vec3 tip = flange.R.transpose() * (tool.p - flange.p);
-    return {index(Frame::kFlange), tip + offset};
-  }
+  if (frame == Frame::kTool) return {index(Frame::kFlange), ws.tool_tip_in_flange + offset};
   return {index(frame), offset};
 }
 

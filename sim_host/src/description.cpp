@@ -70,7 +70,7 @@ Mat4 dh_transform(const DhRow& r, double q) {
 
 }  // namespace
 
-std::filesystem::path source_dir() { return std::filesystem::path(LWRCTL_SOURCE_DIR); }
+std::filesystem::path source_dir() { return std::filesystem::path(LWRCTL_SOURCE_DIR).lexically_normal(); }
 std::filesystem::path default_description_path() { return source_dir() / "model" / "lwr4.json"; }
 
 RobotDescription load_description(const std::filesystem::path& file) {

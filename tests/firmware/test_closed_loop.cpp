@@ -136,7 +136,9 @@ TYPED_TEST(ClosedLoop, Proposition1AndEquation50) {
   EXPECT_LT(obs, 1e-3);
   EXPECT_LT(eq50, 1e-3);
   EXPECT_LT(L.plant.qd.norm(), 1e-3);
-  if constexpr (Stack::kHasForceTask) EXPECT_LT(ferr, 1e-3);
+  if constexpr (Stack::kHasForceTask) {
+    EXPECT_LT(ferr, 1e-3);
+  }
 }
 
 // Without the observer compensation (the paper's "without observer" runs) the task
@@ -166,8 +168,11 @@ TEST(ClosedLoopCaseI, ForceReachesDesiredAgainstPlatform) {
   for (int k = 0; k < 2000; ++k) {
     const auto& out = L.cycle();
     const double f = L.plant.tip_force().z();
-    if (std::abs(f + 5.0) > 0.1) settle = -1.0;
-    else if (settle < 0.0) settle = (k + 1) * kDt;
+    if (std::abs(f + 5.0) > 0.1) {
+      settle = -1.0;
+    } else if (settle < 0.0) {
+      settle = (k + 1) * kDt;
+    }
     f_end = f;
     (void)out;
   }

@@ -47,8 +47,15 @@ bool null_space_basis(const MatrixXd& J, const MatrixXd& Jdot, const std::vector
   for (int j = 0; j < n; ++j)
     if (std::find(a.begin(), a.end(), j) == a.end()) b.push_back(j);
   if (static_cast<int>(a.size()) != m) throw std::invalid_argument("Ott column set: wrong size");
-  const MatrixXd Ja = J(Eigen::all, a), Jb = J(Eigen::all, b);
-  const MatrixXd Jda = Jdot(Eigen::all, a), Jdb = Jdot(Eigen::all, b);
+  MatrixXd Ja(m, m), Jb(m, k), Jda(m, m), Jdb(m, k);
+  for (int c = 0; c < m; ++c) {
+    Ja.col(c) = J.col(a[static_cast<std::size_t>(c)]);
+    Jda.col(c) = Jdot.col(a[static_cast<std::size_t>(c)]);
+  }
+  for (int c = 0; c < k; ++c) {
+    Jb.col(c) = J.col(b[static_cast<std::size_t>(c)]);
+    Jdb.col(c) = Jdot.col(b[static_cast<std::size_t>(c)]);
+  }
   const double rcond = Eigen::PartialPivLU<MatrixXd>(Ja).rcond();
   Z = MatrixXd::Zero(k, n);
   Zdot = MatrixXd::Zero(k, n);
@@ -56,9 +63,12 @@ bool null_space_basis(const MatrixXd& J, const MatrixXd& Jdot, const std::vector
     const MatrixXd Ja_inv = Ja.inverse();
     const MatrixXd X = Ja_inv * Jb;
     const MatrixXd Xdot = Ja_inv * (Jdb - Jda * X);
-    Z(Eigen::all, a) = -X.transpose();
-    Z(Eigen::all, b) = MatrixXd::Identity(k, k);
-    Zdot(Eigen::all, a) = -Xdot.transpose();
+    // Z = [-X^T, I] and Zdot = [-Xdot^T, 0] in the a / b column order.
+    for (int c = 0; c < m; ++c) {
+      Z.col(a[static_cast<std::size_t>(c)]) = -X.row(c).transpose();
+      Zdot.col(a[static_cast<std::size_t>(c)]) = -Xdot.row(c).transpose();
+    }
+    for (int c = 0; c < k; ++c) Z(c, b[static_cast<std::size_t>(c)]) = 1.0;
     return false;
   }
   Eigen::JacobiSVD<MatrixXd> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);

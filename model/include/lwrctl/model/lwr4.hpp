@@ -30,7 +30,8 @@ struct Workspace {  // written by the update functions; read by everything else
   Vec7 g;                              // gravity torque
 
   // Internal (written by update_kinematics / update_dynamics).
-  Vec7 sin_q, cos_q;  // sincos of q, computed once per cycle
+  Vec7 sin_q, cos_q;        // sincos of q, computed once per cycle
+  Vec3 tool_tip_in_flange;  // Params::tool_tip_in_flange of the last update (Frame::kTool)
   // Base-frame velocity terms of DH frames 1..7 (index = link - 1), valid after
   // update_dynamics: angular velocity, origin velocity, and the angular and origin
   // accelerations at zero joint acceleration (the bias terms Jdot*qd).

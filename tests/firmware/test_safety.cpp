@@ -1,0 +1,310 @@
+// Safety layer and zero heap. This translation unit compiles its own copy of the
+// controller (LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES) under EIGEN_RUNTIME_NO_MALLOC with
+// Eigen's assertions enabled, and the counting operator new of lwrctl_test_alloc.
+#ifndef EIGEN_RUNTIME_NO_MALLOC
+#error "compile this test with EIGEN_RUNTIME_NO_MALLOC"
+#endif
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+
+#include "alloc_counter.hpp"
+#include "lwrctl/firmware/controller.hpp"
+#include "plant.hpp"
+
+namespace lwrctl::firmware {
+namespace {
+
+using test::Plant;
+constexpr double kDt = 1e-3;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+template <class Stack>
+void expect_safe_torque(const Output<Stack>& out, const model::Params& p) {
+  ASSERT_TRUE(out.tau.allFinite());
+  for (int j = 0; j < 7; ++j) EXPECT_LE(std::abs(out.tau(j)), p.tau_max(j) + 1e-12);
+}
+
+template <class Stack>
+struct Rig {
+  Plant plant;
+  Controller<Stack> ctrl{model::nominal_params()};
+  Config<Stack> cfg = default_config<Stack>();
+  void start() {
+    plant.q = cfg.null_space.q_d;
+    plant.qd.setZero();
+    ASSERT_EQ(ctrl.configure(cfg), Status::kOk);
+    ASSERT_EQ(ctrl.start(plant.q, plant.qd, Vec3::Zero()), Status::kOk);
+  }
+  Input input() const {
+    Input in;
+    in.q = plant.q;
+    in.qd = plant.qd;
+    in.dt = kDt;
+    return in;
+  }
+  const Output<Stack>& cycle() {
+    const Output<Stack>& out = ctrl.step(input());
+    plant.step(out.tau, kDt);
+    return out;
+  }
+};
+
+template <class T>
+class Safety : public ::testing::Test {};
+using Stacks = ::testing::Types<CaseI, CaseII, CaseIII>;
+TYPED_TEST_SUITE(Safety, Stacks);
+
+// Zero heap in step(): every path (tasks, SVD basis, DLS, fallback blends, bad
+// inputs, saturation) under Eigen's no-malloc assertion and the counting operator new.
+TYPED_TEST(Safety, StepIsHeapFree) {
+  using Stack = TypeParam;
+  for (const bool svd : {false, true}) {
+    Rig<Stack> rig;
+    if (svd) rig.cfg.basis.svd_rcond = 0.999999999;  // force the SVD branch
+    rig.start();
+    const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 150.0, 0.0));
+    test::AllocationScope scope;
+    Eigen::internal::set_is_malloc_allowed(false);
+    for (int k = 0; k < 600; ++k) {
+      rig.plant.tau_ext = (k > 50 && k < 150) ? push : Vec7::Zero();
+      Input in = rig.input();
+      if (k == 300) in.q(2) = kNaN;
+      if (k == 301) in.dt = -1.0;
+      if (k == 302) in.q.setZero();  // singular (stretched) configuration
+      const auto& out = rig.ctrl.step(in);
+      ASSERT_TRUE(out.tau.allFinite());
+      rig.plant.step(out.tau, kDt);
+    }
+    Eigen::internal::set_is_malloc_allowed(true);
+    EXPECT_EQ(scope.allocations(), 0u);
+    if (svd) {
+      EXPECT_TRUE(rig.ctrl.step(rig.input()).status.has(Flag::kBasisSvd));
+    }
+  }
+}
+
+TYPED_TEST(Safety, BadInputsGiveSafeHold) {
+  using Stack = TypeParam;
+  Rig<Stack> rig;
+  rig.start();
+  for (int k = 0; k < 20; ++k) (void)rig.cycle();
+  const model::Params p = model::nominal_params();
+  model::Workspace ws;
+  model::update_dynamics(p, ws, rig.plant.q, rig.plant.qd);
+  const Vec7 g_last = ws.g;
+  (void)rig.ctrl.step(rig.input());  // last valid = current q
+  const Vec7 r_before = rig.ctrl.observer().r;
+
+  struct Bad {
+    const char* what;
+    Flag flag;
+    void (*spoil)(Input&);
+  };
+  const Bad cases[] = {
+      {"NaN q", Flag::kInputNonFinite, [](Input& in) { in.q(3) = kNaN; }},
+      {"Inf qd", Flag::kInputNonFinite, [](Input& in) { in.qd(0) = kInf; }},
+      {"NaN f", Flag::kInputNonFinite, [](Input& in) { in.f_tip(2) = kNaN; }},
+      {"NaN dt", Flag::kInputNonFinite, [](Input& in) { in.dt = kNaN; }},
+      {"huge q", Flag::kInputOutOfRange, [](Input& in) { in.q(1) = 1e6; }},
+      {"huge qd", Flag::kInputOutOfRange, [](Input& in) { in.qd(6) = -1e3; }},
+      {"huge f", Flag::kInputOutOfRange, [](Input& in) { in.f_tip(0) = 1e9; }},
+      {"zero dt", Flag::kInputOutOfRange, [](Input& in) { in.dt = 0.0; }},
+      {"negative dt", Flag::kInputOutOfRange, [](Input& in) { in.dt = -1e-3; }},
+      {"huge dt", Flag::kInputOutOfRange, [](Input& in) { in.dt = 10.0; }},
+  };
+  for (const auto& b : cases) {
+    Input in = rig.input();
+    b.spoil(in);
+    const auto& out = rig.ctrl.step(in);
+    SCOPED_TRACE(b.what);
+    expect_safe_torque(out, p);
+    EXPECT_TRUE(out.status.has(b.flag));
+    EXPECT_EQ(out.mode, Mode::kSafeHold);
+    EXPECT_LT((out.tau - g_last).cwiseAbs().maxCoeff(), 1e-9);  // gravity of the last valid q
+    EXPECT_LT((rig.ctrl.observer().r - r_before).norm(), 1e-15);  // observer frozen
+  }
+  // A valid input afterwards resumes the tasks.
+  const auto& out = rig.ctrl.step(rig.input());
+  EXPECT_EQ(out.mode, Mode::kTasks);
+  EXPECT_EQ(out.status.bits & (static_cast<std::uint32_t>(Flag::kInputNonFinite) |
+                               static_cast<std::uint32_t>(Flag::kInputOutOfRange)),
+            0u);
+}
+
+TYPED_TEST(Safety, SingularConfigurationIsDampedAndFinite) {
+  using Stack = TypeParam;
+  Rig<Stack> rig;
+  rig.start();
+  const model::Params p = model::nominal_params();
+  // Stretched arm (all joints 0): the tool tip and the wrist lie on the joint-1 axis,
+  // the position rows lose rank.
+  Input in = rig.input();
+  in.q.setZero();
+  in.q(5) = 1e-9;
+  const auto& out = rig.ctrl.step(in);
+  expect_safe_torque(out, p);
+  EXPECT_TRUE(out.status.has(Flag::kSingular));
+  double smin = 1e9;
+  for (double s : out.singularity_measure) smin = std::min(smin, s);
+  EXPECT_LT(smin, rig.cfg.dls.threshold);
+  // Starting there is refused.
+  Controller<Stack> c2(p);
+  ASSERT_EQ(c2.configure(rig.cfg), Status::kOk);
+  EXPECT_EQ(c2.start(in.q, Vec7::Zero(), Vec3::Zero()), Status::kSingularStart);
+}
+
+TYPED_TEST(Safety, SaturationIsReported) {
+  using Stack = TypeParam;
+  Rig<Stack> rig;
+  for (auto& t : rig.cfg.tasks) {
+    t.gains.kp *= 1e3;
+    t.target.x_d += Vec3(0.05, -0.05, 0.05);
+  }
+  rig.start();
+  const auto& out = rig.cycle();
+  const model::Params p = model::nominal_params();
+  expect_safe_torque(out, p);
+  EXPECT_TRUE(out.status.has(Flag::kTorqueSaturated));
+  EXPECT_NE(out.status.saturated_joints, 0);
+  for (int j = 0; j < 7; ++j) {
+    const bool clipped = (out.status.saturated_joints >> j) & 1u;
+    EXPECT_EQ(clipped, std::abs(out.tau_command(j)) > p.tau_max(j)) << j;
+    if (clipped) EXPECT_DOUBLE_EQ(std::abs(out.tau(j)), p.tau_max(j));
+  }
+}
+
+TEST(SafetyConfig, ValidationAndNullSpaceBound) {
+  const model::Params p = model::nominal_params();
+  Controller<CaseIII> c(p);
+  auto cfg = default_config<CaseIII>();
+  // Not configured: step gives zero torque and kNotStarted.
+  const auto& o = c.step(Input{});
+  EXPECT_TRUE(o.status.has(Flag::kNotStarted));
+  EXPECT_EQ(o.tau.norm(), 0.0);
+  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kNotConfigured);
+
+  auto bad = cfg;
+  bad.tasks[0].gains.kp(0) = -1.0;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.basis.ott_columns[0] = 0x07;  // joints 1-3: right count, accepted (and singular)
+  EXPECT_EQ(c.configure(bad), Status::kOk);
+  bad.basis.ott_columns[0] = 0x0F;  // 4 columns for a 3-row level
+  EXPECT_EQ(c.configure(bad), Status::kInvalidPartition);
+  bad = cfg;
+  bad.observer.gain(2) = 0.0;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.tasks[0].target.x_d(1) = kNaN;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidTarget);
+  Controller<CaseII> c2(p);
+  auto cfg2 = default_config<CaseII>();
+  cfg2.tasks[0].target.R_d(0, 0) = 2.0;  // not a rotation
+  EXPECT_EQ(c2.configure(cfg2), Status::kInvalidTarget);
+
+  // Joint 7's null-space inertia is tiny: B dt / lambda_min < 2 is required.
+  bad = cfg;
+  bad.null_space.damping(6) = 6.0;
+  ASSERT_EQ(c.configure(bad), Status::kOk);
+  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kNullSpaceUnstable);
+  ASSERT_EQ(c.configure(cfg), Status::kOk);
+  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kOk);
+}
+
+// Without the bound check, B = 6 on joint 7 diverges (the reason for the check).
+TEST(SafetyConfig, NullSpaceDampingAboveBoundDiverges) {
+  Rig<CaseIII> rig;
+  rig.cfg.null_space.damping(6) = 6.0;
+  rig.cfg.nominal_dt = 1e-5;  // defeat the start() check on purpose
+  rig.cfg.fallback.enabled = false;
+  rig.start();
+  rig.plant.qd(6) = 0.01;
+  double max_qd7 = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    (void)rig.cycle();
+    max_qd7 = std::max(max_qd7, std::abs(rig.plant.qd(6)));
+  }
+  std::printf("joint 7 speed with D7 = 6: max %.3g rad/s within 0.3 s\n", max_qd7);
+  EXPECT_GT(max_qd7, 1.0);
+}
+
+TEST(SafetyMonitoring, JointAndVelocityLimitsFlagged) {
+  Rig<CaseIII> rig;
+  rig.start();
+  const model::Params p = model::nominal_params();
+  Input in = rig.input();
+  in.q(0) = p.q_max(0) - 0.01;
+  in.qd(4) = 1.2 * p.qd_max(4);
+  const auto& out = rig.ctrl.step(in);
+  EXPECT_TRUE(out.status.has(Flag::kJointLimit));
+  EXPECT_TRUE(out.status.has(Flag::kVelocityLimit));
+  EXPECT_EQ(out.status.limit_joints, 0x01);
+  EXPECT_EQ(out.status.velocity_joints, 0x10);
+  expect_safe_torque(out, p);
+}
+
+// Section 5.4: a large external torque suspends the tasks (joint impedance), with
+// hysteresis, and the tasks are blended back smoothly when it is gone.
+TEST(SafetyFallback, EngagesHoldsAndBlendsBack) {
+  Rig<CaseIII> rig;
+  rig.start();
+  const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 150.0, 0.0));
+  ASSERT_GT(push.cwiseAbs().maxCoeff(), rig.cfg.fallback.tau_ext_limit.maxCoeff());
+  bool reached_impedance = false;
+  double t_engaged = -1, t_back = -1;
+  double max_jump_back = 0.0;
+  Vec7 tau_prev = Vec7::Zero();
+  Mode prev_mode = Mode::kTasks;
+  for (int k = 0; k < 3500; ++k) {
+    const double t = k * kDt;
+    rig.plant.tau_ext = (t >= 0.1 && t < 0.6) ? push : Vec7::Zero();
+    const auto& out = rig.cycle();
+    ASSERT_TRUE(out.tau.allFinite());
+    if (out.mode == Mode::kImpedance) reached_impedance = true;
+    if (t_engaged < 0 && out.status.has(Flag::kFallback)) t_engaged = t;
+    if (out.mode == Mode::kToTasks && k > 0) {
+      max_jump_back = std::max(max_jump_back, (out.tau - tau_prev).cwiseAbs().maxCoeff());
+    }
+    if (prev_mode != Mode::kTasks && out.mode == Mode::kTasks) t_back = t;
+    prev_mode = out.mode;
+    tau_prev = out.tau;
+  }
+  std::printf("fallback engaged at %.3f s, tasks back at %.3f s, max torque step while "
+              "blending back %.3f N m\n",
+              t_engaged, t_back, max_jump_back);
+  EXPECT_TRUE(reached_impedance);
+  EXPECT_GT(t_engaged, 0.1);
+  EXPECT_LT(t_engaged, 0.2);
+  // Released only after the estimate stayed below exit_fraction for hold_time and the
+  // blend-out ran: not before 0.6 s + hold + blend.
+  EXPECT_GT(t_back, 0.6 + rig.cfg.fallback.hold_time + rig.cfg.fallback.blend_out_time - 0.05);
+  EXPECT_LT(max_jump_back, 1.0);  // smooth: < 1 N m per cycle
+  const auto& out = rig.ctrl.step(rig.input());
+  EXPECT_EQ(out.mode, Mode::kTasks);
+  double e = 0.0;
+  for (const auto& te : out.task_error) e = std::max(e, te.cwiseAbs().maxCoeff());
+  EXPECT_LT(e, 1e-3);  // tasks recovered
+}
+
+TEST(SafetyFallback, HysteresisKeepsImpedanceBetweenThresholds) {
+  FallbackConfig c;
+  FallbackState f;
+  const Vec7 q = Vec7::Zero();
+  Vec7 high = Vec7::Zero(), mid = Vec7::Zero();
+  high(1) = 1.5 * c.tau_ext_limit(1);
+  mid(1) = 0.5 * (1.0 + c.exit_fraction) * c.tau_ext_limit(1);
+  EXPECT_TRUE(fallback_update(c, f, high, q, kDt));
+  for (int k = 0; k < 5000; ++k) EXPECT_FALSE(fallback_update(c, f, mid, q, kDt));
+  EXPECT_TRUE(f.engaged);
+  EXPECT_DOUBLE_EQ(f.blend, 1.0);
+  for (int k = 0; k < 5000; ++k) (void)fallback_update(c, f, Vec7::Zero(), q, kDt);
+  EXPECT_FALSE(f.engaged);
+  EXPECT_DOUBLE_EQ(f.blend, 0.0);
+}
+
+}  // namespace
+}  // namespace lwrctl::firmware
