@@ -2,8 +2,8 @@
 // case (the same as lwrctl_bench_step) through the firmware or the reference controller,
 // with callgrind collection switched on only around each step() call and the counters
 // dumped after each call, so every dump holds exactly one control cycle.
-//   valgrind --tool=callgrind --collect-atstart=no --combine-dumps=yes \
-//     lwrctl_step_callgrind {firmware|reference} {1|2|3} [N]
+//   valgrind --tool=callgrind --collect-atstart=no --combine-dumps=yes
+//            lwrctl_step_callgrind {firmware|reference} {1|2|3} [N]
 // Outside valgrind the client requests are no-ops.
 #include <valgrind/callgrind.h>
 

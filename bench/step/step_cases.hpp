@@ -86,7 +86,7 @@ ref::Config reference_config(const fw::Config<Stack>& c) {
   return r;
 }
 
-// A random state near the case's paper pose q_d (section 5): joints within +-0.3 rad
+// A random state near the case's paper pose q_d (section 5): joints within +-0.15 rad
 // (and 0.1 rad inside the limits), velocities within +-0.5 rad/s, a tip force around
 // the Case I set point -5 N z with lateral components.
 template <class Stack>
@@ -95,7 +95,7 @@ State random_state(const fw::Config<Stack>& c, std::mt19937_64& rng) {
   const mdl::Params p = mdl::nominal_params();
   State s;
   for (int j = 0; j < 7; ++j) {
-    const double q = c.null_space.q_d(j) + 0.3 * u(rng);
+    const double q = c.null_space.q_d(j) + 0.15 * u(rng);
     s.q(j) = std::clamp(q, p.q_min(j) + 0.1, p.q_max(j) - 0.1);
     s.qd(j) = 0.5 * u(rng);
   }

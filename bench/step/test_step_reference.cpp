@@ -105,25 +105,32 @@ TYPED_TEST_SUITE(StepVsReference, Cases);
 
 // 300 random states near the paper pose; from each, start() and three cycles along a
 // short random path, so the residual r_{k-1} and the force integral enter cycles 2 and 3.
+// With start_at_q_d, start() is at the paper pose at rest instead (for configurations
+// that start() would reject at the random state, e.g. DLS active), and the section 5.4
+// fallback is off (the large first residual must not switch to joint impedance).
 template <class Stack>
-Comparison random_state_comparison(const fw::Config<Stack>& cfg, std::uint64_t seed) {
+Comparison random_state_comparison(fw::Config<Stack> cfg, const ref::Config& rcfg,
+                                   std::uint64_t seed, bool start_at_q_d = false) {
   const ref::Robot robot = ref::load_robot(kParamsPath);
   const mdl::Params p = mdl::nominal_params();
+  if (start_at_q_d) cfg.fallback.enabled = false;
   fw::Controller<Stack> fw_ctrl(p);
   EXPECT_EQ(fw_ctrl.configure(cfg), fw::Status::kOk);
-  ref::Controller ref_ctrl(robot, reference_config(cfg));
+  ref::Controller ref_ctrl(robot, rcfg);
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Comparison c;
   int accepted = 0, rejected = 0;
   while (accepted < 300 && rejected < 300) {
     State s = random_state(cfg, rng);
-    if (fw_ctrl.start(s.q, s.qd, s.f) != fw::Status::kOk) {  // e.g. singular start pose
+    const mdl::Vec7 q0 = start_at_q_d ? cfg.null_space.q_d : s.q;
+    const mdl::Vec7 qd0 = start_at_q_d ? mdl::Vec7::Zero() : s.qd;
+    if (fw_ctrl.start(q0, qd0, s.f) != fw::Status::kOk) {  // e.g. singular start pose
       ++rejected;
       continue;
     }
     ++accepted;
-    ref_ctrl.start(dyn(s.q), dyn(s.qd));
+    ref_ctrl.start(dyn(q0), dyn(qd0));
     for (int k = 0; k < 3; ++k) {
       const fw::Output<Stack>& a = fw_ctrl.step({s.q, s.qd, s.f, s.dt});
       const ref::Output& b = ref_ctrl.step(dyn(s.q), dyn(s.qd), s.f, s.dt);
@@ -139,6 +146,12 @@ Comparison random_state_comparison(const fw::Config<Stack>& cfg, std::uint64_t s
   return c;
 }
 
+template <class Stack>
+Comparison random_state_comparison(const fw::Config<Stack>& cfg, std::uint64_t seed,
+                                   bool start_at_q_d = false) {
+  return random_state_comparison(cfg, reference_config(cfg), seed, start_at_q_d);
+}
+
 TYPED_TEST(StepVsReference, RandomStatesTrapezoidObserver) {
   const auto cfg = case_config<TypeParam>();
   expect_agreement(random_state_comparison(cfg, 11), "random states, trapezoid");
@@ -151,6 +164,45 @@ TYPED_TEST(StepVsReference, RandomStatesEulerObserverWithoutCompensation) {
   expect_agreement(random_state_comparison(cfg, 12), "random states, Euler K_obs = 100");
   cfg.observer.compensation = false;
   expect_agreement(random_state_comparison(cfg, 13), "random states, Euler, no compensation");
+}
+
+// The SVD fallback basis on both sides (svd_rcond close to 1 rejects Ott's partition).
+TYPED_TEST(StepVsReference, RandomStatesSvdBasis) {
+  auto cfg = case_config<TypeParam>();
+  cfg.basis.svd_rcond = 0.99;
+  const Comparison c = random_state_comparison(cfg, 14);
+  expect_agreement(c, "random states, SVD basis");
+  EXPECT_GT(c.svd, c.cycles / 2) << "the SVD path must actually run";
+}
+
+// Firmware on the SVD basis, reference on Ott's: the torque does not depend on the
+// null-space basis (docs/controller.md; B_r and K_r,p are defined in joint space).
+TYPED_TEST(StepVsReference, TorqueIndependentOfNullSpaceBasis) {
+  auto cfg = case_config<TypeParam>();
+  const ref::Config ott = reference_config(cfg);
+  cfg.basis.svd_rcond = 0.99;
+  Comparison c = random_state_comparison(cfg, ott, 15);
+  EXPECT_GT(c.svd, c.cycles / 2);
+  c.basis_mismatch = 0;  // expected here: the two sides use different bases on purpose
+  expect_agreement(c, "firmware SVD basis vs reference Ott");
+}
+
+// Damped least squares (Remark 4) active: threshold just below the singularity measure of
+// the paper pose (measured, so start() there is regular), random states around it.
+TYPED_TEST(StepVsReference, RandomStatesDampedLeastSquares) {
+  using Stack = TypeParam;
+  auto cfg = case_config<Stack>();
+  fw::Controller<Stack> probe(mdl::nominal_params());
+  ASSERT_EQ(probe.configure(cfg), fw::Status::kOk);
+  ASSERT_EQ(probe.start(cfg.null_space.q_d, mdl::Vec7::Zero(), mdl::Vec3::Zero()), fw::Status::kOk);
+  const auto& out = probe.step({cfg.null_space.q_d, mdl::Vec7::Zero(), mdl::Vec3::Zero(), 1e-3});
+  double s_min = out.singularity_measure[0];
+  for (double s : out.singularity_measure) s_min = std::min(s_min, s);
+  cfg.dls.threshold = 0.95 * s_min;
+  cfg.dls.max_damping = 0.5 * s_min;
+  const Comparison c = random_state_comparison(cfg, 16, /*start_at_q_d=*/true);
+  expect_agreement(c, "random states, DLS");
+  EXPECT_GT(c.damped, c.cycles / 10) << "the DLS path must actually run";
 }
 
 // A 1 s closed-loop run (firmware on the model plant, push on link 3, contact for Case I)

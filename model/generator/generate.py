@@ -259,24 +259,26 @@ class Model:
         return m, add(hr, scale(t, m)), J2
 
     def composites(self):
-        """Composite (m, h, J) of the subtree of link i expressed in frame i-1 (joint i axis = z)."""
+        """Composite (m, h, J) of the subtree of link i (0-based) for every joint i.
+
+        Returns comp[i] = (mass, first moment, inertia about the origin) expressed in frame
+        "i-1 after Rz(q_i)": origin on the joint axis, z = joint axis (frame i-1 rotated by
+        q_i, i.e. before the Rz step). The Rz-rotated version (frame i-1) is what the parent adds.
+        """
         comp = [None] * N
-        child = None
+        eye = [[sp.Integer(int(r == c)) for c in range(3)] for r in range(3)]
+        child = None  # composite of the subtree i+1 in frame i
         for i in reversed(range(N)):
             m, h, J = self.links[i]
             if child is not None:
                 cm, ch, cJ = child
                 m, h, J = m + cm, add(h, ch), madd(J, cJ)
-            # Frame i -> frame i-1 in steps: Rx(alpha) (exact), translation t (a, d), Rz(q).
-            z3 = list(ZERO3)
-            m, h, J = self.body_transform(m, h, J, self.rx[i], z3)
+            # Frame i -> frame i-1 in steps: Rx(alpha) (exact), translation (a, 0, d), Rz(q).
+            m, h, J = self.body_transform(m, h, J, self.rx[i], list(ZERO3))
             a, d = num(self.P["dh"][i]["a"]), num(self.P["dh"][i]["d"])
-            m, h, J = self.body_transform(m, h, J, [[sp.Integer(int(r == c)) for c in range(3)] for r in range(3)],
-                                          [a, sp.Integer(0), d])
-            comp[i] = (m, h, J)  # in frame Rz-rotated i-1 ("i-1 after Rz"): z axis = joint i axis
-            m2, h2, J2 = self.body_transform(m, h, J, self.rz[i], z3)
-            child = (m2, h2, J2)
-            comp[i] = (comp[i], child)
+            m, h, J = self.body_transform(m, h, J, eye, [a, sp.Integer(0), d])
+            comp[i] = (m, h, J)
+            child = self.body_transform(m, h, J, self.rz[i], list(ZERO3))
         return comp
 
     def mass_matrix(self):
@@ -284,7 +286,7 @@ class Model:
         comp = self.composites()
         M = [[None] * N for _ in range(N)]
         for i in range(N):
-            (m, h, J), _ = comp[i]
+            m, h, J = comp[i]
             # In the frame "i-1 after Rz(q_i)" (z = joint axis through the origin).
             n = col(J, 2)
             f = [-h[1], h[0], sp.Integer(0)]
@@ -313,7 +315,7 @@ class Model:
         for i in range(N):
             # gravity in frame i-1 after Rz(q_i): Rz^T gamma
             gr = matTvec(self.rz[i], gam)
-            (m, h, J), _ = comp[i]
+            m, h, J = comp[i]
             g.append(-(h[0] * gr[1] - h[1] * gr[0]))
             # into frame i: Rx^T
             gam = matTvec(self.rx[i], gr)

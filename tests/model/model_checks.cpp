@@ -50,7 +50,7 @@ Vec6 to_eigen(const KDL::Twist& t) {
 }  // namespace
 
 struct ModelChecker::Impl {
-  explicit Impl(const KdlModel& k)
+  Impl(const KdlModel& k, const model::Params& p)
       : kdl(k),
         dyn(kdl.chain, kdl.gravity),
         fk(kdl.chain_tool),
@@ -58,7 +58,7 @@ struct ModelChecker::Impl {
         jac_wrist(kdl.chain_wrist),
         jdot_tool(kdl.chain_tool),
         jdot_wrist(kdl.chain_wrist),
-        params(model::nominal_params()) {}
+        params(p) {}
   const KdlModel& kdl;
   KDL::ChainDynParam dyn;
   KDL::ChainFkSolverPos_recursive fk;
@@ -69,7 +69,9 @@ struct ModelChecker::Impl {
   DualWorkspace dw;
 };
 
-ModelChecker::ModelChecker(const KdlModel& kdl) : impl_(std::make_unique<Impl>(kdl)) {}
+ModelChecker::ModelChecker(const KdlModel& kdl) : ModelChecker(kdl, model::nominal_params()) {}
+ModelChecker::ModelChecker(const KdlModel& kdl, const model::Params& params)
+    : impl_(std::make_unique<Impl>(kdl, params)) {}
 ModelChecker::~ModelChecker() = default;
 
 KdlErrors ModelChecker::against_kdl(const State& s) {

@@ -44,7 +44,8 @@ struct SelfErrors {
 
 class ModelChecker {
  public:
-  explicit ModelChecker(const KdlModel& kdl);
+  explicit ModelChecker(const KdlModel& kdl);  // the generated code with nominal_params()
+  ModelChecker(const KdlModel& kdl, const model::Params& params);
   ~ModelChecker();
   KdlErrors against_kdl(const State& s);
   SelfErrors against_itself(const State& s);

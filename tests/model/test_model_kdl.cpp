@@ -123,6 +123,29 @@ TEST_F(ModelVsKdl, PointJacobiansOnEveryFrameWithOffsets) {
   }
 }
 
+// Params::gravity and Params::tool_tip_in_flange are run-time inputs, not baked constants.
+TEST_F(ModelVsKdl, RunTimeGravityAndToolTip) {
+  model::Params params = model::nominal_params();
+  params.gravity = Vec3(1.5, -2.0, -9.0);  // a tilted mounting
+  params.tool_tip_in_flange = Vec3(0.01, -0.02, 0.12);
+  KdlModel k = *kdl_;
+  k.gravity = KDL::Vector(params.gravity.x(), params.gravity.y(), params.gravity.z());
+  k.tool_tip_in_flange = params.tool_tip_in_flange;
+  k.chain_tool = KDL::Chain();
+  for (unsigned i = 0; i < 7; ++i) k.chain_tool.addSegment(k.chain.getSegment(i));
+  const Vec3& t = params.tool_tip_in_flange;
+  k.chain_tool.addSegment(KDL::Segment(KDL::Joint(KDL::Joint::None), KDL::Frame(KDL::Vector(t.x(), t.y(), t.z()))));
+  ModelChecker checker(k, params);
+  StateSampler sampler(k, kSeed + 5);
+  for (int n = 0; n < 200; ++n) {
+    const KdlErrors e = checker.against_kdl(sampler.next());
+    ASSERT_LE(e.gravity, kKdlTol) << "state " << n;
+    ASSERT_LE(e.jac_tool, kKdlTol) << "state " << n;
+    ASSERT_LE(e.jdot_qd_tool, kKdlTol) << "state " << n;
+    ASSERT_LE(e.fk, kKdlTol) << "state " << n;
+  }
+}
+
 TEST_F(ModelVsKdl, SelfConsistencyOnRandomStates) {
   ModelChecker checker(*kdl_);
   StateSampler sampler(*kdl_, kSeed + 3);
