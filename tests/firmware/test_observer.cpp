@@ -6,7 +6,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "lwrctl/firmware/observer.hpp"
+#include "lwrctl/firmware/controller.hpp"
 #include "plant.hpp"
 
 namespace lwrctl::firmware {
@@ -22,38 +22,36 @@ double discrete_time_constant(ObserverDiscretization d, double K, double dt) {
   return -dt / std::log(z);
 }
 
-// Arm held by a joint PD about q0 plus gravity compensation (a torque that does not
-// depend on r), a 20 N push on link 3 stepping on at t = 50 ms. Returns the time
-// constant of e = r + tau_ext on the most excited joint, from a least-squares fit of
-// log|e| between 80% and 2% of its initial value.
-double measured_time_constant(ObserverDiscretization d, double K) {
+// The full controller (Case III, observer compensation on) on the model plant, a
+// 20 N push on link 3 stepping on at t = 50 ms. Returns the time constant of
+// e = r + tau_ext on the most excited joint, from a least-squares fit of log|e|
+// between 80% and 2% of its initial value.
+double measured_time_constant(ObserverDiscretization d, double K, ObserverTorqueTiming timing) {
   Plant plant;
-  plant.q << 0, M_PI / 6, 0, -M_PI / 2, 0, M_PI / 3, 0;
-  const Vec7 q0 = plant.q;
+  Controller<CaseIII> ctrl(model::nominal_params());
+  auto cfg = default_config<CaseIII>();
+  cfg.observer.gain = Vec7::Constant(K);
+  cfg.observer.discretization = d;
+  cfg.observer.torque_timing = timing;
+  plant.q = cfg.null_space.q_d;
+  EXPECT_EQ(ctrl.configure(cfg), Status::kOk);
+  EXPECT_EQ(ctrl.start(plant.q, plant.qd, Vec3::Zero()), Status::kOk);
   const Vec7 tau_ext = plant.push_torque(model::Frame::kLink3, Vec3(0.0, 20.0, 0.0));
-  ObserverConfig cfg;
-  cfg.gain = Vec7::Constant(K);
-  cfg.discretization = d;
-  MomentumObserver obs;
-  model::update_dynamics(plant.params, plant.ws, plant.q, plant.qd);
-  observer_start(obs, plant.ws.M, plant.qd);
   int jmax = 0;
   tau_ext.cwiseAbs().maxCoeff(&jmax);
-  const Vec7 kp = Vec7::Constant(200.0), kd = Vec7::Constant(5.0);
   const int k_step = 50;
-  double e0 = 0.0;
   double sx = 0, sy = 0, sxx = 0, sxy = 0;
   int n = 0;
   for (int k = 0; k < 400; ++k) {
+    // The push acts from t_k on; the observer sees it from the next measurement.
     plant.tau_ext = k >= k_step ? tau_ext : Vec7::Zero();
-    model::update_dynamics(plant.params, plant.ws, plant.q, plant.qd);
-    const Vec7 tau = plant.ws.g + kp.cwiseProduct(q0 - plant.q) - kd.cwiseProduct(plant.qd);
-    const Vec7 w = tau + plant.ws.C.transpose() * plant.qd - plant.ws.g;
-    observer_update(cfg, obs, plant.ws.M * plant.qd, w, kDt);
-    if (k == k_step) e0 = tau_ext(jmax);  // r was ~0 before the step
-    if (k >= k_step) {
-      const double e = obs.r(jmax) + tau_ext(jmax);
-      const double rel = e / e0;
+    Input in;
+    in.q = plant.q;
+    in.qd = plant.qd;
+    in.dt = kDt;
+    const auto& out = ctrl.step(in);
+    if (k > k_step) {
+      const double rel = (out.residual(jmax) + tau_ext(jmax)) / tau_ext(jmax);
       if (rel < 0.8 && rel > 0.02) {
         const double t = (k - k_step) * kDt;
         const double y = std::log(rel);
@@ -64,8 +62,9 @@ double measured_time_constant(ObserverDiscretization d, double K) {
         ++n;
       }
     }
-    plant.step(tau, kDt);
+    plant.step(out.tau, kDt);
   }
+  EXPECT_GT(n, 10);
   const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
   return -1.0 / slope;
 }
@@ -79,13 +78,19 @@ class ObserverStep : public ::testing::TestWithParam<Case> {};
 
 TEST_P(ObserverStep, FirstOrderWithDiscretePole) {
   const auto [d, K] = GetParam();
-  const double tau_meas = measured_time_constant(d, K);
+  const double tau_meas = measured_time_constant(d, K, ObserverTorqueTiming::kHeld);
   const double tau_pole = discrete_time_constant(d, K, kDt);
   std::printf("%s K_obs = %.0f: measured %.4f ms, discrete pole %.4f ms, 1/K %.4f ms\n",
               d == ObserverDiscretization::kEuler ? "Euler" : "trapezoid", K, 1e3 * tau_meas,
               1e3 * tau_pole, 1e3 / K);
   EXPECT_NEAR(tau_meas / tau_pole, 1.0, 0.02);
   EXPECT_NEAR(tau_meas * K, 1.0, 0.05);
+  // For the record: Algorithm 1's literal torque timing couples the residual to the
+  // reacting controller (docs/controller.md); it must still converge to -tau_ext.
+  const double tau_alg1 = measured_time_constant(d, K, ObserverTorqueTiming::kAlgorithm1);
+  std::printf("  with Algorithm 1's literal torque timing: %.4f ms (%.1f%% off the pole)\n",
+              1e3 * tau_alg1, 100.0 * (tau_alg1 / tau_pole - 1.0));
+  EXPECT_GT(tau_alg1, 0.0);
 }
 
 INSTANTIATE_TEST_SUITE_P(Discretizations, ObserverStep,
@@ -93,34 +98,38 @@ INSTANTIATE_TEST_SUITE_P(Discretizations, ObserverStep,
                                            Case{ObserverDiscretization::kTrapezoid, 50.0},
                                            Case{ObserverDiscretization::kTrapezoid, 100.0}));
 
-// Algorithm 1 exactly: r_k = K (p_k - I_k), I_k = I_{k-1} + (w_k + r_{k-1}) dt; and the
-// trapezoid satisfies its implicit definition r_k = K (p_k - I_k) with
-// I_k = I_{k-1} + (w_k + r_k + w_{k-1} + r_{k-1}) dt / 2.
+// The recursions satisfy their definitions: Euler I_k = I_{k-1} + (tau + b_k + r_{k-1}) dt;
+// trapezoid I_k = I_{k-1} + (tau + (b_k + b_{k-1})/2 + (r_k + r_{k-1})/2) dt; both with
+// r_k = K (p_k - I_k), and p(0) = M qd0, r(0) = 0.
 TEST(Observer, RecursionsMatchTheirDefinitions) {
   ObserverConfig cfg;
   cfg.gain << 10, 20, 30, 40, 50, 60, 70;
-  Vec7 p0 = Vec7::LinSpaced(0.1, 0.7);
-  Mat7 M = Mat7::Identity();
+  const Vec7 qd0 = Vec7::LinSpaced(0.1, 0.7);
+  Mat7 M = Mat7::Identity() + 0.1 * Mat7::Ones();
+  const double dt = 1e-3;
   for (const auto d : {ObserverDiscretization::kEuler, ObserverDiscretization::kTrapezoid}) {
     cfg.discretization = d;
     MomentumObserver o;
-    observer_start(o, M, p0);
-    EXPECT_LT((o.integral - p0).norm(), 1e-15);  // p(0) = M qd0, r(0) = 0
-    Vec7 I_prev = o.integral, r_prev = o.r, w_prev = Vec7::Zero();
+    observer_start(o, M, qd0);
+    EXPECT_LT((o.integral - M * qd0).norm(), 1e-15);
+    EXPECT_EQ(o.r.norm(), 0.0);
+    Vec7 I_prev = o.integral, r_prev = o.r, b_prev = Vec7::Zero();
     for (int k = 1; k < 20; ++k) {
-      const Vec7 p = p0 * std::cos(0.1 * k);
-      const Vec7 w = Vec7::Constant(std::sin(0.3 * k));
-      observer_update(cfg, o, p, w, 1e-3);
+      const Vec7 p = M * qd0 * std::cos(0.1 * k);
+      const Vec7 tau = Vec7::Constant(std::sin(0.3 * k));
+      const Vec7 b = Vec7::Constant(std::cos(0.7 * k));
+      observer_update(cfg, o, p, tau, b, dt);
       EXPECT_LT((o.r - cfg.gain.cwiseProduct(p - o.integral)).norm(), 1e-12);
       if (d == ObserverDiscretization::kEuler) {
-        EXPECT_LT((o.integral - (I_prev + (w + r_prev) * 1e-3)).norm(), 1e-12);
+        EXPECT_LT((o.integral - (I_prev + (tau + b + r_prev) * dt)).norm(), 1e-12);
       } else {
-        const Vec7 wp = k == 1 ? w : w_prev;
-        EXPECT_LT((o.integral - (I_prev + (w + o.r + wp + r_prev) * 0.5e-3)).norm(), 1e-12);
+        const Vec7 bp = k == 1 ? b : b_prev;
+        EXPECT_LT((o.integral - (I_prev + (tau + 0.5 * (b + bp) + 0.5 * (o.r + r_prev)) * dt)).norm(),
+                  1e-12);
       }
       I_prev = o.integral;
       r_prev = o.r;
-      w_prev = w;
+      b_prev = b;
     }
   }
 }

@@ -4,6 +4,7 @@
 // the torque (Ott vs SVD basis) and the damped least squares.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <random>
 
 #include "lwrctl/firmware/projection.hpp"
@@ -174,41 +175,46 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
 }
 
 // d/dt of Jbar_i (basis independent), of Jbar_r and Lambda_r (Ott basis: a smooth
-// function of the state) against a central difference with step 1e-6.
+// function of the state) against a fourth-order central difference with step 1e-4
+// (truncation ~h^4, round-off ~1e-12).
 TYPED_TEST(ProjectionTest, DerivativesMatchFiniteDifference) {
   using Stack = TypeParam;
   std::mt19937 rng(99);
   DlsConfig dls{};
   dls.threshold = 1e-12;
-  const double h = 1e-6;
+  const double h = 1e-4;
   const auto basis = ott_basis<Stack>();
   for (int trial = 0; trial < 30; ++trial) {
     RandomCurve<Stack> curve(rng);
-    Projection<Stack> p0, pp, pm;
+    Projection<Stack> p0, p1, m1, p2, m2;
     curve.set(p0, 0.0);
-    curve.set(pp, h);
-    curve.set(pm, -h);
-    (void)project<Stack>(basis, dls, p0);
-    (void)project<Stack>(basis, dls, pp);
-    (void)project<Stack>(basis, dls, pm);
+    curve.set(p1, h);
+    curve.set(m1, -h);
+    curve.set(p2, 2 * h);
+    curve.set(m2, -2 * h);
+    for (auto* p : {&p0, &p1, &m1, &p2, &m2}) (void)project<Stack>(basis, dls, *p);
+    // (8 (f(h) - f(-h)) - (f(2h) - f(-2h))) / (12 h)
+    auto d4 = [&](auto get) {
+      return ((8.0 * (get(p1) - get(m1)) - (get(p2) - get(m2))) / (12.0 * h)).eval();
+    };
     [&]<std::size_t... I>(std::index_sequence<I...>) {
       (
           [&] {
             constexpr int i = static_cast<int>(I);
             const auto& L = p0.template level<i>();
-            const auto fd = ((pp.template level<i>().Jbar - pm.template level<i>().Jbar) / (2 * h)).eval();
+            const auto fd = d4([](const Projection<Stack>& p) { return p.template level<i>().Jbar; });
             const double scale = 1.0 + fd.cwiseAbs().maxCoeff();
             EXPECT_LT((L.Jbar_dot - fd).cwiseAbs().maxCoeff() / scale, 1e-6) << "level " << i;
-            const auto fdz = ((pp.template level<i>().Z - pm.template level<i>().Z) / (2 * h)).eval();
+            const auto fdz = d4([](const Projection<Stack>& p) { return p.template level<i>().Z; });
             EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()),
                       1e-6);
           }(),
           ...);
     }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
-    const auto fdr = ((pp.null.Jbar - pm.null.Jbar) / (2 * h)).eval();
+    const auto fdr = d4([](const Projection<Stack>& p) { return p.null.Jbar; });
     EXPECT_LT((p0.null.Jbar_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()),
               1e-6);
-    const auto fdl = ((pp.null.Lambda - pm.null.Lambda) / (2 * h)).eval();
+    const auto fdl = d4([](const Projection<Stack>& p) { return p.null.Lambda; });
     EXPECT_LT((p0.null.Lambda_dot - fdl).cwiseAbs().maxCoeff() / (1.0 + fdl.cwiseAbs().maxCoeff()),
               1e-6);
     // mu_r = Z C Z^T - Lambda_r dJbar_r/dt Z^T as a matrix: dLambda_r/dt = mu_r + mu_r^T
@@ -316,7 +322,8 @@ TEST(DampedLeastSquares, ContinuousAndBounded) {
   (void)damped_task_inertia<2>(A, cfg, w, Lambda, damped);
   EXPECT_TRUE(damped);
   EXPECT_TRUE(Lambda.allFinite());
-  EXPECT_LE(Lambda.norm(), 1.0 / cfg.max_damping + 1e-9);
+  Eigen::SelfAdjointEigenSolver<Mat<2, 2>> es(Lambda);
+  EXPECT_LE(es.eigenvalues().maxCoeff(), 1.0 / cfg.max_damping + 1e-9);
   // Continuity across the threshold: s just above / below gives the same Lambda.
   auto at = [&](double pivot) {
     Mat<2, 2> B;

@@ -173,7 +173,9 @@ TYPED_TEST(Safety, SaturationIsReported) {
   for (int j = 0; j < 7; ++j) {
     const bool clipped = (out.status.saturated_joints >> j) & 1u;
     EXPECT_EQ(clipped, std::abs(out.tau_command(j)) > p.tau_max(j)) << j;
-    if (clipped) EXPECT_DOUBLE_EQ(std::abs(out.tau(j)), p.tau_max(j));
+    if (clipped) {
+      EXPECT_DOUBLE_EQ(std::abs(out.tau(j)), p.tau_max(j));
+    }
   }
 }
 

@@ -197,7 +197,7 @@ struct PressResult {
   Vec3 measured;
   double penetration;
 };
-PressResult press(double K, double C, double force, double seconds) {
+PressResult press(double K, double C, const Vec3& f_robot, double seconds) {
   const RobotDescription d = desc();
   Vec7 q;
   q << 0, M_PI / 6, 0, -M_PI / 2, 0, M_PI / 3, 0;
@@ -216,8 +216,8 @@ PressResult press(double K, double C, double force, double seconds) {
   for (int k = 0; k < static_cast<int>(seconds / o.dt); ++k) {
     const Vec7 qq = plant.q();
     const Mat67 J = plant.point_jacobian(7, d.tool_tip_in_flange);
-    // Robot pushes down on the environment with `force` (f_f = (0, 0, -force)).
-    const Vec7 tau = static_gravity_torque(d, qq) + J.topRows<3>().transpose() * Vec3(0, 0, -force) -
+    // The robot applies f_robot on the environment (f_f of eq. 40; z < 0 presses down).
+    const Vec7 tau = static_gravity_torque(d, qq) + J.topRows<3>().transpose() * f_robot -
                      damping.cwiseProduct(plant.qd());
     plant.step(tau);
     m = plant.measure();
@@ -228,12 +228,24 @@ PressResult press(double K, double C, double force, double seconds) {
 TEST(Platform, StaticForceIsStiffnessTimesPenetration) {
   for (double K : {2000.0, 5000.0, 20000.0}) {
     for (double F : {5.0, 20.0}) {
-      const PressResult r = press(K, 50, F, 3.0);
+      const PressResult r = press(K, 50, Vec3(0, 0, -F), 3.0);
       EXPECT_NEAR(r.measured.z(), -F, 0.02 * F) << "K " << K << " F " << F;
       EXPECT_LT(r.measured.head<2>().norm(), 0.05 * F);
       EXPECT_NEAR(-r.measured.z(), K * r.penetration, 0.03 * F) << "K " << K << " F " << F;
     }
   }
+}
+
+TEST(Platform, TangentialForceHasTheSignOfTheForceOnTheEnvironment) {
+  // Pressing down 20 N while pushing 3 N along +x and 2 N along -y: friction (0.5) holds
+  // the tip, so at rest the sensor must read the whole applied vector, tangential part
+  // included, as the force of the robot on the platform (the sign the controller's
+  // J_f^T f_f and observer assume). A sign error on the friction impulses would flip x, y.
+  const Vec3 f(3.0, -2.0, -20.0);
+  const PressResult r = press(5000, 50, f, 3.0);
+  EXPECT_NEAR(r.measured.x(), f.x(), 0.05 * std::abs(f.x()));
+  EXPECT_NEAR(r.measured.y(), f.y(), 0.05 * std::abs(f.y()));
+  EXPECT_NEAR(r.measured.z(), f.z(), 0.02 * std::abs(f.z()));
 }
 
 TEST(Sensor, QuantizationNoiseAndDelay) {

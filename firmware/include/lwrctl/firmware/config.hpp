@@ -45,9 +45,16 @@ enum class ObserverDiscretization : std::uint8_t {
   kTrapezoid,  // reply to reviewers eq. (II), solved for r_k: divides by (1 + K dt / 2)
 };
 
+// Torque used for the integral over one cycle (observer.hpp).
+enum class ObserverTorqueTiming : std::uint8_t {
+  kHeld,        // tau_{k-1}: the torque held on the arm during the elapsed interval
+  kAlgorithm1,  // Algorithm 1 literally: tau_k (Euler), (tau_k + tau_{k-1})/2 (trapezoid)
+};
+
 struct ObserverConfig {
   Vec7 gain = Vec7::Constant(50.0);  // K_obs (diagonal) [1/s], eq. 21
   ObserverDiscretization discretization = ObserverDiscretization::kTrapezoid;
+  ObserverTorqueTiming torque_timing = ObserverTorqueTiming::kHeld;
   // Observer compensation -Lambda_i^-1 Jbar_i^#T r in eq. 23-25. false = the
   // paper's "without observer" runs (the residual is still computed and output).
   bool compensation = true;

@@ -117,6 +117,9 @@ class Controller {
   Mat67 J_tip_ = Mat67::Zero(), Jdot_tip_ = Mat67::Zero();
   Mat67 J_wrist_ = Mat67::Zero(), Jdot_wrist_ = Mat67::Zero();
   std::array<double, static_cast<std::size_t>(Stack::kNumTasks)> force_integral_{};
+  Vec7 tau_prev_ = Vec7::Zero();  // torque output of the previous cycle (held since)
+  bool have_tau_prev_ = false;
+  bool resync_observer_ = false;
   Vec7 q_last_valid_ = Vec7::Zero();
   Vec7 g_last_valid_ = Vec7::Zero();
   bool configured_ = false;

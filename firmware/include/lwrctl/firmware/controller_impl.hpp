@@ -167,6 +167,8 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   if (singular) return Status::kSingularStart;
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
+  have_tau_prev_ = false;
+  resync_observer_ = false;
   fallback_reset(fallback_);
   force_integral_.fill(0.0);
   q_last_valid_ = q0;
@@ -188,6 +190,9 @@ void Controller<Stack>::safe_hold(std::uint32_t reason) noexcept {
                                                  g_last_valid_, out_.tau);
   if (out_.status.saturated_joints != 0) out_.status.set(Flag::kTorqueSaturated);
   out_.mode = Mode::kSafeHold;
+  // The arm moved under a torque the observer did not integrate: re-anchor it at the
+  // next valid cycle so r continues instead of jumping.
+  resync_observer_ = true;
 }
 
 template <class Stack>
@@ -344,13 +349,28 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
       saturate_torque(params_.tau_max, config_.safety.torque_scale, tau, out_.tau);
   if (out_.status.saturated_joints != 0) out_.status.set(Flag::kTorqueSaturated);
 
-  // Observer (eq. 21) with the torque actually applied.
-  Vec7 w = out_.tau;
-  w.noalias() += mws_.C.transpose() * in.qd;
-  w -= mws_.g;
-  if (config_.tip_force_feedforward) w.noalias() -= J_tip_.template topRows<3>().transpose() * in.f_tip;
+  // Observer (eq. 21), see observer.hpp for the torque timing.
+  Vec7 b = mws_.C.transpose() * in.qd;
+  b -= mws_.g;
+  if (config_.tip_force_feedforward)
+    b.noalias() -= J_tip_.template topRows<3>().transpose() * in.f_tip;
   const Vec7 p = mws_.M * in.qd;
-  observer_update(config_.observer, observer_, p, w, in.dt);
+  if (resync_observer_) {
+    observer_reanchor(config_.observer, observer_, p);
+    resync_observer_ = false;
+  } else {
+    Vec7 tau_int = out_.tau;  // first cycle after start(): nothing held before
+    if (have_tau_prev_) {
+      if (config_.observer.torque_timing == ObserverTorqueTiming::kHeld) {
+        tau_int = tau_prev_;
+      } else if (config_.observer.discretization == ObserverDiscretization::kTrapezoid) {
+        tau_int = 0.5 * (out_.tau + tau_prev_);
+      }
+    }
+    observer_update(config_.observer, observer_, p, tau_int, b, in.dt);
+  }
+  tau_prev_ = out_.tau;
+  have_tau_prev_ = true;
   out_.residual = observer_.r;
   out_.tau_ext_estimate = -observer_.r;
 
