@@ -2,11 +2,12 @@
 // KDL / dynamic-Eigen reference (bench/step/reference) of the same law, side by side on
 // the same 1000 states per case (a seeded 1 s closed-loop run, step_cases.hpp). One
 // benchmark iteration = start() + 1000 cycles; the "cycle" counter is the time per cycle.
-// At the end a table prints both per-cycle CPU times and their ratio (min over repetitions).
+// At the end a table prints both per-cycle CPU times and their ratio.
 //
 //   lwrctl_bench_step [--benchmark_repetitions=N] [other Google Benchmark flags]
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <string>
@@ -67,21 +68,41 @@ void run_reference(benchmark::State& st, const std::vector<State>& states,
                                                 benchmark::Counter::kInvert);
 }
 
-// Console output as usual, plus the per-cycle CPU time of every run for the final table.
+// Console output as usual, plus the per-cycle CPU time of every benchmark for the final
+// table: the median over repetitions (also with --benchmark_report_aggregates_only), or
+// the single run without repetitions.
 class TableReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const Run& r : runs) {
-      if (r.run_type != Run::RT_Iteration || r.error_occurred || r.iterations == 0) continue;
-      const double ns = r.cpu_accumulated_time / static_cast<double>(r.iterations) / kStates * 1e9;
-      const std::string name = r.benchmark_name();
-      const std::string key = name.substr(0, name.find_first_of(":/", name.find('/') + 1));
-      auto it = per_cycle_ns.find(key);
-      if (it == per_cycle_ns.end() || ns < it->second) per_cycle_ns[key] = ns;
+      if (r.error_occurred || r.iterations == 0) continue;
+      const double ns = r.GetAdjustedCPUTime() / benchmark::GetTimeUnitMultiplier(r.time_unit) /
+                        kStates * 1e9;
+      const std::string& key = r.run_name.function_name;
+      if (r.run_type == Run::RT_Aggregate) {
+        if (r.aggregate_name == "median") median_ns[key] = ns;
+      } else {
+        single_ns[key].push_back(ns);
+      }
     }
     ConsoleReporter::ReportRuns(runs);
   }
-  std::map<std::string, double> per_cycle_ns;
+  [[nodiscard]] bool per_cycle(const std::string& key, double& ns) const {
+    if (const auto m = median_ns.find(key); m != median_ns.end()) {
+      ns = m->second;
+      return true;
+    }
+    const auto s = single_ns.find(key);
+    if (s == single_ns.end() || s->second.empty()) return false;
+    std::vector<double> v = s->second;
+    std::sort(v.begin(), v.end());
+    ns = v[v.size() / 2];
+    return true;
+  }
+
+ private:
+  std::map<std::string, double> median_ns;
+  std::map<std::string, std::vector<double>> single_ns;
 };
 
 }  // namespace
@@ -107,13 +128,15 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks(&reporter);
   benchmark::Shutdown();
 
-  std::printf("\nper control cycle (CPU time, min over repetitions, 1000 closed-loop states per case)\n");
+  std::printf("\nper control cycle (CPU time, median over repetitions, %d closed-loop states per case)\n",
+              kStates);
   std::printf("%-8s %16s %16s %8s\n", "case", "firmware [us]", "reference [us]", "ratio");
   for (const char* c : {"CaseI", "CaseII", "CaseIII"}) {
-    const auto f = reporter.per_cycle_ns.find(std::string("firmware/") + c);
-    const auto r = reporter.per_cycle_ns.find(std::string("reference/") + c);
-    if (f == reporter.per_cycle_ns.end() || r == reporter.per_cycle_ns.end()) continue;
-    std::printf("%-8s %16.3f %16.3f %8.1f\n", c, f->second * 1e-3, r->second * 1e-3, r->second / f->second);
+    double f = 0.0, r = 0.0;
+    if (!reporter.per_cycle(std::string("firmware/") + c, f) ||
+        !reporter.per_cycle(std::string("reference/") + c, r))
+      continue;
+    std::printf("%-8s %16.3f %16.3f %8.1f\n", c, f * 1e-3, r * 1e-3, r / f);
   }
   return 0;
 }

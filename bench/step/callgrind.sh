@@ -22,7 +22,10 @@ parts() {
   LD_BIND_NOW=1 valgrind --tool=callgrind --collect-atstart=no --combine-dumps=yes \
     --callgrind-out-file="$tmp/cg.out" "$bin" "$1" "$2" "$n" >"$tmp/stdout" 2>"$tmp/log" ||
     { cat "$tmp/log" >&2; exit 1; }
-  sed -n 's/^summary: *\([0-9]*\).*/\1/p' "$tmp/cg.out"
+  # One part per CALLGRIND_DUMP_STATS ("Trigger: Client Request"); the final part written at
+  # program termination holds nothing collected and is skipped.
+  awk '/^desc: Trigger:/ { client = ($0 ~ /Client Request/) }
+       /^summary:/ { if (client) print $2 }' "$tmp/cg.out"
 }
 
 echo "callgrind instructions per control cycle ($(valgrind --version), $n closed-loop states, $bin)"

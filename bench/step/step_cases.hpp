@@ -77,6 +77,7 @@ ref::Config reference_config(const fw::Config<Stack>& c) {
   r.D_null = c.null_space.damping;
   r.K_obs = c.observer.gain;
   r.trapezoid = c.observer.discretization == fw::ObserverDiscretization::kTrapezoid;
+  r.held_torque = c.observer.torque_timing == fw::ObserverTorqueTiming::kHeld;
   r.compensation = c.observer.compensation;
   r.svd_rcond = c.basis.svd_rcond;
   r.dls_threshold = c.dls.threshold;

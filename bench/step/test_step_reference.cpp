@@ -157,13 +157,18 @@ TYPED_TEST(StepVsReference, RandomStatesTrapezoidObserver) {
   expect_agreement(random_state_comparison(cfg, 11), "random states, trapezoid");
 }
 
-TYPED_TEST(StepVsReference, RandomStatesEulerObserverWithoutCompensation) {
+// The other observer variants: Euler, Algorithm 1's torque timing, no compensation.
+TYPED_TEST(StepVsReference, RandomStatesObserverVariants) {
   auto cfg = case_config<TypeParam>();
   cfg.observer.discretization = fw::ObserverDiscretization::kEuler;
   cfg.observer.gain = fw::Vec7::Constant(100.0);
   expect_agreement(random_state_comparison(cfg, 12), "random states, Euler K_obs = 100");
+  cfg.observer.torque_timing = fw::ObserverTorqueTiming::kAlgorithm1;
+  expect_agreement(random_state_comparison(cfg, 13), "random states, Euler, Algorithm 1 tau");
+  cfg.observer.discretization = fw::ObserverDiscretization::kTrapezoid;
+  expect_agreement(random_state_comparison(cfg, 17), "random states, trapezoid, Alg. 1 tau");
   cfg.observer.compensation = false;
-  expect_agreement(random_state_comparison(cfg, 13), "random states, Euler, no compensation");
+  expect_agreement(random_state_comparison(cfg, 18), "random states, no compensation");
 }
 
 // The SVD fallback basis on both sides (svd_rcond close to 1 rejects Ott's partition).

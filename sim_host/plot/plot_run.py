@@ -29,10 +29,15 @@ def load(run_dir):
     with open(os.path.join(run_dir, "timeseries.csv")) as f:
         reader = csv.reader(f)
         header = next(reader)
-        data = np.array([[float(x) for x in row] for row in reader])
+        # reshape: a run of one logged cycle still gives a 2-D table
+        data = np.array([[float(x) for x in row] for row in reader], dtype=float).reshape(-1, len(header))
     with open(os.path.join(run_dir, "summary.json")) as f:
         summary = json.load(f)
     return {name: data[:, i] for i, name in enumerate(header)}, summary
+
+
+# Outside the axes, right: legends then hide neither the curves nor the interval letters.
+LEGEND = dict(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
 
 
 def shade(ax, summary):
@@ -55,7 +60,7 @@ def main():
     t = d["t"]
 
     tasks = s["tasks"]
-    fig, axes = plt.subplots(len(tasks), 1, figsize=(8, 2.2 * len(tasks) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(len(tasks), 1, figsize=(9, 2.2 * len(tasks) + 0.6), sharex=True, squeeze=False)
     for ax, task in zip(axes[:, 0], tasks):
         i = task["index"]
         if task["kind"] == "force":
@@ -70,8 +75,8 @@ def main():
                 ax.plot(t, 1e3 * d[f"task{i}_{c}"], label=f"{c}_d - {c}")
             ax.set_ylabel("error [mm]")
         shade(ax, s)
-        ax.set_title(f"{task['label']}", fontsize=9, loc="left")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.set_title(f"{task['label']}", fontsize=9, loc="left", pad=12)
+        ax.legend(**LEGEND)
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(title(s), fontsize=10)
@@ -80,26 +85,26 @@ def main():
     plt.close(fig)
 
     has_force = any(task["kind"] == "force" for task in tasks)
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for j in range(1, 8):
         axes[0].plot(t, d[f"tau_ext_est{j}"], label=f"{j}")
         axes[1].plot(t, d[f"tau_ext_true{j}"], label=f"{j}")
     axes[0].set_ylabel("estimated [N m]")
-    axes[0].set_title("tau_ext estimated by the observer (eq. 21, -r)", fontsize=9, loc="left")
+    axes[0].set_title("tau_ext estimated by the observer (eq. 21, -r)", fontsize=9, loc="left", pad=12)
     axes[1].set_ylabel("true [N m]")
-    axes[1].set_title("tau_ext true (simulator: -J_c^T F of the pushes)", fontsize=9, loc="left")
-    axes[0].legend(fontsize=7, ncol=7, loc="upper right")
+    axes[1].set_title("tau_ext true (simulator: -J_c^T F of the pushes)", fontsize=9, loc="left", pad=12)
+    axes[0].legend(**LEGEND)
     if has_force:
         axes[2].plot(t, d["f_tip_x"], label="f_x")
         axes[2].plot(t, d["f_tip_y"], label="f_y")
         axes[2].set_ylabel("tip force [N]")
-        axes[2].set_title("force sensor, tangential components (robot on platform)", fontsize=9, loc="left")
+        axes[2].set_title("force sensor, tangential components (robot on platform)", fontsize=9, loc="left", pad=12)
     else:
         err = np.sqrt(sum((d[f"tau_ext_est{j}"] - d[f"tau_ext_true{j}"]) ** 2 for j in range(1, 8)))
         axes[2].plot(t, err, label="|estimated - true|")
         axes[2].set_ylabel("[N m]")
-        axes[2].set_title("observer error norm", fontsize=9, loc="left")
-    axes[2].legend(fontsize=7, loc="upper right")
+        axes[2].set_title("observer error norm", fontsize=9, loc="left", pad=12)
+    axes[2].legend(**LEGEND)
     for ax in axes:
         shade(ax, s)
         ax.grid(alpha=0.3)
@@ -109,7 +114,7 @@ def main():
     fig.savefig(os.path.join(run_dir, "tau_ext.png"), dpi=dpi)
     plt.close(fig)
 
-    fig, ax = plt.subplots(1, 1, figsize=(8, 3.2))
+    fig, ax = plt.subplots(1, 1, figsize=(9, 3.2))
     qd = s["null_space"]["q_d"]
     for j in range(1, 8):
         line, = ax.plot(t, d[f"q{j}"], label=f"q{j}")
@@ -117,15 +122,15 @@ def main():
     shade(ax, s)
     ax.set_ylabel("q [rad] (dotted: q_d)")
     ax.set_xlabel("t [s]")
-    ax.legend(fontsize=7, ncol=7, loc="upper right")
+    ax.legend(**LEGEND)
     ax.grid(alpha=0.3)
-    ax.set_title(title(s) + ": joint trajectory", fontsize=10)
+    ax.set_title(title(s) + ": joint trajectory", fontsize=10, pad=12)
     fig.tight_layout()
     fig.savefig(os.path.join(run_dir, "joints.png"), dpi=dpi)
     plt.close(fig)
 
     if any(task["kind"] == "orientation" for task in tasks):
-        fig, axes = plt.subplots(2, 1, figsize=(8, 4), sharex=True)
+        fig, axes = plt.subplots(2, 1, figsize=(9, 4), sharex=True)
         axes[0].plot(t, d["quat_eta"], label="eta_de")
         axes[0].set_ylabel("eta [-]")
         for c in "xyz":
@@ -133,7 +138,7 @@ def main():
         axes[1].set_ylabel("eps [-]")
         for ax in axes:
             shade(ax, s)
-            ax.legend(fontsize=7, loc="upper right")
+            ax.legend(**LEGEND)
             ax.grid(alpha=0.3)
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(title(s) + ": quaternion of R_d R_e^T", fontsize=10)

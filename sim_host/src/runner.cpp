@@ -131,6 +131,11 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
   const auto wall0 = std::chrono::steady_clock::now();
   const double duration = ro.duration.value_or(sc.duration);
   const double dt = sc.dt;
+  // duration comes from the scenario (checked: >= dt) or from the caller (--duration,
+  // RunOptions): refuse what would give no step or an overflowing step count.
+  if (!(std::isfinite(duration) && duration >= dt && duration / dt < 1e12))
+    throw std::invalid_argument(sc.file.string() + ": duration " + std::to_string(duration) +
+                                " s: expected at least one step of dt = " + std::to_string(dt) + " s");
   const RobotDescription desc = load_description(sc.robot_file);
 
   // Plant, with the platform placed relative to the tool tip at q0.
@@ -569,7 +574,8 @@ int cli_main(int argc, char** argv) {
         const std::string v = value("--duration");
         char* end = nullptr;
         const double d = std::strtod(v.c_str(), &end);
-        if (end == v.c_str() || *end != '\0' || !(d > 0)) throw std::invalid_argument("--duration: expected seconds > 0");
+        if (end == v.c_str() || *end != '\0' || !(d > 0) || !std::isfinite(d))
+          throw std::invalid_argument("--duration: expected a finite number of seconds > 0");
         duration = d;
       } else if (a[i] == "--cases") {
         cases.clear();

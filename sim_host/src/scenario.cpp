@@ -36,6 +36,10 @@ class Reader {
       static const std::regex re(R"(^\s*([+-]?)\s*(?:(\d+(?:\.\d*)?)\s*\*\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$)");
       std::smatch m;
       const std::string s = j.get<std::string>();
+      // libstdc++'s std::regex recurses per character: a long text overflows the stack
+      // (a crash, not an error). Angles like "-2.5*pi/3" are short.
+      if (s.size() > 64) fail(field, "expected a number or a multiple of pi like \"pi/6\", got a text of " +
+                                         std::to_string(s.size()) + " characters");
       if (std::regex_match(s, m, re)) {
         double v = std::numbers::pi;
         if (m[2].matched) v *= std::stod(m[2].str());
@@ -59,6 +63,16 @@ class Reader {
     const double v = num(j, key, where, def);
     if (v < 0) fail(join(where, key), "must not be negative");
     return v;
+  }
+  // A whole number in [lo, hi] (counts, seeds): checked before the cast, since a cast
+  // of 0.5 to 0 or of 1e30 to int is a wrong value or undefined behaviour, not an error.
+  long long integer(const json& j, const std::string& key, const std::string& where, long long def, long long lo,
+                    long long hi) const {
+    if (!j.contains(key)) return def;
+    const double v = num(j.at(key), join(where, key));
+    if (v != std::floor(v) || v < static_cast<double>(lo) || v > static_cast<double>(hi))
+      fail(join(where, key), "expected a whole number from " + std::to_string(lo) + " to " + std::to_string(hi));
+    return static_cast<long long>(v);
   }
   template <int N>
   Eigen::Matrix<double, N, 1> vec(const json& j, const std::string& field) const {
@@ -142,7 +156,7 @@ Scenario load_scenario(const std::filesystem::path& file) {
   json j;
   try {
     j = json::parse(in);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax errors, and numbers like 1e400 (out_of_range)
     throw ScenarioError(file.string() + ": not valid JSON: " + e.what());
   }
   const Reader r(file);
@@ -164,8 +178,11 @@ Scenario load_scenario(const std::filesystem::path& file) {
   s.plant.dt = s.dt;
   s.q0 = r.vec<7>(r.req(j, "q0", ""), "q0");
   s.qd0 = r.vec<7>(j, "qd0", "", Vec7::Zero());
-  s.csv_every = static_cast<int>(r.positive(j, "csv_every", "", 2));
+  if (s.duration < s.dt) r.fail("duration", "shorter than one step dt");
+  s.csv_every = static_cast<int>(r.integer(j, "csv_every", "", 2, 1, 1000000));
   s.robot_file = j.contains("robot") ? source_dir() / r.text(j, "robot", "") : default_description_path();
+  if (!std::filesystem::is_regular_file(s.robot_file))
+    r.fail("robot", "no such robot parameter file: " + s.robot_file.string());
 
   // Tasks, in the stack's flat order (firmware/include/lwrctl/firmware/task_stack.hpp).
   const json& tasks = r.req(j, "tasks", "");
@@ -243,7 +260,7 @@ Scenario load_scenario(const std::filesystem::path& file) {
     s.plant.mismatch.coulomb = r.vec<7>(p, "coulomb_friction", "plant", Vec7::Zero());
     if ((s.plant.mismatch.viscous.array() < 0).any()) r.fail("plant.viscous_friction", "must not be negative");
     if ((s.plant.mismatch.coulomb.array() < 0).any()) r.fail("plant.coulomb_friction", "must not be negative");
-    s.plant.solver_iterations = static_cast<int>(r.positive(p, "solver_iterations", "plant", 50));
+    s.plant.solver_iterations = static_cast<int>(r.integer(p, "solver_iterations", "plant", 50, 1, 100000));
     s.plant.tool_radius = r.positive(p, "tool_radius", "plant", 0.005);
     if (p.contains("sensor")) {
       const json& se = p.at("sensor");
@@ -254,7 +271,8 @@ Scenario load_scenario(const std::filesystem::path& file) {
       s.plant.sensor.qd_noise = r.nonneg(se, "qd_noise", "plant.sensor", 0);
       s.plant.sensor.force_noise = r.nonneg(se, "force_noise", "plant.sensor", 0);
       s.plant.sensor.one_cycle_delay = r.boolean(se, "one_cycle_delay", "plant.sensor", false);
-      s.plant.sensor.seed = static_cast<std::uint64_t>(r.nonneg(se, "seed", "plant.sensor", 1));
+      // Seeds up to 2^53: every whole number a JSON double holds exactly.
+      s.plant.sensor.seed = static_cast<std::uint64_t>(r.integer(se, "seed", "plant.sensor", 1, 0, 1LL << 53));
     }
   }
   if (j.contains("platform")) {

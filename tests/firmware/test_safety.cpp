@@ -66,7 +66,7 @@ TYPED_TEST(Safety, StepIsHeapFree) {
     Rig<Stack> rig;
     if (svd) rig.cfg.basis.svd_rcond = 0.999999999;  // force the SVD branch
     rig.start();
-    const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 150.0, 0.0));
+    const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 250.0, 0.0));
     test::AllocationScope scope;
     Eigen::internal::set_is_malloc_allowed(false);
     for (int k = 0; k < 600; ++k) {
@@ -254,7 +254,7 @@ TEST(SafetyMonitoring, JointAndVelocityLimitsFlagged) {
 TEST(SafetyFallback, EngagesHoldsAndBlendsBack) {
   Rig<CaseIII> rig;
   rig.start();
-  const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 150.0, 0.0));
+  const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 250.0, 0.0));
   ASSERT_GT(push.cwiseAbs().maxCoeff(), rig.cfg.fallback.tau_ext_limit.maxCoeff());
   bool reached_impedance = false;
   double t_engaged = -1, t_back = -1;

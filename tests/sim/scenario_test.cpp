@@ -65,6 +65,26 @@ TEST(Scenario, MalformedFilesNameTheField) {
       {"link", replace(kGood, R"("link": 3)", R"("link": 9)"), "'pushes[0].link'"},
       {"times", replace(kGood, R"("end": 2)", R"("end": 0.5)"), "'pushes[0].end'"},
       {"typo", replace(kGood, R"("pushes")", R"("pushez")"), "'pushez'"},
+      // Wrong types, bad numbers and values a cast would silently mangle (csv_every 0.5
+      // used to reach `k % 0`: SIGFPE).
+      {"q0_type", replace(kGood, R"([0, "pi/6", 0, "-pi/2", 0, "pi/3", 0])", R"({"a": 1})"), "'q0'"},
+      {"tasks_type",
+       replace(kGood, R"([{"kind": "position", "point": "tool_tip"}, {"kind": "position", "point": "wrist"}])", "3"),
+       "'tasks'"},
+      {"negative_dt", replace(kGood, R"("stack")", R"("dt": -0.001, "stack")"), "'dt'"},
+      {"text_dt", replace(kGood, R"("stack")", R"("dt": "fast", "stack")"), "'dt'"},
+      {"nan_text", replace(kGood, R"("pi/6")", R"("nan")"), "'q0[1]'"},
+      {"nan_literal", replace(kGood, R"("pi/6")", "NaN"), "not valid JSON"},
+      {"overflow", replace(kGood, R"("pi/6")", "1e400"), "not valid JSON"},
+      {"short_run", replace(kGood, R"("stack")", R"("duration": 1e-5, "stack")"), "'duration'"},
+      {"csv_every", replace(kGood, R"("stack")", R"("csv_every": 0.5, "stack")"), "'csv_every'"},
+      {"csv_every_huge", replace(kGood, R"("stack")", R"("csv_every": 1e30, "stack")"), "'csv_every'"},
+      {"solver", replace(kGood, R"("stack")", R"("plant": {"solver_iterations": 0.5}, "stack")"),
+       "'plant.solver_iterations'"},
+      {"seed", replace(kGood, R"("stack")", R"("plant": {"sensor": {"seed": 1e30}}, "stack")"), "'plant.sensor.seed'"},
+      {"robot", replace(kGood, R"("stack")", R"("robot": "model", "stack")"), "'robot'"},
+      // A long angle text used to overflow the stack in std::regex (SIGSEGV).
+      {"long_angle", replace(kGood, R"("pi/6")", "\"" + std::string(200000, ' ') + "pi\""), "'q0[1]'"},
   };
   for (const Bad& b : bad) {
     try {
@@ -89,6 +109,12 @@ TEST(Scenario, CommandLineExitsNonZeroOnBadInput) {
   EXPECT_EQ(exit_code("run /nonexistent/none.json"), 3);
   EXPECT_EQ(exit_code("frobnicate"), 2);
   EXPECT_EQ(exit_code("run case1 --duration abc"), 2);
+  EXPECT_EQ(exit_code("run case1 --duration inf --no-plots --out /tmp/lwrctl_cli_test"), 2);
+  EXPECT_EQ(exit_code("run case1 --duration 1e-9 --no-plots --out /tmp/lwrctl_cli_test"), 2);
+  const auto fpe = write_temp("cli_fpe", replace(kGood, R"("stack")", R"("csv_every": 0.5, "duration": 0.01, "stack")"));
+  EXPECT_EQ(exit_code("run " + fpe.string() + " --no-plots --out /tmp/lwrctl_cli_test"), 3);
+  const auto deep = write_temp("cli_long_angle", replace(kGood, R"("pi/6")", "\"" + std::string(200000, '1') + "*pi\""));
+  EXPECT_EQ(exit_code("run " + deep.string() + " --no-plots --out /tmp/lwrctl_cli_test"), 3);
   EXPECT_EQ(exit_code("--help"), 0);
   testing::internal::CaptureStderr();
   char arg0[] = "lwrctl-sim", arg1[] = "run";

@@ -101,8 +101,10 @@ void Controller::start(const VectorXd& q0, const VectorXd& qd0) {
   dyn_.compute(q0, qd0, terms_);
   obs_integral_ = terms_.M * qd0;  // p(0) = M(q0) qd0, r(0) = 0
   obs_r_ = VectorXd::Zero(7);
-  obs_w_prev_ = VectorXd::Zero(7);
+  obs_b_prev_ = VectorXd::Zero(7);
   obs_have_prev_ = false;
+  tau_prev_ = VectorXd::Zero(7);
+  have_tau_prev_ = false;
   for (auto& l : force_integral_) std::fill(l.begin(), l.end(), 0.0);
   prev_saturated_ = false;
 }
@@ -243,26 +245,36 @@ const Output& Controller::step(const VectorXd& q, const VectorXd& qd, const Eige
   }
   prev_saturated_ = out_.saturated;
 
-  // Observer, eq. 21, with the applied torque: w = tau + C^T qd - g - J_f^T f_f.
-  VectorXd w = out_.tau + m.C.transpose() * qd - m.g;
-  if (cfg_.tip_force_feedforward) w -= J_f.transpose() * f_tip;
+  // Observer, eq. 21: I_k = I_{k-1} + int (tau + b + r) dt over [t_{k-1}, t_k] with the
+  // state terms b = C^T qd - g - J_f^T f_f, then r_k = K (p_k - I_k), p = M qd.
+  VectorXd b = m.C.transpose() * qd - m.g;
+  if (cfg_.tip_force_feedforward) b -= J_f.transpose() * f_tip;
   const VectorXd p = m.M * qd;
+  VectorXd tau_int = out_.tau;  // first cycle after start(): no torque held before
+  if (have_tau_prev_) {
+    if (cfg_.held_torque)
+      tau_int = tau_prev_;  // zero-order hold: tau_{k-1} acted over the whole interval
+    else if (cfg_.trapezoid)
+      tau_int = 0.5 * (out_.tau + tau_prev_);  // eq. (II) of the reply as printed
+  }
   if (!cfg_.trapezoid) {
-    // Euler, reply to reviewers Algorithm 1.
-    obs_integral_ += (w + obs_r_) * dt;
+    // Euler, reply to reviewers Algorithm 1: r_{k-1} in the integrand.
+    obs_integral_ += (tau_int + b + obs_r_) * dt;
     obs_r_ = cfg_.K_obs.cwiseProduct(p - obs_integral_);
   } else {
-    // Trapezoid: I_k = I_{k-1} + (w_k + r_k + w_{k-1} + r_{k-1}) dt / 2 with r_k = K (p_k - I_k),
-    // solved for r_k. The first cycle has no w_{k-1} and uses w_k.
-    const VectorXd w_prev = obs_have_prev_ ? obs_w_prev_ : w;
-    const VectorXd partial = obs_integral_ + (w + w_prev + obs_r_) * (dt / 2.0);
+    // Trapezoid on b and r: I_k = I_{k-1} + (tau_int + (b_k + b_{k-1})/2 + (r_k + r_{k-1})/2) dt
+    // with r_k = K (p_k - I_k), solved for r_k. The first cycle uses b_{k-1} = b_k.
+    const VectorXd b_prev = obs_have_prev_ ? obs_b_prev_ : b;
+    const VectorXd partial = obs_integral_ + (tau_int + 0.5 * (b + b_prev) + 0.5 * obs_r_) * dt;
     const VectorXd denom = VectorXd::Ones(7) + cfg_.K_obs * (dt / 2.0);
     const VectorXd r_new = cfg_.K_obs.cwiseProduct(p - partial).cwiseQuotient(denom);
     obs_integral_ = partial + r_new * (dt / 2.0);
     obs_r_ = r_new;
-    obs_w_prev_ = w;
-    obs_have_prev_ = true;
   }
+  obs_b_prev_ = b;
+  obs_have_prev_ = true;
+  tau_prev_ = out_.tau;
+  have_tau_prev_ = true;
   out_.residual = obs_r_;
   return out_;
 }

@@ -90,6 +90,10 @@ struct Config {
   Eigen::VectorXd q_d, K_null, D_null;  // eq. 26: K_r,p = diag(K), B_r = Z diag(D) Z^T
   Eigen::VectorXd K_obs;                // eq. 21 (diagonal)
   bool trapezoid = true;                // observer discretization (else Euler, Algorithm 1)
+  // Torque integrated by the observer over [t_{k-1}, t_k]: true = tau_{k-1}, the torque held
+  // on the arm during that interval; false = Algorithm 1 literally (tau_k for Euler,
+  // (tau_k + tau_{k-1}) / 2 for the trapezoid). The first cycle after start() uses tau_k.
+  bool held_torque = true;
   bool compensation = true;             // -Lambda^-1 Jbar^#T r in eq. 23-25
   double svd_rcond = 1e-3;              // Ott partition used while rcond(J_a) >= this
   double dls_threshold = 1e-3, dls_max_damping = 1e-3;  // Remark 4
@@ -122,8 +126,9 @@ class Controller {
   Dynamics dyn_;
   ModelTerms terms_;
   Output out_;
-  Eigen::VectorXd obs_integral_, obs_r_, obs_w_prev_;
+  Eigen::VectorXd obs_integral_, obs_r_, obs_b_prev_, tau_prev_;
   bool obs_have_prev_ = false;
+  bool have_tau_prev_ = false;
   std::vector<std::vector<double>> force_integral_;  // [level][task]
   bool prev_saturated_ = false;
 };
