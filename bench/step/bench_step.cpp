@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
+#include <unistd.h>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,9 @@ void run_reference(benchmark::State& st, const std::vector<State>& states,
 // the single run without repetitions.
 class TableReporter : public benchmark::ConsoleReporter {
  public:
+  // Colours only on a terminal (the console reporter passed to RunSpecifiedBenchmarks does
+  // not see --benchmark_color).
+  TableReporter() : ConsoleReporter(isatty(fileno(stdout)) ? OO_Defaults : OO_Tabular) {}
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const Run& r : runs) {
       if (r.error_occurred || r.iterations == 0) continue;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 #include "lwrctl/firmware/controller.hpp"
 #include "plant.hpp"
@@ -64,7 +65,7 @@ struct PushRun {
   double max_error = 0.0;            // max task error over the push [m]
   double final_error = 0.0;
   double final_observer_error = 0.0;  // |r + tau_ext| / |tau_ext| at the end
-  double final_eq50 = 0.0;
+  double final_eq50 = 0.0;  // eq. 50 residual at the end of the push
   double final_speed = 0.0;
 };
 
@@ -92,11 +93,11 @@ PushRun push_run(bool compensation, double push_time, double total_time) {
         ++n;
       }
     }
+    if (k == push_end - 1) res.final_eq50 = eq50_residual(L.ctrl, L.plant.q, tau_ext);
     res.final_error = e;
     res.final_observer_error = (out.residual + L.plant.tau_ext).norm() / tau_ext.norm();
   }
   res.rms_after_transient = std::sqrt(sum2 / std::max(n, 1));
-  res.final_eq50 = eq50_residual(L.ctrl, L.plant.q, L.plant.tau_ext);
   res.final_speed = L.plant.qd.norm();
   return res;
 }
@@ -151,8 +152,13 @@ TEST(ClosedLoopCaseIII, CompensationRatio) {
               "without; RMS after 0.2 s ratio %.1f; final %.3g vs %.3g mm\n",
               1e3 * with.max_error, 1e3 * without.max_error, ratio, 1e3 * with.final_error,
               1e3 * without.final_error);
+  std::printf("eq. 50 residual at the end of the push: %.3g with, %.3g without observer\n",
+              with.final_eq50, without.final_eq50);
   EXPECT_GT(without.max_error, 3.0 * with.max_error);
   EXPECT_GT(ratio, 20.0);
+  // The null space has no observer term: eq. 50 holds in both runs.
+  EXPECT_LT(with.final_eq50, 1e-2);
+  EXPECT_LT(without.final_eq50, 1e-2);
 }
 
 // Force task (Case I): f_d = -5 N against K_env = 5000 N/m, C_env = 50 N s/m.
@@ -180,6 +186,61 @@ TEST(ClosedLoopCaseI, ForceReachesDesiredAgainstPlatform) {
   EXPECT_GT(settle, 0.0);
   EXPECT_LT(settle, 1.0);
   EXPECT_NEAR(f_end, -5.0, 1e-3);
+}
+
+// eq. 13, 14, 15, idempotence of T_i and n_r on random states of the model, for each
+// case's stack (the controller's own projection after start()).
+TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
+  using Stack = TypeParam;
+  std::mt19937 rng(42);
+  const model::Params p = model::nominal_params();
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto cfg = default_config<Stack>();
+  int checked = 0;
+  for (int trial = 0; trial < 100; ++trial) {
+    Vec7 q, qd;
+    for (int j = 0; j < 7; ++j) {
+      q(j) = 0.8 * p.q_max(j) * u(rng);
+      qd(j) = 0.5 * p.qd_max(j) * u(rng);
+    }
+    Controller<Stack> c(p);
+    ASSERT_EQ(c.configure(cfg), Status::kOk);
+    const Status st = c.start(q, qd, Vec3::Zero());
+    if (st == Status::kSingularStart || st == Status::kNullSpaceUnstable) continue;
+    ASSERT_EQ(st, Status::kOk);
+    ++checked;
+    const auto& pr = c.projection();
+    const Mat7 Minv = pr.M.inverse();
+    Mat7 Jaug, Jinv;
+    int row = 0;
+    [&]<std::size_t... I>(std::index_sequence<I...>) {
+      (
+          [&] {
+            const auto& L = pr.template level<static_cast<int>(I)>();
+            constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+            EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-8);
+            if constexpr (I > 0) {
+              const auto& U = pr.template level<static_cast<int>(I) - 1>();
+              EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-8);  // eq. 13
+            }
+            EXPECT_LT((pr.null.Jbar * Minv * L.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
+            Jaug.template middleRows<N>(row) = L.Jbar;
+            Jinv.template middleCols<N>(row) = L.Jbar_pinv;
+            row += N;
+          }(),
+          ...);
+    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+    // eq. 14 between the two main levels
+    const auto& L0 = pr.template level<0>();
+    const auto& L1 = pr.template level<1>();
+    EXPECT_LT((L1.Jbar * Minv * L0.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
+    Jaug.template bottomRows<Stack::kNullDim>() = pr.null.Jbar;
+    Jinv.template rightCols<Stack::kNullDim>() = pr.null.Z.transpose();
+    EXPECT_LT((Jaug * Jinv - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-7);  // eq. 15
+    EXPECT_EQ(pr.null.Z.rows(), 7 - Stack::kMainDim);                        // n_r
+  }
+  std::printf("checked %d of 100 random states\n", checked);
+  EXPECT_GT(checked, 80);
 }
 
 // Model-based check of the derivative chain: dJbar_i/dt from the controller at

@@ -65,8 +65,10 @@ TYPED_TEST(Safety, StepIsHeapFree) {
   for (const bool svd : {false, true}) {
     Rig<Stack> rig;
     if (svd) rig.cfg.basis.svd_rcond = 0.999999999;  // force the SVD branch
+    rig.cfg.fallback.tau_ext_limit = Vec7::Constant(15.0);  // the push below engages it
     rig.start();
-    const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 250.0, 0.0));
+    const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 100.0, 0.0));
+    Vec7 tau_applied = Vec7::Zero();
     test::AllocationScope scope;
     Eigen::internal::set_is_malloc_allowed(false);
     for (int k = 0; k < 600; ++k) {
@@ -77,12 +79,16 @@ TYPED_TEST(Safety, StepIsHeapFree) {
       if (k == 302) in.q.setZero();  // singular (stretched) configuration
       const auto& out = rig.ctrl.step(in);
       ASSERT_TRUE(out.tau.allFinite());
-      rig.plant.step(out.tau, kDt);
+      // The spoiled cycles' torques are not applied (the plant is not where they think).
+      if (k < 300 || k > 302) tau_applied = out.tau;
+      rig.plant.step(tau_applied, kDt);
     }
     Eigen::internal::set_is_malloc_allowed(true);
     EXPECT_EQ(scope.allocations(), 0u);
+    const auto& last = rig.ctrl.step(rig.input());
+    EXPECT_NE(last.mode, Mode::kSafeHold);
     if (svd) {
-      EXPECT_TRUE(rig.ctrl.step(rig.input()).status.has(Flag::kBasisSvd));
+      EXPECT_TRUE(last.status.has(Flag::kBasisSvd));
     }
   }
 }
@@ -253,8 +259,9 @@ TEST(SafetyMonitoring, JointAndVelocityLimitsFlagged) {
 // hysteresis, and the tasks are blended back smoothly when it is gone.
 TEST(SafetyFallback, EngagesHoldsAndBlendsBack) {
   Rig<CaseIII> rig;
+  rig.cfg.fallback.tau_ext_limit = Vec7::Constant(15.0);
   rig.start();
-  const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 250.0, 0.0));
+  const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 100.0, 0.0));
   ASSERT_GT(push.cwiseAbs().maxCoeff(), rig.cfg.fallback.tau_ext_limit.maxCoeff());
   bool reached_impedance = false;
   double t_engaged = -1, t_back = -1;
