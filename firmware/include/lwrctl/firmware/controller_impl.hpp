@@ -1,6 +1,6 @@
 #pragma once
 // Definitions of Controller<Stack> (included by controller.hpp; the three paper
-// cases are instantiated once in firmware/src/controller.cpp).
+// cases are instantiated once in firmware/src/controller_case_*.cpp).
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <cmath>
@@ -154,10 +154,12 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
     constexpr int Nr = Stack::kNullDim;
     const auto& n = proj_.null;
     const Mat<Nr, Nr> B = n.Z * config_.null_space.damping.asDiagonal() * n.Z.transpose();
-    Eigen::GeneralizedSelfAdjointEigenSolver<Mat<Nr, Nr>> ges(B, n.Lambda,
-                                                               Eigen::EigenvaluesOnly);
-    if (ges.info() == Eigen::Success &&
-        ges.eigenvalues().maxCoeff() * config_.nominal_dt >= 2.0)
+    // lambda_max(Lambda^-1 B) = lambda_max(L^-1 B L^-T) with Lambda = L L^T.
+    Mat<Nr, Nr> Linv;
+    solve_columns(n.Lambda_llt.matrixL(), Mat<Nr, Nr>::Identity(), Linv);
+    const Mat<Nr, Nr> S = Linv * B * Linv.transpose();
+    Eigen::SelfAdjointEigenSolver<Mat<Nr, Nr>> es(S, Eigen::EigenvaluesOnly);
+    if (es.info() == Eigen::Success && es.eigenvalues().maxCoeff() * config_.nominal_dt >= 2.0)
       return Status::kNullSpaceUnstable;
   }
   bool singular = false;

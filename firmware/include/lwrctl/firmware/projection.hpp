@@ -31,6 +31,16 @@ enum class BasisMethod : std::uint8_t { kOtt, kSvd };
 template <int R, int C>
 using Mat = Eigen::Matrix<double, R, C>;
 
+// X = A^-1 B for a factorization `dec` of A, one right-hand-side column at a time.
+// Eigen's solve() with a matrix right-hand side goes through the blocked
+// triangular_solve_matrix kernel, which references malloc/free for large sizes (never
+// taken for these fixed sizes, but the symbol ends up in the embedded library); the
+// vector kernel does not. Checked by scripts/check-embedded-symbols.sh.
+template <class Dec, class Rhs, class Out>
+void solve_columns(const Dec& dec, const Rhs& B, Out& X) noexcept {
+  for (Eigen::Index j = 0; j < B.cols(); ++j) X.col(j) = dec.solve(B.col(j));
+}
+
 // ---------------------------------------------------------------------------
 // Null-space basis of an m x 7 matrix J (eq. 8): Z (7-m x 7, full row rank) with
 // J Z^T = 0, and a consistent time derivative Zdot (J Zdot^T + Jdot Z^T = 0).
@@ -84,14 +94,15 @@ template <int M>
     w.rcond = 0.0;
   }
   if (w.rcond >= svd_rcond && std::isfinite(w.rcond)) {
-    w.X.noalias() = w.lu.solve(w.Jb);
+    solve_columns(w.lu, w.Jb, w.X);
     Z.setZero();
     for (int k = 0; k < K; ++k) {
       for (int c = 0; c < M; ++c) Z(k, a[static_cast<std::size_t>(c)]) = -w.X(c, k);
       Z(k, b[static_cast<std::size_t>(k)]) = 1.0;
     }
     w.JdotZt.noalias() = Jdot * Z.transpose();
-    const Mat<M, K> dXa = w.lu.solve(w.JdotZt);  // rows of Zdot^T on the a columns
+    Mat<M, K> dXa;  // rows of Zdot^T on the a columns
+    solve_columns(w.lu, w.JdotZt, dXa);
     Zdot.setZero();
     for (int k = 0; k < K; ++k)
       for (int c = 0; c < M; ++c) Zdot(k, a[static_cast<std::size_t>(c)]) = -dXa(c, k);
@@ -151,7 +162,7 @@ double damped_task_inertia(const Mat<N, N>& A, const DlsConfig& cfg, DlsWork<N>&
   w.Ad = A;
   w.Ad.diagonal().array() += delta2;
   w.llt.compute(w.Ad);
-  Lambda = w.llt.solve(Mat<N, N>::Identity());
+  solve_columns(w.llt, Mat<N, N>::Identity(), Lambda);
   Lambda = 0.5 * (Lambda + Lambda.transpose()).eval();
   return s;
 }
@@ -232,12 +243,12 @@ void projector(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot, const Mat7& M, const M
   Lz_dot.noalias() = Z * Mdot * Z.transpose();
   Lz_dot += a + a.transpose();
   llt.compute(Lz);
-  Y = llt.solve(ZM);
+  solve_columns(llt, ZM, Y);
   // d/dt (Lz^-1 Z M) = Lz^-1 (Zdot M + Z Mdot - Lz_dot Lz^-1 Z M)
   Mat<K, 7> rhs = ZdotM;
   rhs.noalias() += Z * Mdot;
   rhs.noalias() -= Lz_dot * Y;
-  Y_dot = llt.solve(rhs);
+  solve_columns(llt, rhs, Y_dot);
 }
 
 // Runs the chain for all levels. Before the call, set p.M, p.M_dot and each
@@ -289,7 +300,7 @@ bool project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
                                            basis_cfg.ott_columns[static_cast<std::size_t>(i)],
                                            basis_cfg.svd_rcond, L.basis_work, L.Z, L.Z_dot);
           // eq. 4 (bars) and eq. 11
-          L.Minv_JbarT = p.M_llt.solve(L.Jbar.transpose());
+          solve_columns(p.M_llt, L.Jbar.transpose(), L.Minv_JbarT);
           L.A.noalias() = L.Jbar * L.Minv_JbarT;
           L.A = 0.5 * (L.A + L.A.transpose()).eval();
           L.singularity = damped_task_inertia<N>(L.A, dls_cfg, L.dls_work, L.Lambda, L.damped);
