@@ -83,7 +83,12 @@ ref::Config reference_config(const fw::Config<Stack>& c) {
   r.dls_threshold = c.dls.threshold;
   r.dls_max_damping = c.dls.max_damping;
   r.torque_scale = c.safety.torque_scale;
-  r.tip_force_feedforward = c.tip_force_feedforward;
+  for (int a = 0; a < 3; ++a) {
+    const bool intentional =
+        c.contact_force == fw::ContactForce::kFullVector ||
+        (c.contact_force == fw::ContactForce::kForceTaskAxes && ((Stack::kForceAxes >> a) & 1u));
+    r.contact_force_axes(a) = intentional ? 1.0 : 0.0;
+  }
   return r;
 }
 

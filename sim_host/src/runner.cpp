@@ -249,13 +249,27 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
     const fw::Input in{m.q, m.qd, m.tip_force, dt};
     const fw::Output<Stack>& out = ctrl->step(in);
     plant.step(out.tau);
-    tau_ext_true = plant.tau_ext_pushes() + plant.tau_other_contacts();
-
     // Ground truth task errors from the plant (not the controller's view of itself).
     const Vec3 tip = plant.tool_tip();
     const Vec3 wrist = plant.frame(5).p;
     const Mat3 R = plant.frame(7).R;
     const Vec3 f_robot = -plant.contact_force_on_tool();  // robot on environment
+    // Split the tool contact as eq. 1 does: f_f (the intentional part, along the axes
+    // the controller's Config::contact_force names) and the accidental rest, e.g. the
+    // tangential friction at the tip, which belongs to the true tau_ext.
+    Vec3 f_intentional = Vec3::Zero();
+    for (int c = 0; c < 3; ++c) {
+      const bool on_force_axis = ((Stack::kForceAxes >> c) & 1u) != 0;
+      if (cfg.contact_force == fw::ContactForce::kFullVector ||
+          (cfg.contact_force == fw::ContactForce::kForceTaskAxes && on_force_axis))
+        f_intentional[c] = f_robot[c];
+    }
+    const Eigen::Matrix<double, 3, 7> J_tip =
+        plant.point_jacobian(7, desc.tool_tip_in_flange).topRows<3>();
+    // A force F on the robot gives tau_ext = -J^T F; the robot's force on the
+    // environment is -F.
+    tau_ext_true = plant.tau_ext_pushes() + plant.tau_other_contacts() +
+                   J_tip.transpose() * (f_robot - f_intentional);
     std::array<Vec3, kTasksU> err{};
     std::array<double, kTasksU> err_norm{};
     Eigen::Quaterniond quat(1, 0, 0, 0);
@@ -290,9 +304,7 @@ json run_stack(const Scenario& sc, const RunOptions& ro) {
     const Vec7 q_true = plant.q();
     const double obs_e = (out.tau_ext_estimate - tau_ext_true).norm();
     // The intentional contact's joint torque J_f^T f (excluded from the observer, eq. 21).
-    const double contact = has_force
-        ? (plant.point_jacobian(7, desc.tool_tip_in_flange).topRows<3>().transpose() * f_robot).norm()
-        : 0.0;
+    const double contact = (J_tip.transpose() * f_intentional).norm();
     for (std::size_t w = 0; w < nw; ++w) {
       if (!windows[w].contains(t_log)) continue;
       for (std::size_t i = 0; i < static_cast<std::size_t>(kTasks); ++i) task_stats[i][w].add(err_norm[i]);

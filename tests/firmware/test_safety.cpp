@@ -130,7 +130,11 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
     expect_safe_torque(out, p);
     EXPECT_TRUE(out.status.has(b.flag));
     EXPECT_EQ(out.mode, Mode::kSafeHold);
-    EXPECT_LT((out.tau - g_last).cwiseAbs().maxCoeff(), 1e-9);  // gravity of the last valid q
+    // Gravity of the last valid q plus the joint brake on the clipped measured velocity.
+    Vec7 expected = g_last;
+    if (in.qd.allFinite())
+      expected -= rig.cfg.fallback.damping.cwiseProduct(in.qd.cwiseMax(-p.qd_max).cwiseMin(p.qd_max));
+    EXPECT_LT((out.tau - expected).cwiseAbs().maxCoeff(), 1e-9);
     EXPECT_LT((rig.ctrl.observer().r - r_before).norm(), 1e-15);  // observer frozen
   }
   // A valid input afterwards resumes the tasks.

@@ -230,7 +230,8 @@ const Output& Controller::step(const VectorXd& q, const VectorXd& qd, const Eige
 
   // eq. 19: + J_f^T f_f + C qd + g.
   const MatrixXd J_f = m.J_tip.topRows(3);
-  if (cfg_.tip_force_feedforward) tau += J_f.transpose() * f_tip;
+  const Eigen::Vector3d f_f = f_tip.cwiseProduct(cfg_.contact_force_axes);
+  tau += J_f.transpose() * f_f;
   tau += m.C * qd + m.g;
 
   out_.tau_command = tau;
@@ -248,7 +249,7 @@ const Output& Controller::step(const VectorXd& q, const VectorXd& qd, const Eige
   // Observer, eq. 21: I_k = I_{k-1} + int (tau + b + r) dt over [t_{k-1}, t_k] with the
   // state terms b = C^T qd - g - J_f^T f_f, then r_k = K (p_k - I_k), p = M qd.
   VectorXd b = m.C.transpose() * qd - m.g;
-  if (cfg_.tip_force_feedforward) b -= J_f.transpose() * f_tip;
+  b -= J_f.transpose() * f_f;
   const VectorXd p = m.M * qd;
   VectorXd tau_int = out_.tau;  // first cycle after start(): no torque held before
   if (have_tau_prev_) {

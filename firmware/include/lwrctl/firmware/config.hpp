@@ -120,6 +120,13 @@ struct SafetyConfig {
   double dt_max = 0.05;              // [s] dt outside (0, dt_max] -> safe hold
 };
 
+// Treatment of the measured tip force (see Config::contact_force).
+enum class ContactForce : std::uint8_t {
+  kOff,            // f_tip ignored; any tip contact shows up in r
+  kForceTaskAxes,  // eq. 1/19/21: f_f = f_tip along the force-task axes only
+  kFullVector,     // all three components of f_tip are intentional
+};
+
 template <class Stack>
 struct Config {
   std::array<TaskConfig, static_cast<std::size_t>(Stack::kNumTasks)> tasks{};  // flat task index
@@ -129,11 +136,14 @@ struct Config {
   DlsConfig dls{};
   FallbackConfig fallback{};
   SafetyConfig safety{};
-  // Feed-forward J_f^T f_f of the measured tip force (eq. 19) and its exclusion
-  // from the observer (eq. 21). J_f = translational tool-tip Jacobian, f_f = the
-  // full 3-vector Input::f_tip. Defaults to true iff the stack has a force task;
-  // when false, f_tip is ignored and any tip contact shows up in r.
-  bool tip_force_feedforward = Stack::kHasForceTask;
+  // Which part of the measured tip force Input::f_tip is the intentional contact
+  // force f_f of eq. 1: fed forward as J_f^T f_f (eq. 19) and excluded from the
+  // observer (eq. 21). Default: the paper's reading, J_f = the force task rows
+  // (n_f of them) and f_f = the measured force along those axes, so tangential
+  // contact forces at the tip (friction) count as accidental and are estimated by r
+  // (the paper's Fig. 6). Stacks without a force task ignore f_tip.
+  ContactForce contact_force =
+      Stack::kHasForceTask ? ContactForce::kForceTaskAxes : ContactForce::kOff;
   double nominal_dt = 1e-3;  // [s] only for the start() stability check of the null space
 };
 

@@ -104,7 +104,8 @@ class Controller {
   void compute_task_torque(const Input& in, Vec7& tau_tasks) noexcept;
   void compute_impedance_torque(const Input& in, Vec7& tau_imp) noexcept;
   void fill_jacobians() noexcept;
-  void safe_hold(std::uint32_t reason) noexcept;
+  void safe_hold(std::uint32_t reason, const Vec7& qd) noexcept;
+  [[nodiscard]] Vec3 intentional_contact_force(const Vec3& f_tip) const noexcept;
 
   model::Params params_;
   model::Workspace mws_{};

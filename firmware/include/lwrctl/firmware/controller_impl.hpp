@@ -183,13 +183,40 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
 }
 
 template <class Stack>
-void Controller<Stack>::safe_hold(std::uint32_t reason) noexcept {
-  // Defined safe output: the gravity torque of the last valid configuration, clipped.
+Vec3 Controller<Stack>::intentional_contact_force(const Vec3& f_tip) const noexcept {
+  // J_f^T f_f with J_f = the force-task rows of the translational tool-tip Jacobian
+  // equals J_tip^T (f_tip masked to the force axes).
+  switch (config_.contact_force) {
+    case ContactForce::kFullVector:
+      return f_tip;
+    case ContactForce::kForceTaskAxes: {
+      Vec3 f = Vec3::Zero();
+      for (int c = 0; c < 3; ++c)
+        if ((Stack::kForceAxes >> c) & 1u) f(c) = f_tip(c);
+      return f;
+    }
+    case ContactForce::kOff:
+      break;
+  }
+  return Vec3::Zero();
+}
+
+template <class Stack>
+void Controller<Stack>::safe_hold(std::uint32_t reason, const Vec7& qd) noexcept {
+  // Defined safe output: the gravity torque of the last valid configuration plus a
+  // joint brake, the fallback's joint damping on the measured velocity clipped to the
+  // velocity limits (bounded, so a velocity glitch cannot command a large torque, and
+  // absent when qd is not finite); then saturated. Without the brake an arm that
+  // entered safe hold at speed would swing on freely.
   // Observer, integrators and fallback state are frozen.
   out_.status.bits |= reason;
-  out_.tau_command = g_last_valid_;
-  out_.status.saturated_joints = saturate_torque(params_.tau_max, config_.safety.torque_scale,
-                                                 g_last_valid_, out_.tau);
+  Vec7 tau = g_last_valid_;
+  if (qd.allFinite())
+    tau -= config_.fallback.damping.cwiseProduct(
+        qd.cwiseMax(-params_.qd_max).cwiseMin(params_.qd_max));
+  out_.tau_command = tau;
+  out_.status.saturated_joints =
+      saturate_torque(params_.tau_max, config_.safety.torque_scale, tau, out_.tau);
   if (out_.status.saturated_joints != 0) out_.status.set(Flag::kTorqueSaturated);
   out_.mode = Mode::kSafeHold;
   // The arm moved under a torque the observer did not integrate: re-anchor it at the
@@ -279,7 +306,7 @@ void Controller<Stack>::compute_task_torque(const Input& in, Vec7& tau) noexcept
   add_null_space_torque(proj_.null, mws_.C, qd, q_err, config_.null_space, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
-  if (config_.tip_force_feedforward) tau.noalias() += J_tip_.template topRows<3>().transpose() * in.f_tip;
+  tau.noalias() += J_tip_.template topRows<3>().transpose() * intentional_contact_force(in.f_tip);
   tau.noalias() += mws_.C * qd;
   tau += mws_.g;
 }
@@ -287,8 +314,7 @@ void Controller<Stack>::compute_task_torque(const Input& in, Vec7& tau) noexcept
 template <class Stack>
 void Controller<Stack>::compute_impedance_torque(const Input& in, Vec7& tau) noexcept {
   Vec7 gc = mws_.g;
-  if (config_.tip_force_feedforward)
-    gc.noalias() += J_tip_.template topRows<3>().transpose() * in.f_tip;
+  gc.noalias() += J_tip_.template topRows<3>().transpose() * intentional_contact_force(in.f_tip);
   tau = joint_impedance_torque(config_.fallback, fallback_.q_anchor, in.q, in.qd, gc);
 }
 
@@ -309,7 +335,7 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
   const std::uint32_t bad = check_input(params_, config_.safety, in.q, in.qd, in.f_tip, in.dt);
   if (bad != 0u) {
     out_.status.saturated_joints = 0;
-    safe_hold(bad);
+    safe_hold(bad, in.qd);
     return out_;
   }
   monitor_joints(params_, config_.safety, in.q, in.qd, out_.status);
@@ -343,7 +369,7 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
   if (!tau.allFinite()) {
     // Cannot happen with finite inputs and a finite model; kept as the last line of defence.
     out_.status.saturated_joints = 0;
-    safe_hold(static_cast<std::uint32_t>(Flag::kInputNonFinite));
+    safe_hold(static_cast<std::uint32_t>(Flag::kInputNonFinite), in.qd);
     return out_;
   }
   out_.tau_command = tau;
@@ -354,8 +380,7 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
   // Observer (eq. 21), see observer.hpp for the torque timing.
   Vec7 b = mws_.C.transpose() * in.qd;
   b -= mws_.g;
-  if (config_.tip_force_feedforward)
-    b.noalias() -= J_tip_.template topRows<3>().transpose() * in.f_tip;
+  b.noalias() -= J_tip_.template topRows<3>().transpose() * intentional_contact_force(in.f_tip);
   const Vec7 p = mws_.M * in.qd;
   if (resync_observer_) {
     observer_reanchor(config_.observer, observer_, p);

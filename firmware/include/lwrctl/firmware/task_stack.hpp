@@ -174,6 +174,15 @@ struct TaskStack {
     return false;
   }
   static constexpr bool kHasForceTask = has_force_task();
+
+  // Base axes (axis mask) along which some force task controls the contact force.
+  static constexpr std::uint8_t force_axes() {
+    std::uint8_t m = 0;
+    for (const auto& t : kTables.tasks)
+      if (t.kind == TaskKind::kForce) m = static_cast<std::uint8_t>(m | t.axes);
+    return m;
+  }
+  static constexpr std::uint8_t kForceAxes = force_axes();
 };
 
 // --- The paper's three experiments (section 5) --------------------------------

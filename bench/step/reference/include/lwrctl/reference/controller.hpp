@@ -98,7 +98,9 @@ struct Config {
   double svd_rcond = 1e-3;              // Ott partition used while rcond(J_a) >= this
   double dls_threshold = 1e-3, dls_max_damping = 1e-3;  // Remark 4
   double torque_scale = 1.0;
-  bool tip_force_feedforward = false;  // J_f^T f_f in eq. 19 and its removal in eq. 21
+  // Per base axis: 1 if the measured tip force along it is intentional (J_f^T f_f in
+  // eq. 19 and its removal in eq. 21), 0 if it is accidental (estimated by r).
+  Eigen::Vector3d contact_force_axes = Eigen::Vector3d::Zero();
 };
 
 struct Output {
