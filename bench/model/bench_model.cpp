@@ -21,6 +21,7 @@
 
 #include "kdl_reference.hpp"
 #include "lwr4_gen.hpp"
+#include "lwrctl/model/gen_state.hpp"
 #include "lwrctl/model/lwr4.hpp"
 #include "lwrctl/model/sincos.hpp"
 
@@ -91,6 +92,21 @@ void sincos(model::Workspace& ws, const Vec7& q) {
   }
 }
 
+// The generated parts alone, on the workspace through gen_state(). flatten, as in
+// model/src/lwr4.cpp: inlined, gen_state()'s references are fixed offsets of ws.
+[[gnu::flatten]] void run_mass_matrix(model::Workspace& ws) {
+  model::GenState gs = model::gen_state(ws);
+  model::gen::mass_matrix<double>(gs);
+}
+[[gnu::flatten]] void run_gravity_torque(model::Workspace& ws, const Vec3& gravity) {
+  model::GenState gs = model::gen_state(ws);
+  model::gen::gravity_torque<double>(gs, gravity);
+}
+[[gnu::flatten]] void run_coriolis_matrix(model::Workspace& ws) {
+  model::GenState gs = model::gen_state(ws);
+  model::gen::coriolis_matrix<double>(gs);
+}
+
 // ----------------------------------------------------------------- generated
 void gen_fk_all_frames(benchmark::State& st) {
   Fixture& f = fx();
@@ -107,7 +123,7 @@ void gen_mass_matrix(benchmark::State& st) {
   std::size_t i = 0;
   for (auto _ : st) {
     sincos(ws, f.states[i++ & (kNumStates - 1)].q);
-    model::gen::mass_matrix<double>(ws);
+    run_mass_matrix(ws);
     benchmark::DoNotOptimize(ws.M.data());
   }
 }
@@ -117,7 +133,7 @@ void gen_gravity(benchmark::State& st) {
   std::size_t i = 0;
   for (auto _ : st) {
     sincos(ws, f.states[i++ & (kNumStates - 1)].q);
-    model::gen::gravity_torque<double>(ws, f.params.gravity);
+    run_gravity_torque(ws, f.params.gravity);
     benchmark::DoNotOptimize(ws.g.data());
   }
 }
@@ -129,7 +145,7 @@ void gen_coriolis_matrix(benchmark::State& st) {
     const test::State& s = f.states[i++ & (kNumStates - 1)];
     sincos(ws, s.q);
     ws.qd = s.qd;
-    model::gen::coriolis_matrix<double>(ws);
+    run_coriolis_matrix(ws);
     benchmark::DoNotOptimize(ws.C.data());
   }
 }
@@ -142,7 +158,7 @@ void gen_coriolis_vector(benchmark::State& st) {
     const test::State& s = f.states[i++ & (kNumStates - 1)];
     sincos(ws, s.q);
     ws.qd = s.qd;
-    model::gen::coriolis_matrix<double>(ws);
+    run_coriolis_matrix(ws);
     c.noalias() = ws.C * s.qd;
     benchmark::DoNotOptimize(c.data());
   }

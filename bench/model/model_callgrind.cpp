@@ -16,6 +16,7 @@
 
 #include "kdl_reference.hpp"
 #include "lwr4_gen.hpp"
+#include "lwrctl/model/gen_state.hpp"
 #include "lwrctl/model/lwr4.hpp"
 
 namespace model = lwrctl::model;
@@ -38,14 +39,16 @@ extern "C" __attribute__((noinline)) void lwrctl_model_cycle_set(const model::Pa
 }
 
 // The same set without the 7 sin/cos evaluations (libm's cost depends on the argument):
-// the generated straight-line code only, which must cost the same for every state.
-extern "C" __attribute__((noinline)) void lwrctl_model_cycle_generated(const model::Params& p, Cycle& c) {
-  model::gen::dynamics<double>(c.ws, p.gravity);
+// the generated straight-line code only, which must cost the same for every state. flatten, as
+// in model/src/lwr4.cpp: inlined, gen_state()'s references are fixed offsets of c.ws.
+extern "C" __attribute__((noinline, flatten)) void lwrctl_model_cycle_generated(const model::Params& p, Cycle& c) {
+  model::GenState st = model::gen_state(c.ws);
+  model::gen::dynamics<double>(st, p.gravity);
   model::Vec3 tip = p.tool_tip_in_flange;
-  model::gen::point_jacobian_7<double>(c.ws, tip, c.Jt);
-  model::gen::point_jacobian_5<double>(c.ws, model::Vec3::Zero(), c.Jw);
-  model::gen::point_jacobian_dot_qd_7<double>(c.ws, tip, c.bt);
-  model::gen::point_jacobian_dot_qd_5<double>(c.ws, model::Vec3::Zero(), c.bw);
+  model::gen::point_jacobian_7<double>(st, tip, c.Jt);
+  model::gen::point_jacobian_5<double>(st, model::Vec3::Zero(), c.Jw);
+  model::gen::point_jacobian_dot_qd_7<double>(st, tip, c.bt);
+  model::gen::point_jacobian_dot_qd_5<double>(st, model::Vec3::Zero(), c.bw);
 }
 
 // The same set from Orocos KDL (C matrix by 14 Coriolis-vector calls, see bench_model.cpp).

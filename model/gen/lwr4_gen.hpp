@@ -19,9 +19,30 @@ inline constexpr double kTauMax[7] = {176.0, 176.0, 100.0, 100.0, 100.0, 38.0, 3
 inline constexpr double kToolTipInFlange[3] = {0.0, 0.0, 0.045};  // m
 inline constexpr double kGravity[3] = {0.0, 0.0, -9.81};  // m/s^2
 
+// The state the generated functions read and write, and nothing else. This file owns the
+// type and names nothing of its callers: a caller maps its own storage onto it (the facade
+// binds its Workspace by reference). S is the scalar of the arithmetic; the container policy
+// P names the member types, which need only these accessors: owning containers (the tests'
+// dual numbers) or references to the caller's storage (no copy).
+//   P::Vec7    v(i), i = 0..6
+//   P::Mat7    m(r, c), r, c = 0..6
+//   P::Frames  f[k].R(r, c), f[k].p(r), k = 0..6 (at least 7 entries)
+//   P::Vec3s   v[k](r), k = 0..6
+template <typename S, typename P>
+struct State {
+  typename P::Vec7 sin_q, cos_q;           // in: sin/cos of q_i + kThetaOffset[i]
+  typename P::Vec7 qd;                     // in: joint velocities
+  typename P::Frames frame;                // out: DH frames 1..7 (k = 0..6), base frame: R, origin p
+  typename P::Vec3s omega, vel;            // out: angular velocity, origin velocity of DH frame k + 1
+  typename P::Vec3s alpha_bias, acc_bias;  // out: angular, origin acceleration at qdd = 0 (Jdot qd)
+  typename P::Mat7 M;                      // out: inertia matrix
+  typename P::Mat7 C;                      // out: Christoffel Coriolis matrix, dM/dt = C + C^T
+  typename P::Vec7 g;                      // out: gravity torque
+};
+
 // Forward kinematics of DH frames 1..7 (base frame). Reads w.sin_q, w.cos_q.
-template <typename S, typename W>
-inline void kinematics(W& w) {
+template <typename S, typename P>
+inline void kinematics(State<S, P>& w) {
   const S s1 = w.sin_q(0);
   const S c1 = w.cos_q(0);
   const S s2 = w.sin_q(1);
@@ -173,8 +194,8 @@ inline void kinematics(W& w) {
 // FK, velocity and bias-acceleration terms of frames 1..7, M(q) (CRBA), g(q) and the
 // Christoffel matrix C(q, qd) (forward-mode derivative of the M program).
 // Reads w.sin_q, w.cos_q, w.qd.
-template <typename S, typename W, typename V3>
-inline void dynamics(W& w, const V3& gravity) {
+template <typename S, typename P, typename V3>
+inline void dynamics(State<S, P>& w, const V3& gravity) {
   const S s1 = w.sin_q(0);
   const S c1 = w.cos_q(0);
   const S s2 = w.sin_q(1);
@@ -1002,8 +1023,8 @@ inline void dynamics(W& w, const V3& gravity) {
 }
 
 // Recursive Newton-Euler: tau = M qdd + C qd + g. Reads w.sin_q, w.cos_q, w.qd.
-template <typename S, typename W, typename V7, typename V3, typename T7>
-inline void rnea(const W& w, const V7& qdd, const V3& gravity, T7& tau) {
+template <typename S, typename P, typename V7, typename V3, typename T7>
+inline void rnea(const State<S, P>& w, const V7& qdd, const V3& gravity, T7& tau) {
   const S s1 = w.sin_q(0);
   const S c1 = w.cos_q(0);
   const S s2 = w.sin_q(1);
@@ -1210,8 +1231,8 @@ inline void rnea(const W& w, const V7& qdd, const V3& gravity, T7& tau) {
 }
 
 // M(q) alone (CRBA). Reads w.sin_q, w.cos_q. (The cycle uses dynamics().)
-template <typename S, typename W>
-inline void mass_matrix(W& w) {
+template <typename S, typename P>
+inline void mass_matrix(State<S, P>& w) {
   const S s2 = w.sin_q(1);
   const S c2 = w.cos_q(1);
   const S s3 = w.sin_q(2);
@@ -1357,8 +1378,8 @@ inline void mass_matrix(W& w) {
 }
 
 // g(q) alone. Reads w.sin_q, w.cos_q. (The cycle uses dynamics().)
-template <typename S, typename W, typename V3>
-inline void gravity_torque(W& w, const V3& gravity) {
+template <typename S, typename P, typename V3>
+inline void gravity_torque(State<S, P>& w, const V3& gravity) {
   const S s1 = w.sin_q(0);
   const S c1 = w.cos_q(0);
   const S s2 = w.sin_q(1);
@@ -1404,8 +1425,8 @@ inline void gravity_torque(W& w, const V3& gravity) {
 }
 
 // C(q, qd) alone (Christoffel, forward mode over the M program). Reads w.sin_q, w.cos_q, w.qd.
-template <typename S, typename W>
-inline void coriolis_matrix(W& w) {
+template <typename S, typename P>
+inline void coriolis_matrix(State<S, P>& w) {
   const S s2 = w.sin_q(1);
   const S c2 = w.cos_q(1);
   const S s3 = w.sin_q(2);
@@ -1817,8 +1838,8 @@ inline void coriolis_matrix(W& w) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 1) rigidly attached to DH frame 1.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_1(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_1(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_00 = w.frame[0].R(0, 0);
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_10 = w.frame[0].R(1, 0);
@@ -1871,8 +1892,8 @@ inline void point_jacobian_1(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 1) rigidly attached to DH frame 1.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_1(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_1(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_00 = w.frame[0].R(0, 0);
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_10 = w.frame[0].R(1, 0);
@@ -1926,8 +1947,8 @@ inline void point_jacobian_dot_1(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 1) rigidly attached to DH frame 1.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_1(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_1(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_00 = w.frame[0].R(0, 0);
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_10 = w.frame[0].R(1, 0);
@@ -1946,8 +1967,8 @@ inline void point_jacobian_dot_qd_1(const W& w, const V3& offset, Out& out) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 2) rigidly attached to DH frame 2.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_2(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_2(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_00 = w.frame[1].R(0, 0);
@@ -2010,8 +2031,8 @@ inline void point_jacobian_2(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 2) rigidly attached to DH frame 2.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_2(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_2(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_00 = w.frame[1].R(0, 0);
@@ -2083,8 +2104,8 @@ inline void point_jacobian_dot_2(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 2) rigidly attached to DH frame 2.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_2(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_2(const State<S, P>& w, const V3& offset, Out& out) {
   const S R2_00 = w.frame[1].R(0, 0);
   const S R2_01 = w.frame[1].R(0, 1);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2117,8 +2138,8 @@ inline void point_jacobian_dot_qd_2(const W& w, const V3& offset, Out& out) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 3) rigidly attached to DH frame 3.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_3(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_3(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2188,8 +2209,8 @@ inline void point_jacobian_3(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 3) rigidly attached to DH frame 3.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_3(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_3(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2280,8 +2301,8 @@ inline void point_jacobian_dot_3(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 3) rigidly attached to DH frame 3.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_3(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_3(const State<S, P>& w, const V3& offset, Out& out) {
   const S R3_00 = w.frame[2].R(0, 0);
   const S R3_01 = w.frame[2].R(0, 1);
   const S R3_02 = w.frame[2].R(0, 2);
@@ -2319,8 +2340,8 @@ inline void point_jacobian_dot_qd_3(const W& w, const V3& offset, Out& out) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 4) rigidly attached to DH frame 4.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_4(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_4(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2400,8 +2421,8 @@ inline void point_jacobian_4(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 4) rigidly attached to DH frame 4.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_4(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_4(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2516,8 +2537,8 @@ inline void point_jacobian_dot_4(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 4) rigidly attached to DH frame 4.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_4(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_4(const State<S, P>& w, const V3& offset, Out& out) {
   const S R4_00 = w.frame[3].R(0, 0);
   const S R4_01 = w.frame[3].R(0, 1);
   const S R4_02 = w.frame[3].R(0, 2);
@@ -2555,8 +2576,8 @@ inline void point_jacobian_dot_qd_4(const W& w, const V3& offset, Out& out) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 5) rigidly attached to DH frame 5.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_5(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_5(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2645,8 +2666,8 @@ inline void point_jacobian_5(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 5) rigidly attached to DH frame 5.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_5(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_5(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2783,8 +2804,8 @@ inline void point_jacobian_dot_5(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 5) rigidly attached to DH frame 5.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_5(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_5(const State<S, P>& w, const V3& offset, Out& out) {
   const S R5_00 = w.frame[4].R(0, 0);
   const S R5_01 = w.frame[4].R(0, 1);
   const S R5_02 = w.frame[4].R(0, 2);
@@ -2822,8 +2843,8 @@ inline void point_jacobian_dot_qd_5(const W& w, const V3& offset, Out& out) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 6) rigidly attached to DH frame 6.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_6(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_6(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -2921,8 +2942,8 @@ inline void point_jacobian_6(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 6) rigidly attached to DH frame 6.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_6(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_6(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -3080,8 +3101,8 @@ inline void point_jacobian_dot_6(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 6) rigidly attached to DH frame 6.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_6(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_6(const State<S, P>& w, const V3& offset, Out& out) {
   const S R6_00 = w.frame[5].R(0, 0);
   const S R6_01 = w.frame[5].R(0, 1);
   const S R6_02 = w.frame[5].R(0, 2);
@@ -3119,8 +3140,8 @@ inline void point_jacobian_dot_qd_6(const W& w, const V3& offset, Out& out) {
 
 // Geometric Jacobian (rows 0-2 linear, 3-5 angular, base frame) of the point `offset`
 // (coordinates in DH frame 7) rigidly attached to DH frame 7.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_7(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_7(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -3227,8 +3248,8 @@ inline void point_jacobian_7(const W& w, const V3& offset, Out& out) {
 
 // Time derivative of that Jacobian along w.qd (needs dynamics())
 // (coordinates in DH frame 7) rigidly attached to DH frame 7.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_7(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_7(const State<S, P>& w, const V3& offset, Out& out) {
   const S R1_02 = w.frame[0].R(0, 2);
   const S R1_12 = w.frame[0].R(1, 2);
   const S R2_02 = w.frame[1].R(0, 2);
@@ -3407,8 +3428,8 @@ inline void point_jacobian_dot_7(const W& w, const V3& offset, Out& out) {
 
 // Jdot * qd of that point (needs dynamics())
 // (coordinates in DH frame 7) rigidly attached to DH frame 7.
-template <typename S, typename W, typename V3, typename Out>
-inline void point_jacobian_dot_qd_7(const W& w, const V3& offset, Out& out) {
+template <typename S, typename P, typename V3, typename Out>
+inline void point_jacobian_dot_qd_7(const State<S, P>& w, const V3& offset, Out& out) {
   const S R7_00 = w.frame[6].R(0, 0);
   const S R7_01 = w.frame[6].R(0, 1);
   const S R7_02 = w.frame[6].R(0, 2);

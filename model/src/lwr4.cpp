@@ -1,9 +1,11 @@
 // Facade over the generated LWR4 model (model/gen/lwr4_gen.hpp). Every function here is
 // straight-line code on fixed-size data; the only branch is the dispatch on the Frame
-// enumerator (never on the state).
+// enumerator (never on the state). The generated functions see the workspace only through
+// gen_state() (lwrctl/model/gen_state.hpp): references to its fields, no copies.
 #include "lwrctl/model/lwr4.hpp"
 
 #include "lwr4_gen.hpp"
+#include "lwrctl/model/gen_state.hpp"
 #include "lwrctl/model/sincos.hpp"
 
 namespace lwrctl::model {
@@ -27,6 +29,26 @@ void update_tool_frame(const Params& params, Workspace& ws) {
   Pose& tool = ws.frame[index(Frame::kTool)];
   tool.R = flange.R;
   tool.p = flange.p + flange.R * params.tool_tip_in_flange;
+}
+
+// The generated functions see the workspace through gen_state()'s references. Compiled out of
+// line, a generated body cannot tell that those references are distinct fields (they might
+// alias), so it keeps every load ahead of every store and spills; inlined into a function that
+// holds `ws` (flatten), they are fixed offsets of ws again and the code is what it was when
+// the generated code took the Workspace itself (bench/model/callgrind.sh).
+[[gnu::flatten]] void run_kinematics(Workspace& ws) {
+  GenState st = gen_state(ws);
+  gen::kinematics<double>(st);
+}
+
+[[gnu::flatten]] void run_dynamics(Workspace& ws, const Vec3& gravity) {
+  GenState st = gen_state(ws);
+  gen::dynamics<double>(st, gravity);
+}
+
+[[gnu::flatten]] void run_rnea(const Workspace& ws, const Vec7& qdd, const Vec3& gravity,
+                               Vec7& tau) {
+  gen::rnea<double>(gen_state(ws), qdd, gravity, tau);
 }
 
 // The tool frame is the flange frame shifted by the tool tip: a point on it is a point on link 7.
@@ -58,53 +80,60 @@ Params nominal_params() {
 
 void update_kinematics(const Params& params, Workspace& ws, const Vec7& q) {
   update_sincos(ws, q);
-  gen::kinematics<double>(ws);
+  run_kinematics(ws);
   update_tool_frame(params, ws);
 }
 
 void update_dynamics(const Params& params, Workspace& ws, const Vec7& q, const Vec7& qd) {
   update_sincos(ws, q);
   ws.qd = qd;
-  gen::dynamics<double>(ws, params.gravity);
+  run_dynamics(ws, params.gravity);
   update_tool_frame(params, ws);
 }
 
-void point_jacobian(const Workspace& ws, Frame frame, const Vec3& offset, Mat67& J) {
+// flatten: the generated point functions inline here, see run_kinematics.
+[[gnu::flatten]] void point_jacobian(const Workspace& ws, Frame frame, const Vec3& offset,
+                                     Mat67& J) {
   const LinkPoint lp = to_link_point(ws, frame, offset);
+  const ConstGenState st = gen_state(ws);
   switch (lp.link) {
-    case 0: gen::point_jacobian_1<double>(ws, lp.offset, J); break;
-    case 1: gen::point_jacobian_2<double>(ws, lp.offset, J); break;
-    case 2: gen::point_jacobian_3<double>(ws, lp.offset, J); break;
-    case 3: gen::point_jacobian_4<double>(ws, lp.offset, J); break;
-    case 4: gen::point_jacobian_5<double>(ws, lp.offset, J); break;
-    case 5: gen::point_jacobian_6<double>(ws, lp.offset, J); break;
-    default: gen::point_jacobian_7<double>(ws, lp.offset, J); break;
+    case 0: gen::point_jacobian_1<double>(st, lp.offset, J); break;
+    case 1: gen::point_jacobian_2<double>(st, lp.offset, J); break;
+    case 2: gen::point_jacobian_3<double>(st, lp.offset, J); break;
+    case 3: gen::point_jacobian_4<double>(st, lp.offset, J); break;
+    case 4: gen::point_jacobian_5<double>(st, lp.offset, J); break;
+    case 5: gen::point_jacobian_6<double>(st, lp.offset, J); break;
+    default: gen::point_jacobian_7<double>(st, lp.offset, J); break;
   }
 }
 
-void point_jacobian_dot(const Workspace& ws, Frame frame, const Vec3& offset, Mat67& Jdot) {
+[[gnu::flatten]] void point_jacobian_dot(const Workspace& ws, Frame frame, const Vec3& offset,
+                                         Mat67& Jdot) {
   const LinkPoint lp = to_link_point(ws, frame, offset);
+  const ConstGenState st = gen_state(ws);
   switch (lp.link) {
-    case 0: gen::point_jacobian_dot_1<double>(ws, lp.offset, Jdot); break;
-    case 1: gen::point_jacobian_dot_2<double>(ws, lp.offset, Jdot); break;
-    case 2: gen::point_jacobian_dot_3<double>(ws, lp.offset, Jdot); break;
-    case 3: gen::point_jacobian_dot_4<double>(ws, lp.offset, Jdot); break;
-    case 4: gen::point_jacobian_dot_5<double>(ws, lp.offset, Jdot); break;
-    case 5: gen::point_jacobian_dot_6<double>(ws, lp.offset, Jdot); break;
-    default: gen::point_jacobian_dot_7<double>(ws, lp.offset, Jdot); break;
+    case 0: gen::point_jacobian_dot_1<double>(st, lp.offset, Jdot); break;
+    case 1: gen::point_jacobian_dot_2<double>(st, lp.offset, Jdot); break;
+    case 2: gen::point_jacobian_dot_3<double>(st, lp.offset, Jdot); break;
+    case 3: gen::point_jacobian_dot_4<double>(st, lp.offset, Jdot); break;
+    case 4: gen::point_jacobian_dot_5<double>(st, lp.offset, Jdot); break;
+    case 5: gen::point_jacobian_dot_6<double>(st, lp.offset, Jdot); break;
+    default: gen::point_jacobian_dot_7<double>(st, lp.offset, Jdot); break;
   }
 }
 
-void point_jacobian_dot_qd(const Workspace& ws, Frame frame, const Vec3& offset, Vec6& jdot_qd) {
+[[gnu::flatten]] void point_jacobian_dot_qd(const Workspace& ws, Frame frame, const Vec3& offset,
+                                            Vec6& jdot_qd) {
   const LinkPoint lp = to_link_point(ws, frame, offset);
+  const ConstGenState st = gen_state(ws);
   switch (lp.link) {
-    case 0: gen::point_jacobian_dot_qd_1<double>(ws, lp.offset, jdot_qd); break;
-    case 1: gen::point_jacobian_dot_qd_2<double>(ws, lp.offset, jdot_qd); break;
-    case 2: gen::point_jacobian_dot_qd_3<double>(ws, lp.offset, jdot_qd); break;
-    case 3: gen::point_jacobian_dot_qd_4<double>(ws, lp.offset, jdot_qd); break;
-    case 4: gen::point_jacobian_dot_qd_5<double>(ws, lp.offset, jdot_qd); break;
-    case 5: gen::point_jacobian_dot_qd_6<double>(ws, lp.offset, jdot_qd); break;
-    default: gen::point_jacobian_dot_qd_7<double>(ws, lp.offset, jdot_qd); break;
+    case 0: gen::point_jacobian_dot_qd_1<double>(st, lp.offset, jdot_qd); break;
+    case 1: gen::point_jacobian_dot_qd_2<double>(st, lp.offset, jdot_qd); break;
+    case 2: gen::point_jacobian_dot_qd_3<double>(st, lp.offset, jdot_qd); break;
+    case 3: gen::point_jacobian_dot_qd_4<double>(st, lp.offset, jdot_qd); break;
+    case 4: gen::point_jacobian_dot_qd_5<double>(st, lp.offset, jdot_qd); break;
+    case 5: gen::point_jacobian_dot_qd_6<double>(st, lp.offset, jdot_qd); break;
+    default: gen::point_jacobian_dot_qd_7<double>(st, lp.offset, jdot_qd); break;
   }
 }
 
@@ -117,7 +146,7 @@ void inverse_dynamics(const Params& params, Workspace& ws, const Vec7& q, const 
                       Vec7& tau) {
   update_sincos(ws, q);
   ws.qd = qd;
-  gen::rnea<double>(ws, qdd, params.gravity, tau);
+  run_rnea(ws, qdd, params.gravity, tau);
 }
 
 }  // namespace lwrctl::model

@@ -1,10 +1,13 @@
 #pragma once
-// A forward-mode dual number (value, derivative along one direction) and a workspace of
-// them with the Eigen-style accessors the generated templates use. Instantiating
-// model/gen/lwr4_gen.hpp with it gives exact time derivatives (dM/dt, dJ/dt along qd):
-// the template Scalar parameter of the generated code at work.
+// A forward-mode dual number (value, derivative along one direction) and the generated state
+// type (gen::State of model/gen/lwr4_gen.hpp) holding them in minimal owning containers.
+// Instantiating the generated templates with it gives exact time derivatives (dM/dt, dJ/dt
+// along qd): the scalar and container parameters of the generated code at work. Needs the
+// lwrctl_model_gen target.
 #include <array>
 #include <cstddef>
+
+#include "lwr4_gen.hpp"
 
 namespace lwrctl::test {
 
@@ -32,12 +35,13 @@ struct DualPose {
   DArr<3, 3> R;
   DArr<3, 1> p;
 };
-struct DualWorkspace {
-  DArr<7, 1> sin_q, cos_q, qd;
-  std::array<DualPose, 8> frame;
-  std::array<DArr<3, 1>, 7> omega, vel, alpha_bias, acc_bias;
-  DArr<7, 7> M, C;
-  DArr<7, 1> g;
+// Container policy of gen::State: owning, DH frames 1..7 only (the tool frame is the facade's).
+struct DualContainers {
+  using Vec7 = DArr<7, 1>;
+  using Mat7 = DArr<7, 7>;
+  using Frames = std::array<DualPose, 7>;
+  using Vec3s = std::array<DArr<3, 1>, 7>;
 };
+using DualWorkspace = model::gen::State<Dual, DualContainers>;
 
 }  // namespace lwrctl::test

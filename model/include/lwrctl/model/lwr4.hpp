@@ -22,7 +22,10 @@ struct Pose {
   Vec3 p;
 };
 
-struct Workspace {  // written by the update functions; read by everything else
+// Written by the update functions; read by everything else. The generated code writes it in
+// place through references to its fields (model/bridge/lwrctl/model/gen_state.hpp, the only
+// place that knows which field is which generated member), so these names are the facade's own.
+struct Workspace {
   Vec7 q, qd;
   std::array<Pose, kNumFrames> frame;  // index = Frame: link 1..7 frames and the tool tip, base frame
   Mat7 M;                              // inertia, SPD
