@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Cortex-M7 cross-build check (issue 3): configures the project with
 # cmake/toolchains/cortex-m7.cmake (LWRCTL_HOST=OFF, Release) into its own build
-# directory, builds lwrctl_firmware (and with it lwrctl_model), and fails if the
-# static libraries reference heap, exception, I/O or clock symbols.
+# directory, builds lwrctl_firmware (and with it lwrctl_model) and the hal core
+# lwrctl_hal, and fails if the static libraries reference heap, exception, I/O or clock
+# symbols.
 #   scripts/check-embedded-symbols.sh [build-dir]   (default build/cortex-m7-check)
 # Incremental: a second run only rebuilds what changed.
 set -euo pipefail
@@ -20,10 +21,10 @@ if [[ ! -f "$bdir/build.ninja" ]]; then
     -DCMAKE_BUILD_TYPE=Release -DLWRCTL_HOST=OFF >"$bdir.configure.log" 2>&1 || {
       cat "$bdir.configure.log" >&2; echo "check-embedded-symbols: configure failed" >&2; exit 1; }
 fi
-cmake --build "$bdir" --target lwrctl_firmware -j "$jobs"
+cmake --build "$bdir" --target lwrctl_firmware lwrctl_hal -j "$jobs"
 
 libs=()
-for name in liblwrctl_firmware.a liblwrctl_model.a; do
+for name in liblwrctl_firmware.a liblwrctl_model.a liblwrctl_hal.a; do
   lib=$(find "$bdir" -name "$name" -print -quit)
   [[ -n "$lib" ]] || { echo "check-embedded-symbols: $name not built" >&2; exit 1; }
   libs+=("$lib")

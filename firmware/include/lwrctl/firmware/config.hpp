@@ -3,6 +3,7 @@
 // (Controller::configure). All quantities SI, base frame.
 #include <array>
 #include <cstdint>
+#include <numbers>
 
 #include "lwrctl/firmware/task_stack.hpp"
 
@@ -118,6 +119,18 @@ struct SafetyConfig {
   double qd_invalid_factor = 3.0;    // |qd| > factor * qd_max = sensor fault -> safe hold
   double f_max = 500.0;              // [N] |f_tip| above = sensor fault -> safe hold
   double dt_max = 0.05;              // [s] dt outside (0, dt_max] -> safe hold
+  // Velocity plausibility (a single-sample encoder/differentiation glitch must not reach
+  // the observer or the torque): the measured qd_j must agree with the mean velocity
+  // (q_j - q_j,prev) / dt of the elapsed cycle within qdd_plausible dt + qd_tolerance (the
+  // two differ by at most |qdd| dt / 2 for a physical motion, plus encoder noise / dt).
+  // A joint that disagrees uses the position difference for that cycle (kVelocityGlitch);
+  // glitch_max_cycles consecutive disagreements mean a broken sensor: safe hold.
+  // Off only for callers whose successive inputs are not successive measurements
+  // (a benchmark cycling through stored states, a comparison with a reference law).
+  bool velocity_plausibility = true;
+  double qdd_plausible = 200.0;  // [rad/s^2]
+  double qd_tolerance = 0.3;     // [rad/s]
+  int glitch_max_cycles = 10;
 };
 
 // Treatment of the measured tip force (see Config::contact_force).
@@ -146,5 +159,80 @@ struct Config {
       Stack::kHasForceTask ? ContactForce::kForceTaskAxes : ContactForce::kOff;
   double nominal_dt = 1e-3;  // [s] only for the start() stability check of the null space
 };
+
+// Accepted configuration ranges: configure() refuses anything outside them with a
+// status naming the reason (docs/controller.md, "Accepted configuration", gives the
+// reasoning). dt is Config::nominal_dt.
+namespace limits {
+// Task loops (eq. 23-25) are designed in continuous time. They behave as designed, with
+// margin for a transport delay of a cycle or two, while their closed-loop poles stay
+// well below the sampling rate: sqrt(kp) dt <= 0.1 and kd dt <= 0.2 (defaults at 1 kHz:
+// 0.025 and 0.05). Beyond that the explicit discrete loop loses its margin and soon
+// its stability.
+inline constexpr double kMaxPoleTimesDt = 0.1;     // sqrt(kp) * dt
+inline constexpr double kMaxDampingTimesDt = 0.2;  // kd * dt, kf_d * dt
+// No command of the force task can ask for more than this acceleration at the largest
+// accepted force error (f_max) or integral (force_integral_limit): 100 g, far beyond
+// what the arm can do, so only a mistaken gain is refused.
+inline constexpr double kMaxTaskAcceleration = 1000.0;  // [m/s^2]
+// Position targets inside a sphere about the base larger than the arm's reach (1.18 m).
+inline constexpr double kMaxTargetDistance = 1.5;  // [m]
+inline constexpr double kMaxTargetVelocity = 5.0;   // [m/s], xd_d
+// Observer (eq. 21): the discrete pole must lie in [0, 1). A negative pole makes r
+// alternate sign every cycle, and the compensation feeds it straight into the torque.
+// Euler: pole 1 - K dt, so K dt <= 1; trapezoid: (1 - K dt/2)/(1 + K dt/2), so K dt <= 2.
+inline constexpr double kMaxEulerGainTimesDt = 1.0;
+inline constexpr double kMaxTrapezoidGainTimesDt = 2.0;
+// Input guard: limits that would switch it off are refused.
+inline constexpr double kMaxDt = 0.1;              // dt_max [s]
+inline constexpr double kMaxQInvalidMargin = 0.5;  // [rad]
+inline constexpr double kMaxQdInvalidFactor = 10.0;
+inline constexpr double kMaxForce = 5000.0;  // f_max [N]
+inline constexpr double kMaxJointLimitMargin = 0.5;  // [rad]
+inline constexpr double kMaxExternalTorqueLimit = 1000.0;  // fallback tau_ext_limit [N m]
+// Explicit joint-space loops (the null space, eq. 26, and the section 5.4 joint
+// impedance): a mode of inertia m with damping d and stiffness k, sampled at dt, is
+// stable iff a = d dt/m < 2 and k dt^2/m < 4 - 2a (Jury, semi-implicit plant). start()
+// checks the sufficient bound dt lambda_max(Lambda^-1 B) + dt^2 lambda_max(Lambda^-1 K)/2 < 2
+// with the inertia scaled by kInertiaMargin: the plant may be that much lighter than the
+// model and the loop still stable.
+inline constexpr double kInertiaMargin = 0.6;
+}  // namespace limits
+
+// A non-singular, elbow-bent configuration clear of every joint limit (q2 = 30 deg,
+// q4 = -90 deg, q6 = 60 deg; also the paper's q_d of Cases I and III): the generic
+// default null-space target and the pose at which default_config() places the targets.
+[[nodiscard]] inline Vec7 ready_pose() noexcept {
+  constexpr double pi = std::numbers::pi;
+  return (Vec7() << 0, pi / 6, 0, -pi / 2, 0, pi / 3, 0).finished();
+}
+
+// Defaults that depend on the stack but not on its gains: the customization point of
+// default_config(). The primary template knows nothing of any particular stack; a stack
+// with tuned values specializes StackDefaults (the paper's cases do, in paper_cases.hpp)
+// and may derive from GenericStackDefaults for what it does not change.
+template <class Stack>
+struct GenericStackDefaults {
+  // Null-space target q_d of eq. 26.
+  [[nodiscard]] static Vec7 null_space_q_d() noexcept { return ready_pose(); }
+  // Ott column set of each level (BasisConfig::ott_columns): the first aug_dim(i)
+  // joints of the order 1, 2, 4, 5, 6, 7, 3 (joints 1-3 meet at the shoulder, so 3 is
+  // the last to pick). Check its conditioning over the workspace of a new stack.
+  [[nodiscard]] static constexpr std::array<std::uint8_t, static_cast<std::size_t>(Stack::kMainLevels)>
+  ott_columns() noexcept {
+    constexpr std::array<int, 7> order = {0, 1, 3, 4, 5, 6, 2};
+    std::array<std::uint8_t, static_cast<std::size_t>(Stack::kMainLevels)> cols{};
+    for (int i = 0; i < Stack::kMainLevels; ++i) {
+      std::uint8_t mask = 0;
+      for (int k = 0; k < Stack::aug_dim(i); ++k)
+        mask = static_cast<std::uint8_t>(mask | (1u << order[static_cast<std::size_t>(k)]));
+      cols[static_cast<std::size_t>(i)] = mask;
+    }
+    return cols;
+  }
+};
+
+template <class Stack>
+struct StackDefaults : GenericStackDefaults<Stack> {};
 
 }  // namespace lwrctl::firmware

@@ -21,6 +21,7 @@
 
 #include "lwrctl/firmware/config.hpp"
 #include "lwrctl/firmware/observer.hpp"
+#include "lwrctl/firmware/paper_cases.hpp"
 #include "lwrctl/firmware/projection.hpp"
 #include "lwrctl/firmware/safety.hpp"
 #include "lwrctl/firmware/status.hpp"
@@ -101,11 +102,16 @@ class Controller {
   [[nodiscard]] bool started() const noexcept { return started_; }
 
  private:
-  void compute_task_torque(const Input& in, Vec7& tau_tasks) noexcept;
-  void compute_impedance_torque(const Input& in, Vec7& tau_imp) noexcept;
+  void cycle(const Input& in) noexcept;  // step() without the bookkeeping of prev_saturated_
+  void process(const Input& in) noexcept;  // a cycle on a guarded, plausible input
+  // eq. 19 with all levels; tau_contact = J_f^T f_f.
+  void compute_task_torque(const Input& in, const Vec7& tau_contact, Vec7& tau_tasks) noexcept;
+  // Section 5.4 joint impedance.
+  void compute_impedance_torque(const Input& in, const Vec7& tau_contact, Vec7& tau_imp) noexcept;
   void fill_jacobians() noexcept;
-  void safe_hold(std::uint32_t reason, const Vec7& qd) noexcept;
-  [[nodiscard]] Vec3 intentional_contact_force(const Vec3& f_tip) const noexcept;
+  // qd_trusted: in.qd may be braked on if it is inside the guard.
+  void safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted) noexcept;
+  void remember_position(const Vec7& q, bool in_guard) noexcept;
 
   model::Params params_;
   model::Workspace mws_{};
@@ -119,30 +125,34 @@ class Controller {
   Mat67 J_wrist_ = Mat67::Zero(), Jdot_wrist_ = Mat67::Zero();
   std::array<double, static_cast<std::size_t>(Stack::kNumTasks)> force_integral_{};
   Vec7 tau_prev_ = Vec7::Zero();  // torque output of the previous cycle (held since)
+  // Joints clipped in the previous cycle's output: the anti-windup of eq. 23 reads it.
+  std::uint8_t prev_saturated_ = 0;
   bool have_tau_prev_ = false;
   bool resync_observer_ = false;
   Vec7 q_last_valid_ = Vec7::Zero();
+  // Position of the previous cycle, if it was inside the guard: the reference of the
+  // velocity plausibility check and of the safe-hold brake.
+  Vec7 q_prev_ = Vec7::Zero();
+  bool q_prev_ok_ = false;
+  int glitch_cycles_ = 0;  // consecutive cycles with an implausible velocity
   Vec7 g_last_valid_ = Vec7::Zero();
   bool configured_ = false;
   bool started_ = false;
 };
 
-// Defaults for a stack: gains of the reference runs (position 625/50,
-// orientation 400/40, force kf_p 0.08, kf_i 0.5, kf_d 40 against a stiff
-// environment), K_obs = 50, trapezoid observer, paper q_d = {0, pi/6, 0, -pi/2, 0,
-// pi/3, 0} and the Ott column sets of docs/controller.md for the three cases
-// (other stacks: the first well-conditioned set found at q_d; check it).
+// Defaults for a stack: gains of the reference runs (position 625/50, orientation
+// 400/40, force kf_p 0.08, kf_i 0.5, kf_d 40 against a stiff environment), K_obs = 50,
+// trapezoid observer, q_d and Ott column sets from StackDefaults<Stack> (config.hpp:
+// generic for any stack; paper_cases.hpp specializes it for the paper's cases), and
+// the task targets at the task points of q_d.
 template <class Stack>
 [[nodiscard]] Config<Stack> default_config() noexcept;
 
-// The three cases are compiled once into lwrctl_firmware. A translation unit that
-// must compile its own copy (the zero-heap test builds it with EIGEN_RUNTIME_NO_MALLOC
-// and does not link lwrctl_firmware) defines LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES.
-#ifndef LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES
+// The three cases are compiled once into lwrctl_firmware (firmware/src/controller_case_*.cpp);
+// every user links them instead of compiling its own copy.
 extern template class Controller<CaseI>;
 extern template class Controller<CaseII>;
 extern template class Controller<CaseIII>;
-#endif
 
 }  // namespace lwrctl::firmware
 

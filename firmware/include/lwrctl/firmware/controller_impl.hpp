@@ -1,10 +1,8 @@
 #pragma once
 // Definitions of Controller<Stack> (included by controller.hpp; the three paper
 // cases are instantiated once in firmware/src/controller_case_*.cpp).
-#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <cmath>
-#include <numbers>
 #include <type_traits>
 
 #include "lwrctl/firmware/controller.hpp"
@@ -28,17 +26,69 @@ namespace detail {
          std::abs(R.determinant() - 1.0) < 1e-6;
 }
 
+// Targets: kInvalidTarget when not finite (or R_d not a rotation, for every task: a
+// stored R_d is a latent orientation target), kTargetOutOfRange when outside the ranges
+// of config.hpp (limits) or beyond +-f_max for a force task.
 template <class Stack>
-[[nodiscard]] bool valid_targets(
-    const std::array<TaskTarget, static_cast<std::size_t>(Stack::kNumTasks)>& t) noexcept {
+[[nodiscard]] Status check_targets(
+    const std::array<TaskTarget, static_cast<std::size_t>(Stack::kNumTasks)>& t,
+    double f_max) noexcept {
   for (std::size_t i = 0; i < t.size(); ++i) {
     const auto& x = t[i];
     if (!x.x_d.allFinite() || !x.xd_d.allFinite() || !x.xdd_d.allFinite() ||
-        !std::isfinite(x.f_d))
-      return false;
-    if (Stack::kTables.tasks[i].kind == TaskKind::kOrientation && !is_rotation(x.R_d)) return false;
+        !std::isfinite(x.f_d) || !is_rotation(x.R_d))
+      return Status::kInvalidTarget;
   }
-  return true;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const auto& x = t[i];
+    switch (Stack::kTables.tasks[i].kind) {
+      case TaskKind::kPosition:
+        if (x.x_d.norm() > limits::kMaxTargetDistance ||
+            x.xd_d.norm() > limits::kMaxTargetVelocity ||
+            x.xdd_d.norm() > limits::kMaxTaskAcceleration)
+          return Status::kTargetOutOfRange;
+        break;
+      case TaskKind::kForce:
+        if (std::abs(x.f_d) > f_max) return Status::kTargetOutOfRange;
+        break;
+      case TaskKind::kOrientation:
+        break;
+    }
+  }
+  return Status::kOk;
+}
+
+// Gains of the task's own kind against the discrete-time bounds of config.hpp (limits).
+[[nodiscard]] inline bool task_gains_in_range(TaskKind kind, const TaskGains& g, double dt,
+                                              double f_max) noexcept {
+  if (kind == TaskKind::kForce) {
+    return g.kf_d * dt <= limits::kMaxDampingTimesDt &&
+           g.kf_p * f_max <= limits::kMaxTaskAcceleration &&
+           g.force_integral_limit <= 10.0 * f_max &&
+           g.kf_i * g.force_integral_limit <= limits::kMaxTaskAcceleration;
+  }
+  const double kp_max = (limits::kMaxPoleTimesDt / dt) * (limits::kMaxPoleTimesDt / dt);
+  return (g.kp.array() <= kp_max).all() && (g.kd.array() * dt <= limits::kMaxDampingTimesDt).all();
+}
+
+[[nodiscard]] inline bool within_joint_limits(const model::Params& p, const Vec7& q) noexcept {
+  return (q.array() >= p.q_min.array()).all() && (q.array() <= p.q_max.array()).all();
+}
+
+// Sufficient discrete stability measure of an explicit joint-space loop with inertia
+// Lambda = L L^T, damping B and stiffness K at period dt (config.hpp, limits): the loop is
+// stable (with the inertia margin) when the result is < 2.
+template <int N>
+[[nodiscard]] double explicit_loop_measure(const Eigen::LLT<Mat<N, N>>& llt, const Mat<N, N>& B,
+                                           const Mat<N, N>& K, double dt) noexcept {
+  // lambda_max(Lambda^-1 X) = lambda_max(L^-1 X L^-T).
+  Mat<N, N> Linv;
+  solve_columns(llt.matrixL(), Mat<N, N>::Identity(), Linv);
+  const Mat<N, N> SB = Linv * B * Linv.transpose();
+  const Mat<N, N> SK = Linv * K * Linv.transpose();
+  return (dt * linalg::max_symmetric_eigenvalue(linalg::view(SB)) +
+          0.5 * dt * dt * linalg::max_symmetric_eigenvalue(linalg::view(SK))) /
+         limits::kInertiaMargin;
 }
 
 }  // namespace detail
@@ -51,6 +101,20 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   configured_ = false;
   started_ = false;
   using detail::finite_nonneg;
+  const double dt = c.nominal_dt;
+  if (!(dt > 0.0 && dt <= limits::kMaxDt)) return Status::kInvalidGain;
+  // Safety limits first: the others are judged against f_max.
+  const auto& s = c.safety;
+  if (!(s.torque_scale > 0.0 && s.torque_scale <= 1.0) ||
+      !(s.joint_limit_margin >= 0.0 && s.joint_limit_margin <= limits::kMaxJointLimitMargin) ||
+      !(s.q_invalid_margin >= 0.0 && s.q_invalid_margin <= limits::kMaxQInvalidMargin) ||
+      !(s.qd_invalid_factor >= 1.0 && s.qd_invalid_factor <= limits::kMaxQdInvalidFactor) ||
+      !(s.f_max > 0.0 && s.f_max <= limits::kMaxForce) ||
+      !(s.dt_max >= dt && s.dt_max <= limits::kMaxDt) ||
+      !(s.qdd_plausible > 0.0 && s.qdd_plausible <= 1e4) ||
+      !(s.qd_tolerance >= 0.0 && s.qd_tolerance <= 10.0) ||
+      !(s.glitch_max_cycles >= 1 && s.glitch_max_cycles <= 1000))
+    return Status::kInvalidSafetyLimit;
   for (std::size_t i = 0; i < c.tasks.size(); ++i) {
     const auto& g = c.tasks[i].gains;
     if (!finite_nonneg(g.kp) || !finite_nonneg(g.kd) || !finite_nonneg(g.kf_p) ||
@@ -59,12 +123,18 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   }
   std::array<TaskTarget, static_cast<std::size_t>(Stack::kNumTasks)> targets{};
   for (std::size_t i = 0; i < c.tasks.size(); ++i) targets[i] = c.tasks[i].target;
-  if (!detail::valid_targets<Stack>(targets)) return Status::kInvalidTarget;
+  if (const Status st = detail::check_targets<Stack>(targets, s.f_max); st != Status::kOk)
+    return st;
   if (!c.null_space.q_d.allFinite()) return Status::kInvalidTarget;
+  if (!detail::within_joint_limits(params_, c.null_space.q_d)) return Status::kTargetOutOfRange;
   if (!finite_nonneg(c.null_space.stiffness) || !finite_nonneg(c.null_space.damping))
     return Status::kInvalidGain;
   if (!c.observer.gain.allFinite() || (c.observer.gain.array() <= 0.0).any())
     return Status::kInvalidGain;
+  const double k_dt_max = c.observer.discretization == ObserverDiscretization::kEuler
+                              ? limits::kMaxEulerGainTimesDt
+                              : limits::kMaxTrapezoidGainTimesDt;
+  if ((c.observer.gain.array() * dt > k_dt_max).any()) return Status::kObserverUnstable;
   if (!(c.basis.svd_rcond > 0.0 && c.basis.svd_rcond < 1.0)) return Status::kInvalidGain;
   for (int i = 0; i < Stack::kMainLevels; ++i) {
     const auto cols = c.basis.ott_columns[static_cast<std::size_t>(i)];
@@ -80,15 +150,15 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
       !finite_nonneg(f.blend_in_time) || !finite_nonneg(f.blend_out_time) ||
       !finite_nonneg(f.stiffness) || !finite_nonneg(f.damping))
     return Status::kInvalidGain;
-  const auto& s = c.safety;
-  if (!(s.torque_scale > 0.0 && s.torque_scale <= 1.0) || !finite_nonneg(s.joint_limit_margin) ||
-      !finite_nonneg(s.q_invalid_margin) || !(s.qd_invalid_factor >= 1.0) ||
-      !(s.f_max > 0.0) || !(s.dt_max > 0.0) || !std::isfinite(s.qd_invalid_factor) ||
-      !std::isfinite(s.f_max) || !std::isfinite(s.dt_max))
-    return Status::kInvalidGain;
-  if (!(c.nominal_dt > 0.0) || !std::isfinite(c.nominal_dt)) return Status::kInvalidGain;
+  if ((f.tau_ext_limit.array() > limits::kMaxExternalTorqueLimit).any())
+    return Status::kInvalidSafetyLimit;
+  // Ranges last: a gain that is finite and non-negative but beyond its bound.
+  for (std::size_t i = 0; i < c.tasks.size(); ++i)
+    if (!detail::task_gains_in_range(Stack::kTables.tasks[i].kind, c.tasks[i].gains, dt, s.f_max))
+      return Status::kGainOutOfRange;
   config_ = c;
   configured_ = true;
+  prev_saturated_ = 0;
   out_ = Output<Stack>{};
   out_.status.set(Flag::kNotStarted);
   return Status::kOk;
@@ -98,7 +168,9 @@ template <class Stack>
 Status Controller<Stack>::set_targets(
     const std::array<TaskTarget, static_cast<std::size_t>(Stack::kNumTasks)>& targets) noexcept {
   if (!configured_) return Status::kNotConfigured;
-  if (!detail::valid_targets<Stack>(targets)) return Status::kInvalidTarget;
+  if (const Status st = detail::check_targets<Stack>(targets, config_.safety.f_max);
+      st != Status::kOk)
+    return st;
   for (std::size_t i = 0; i < targets.size(); ++i) config_.tasks[i].target = targets[i];
   return Status::kOk;
 }
@@ -107,6 +179,7 @@ template <class Stack>
 Status Controller<Stack>::set_null_space_target(const Vec7& q_d) noexcept {
   if (!configured_) return Status::kNotConfigured;
   if (!q_d.allFinite()) return Status::kInvalidTarget;
+  if (!detail::within_joint_limits(params_, q_d)) return Status::kTargetOutOfRange;
   config_.null_space.q_d = q_d;
   return Status::kOk;
 }
@@ -121,22 +194,17 @@ void Controller<Stack>::fill_jacobians() noexcept {
   model::point_jacobian_dot(mws_, model::Frame::kWrist, zero, Jdot_wrist_);
   proj_.M = mws_.M;
   proj_.M_dot = mws_.C + mws_.C.transpose();  // dM/dt = C + C^T (Christoffel C)
-  [&]<std::size_t... I>(std::index_sequence<I...>) {
-    (
-        [&] {
-          auto& L = proj_.template level<static_cast<int>(I)>();
-          using LW = std::remove_reference_t<decltype(L)>;
-          int first = 0;
-          for (std::size_t l = 0; l < I; ++l) first += Stack::kDims[l];
-          for (int k = 0; k < LW::kDim; ++k) {
-            const RowSpec& row = Stack::kTables.rows[static_cast<std::size_t>(first + k)];
-            const bool tip = row.point == TaskPoint::kToolTip;
-            L.J.row(k) = (tip ? J_tip_ : J_wrist_).row(row.component);
-            L.Jdot.row(k) = (tip ? Jdot_tip_ : Jdot_wrist_).row(row.component);
-          }
-        }(),
-        ...);
-  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  for_each_level<Stack>([&](auto level) {
+    constexpr int i = decltype(level)::value;
+    auto& L = proj_.template level<i>();
+    constexpr int first = Stack::kFirstRow[static_cast<std::size_t>(i)];
+    for (int k = 0; k < Stack::kDims[static_cast<std::size_t>(i)]; ++k) {
+      const RowSpec& row = Stack::kTables.rows[static_cast<std::size_t>(first + k)];
+      const bool tip = row.point == TaskPoint::kToolTip;
+      L.J.row(k) = (tip ? J_tip_ : J_wrist_).row(row.component);
+      L.Jdot.row(k) = (tip ? Jdot_tip_ : Jdot_wrist_).row(row.component);
+    }
+  });
 }
 
 template <class Stack>
@@ -147,26 +215,30 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
     return Status::kInvalidInput;
   model::update_dynamics(params_, mws_, q0, qd0);
   fill_jacobians();
-  (void)project<Stack>(config_.basis, config_.dls, proj_);
-  // Stability of the explicit null-space damping: dt * lambda_max(Lambda_r^-1 B_r) < 2
-  // with B_r = Z D Z^T (section "facts" of issue 3; joint 7's tiny null-space inertia).
+  project<Stack>(config_.basis, config_.dls, proj_);
+  bool singular = false;
+  for_each_level<Stack>([&](auto level) {
+    singular = singular || proj_.template level<decltype(level)::value>().damped;
+  });
+  if (singular) return Status::kSingularStart;
+  // Stability of the explicit joint-space loops at q0 (limits::kInertiaMargin): the
+  // null space (eq. 26: Lambda_r = Z M Z^T, B_r = Z D Z^T, K_r = Z K Z^T; joint 7's tiny
+  // null-space inertia sets the bound) and, if enabled, the section 5.4 joint impedance
+  // (M, D, K). dt is the nominal cycle time.
   {
     constexpr int Nr = Stack::kNullDim;
     const auto& n = proj_.null;
     const Mat<Nr, Nr> B = n.Z * config_.null_space.damping.asDiagonal() * n.Z.transpose();
-    // lambda_max(Lambda^-1 B) = lambda_max(L^-1 B L^-T) with Lambda = L L^T.
-    Mat<Nr, Nr> Linv;
-    solve_columns(n.Lambda_llt.matrixL(), Mat<Nr, Nr>::Identity(), Linv);
-    const Mat<Nr, Nr> S = Linv * B * Linv.transpose();
-    Eigen::SelfAdjointEigenSolver<Mat<Nr, Nr>> es(S, Eigen::EigenvaluesOnly);
-    if (es.info() == Eigen::Success && es.eigenvalues().maxCoeff() * config_.nominal_dt >= 2.0)
+    const Mat<Nr, Nr> K = n.Z * config_.null_space.stiffness.asDiagonal() * n.Z.transpose();
+    if (detail::explicit_loop_measure<Nr>(n.Lambda_llt, B, K, config_.nominal_dt) >= 2.0)
       return Status::kNullSpaceUnstable;
+    const auto& fb = config_.fallback;
+    if (fb.enabled &&
+        detail::explicit_loop_measure<7>(proj_.M_llt, Mat7(fb.damping.asDiagonal()),
+                                         Mat7(fb.stiffness.asDiagonal()),
+                                         config_.nominal_dt) >= 2.0)
+      return Status::kGainOutOfRange;
   }
-  bool singular = false;
-  [&]<std::size_t... I>(std::index_sequence<I...>) {
-    ((singular = singular || proj_.template level<static_cast<int>(I)>().damped), ...);
-  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
-  if (singular) return Status::kSingularStart;
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
   have_tau_prev_ = false;
@@ -175,45 +247,40 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   force_integral_.fill(0.0);
   q_last_valid_ = q0;
   g_last_valid_ = mws_.g;
+  q_prev_ = q0;
+  q_prev_ok_ = true;
+  glitch_cycles_ = 0;
+  prev_saturated_ = 0;
   out_ = Output<Stack>{};
   out_.mode = Mode::kTasks;
   started_ = true;
-  (void)f0;
+  (void)f0;  // the force integrators start at zero whatever the contact
   return Status::kOk;
 }
 
 template <class Stack>
-Vec3 Controller<Stack>::intentional_contact_force(const Vec3& f_tip) const noexcept {
-  // J_f^T f_f with J_f = the force-task rows of the translational tool-tip Jacobian
-  // equals J_tip^T (f_tip masked to the force axes).
-  switch (config_.contact_force) {
-    case ContactForce::kFullVector:
-      return f_tip;
-    case ContactForce::kForceTaskAxes: {
-      Vec3 f = Vec3::Zero();
-      for (int c = 0; c < 3; ++c)
-        if ((Stack::kForceAxes >> c) & 1u) f(c) = f_tip(c);
-      return f;
-    }
-    case ContactForce::kOff:
-      break;
-  }
-  return Vec3::Zero();
-}
-
-template <class Stack>
-void Controller<Stack>::safe_hold(std::uint32_t reason, const Vec7& qd) noexcept {
+void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in,
+                                  bool qd_trusted) noexcept {
   // Defined safe output: the gravity torque of the last valid configuration plus a
-  // joint brake, the fallback's joint damping on the measured velocity clipped to the
-  // velocity limits (bounded, so a velocity glitch cannot command a large torque, and
-  // absent when qd is not finite); then saturated. Without the brake an arm that
-  // entered safe hold at speed would swing on freely.
+  // joint brake, the fallback's joint damping on a velocity that can be trusted, clipped
+  // to the velocity limits (bounded, so a glitch cannot command a large torque). The
+  // velocity is the measured qd only if it passed the guard (and the plausibility
+  // check); otherwise the position difference of the last two positions inside the
+  // guard; otherwise there is no brake. Without the brake an arm that entered safe hold
+  // at speed would swing on freely; braking on a rejected qd (e.g. 1e308) would push it.
   // Observer, integrators and fallback state are frozen.
   out_.status.bits |= reason;
+  const SafetyConfig& s = config_.safety;
+  const bool q_ok = position_in_guard(params_, s, in.q);
+  Vec7 brake_velocity = Vec7::Zero();
+  if (qd_trusted && velocity_in_guard(params_, s, in.qd)) {
+    brake_velocity = in.qd;
+  } else if (q_ok && q_prev_ok_ && in.dt > 0.0 && in.dt <= s.dt_max) {
+    brake_velocity = (in.q - q_prev_) / in.dt;
+  }
   Vec7 tau = g_last_valid_;
-  if (qd.allFinite())
-    tau -= config_.fallback.damping.cwiseProduct(
-        qd.cwiseMax(-params_.qd_max).cwiseMin(params_.qd_max));
+  tau -= config_.fallback.damping.cwiseProduct(
+      brake_velocity.cwiseMax(-params_.qd_max).cwiseMin(params_.qd_max));
   out_.tau_command = tau;
   out_.status.saturated_joints =
       saturate_torque(params_.tau_max, config_.safety.torque_scale, tau, out_.tau);
@@ -222,82 +289,103 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Vec7& qd) noexcept
   // The arm moved under a torque the observer did not integrate: re-anchor it at the
   // next valid cycle so r continues instead of jumping.
   resync_observer_ = true;
+  remember_position(in.q, q_ok);
 }
 
 template <class Stack>
-void Controller<Stack>::compute_task_torque(const Input& in, Vec7& tau) noexcept {
+void Controller<Stack>::remember_position(const Vec7& q, bool in_guard) noexcept {
+  if (in_guard) q_prev_ = q;
+  q_prev_ok_ = in_guard;
+}
+
+// eq. 24 (position) and eq. 25 (orientation): the commanded acceleration of the task's
+// rows, damping the MEASURED task velocity xd_bar = Jbar_i qd (config.hpp, TaskGains).
+// `first` is the task's first row in its level; e its error (task_error()).
+template <int N>
+void motion_task_command(const TaskSpec& spec, const TaskConfig& tc, const Vec3& e,
+                         const Mat<N, 1>& xd_bar, int first, Mat<N, 1>& acc) noexcept {
+  int k = first;
+  for (int c = 0; c < 3; ++c) {
+    if (((spec.axes >> c) & 1u) == 0) continue;
+    if (spec.kind == TaskKind::kPosition) {
+      acc(k) = tc.target.xdd_d(c) + tc.gains.kp(c) * e(c) +
+               tc.gains.kd(c) * (tc.target.xd_d(c) - xd_bar(k));
+    } else {
+      acc(k) = tc.gains.kp(c) * e(c) - tc.gains.kd(c) * xd_bar(k);
+    }
+    ++k;
+  }
+}
+
+// eq. 23: PI on f~ = e(0) with anti-windup (the integral advances only when `integrate`
+// and is clamped to +-force_integral_limit), damping on the measured xd_f. Returns true
+// if the clamp acted.
+[[nodiscard]] inline bool force_task_command(const TaskConfig& tc, double f_error, double xd_f,
+                                             bool integrate, double dt, double& integral,
+                                             double& acc) noexcept {
+  if (integrate) integral += f_error * dt;
+  const double lim = tc.gains.force_integral_limit;
+  bool clamped = false;
+  if (integral > lim || integral < -lim) {
+    integral = integral > lim ? lim : -lim;
+    clamped = true;
+  }
+  acc = tc.gains.kf_p * f_error + tc.gains.kf_i * integral - tc.gains.kf_d * xd_f;
+  return clamped;
+}
+
+template <class Stack>
+void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_contact,
+                                            Vec7& tau) noexcept {
   const Vec7& qd = in.qd;
   const Vec7& r = observer_.r;  // r_{k-1} (Algorithm 1)
   const bool comp = config_.observer.compensation;
-  const bool integrate = fallback_.blend <= 0.0 && out_.status.saturated_joints == 0;
+  // Anti-windup of eq. 23: the force integrals stand still while the fallback blends in
+  // and while the previous cycle's torque was clipped (that torque did not act in full).
+  const bool integrate = fallback_.blend <= 0.0 && prev_saturated_ == 0;
   tau.setZero();
-  const Vec3 p_tip = mws_.frame[model::index(model::Frame::kTool)].p;
-  const Vec3 p_wrist = mws_.frame[model::index(model::Frame::kWrist)].p;
-  const Mat3& R_e = mws_.frame[model::index(model::Frame::kTool)].R;
+  const TaskState state{mws_.frame[model::index(model::Frame::kTool)].p,
+                        mws_.frame[model::index(model::Frame::kWrist)].p,
+                        mws_.frame[model::index(model::Frame::kTool)].R, in.f_tip};
   bool first_force = true;
   bool clamped = false;
 
-  [&]<std::size_t... I>(std::index_sequence<I...>) {
-    (
-        [&] {
-          constexpr int i = static_cast<int>(I);
-          auto& L = proj_.template level<i>();
-          using LW = std::remove_reference_t<decltype(L)>;
-          constexpr int N = LW::kDim;
-          int first = 0;
-          for (std::size_t l = 0; l < I; ++l) first += Stack::kDims[l];
-          const Mat<N, 1> xd_bar = L.Jbar * qd;  // measured task velocity, decoupled coords
-          Mat<N, 1> acc;
-          for (int k = 0; k < N; ++k) {
-            const RowSpec& row = Stack::kTables.rows[static_cast<std::size_t>(first + k)];
-            const std::size_t t = row.task;
-            const TaskConfig& tc = config_.tasks[t];
-            const int c = row.component % 3;
-            out_.task_velocity[t](row.task_row) = xd_bar(k);
-            switch (row.kind) {
-              case TaskKind::kPosition: {  // eq. 24, damping the measured velocity
-                const Vec3& x = row.point == TaskPoint::kToolTip ? p_tip : p_wrist;
-                const double e = tc.target.x_d(c) - x(c);
-                out_.task_error[t](row.task_row) = e;
-                acc(k) = tc.target.xdd_d(c) + tc.gains.kp(c) * e +
-                         tc.gains.kd(c) * (tc.target.xd_d(c) - xd_bar(k));
-                break;
-              }
-              case TaskKind::kOrientation: {  // eq. 25
-                const Vec3 eps = orientation_error(tc.target.R_d, R_e);
-                out_.task_error[t](row.task_row) = eps(c);
-                acc(k) = tc.gains.kp(c) * eps(c) - tc.gains.kd(c) * xd_bar(k);
-                break;
-              }
-              case TaskKind::kForce: {  // eq. 23: PI on f~ with anti-windup, damping on xd_f
-                const double fe = tc.target.f_d - in.f_tip(c);
-                double& integral = force_integral_[t];
-                if (integrate) integral += fe * in.dt;
-                const double lim = tc.gains.force_integral_limit;
-                if (integral > lim || integral < -lim) {
-                  integral = integral > lim ? lim : -lim;
-                  clamped = true;
-                }
-                out_.task_error[t](0) = fe;
-                if (first_force) {
-                  out_.force_error = fe;
-                  out_.force_integral = integral;
-                  first_force = false;
-                }
-                acc(k) = tc.gains.kf_p * fe + tc.gains.kf_i * integral - tc.gains.kf_d * xd_bar(k);
-                break;
-              }
-            }
-          }
-          if (comp) acc += observer_compensation(L, r);
-          add_level_torque(L, acc, qd, tau);
-          out_.singularity_measure[I] = L.singularity;
-          out_.basis[I] = L.basis;
-          if (L.damped) out_.status.set(Flag::kSingular);
-          if (L.basis == BasisMethod::kSvd) out_.status.set(Flag::kBasisSvd);
-        }(),
-        ...);
-  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  for_each_level<Stack>([&](auto level) {
+    constexpr int i = decltype(level)::value;
+    auto& L = proj_.template level<i>();
+    constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+    const Mat<N, 1> xd_bar = L.Jbar * qd;  // measured task velocity, decoupled coords
+    Mat<N, 1> acc;
+    for (std::size_t t = 0; t < Stack::kTables.tasks.size(); ++t) {
+      const TaskSpec& spec = Stack::kTables.tasks[t];
+      if (spec.level != i) continue;
+      const TaskConfig& tc = config_.tasks[t];
+      const Vec3 e = task_error(spec, tc.target, state);
+      out_.task_error[t] = e;
+      int k = spec.first_row;
+      for (int c = 0; c < 3; ++c)
+        if ((spec.axes >> c) & 1u) out_.task_velocity[t](spec.kind == TaskKind::kForce ? 0 : c) =
+                                       xd_bar(k++);
+      if (spec.kind == TaskKind::kForce) {
+        clamped = force_task_command(tc, e(0), xd_bar(spec.first_row), integrate, in.dt,
+                                     force_integral_[t], acc(spec.first_row)) ||
+                  clamped;
+        if (first_force) {
+          out_.force_error = e(0);
+          out_.force_integral = force_integral_[t];
+          first_force = false;
+        }
+      } else {
+        motion_task_command<N>(spec, tc, e, xd_bar, spec.first_row, acc);
+      }
+    }
+    if (comp) acc += observer_compensation(L, r);
+    add_level_torque(L, acc, qd, tau);
+    out_.singularity_measure[static_cast<std::size_t>(i)] = L.singularity;
+    out_.basis[static_cast<std::size_t>(i)] = L.basis;
+    if (L.damped) out_.status.set(Flag::kSingular);
+    if (L.basis == BasisMethod::kSvd) out_.status.set(Flag::kBasisSvd);
+  });
   if (clamped) out_.status.set(Flag::kForceIntegralClamped);
 
   // Level r: eq. 26 in eq. 19 (task_law.hpp).
@@ -306,56 +394,86 @@ void Controller<Stack>::compute_task_torque(const Input& in, Vec7& tau) noexcept
   add_null_space_torque(proj_.null, mws_.C, qd, q_err, config_.null_space, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
-  tau.noalias() += J_tip_.template topRows<3>().transpose() * intentional_contact_force(in.f_tip);
+  tau += tau_contact;
   tau.noalias() += mws_.C * qd;
   tau += mws_.g;
 }
 
 template <class Stack>
-void Controller<Stack>::compute_impedance_torque(const Input& in, Vec7& tau) noexcept {
-  Vec7 gc = mws_.g;
-  gc.noalias() += J_tip_.template topRows<3>().transpose() * intentional_contact_force(in.f_tip);
+void Controller<Stack>::compute_impedance_torque(const Input& in, const Vec7& tau_contact,
+                                                 Vec7& tau) noexcept {
+  const Vec7 gc = mws_.g + tau_contact;
   tau = joint_impedance_torque(config_.fallback, fallback_.q_anchor, in.q, in.qd, gc);
 }
 
 template <class Stack>
 const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
-  const std::uint8_t prev_saturated = out_.status.saturated_joints;
+  cycle(in);
+  prev_saturated_ = out_.status.saturated_joints;
+  return out_;
+}
+
+template <class Stack>
+void Controller<Stack>::cycle(const Input& in) noexcept {
   out_.status = StatusFlags{};
-  out_.status.saturated_joints = prev_saturated;  // read by the anti-windup, then rewritten
   if (!started_) {
-    out_.status.saturated_joints = 0;
     out_.status.set(Flag::kNotStarted);
     out_.tau.setZero();
     out_.tau_command.setZero();
     out_.mode = Mode::kNotStarted;
-    return out_;
+    return;
   }
   if (!config_.observer.compensation) out_.status.set(Flag::kObserverCompensationOff);
   const std::uint32_t bad = check_input(params_, config_.safety, in.q, in.qd, in.f_tip, in.dt);
   if (bad != 0u) {
-    out_.status.saturated_joints = 0;
-    safe_hold(bad, in.qd);
-    return out_;
+    safe_hold(bad, in, true);
+    return;
   }
+  // Monitoring reports what the sensors say (also a glitch over the velocity limit).
   monitor_joints(params_, config_.safety, in.q, in.qd, out_.status);
+  // From here on the cycle works on `x`: the input with every implausible joint velocity
+  // replaced by the position difference (SafetyConfig), so a single-sample glitch
+  // reaches neither the torque nor the observer.
+  Input x = in;
+  if (q_prev_ok_ && config_.safety.velocity_plausibility) {
+    const std::uint8_t glitch =
+        plausible_velocity(config_.safety, in.q, q_prev_, in.qd, in.dt, x.qd);
+    if (glitch != 0) {
+      out_.status.set(Flag::kVelocityGlitch);
+      if (++glitch_cycles_ >= config_.safety.glitch_max_cycles) {
+        safe_hold(static_cast<std::uint32_t>(Flag::kVelocityInconsistent), in, false);
+        return;
+      }
+    } else {
+      glitch_cycles_ = 0;
+    }
+  }
+  remember_position(in.q, true);
+  process(x);
+}
 
+template <class Stack>
+void Controller<Stack>::process(const Input& in) noexcept {
   model::update_dynamics(params_, mws_, in.q, in.qd);
   fill_jacobians();
-  (void)project<Stack>(config_.basis, config_.dls, proj_);
+  project<Stack>(config_.basis, config_.dls, proj_);
 
   // Fallback decision on the estimate of the previous cycle, -r_{k-1}.
   const Vec7 tau_ext_prev = -observer_.r;
   if (fallback_update(config_.fallback, fallback_, tau_ext_prev, in.q, in.dt))
     out_.status.set(Flag::kExternalTorqueHigh);
 
+  // J_f^T f_f (eq. 1): fed forward in eq. 19 and excluded from the observer (eq. 21).
+  const Vec3 f_f = intentional_contact_force(config_.contact_force, Stack::kForceAxes, in.f_tip);
+  const Vec7 tau_contact = J_tip_.template topRows<3>().transpose() * f_f;
+
   Vec7 tau = Vec7::Zero();
   Vec7 tau_tasks = Vec7::Zero();
-  compute_task_torque(in, tau_tasks);
+  compute_task_torque(in, tau_contact, tau_tasks);
   const double beta = fallback_.blend;
   if (beta > 0.0) {
     Vec7 tau_imp;
-    compute_impedance_torque(in, tau_imp);
+    compute_impedance_torque(in, tau_contact, tau_imp);
     tau = (1.0 - beta) * tau_tasks + beta * tau_imp;
     out_.status.set(Flag::kFallback);
     out_.mode = beta >= 1.0 ? Mode::kImpedance
@@ -368,9 +486,8 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
 
   if (!tau.allFinite()) {
     // Cannot happen with finite inputs and a finite model; kept as the last line of defence.
-    out_.status.saturated_joints = 0;
-    safe_hold(static_cast<std::uint32_t>(Flag::kInputNonFinite), in.qd);
-    return out_;
+    safe_hold(static_cast<std::uint32_t>(Flag::kInputNonFinite), in, true);
+    return;
   }
   out_.tau_command = tau;
   out_.status.saturated_joints =
@@ -380,7 +497,7 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
   // Observer (eq. 21), see observer.hpp for the torque timing.
   Vec7 b = mws_.C.transpose() * in.qd;
   b -= mws_.g;
-  b.noalias() -= J_tip_.template topRows<3>().transpose() * intentional_contact_force(in.f_tip);
+  b -= tau_contact;
   const Vec7 p = mws_.M * in.qd;
   if (resync_observer_) {
     observer_reanchor(config_.observer, observer_, p);
@@ -403,35 +520,14 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
 
   q_last_valid_ = in.q;
   g_last_valid_ = mws_.g;
-  return out_;
 }
 
 // ---------------------------------------------------------------------------
 template <class Stack>
 Config<Stack> default_config() noexcept {
   Config<Stack> c{};
-  const double pi = std::numbers::pi;
-  if constexpr (std::is_same_v<Stack, CaseII>) {
-    c.null_space.q_d << 0, pi / 6, 0, -pi / 2, pi / 6, -pi / 3, 0;
-  } else {
-    c.null_space.q_d << 0, pi / 6, 0, -pi / 2, 0, pi / 3, 0;
-  }
-  // Ott column sets (bit j = joint j+1), chosen by a sampling study of the worst
-  // sigma_min(J_a)/sigma_min(J) (docs/controller.md).
-  if constexpr (std::is_same_v<Stack, CaseI> || std::is_same_v<Stack, CaseIII>) {
-    c.basis.ott_columns = {0x0B, 0x3B};  // {1,2,4}, {1,2,4,5,6}
-  } else if constexpr (std::is_same_v<Stack, CaseII>) {
-    c.basis.ott_columns = {0x5B, 0x7B};  // {1,2,4,5,7}, {1,2,4,5,6,7}
-  } else {
-    // Generic: first m joints of the order 1,2,4,5,6,7,3 (joints 1-3 meet at the shoulder).
-    constexpr std::array<int, 7> order = {0, 1, 3, 4, 5, 6, 2};
-    for (int i = 0; i < Stack::kMainLevels; ++i) {
-      std::uint8_t mask = 0;
-      for (int k = 0; k < Stack::aug_dim(i); ++k)
-        mask = static_cast<std::uint8_t>(mask | (1u << order[static_cast<std::size_t>(k)]));
-      c.basis.ott_columns[static_cast<std::size_t>(i)] = mask;
-    }
-  }
+  c.null_space.q_d = StackDefaults<Stack>::null_space_q_d();
+  c.basis.ott_columns = StackDefaults<Stack>::ott_columns();
   // Targets: the task points at q_d (regulation about the start pose).
   model::Workspace ws{};
   model::update_kinematics(model::nominal_params(), ws, c.null_space.q_d);

@@ -14,14 +14,15 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/LU>
-#include <Eigen/SVD>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 
 #include "lwrctl/firmware/config.hpp"
+#include "lwrctl/firmware/linalg.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 
 namespace lwrctl::firmware {
@@ -60,7 +61,6 @@ struct BasisWork {
   Mat<M, 7 - M> X;        // J_a^-1 J_b
   Mat<M, 7 - M> JdotZt;   // Jdot Z^T
   Eigen::PartialPivLU<Mat<M, M>> lu;
-  Eigen::JacobiSVD<Mat<M, 7>> svd;
   double rcond = 0.0;
 };
 
@@ -89,7 +89,9 @@ template <int M>
     for (int c = 0; c < M; ++c) w.Ja.col(c) = J.col(a[static_cast<std::size_t>(c)]);
     for (int c = 0; c < K; ++c) w.Jb.col(c) = J.col(b[static_cast<std::size_t>(c)]);
     w.lu.compute(w.Ja);
-    w.rcond = w.lu.rcond();
+    // Eigen's PartialPivLU::rcond() estimator, without its expression templates.
+    w.rcond = linalg::lu_rcond<M>(w.lu.matrixLU(), w.lu.permutationP().indices().data(),
+                               w.Ja.cwiseAbs().colwise().sum().maxCoeff());
   } else {
     w.rcond = 0.0;
   }
@@ -108,17 +110,13 @@ template <int M>
       for (int c = 0; c < M; ++c) Zdot(k, a[static_cast<std::size_t>(c)]) = -dXa(c, k);
     return BasisMethod::kOtt;
   }
-  w.svd.compute(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Z = w.svd.matrixV().template rightCols<K>().transpose();
-  w.JdotZt.noalias() = Jdot * Z.transpose();
-  // J^+ (Jdot Z^T) with a tiny damping so a rank-deficient J gives a finite result.
-  const auto& s = w.svd.singularValues();
-  Mat<M, K> tmp = w.svd.matrixU().transpose() * w.JdotZt;
-  for (int i = 0; i < M; ++i) {
-    const double si = s(i);
-    tmp.row(i) *= si / (si * si + 1e-12);
-  }
-  Zdot = -(w.svd.matrixV().template leftCols<M>() * tmp).transpose();
+  // Cold path: J_a ill-conditioned (or the partition does not fit), SVD basis.
+  const linalg::Rows J_rows = J;
+  const linalg::Rows Jdot_rows = Jdot;
+  linalg::Rows Z_rows, Zdot_rows;
+  linalg::svd_null_space_basis(J_rows, Jdot_rows, Z_rows, Zdot_rows);
+  Z = Z_rows;
+  Zdot = Zdot_rows;
   return BasisMethod::kSvd;
 }
 
@@ -251,64 +249,57 @@ void projector(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot, const Mat7& M, const M
   solve_columns(llt, rhs, Y_dot);
 }
 
-// Runs the chain for all levels. Before the call, set p.M, p.M_dot and each
-// level's J and Jdot. Returns true if every level is regular (no DLS, Ott basis).
+// Runs the chain for all levels. Before the call, set p.M, p.M_dot and each level's J
+// and Jdot. Each level records whether it was regular (LevelWork::damped, ::basis).
 template <class Stack>
-bool project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& dls_cfg,
+void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& dls_cfg,
              Projection<Stack>& p) noexcept {
   p.M_llt.compute(p.M);
-  bool regular = true;
-  [&]<std::size_t... I>(std::index_sequence<I...>) {
-    (
-        [&] {
-          constexpr int i = static_cast<int>(I);
-          auto& L = p.template level<i>();
-          using LW = std::remove_reference_t<decltype(L)>;
-          constexpr int N = LW::kDim;
-          constexpr int Maug = LW::kAug;
-          if constexpr (i == 0) {
-            // eq. 6, i = 1: Jbar_1 = J_1
-            L.T.setIdentity();
-            L.T_dot.setZero();
-            L.Jbar = L.J;
-            L.Jbar_dot = L.Jdot;
-            L.Jaug = L.Jbar;
-            L.Jaug_dot = L.Jbar_dot;
-          } else {
-            auto& U = p.template level<i - 1>();
-            using UW = std::remove_reference_t<decltype(U)>;
-            constexpr int K = UW::kNull;
-            // eq. 6, 1 < i < r: Jbar_i = J_i T_{i-1}
-            Mat<K, K> Lz, Lz_dot;
-            Eigen::LLT<Mat<K, K>> llt;
-            Mat<K, 7> ZM, Y, Y_dot;
-            projector<K>(U.Z, U.Z_dot, p.M, p.M_dot, Lz, Lz_dot, llt, ZM, Y, Y_dot);
-            L.T.noalias() = U.Z.transpose() * Y;
-            L.T_dot.noalias() = U.Z_dot.transpose() * Y;
-            L.T_dot.noalias() += U.Z.transpose() * Y_dot;
-            L.Jbar.noalias() = L.J * L.T;
-            L.Jbar_dot.noalias() = L.Jdot * L.T;
-            L.Jbar_dot.noalias() += L.J * L.T_dot;
-            // eq. 7
-            L.Jaug.template topRows<Maug - N>() = U.Jaug;
-            L.Jaug.template bottomRows<N>() = L.Jbar;
-            L.Jaug_dot.template topRows<Maug - N>() = U.Jaug_dot;
-            L.Jaug_dot.template bottomRows<N>() = L.Jbar_dot;
-          }
-          // eq. 8
-          L.basis = null_space_basis<Maug>(L.Jaug, L.Jaug_dot,
-                                           basis_cfg.ott_columns[static_cast<std::size_t>(i)],
-                                           basis_cfg.svd_rcond, L.basis_work, L.Z, L.Z_dot);
-          // eq. 4 (bars) and eq. 11
-          solve_columns(p.M_llt, L.Jbar.transpose(), L.Minv_JbarT);
-          L.A.noalias() = L.Jbar * L.Minv_JbarT;
-          L.A = 0.5 * (L.A + L.A.transpose()).eval();
-          L.singularity = damped_task_inertia<N>(L.A, dls_cfg, L.dls_work, L.Lambda, L.damped);
-          L.Jbar_pinv.noalias() = L.Minv_JbarT * L.Lambda;
-          if (L.damped || L.basis != BasisMethod::kOtt) regular = false;
-        }(),
-        ...);
-  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  for_each_level<Stack>([&](auto level) {
+    constexpr int i = decltype(level)::value;
+    auto& L = p.template level<i>();
+    using LW = std::remove_reference_t<decltype(L)>;
+    constexpr int N = LW::kDim;
+    constexpr int Maug = LW::kAug;
+    if constexpr (i == 0) {
+      // eq. 6, i = 1: Jbar_1 = J_1
+      L.T.setIdentity();
+      L.T_dot.setZero();
+      L.Jbar = L.J;
+      L.Jbar_dot = L.Jdot;
+      L.Jaug = L.Jbar;
+      L.Jaug_dot = L.Jbar_dot;
+    } else {
+      auto& U = p.template level<i - 1>();
+      constexpr int K = std::remove_reference_t<decltype(U)>::kNull;
+      // eq. 6, 1 < i < r: Jbar_i = J_i T_{i-1}
+      Mat<K, K> Lz, Lz_dot;
+      Eigen::LLT<Mat<K, K>> llt;
+      Mat<K, 7> ZM, Y, Y_dot;
+      projector<K>(U.Z, U.Z_dot, p.M, p.M_dot, Lz, Lz_dot, llt, ZM, Y, Y_dot);
+      L.T.noalias() = U.Z.transpose() * Y;
+      L.T_dot.noalias() = U.Z_dot.transpose() * Y;
+      L.T_dot.noalias() += U.Z.transpose() * Y_dot;
+      L.Jbar.noalias() = L.J * L.T;
+      L.Jbar_dot.noalias() = L.Jdot * L.T;
+      L.Jbar_dot.noalias() += L.J * L.T_dot;
+      // eq. 7
+      L.Jaug.template topRows<Maug - N>() = U.Jaug;
+      L.Jaug.template bottomRows<N>() = L.Jbar;
+      L.Jaug_dot.template topRows<Maug - N>() = U.Jaug_dot;
+      L.Jaug_dot.template bottomRows<N>() = L.Jbar_dot;
+    }
+    // eq. 8
+    L.basis = null_space_basis<Maug>(L.Jaug, L.Jaug_dot,
+                                     basis_cfg.ott_columns[static_cast<std::size_t>(i)],
+                                     basis_cfg.svd_rcond, L.basis_work, L.Z, L.Z_dot);
+    // eq. 4 (bars) and eq. 11
+    solve_columns(p.M_llt, L.Jbar.transpose(), L.Minv_JbarT);
+    L.A.noalias() = L.Jbar * L.Minv_JbarT;
+    L.A = 0.5 * (L.A + L.A.transpose()).eval();
+    L.singularity = damped_task_inertia<N>(L.A, dls_cfg, L.dls_work, L.Lambda, L.damped);
+    L.Jbar_pinv.noalias() = L.Minv_JbarT * L.Lambda;
+  });
 
   // Level r: eq. 6 (i = r) with Z_{r-1}; Lambda_r = Z M Z^T.
   auto& last = p.template level<Stack::kMainLevels - 1>();
@@ -317,7 +308,6 @@ bool project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
   n.Z_dot = last.Z_dot;
   projector<Stack::kNullDim>(n.Z, n.Z_dot, p.M, p.M_dot, n.Lambda, n.Lambda_dot, n.Lambda_llt,
                              n.ZM, n.Jbar, n.Jbar_dot);
-  return regular;
 }
 
 }  // namespace lwrctl::firmware

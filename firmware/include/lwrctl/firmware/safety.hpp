@@ -24,6 +24,45 @@ namespace lwrctl::firmware {
   return ok ? 0u : static_cast<std::uint32_t>(Flag::kInputOutOfRange);
 }
 
+// True if every joint velocity is finite and within the guard (qd_invalid_factor * qd_max).
+[[nodiscard]] inline bool velocity_in_guard(const model::Params& p, const SafetyConfig& s,
+                                            const Vec7& qd) noexcept {
+  if (!qd.allFinite()) return false;
+  for (int j = 0; j < 7; ++j)
+    if (std::abs(qd(j)) > s.qd_invalid_factor * p.qd_max(j)) return false;
+  return true;
+}
+
+// True if every joint position is finite and within the limits by q_invalid_margin.
+[[nodiscard]] inline bool position_in_guard(const model::Params& p, const SafetyConfig& s,
+                                            const Vec7& q) noexcept {
+  if (!q.allFinite()) return false;
+  for (int j = 0; j < 7; ++j)
+    if (q(j) < p.q_min(j) - s.q_invalid_margin || q(j) > p.q_max(j) + s.q_invalid_margin)
+      return false;
+  return true;
+}
+
+// Velocity plausibility against the position difference of the elapsed cycle
+// (SafetyConfig::qdd_plausible, qd_tolerance). Writes the velocity to use: qd where it
+// agrees, (q - q_prev) / dt where it does not; returns the mask of replaced joints.
+[[nodiscard]] inline std::uint8_t plausible_velocity(const SafetyConfig& s, const Vec7& q,
+                                                     const Vec7& q_prev, const Vec7& qd,
+                                                     double dt, Vec7& qd_used) noexcept {
+  std::uint8_t mask = 0;
+  const double tol = s.qdd_plausible * dt + s.qd_tolerance;
+  for (int j = 0; j < 7; ++j) {
+    const double mean = (q(j) - q_prev(j)) / dt;
+    if (std::abs(qd(j) - mean) > tol) {
+      qd_used(j) = mean;
+      mask = static_cast<std::uint8_t>(mask | (1u << j));
+    } else {
+      qd_used(j) = qd(j);
+    }
+  }
+  return mask;
+}
+
 // Position / velocity monitoring: sets kJointLimit / kVelocityLimit and the joint masks.
 inline void monitor_joints(const model::Params& p, const SafetyConfig& s, const Vec7& q,
                            const Vec7& qd, StatusFlags& st) noexcept {

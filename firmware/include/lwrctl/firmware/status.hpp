@@ -13,9 +13,32 @@ enum class [[nodiscard]] Status : std::uint8_t {
   kInvalidTarget,         // non-finite target, or R_d not a rotation matrix
   kInvalidPartition,      // Ott column set: wrong count for the level, or out of range
   kInvalidInput,          // start(): non-finite or out-of-range q0, qd0, f0
-  kNullSpaceUnstable,     // start(): D * dt / lambda_min(Lambda_r) >= 2 at q0 (see Config)
+  kNullSpaceUnstable,     // start(): the explicit null-space loop is unstable at q0 (see Config)
   kSingularStart,         // start(): a task level is singular (DLS active) at q0
+  kGainOutOfRange,        // finite, non-negative gain beyond its discrete-time bound (limits)
+  kTargetOutOfRange,      // finite target outside the workspace, the joint limits or +-f_max
+  kObserverUnstable,      // K_obs * nominal_dt beyond the discretization's bound
+  kInvalidSafetyLimit,    // a guard limit that switches the input guard off or is unphysical
 };
+
+// A short, stable name of each status for logs and error messages.
+[[nodiscard]] constexpr const char* status_name(Status s) noexcept {
+  switch (s) {
+    case Status::kOk: return "ok";
+    case Status::kNotConfigured: return "not configured";
+    case Status::kInvalidGain: return "invalid gain (negative, zero where required, or not finite)";
+    case Status::kInvalidTarget: return "invalid target (not finite, or R_d not a rotation)";
+    case Status::kInvalidPartition: return "invalid Ott column set";
+    case Status::kInvalidInput: return "invalid input (not finite or out of range)";
+    case Status::kNullSpaceUnstable: return "null-space loop unstable at this dt (damping or stiffness)";
+    case Status::kSingularStart: return "singular task at the start configuration";
+    case Status::kGainOutOfRange: return "gain beyond its discrete-time stability bound";
+    case Status::kTargetOutOfRange: return "target outside the workspace, joint limits or force range";
+    case Status::kObserverUnstable: return "observer gain too high for the cycle time";
+    case Status::kInvalidSafetyLimit: return "safety limit out of range (guard would be off)";
+  }
+  return "unknown status";
+}
 
 // Bits of StatusFlags::bits, set by step() for the cycle that produced the output.
 enum class Flag : std::uint32_t {
@@ -33,6 +56,9 @@ enum class Flag : std::uint32_t {
   kFallback = 1u << 9,            // section 5.4 joint impedance engaged (blend > 0)
   kForceIntegralClamped = 1u << 10,  // eq. 23 anti-windup clamp active
   kObserverCompensationOff = 1u << 11,  // configured "without observer" run
+  kVelocityGlitch = 1u << 12,  // qd disagreed with the position difference on some joint:
+                               // that joint used (q - q_prev)/dt this cycle (SafetyConfig)
+  kVelocityInconsistent = 1u << 13,  // the disagreement lasted glitch_max_cycles: safe hold
 };
 
 struct StatusFlags {

@@ -9,14 +9,72 @@
 
 namespace lwrctl::firmware {
 
-// eps_de of eq. 25: vector part of the unit quaternion of R_d R_e^T (base frame),
-// taking the representative with eta >= 0 (the shortest rotation), which avoids the
-// unstable antipodal equilibrium eta_de = -1 of section 4.2.2.
-[[nodiscard]] inline Vec3 orientation_error(const Mat3& R_d, const Mat3& R_e) noexcept {
-  const Mat3 Rde = R_d * R_e.transpose();
-  Eigen::Quaterniond quat(Rde);
+// The unit quaternion of R_d R_e^T (base frame), taking the representative with
+// eta >= 0 (the shortest rotation), which avoids the unstable antipodal equilibrium
+// eta_de = -1 of section 4.2.2. Host code logs it (eta and eps) from here.
+[[nodiscard]] inline Eigen::Quaterniond orientation_error_quaternion(const Mat3& R_d,
+                                                                     const Mat3& R_e) noexcept {
+  Eigen::Quaterniond quat(Mat3(R_d * R_e.transpose()));
   if (quat.w() < 0.0) quat.coeffs() = -quat.coeffs();
-  return quat.vec();
+  return quat;
+}
+
+// eps_de of eq. 25: the vector part of that quaternion.
+[[nodiscard]] inline Vec3 orientation_error(const Mat3& R_d, const Mat3& R_e) noexcept {
+  return orientation_error_quaternion(R_d, R_e).vec();
+}
+
+// eq. 1: the intentional contact force f_f, i.e. the part of the measured tip force
+// (robot on environment, base frame) that Config::contact_force names: the force-task
+// axes (force_axes, an axis mask), all three components, or none. The rest of the tip
+// force is accidental: it belongs to tau_ext and is estimated by the observer.
+[[nodiscard]] inline Vec3 intentional_contact_force(ContactForce mode, std::uint8_t force_axes,
+                                                    const Vec3& f_tip) noexcept {
+  switch (mode) {
+    case ContactForce::kFullVector:
+      return f_tip;
+    case ContactForce::kForceTaskAxes: {
+      Vec3 f = Vec3::Zero();
+      for (int c = 0; c < 3; ++c)
+        if ((force_axes >> c) & 1u) f(c) = f_tip(c);
+      return f;
+    }
+    case ContactForce::kOff:
+      break;
+  }
+  return Vec3::Zero();
+}
+
+// What a task's error is measured on: the task points, the tool rotation and the tip force.
+struct TaskState {
+  Vec3 p_tip = Vec3::Zero();    // tool tip position, base frame [m]
+  Vec3 p_wrist = Vec3::Zero();  // wrist point position, base frame [m]
+  Mat3 R_tool = Mat3::Identity();
+  Vec3 f_tip = Vec3::Zero();  // force the robot applies at the tip, base frame [N]
+};
+
+// The error of one task, in the layout of Output::task_error: position (eq. 24):
+// x_d - x on the task's axes, 0 elsewhere; orientation (eq. 25): eps_de; force
+// (eq. 23): [0] = f~ = f_d - f_f along the task's axis.
+[[nodiscard]] inline Vec3 task_error(const TaskSpec& spec, const TaskTarget& target,
+                                     const TaskState& s) noexcept {
+  Vec3 e = Vec3::Zero();
+  switch (spec.kind) {
+    case TaskKind::kPosition: {
+      const Vec3& x = spec.point == TaskPoint::kToolTip ? s.p_tip : s.p_wrist;
+      for (int c = 0; c < 3; ++c)
+        if ((spec.axes >> c) & 1u) e(c) = target.x_d(c) - x(c);
+      break;
+    }
+    case TaskKind::kOrientation:
+      e = orientation_error(target.R_d, s.R_tool);
+      break;
+    case TaskKind::kForce:
+      for (int c = 0; c < 3; ++c)
+        if ((spec.axes >> c) & 1u) e(0) = target.f_d - s.f_tip(c);
+      break;
+  }
+  return e;
 }
 
 // eq. 19, one main level: Jbar_i^T Lambda_i (xdd_c,i - dJbar_i/dt qd).

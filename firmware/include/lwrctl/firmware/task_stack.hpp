@@ -16,6 +16,8 @@
 #include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <type_traits>
+#include <utility>
 
 #include "lwrctl/model/types.hpp"
 
@@ -152,6 +154,12 @@ struct TaskStack {
     for (int i = 0; i <= level; ++i) m += kDims[static_cast<std::size_t>(i)];
     return m;
   }
+  // First row of each level in the list of all main rows (kTables.rows).
+  static constexpr std::array<int, sizeof...(Levels)> kFirstRow = [] {
+    std::array<int, sizeof...(Levels)> f{};
+    for (std::size_t i = 1; i < f.size(); ++i) f[i] = f[i - 1] + kDims[i - 1];
+    return f;
+  }();
 
   struct Tables {
     std::array<TaskSpec, static_cast<std::size_t>(kNumTasks)> tasks{};
@@ -185,18 +193,14 @@ struct TaskStack {
   static constexpr std::uint8_t kForceAxes = force_axes();
 };
 
-// --- The paper's three experiments (section 5) --------------------------------
-// Case I: level 1 = force z + position x, y at the tool tip; level 2 = x, y of the
-// wrist point; level 3 = null-space compliance (n_r = 2).
-using CaseI = TaskStack<Level<ForceTask<axis::kZ>, PositionTask<TaskPoint::kToolTip, axis::kXY>>,
-                        Level<PositionTask<TaskPoint::kWrist, axis::kXY>>>;
-// Case II: level 1 = tool orientation (3 rows) + x, y of the wrist point; level 2 =
-// z of the tool tip; level 3 = compliance (n_r = 1).
-using CaseII = TaskStack<Level<OrientationTask, PositionTask<TaskPoint::kWrist, axis::kXY>>,
-                         Level<PositionTask<TaskPoint::kToolTip, axis::kZ>>>;
-// Case III: level 1 = x, y, z of the tool tip; level 2 = x, y of the wrist point;
-// level 3 = compliance (n_r = 2).
-using CaseIII = TaskStack<Level<PositionTask<TaskPoint::kToolTip, axis::kXYZ>>,
-                          Level<PositionTask<TaskPoint::kWrist, axis::kXY>>>;
+// Calls f(std::integral_constant<int, I>{}) for the main levels I = 0 .. r-2 in
+// priority order, so that each level's body sees its fixed sizes at compile time:
+//   for_each_level<Stack>([&](auto level) { constexpr int i = decltype(level)::value; ... });
+template <class Stack, class F>
+constexpr void for_each_level(F&& f) {
+  [&]<int... I>(std::integer_sequence<int, I...>) {
+    (f(std::integral_constant<int, I>{}), ...);
+  }(std::make_integer_sequence<int, Stack::kMainLevels>{});
+}
 
 }  // namespace lwrctl::firmware

@@ -1,0 +1,129 @@
+// The controller's heavy decompositions, instantiated once (linalg.hpp says why).
+// Every matrix here has a fixed maximum size, so nothing reaches the heap; products use
+// lazyProduct() so that Eigen's blocked GEMM kernels (which reference the allocator for
+// large sizes) are never instantiated for the embedded build.
+#include "lwrctl/firmware/linalg.hpp"
+
+#include <array>
+#include <cmath>
+#include <utility>
+
+namespace lwrctl::firmware::linalg {
+namespace {
+
+using Index = Eigen::Index;
+
+}  // namespace
+
+void svd_null_space_basis(const Rows& J, const Rows& Jdot, Rows& Z, Rows& Zdot) noexcept {
+  // One-sided (Hestenes) Jacobi SVD: rotate the 7 columns of B = J V pairwise from the
+  // right until they are mutually orthogonal. Then J V = [U S, 0], the column norms are
+  // the singular values and the columns of V with the smallest norms span the null
+  // space. Plain loops on fixed-maximum-size data: unlike Eigen's JacobiSVD on
+  // dynamically sized rows, this pulls no GEMM kernel (and with it no malloc) into the
+  // embedded library, and it works on J itself, so the condition number is not squared.
+  const Index m = J.rows();
+  const Index k = 7 - m;
+  Rows B = J;
+  Eigen::Matrix<double, 7, 7> V = Eigen::Matrix<double, 7, 7>::Identity();
+  for (int sweep = 0; sweep < 40; ++sweep) {
+    bool rotated = false;
+    for (Index p = 0; p < 7; ++p) {
+      for (Index q = p + 1; q < 7; ++q) {
+        const double alpha = B.col(p).squaredNorm();
+        const double beta = B.col(q).squaredNorm();
+        const double gamma = B.col(p).dot(B.col(q));
+        if (!(std::abs(gamma) > 1e-15 * std::sqrt(alpha * beta)) || gamma == 0.0) continue;
+        rotated = true;
+        const double zeta = (beta - alpha) / (2.0 * gamma);
+        const double t =
+            (zeta >= 0.0 ? 1.0 : -1.0) / (std::abs(zeta) + std::sqrt(1.0 + zeta * zeta));
+        const double c = 1.0 / std::sqrt(1.0 + t * t);
+        const double s = c * t;
+        for (Index r = 0; r < m; ++r) {
+          const double bp = B(r, p);
+          const double bq = B(r, q);
+          B(r, p) = c * bp - s * bq;
+          B(r, q) = s * bp + c * bq;
+        }
+        for (Index r = 0; r < 7; ++r) {
+          const double vp = V(r, p);
+          const double vq = V(r, q);
+          V(r, p) = c * vp - s * vq;
+          V(r, q) = s * vp + c * vq;
+        }
+      }
+    }
+    if (!rotated) break;
+  }
+  // Order the columns by singular value, largest first (selection sort on 7 entries).
+  std::array<Index, 7> order{0, 1, 2, 3, 4, 5, 6};
+  std::array<double, 7> sigma2{};
+  for (Index i = 0; i < 7; ++i) sigma2[static_cast<std::size_t>(i)] = B.col(i).squaredNorm();
+  const auto sq = [&](Index c) { return sigma2[static_cast<std::size_t>(c)]; };
+  for (std::size_t i = 0; i < 7; ++i)
+    for (std::size_t j = i + 1; j < 7; ++j)
+      if (sq(order[j]) > sq(order[i])) std::swap(order[i], order[j]);
+  Z.resize(k, 7);
+  for (Index i = 0; i < k; ++i)
+    Z.row(i) = V.col(order[static_cast<std::size_t>(m + i)]).transpose();
+  // Zdot^T = -J^+ (Jdot Z^T) with J^+ = sum_i v_i sigma_i / (sigma_i^2 + 1e-12) u_i^T
+  // and u_i sigma_i = b_i: J^+ X = sum_i v_i b_i^T X / (sigma_i^2 + 1e-12).
+  using MatSmall =
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxRows, kMaxRows>;
+  const MatSmall JdotZt = Jdot.lazyProduct(Z.transpose());  // m x k
+  Eigen::Matrix<double, 7, Eigen::Dynamic, Eigen::ColMajor, 7, kMaxRows> ZdotT =
+      Eigen::Matrix<double, 7, Eigen::Dynamic, Eigen::ColMajor, 7, kMaxRows>::Zero(7, k);
+  for (Index i = 0; i < m; ++i) {
+    const Index c = order[static_cast<std::size_t>(i)];
+    const double w = 1.0 / (sq(c) + 1e-12);
+    ZdotT -= w * V.col(c).lazyProduct(B.col(c).transpose().lazyProduct(JdotZt));
+  }
+  Zdot = ZdotT.transpose();
+}
+
+double max_symmetric_eigenvalue(const SquareView& S) noexcept {
+  const Index n = S.rows();
+  if (n == 1) return S(0, 0);
+  if (n == 2) {
+    const double mean = 0.5 * (S(0, 0) + S(1, 1));
+    const double half_diff = 0.5 * (S(0, 0) - S(1, 1));
+    const double b = 0.5 * (S(0, 1) + S(1, 0));
+    return mean + std::sqrt(half_diff * half_diff + b * b);
+  }
+  // Cyclic Jacobi: rotate away every off-diagonal entry until they are negligible; the
+  // diagonal converges quadratically to the eigenvalues.
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxSquare, kMaxSquare>
+      A = 0.5 * (S + S.transpose());
+  for (int sweep = 0; sweep < 30; ++sweep) {
+    double off = 0.0;
+    for (Index p = 0; p < n; ++p)
+      for (Index q = p + 1; q < n; ++q) off += A(p, q) * A(p, q);
+    if (!(off > 1e-30 * A.diagonal().squaredNorm())) break;
+    for (Index p = 0; p < n; ++p) {
+      for (Index q = p + 1; q < n; ++q) {
+        if (A(p, q) == 0.0) continue;
+        const double theta = (A(q, q) - A(p, p)) / (2.0 * A(p, q));
+        const double t = (theta >= 0.0 ? 1.0 : -1.0) /
+                         (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+        const double c = 1.0 / std::sqrt(t * t + 1.0);
+        const double s = t * c;
+        for (Index r = 0; r < n; ++r) {  // A <- A G (columns p, q)
+          const double arp = A(r, p);
+          const double arq = A(r, q);
+          A(r, p) = c * arp - s * arq;
+          A(r, q) = s * arp + c * arq;
+        }
+        for (Index r = 0; r < n; ++r) {  // A <- G^T A (rows p, q)
+          const double apr = A(p, r);
+          const double aqr = A(q, r);
+          A(p, r) = c * apr - s * aqr;
+          A(q, r) = s * apr + c * aqr;
+        }
+      }
+    }
+  }
+  return A.diagonal().maxCoeff();
+}
+
+}  // namespace lwrctl::firmware::linalg
