@@ -21,6 +21,7 @@ add_subdirectory(hal)
 
 if(LWRCTL_HOST)
   enable_testing()
+  add_subdirectory(model/file)
   add_subdirectory(sim_host)
   add_subdirectory(tests)
   add_subdirectory(bench)

@@ -1,11 +1,9 @@
 # Control-cycle benchmark (docs/performance.md, "Control cycle"): the firmware step() of
 # the three paper cases against an independent reference implementation of the same law
 # (reference/: Orocos KDL + dynamically sized Eigen, the way a typical ROS user writes it),
-# the equality test, the Google Benchmark side by side, and the callgrind driver.
+# the Google Benchmark side by side, and the callgrind driver. The equality test of the
+# two is tests/step (lwrctl_tests_step_reference).
 find_package(orocos_kdl REQUIRED)
-find_package(nlohmann_json 3 REQUIRED)
-find_package(GTest REQUIRED)
-include(GoogleTest)
 include(CheckCXXCompilerFlag)
 
 # valgrind 3.19 stops with SIGILL on AVX-512 instructions: the binaries that callgrind runs
@@ -17,27 +15,23 @@ function(lwrctl_step_no_avx512 target)
   endif()
 endfunction()
 
-# Reference implementation: host library, no dependency on firmware/ or model/.
+# Reference implementation: host library, no dependency on firmware/ or the model; it reads
+# the parameter file with lwrctl_model_file (model/file/).
 add_library(lwrctl_reference STATIC reference/src/robot.cpp reference/src/controller.cpp)
 target_include_directories(lwrctl_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/reference/include)
 target_include_directories(lwrctl_reference SYSTEM PUBLIC ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(lwrctl_reference PUBLIC Eigen3::Eigen ${orocos_kdl_LIBRARIES}
-                                       PRIVATE nlohmann_json::nlohmann_json)
+                                       PRIVATE lwrctl_model_file)
 target_compile_features(lwrctl_reference PUBLIC cxx_std_20)
 lwrctl_warnings(lwrctl_reference)
 lwrctl_step_no_avx512(lwrctl_reference)
 
-# Shared set-up of the test, benchmark and driver (step_cases.hpp).
+# Shared set-up of the test (tests/step), the benchmark and the driver (step_cases.hpp);
+# the closed-loop states come from the model plant of tests/support.
 add_library(lwrctl_step_cases INTERFACE)
 target_include_directories(lwrctl_step_cases INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(lwrctl_step_cases INTERFACE lwrctl_firmware lwrctl_reference)
-target_compile_definitions(lwrctl_step_cases INTERFACE LWRCTL_MODEL_PARAMS_PATH="${LWRCTL_MODEL_PARAMS}")
-
-# Firmware step() == reference to 1e-9 (ctest).
-add_executable(lwrctl_tests_step_reference test_step_reference.cpp)
-target_link_libraries(lwrctl_tests_step_reference PRIVATE lwrctl_step_cases GTest::gtest_main)
-lwrctl_warnings(lwrctl_tests_step_reference)
-gtest_discover_tests(lwrctl_tests_step_reference DISCOVERY_MODE PRE_TEST)
+target_link_libraries(lwrctl_step_cases INTERFACE lwrctl_firmware lwrctl_reference
+                                                  lwrctl_test_support lwrctl_model_file)
 
 # Google Benchmark: firmware step() and the reference, per case, on the same 1000 states.
 add_executable(lwrctl_bench_step bench_step.cpp)

@@ -14,7 +14,9 @@
 
 #include "lwrctl/firmware/controller.hpp"
 #include "lwrctl/model/lwr4.hpp"
+#include "lwrctl/model_file/params_file.hpp"
 #include "lwrctl/reference/controller.hpp"
+#include "model_plant.hpp"
 
 namespace lwrctl::bench {
 
@@ -22,10 +24,8 @@ namespace fw = lwrctl::firmware;
 namespace ref = lwrctl::reference;
 namespace mdl = lwrctl::model;
 
-#ifndef LWRCTL_MODEL_PARAMS_PATH
-#error "LWRCTL_MODEL_PARAMS_PATH must name model/lwr4.json"
-#endif
-inline const std::string kParamsPath = LWRCTL_MODEL_PARAMS_PATH;
+// model/lwr4.json, which the reference reads.
+inline const std::string kParamsPath = lwrctl::model_file::default_params_path().string();
 
 // One control-cycle input.
 struct State {
@@ -35,10 +35,14 @@ struct State {
 };
 
 // The firmware's default configuration of a case, as used by every test and benchmark
-// here (the defaults of firmware/include/lwrctl/firmware/controller.hpp).
+// here (the defaults of firmware/include/lwrctl/firmware/controller.hpp), without the
+// velocity plausibility check: the reference implements the paper's law, not the sensor
+// layer, and the states fed here are random or wrap around (not successive samples).
 template <class Stack>
 fw::Config<Stack> case_config() {
-  return fw::default_config<Stack>();
+  fw::Config<Stack> c = fw::default_config<Stack>();
+  c.safety.velocity_plausibility = false;
+  return c;
 }
 
 // The same law in the reference's terms: task list per level, Ott columns, gains, targets.
@@ -109,66 +113,35 @@ State random_state(const fw::Config<Stack>& c, std::mt19937_64& rng) {
   return s;
 }
 
-// Closed loop on the model itself: the firmware controller drives eq. 1,
-// M qdd + C qd + g = tau - tau_ext - J_f^T f_f, integrated with RK4 at 1 kHz (torque held
-// over the cycle). Start 0.05 rad (seeded) away from the paper pose; a 20 N push on the
-// origin of DH frame 3 (tau_ext = -J_c^T F) from 0.2 s to 0.6 s; for stacks with a force
-// task, a platform at the start tip height, K_env = 5000 N/m, C_env = 50 N s/m (eq. 40-41).
-// Returns `n` cycle inputs (the measured f is the environment force of that sample).
+// Closed loop on the model itself (tests/support/model_plant.hpp): the firmware controller
+// drives eq. 1, M qdd + C qd + g = tau - tau_ext - J_f^T f_f, integrated with RK4 at 1 kHz
+// (torque held over the cycle). Start 0.05 rad (seeded) away from the paper pose; a 20 N
+// push on the origin of DH frame 3 (tau_ext = -J_c^T F at every RK4 stage) from 0.2 s to
+// 0.6 s; for stacks with a force task, a platform at the start tip height, K_env = 5000 N/m,
+// C_env = 50 N s/m (eq. 40-41). Returns `n` cycle inputs (the measured f is the
+// environment force of that sample).
 template <class Stack>
 std::vector<State> closed_loop_states(int n, std::uint64_t seed) {
-  const mdl::Params p = mdl::nominal_params();
   const fw::Config<Stack> cfg = case_config<Stack>();
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  mdl::Vec7 q = cfg.null_space.q_d, qd = mdl::Vec7::Zero();
-  for (int j = 0; j < 7; ++j) q(j) += 0.05 * u(rng);
   const double dt = 1e-3;
-  mdl::Workspace ws{};
-  mdl::update_kinematics(p, ws, cfg.null_space.q_d);
-  const double z_env = ws.frame[mdl::index(mdl::Frame::kTool)].p.z();
-  const bool contact = Stack::kHasForceTask;
+  test::Plant plant;
+  plant.q = cfg.null_space.q_d;
+  for (int j = 0; j < 7; ++j) plant.q(j) += 0.05 * u(rng);
+  if (Stack::kHasForceTask) plant.place_platform_at(cfg.null_space.q_d);
+  plant.push = {mdl::Frame::kLink3, mdl::Vec3(0.0, 20.0, 0.0), 0.2, 0.6};
 
-  auto env_force = [&](mdl::Workspace& w) {  // force the robot applies to the platform
-    mdl::Vec3 f = mdl::Vec3::Zero();
-    if (!contact) return f;
-    mdl::Mat67 J;
-    mdl::point_jacobian(w, mdl::Frame::kTool, mdl::Vec3::Zero(), J);
-    const double z = w.frame[mdl::index(mdl::Frame::kTool)].p.z();
-    const double zd = (J.row(2) * w.qd)(0);
-    if (z < z_env) f.z() = -(5000.0 * (z_env - z) - 50.0 * zd);
-    if (f.z() > 0.0) f.z() = 0.0;  // the platform cannot pull
-    return f;
-  };
-  auto accel = [&](const mdl::Vec7& qq, const mdl::Vec7& vv, const mdl::Vec7& tau, double t) {
-    mdl::Workspace w{};
-    mdl::update_dynamics(p, w, qq, vv);
-    mdl::Mat67 Jt, Jc;
-    mdl::point_jacobian(w, mdl::Frame::kTool, mdl::Vec3::Zero(), Jt);
-    mdl::point_jacobian(w, mdl::Frame::kLink3, mdl::Vec3::Zero(), Jc);
-    const mdl::Vec3 F = (t >= 0.2 && t < 0.6) ? mdl::Vec3(0.0, 20.0, 0.0) : mdl::Vec3::Zero();
-    const mdl::Vec7 tau_ext = -Jc.topRows<3>().transpose() * F;
-    const mdl::Vec7 rhs = tau - tau_ext - Jt.topRows<3>().transpose() * env_force(w) - w.C * vv - w.g;
-    return mdl::Vec7(w.M.llt().solve(rhs));
-  };
-
-  fw::Controller<Stack> ctrl(p);
+  fw::Controller<Stack> ctrl(plant.params);
   std::vector<State> states;
   if (ctrl.configure(cfg) != fw::Status::kOk) return states;
-  mdl::update_dynamics(p, ws, q, qd);
-  if (ctrl.start(q, qd, env_force(ws)) != fw::Status::kOk) return states;
+  if (ctrl.start(plant.q, plant.qd, plant.tip_force()) != fw::Status::kOk) return states;
   for (int k = 0; k < n; ++k) {
-    mdl::update_dynamics(p, ws, q, qd);
-    const State s{q, qd, env_force(ws), dt};
+    const State s{plant.q, plant.qd, plant.tip_force(), dt};
     states.push_back(s);
     const mdl::Vec7 tau = ctrl.step({s.q, s.qd, s.f, s.dt}).tau;
-    const double t = k * dt;
-    const mdl::Vec7 k1q = qd, k1v = accel(q, qd, tau, t);
-    const mdl::Vec7 k2q = qd + 0.5 * dt * k1v, k2v = accel(q + 0.5 * dt * k1q, k2q, tau, t + 0.5 * dt);
-    const mdl::Vec7 k3q = qd + 0.5 * dt * k2v, k3v = accel(q + 0.5 * dt * k2q, k3q, tau, t + 0.5 * dt);
-    const mdl::Vec7 k4q = qd + dt * k3v, k4v = accel(q + dt * k3q, k4q, tau, t + dt);
-    q += dt / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q);
-    qd += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    plant.time = k * dt;  // the push window in cycles, not in a sum of dt
+    plant.step(tau, dt);
   }
   return states;
 }

@@ -1,30 +1,32 @@
 # Firmware tests (issue 3): pure math on random data, the model as the plant in
 # closed loop, the observer discretizations, safety, zero heap, and the Cortex-M7
-# cross-build check.
+# cross-build check. All link the shipped controllers (lwrctl_firmware); the plant, the
+# rig and the case names of the typed suites come from tests/support.
 
 add_executable(lwrctl_tests_firmware_math test_projection.cpp)
-target_link_libraries(lwrctl_tests_firmware_math PRIVATE lwrctl_firmware GTest::gtest_main)
+target_link_libraries(lwrctl_tests_firmware_math PRIVATE lwrctl_firmware lwrctl_test_support
+                                                         lwrctl_test_main)
 lwrctl_warnings(lwrctl_tests_firmware_math)
-gtest_discover_tests(lwrctl_tests_firmware_math DISCOVERY_MODE PRE_TEST)
+gtest_discover_tests(lwrctl_tests_firmware_math DISCOVERY_MODE PRE_TEST NO_PRETTY_TYPES)
 
-add_executable(lwrctl_tests_firmware_loop test_closed_loop.cpp test_observer.cpp)
-target_link_libraries(lwrctl_tests_firmware_loop PRIVATE lwrctl_firmware GTest::gtest_main)
+add_executable(lwrctl_tests_firmware_loop test_closed_loop.cpp test_observer.cpp test_config_ranges.cpp
+                                          test_glitches.cpp)
+target_link_libraries(lwrctl_tests_firmware_loop PRIVATE lwrctl_firmware lwrctl_test_support
+                                                         lwrctl_test_main)
 lwrctl_warnings(lwrctl_tests_firmware_loop)
-gtest_discover_tests(lwrctl_tests_firmware_loop DISCOVERY_MODE PRE_TEST)
+gtest_discover_tests(lwrctl_tests_firmware_loop DISCOVERY_MODE PRE_TEST NO_PRETTY_TYPES)
 
-# Safety and zero heap: compiles its own controller instantiations under
-# EIGEN_RUNTIME_NO_MALLOC with Eigen's assertions on (-UNDEBUG), so it links
-# lwrctl_model but not lwrctl_firmware.
-add_executable(lwrctl_tests_firmware_safety test_safety.cpp)
-target_include_directories(lwrctl_tests_firmware_safety PRIVATE
-  $<TARGET_PROPERTY:lwrctl_firmware,INTERFACE_INCLUDE_DIRECTORIES>)
-target_link_libraries(lwrctl_tests_firmware_safety PRIVATE lwrctl_model lwrctl_test_alloc
-                                                           GTest::gtest_main)
-target_compile_definitions(lwrctl_tests_firmware_safety PRIVATE EIGEN_RUNTIME_NO_MALLOC
-                                                                LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES)
+# Safety and zero heap, on the shipped object code of lwrctl_firmware: the allocation
+# counter (lwrctl_test_alloc) counts every heap entry point of the process. The test's own
+# translation units are compiled under EIGEN_RUNTIME_NO_MALLOC with Eigen's assertions on
+# (-UNDEBUG), for what they instantiate themselves.
+add_executable(lwrctl_tests_firmware_safety test_safety.cpp test_alloc_counter.cpp)
+target_link_libraries(lwrctl_tests_firmware_safety PRIVATE lwrctl_firmware lwrctl_test_support
+                                                           lwrctl_test_alloc lwrctl_test_main)
+target_compile_definitions(lwrctl_tests_firmware_safety PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 target_compile_options(lwrctl_tests_firmware_safety PRIVATE -UNDEBUG)
 lwrctl_warnings(lwrctl_tests_firmware_safety)
-gtest_discover_tests(lwrctl_tests_firmware_safety DISCOVERY_MODE PRE_TEST)
+gtest_discover_tests(lwrctl_tests_firmware_safety DISCOVERY_MODE PRE_TEST NO_PRETTY_TYPES)
 
 # Cortex-M7 cross build of model/ + firmware/ and its symbol check (own build dir,
 # incremental); fails if the cross compiler is missing.

@@ -8,38 +8,17 @@
 #include <cstdio>
 #include <random>
 
+#include "controller_rig.hpp"
 #include "lwrctl/firmware/controller.hpp"
-#include "plant.hpp"
+#include "stack_names.hpp"
 
 namespace lwrctl::firmware {
 namespace {
 
-using test::Plant;
-constexpr double kDt = 1e-3;
-
+// The controller on the model plant, measuring the platform force when there is one.
 template <class Stack>
-struct Loop {
-  Plant plant;
-  Controller<Stack> ctrl{model::nominal_params()};
-  Config<Stack> cfg = default_config<Stack>();
-
-  void start() {
-    plant.q = cfg.null_space.q_d;
-    plant.qd.setZero();
-    ASSERT_EQ(ctrl.configure(cfg), Status::kOk);
-    ASSERT_EQ(ctrl.start(plant.q, plant.qd, plant.tip_force()), Status::kOk);
-  }
-  const Output<Stack>& cycle() {
-    Input in;
-    in.q = plant.q;
-    in.qd = plant.qd;
-    in.f_tip = plant.tip_force();
-    in.dt = kDt;
-    const Output<Stack>& out = ctrl.step(in);
-    plant.step(out.tau, kDt);
-    return out;
-  }
-};
+using Loop = test::Rig<Stack>;
+constexpr double kDt = Loop<CaseI>::kDt;
 
 template <class Stack>
 double max_task_error(const Output<Stack>& out) {
@@ -104,8 +83,7 @@ PushRun push_run(bool compensation, double push_time, double total_time) {
 
 template <class T>
 class ClosedLoop : public ::testing::Test {};
-using Stacks = ::testing::Types<CaseI, CaseII, CaseIII>;
-TYPED_TEST_SUITE(ClosedLoop, Stacks);
+TYPED_TEST_SUITE(ClosedLoop, test::PaperCases, test::StackNames);
 
 // Proposition 1: under a constant tau_ext the task errors and the observer error
 // go to zero; the null space settles where Z_{r-1}(K_r,p q~ - tau_ext) = 0 (eq. 50).
@@ -114,10 +92,7 @@ TYPED_TEST(ClosedLoop, Proposition1AndEquation50) {
   Loop<Stack> L;
   if constexpr (Stack::kHasForceTask) {
     // Start touching the platform (zero force); the force task reaches f_d.
-    L.plant.platform = true;
-    model::Workspace ws;
-    model::update_kinematics(model::nominal_params(), ws, L.cfg.null_space.q_d);
-    L.plant.z0 = ws.frame[model::index(model::Frame::kTool)].p.z();
+    L.plant.place_platform_at(L.cfg.null_space.q_d);
   }
   L.start();
   const Vec7 tau_ext = L.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 20.0, 0.0));
@@ -164,10 +139,7 @@ TEST(ClosedLoopCaseIII, CompensationRatio) {
 // Force task (Case I): f_d = -5 N against K_env = 5000 N/m, C_env = 50 N s/m.
 TEST(ClosedLoopCaseI, ForceReachesDesiredAgainstPlatform) {
   Loop<CaseI> L;
-  L.plant.platform = true;
-  model::Workspace ws;
-  model::update_kinematics(model::nominal_params(), ws, L.cfg.null_space.q_d);
-  L.plant.z0 = ws.frame[model::index(model::Frame::kTool)].p.z();
+  L.plant.place_platform_at(L.cfg.null_space.q_d);
   L.start();
   double settle = -1.0;
   double f_end = 0.0;
@@ -213,23 +185,20 @@ TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
     const Mat7 Minv = pr.M.inverse();
     Mat7 Jaug, Jinv;
     int row = 0;
-    [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (
-          [&] {
-            const auto& L = pr.template level<static_cast<int>(I)>();
-            constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
-            EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-8);
-            if constexpr (I > 0) {
-              const auto& U = pr.template level<static_cast<int>(I) - 1>();
-              EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-8);  // eq. 13
-            }
-            EXPECT_LT((pr.null.Jbar * Minv * L.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
-            Jaug.template middleRows<N>(row) = L.Jbar;
-            Jinv.template middleCols<N>(row) = L.Jbar_pinv;
-            row += N;
-          }(),
-          ...);
-    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+    for_each_level<Stack>([&](auto level) {
+      constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
+      const auto& L = pr.template level<static_cast<int>(I)>();
+      constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+      EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-8);
+      if constexpr (I > 0) {
+        const auto& U = pr.template level<static_cast<int>(I) - 1>();
+        EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-8);  // eq. 13
+      }
+      EXPECT_LT((pr.null.Jbar * Minv * L.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
+      Jaug.template middleRows<N>(row) = L.Jbar;
+      Jinv.template middleCols<N>(row) = L.Jbar_pinv;
+      row += N;
+    });
     // eq. 14 between the two main levels
     const auto& L0 = pr.template level<0>();
     const auto& L1 = pr.template level<1>();

@@ -5,9 +5,10 @@
 
 #include <cmath>
 #include <cstdio>
+#include <ostream>
 
 #include "lwrctl/firmware/controller.hpp"
-#include "plant.hpp"
+#include "model_plant.hpp"
 
 namespace lwrctl::firmware {
 namespace {
@@ -73,6 +74,11 @@ struct Case {
   ObserverDiscretization d;
   double K;
 };
+// The parameter's name in the test listing (ctest: .../FirstOrderWithDiscretePole/Euler_K50);
+// GoogleTest would print the struct's bytes, padding included.
+void PrintTo(const Case& c, std::ostream* os) {
+  *os << (c.d == ObserverDiscretization::kEuler ? "Euler" : "Trapezoid") << "_K" << c.K;
+}
 
 class ObserverStep : public ::testing::TestWithParam<Case> {};
 

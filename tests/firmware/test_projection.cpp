@@ -7,8 +7,10 @@
 #include <Eigen/Eigenvalues>
 #include <random>
 
+#include "lwrctl/firmware/paper_cases.hpp"
 #include "lwrctl/firmware/projection.hpp"
 #include "lwrctl/firmware/task_law.hpp"
+#include "stack_names.hpp"
 
 namespace lwrctl::firmware {
 namespace {
@@ -43,16 +45,13 @@ struct RandomCurve {
   void set(Projection<Stack>& p, double s) const {
     p.M = M0 + s * (C + C.transpose()) + s * s * M2;
     p.M_dot = (C + C.transpose()) + 2.0 * s * M2;
-    [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (
-          [&] {
-            auto& L = p.template level<static_cast<int>(I)>();
-            constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
-            L.J = (J0[I] + s * J1[I] + s * s * J2[I]).template topRows<N>();
-            L.Jdot = (J1[I] + 2.0 * s * J2[I]).template topRows<N>();
-          }(),
-          ...);
-    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+    for_each_level<Stack>([&](auto level) {
+      constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
+      auto& L = p.template level<static_cast<int>(I)>();
+      constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+      L.J = (J0[I] + s * J1[I] + s * s * J2[I]).template topRows<N>();
+      L.Jdot = (J1[I] + 2.0 * s * J2[I]).template topRows<N>();
+    });
   }
 };
 
@@ -77,25 +76,21 @@ BasisConfig<Stack::kMainLevels> svd_basis() {
 template <class Stack>
 void stack_all(const Projection<Stack>& p, Mat7& Jaug, Mat7& Jinv) {
   int row = 0;
-  [&]<std::size_t... I>(std::index_sequence<I...>) {
-    (
-        [&] {
-          const auto& L = p.template level<static_cast<int>(I)>();
-          constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
-          Jaug.template middleRows<N>(row) = L.Jbar;
-          Jinv.template middleCols<N>(row) = L.Jbar_pinv;
-          row += N;
-        }(),
-        ...);
-  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  for_each_level<Stack>([&](auto level) {
+    constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
+    const auto& L = p.template level<static_cast<int>(I)>();
+    constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
+    Jaug.template middleRows<N>(row) = L.Jbar;
+    Jinv.template middleCols<N>(row) = L.Jbar_pinv;
+    row += N;
+  });
   Jaug.template bottomRows<Stack::kNullDim>() = p.null.Jbar;
   Jinv.template rightCols<Stack::kNullDim>() = p.null.Z.transpose();  // eq. 11, i = r
 }
 
 template <class T>
 class ProjectionTest : public ::testing::Test {};
-using Stacks = ::testing::Types<CaseI, CaseII, CaseIII>;
-TYPED_TEST_SUITE(ProjectionTest, Stacks);
+TYPED_TEST_SUITE(ProjectionTest, test::PaperCases, test::StackNames);
 
 TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
   using Stack = TypeParam;
@@ -108,46 +103,43 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
       Projection<Stack> p;
       curve.set(p, 0.0);
       const auto basis = use_svd ? svd_basis<Stack>() : ott_basis<Stack>();
-      (void)project<Stack>(basis, dls, p);
+      project<Stack>(basis, dls, p);
       const Mat7 Minv = p.M.inverse();
       EXPECT_EQ(Stack::kNullDim, 7 - Stack::kMainDim);
       EXPECT_EQ(p.null.Z.rows(), Stack::kNullDim);
 
       std::array<Eigen::Matrix<double, 6, 7>, 4> Jbars{};  // padded copies for eq. 14
       std::array<int, 4> dims{};
-      [&]<std::size_t... I>(std::index_sequence<I...>) {
-        (
-            [&] {
-              const auto& L = p.template level<static_cast<int>(I)>();
-              using LW = std::remove_reference_t<decltype(L)>;
-              constexpr int N = LW::kDim;
-              // eq. 8: J_aug,i Z_i^T = 0, Z_i of full row rank 7 - m_i
-              EXPECT_LT((L.Jaug * L.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
-              EXPECT_GT((L.Z * L.Z.transpose()).determinant(), 1e-9);
-              // consistent basis derivative: J Zdot^T + Jdot Z^T = 0
-              EXPECT_LT((L.Jaug * L.Z_dot.transpose() + L.Jaug_dot * L.Z.transpose())
-                            .cwiseAbs()
-                            .maxCoeff(),
-                        1e-8);
-              // T_{i-1} idempotent (i > 1) and T Z^T = Z^T of the level above
-              EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-9);
-              if constexpr (I > 0) {
-                const auto& U = p.template level<static_cast<int>(I) - 1>();
-                EXPECT_LT((L.T * U.Z.transpose() - U.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
-                // eq. 13: J_aug,i-1 Jbar_i^# = 0
-                EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-9);
-              }
-              // Lambda_i = (Jbar M^-1 Jbar^T)^-1 without damping
-              EXPECT_LT((L.Lambda * (L.Jbar * Minv * L.Jbar.transpose()) - Mat<N, N>::Identity())
-                            .cwiseAbs()
-                            .maxCoeff(),
-                        1e-8);
-              Jbars[I].setZero();
-              Jbars[I].template topRows<N>() = L.Jbar;
-              dims[I] = N;
-            }(),
-            ...);
-      }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+      for_each_level<Stack>([&](auto level) {
+        constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
+        const auto& L = p.template level<static_cast<int>(I)>();
+        using LW = std::remove_reference_t<decltype(L)>;
+        constexpr int N = LW::kDim;
+        // eq. 8: J_aug,i Z_i^T = 0, Z_i of full row rank 7 - m_i
+        EXPECT_LT((L.Jaug * L.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+        EXPECT_GT((L.Z * L.Z.transpose()).determinant(), 1e-9);
+        // consistent basis derivative: J Zdot^T + Jdot Z^T = 0
+        EXPECT_LT((L.Jaug * L.Z_dot.transpose() + L.Jaug_dot * L.Z.transpose())
+                      .cwiseAbs()
+                      .maxCoeff(),
+                  1e-8);
+        // T_{i-1} idempotent (i > 1) and T Z^T = Z^T of the level above
+        EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-9);
+        if constexpr (I > 0) {
+          const auto& U = p.template level<static_cast<int>(I) - 1>();
+          EXPECT_LT((L.T * U.Z.transpose() - U.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+          // eq. 13: J_aug,i-1 Jbar_i^# = 0
+          EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-9);
+        }
+        // Lambda_i = (Jbar M^-1 Jbar^T)^-1 without damping
+        EXPECT_LT((L.Lambda * (L.Jbar * Minv * L.Jbar.transpose()) - Mat<N, N>::Identity())
+                      .cwiseAbs()
+                      .maxCoeff(),
+                  1e-8);
+        Jbars[I].setZero();
+        Jbars[I].template topRows<N>() = L.Jbar;
+        dims[I] = N;
+      });
       // eq. 13 for level r: J_aug,r-1 Jbar_r^# = J_aug,r-1 Z_{r-1}^T = 0
       const auto& last = p.template level<Stack::kMainLevels - 1>();
       EXPECT_LT((last.Jaug * p.null.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
@@ -192,25 +184,22 @@ TYPED_TEST(ProjectionTest, DerivativesMatchFiniteDifference) {
     curve.set(m1, -h);
     curve.set(p2, 2 * h);
     curve.set(m2, -2 * h);
-    for (auto* p : {&p0, &p1, &m1, &p2, &m2}) (void)project<Stack>(basis, dls, *p);
+    for (auto* p : {&p0, &p1, &m1, &p2, &m2}) project<Stack>(basis, dls, *p);
     // (8 (f(h) - f(-h)) - (f(2h) - f(-2h))) / (12 h)
     auto d4 = [&](auto get) {
       return ((8.0 * (get(p1) - get(m1)) - (get(p2) - get(m2))) / (12.0 * h)).eval();
     };
-    [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (
-          [&] {
-            constexpr int i = static_cast<int>(I);
-            const auto& L = p0.template level<i>();
-            const auto fd = d4([](const Projection<Stack>& p) { return p.template level<i>().Jbar; });
-            const double scale = 1.0 + fd.cwiseAbs().maxCoeff();
-            EXPECT_LT((L.Jbar_dot - fd).cwiseAbs().maxCoeff() / scale, 1e-6) << "level " << i;
-            const auto fdz = d4([](const Projection<Stack>& p) { return p.template level<i>().Z; });
-            EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()),
-                      1e-6);
-          }(),
-          ...);
-    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+    for_each_level<Stack>([&](auto level) {
+      constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
+      constexpr int i = static_cast<int>(I);
+      const auto& L = p0.template level<i>();
+      const auto fd = d4([](const Projection<Stack>& p) { return p.template level<i>().Jbar; });
+      const double scale = 1.0 + fd.cwiseAbs().maxCoeff();
+      EXPECT_LT((L.Jbar_dot - fd).cwiseAbs().maxCoeff() / scale, 1e-6) << "level " << i;
+      const auto fdz = d4([](const Projection<Stack>& p) { return p.template level<i>().Z; });
+      EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()),
+                1e-6);
+    });
     const auto fdr = d4([](const Projection<Stack>& p) { return p.null.Jbar; });
     EXPECT_LT((p0.null.Jbar_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()),
               1e-6);
@@ -242,8 +231,8 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     Projection<Stack> po, ps;
     curve.set(po, 0.0);
     curve.set(ps, 0.0);
-    (void)project<Stack>(ott_basis<Stack>(), dls, po);
-    (void)project<Stack>(svd_basis<Stack>(), dls, ps);
+    project<Stack>(ott_basis<Stack>(), dls, po);
+    project<Stack>(svd_basis<Stack>(), dls, ps);
     ASSERT_EQ(po.template level<0>().basis, BasisMethod::kOtt);
     ASSERT_EQ(ps.template level<0>().basis, BasisMethod::kSvd);
     Vec7 qd, qerr, r;
@@ -256,22 +245,19 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     add_null_space_torque(po.null, curve.C, qd, qerr, ns, to);
     add_null_space_torque(ps.null, curve.C, qd, qerr, ns, ts);
     EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
-    [&]<std::size_t... I>(std::index_sequence<I...>) {
-      (
-          [&] {
-            constexpr int i = static_cast<int>(I);
-            const auto& Lo = po.template level<i>();
-            const auto& Ls = ps.template level<i>();
-            constexpr int N = std::remove_reference_t<decltype(Lo)>::kDim;
-            Mat<N, 1> acc;
-            for (int k = 0; k < N; ++k) acc(k) = n01(rng);
-            Vec7 a = Vec7::Zero(), b = Vec7::Zero();
-            add_level_torque(Lo, Mat<N, 1>(acc + observer_compensation(Lo, r)), qd, a);
-            add_level_torque(Ls, Mat<N, 1>(acc + observer_compensation(Ls, r)), qd, b);
-            EXPECT_LT((a - b).cwiseAbs().maxCoeff() / (1.0 + a.cwiseAbs().maxCoeff()), 1e-9);
-          }(),
-          ...);
-    }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+    for_each_level<Stack>([&](auto level) {
+      constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
+      constexpr int i = static_cast<int>(I);
+      const auto& Lo = po.template level<i>();
+      const auto& Ls = ps.template level<i>();
+      constexpr int N = std::remove_reference_t<decltype(Lo)>::kDim;
+      Mat<N, 1> acc;
+      for (int k = 0; k < N; ++k) acc(k) = n01(rng);
+      Vec7 a = Vec7::Zero(), b = Vec7::Zero();
+      add_level_torque(Lo, Mat<N, 1>(acc + observer_compensation(Lo, r)), qd, a);
+      add_level_torque(Ls, Mat<N, 1>(acc + observer_compensation(Ls, r)), qd, b);
+      EXPECT_LT((a - b).cwiseAbs().maxCoeff() / (1.0 + a.cwiseAbs().maxCoeff()), 1e-9);
+    });
   }
 }
 
@@ -286,16 +272,15 @@ TYPED_TEST(ProjectionTest, CompensationLeavesNullSpaceUntouched) {
   RandomCurve<Stack> curve(rng);
   Projection<Stack> p;
   curve.set(p, 0.0);
-  (void)project<Stack>(ott_basis<Stack>(), dls, p);
+  project<Stack>(ott_basis<Stack>(), dls, p);
   Vec7 r;
   for (int j = 0; j < 7; ++j) r(j) = n01(rng);
   Vec7 tau = Vec7::Zero();
   const Vec7 qd = Vec7::Zero();
-  [&]<std::size_t... I>(std::index_sequence<I...>) {
-    (add_level_torque(p.template level<static_cast<int>(I)>(),
-                      observer_compensation(p.template level<static_cast<int>(I)>(), r), qd, tau),
-     ...);
-  }(std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>{});
+  for_each_level<Stack>([&](auto level) {
+    const auto& L = p.template level<decltype(level)::value>();
+    add_level_torque(L, observer_compensation(L, r), qd, tau);
+  });
   // qd = 0, so the dJbar/dt qd terms vanish and only the compensation remains.
   const Vec7 expected = -(Mat7::Identity() - p.null.Jbar.transpose() * p.null.Z) * r;
   EXPECT_LT((tau - expected).cwiseAbs().maxCoeff(), 1e-9);

@@ -1,6 +1,12 @@
-// Safety layer and zero heap. This translation unit compiles its own copy of the
-// controller (LWRCTL_FIRMWARE_NO_EXTERN_TEMPLATES) under EIGEN_RUNTIME_NO_MALLOC with
-// Eigen's assertions enabled, and the counting operator new of lwrctl_test_alloc.
+// Safety layer and zero heap. The controllers are the shipped object code of
+// lwrctl_firmware (compiled once, as on the board: no test macros in it); the proof that
+// step() never allocates is the process-wide counter of lwrctl_test_alloc, which counts
+// every heap entry point (malloc & co., operator new; AddressSanitizer's hooks under the
+// host-asan preset), so it also sees Eigen's internal std::malloc in code compiled
+// without EIGEN_RUNTIME_NO_MALLOC (test_alloc_counter.cpp shows it does). This
+// translation unit is still compiled under EIGEN_RUNTIME_NO_MALLOC with Eigen's
+// assertions on (-UNDEBUG), which guards what it instantiates itself (the plant, the
+// rig, the inline helpers of the firmware headers).
 #ifndef EIGEN_RUNTIME_NO_MALLOC
 #error "compile this test with EIGEN_RUNTIME_NO_MALLOC"
 #endif
@@ -11,14 +17,15 @@
 #include <limits>
 
 #include "alloc_counter.hpp"
+#include "controller_rig.hpp"
 #include "lwrctl/firmware/controller.hpp"
-#include "plant.hpp"
+#include "stack_names.hpp"
 
 namespace lwrctl::firmware {
 namespace {
 
-using test::Plant;
-constexpr double kDt = 1e-3;
+using test::Rig;
+constexpr double kDt = Rig<CaseI>::kDt;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -28,38 +35,13 @@ void expect_safe_torque(const Output<Stack>& out, const model::Params& p) {
   for (int j = 0; j < 7; ++j) EXPECT_LE(std::abs(out.tau(j)), p.tau_max(j) + 1e-12);
 }
 
-template <class Stack>
-struct Rig {
-  Plant plant;
-  Controller<Stack> ctrl{model::nominal_params()};
-  Config<Stack> cfg = default_config<Stack>();
-  void start() {
-    plant.q = cfg.null_space.q_d;
-    plant.qd.setZero();
-    ASSERT_EQ(ctrl.configure(cfg), Status::kOk);
-    ASSERT_EQ(ctrl.start(plant.q, plant.qd, Vec3::Zero()), Status::kOk);
-  }
-  Input input() const {
-    Input in;
-    in.q = plant.q;
-    in.qd = plant.qd;
-    in.dt = kDt;
-    return in;
-  }
-  const Output<Stack>& cycle() {
-    const Output<Stack>& out = ctrl.step(input());
-    plant.step(out.tau, kDt);
-    return out;
-  }
-};
-
 template <class T>
 class Safety : public ::testing::Test {};
-using Stacks = ::testing::Types<CaseI, CaseII, CaseIII>;
-TYPED_TEST_SUITE(Safety, Stacks);
+TYPED_TEST_SUITE(Safety, test::PaperCases, test::StackNames);
 
 // Zero heap in step(): every path (tasks, SVD basis, DLS, fallback blends, bad
-// inputs, saturation) under Eigen's no-malloc assertion and the counting operator new.
+// inputs, saturation) under the process-wide allocation counter (and Eigen's no-malloc
+// assertion for what this file instantiates): no allocation, no release.
 TYPED_TEST(Safety, StepIsHeapFree) {
   using Stack = TypeParam;
   for (const bool svd : {false, true}) {
@@ -85,6 +67,7 @@ TYPED_TEST(Safety, StepIsHeapFree) {
     }
     Eigen::internal::set_is_malloc_allowed(true);
     EXPECT_EQ(scope.allocations(), 0u);
+    EXPECT_EQ(scope.deallocations(), 0u);
     const auto& last = rig.ctrl.step(rig.input());
     EXPECT_NE(last.mode, Mode::kSafeHold);
     if (svd) {
@@ -130,9 +113,11 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
     expect_safe_torque(out, p);
     EXPECT_TRUE(out.status.has(b.flag));
     EXPECT_EQ(out.mode, Mode::kSafeHold);
-    // Gravity of the last valid q plus the joint brake on the clipped measured velocity.
+    // Gravity of the last valid q plus the joint brake on the clipped measured velocity,
+    // if that velocity passed the guard (issue 8: never on a rejected one). Otherwise
+    // the brake uses the position difference, zero here (the plant does not move).
     Vec7 expected = g_last;
-    if (in.qd.allFinite())
+    if (velocity_in_guard(p, rig.cfg.safety, in.qd))
       expected -= rig.cfg.fallback.damping.cwiseProduct(in.qd.cwiseMax(-p.qd_max).cwiseMin(p.qd_max));
     EXPECT_LT((out.tau - expected).cwiseAbs().maxCoeff(), 1e-9);
     EXPECT_LT((rig.ctrl.observer().r - r_before).norm(), 1e-15);  // observer frozen
@@ -170,9 +155,11 @@ TYPED_TEST(Safety, SingularConfigurationIsDampedAndFinite) {
 TYPED_TEST(Safety, SaturationIsReported) {
   using Stack = TypeParam;
   Rig<Stack> rig;
+  // The largest accepted position gain (limits::kMaxPoleTimesDt) and a target offset
+  // far beyond what the arm can reach in one cycle.
   for (auto& t : rig.cfg.tasks) {
-    t.gains.kp *= 1e3;
-    t.target.x_d += Vec3(0.05, -0.05, 0.05);
+    if (t.gains.kp.maxCoeff() > 0.0) t.gains.kp = Vec3::Constant(0.99e4);
+    t.target.x_d += Vec3(0.2, -0.2, 0.2);
   }
   rig.start();
   const auto& out = rig.cycle();

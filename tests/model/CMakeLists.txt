@@ -1,24 +1,26 @@
 # Model verification (docs/model.md): against Orocos KDL built from the same parameter
 # file, against itself, heap-freedom, the generator's checks and the regeneration test.
 find_package(orocos_kdl REQUIRED)
-find_package(nlohmann_json 3 REQUIRED)
 
 # KDL reference + shared checks; also used by bench/model and lwrctl_model_report.
 add_library(lwrctl_model_kdlref STATIC kdl_reference.cpp model_checks.cpp)
 target_include_directories(lwrctl_model_kdlref PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_include_directories(lwrctl_model_kdlref SYSTEM PUBLIC ${orocos_kdl_INCLUDE_DIRS})
 target_link_libraries(lwrctl_model_kdlref PUBLIC lwrctl_model ${orocos_kdl_LIBRARIES}
-                                          PRIVATE nlohmann_json::nlohmann_json)
-target_compile_definitions(lwrctl_model_kdlref PRIVATE LWRCTL_MODEL_PARAMS_PATH="${LWRCTL_MODEL_PARAMS}")
+                                          PRIVATE lwrctl_model_file)
 lwrctl_warnings(lwrctl_model_kdlref)
+# model_checks.cpp instantiates the generated templates with dual numbers.
+target_link_libraries(lwrctl_model_kdlref PRIVATE lwrctl_model_gen)
 
 add_executable(lwrctl_tests_model test_model_kdl.cpp test_model_dual.cpp test_model_sincos.cpp)
 target_link_libraries(lwrctl_tests_model PRIVATE lwrctl_model_kdlref GTest::gtest_main)
+target_link_libraries(lwrctl_tests_model PRIVATE lwrctl_model_gen)  # test_model_dual.cpp
 lwrctl_warnings(lwrctl_tests_model)
 gtest_discover_tests(lwrctl_tests_model DISCOVERY_MODE PRE_TEST)
 
 add_executable(lwrctl_tests_model_alloc test_model_alloc.cpp)
 target_link_libraries(lwrctl_tests_model_alloc PRIVATE lwrctl_model lwrctl_test_alloc GTest::gtest_main)
+target_link_libraries(lwrctl_tests_model_alloc PRIVATE lwrctl_model_gen)  # the templates, too
 target_compile_definitions(lwrctl_tests_model_alloc PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 lwrctl_warnings(lwrctl_tests_model_alloc)
 gtest_discover_tests(lwrctl_tests_model_alloc DISCOVERY_MODE PRE_TEST)

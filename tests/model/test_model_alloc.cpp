@@ -8,6 +8,7 @@
 
 #include "alloc_counter.hpp"
 #include "lwr4_gen.hpp"
+#include "lwrctl/model/gen_state.hpp"
 #include "lwrctl/model/lwr4.hpp"
 
 namespace lwrctl::test {
@@ -38,12 +39,13 @@ TEST(ModelAlloc, EveryCallIsHeapFree) {
   }
   model::inverse_dynamics(params, ws, q, qd, qdd, tau);
   // The generated templates instantiated here, under Eigen's no-malloc assertion.
-  model::gen::kinematics<double>(ws);
-  model::gen::dynamics<double>(ws, params.gravity);
-  model::gen::rnea<double>(ws, qdd, params.gravity, tau);
-  model::gen::point_jacobian_7<double>(ws, offset, J);
-  model::gen::point_jacobian_dot_7<double>(ws, offset, Jdot);
-  model::gen::point_jacobian_dot_qd_5<double>(ws, offset, b);
+  model::GenState st = model::gen_state(ws);
+  model::gen::kinematics<double>(st);
+  model::gen::dynamics<double>(st, params.gravity);
+  model::gen::rnea<double>(st, qdd, params.gravity, tau);
+  model::gen::point_jacobian_7<double>(st, offset, J);
+  model::gen::point_jacobian_dot_7<double>(st, offset, Jdot);
+  model::gen::point_jacobian_dot_qd_5<double>(st, offset, b);
   Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(scope.allocations(), 0u);
   // The calls did real work (guards against an optimised-away or empty call).

@@ -1,43 +1,20 @@
 // KDL chains and dynamics terms of the reference implementation (see controller.hpp).
-#include <cmath>
-#include <fstream>
 #include <kdl/frames.hpp>
 #include <kdl/jntarrayvel.hpp>
 #include <kdl/jntspaceinertiamatrix.hpp>
 #include <kdl/segment.hpp>
-#include <nlohmann/json.hpp>
-#include <numbers>
 #include <stdexcept>
 
+#include "lwrctl/model_file/params_file.hpp"
 #include "lwrctl/reference/controller.hpp"
 
 namespace lwrctl::reference {
 
 namespace {
 
-// The parameter file writes alpha as text ("pi/2", "-pi/2", "0") or as a number.
-double parse_angle(const nlohmann::json& v) {
-  if (v.is_number()) return v.get<double>();
-  std::string s = v.get<std::string>();
-  double sign = 1.0;
-  if (!s.empty() && s[0] == '-') {
-    sign = -1.0;
-    s = s.substr(1);
-  }
-  if (s.rfind("pi", 0) == 0) {
-    double value = std::numbers::pi;
-    if (s.size() > 2) {
-      if (s[2] != '/') throw std::runtime_error("lwr4.json: cannot parse angle " + s);
-      value /= std::stod(s.substr(3));
-    }
-    return sign * value;
-  }
-  return sign * std::stod(s);
-}
-
-Eigen::VectorXd vec7(const nlohmann::json& v, double scale) {
+Eigen::VectorXd vec7(const model_file::Vec7& v) {
   Eigen::VectorXd out(7);
-  for (int i = 0; i < 7; ++i) out(i) = scale * v.at(static_cast<std::size_t>(i)).get<double>();
+  for (std::size_t i = 0; i < 7; ++i) out(static_cast<Eigen::Index>(i)) = v[i];
   return out;
 }
 
@@ -49,46 +26,34 @@ Eigen::MatrixXd to_eigen(const KDL::Jacobian& J, int cols) {
 
 }  // namespace
 
+// The chains are built here, not taken from the model tests' KDL reference
+// (tests/model/kdl_reference.cpp builds its own from the same file): this implementation
+// is independent of everything it checks and shares only the parameter file's reader.
 Robot load_robot(const std::string& json_path) {
-  std::ifstream in(json_path);
-  if (!in) throw std::runtime_error("cannot open " + json_path);
-  const nlohmann::json j = nlohmann::json::parse(in);
-  const auto& dh = j.at("dh");
-  const auto& links = j.at("links");
-  if (dh.size() != 7 || links.size() != 7) throw std::runtime_error("lwr4.json: expected 7 links");
+  const model_file::ParamsFile p = model_file::read_params_file(json_path);
   Robot r;
   for (std::size_t i = 0; i < 7; ++i) {
-    const auto& d = dh[i];
-    const auto& l = links[i];
-    const auto& c = l.at("com");
-    const auto& I = l.at("inertia_about_com");
+    const model_file::DhRow& d = p.dh[i];
+    const model_file::Link& l = p.links[i];
+    const model_file::Inertia& I = l.inertia_about_com;
     // Standard DH: T_i = Rz(q_i + theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i); KDL's segment
     // pose is Rz(q) * f_tip, so f_tip = DH(a, alpha, d, theta_offset). The segment
     // inertia is expressed in the segment tip frame, i.e. DH frame i, like the file's.
-    const KDL::Frame f = KDL::Frame::DH(d.at("a").get<double>(), parse_angle(d.at("alpha")),
-                                        d.at("d").get<double>(), d.at("theta_offset").get<double>());
-    const KDL::RigidBodyInertia inertia(
-        l.at("mass").get<double>(),
-        KDL::Vector(c[0].get<double>(), c[1].get<double>(), c[2].get<double>()),
-        KDL::RotationalInertia(I.at("xx").get<double>(), I.at("yy").get<double>(),
-                               I.at("zz").get<double>(), I.at("xy").get<double>(),
-                               I.at("xz").get<double>(), I.at("yz").get<double>()));
+    const KDL::Frame f = KDL::Frame::DH(d.a, d.alpha, d.d, d.theta_offset);
+    const KDL::RigidBodyInertia inertia(l.mass, KDL::Vector(l.com[0], l.com[1], l.com[2]),
+                                        KDL::RotationalInertia(I.xx, I.yy, I.zz, I.xy, I.xz, I.yz));
     const KDL::Segment seg("link" + std::to_string(i + 1), KDL::Joint(KDL::Joint::RotZ), f, inertia);
     r.tip_chain.addSegment(seg);
     if (i < 5) r.wrist_chain.addSegment(seg);
   }
-  const auto& t = j.at("tool_tip_in_flange");
-  r.tip_chain.addSegment(KDL::Segment(
-      "tool", KDL::Joint(KDL::Joint::None),
-      KDL::Frame(KDL::Vector(t[0].get<double>(), t[1].get<double>(), t[2].get<double>()))));
-  const auto& g = j.at("gravity");
-  r.gravity = Eigen::Vector3d(g[0].get<double>(), g[1].get<double>(), g[2].get<double>());
-  const auto& lim = j.at("limits");
-  const double deg = std::numbers::pi / 180.0;
-  r.q_max = vec7(lim.at("position_deg"), deg);
+  const model_file::Vec3& t = p.tool_tip_in_flange;
+  r.tip_chain.addSegment(KDL::Segment("tool", KDL::Joint(KDL::Joint::None),
+                                      KDL::Frame(KDL::Vector(t[0], t[1], t[2]))));
+  r.gravity = Eigen::Vector3d(p.gravity[0], p.gravity[1], p.gravity[2]);
+  r.q_max = vec7(p.limits.q_max);
   r.q_min = -r.q_max;
-  r.qd_max = vec7(lim.at("velocity_deg_s"), deg);
-  r.tau_max = vec7(lim.at("torque_nm"), 1.0);
+  r.qd_max = vec7(p.limits.qd_max);
+  r.tau_max = vec7(p.limits.tau_max);
   return r;
 }
 

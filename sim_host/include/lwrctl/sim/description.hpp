@@ -1,6 +1,7 @@
 #pragma once
-// The robot as described by model/lwr4.json, read at run time (host code). The Bullet
-// plant is built from this, independently of the generated model in model/gen/.
+// The robot as described by model/lwr4.json, read at run time (host code) with the shared
+// reader lwrctl_model_file (model/file/). The Bullet plant is built from this,
+// independently of the generated model in model/gen/.
 #include <Eigen/Dense>
 #include <array>
 #include <filesystem>
@@ -37,7 +38,8 @@ struct RobotDescription {
   Vec7 q_min, q_max, qd_max, tau_max;
 };
 
-// Parses the parameter file; throws std::runtime_error naming the file and field.
+// Parses the parameter file (model_file::read_params_file, plus the collision geometry the
+// plant needs); throws std::runtime_error naming the file and field.
 RobotDescription load_description(const std::filesystem::path& file);
 // model/lwr4.json of the source tree this binary was built from.
 std::filesystem::path default_description_path();

@@ -5,9 +5,10 @@
 // plain inverses. It exists to check the firmware's torques (bench/step tests) and
 // to measure what the fixed-size firmware gains (lwrctl_bench_step).
 //
-// It deliberately shares no code with firmware/ or model/: same equations, same task
-// definitions, same null-space basis choice (Ott columns with an SVD fallback), same
-// damping definition, same DLS formula and the same torque saturation, written from
+// It deliberately shares no code with firmware/ or the model (model/include, model/gen);
+// only the parameter file and its reader (lwrctl_model_file, model/file/). Same equations,
+// same task definitions, same null-space basis choice (Ott columns with an SVD fallback),
+// same damping definition, same DLS formula and the same torque saturation, written from
 // the paper and docs/controller.md. Not covered (not needed in the nominal regime):
 // the input guard, joint monitoring and the section 5.4 fallback.
 //
@@ -32,7 +33,8 @@ struct Robot {
   Eigen::Vector3d gravity;                        // m/s^2, base frame
 };
 
-// Reads model/lwr4.json (standard DH, com and inertia about the com in DH frame i).
+// Reads model/lwr4.json (standard DH, com and inertia about the com in DH frame i) with
+// lwrctl_model_file; throws std::runtime_error on a malformed file.
 [[nodiscard]] Robot load_robot(const std::string& json_path);
 
 // Everything the control law needs at one state, from KDL.

@@ -1,11 +1,13 @@
 // The firmware controller against the independent KDL / dynamic-Eigen reference
 // (bench/step/reference): same torques to 1e-9 on random states near the paper poses
 // and along closed-loop runs, for the three paper cases. Agreement measure:
-// max_j |a_j - b_j| / max(1, max_j |b_j|) (rel_diff in step_cases.hpp).
+// max_j |a_j - b_j| / max(1, max_j |b_j|) (rel_diff in bench/step/step_cases.hpp, the
+// set-up this test shares with the benchmark and the callgrind driver of bench/step).
 #include <gtest/gtest.h>
 
 #include <cstdio>
 
+#include "stack_names.hpp"
 #include "step_cases.hpp"
 
 namespace {
@@ -100,8 +102,7 @@ void expect_agreement(const Comparison& c, const char* what) {
 
 template <class Stack>
 class StepVsReference : public ::testing::Test {};
-using Cases = ::testing::Types<fw::CaseI, fw::CaseII, fw::CaseIII>;
-TYPED_TEST_SUITE(StepVsReference, Cases);
+TYPED_TEST_SUITE(StepVsReference, lwrctl::test::PaperCases, lwrctl::test::StackNames);
 
 // 300 random states near the paper pose; from each, start() and three cycles along a
 // short random path, so the residual r_{k-1} and the force integral enter cycles 2 and 3.
