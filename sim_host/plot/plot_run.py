@@ -11,7 +11,9 @@ Reads RUN_DIR/timeseries.csv and RUN_DIR/summary.json and writes
                 error: Figs. 6, 7 (bottom), 11 (bottom), 14 (top)
   joints.png    joint trajectory q(t) against q_d: Fig. 14 (bottom)
   quaternion.png  eta and eps of the orientation task (Case II): Fig. 11 (top)
-The push intervals of the scenario are shaded and labelled (A, B, C, D).
+The push intervals of the scenario are shaded and labelled (A, B, C, D). A run that
+did not end "ok" (summary.json "result": non-finite stop, safe hold, fallback) says so
+in the figure titles.
 """
 import csv
 import json
@@ -50,7 +52,9 @@ def shade(ax, summary):
 
 def title(summary):
     obs = "with observer" if summary["observer_compensation"] else "WITHOUT observer compensation"
-    return f"{summary['scenario']} ({summary['stack']}), {obs}"
+    status = summary.get("result", {}).get("status", "ok")
+    note = "" if status == "ok" else f" [{status.replace('_', ' ')}]"
+    return f"{summary['scenario']} ({summary['stack']}), {obs}{note}"
 
 
 def main():
@@ -64,7 +68,7 @@ def main():
     for ax, task in zip(axes[:, 0], tasks):
         i = task["index"]
         if task["kind"] == "force":
-            ax.plot(t, d[f"task{i}_f"], label="f~ = f_d - f_z")
+            ax.plot(t, d[f"task{i}_f"], label=f"f~ = f_d - f_{task['axes']}")
             ax.set_ylabel("force error [N]")
         elif task["kind"] == "orientation":
             for c in "xyz":
@@ -84,7 +88,9 @@ def main():
     fig.savefig(os.path.join(run_dir, "tasks.png"), dpi=dpi)
     plt.close(fig)
 
-    has_force = any(task["kind"] == "force" for task in tasks)
+    # The force-task axes (any of x, y, z); the other tip-force components are tangential.
+    force_axes = "".join(task["axes"] for task in tasks if task["kind"] == "force")
+    has_force = bool(force_axes)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for j in range(1, 8):
         axes[0].plot(t, d[f"tau_ext_est{j}"], label=f"{j}")
@@ -95,8 +101,9 @@ def main():
     axes[1].set_title("tau_ext true (simulator: -J_c^T F of the pushes)", fontsize=9, loc="left", pad=12)
     axes[0].legend(**LEGEND)
     if has_force:
-        axes[2].plot(t, d["f_tip_x"], label="f_x")
-        axes[2].plot(t, d["f_tip_y"], label="f_y")
+        for c in "xyz":
+            if c not in force_axes:
+                axes[2].plot(t, d[f"f_tip_{c}"], label=f"f_{c}")
         axes[2].set_ylabel("tip force [N]")
         axes[2].set_title("force sensor, tangential components (robot on platform)", fontsize=9, loc="left", pad=12)
     else:

@@ -1,15 +1,35 @@
 #include "lwrctl/sim/scenario.hpp"
 
+#include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <regex>
+#include <set>
+#include <system_error>
 
 namespace lwrctl::sim {
 namespace {
 
 using nlohmann::json;
+
+std::string num_text(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::string range_text(double lo, double hi, const std::string& unit) {
+  std::string t = "[";
+  t += num_text(lo);
+  t += ", ";
+  t += num_text(hi);
+  t += "]";
+  if (!unit.empty()) t.append(" ").append(unit);
+  return t;
+}
 
 class Reader {
  public:
@@ -33,17 +53,20 @@ class Reader {
       return v;
     }
     if (j.is_string()) {
-      static const std::regex re(R"(^\s*([+-]?)\s*(?:(\d+(?:\.\d*)?)\s*\*\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$)");
+      static const std::regex re(
+          R"(^\s*([+-]?)\s*(?:(\d+(?:\.\d*)?)\s*\*\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$)");
       std::smatch m;
       const std::string s = j.get<std::string>();
       // libstdc++'s std::regex recurses per character: a long text overflows the stack
       // (a crash, not an error). Angles like "-2.5*pi/3" are short.
-      if (s.size() > 64) fail(field, "expected a number or a multiple of pi like \"pi/6\", got a text of " +
-                                         std::to_string(s.size()) + " characters");
+      if (s.size() > 64)
+        fail(field, "expected a number or a multiple of pi like \"pi/6\", got a text of " +
+                        std::to_string(s.size()) + " characters");
       if (std::regex_match(s, m, re)) {
         double v = std::numbers::pi;
         if (m[2].matched) v *= std::stod(m[2].str());
         if (m[3].matched) v /= std::stod(m[3].str());
+        if (!std::isfinite(v)) fail(field, "not finite: \"" + s + "\"");
         return m[1].str() == "-" ? -v : v;
       }
       fail(field, "expected a number or a multiple of pi like \"pi/6\", got \"" + s + "\"");
@@ -54,29 +77,47 @@ class Reader {
     if (!j.contains(key)) return def;
     return num(j.at(key), join(where, key));
   }
-  double positive(const json& j, const std::string& key, const std::string& where, double def) const {
+  void check_range(double v, const std::string& field, double lo, double hi,
+                   const std::string& unit, const std::string& note = "") const {
+    if (!(v >= lo && v <= hi))
+      fail(field, num_text(v) + (unit.empty() ? "" : " " + unit) +
+                      " is outside the accepted range " + range_text(lo, hi, unit) +
+                      (note.empty() ? "" : " (" + note + ")"));
+  }
+  // A number in [lo, hi].
+  double ranged(const json& j, const std::string& key, const std::string& where, double def,
+                double lo, double hi, const std::string& unit) const {
     const double v = num(j, key, where, def);
-    if (!(v > 0)) fail(join(where, key), "must be positive");
+    check_range(v, join(where, key), lo, hi, unit);
+    return v;
+  }
+  double positive(const json& j, const std::string& key, const std::string& where,
+                  double def) const {
+    const double v = num(j, key, where, def);
+    if (!(v > 0)) fail(join(where, key), "must be positive, got " + num_text(v));
     return v;
   }
   double nonneg(const json& j, const std::string& key, const std::string& where, double def) const {
     const double v = num(j, key, where, def);
-    if (v < 0) fail(join(where, key), "must not be negative");
+    if (v < 0) fail(join(where, key), "must not be negative, got " + num_text(v));
     return v;
   }
   // A whole number in [lo, hi] (counts, seeds): checked before the cast, since a cast
   // of 0.5 to 0 or of 1e30 to int is a wrong value or undefined behaviour, not an error.
-  long long integer(const json& j, const std::string& key, const std::string& where, long long def, long long lo,
-                    long long hi) const {
+  long long integer(const json& j, const std::string& key, const std::string& where, long long def,
+                    long long lo, long long hi) const {
     if (!j.contains(key)) return def;
     const double v = num(j.at(key), join(where, key));
     if (v != std::floor(v) || v < static_cast<double>(lo) || v > static_cast<double>(hi))
-      fail(join(where, key), "expected a whole number from " + std::to_string(lo) + " to " + std::to_string(hi));
+      fail(join(where, key), "expected a whole number from " + std::to_string(lo) + " to " +
+                                 std::to_string(hi) + ", got " + num_text(v));
     return static_cast<long long>(v);
   }
+  // An array of N numbers; a single number broadcasts when `broadcast`.
   template <int N>
-  Eigen::Matrix<double, N, 1> vec(const json& j, const std::string& field) const {
-    if (j.is_number() || j.is_string()) {  // a scalar broadcasts
+  Eigen::Matrix<double, N, 1> vec(const json& j, const std::string& field,
+                                  bool broadcast = true) const {
+    if (broadcast && (j.is_number() || j.is_string())) {
       return Eigen::Matrix<double, N, 1>::Constant(num(j, field));
     }
     if (!j.is_array() || j.size() != static_cast<std::size_t>(N))
@@ -92,6 +133,13 @@ class Reader {
     if (!j.contains(key)) return def;
     return vec<N>(j.at(key), join(where, key));
   }
+  // Every component in [lo, hi].
+  template <int N>
+  void check_range(const Eigen::Matrix<double, N, 1>& v, const std::string& field, double lo,
+                   double hi, const std::string& unit, const std::string& note = "") const {
+    for (int i = 0; i < N; ++i)
+      check_range(v[i], field + "[" + std::to_string(i) + "]", lo, hi, unit, note);
+  }
   bool boolean(const json& j, const std::string& key, const std::string& where, bool def) const {
     if (!j.contains(key)) return def;
     if (!j.at(key).is_boolean()) fail(join(where, key), "expected true or false");
@@ -106,7 +154,8 @@ class Reader {
     if (!j.at(key).is_string()) fail(join(where, key), "expected a text");
     return j.at(key).get<std::string>();
   }
-  void only(const json& j, const std::string& where, std::initializer_list<const char*> keys) const {
+  void only(const json& j, const std::string& where,
+            std::initializer_list<const char*> keys) const {
     if (!j.is_object()) fail(where.empty() ? "(top level)" : where, "expected an object");
     for (const auto& [k, v] : j.items()) {
       bool ok = false;
@@ -119,6 +168,59 @@ class Reader {
   std::filesystem::path file_;
 };
 
+// JSON with every object's keys unique: nlohmann's parser keeps the last of two equal
+// keys, which would silently drop the first value.
+json parse_unique_keys(std::istream& in, const std::filesystem::path& file) {
+  struct Frame {
+    bool array = false;
+    std::size_t index = 0;  // array: index of the current element
+    std::set<std::string> keys;
+    std::string key;  // object: the current key
+  };
+  std::vector<Frame> st;
+  auto element_done = [&] {
+    if (!st.empty() && st.back().array) ++st.back().index;
+  };
+  auto path = [&](const std::string& last) {
+    std::string p;
+    for (std::size_t i = 0; i + 1 < st.size() || (i < st.size() && st[i].array); ++i) {
+      if (st[i].array)
+        p += "[" + std::to_string(st[i].index) + "]";
+      else
+        p += (p.empty() ? "" : ".") + st[i].key;
+    }
+    return p + (p.empty() ? "" : ".") + last;
+  };
+  json::parser_callback_t cb = [&](int, json::parse_event_t ev, json& parsed) {
+    switch (ev) {
+      case json::parse_event_t::object_start:
+        st.push_back(Frame{});
+        break;
+      case json::parse_event_t::array_start:
+        st.push_back(Frame{true, 0, {}, {}});
+        break;
+      case json::parse_event_t::key: {
+        const std::string k = parsed.get<std::string>();
+        if (!st.back().keys.insert(k).second)
+          throw ScenarioError(file.string() + ": field '" + path(k) +
+                              "': given twice (a JSON key must be unique)");
+        st.back().key = k;
+        break;
+      }
+      case json::parse_event_t::object_end:
+      case json::parse_event_t::array_end:
+        st.pop_back();
+        element_done();
+        break;
+      case json::parse_event_t::value:
+        element_done();
+        break;
+    }
+    return true;
+  };
+  return json::parse(in, cb);
+}
+
 struct ExpectedTask {
   const char* kind;
   const char* point;
@@ -126,20 +228,51 @@ struct ExpectedTask {
 
 std::vector<ExpectedTask> expected_tasks(StackKind s) {
   switch (s) {
-    case StackKind::kCaseI: return {{"force", "tool_tip"}, {"position", "tool_tip"}, {"position", "wrist"}};
-    case StackKind::kCaseII: return {{"orientation", "tool_tip"}, {"position", "wrist"}, {"position", "tool_tip"}};
-    case StackKind::kCaseIII: return {{"position", "tool_tip"}, {"position", "wrist"}};
+    case StackKind::kCaseI:
+      return {{"force", "tool_tip"}, {"position", "tool_tip"}, {"position", "wrist"}};
+    case StackKind::kCaseII:
+      return {{"orientation", "tool_tip"}, {"position", "wrist"}, {"position", "tool_tip"}};
+    case StackKind::kCaseIII:
+      return {{"position", "tool_tip"}, {"position", "wrist"}};
   }
   return {};
 }
+
+// Scenario and interval names become folder names and window names: one plain path
+// component, nothing a shell or a path would interpret.
+bool plain_name(const std::string& s, std::size_t max_len) {
+  if (s.empty() || s.size() > max_len) return false;
+  if (!std::isalnum(static_cast<unsigned char>(s[0]))) return false;
+  for (const char c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_' && c != '-' && c != '.')
+      return false;
+  return true;
+}
+
+// Accepted ranges (docs/results.md, "Scenario files").
+constexpr double kDtMin = 1e-5, kDtMax = 0.01;             // s
+constexpr double kForceMax = 200;                          // |f_d| [N]
+constexpr double kTargetMax = 1.5;                         // |x_d| [m]
+constexpr double kMassScaleMin = 0.25, kMassScaleMax = 4;  // plant mismatch
+constexpr double kFrictionMax = 100;                       // N m s/rad, N m
+constexpr double kToolRadiusMax = 0.05;                    // m
+constexpr double kEncoderMin = 1000, kEncoderMax = 1e12;   // counts per revolution
+constexpr double kQNoiseMax = 0.05, kQdNoiseMax = 1, kForceNoiseMax = 50;
+constexpr double kGapMax = 0.2;           // m
+constexpr double kPushForceMax = 1000;    // |F| [N]
+constexpr double kPushPointMax = 1;       // per axis [m]
+constexpr double kTauExtLimitMax = 1000;  // fallback [N m]
 
 }  // namespace
 
 const char* stack_name(StackKind s) {
   switch (s) {
-    case StackKind::kCaseI: return "CaseI";
-    case StackKind::kCaseII: return "CaseII";
-    case StackKind::kCaseIII: return "CaseIII";
+    case StackKind::kCaseI:
+      return "CaseI";
+    case StackKind::kCaseII:
+      return "CaseII";
+    case StackKind::kCaseIII:
+      return "CaseIII";
   }
   return "?";
 }
@@ -151,60 +284,107 @@ std::filesystem::path scenario_path(const std::string& name) {
 }
 
 Scenario load_scenario(const std::filesystem::path& file) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec))
+    throw ScenarioError(file.string() + ": is a folder, expected a scenario file (JSON)");
   std::ifstream in(file);
   if (!in) throw ScenarioError(file.string() + ": cannot open the scenario file");
   json j;
   try {
-    j = json::parse(in);
+    j = parse_unique_keys(in, file);
   } catch (const json::exception& e) {  // syntax errors, and numbers like 1e400 (out_of_range)
     throw ScenarioError(file.string() + ": not valid JSON: " + e.what());
   }
   const Reader r(file);
-  r.only(j, "", {"name", "description", "stack", "duration", "dt", "q0", "qd0", "tasks", "null_space",
-                 "observer", "fallback", "plant", "platform", "pushes", "intervals", "robot", "csv_every",
-                 "comment"});
+  r.only(j, "",
+         {"name", "description", "stack", "duration", "dt", "q0", "qd0", "tasks", "null_space",
+          "observer", "fallback", "plant", "platform", "pushes", "intervals", "robot", "csv_every",
+          "comment"});
   Scenario s;
   s.file = file;
   s.name = r.text(j, "name", "", file.stem().string());
+  if (!plain_name(s.name, 64))
+    r.fail("name", std::string(j.contains("name") ? "" : "(default: the file name) ") + "\"" +
+                       s.name.substr(0, 80) +
+                       "\": expected 1 to 64 letters, digits, '_', '-' or '.', starting with a "
+                       "letter or digit "
+                       "(it names the output folder)");
   s.description = r.text(j, "description", "", std::string());
   const std::string stack = r.text(j, "stack", "");
-  if (stack == "CaseI") s.stack = StackKind::kCaseI;
-  else if (stack == "CaseII") s.stack = StackKind::kCaseII;
-  else if (stack == "CaseIII") s.stack = StackKind::kCaseIII;
-  else r.fail("stack", "expected \"CaseI\", \"CaseII\" or \"CaseIII\", got \"" + stack + "\"");
-  s.duration = r.positive(j, "duration", "", 10);
+  if (stack == "CaseI")
+    s.stack = StackKind::kCaseI;
+  else if (stack == "CaseII")
+    s.stack = StackKind::kCaseII;
+  else if (stack == "CaseIII")
+    s.stack = StackKind::kCaseIII;
+  else
+    r.fail("stack", "expected \"CaseI\", \"CaseII\" or \"CaseIII\", got \"" + stack + "\"");
   s.dt = r.positive(j, "dt", "", 1e-3);
-  if (s.dt > 0.01) r.fail("dt", "at most 0.01 s");
+  r.check_range(s.dt, "dt", kDtMin, kDtMax, "s");
   s.plant.dt = s.dt;
-  s.q0 = r.vec<7>(r.req(j, "q0", ""), "q0");
-  s.qd0 = r.vec<7>(j, "qd0", "", Vec7::Zero());
-  if (s.duration < s.dt) r.fail("duration", "shorter than one step dt");
+  s.duration = r.positive(j, "duration", "", 10);
+  if (s.duration < s.dt) r.fail("duration", "shorter than one step dt = " + num_text(s.dt) + " s");
   s.csv_every = static_cast<int>(r.integer(j, "csv_every", "", 2, 1, 1000000));
-  s.robot_file = j.contains("robot") ? source_dir() / r.text(j, "robot", "") : default_description_path();
-  if (!std::filesystem::is_regular_file(s.robot_file))
+
+  // The robot: its joint limits bound q0, qd0 and q_d; the platform is placed from its
+  // kinematics.
+  s.robot_file =
+      j.contains("robot") ? source_dir() / r.text(j, "robot", "") : default_description_path();
+  if (!std::filesystem::is_regular_file(s.robot_file, ec))
     r.fail("robot", "no such robot parameter file: " + s.robot_file.string());
+  RobotDescription robot;
+  try {
+    robot = load_description(s.robot_file);
+  } catch (const std::exception& e) {
+    r.fail("robot", std::string("cannot use the robot parameter file: ") + e.what());
+  }
+  auto check_joints = [&](const Vec7& q, const std::string& field) {
+    for (int i = 0; i < 7; ++i)
+      r.check_range(
+          q[i], field + "[" + std::to_string(i) + "]", robot.q_min[i], robot.q_max[i], "rad",
+          "joint " + std::to_string(i + 1) + " limits of " + s.robot_file.filename().string());
+  };
+  s.q0 = r.vec<7>(r.req(j, "q0", ""), "q0", false);
+  check_joints(s.q0, "q0");
+  s.qd0 = r.vec<7>(j, "qd0", "", Vec7::Zero());
+  for (int i = 0; i < 7; ++i)
+    r.check_range(s.qd0[i], "qd0[" + std::to_string(i) + "]", -robot.qd_max[i], robot.qd_max[i],
+                  "rad/s", "joint " + std::to_string(i + 1) + " velocity limit");
 
   // Tasks, in the stack's flat order (firmware/include/lwrctl/firmware/task_stack.hpp).
   const json& tasks = r.req(j, "tasks", "");
   const auto expected = expected_tasks(s.stack);
   if (!tasks.is_array() || tasks.size() != expected.size())
-    r.fail("tasks", "expected an array of " + std::to_string(expected.size()) + " tasks for " + stack);
+    r.fail("tasks",
+           "expected an array of " + std::to_string(expected.size()) + " tasks for " + stack);
   for (std::size_t i = 0; i < expected.size(); ++i) {
     const std::string w = "tasks[" + std::to_string(i) + "]";
     const json& t = tasks[i];
-    r.only(t, w, {"kind", "point", "label", "x_d", "kp", "kd", "f_d", "kf_p", "kf_i", "kf_d",
-                  "integral_limit", "comment"});
+    r.only(t, w,
+           {"kind", "point", "label", "x_d", "kp", "kd", "f_d", "kf_p", "kf_i", "kf_d",
+            "integral_limit", "comment"});
     TaskScenario ts;
     ts.kind = r.text(t, "kind", w);
     ts.point = r.text(t, "point", w, std::string(expected[i].point));
     if (ts.kind != expected[i].kind)
-      r.fail(w + ".kind", std::string("expected \"") + expected[i].kind + "\" for " + stack + ", got \"" +
-                              ts.kind + "\"");
+      r.fail(w + ".kind", std::string("expected \"") + expected[i].kind + "\" for " + stack +
+                              ", got \"" + ts.kind + "\"");
     if (ts.point != expected[i].point)
       r.fail(w + ".point", std::string("expected \"") + expected[i].point + "\" for " + stack);
     ts.label = r.text(t, "label", w, ts.kind + " " + ts.point);
-    if (ts.kind == "force") {
+    // Fields of another kind of task would be silently ignored: refuse them.
+    const bool force = ts.kind == "force";
+    for (const char* k : {"f_d", "kf_p", "kf_i", "kf_d", "integral_limit"})
+      if (!force && t.contains(k))
+        r.fail(w + "." + k,
+               "only force tasks take " + std::string(k) + " (task kind: " + ts.kind + ")");
+    for (const char* k : {"kp", "kd", "x_d"})
+      if (force && t.contains(k))
+        r.fail(w + "." + k,
+               "a force task takes f_d, kf_p, kf_i, kf_d, integral_limit, not " + std::string(k));
+    if (force) {
       ts.f_d = r.num(r.req(t, "f_d", w), w + ".f_d");
+      r.check_range(ts.f_d, w + ".f_d", -kForceMax, kForceMax, "N");
       ts.kf_p = r.nonneg(t, "kf_p", w, 0.08);
       ts.kf_i = r.nonneg(t, "kf_i", w, 0.5);
       ts.kf_d = r.nonneg(t, "kf_d", w, 40);
@@ -221,6 +401,11 @@ Scenario load_scenario(const std::filesystem::path& file) {
         } else {
           ts.hold = false;
           ts.x_d = r.vec<3>(t.at("x_d"), w + ".x_d");
+          if (!(ts.x_d.norm() <= kTargetMax))
+            r.fail(w + ".x_d", "|x_d| = " + num_text(ts.x_d.norm()) +
+                                   " m is outside the accepted range " +
+                                   range_text(0, kTargetMax, "m") +
+                                   " (a sphere about the base beyond the reach)");
         }
       }
     }
@@ -230,67 +415,143 @@ Scenario load_scenario(const std::filesystem::path& file) {
   if (j.contains("null_space")) {
     const json& n = j.at("null_space");
     r.only(n, "null_space", {"q_d", "stiffness", "damping", "comment"});
-    if (n.contains("q_d")) s.null_q_d = r.vec<7>(n.at("q_d"), "null_space.q_d");
+    if (n.contains("q_d")) {
+      s.null_q_d = r.vec<7>(n.at("q_d"), "null_space.q_d", false);
+      check_joints(*s.null_q_d, "null_space.q_d");
+    }
     s.null_stiffness = r.vec<7>(n, "stiffness", "null_space", s.null_stiffness);
     s.null_damping = r.vec<7>(n, "damping", "null_space", s.null_damping);
-    if ((s.null_stiffness.array() < 0).any()) r.fail("null_space.stiffness", "must not be negative");
+    if ((s.null_stiffness.array() < 0).any())
+      r.fail("null_space.stiffness", "must not be negative");
     if ((s.null_damping.array() < 0).any()) r.fail("null_space.damping", "must not be negative");
   }
   if (j.contains("observer")) {
     const json& o = j.at("observer");
     r.only(o, "observer", {"gain", "discretization", "comment"});
-    s.observer_gain = r.positive(o, "gain", "observer", s.observer_gain);
     s.discretization = r.text(o, "discretization", "observer", s.discretization);
     if (s.discretization != "trapezoid" && s.discretization != "euler")
       r.fail("observer.discretization", "expected \"trapezoid\" or \"euler\"");
+    s.observer_gain = r.positive(o, "gain", "observer", s.observer_gain);
+    // The discrete observer pole in [0, 1): K dt <= 1 (Euler: 1 - K dt), <= 2 (trapezoid).
+    const bool euler = s.discretization == "euler";
+    r.check_range(
+        s.observer_gain, "observer.gain", 0, (euler ? 1 : 2) / s.dt, "1/s",
+        euler ? "K dt <= 1 for the Euler observer" : "K dt <= 2 for the trapezoidal observer");
   }
   if (j.contains("fallback")) {
     const json& f = j.at("fallback");
     r.only(f, "fallback", {"enabled", "tau_ext_limit", "comment"});
     s.fallback_enabled = r.boolean(f, "enabled", "fallback", true);
     s.fallback_limit = r.positive(f, "tau_ext_limit", "fallback", s.fallback_limit);
+    r.check_range(s.fallback_limit, "fallback.tau_ext_limit", 0, kTauExtLimitMax, "N m");
   }
   if (j.contains("plant")) {
     const json& p = j.at("plant");
-    r.only(p, "plant", {"mass_scale", "inertia_scale", "viscous_friction", "coulomb_friction",
-                        "solver_iterations", "tool_radius", "sensor", "comment"});
-    s.plant.mismatch.mass_scale = r.positive(p, "mass_scale", "plant", 1);
-    s.plant.mismatch.inertia_scale = r.positive(p, "inertia_scale", "plant", 1);
+    r.only(p, "plant",
+           {"mass_scale", "inertia_scale", "viscous_friction", "coulomb_friction",
+            "solver_iterations", "tool_radius", "sensor", "comment"});
+    s.plant.mismatch.mass_scale =
+        r.ranged(p, "mass_scale", "plant", 1, kMassScaleMin, kMassScaleMax, "");
+    s.plant.mismatch.inertia_scale =
+        r.ranged(p, "inertia_scale", "plant", 1, kMassScaleMin, kMassScaleMax, "");
     s.plant.mismatch.viscous = r.vec<7>(p, "viscous_friction", "plant", Vec7::Zero());
     s.plant.mismatch.coulomb = r.vec<7>(p, "coulomb_friction", "plant", Vec7::Zero());
-    if ((s.plant.mismatch.viscous.array() < 0).any()) r.fail("plant.viscous_friction", "must not be negative");
-    if ((s.plant.mismatch.coulomb.array() < 0).any()) r.fail("plant.coulomb_friction", "must not be negative");
-    s.plant.solver_iterations = static_cast<int>(r.integer(p, "solver_iterations", "plant", 50, 1, 100000));
+    r.check_range(s.plant.mismatch.viscous, "plant.viscous_friction", 0, kFrictionMax, "N m s/rad");
+    r.check_range(s.plant.mismatch.coulomb, "plant.coulomb_friction", 0, kFrictionMax, "N m");
+    s.plant.solver_iterations =
+        static_cast<int>(r.integer(p, "solver_iterations", "plant", 50, 1, 100000));
     s.plant.tool_radius = r.positive(p, "tool_radius", "plant", 0.005);
+    r.check_range(s.plant.tool_radius, "plant.tool_radius", 0, kToolRadiusMax, "m");
     if (p.contains("sensor")) {
       const json& se = p.at("sensor");
-      r.only(se, "plant.sensor", {"encoder_counts_per_rev", "q_noise", "qd_noise", "one_cycle_delay",
-                                  "force_noise", "seed", "comment"});
-      s.plant.sensor.encoder_counts_per_rev = r.nonneg(se, "encoder_counts_per_rev", "plant.sensor", 0);
-      s.plant.sensor.q_noise = r.nonneg(se, "q_noise", "plant.sensor", 0);
-      s.plant.sensor.qd_noise = r.nonneg(se, "qd_noise", "plant.sensor", 0);
-      s.plant.sensor.force_noise = r.nonneg(se, "force_noise", "plant.sensor", 0);
+      r.only(se, "plant.sensor",
+             {"encoder_counts_per_rev", "q_noise", "qd_noise", "one_cycle_delay", "force_noise",
+              "seed", "comment"});
+      const double counts = r.num(se, "encoder_counts_per_rev", "plant.sensor", 0);
+      if (counts != 0 &&
+          !(counts == std::floor(counts) && counts >= kEncoderMin && counts <= kEncoderMax))
+        r.fail("plant.sensor.encoder_counts_per_rev",
+               num_text(counts) +
+                   ": expected 0 (no quantization) or a whole "
+                   "number from " +
+                   num_text(kEncoderMin) + " to " + num_text(kEncoderMax));
+      s.plant.sensor.encoder_counts_per_rev = counts;
+      s.plant.sensor.q_noise = r.ranged(se, "q_noise", "plant.sensor", 0, 0, kQNoiseMax, "rad");
+      s.plant.sensor.qd_noise =
+          r.ranged(se, "qd_noise", "plant.sensor", 0, 0, kQdNoiseMax, "rad/s");
+      s.plant.sensor.force_noise =
+          r.ranged(se, "force_noise", "plant.sensor", 0, 0, kForceNoiseMax, "N");
       s.plant.sensor.one_cycle_delay = r.boolean(se, "one_cycle_delay", "plant.sensor", false);
       // Seeds up to 2^53: every whole number a JSON double holds exactly.
-      s.plant.sensor.seed = static_cast<std::uint64_t>(r.integer(se, "seed", "plant.sensor", 1, 0, 1LL << 53));
+      s.plant.sensor.seed =
+          static_cast<std::uint64_t>(r.integer(se, "seed", "plant.sensor", 1, 0, 1LL << 53));
     }
   }
   if (j.contains("platform")) {
     const json& p = j.at("platform");
-    r.only(p, "platform", {"enabled", "gap_below_tip", "top_center", "half_extents", "stiffness",
-                           "damping", "friction", "comment"});
+    r.only(p, "platform",
+           {"enabled", "gap_below_tip", "top_center", "half_extents", "stiffness", "damping",
+            "friction", "comment"});
     auto& pl = s.plant.platform;
     pl.enabled = r.boolean(p, "enabled", "platform", true);
     if (p.contains("gap_below_tip") && p.contains("top_center"))
       r.fail("platform.top_center", "give either gap_below_tip or top_center, not both");
-    if (p.contains("gap_below_tip")) s.platform_gap_below_tip = r.num(p.at("gap_below_tip"), "platform.gap_below_tip");
-    else pl.top_center = r.vec<3>(r.req(p, "top_center", "platform"), "platform.top_center");
     pl.half_extents = r.vec<3>(p, "half_extents", "platform", pl.half_extents);
     if ((pl.half_extents.array() <= 0).any()) r.fail("platform.half_extents", "must be positive");
+    r.check_range(pl.half_extents, "platform.half_extents", 0, 2, "m");
     pl.stiffness = r.positive(p, "stiffness", "platform", pl.stiffness);
     pl.damping = r.nonneg(p, "damping", "platform", pl.damping);
     pl.friction = r.nonneg(p, "friction", "platform", pl.friction);
+    if (p.contains("gap_below_tip")) {
+      s.platform_gap_below_tip = r.num(p.at("gap_below_tip"), "platform.gap_below_tip");
+      r.check_range(*s.platform_gap_below_tip, "platform.gap_below_tip", 0, kGapMax, "m",
+                    "the platform top below the tool tip at q0; 0: touching");
+    } else if (p.contains("top_center")) {
+      pl.top_center = r.vec<3>(p.at("top_center"), "platform.top_center", false);
+      r.check_range(pl.top_center, "platform.top_center", -3, 3, "m");
+    } else if (pl.enabled) {
+      r.fail("platform", "an enabled platform needs gap_below_tip or top_center");
+    }
+    if (pl.enabled && !s.platform_gap_below_tip) {
+      // The tool tip must start on or above the platform, not inside it.
+      const auto T0 = dh_forward(robot, s.q0);
+      const Vec3 tip = T0[7].block<3, 3>(0, 0) * robot.tool_tip_in_flange + T0[7].block<3, 1>(0, 3);
+      const bool over = std::abs(tip.x() - pl.top_center.x()) <= pl.half_extents.x() &&
+                        std::abs(tip.y() - pl.top_center.y()) <= pl.half_extents.y();
+      if (over && pl.top_center.z() > tip.z())
+        r.fail("platform.top_center",
+               "the top (z = " + num_text(pl.top_center.z()) +
+                   " m) is above the tool tip at q0 (z = " + num_text(tip.z()) +
+                   " m): expected at most the tip's height");
+    }
   }
+
+  // Intervals (reporting windows), then the pushes that act in them.
+  if (j.contains("intervals")) {
+    const json& is = j.at("intervals");
+    if (!is.is_array()) r.fail("intervals", "expected an array");
+    for (std::size_t i = 0; i < is.size(); ++i) {
+      const std::string w = "intervals[" + std::to_string(i) + "]";
+      r.only(is[i], w, {"name", "start", "end", "comment"});
+      Interval iv;
+      iv.name = r.text(is[i], "name", w);
+      if (!plain_name(iv.name, 32) || iv.name.find('.') != std::string::npos || iv.name == "all" ||
+          iv.name == "pushes" || iv.name == "after")
+        r.fail(w + ".name", "\"" + iv.name.substr(0, 40) +
+                                "\": expected 1 to 32 letters, digits, '_' or '-', "
+                                "not \"all\", \"pushes\" or \"after\" (window names)");
+      for (const Interval& x : s.intervals)
+        if (x.name == iv.name) r.fail(w + ".name", "\"" + iv.name + "\" is used twice");
+      iv.start = r.num(r.req(is[i], "start", w), w + ".start");
+      r.check_range(iv.start, w + ".start", 0, s.duration, "s", "the run");
+      iv.end = r.num(r.req(is[i], "end", w), w + ".end");
+      if (!(iv.end > iv.start)) r.fail(w + ".end", "must be after start");
+      r.check_range(iv.end, w + ".end", iv.start, s.duration, "s",
+                    "from start to the end of the run");
+      s.intervals.push_back(iv);
+    }
+  }
+  const bool derive_intervals = s.intervals.empty();
   if (j.contains("pushes")) {
     const json& ps = j.at("pushes");
     if (!ps.is_array()) r.fail("pushes", "expected an array");
@@ -300,30 +561,61 @@ Scenario load_scenario(const std::filesystem::path& file) {
       Push p;
       p.interval = r.text(ps[i], "interval", w);
       const double link = r.num(r.req(ps[i], "link", w), w + ".link");
-      if (link != std::floor(link) || link < 1 || link > 7) r.fail(w + ".link", "expected an integer 1..7");
+      if (link != std::floor(link) || link < 1 || link > 7)
+        r.fail(w + ".link", "expected an integer 1..7");
       p.link = static_cast<int>(link);
       p.point = r.vec<3>(ps[i], "point", w, Vec3::Zero());
+      r.check_range(p.point, w + ".point", -kPushPointMax, kPushPointMax, "m",
+                    "a point of the link, DH frame");
       p.force = r.vec<3>(r.req(ps[i], "force", w), w + ".force");
+      if (!(p.force.norm() <= kPushForceMax))
+        r.fail(w + ".force", "|force| = " + num_text(p.force.norm()) +
+                                 " N is outside the accepted range " +
+                                 range_text(0, kPushForceMax, "N"));
       p.t_start = r.num(r.req(ps[i], "start", w), w + ".start");
+      r.check_range(p.t_start, w + ".start", 0, s.duration, "s", "the run");
       p.t_end = r.num(r.req(ps[i], "end", w), w + ".end");
-      p.ramp = r.nonneg(ps[i], "ramp", w, 0.2);
       if (!(p.t_end > p.t_start)) r.fail(w + ".end", "must be after start");
-      if (2 * p.ramp > p.t_end - p.t_start) r.fail(w + ".ramp", "two ramps do not fit between start and end");
+      r.check_range(p.t_end, w + ".end", p.t_start, s.duration, "s",
+                    "from start to the end of the run");
+      p.ramp = r.nonneg(ps[i], "ramp", w, 0.2);
+      if (2 * p.ramp > p.t_end - p.t_start)
+        r.fail(w + ".ramp", "two ramps do not fit between start and end");
+      if (!derive_intervals) {
+        const Interval* own = nullptr;
+        std::string names;
+        for (const Interval& x : s.intervals) {
+          if (x.name == p.interval) own = &x;
+          names += (names.empty() ? "" : ", ") + x.name;
+        }
+        if (!own)
+          r.fail(w + ".interval",
+                 "no interval named \"" + p.interval + "\" (intervals: " + names + ")");
+        if (p.t_start < own->start - 1e-9 || p.t_end > own->end + 1e-9)
+          r.fail(w + ".start", "the push (" + num_text(p.t_start) + " to " + num_text(p.t_end) +
+                                   " s) must lie within its interval " + own->name + " " +
+                                   range_text(own->start, own->end, "s"));
+      } else if (!plain_name(p.interval, 32) || p.interval.find('.') != std::string::npos ||
+                 p.interval == "all" || p.interval == "pushes" || p.interval == "after") {
+        r.fail(w + ".interval", "\"" + p.interval.substr(0, 40) +
+                                    "\": expected 1 to 32 letters, digits, '_' or '-'");
+      }
       s.pushes.push_back(p);
     }
   }
-  if (j.contains("intervals")) {
-    const json& is = j.at("intervals");
-    if (!is.is_array()) r.fail("intervals", "expected an array");
-    for (std::size_t i = 0; i < is.size(); ++i) {
-      const std::string w = "intervals[" + std::to_string(i) + "]";
-      r.only(is[i], w, {"name", "start", "end", "comment"});
-      Interval iv;
-      iv.name = r.text(is[i], "name", w);
-      iv.start = r.num(r.req(is[i], "start", w), w + ".start");
-      iv.end = r.num(r.req(is[i], "end", w), w + ".end");
-      if (!(iv.end > iv.start)) r.fail(w + ".end", "must be after start");
-      s.intervals.push_back(iv);
+  // Without "intervals", each push label is an interval from its first push's start to
+  // its last push's end.
+  if (derive_intervals) {
+    for (const Push& p : s.pushes) {
+      Interval* own = nullptr;
+      for (Interval& x : s.intervals)
+        if (x.name == p.interval) own = &x;
+      if (!own) {
+        s.intervals.push_back({p.interval, p.t_start, p.t_end});
+      } else {
+        own->start = std::min(own->start, p.t_start);
+        own->end = std::max(own->end, p.t_end);
+      }
     }
   }
   return s;

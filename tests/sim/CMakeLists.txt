@@ -25,3 +25,17 @@ if(TARGET lwrctl-sim)
   lwrctl_warnings(lwrctl_tests_sim_scenario)
   gtest_discover_tests(lwrctl_tests_sim_scenario DISCOVERY_MODE PRE_TEST)
 endif()
+
+# Issue 8 section 3 (a wrong or missing result is never a success), the random-scenario
+# fuzzer and the runner's pieces (sim_host/src: ground truth, statistics, transport).
+if(TARGET lwrctl-sim)
+  foreach(name robustness fuzz ground_truth)
+    add_executable(lwrctl_tests_sim_${name} ${name}_test.cpp)
+    target_link_libraries(lwrctl_tests_sim_${name} PRIVATE lwrctl_sim GTest::gtest_main)
+    target_include_directories(lwrctl_tests_sim_${name} PRIVATE ${PROJECT_SOURCE_DIR}/sim_host/src)
+    target_compile_definitions(lwrctl_tests_sim_${name} PRIVATE LWRCTL_SIM_EXE="$<TARGET_FILE:lwrctl-sim>")
+    add_dependencies(lwrctl_tests_sim_${name} lwrctl-sim)
+    lwrctl_warnings(lwrctl_tests_sim_${name})
+    gtest_discover_tests(lwrctl_tests_sim_${name} DISCOVERY_MODE PRE_TEST)
+  endforeach()
+endif()

@@ -1,9 +1,13 @@
 #pragma once
 // Closed loop: the firmware controller-observer driving the Bullet plant through a
-// scenario; writes the CSV time series, summary.json and the plots.
+// scenario; writes the CSV time series, summary.json and the plots. The pieces:
+// setup (scenario -> firmware Config, plant options), transport.hpp (the seam to the
+// controller), the closed loop, ground truth, statistics and output (sim_host/src/).
+#include <cstdint>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -11,24 +15,71 @@
 
 namespace lwrctl::sim {
 
-struct RunOptions {
-  bool observer = true;                // observer compensation in eq. 23-25
-  std::filesystem::path out_dir;       // empty: write nothing
-  std::optional<double> duration;      // override the scenario's
-  bool plots = true;                   // run sim_host/plot/plot_run.py (needs out_dir)
-  bool progress = true;                // progress line on stderr for runs > 1 s
-  std::string tag;                     // shown in the progress line
+// lwrctl-sim exit codes (also in `lwrctl-sim --help` and docs/results.md).
+enum ExitCode : int {
+  kExitOk = 0,         // every requested output written completely, finite results
+                       // (with --check also: no safe hold, no fallback)
+  kExitInternal = 1,   // internal error (a bug)
+  kExitUsage = 2,      // bad command line, or a limit exceeded because of --duration
+  kExitScenario = 3,   // invalid scenario: the message names the field and the accepted range
+  kExitOutput = 4,     // an output could not be written completely
+  kExitNonFinite = 5,  // the run produced a non-finite value (stopped there)
+  kExitCheck = 6,      // --check: a run hit the safe hold or the section 5.4 fallback
 };
 
-// Runs one scenario and returns its summary (the content of summary.json). Throws
-// std::runtime_error if the controller rejects the configuration.
+// An output (CSV, summary.json, table.md, plots, the output folder) could not be written.
+struct OutputError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Stated bounds of a run, checked before it starts (overridable, e.g. --max-steps).
+struct RunLimits {
+  long long max_steps = 1'000'000;              // control cycles per run
+  std::uintmax_t max_csv_bytes = 256ull << 20;  // CSV bound: rows x the longest row
+};
+
+struct RunOptions {
+  bool observer = true;            // observer compensation in eq. 23-25
+  std::filesystem::path out_dir;   // empty: write nothing
+  std::optional<double> duration;  // override the scenario's
+  bool plots = true;               // run sim_host/plot/plot_run.py (needs out_dir)
+  bool progress = true;            // progress line on stderr for runs > 1 s
+  std::string tag;                 // shown in the progress line
+  RunLimits limits;
+};
+
+// Runs one scenario and returns its summary (the content of summary.json). A run
+// whose plant state, ground truth or controller output becomes non-finite stops there
+// and reports result.status = "non_finite"; "safe_hold" / "fallback" if the
+// controller went there; else "ok". Throws ScenarioError if the scenario is invalid
+// (also when the controller rejects it), std::invalid_argument if RunOptions::duration
+// is, OutputError if an output could not be written.
 nlohmann::json run_scenario(const Scenario&, const RunOptions&);
+
+// The exit code a finished run's summary stands for: kExitNonFinite, kExitCheck (only
+// with check) or kExitOk.
+int run_exit_code(const nlohmann::json& summary, bool check);
+
+struct DemoOptions {
+  std::filesystem::path out_dir = "out/demo";
+  std::vector<std::string> cases = {"case1", "case2", "case3"};
+  bool plots = true;
+  std::optional<double> duration;
+  RunLimits limits;
+};
+struct DemoResult {
+  std::string table;                 // markdown, also written to out_dir/table.md
+  std::vector<nlohmann::json> runs;  // summaries, with and without the observer per case
+};
 
 // The demo: every case with and without the observer compensation, then one table
 // (case, task, interval, error with observer, error without, ratio). Returns it as
 // markdown; also writes DIR/table.md and DIR/<case>_{obs,noobs}/...
+DemoResult run_demo(const DemoOptions&);
 std::string run_demo(const std::filesystem::path& out_dir, const std::vector<std::string>& cases,
                      bool plots, std::optional<double> duration);
+// Windows without samples show "no data"; runs that did not end "ok" are marked in
+// their cells and listed below the table.
 std::string comparison_table(const std::vector<std::pair<nlohmann::json, nlohmann::json>>& runs);
 
 // The command line of lwrctl-sim (returns the exit code).

@@ -1,7 +1,12 @@
 #pragma once
 // Scenario files (sim_host/scenarios/*.json): the paper's case studies as data.
 // Parsing errors throw ScenarioError with the file and the field path, e.g.
-//   "case1.json: field 'pushes[2].force': expected an array of 3 numbers".
+//   "case1.json: field 'pushes[2].force': expected an array of 3 numbers",
+// and for numbers out of their accepted range the range, e.g.
+//   "case1.json: field 'dt': 1e-08 s is outside the accepted range [1e-05, 0.01] s".
+// Nothing is silently ignored: duplicate keys, fields of another task kind, pushes
+// naming no interval or acting outside the run are errors (docs/results.md lists the
+// accepted ranges).
 #include <filesystem>
 #include <optional>
 #include <stdexcept>
@@ -20,9 +25,9 @@ struct ScenarioError : std::runtime_error {
 enum class StackKind { kCaseI, kCaseII, kCaseIII };
 
 struct TaskScenario {
-  std::string kind;   // "force", "position", "orientation"
-  std::string point;  // "tool_tip", "wrist"
-  bool hold = true;   // target = the value at q0 (position, orientation)
+  std::string kind;         // "force", "position", "orientation"
+  std::string point;        // "tool_tip", "wrist"
+  bool hold = true;         // target = the value at q0 (position, orientation)
   Vec3 x_d = Vec3::Zero();  // position target (only the task's axes matter)
   Vec3 kp = Vec3::Zero(), kd = Vec3::Zero();
   double f_d = 0, kf_p = 0, kf_i = 0, kf_d = 0, integral_limit = 0;
@@ -42,7 +47,8 @@ struct Scenario {
   Vec7 q0 = Vec7::Zero(), qd0 = Vec7::Zero();
   std::vector<TaskScenario> tasks;
   std::optional<Vec7> null_q_d;  // default: q0
-  Vec7 null_stiffness = Vec7::Constant(10), null_damping = (Vec7() << 2, 2, 2, 2, 1, 1, 0.2).finished();
+  Vec7 null_stiffness = Vec7::Constant(10),
+       null_damping = (Vec7() << 2, 2, 2, 2, 1, 1, 0.2).finished();
   double observer_gain = 50;
   std::string discretization = "trapezoid";
   bool fallback_enabled = true;
@@ -50,6 +56,8 @@ struct Scenario {
   PlantOptions plant;
   std::optional<double> platform_gap_below_tip;  // m; else plant.platform.top_center
   std::vector<Push> pushes;
+  // Reporting windows. A file without "intervals" gets one per push label, from its
+  // first push's start to its last push's end.
   std::vector<Interval> intervals;
   std::filesystem::path robot_file;
   int csv_every = 2;  // log every n-th cycle

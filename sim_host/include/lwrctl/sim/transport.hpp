@@ -1,0 +1,66 @@
+#pragma once
+// The seam between the simulated arm and the controller. One cycle: the measurement
+// goes to the controller, its reply (the torque to hold until the next cycle) comes
+// back. DirectTransport calls Controller::step in-process; a CANopen or SocketCAN
+// transport implements the same interface over the bus (PDOs / frames), and the closed
+// loop (closed_loop.hpp), the ground truth, the statistics and the output stay as they are.
+#include <memory>
+#include <string_view>
+#include <utility>
+
+#include "lwrctl/firmware/controller.hpp"
+#include "lwrctl/sim/plant.hpp"
+
+namespace lwrctl::sim {
+
+// What the host gets back from one controller cycle: the part of firmware::Output
+// the runner records (what a bus transport has to carry back).
+struct ControllerReply {
+  Vec7 tau = Vec7::Zero();               // torque to apply until the next cycle [N m]
+  Vec7 residual = Vec7::Zero();          // observer residual r_k (eq. 21)
+  Vec7 tau_ext_estimate = Vec7::Zero();  // -r_k
+  double fallback_blend = 0.0;           // 0 = eq. 19 tasks, 1 = joint impedance
+  firmware::Mode mode = firmware::Mode::kNotStarted;
+  firmware::StatusFlags status{};
+};
+
+class Transport {
+ public:
+  virtual ~Transport() = default;
+  [[nodiscard]] virtual std::string_view name() const = 0;
+  // Arms the (configured) controller at the first measurement: Controller::start.
+  [[nodiscard]] virtual firmware::Status start(const Measurement& first) = 0;
+  // One control cycle; dt is the time since the previous cycle (or start). The
+  // reference stays valid until the next call.
+  [[nodiscard]] virtual const ControllerReply& cycle(const Measurement& m, double dt) = 0;
+};
+
+// The controller in the same process: cycle() is Controller<Stack>::step.
+template <class Stack>
+class DirectTransport final : public Transport {
+ public:
+  // ctrl: configured (Controller::configure returned kOk), not started.
+  explicit DirectTransport(std::unique_ptr<firmware::Controller<Stack>> ctrl)
+      : ctrl_(std::move(ctrl)) {}
+  [[nodiscard]] std::string_view name() const override { return "direct"; }
+  [[nodiscard]] firmware::Status start(const Measurement& m) override {
+    return ctrl_->start(m.q, m.qd, m.tip_force);
+  }
+  [[nodiscard]] const ControllerReply& cycle(const Measurement& m, double dt) override {
+    const firmware::Output<Stack>& out = ctrl_->step(firmware::Input{m.q, m.qd, m.tip_force, dt});
+    reply_.tau = out.tau;
+    reply_.residual = out.residual;
+    reply_.tau_ext_estimate = out.tau_ext_estimate;
+    reply_.fallback_blend = out.fallback_blend;
+    reply_.mode = out.mode;
+    reply_.status = out.status;
+    return reply_;
+  }
+  [[nodiscard]] const firmware::Controller<Stack>& controller() const { return *ctrl_; }
+
+ private:
+  std::unique_ptr<firmware::Controller<Stack>> ctrl_;
+  ControllerReply reply_{};
+};
+
+}  // namespace lwrctl::sim

@@ -1,0 +1,232 @@
+// The command line of lwrctl-sim.
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <iostream>
+#include <sstream>
+
+#include "lwrctl/sim/runner.hpp"
+#include "output.hpp"
+
+namespace lwrctl::sim {
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kUsage = R"(lwrctl-sim: the paper's case studies on a Bullet plant
+
+usage:
+  lwrctl-sim run NAME|FILE [--no-observer] [--out DIR] [--duration S] [--no-plots] [--check]
+                           [--max-steps N] [--max-csv-bytes N]
+  lwrctl-sim run --scenario FILE [...]
+  lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
+                  [--max-steps N] [--max-csv-bytes N]
+  lwrctl-sim --help
+
+run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a JSON
+       file). Writes DIR/timeseries.csv, DIR/summary.json and DIR/*.png
+       (default DIR: out/NAME_obs or out/NAME_noobs). --no-observer switches the
+       observer compensation off (the observer still estimates, for the plots).
+demo   all cases with and without the observer; prints the comparison table
+       (case, task, interval, error with observer, error without, ratio) and
+       writes DIR/table.md (default DIR: out/demo).
+
+--check          exit 6 if a run hit the controller's safe hold or the section 5.4
+                 fallback (they are reported in any case: summary.json "result",
+                 marked in the table).
+--max-steps N    at most N control cycles per run (default 1000000, i.e. 1000 s at
+                 dt = 1 ms); checked before the run starts.
+--max-csv-bytes N  at most N bytes per timeseries.csv (default 268435456 = 256 MiB);
+                 checked before the run starts against rows x the longest row.
+
+A run whose plant state, ground truth or controller output becomes non-finite stops
+at that cycle; summary.json says where (result.non_finite). Windows without samples
+(e.g. an interval after the end of a shortened run) are null / "no data", never 0.
+
+exit codes:
+  0  every requested output written completely, all reported numbers finite
+     (with --check also: no safe hold and no fallback)
+  1  internal error (a bug)
+  2  bad command line (unknown option, bad value; a limit exceeded by --duration)
+  3  invalid scenario: the message names the file, the field and the accepted range
+     (also a scenario the controller rejects, or one over --max-steps/--max-csv-bytes)
+  4  an output could not be written completely (folder, CSV, summary.json, table.md,
+     plots; the CSV would pass --max-csv-bytes)
+  5  a run produced a non-finite value (stopped there; see summary.json)
+  6  --check: a run hit the safe hold or the fallback
+)";
+
+double parse_duration(const std::string& v) {
+  char* end = nullptr;
+  const double d = std::strtod(v.c_str(), &end);
+  if (end == v.c_str() || *end != '\0' || !(d > 0) || !std::isfinite(d))
+    throw std::invalid_argument("--duration: expected a finite number of seconds > 0, got '" + v +
+                                "'");
+  return d;
+}
+
+unsigned long long parse_count(const char* opt, const std::string& v, unsigned long long lo,
+                               unsigned long long hi) {
+  const std::string range =
+      "expected a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
+  if (v.empty() || v.size() > 20 || v.find_first_not_of("0123456789") != std::string::npos)
+    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v.substr(0, 40) +
+                                "'");
+  errno = 0;
+  const unsigned long long n = std::strtoull(v.c_str(), nullptr, 10);
+  if (n < lo || n > hi || errno == ERANGE)
+    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v + "'");
+  return n;
+}
+
+void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
+  const json& r = s["result"];
+  const std::string status = r["status"];
+  const std::string where = (ro.out_dir / "summary.json").string();
+  if (status == "non_finite") {
+    std::cout << sc.name << " (" << ro.tag
+              << ") STOPPED at t = " << r["non_finite"]["t"].get<double>() << " s: non-finite "
+              << r["non_finite"]["what"].get<std::string>() << " (" << where << ")\n";
+  } else {
+    std::cout << sc.name << " (" << ro.tag << ") done in " << s["wall_time_s"].get<double>()
+              << " s: " << where << "\n";
+  }
+  for (const json& t : s["tasks"]) {
+    const std::string unit = t["unit"];
+    auto f = [&](const json& v) {
+      if (!v.is_number()) return std::string("no data");
+      char b[48];
+      const double x = v.get<double>();
+      if (unit == "m")
+        std::snprintf(b, sizeof b, "%.3f mm", x * 1e3);
+      else if (unit == "N")
+        std::snprintf(b, sizeof b, "%.3f N", x);
+      else
+        std::snprintf(b, sizeof b, "%.2e", x);
+      return std::string(b);
+    };
+    std::cout << "  " << t["label"].get<std::string>() << ": RMS " << f(t["windows"]["all"]["rms"])
+              << ", max " << f(t["windows"]["all"]["max"]) << "\n";
+  }
+  for (const char* k : {"safe_hold", "fallback"})
+    if (!r[k].is_null())
+      std::cout << "  " << (std::string(k) == "safe_hold" ? "SAFE HOLD" : "FALLBACK (section 5.4)")
+                << " from t = " << r[k]["first_time"].get<double>() << " s, "
+                << r[k]["cycles"].get<long>() << " cycles\n";
+}
+
+// The worse of two exit codes of runs (non-finite before --check).
+int worse(int a, int b) {
+  for (int c : {kExitNonFinite, kExitCheck})
+    if (a == c || b == c) return c;
+  return kExitOk;
+}
+
+}  // namespace
+
+int cli_main(int argc, char** argv) {
+  std::vector<std::string> a(argv + 1, argv + argc);
+  if (a.empty() || a[0] == "--help" || a[0] == "-h" || a[0] == "help") {
+    std::cout << kUsage;
+    return a.empty() ? kExitUsage : kExitOk;
+  }
+  try {
+    const std::string cmd = a[0];
+    std::optional<std::string> scenario, out;
+    std::optional<double> duration;
+    bool observer = true, plots = true, check = false;
+    RunLimits limits;
+    std::vector<std::string> cases = {"case1", "case2", "case3"};
+    for (std::size_t i = 1; i < a.size(); ++i) {
+      auto value = [&](const char* opt) {
+        if (i + 1 >= a.size()) throw std::invalid_argument(std::string(opt) + " needs a value");
+        return a[++i];
+      };
+      if (a[i] == "--help" || a[i] == "-h") {
+        std::cout << kUsage;
+        return kExitOk;
+      } else if (a[i] == "--no-observer" && cmd == "run") {
+        observer = false;
+      } else if (a[i] == "--no-plots") {
+        plots = false;
+      } else if (a[i] == "--check") {
+        check = true;
+      } else if (a[i] == "--out") {
+        out = value("--out");
+        if (out->empty()) throw std::invalid_argument("--out: expected a folder");
+      } else if (a[i] == "--scenario" && cmd == "run") {
+        if (scenario) throw std::invalid_argument("run: one scenario only (see --help)");
+        scenario = value("--scenario");
+      } else if (a[i] == "--duration") {
+        duration = parse_duration(value("--duration"));
+      } else if (a[i] == "--max-steps") {
+        limits.max_steps = static_cast<long long>(
+            parse_count("--max-steps", value("--max-steps"), 1, 1000000000000ull));
+      } else if (a[i] == "--max-csv-bytes") {
+        limits.max_csv_bytes =
+            parse_count("--max-csv-bytes", value("--max-csv-bytes"), 1, 1ull << 50);
+      } else if (a[i] == "--cases" && cmd == "demo") {
+        cases.clear();
+        std::stringstream ss(value("--cases"));
+        for (std::string c; std::getline(ss, c, ',');)
+          if (!c.empty()) cases.push_back(c);
+        if (cases.empty()) throw std::invalid_argument("--cases: expected a list like case1,case3");
+      } else if (cmd == "run" && !scenario && a[i].rfind("--", 0) != 0) {
+        scenario = a[i];
+      } else {
+        throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
+      }
+    }
+    if (cmd == "run") {
+      if (!scenario) throw std::invalid_argument("run: which scenario? (see --help)");
+      const Scenario sc = load_scenario(scenario_path(*scenario));
+      RunOptions ro;
+      ro.observer = observer;
+      ro.plots = plots;
+      ro.duration = duration;
+      ro.limits = limits;
+      ro.tag = observer ? "observer" : "no observer";
+      ro.out_dir = out ? std::filesystem::path(*out)
+                       : std::filesystem::path("out") / (sc.name + (observer ? "_obs" : "_noobs"));
+      const json s = run_scenario(sc, ro);
+      print_run(sc, ro, s);
+      return run_exit_code(s, check);
+    }
+    if (cmd == "demo") {
+      const auto t0 = std::chrono::steady_clock::now();
+      DemoOptions d;
+      if (out) d.out_dir = *out;
+      d.cases = cases;
+      d.plots = plots;
+      d.duration = duration;
+      d.limits = limits;
+      const DemoResult res = run_demo(d);
+      std::cout << res.table;
+      std::cout << "demo: " << res.runs.size() << " runs in "
+                << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count()
+                << " s\n";
+      int rc = kExitOk;
+      for (const json& s : res.runs) rc = worse(rc, run_exit_code(s, check));
+      return rc;
+    }
+    throw std::invalid_argument("unknown command '" + cmd + "' (see --help)");
+  } catch (const ScenarioError& e) {
+    std::cerr << "lwrctl-sim: scenario error: " << e.what() << "\n";
+    return kExitScenario;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "lwrctl-sim: " << e.what() << "\n";
+    return kExitUsage;
+  } catch (const OutputError& e) {
+    std::cerr << "lwrctl-sim: output error: " << e.what() << "\n";
+    return kExitOutput;
+  } catch (const std::exception& e) {
+    std::cerr << "lwrctl-sim: internal error: " << e.what() << "\n";
+    return kExitInternal;
+  } catch (...) {
+    std::cerr << "lwrctl-sim: internal error\n";
+    return kExitInternal;
+  }
+}
+
+}  // namespace lwrctl::sim

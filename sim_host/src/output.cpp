@@ -1,0 +1,325 @@
+#include "output.hpp"
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <system_error>
+
+namespace lwrctl::sim {
+
+namespace fw = lwrctl::firmware;
+using nlohmann::json;
+
+namespace {
+
+constexpr const char* kAxisLetters = "xyz";
+// The longest ",%.7g" of a finite double: ",-1.234567e-308".
+constexpr std::uintmax_t kMaxValueBytes = 15;
+constexpr std::size_t kVectorColumns = 6 * 7;         // q, qd, tau, r, tau_ext_est, tau_ext_true
+constexpr std::size_t kTailValueColumns = 4 + 3 + 2;  // quaternion, f_tip, push_scale, blend
+
+json to_json(const Vec7& v) { return std::vector<double>(v.data(), v.data() + 7); }
+json to_json(const Vec3& v) { return std::vector<double>(v.data(), v.data() + 3); }
+
+// Value or null (no samples).
+json opt(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+std::size_t task_columns(const TaskLayout& layout) {
+  std::size_t n = 0;
+  for (const fw::TaskSpec& s : layout.specs)
+    n += s.kind == fw::TaskKind::kForce ? 1 : static_cast<std::size_t>(s.dim);
+  return n;
+}
+
+std::string axes_text(std::uint8_t axes) {
+  std::string ax;
+  for (int c = 0; c < 3; ++c)
+    if (axes & (1u << c)) ax += kAxisLetters[c];
+  return ax;
+}
+
+[[noreturn]] void fail_write(const std::filesystem::path& file, int err) {
+  throw OutputError("cannot write " + file.string() +
+                    (err ? std::string(": ") + std::strerror(err) : ""));
+}
+
+}  // namespace
+
+std::string num_text(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::string CsvWriter::header(const TaskLayout& layout) {
+  std::string h = "t";
+  for (const char* g : {"q", "qd", "tau", "r", "tau_ext_est", "tau_ext_true"})
+    for (int j = 1; j <= 7; ++j) h += std::string(",") + g + std::to_string(j);
+  for (std::size_t i = 0; i < layout.size(); ++i) {
+    const fw::TaskSpec& spec = layout.specs[i];
+    if (spec.kind == fw::TaskKind::kForce) {
+      h += ",task" + std::to_string(i) + "_f";
+    } else {
+      for (int c = 0; c < 3; ++c)
+        if (spec.axes & (1u << c)) h += ",task" + std::to_string(i) + "_" + kAxisLetters[c];
+    }
+  }
+  h += ",quat_eta,quat_eps_x,quat_eps_y,quat_eps_z,f_tip_x,f_tip_y,f_tip_z,push_scale,fallback_"
+       "blend,mode,"
+       "status\n";
+  return h;
+}
+
+std::uintmax_t CsvWriter::max_row_bytes(const TaskLayout& layout, double t_max) {
+  char b[400];
+  const int t_len = std::snprintf(b, sizeof b, "%.4f", t_max);
+  const std::uintmax_t values = kVectorColumns + task_columns(layout) + kTailValueColumns;
+  // ",%d,%u\n": mode (a uint8) and the 32-bit status.
+  return static_cast<std::uintmax_t>(t_len > 0 ? t_len : 0) + values * kMaxValueBytes + 4 + 11 + 1;
+}
+
+CsvWriter::CsvWriter(std::filesystem::path file, const TaskLayout& layout, std::uintmax_t max_bytes)
+    : file_(std::move(file)), layout_(layout), max_bytes_(max_bytes) {
+  errno = 0;
+  out_.open(file_, std::ios::binary | std::ios::trunc);
+  if (!out_) fail_write(file_, errno);
+  line_.reserve(2048);
+  put(header(layout_));
+}
+
+void CsvWriter::put(std::string_view s) {
+  if (bytes_ + s.size() > max_bytes_)
+    throw OutputError(file_.string() + ": the CSV would exceed --max-csv-bytes " +
+                      std::to_string(max_bytes_) + " bytes");
+  errno = 0;
+  out_.write(s.data(), static_cast<std::streamsize>(s.size()));
+  if (!out_) fail_write(file_, errno);
+  bytes_ += s.size();
+}
+
+void CsvWriter::write(double t, const Measurement& m, const ControllerReply& out,
+                      const TruthSample& truth, double push_scale) {
+  char buf[64];
+  line_.clear();
+  auto put_value = [&](double v) {
+    std::snprintf(buf, sizeof buf, ",%.7g", v);
+    line_ += buf;
+  };
+  std::snprintf(buf, sizeof buf, "%.4f", t);
+  line_ += buf;
+  for (int j = 0; j < 7; ++j) put_value(m.q[j]);
+  for (int j = 0; j < 7; ++j) put_value(m.qd[j]);
+  for (int j = 0; j < 7; ++j) put_value(out.tau[j]);
+  for (int j = 0; j < 7; ++j) put_value(out.residual[j]);
+  for (int j = 0; j < 7; ++j) put_value(out.tau_ext_estimate[j]);
+  for (int j = 0; j < 7; ++j) put_value(truth.tau_ext[j]);
+  for (std::size_t i = 0; i < layout_.size(); ++i) {
+    const fw::TaskSpec& spec = layout_.specs[i];
+    if (spec.kind == fw::TaskKind::kForce) {
+      put_value(truth.task_error[i][0]);
+    } else {
+      for (int c = 0; c < 3; ++c)
+        if (spec.axes & (1u << c)) put_value(truth.task_error[i][c]);
+    }
+  }
+  put_value(truth.quat.w());
+  put_value(truth.quat.x());
+  put_value(truth.quat.y());
+  put_value(truth.quat.z());
+  put_value(m.tip_force[0]);
+  put_value(m.tip_force[1]);
+  put_value(m.tip_force[2]);
+  put_value(push_scale);
+  put_value(out.fallback_blend);
+  std::snprintf(buf, sizeof buf, ",%d,%u\n", static_cast<int>(out.mode), out.status.bits);
+  line_ += buf;
+  put(line_);
+  ++rows_;
+}
+
+void CsvWriter::close() {
+  errno = 0;
+  out_.flush();
+  if (!out_) fail_write(file_, errno);
+  out_.close();
+  if (out_.fail()) fail_write(file_, errno);
+}
+
+json make_summary(const SummaryInput& in) {
+  const Scenario& sc = in.sc;
+  const RunStatistics& st = in.stats;
+  const std::vector<Window>& windows = st.windows();
+  const std::size_t nw = windows.size();
+  json s;
+  s["scenario"] = sc.name;
+  s["file"] = sc.file.string();
+  s["description"] = sc.description;
+  s["stack"] = stack_name(sc.stack);
+  s["observer_compensation"] = in.ro.observer;
+  s["duration"] = in.duration;
+  s["dt"] = in.dt;
+  const PlantOptions& po = in.plant;
+  s["plant"] = {{"mass_scale", po.mismatch.mass_scale},
+                {"inertia_scale", po.mismatch.inertia_scale},
+                {"viscous_friction", to_json(po.mismatch.viscous)},
+                {"coulomb_friction", to_json(po.mismatch.coulomb)},
+                {"platform",
+                 {{"enabled", po.platform.enabled},
+                  {"top_center", to_json(po.platform.top_center)},
+                  {"stiffness", po.platform.stiffness},
+                  {"damping", po.platform.damping},
+                  {"friction", po.platform.friction}}}};
+  json jw = json::array();
+  for (const Window& w : windows) {
+    json seg = json::array();
+    for (const auto& [a, b] : w.seg) seg.push_back({a, b});
+    jw.push_back({{"name", w.name}, {"segments", seg}});
+  }
+  s["windows"] = jw;
+  json ji = json::array();
+  for (const Interval& i : sc.intervals)
+    ji.push_back({{"name", i.name}, {"start", i.start}, {"end", i.end}});
+  s["intervals"] = ji;
+  json jp = json::array();
+  for (const Push& p : sc.pushes)
+    jp.push_back({{"interval", p.interval},
+                  {"link", p.link},
+                  {"point", to_json(p.point)},
+                  {"force", to_json(p.force)},
+                  {"start", p.t_start},
+                  {"end", p.t_end},
+                  {"ramp", p.ramp},
+                  {"in_run", p.t_start < in.duration}});
+  s["pushes"] = jp;
+
+  // Force tasks: one block per task (tasks[i].force); "force" = the first one.
+  json force_first;
+  json jt = json::array();
+  for (std::size_t i = 0; i < in.layout.size(); ++i) {
+    const fw::TaskSpec& spec = in.layout.specs[i];
+    json t;
+    t["index"] = i;
+    t["level"] = spec.level + 1;
+    t["kind"] = sc.tasks[i].kind;
+    t["point"] = sc.tasks[i].point;
+    t["label"] = sc.tasks[i].label;
+    t["unit"] = spec.kind == fw::TaskKind::kForce         ? "N"
+                : spec.kind == fw::TaskKind::kOrientation ? "1"
+                                                          : "m";
+    t["axes"] = axes_text(spec.axes);
+    if (spec.kind == fw::TaskKind::kPosition) t["target"] = to_json(in.layout.targets[i].x_d);
+    json tw;
+    for (std::size_t w = 0; w < nw; ++w) {
+      const Stat& x = st.task()[i][w];
+      tw[windows[w].name] = {{"rms", opt(x.rms())}, {"max", opt(x.maximum())}, {"n", x.n}};
+    }
+    t["windows"] = tw;
+    for (const ForceTrack& f : st.force()) {
+      if (f.task != i) continue;
+      t["force"] = {{"task", i},
+                    {"axis", axes_text(spec.axes)},
+                    {"f_d", f.f_d},
+                    {"contact_time", opt(st.contact_time())},
+                    {"settle_time_0p1N", opt(f.settle_time)},
+                    {"final_error", opt(f.final_error)}};
+      if (force_first.is_null()) force_first = t["force"];
+    }
+    jt.push_back(t);
+  }
+  s["tasks"] = jt;
+  if (!force_first.is_null()) s["force"] = force_first;
+
+  json ow;
+  for (std::size_t w = 0; w < nw; ++w)
+    ow[windows[w].name] = {{"rms_error", opt(st.observer_error()[w].rms())},
+                           {"rms_true", opt(st.observer_true()[w].rms())},
+                           {"max_true", opt(st.observer_true()[w].maximum())},
+                           {"rms_contact_torque", opt(st.contact_torque()[w].rms())},
+                           {"n", st.observer_error()[w].n}};
+  s["observer"] = {
+      {"gain", sc.observer_gain}, {"discretization", sc.discretization}, {"windows", ow}};
+  json nd;
+  for (std::size_t w = 0; w < nw; ++w)
+    nd[windows[w].name] = {{"max_deviation", opt(st.q_deviation()[w].maximum())},
+                           {"rms_deviation", opt(st.q_deviation()[w].rms())},
+                           {"n", st.q_deviation()[w].n}};
+  s["null_space"] = {{"q_d", to_json(in.q_d)},
+                     {"q_final", to_json(in.q_final)},
+                     {"q_final_minus_q_d", to_json(Vec7(in.q_final - in.q_d))},
+                     {"windows", nd}};
+  json ev = json::object();
+  for (const auto& [name, e] : st.flags())
+    ev[name] = {{"cycles", e.cycles}, {"first_time", e.first_time}};
+  json mc = json::array();
+  for (const auto& [t, mode] : st.mode_changes())
+    mc.push_back({{"t", t}, {"mode", mode_name(mode)}});
+  s["safety"] = {{"events", ev}, {"mode_changes", mc}};
+
+  // What the run amounts to: "non_finite" (stopped), "safe_hold", "fallback" or "ok".
+  json result;
+  auto event = [](const std::optional<EventCount>& e) {
+    return e ? json{{"first_time", e->first_time}, {"cycles", e->cycles}} : json(nullptr);
+  };
+  result["status"] = in.non_finite    ? "non_finite"
+                     : st.safe_hold() ? "safe_hold"
+                     : st.fallback()  ? "fallback"
+                                      : "ok";
+  result["complete"] = in.steps_run == in.steps_planned && !in.non_finite;
+  result["steps"] = in.steps_run;
+  result["steps_planned"] = in.steps_planned;
+  result["samples"] = st.samples();
+  result["non_finite"] = in.non_finite ? json{{"step", in.non_finite->step},
+                                              {"t", in.non_finite->t},
+                                              {"what", in.non_finite->what}}
+                                       : json(nullptr);
+  result["safe_hold"] = event(st.safe_hold());
+  result["fallback"] = event(st.fallback());
+  s["result"] = result;
+  if (in.csv)
+    s["csv"] = {{"file", in.csv->file().filename().string()},
+                {"rows", in.csv->rows()},
+                {"bytes", in.csv->bytes()}};
+  s["wall_time_s"] = in.wall_time_s;
+  return s;
+}
+
+void write_text_file(const std::filesystem::path& file, const std::string& text) {
+  errno = 0;
+  std::ofstream f(file, std::ios::binary | std::ios::trunc);
+  if (!f) fail_write(file, errno);
+  f.write(text.data(), static_cast<std::streamsize>(text.size()));
+  f.flush();
+  if (!f) fail_write(file, errno);
+  f.close();
+  if (f.fail()) fail_write(file, errno);
+}
+
+void make_output_dir(const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec)
+    throw OutputError("cannot create the output folder " + dir.string() + ": " + ec.message());
+  if (!std::filesystem::is_directory(dir, ec))
+    throw OutputError("cannot create the output folder " + dir.string() + ": not a directory");
+}
+
+namespace {
+// A shell word in single quotes (a quote inside becomes '\'').
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (const char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+}  // namespace
+
+void run_plots(const std::filesystem::path& run_dir) {
+  const std::string cmd =
+      "/usr/bin/python3 " +
+      shell_quote((source_dir() / "sim_host" / "plot" / "plot_run.py").string()) + " " +
+      shell_quote(run_dir.string());
+  if (std::system(cmd.c_str()) != 0)
+    throw OutputError("plotting failed (" + cmd + "); --no-plots skips the plots");
+}
+
+}  // namespace lwrctl::sim

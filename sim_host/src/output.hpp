@@ -1,0 +1,79 @@
+#pragma once
+// Output of a run: the CSV time series (CsvWriter), summary.json (make_summary) and the
+// plots. Every write is checked: a failure throws OutputError naming the file.
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "ground_truth.hpp"
+#include "lwrctl/sim/runner.hpp"
+#include "statistics.hpp"
+
+namespace lwrctl::sim {
+
+class CsvWriter {
+ public:
+  // Opens `file` and writes the header. max_bytes: the run stops with OutputError
+  // before the file would grow beyond it (the plan checks the bound beforehand).
+  CsvWriter(std::filesystem::path file, const TaskLayout& layout, std::uintmax_t max_bytes);
+  void write(double t, const Measurement& m, const ControllerReply& out, const TruthSample& truth,
+             double push_scale);
+  // Flushes and closes; throws OutputError if any byte did not make it.
+  void close();
+  [[nodiscard]] std::uintmax_t bytes() const { return bytes_; }
+  [[nodiscard]] long rows() const { return rows_; }
+  [[nodiscard]] const std::filesystem::path& file() const { return file_; }
+
+  [[nodiscard]] static std::string header(const TaskLayout& layout);
+  // Upper bound of the length of one row for times up to t_max (every value at its
+  // longest printed form, e.g. ",-1.234567e-308").
+  [[nodiscard]] static std::uintmax_t max_row_bytes(const TaskLayout& layout, double t_max);
+
+ private:
+  void put(std::string_view s);
+  std::filesystem::path file_;
+  const TaskLayout& layout_;
+  std::uintmax_t max_bytes_;
+  std::ofstream out_;
+  std::string line_;
+  std::uintmax_t bytes_ = 0;
+  long rows_ = 0;
+};
+
+// Why and where a run stopped early, if it did.
+struct NonFinite {
+  long step = 0;
+  double t = 0;
+  std::string what;  // which quantity
+};
+
+struct SummaryInput {
+  const Scenario& sc;
+  const RunOptions& ro;
+  double duration = 0, dt = 0;
+  long steps_planned = 0, steps_run = 0;
+  const PlantOptions& plant;
+  const TaskLayout& layout;
+  const RunStatistics& stats;
+  Vec7 q_d = Vec7::Zero();
+  Vec7 q_final = Vec7::Zero();  // of the last sample
+  std::optional<NonFinite> non_finite;
+  const CsvWriter* csv = nullptr;
+  double wall_time_s = 0;
+};
+nlohmann::json make_summary(const SummaryInput& in);
+
+// Writes text to file completely or throws OutputError.
+void write_text_file(const std::filesystem::path& file, const std::string& text);
+// Creates the directory (and its parents) or throws OutputError.
+void make_output_dir(const std::filesystem::path& dir);
+// sim_host/plot/plot_run.py on a run directory; throws OutputError if it fails.
+void run_plots(const std::filesystem::path& run_dir);
+
+// "1.5", "1e-300", "1e+300": short text of a number for messages.
+std::string num_text(double v);
+
+}  // namespace lwrctl::sim
