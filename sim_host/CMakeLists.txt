@@ -11,15 +11,20 @@ add_library(lwrctl_sim STATIC
 target_include_directories(lwrctl_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # Imported targets: their headers are SYSTEM, so Bullet's warnings stay out of -Werror.
 target_link_libraries(lwrctl_sim PUBLIC Eigen3::Eigen PkgConfig::BULLET64 nlohmann_json::nlohmann_json)
+target_link_libraries(lwrctl_sim PRIVATE lwrctl_model_file)  # description.cpp reads lwr4.json
 # The runner finds model/lwr4.json, the scenarios and the plot script in the source tree.
 target_compile_definitions(lwrctl_sim PUBLIC LWRCTL_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/..")
 lwrctl_warnings(lwrctl_sim)
 
 # The closed loop needs the controller (firmware/) and the model.
 if(TARGET lwrctl_firmware)
-  target_sources(lwrctl_sim PRIVATE src/runner.cpp)
+  target_sources(lwrctl_sim PRIVATE src/runner.cpp src/cli.cpp src/closed_loop.cpp src/ground_truth.cpp
+                                    src/output.cpp src/setup.cpp src/statistics.cpp)
   target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model)
   add_executable(lwrctl-sim src/main.cpp)
   target_link_libraries(lwrctl-sim PRIVATE lwrctl_sim)
   lwrctl_warnings(lwrctl-sim)
 endif()
+
+# Emulated CANopen drives and sensor node (issue 9 §4), host only.
+add_subdirectory(emulated)

@@ -1,14 +1,12 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Counting global operator new/delete, linked into every test executable that
-# proves "no heap in the cycle" (DEVELOPERS.md convention 3).
-add_library(lwrctl_test_alloc STATIC common/alloc_counter.cpp)
-target_include_directories(lwrctl_test_alloc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
-lwrctl_warnings(lwrctl_test_alloc)
+# Shared test support: the model plant, the controller rig, the case names of typed
+# suites, the allocation counter (lwrctl_test_alloc) and a main for typed suites.
+add_subdirectory(support)
 
 # One folder per area; each owns its CMakeLists.txt.
-foreach(area model firmware sim)
+foreach(area model firmware step sim hal emulated)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

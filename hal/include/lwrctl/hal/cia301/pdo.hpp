@@ -1,0 +1,114 @@
+#pragma once
+// PDOs, CiA 301 v4.2.0 §7.2.2: encoding/decoding from a mapping table and the SDO
+// step list that configures a mapping on a device.
+//  - Mapping entries (objects 0x1600.. RPDO, 0x1A00.. TPDO, §7.5.2.36/38): UNSIGNED32 =
+//    index (bits 31-16) | sub-index (bits 15-8) | length in bits (bits 7-0).
+//  - The mapped objects are packed in mapping order, least significant bit first, into
+//    a little-endian bit string (§7.2.2.1 / §7.1.2 "data types are transmitted LSB first").
+//  - Communication parameter COB-ID (0x1400../0x1800.. sub 1, §7.5.2.35/37): bit 31
+//    valid (0 = PDO exists / is valid), bit 30 RTR (TPDO: 1 = no RTR allowed), bit 29
+//    frame (1 = 29-bit CAN-ID).
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+
+#include "lwrctl/hal/can/frame.hpp"
+#include "lwrctl/hal/status.hpp"
+
+namespace lwrctl::hal::cia301 {
+
+inline constexpr std::size_t kMaxPdoEntries = 8;   // classic CAN: up to 8 bytes of data
+inline constexpr std::size_t kMaxPdoBits = 64;
+
+namespace pdo {
+inline constexpr std::uint32_t kCobIdInvalid = 0x80000000u;  // bit 31: PDO not valid
+inline constexpr std::uint32_t kCobIdNoRtr = 0x40000000u;    // bit 30
+inline constexpr std::uint32_t kCobIdExtended = 0x20000000u; // bit 29
+inline constexpr std::uint16_t kRpdoCommBase = 0x1400;
+inline constexpr std::uint16_t kRpdoMapBase = 0x1600;
+inline constexpr std::uint16_t kTpdoCommBase = 0x1800;
+inline constexpr std::uint16_t kTpdoMapBase = 0x1A00;
+inline constexpr std::uint16_t kMaxPdoNumber = 512;           // 0x1400..0x15FF
+inline constexpr std::uint8_t kSubCobId = 1;
+inline constexpr std::uint8_t kSubTransmissionType = 2;
+// Transmission types (§7.5.2.35 Table 71): 0 synchronous acyclic, 1..240 every n-th
+// SYNC, 252/253 RTR-only, 254/255 event-driven (manufacturer / profile specific).
+inline constexpr std::uint8_t kTransmissionSyncAcyclic = 0;
+inline constexpr std::uint8_t kTransmissionSyncMax = 240;
+inline constexpr std::uint8_t kTransmissionEventManufacturer = 254;
+inline constexpr std::uint8_t kTransmissionEventProfile = 255;
+}  // namespace pdo
+
+struct PdoEntry {
+  std::uint16_t index{0};
+  std::uint8_t sub{0};
+  std::uint8_t bits{0};  // 1..64
+};
+
+struct PdoMapping {
+  std::array<PdoEntry, kMaxPdoEntries> entries{};
+  std::uint8_t count{0};
+};
+
+[[nodiscard]] constexpr std::uint32_t mapping_word(const PdoEntry& e) noexcept {
+  return (static_cast<std::uint32_t>(e.index) << 16) | (static_cast<std::uint32_t>(e.sub) << 8) | e.bits;
+}
+[[nodiscard]] constexpr PdoEntry mapping_entry(std::uint32_t word) noexcept {
+  return PdoEntry{static_cast<std::uint16_t>(word >> 16), static_cast<std::uint8_t>((word >> 8) & 0xFFu),
+                  static_cast<std::uint8_t>(word & 0xFFu)};
+}
+
+// kInvalidArgument: more than kMaxPdoEntries, an entry of 0 or > 64 bits, or more than
+// 64 bits in total (abort 0x06040042 on a real device).
+[[nodiscard]] Status validate(const PdoMapping& m) noexcept;
+// Total mapped bits and the frame length in bytes (ceil(bits / 8)).
+[[nodiscard]] std::size_t mapped_bits(const PdoMapping& m) noexcept;
+[[nodiscard]] std::size_t pdo_length(const PdoMapping& m) noexcept;
+
+// values[i] holds entry i's raw bit pattern in its low `bits` bits (higher bits are
+// ignored, so a sign-extended negative value is fine). kInvalidArgument for a bad
+// mapping or fewer values than entries.
+[[nodiscard]] Status encode_pdo(const PdoMapping& m, std::uint32_t cob_id, std::span<const std::uint64_t> values,
+                                can::Frame& out) noexcept;
+// kWrongCobId (id, extended, RTR or FD mismatch), kTooShort (fewer bytes than mapped:
+// EMCY 0x8210 on a device, §7.2.2.2), kTooLong (more bytes: EMCY 0x8220), kInvalidArgument.
+// values[i] = raw bit pattern, zero-extended; see sign_extend().
+[[nodiscard]] Status decode_pdo(const PdoMapping& m, std::uint32_t cob_id, const can::Frame& f,
+                                std::span<std::uint64_t> values) noexcept;
+[[nodiscard]] std::int64_t sign_extend(std::uint64_t raw, std::uint8_t bits) noexcept;
+
+// One SDO write (expedited download) of the configuration sequence.
+struct SdoWrite {
+  std::uint16_t index{0};
+  std::uint8_t sub{0};
+  std::uint32_t value{0};
+  std::uint8_t size{0};  // bytes: 1, 2 or 4
+};
+
+enum class PdoDirection : std::uint8_t { kRpdo, kTpdo };
+
+struct PdoConfig {
+  PdoDirection direction{PdoDirection::kRpdo};
+  std::uint16_t number{1};  // 1..512: RPDO1 -> 0x1400/0x1600, TPDO1 -> 0x1800/0x1A00
+  std::uint32_t cob_id{0};  // 11-bit CAN-ID (bits 31/30/29 clear; added by the steps)
+  std::uint8_t transmission_type{1};
+  PdoMapping mapping{};
+};
+
+// Upper bound of steps: disable, transmission type, count 0, entries, count, enable.
+inline constexpr std::size_t kMaxPdoConfigSteps = 5 + kMaxPdoEntries;
+
+// The configuration sequence of §7.2.2.4 ("PDO mapping procedure"), in order:
+//  1. COB-ID with bit 31 set: the PDO becomes invalid, so mapping may change;
+//  2. transmission type (written while invalid: devices may refuse changes of a valid
+//     PDO's communication parameters, §7.5.2.35);
+//  3. mapping sub-index 0 = 0: mapping disabled;
+//  4. the entries, sub-index 1..n;
+//  5. mapping sub-index 0 = n: the device checks the mapping (abort 0x06040041/42 here);
+//  6. COB-ID with bit 31 clear: PDO valid again.
+// kInvalidArgument for a bad number, COB-ID, transmission type (241..251 reserved) or
+// mapping; kNoSpace when `steps` is shorter than needed.
+[[nodiscard]] Status pdo_config_steps(const PdoConfig& cfg, std::span<SdoWrite> steps, std::size_t& count) noexcept;
+
+}  // namespace lwrctl::hal::cia301

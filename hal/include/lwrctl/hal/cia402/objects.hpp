@@ -1,0 +1,52 @@
+#pragma once
+// CiA 402-2 (drives and motion control, CANopen profile) objects used by the master,
+// with their data types and units, and the torque scaling of 0x6071/0x6077.
+#include <cstdint>
+
+#include "lwrctl/hal/status.hpp"
+
+namespace lwrctl::hal::cia402 {
+
+namespace object {
+inline constexpr std::uint16_t kControlword = 0x6040;        // UNSIGNED16 (§6.3.1)
+inline constexpr std::uint16_t kStatusword = 0x6041;         // UNSIGNED16 (§6.3.2)
+inline constexpr std::uint16_t kQuickStopOptionCode = 0x605A;// INTEGER16
+inline constexpr std::uint16_t kModesOfOperation = 0x6060;   // INTEGER8
+inline constexpr std::uint16_t kModesOfOperationDisplay = 0x6061;  // INTEGER8
+inline constexpr std::uint16_t kPositionActual = 0x6064;     // INTEGER32, position units (increments)
+inline constexpr std::uint16_t kVelocityActual = 0x606C;     // INTEGER32, velocity units (see below)
+inline constexpr std::uint16_t kTargetTorque = 0x6071;       // INTEGER16, per mille of 0x6076
+inline constexpr std::uint16_t kRatedTorque = 0x6076;        // UNSIGNED32, mN m
+inline constexpr std::uint16_t kTorqueActual = 0x6077;       // INTEGER16, per mille of 0x6076
+// Bit lengths for PDO mapping entries.
+inline constexpr std::uint8_t kBits16 = 16;
+inline constexpr std::uint8_t kBits32 = 32;
+inline constexpr std::uint8_t kBits8 = 8;
+}  // namespace object
+// 0x606C velocity actual value: "velocity units" of the factor group (0x60A9 SI unit
+// velocity, default increments per second on most drives); this layer passes the raw
+// INTEGER32 through and the joint layer scales it with the drive's configured units.
+
+// Modes of operation (0x6060 / 0x6061, CiA 402-2 §6.2.3 Table).
+enum class Mode : std::int8_t {
+  kNone = 0,
+  kProfilePosition = 1,
+  kVelocity = 2,
+  kProfileVelocity = 3,
+  kProfileTorque = 4,
+  kHoming = 6,
+  kInterpolatedPosition = 7,
+  kCyclicSyncPosition = 8,
+  kCyclicSyncVelocity = 9,
+  kCyclicSyncTorque = 10,  // the mode this controller runs the joints in
+};
+
+// Torque (N m) -> 0x6071 target torque, per mille of the rated torque (0x6076, mN m):
+//   per_mille = torque_nm * 1e6 / rated_mnm   (1 N m = 1000 mN m, 1 = 1000 per mille)
+// Rounded to nearest. Non-finite torque -> 0 (no torque) and kNonFinite; beyond the
+// INTEGER16 range -> saturated and kClamped; rated 0 -> 0 and kInvalidArgument.
+[[nodiscard]] Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept;
+// 0x6077 torque actual (per mille) -> N m. Rated 0 gives 0.
+[[nodiscard]] double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept;
+
+}  // namespace lwrctl::hal::cia402

@@ -1,0 +1,143 @@
+#pragma once
+// The joint-drives facade (issue 9 §3): one object owning the CANopen master for the 7
+// joint drives of the arm on one CAN port. Lifecycle in the style of ros2_control's
+// hardware interface: init -> configure -> activate -> (read / write every cycle) ->
+// deactivate. Non-blocking throughout: configure() and activate() only start a phase;
+// read() advances it with the frames that arrived, so a phase takes several cycles.
+// Time is an input of every call (no clock reads), everything is fixed size.
+//
+// What it sets up on every drive (CiA 301 / CiA 402):
+//  - NMT enter pre-operational (PDO mapping may only change there, CiA 301 §7.3.2.2),
+//  - 0x6060 modes of operation = 10 (cyclic synchronous torque, CiA 402-2),
+//  - RPDO1 (0x200 + node, synchronous): controlword 0x6040, target torque 0x6071,
+//  - TPDO1 (0x180 + node, every SYNC): statusword 0x6041, position actual 0x6064,
+//    torque actual 0x6077 (64 bits); TPDO2 (0x280 + node): velocity actual 0x606C,
+//  - 0x1017 producer heartbeat time, then NMT start.
+// Every cycle write() sends the 7 RPDOs, then the SYNC (CiA 301 §7.2.2.3: synchronous
+// RPDO data is applied at the next SYNC, so the drives act on this cycle's torques).
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "lwrctl/hal/can/port.hpp"
+#include "lwrctl/hal/cia301/emcy.hpp"
+#include "lwrctl/hal/cia301/nmt.hpp"
+#include "lwrctl/hal/cia301/pdo.hpp"
+#include "lwrctl/hal/cia301/sdo.hpp"
+#include "lwrctl/hal/cia301/sync.hpp"
+#include "lwrctl/hal/cia402/state_machine.hpp"
+#include "lwrctl/hal/status.hpp"
+
+namespace lwrctl::hal {
+
+inline constexpr std::size_t kJointCount = 7;
+
+struct JointDrivesConfig {
+  std::array<std::uint8_t, kJointCount> node{1, 2, 3, 4, 5, 6, 7};
+  std::array<std::uint32_t, kJointCount> rated_torque_mnm{};   // 0x6076 of each drive, mN m
+  std::array<double, kJointCount> increments_per_rad{};        // 0x6064 scaling (encoder x gear / 2 pi)
+  std::array<double, kJointCount> velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
+  std::uint64_t cycle_ns{1'000'000};                 // SYNC period
+  std::uint16_t heartbeat_producer_ms{20};           // written to 0x1017
+  std::uint64_t heartbeat_timeout_ns{100'000'000};   // consumer side
+  std::uint64_t sdo_timeout_ns{50'000'000};
+  std::uint64_t activate_timeout_ns{1'000'000'000};  // walk to operation enabled
+};
+
+enum class DrivesState : std::uint8_t {
+  kUnconfigured,  // before init()
+  kInitialized,   // port and config accepted
+  kConfiguring,   // SDO configuration running (advanced by read())
+  kInactive,      // drives operational (NMT), power stage off (switch on disabled)
+  kActivating,    // walking every drive to operation enabled
+  kActive,        // torque control
+  kDeactivating,  // walking every drive back to switch on disabled
+  kError,         // see error(); write() sends zero torque; deactivate() or configure() again
+};
+
+enum class DrivesError : std::uint8_t {
+  kNone,
+  kSdoAbort,         // a drive refused a configuration write: abort_code()
+  kSdoTimeout,
+  kSdoProtocol,
+  kHeartbeatLost,
+  kDriveFault,       // a drive left operation enabled while active (fault / quick stop)
+  kActivateTimeout,
+  kPortError,        // send() failed (queue full, bus-off)
+};
+
+struct JointFeedback {
+  std::array<double, kJointCount> q{};    // rad
+  std::array<double, kJointCount> qd{};   // rad/s
+  std::array<double, kJointCount> tau{};  // N m (torque actual)
+  std::array<cia402::DriveState, kJointCount> drive{};
+  std::uint8_t fresh{0};  // bit j: TPDO1 of joint j arrived since the last read()
+};
+
+class JointDrives {
+ public:
+  // kInvalidArgument for a node outside 1..127, duplicate nodes, rated torque 0, a
+  // non-finite or zero scaling, cycle 0.
+  [[nodiscard]] Status init(can::Port& port, const JointDrivesConfig& cfg) noexcept;
+  // Starts the configuration (from kInitialized, kInactive or kError). kBadCommand in
+  // other states.
+  [[nodiscard]] Status configure(std::uint64_t now_ns) noexcept;
+  // From kInactive. kBadCommand otherwise.
+  [[nodiscard]] Status activate(std::uint64_t now_ns) noexcept;
+  // From kActive / kActivating / kError (if configured). kBadCommand otherwise.
+  [[nodiscard]] Status deactivate(std::uint64_t now_ns) noexcept;
+  // Receives everything pending on the port, updates feedback, advances the phase,
+  // checks heartbeats and timeouts. kOk, or the status of a failed send.
+  [[nodiscard]] Status read(std::uint64_t now_ns, JointFeedback& out) noexcept;
+  // Sends the RPDOs (controlword + target torque) and the SYNC when the drives are
+  // operational. Torque is applied only in kActive (else 0). A non-finite torque sends
+  // 0 for that joint and returns kNonFinite; saturation returns kClamped (others still sent).
+  [[nodiscard]] Status write(std::uint64_t now_ns, const std::array<double, kJointCount>& torque_nm) noexcept;
+
+  [[nodiscard]] DrivesState state() const noexcept { return state_; }
+  [[nodiscard]] DrivesError error() const noexcept { return error_; }
+  [[nodiscard]] std::size_t error_joint() const noexcept { return error_joint_; }
+  [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
+  [[nodiscard]] const cia301::EmcyConsumer& emcy() const noexcept { return emcy_; }
+  [[nodiscard]] std::size_t config_steps_done() const noexcept { return step_; }
+  [[nodiscard]] std::size_t config_steps_total() const noexcept { return step_count_; }
+
+ private:
+  struct Step {
+    std::uint8_t joint{0};
+    cia301::SdoWrite write{};
+  };
+  // Per drive: 0x6060, three PDO sequences (RPDO1, TPDO1, TPDO2), 0x1017 (23 in use).
+  static constexpr std::size_t kStepsPerDrive = 2 + 3 * cia301::kMaxPdoConfigSteps;
+  static constexpr std::size_t kMaxSteps = kJointCount * kStepsPerDrive;
+
+  [[nodiscard]] Status send(const can::Frame& f) noexcept;
+  [[nodiscard]] Status build_steps() noexcept;
+  [[nodiscard]] Status advance_configuration(std::uint64_t now_ns) noexcept;
+  void fail(DrivesError e, std::size_t joint) noexcept;
+  void handle(const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept;
+
+  can::Port* port_{nullptr};
+  JointDrivesConfig cfg_{};
+  DrivesState state_{DrivesState::kUnconfigured};
+  DrivesError error_{DrivesError::kNone};
+  std::size_t error_joint_{0};
+  std::uint32_t abort_code_{0};
+  bool configured_{false};  // the configuration has completed once
+
+  std::array<Step, kMaxSteps> steps_{};
+  std::size_t step_count_{0};
+  std::size_t step_{0};
+
+  cia301::SdoClient sdo_{};
+  cia301::HeartbeatConsumer heartbeat_{};
+  cia301::EmcyConsumer emcy_{};
+  cia301::SyncProducer sync_{};
+  cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{};
+  std::array<std::uint16_t, kJointCount> statusword_{};
+  std::array<std::uint16_t, kJointCount> controlword_{};
+  std::uint64_t phase_deadline_ns_{0};
+  std::array<can::Frame, 16> rx_{};
+};
+
+}  // namespace lwrctl::hal

@@ -1,0 +1,37 @@
+#include "lwrctl/hal/cia402/objects.hpp"
+
+#include <cmath>
+
+namespace lwrctl::hal::cia402 {
+
+namespace {
+constexpr double kPerMillePerUnit = 1000.0;  // 1.0 of rated torque = 1000 per mille
+constexpr double kMnmPerNm = 1000.0;
+constexpr double kMax = 32767.0;
+constexpr double kMin = -32768.0;
+}  // namespace
+
+Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept {
+  out = 0;
+  if (rated_mnm == 0) return Status::kInvalidArgument;
+  if (!std::isfinite(torque_nm)) return Status::kNonFinite;  // no torque: the defined safe value
+  const double pm = torque_nm * kMnmPerNm * kPerMillePerUnit / static_cast<double>(rated_mnm);
+  // Saturate only what would not round into INTEGER16 (so -32768.0000001 from the
+  // floating-point round trip is not reported as clamped).
+  if (pm >= kMax + 0.5) {
+    out = INT16_MAX;
+    return Status::kClamped;
+  }
+  if (pm <= kMin - 0.5) {
+    out = INT16_MIN;
+    return Status::kClamped;
+  }
+  out = static_cast<std::int16_t>(std::lround(pm));
+  return Status::kOk;
+}
+
+double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept {
+  return static_cast<double>(per_mille) * static_cast<double>(rated_mnm) / (kMnmPerNm * kPerMillePerUnit);
+}
+
+}  // namespace lwrctl::hal::cia402

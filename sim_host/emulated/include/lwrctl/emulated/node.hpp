@@ -1,0 +1,189 @@
+#pragma once
+// Strict emulated CANopen node (CiA 301 v4.2 slave side) on a lwrctl::hal CAN port:
+// NMT state machine with boot-up, expedited SDO server with the abort codes of Table 22,
+// PDO communication / mapping parameters changeable only in pre-operational and only by
+// the standard sequence (§7.5.2.35-38), synchronous RPDOs applied at the next SYNC,
+// TPDOs sent at SYNC, heartbeat producer (0x1017), EMCY producer.
+// Host library: the dictionary is built on the heap at construction, never per cycle.
+// Documented object by object in docs/hal.md (kept equal to dictionary() by a test).
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "lwrctl/hal/can/frame.hpp"
+#include "lwrctl/hal/can/port.hpp"
+#include "lwrctl/hal/cia301/nmt.hpp"
+
+namespace lwrctl::emulated {
+
+namespace can = lwrctl::hal::can;
+namespace cia301 = lwrctl::hal::cia301;
+
+enum class DataType : std::uint8_t { kU8, kI8, kU16, kI16, kU32, kI32 };
+enum class Access : std::uint8_t { kConst, kRo, kWo, kRw };
+[[nodiscard]] std::size_t byte_size(DataType t) noexcept;
+[[nodiscard]] const char* to_string(DataType t) noexcept;  // "UNSIGNED16", ... (CiA 301 names)
+[[nodiscard]] const char* to_string(Access a) noexcept;    // "const", "ro", "wo", "rw"
+
+struct ObjectDef {
+  std::uint16_t index{0};
+  std::uint8_t sub{0};
+  DataType type{DataType::kU8};
+  Access access{Access::kRo};
+  bool mappable{false};
+  std::int64_t min{0};
+  std::int64_t max{0};
+  std::int64_t default_value{0};
+  const char* name{""};
+  const char* unit{""};
+};
+
+struct Object {
+  ObjectDef def{};
+  std::int64_t value{0};
+};
+
+// One PDO frame that goes on the bus every cycle (for the bus budget).
+struct CycleFrame {
+  std::uint32_t id{0};
+  std::size_t bytes{0};
+  bool from_master{false};  // RPDO (sent by the master) or SYNC
+};
+
+class Node {
+ public:
+  Node(can::Port& port, std::uint8_t node_id, std::uint32_t device_type);
+  virtual ~Node() = default;
+  Node(const Node&) = delete;
+  Node& operator=(const Node&) = delete;
+
+  // Power on (or power cycle): initialising -> every object to its default -> boot-up
+  // message (0x700 + node, 0x00) -> pre-operational.
+  void power_on(std::uint64_t now_ns) noexcept;
+  // Power off: the node neither receives nor sends (heartbeat stops); outputs go to zero.
+  void power_off() noexcept;
+  [[nodiscard]] bool powered() const noexcept { return powered_; }
+
+  // Dedicated port: receive everything pending and run the node's timers.
+  void step(std::uint64_t now_ns) noexcept;
+  // Shared port (NodeRack): one received frame, then tick() once per step.
+  void on_frame(const can::Frame& f, std::uint64_t now_ns) noexcept;
+  void tick(std::uint64_t now_ns) noexcept;
+
+  [[nodiscard]] std::uint8_t node_id() const noexcept { return node_; }
+  [[nodiscard]] cia301::NmtState nmt() const noexcept { return nmt_; }
+  [[nodiscard]] const std::vector<Object>& dictionary() const noexcept { return od_; }
+  [[nodiscard]] const Object* find(std::uint16_t index, std::uint8_t sub) const noexcept;
+  [[nodiscard]] std::int64_t value(std::uint16_t index, std::uint8_t sub) const noexcept;  // 0 if absent
+  // The frames this node's valid PDOs put on the bus each SYNC (TPDOs and RPDOs with a
+  // synchronous transmission type; RPDOs are counted as sent by the master every cycle).
+  void cycle_frames(std::vector<CycleFrame>& out) const;
+
+  [[nodiscard]] std::uint32_t emcy_sent() const noexcept { return emcy_sent_; }
+  [[nodiscard]] std::uint32_t sdo_aborts_sent() const noexcept { return aborts_sent_; }
+  [[nodiscard]] std::uint32_t syncs_seen() const noexcept { return syncs_; }
+  [[nodiscard]] std::uint32_t pdo_length_errors() const noexcept { return pdo_length_errors_; }
+
+ protected:
+  // Builds the dictionary: communication area (0x1000-0x1FFF) from this base, then the
+  // device's own objects; call finish_dictionary() at the end of the derived constructor.
+  void add(const ObjectDef& d);
+  void add_pdo(bool rpdo, std::uint16_t number, std::uint32_t cob_id, bool valid, std::uint8_t transmission_type,
+               std::span<const std::uint32_t> mapping);
+  void finish_dictionary();
+  Object* find_mut(std::uint16_t index, std::uint8_t sub) noexcept;
+  void set_value(std::uint16_t index, std::uint8_t sub, std::int64_t v) noexcept;
+  // EMCY (only in pre-operational and operational). code 0 = error reset.
+  void send_emcy(std::uint16_t code, std::uint8_t error_register) noexcept;
+  [[nodiscard]] Object* object_by_index(std::size_t i) noexcept { return &od_[i]; }
+
+  // Device hooks.
+  // SDO download after the generic checks (existence, access, length, range): 0 to
+  // accept, or an abort code (device state, invalid value).
+  [[nodiscard]] virtual std::uint32_t check_device_write(const Object& o, std::int64_t v) noexcept;
+  // An object was written (by SDO or by an RPDO).
+  virtual void on_written(Object& o) noexcept;
+  // SYNC in operational: sample the inputs (before the TPDOs go out) ...
+  virtual void on_sync_sample(std::uint64_t now_ns) noexcept = 0;
+  // ... and act on the RPDO data received since the previous SYNC (after it was written).
+  virtual void on_sync_apply(std::uint64_t now_ns) noexcept = 0;
+  // NMT state change (after the change); resets call on_reset_application first.
+  virtual void on_nmt(cia301::NmtState from, cia301::NmtState to) noexcept;
+  // Reset node: the application (0x2000-0x9FFF) back to defaults; outputs off.
+  virtual void on_reset_application() noexcept;
+  virtual void on_power_off() noexcept;
+
+  can::Port* port_;
+
+ private:
+  struct Pdo {
+    bool rpdo{false};
+    std::uint16_t number{0};
+    std::size_t cob{0}, type{0}, count{0};   // indices into od_
+    std::array<std::size_t, 8> entry{};      // od_ index of mapping sub 1..8
+    std::array<std::size_t, 8> mapped{};     // od_ index of the mapped objects (compiled)
+    std::array<std::uint8_t, 8> bits{};
+    std::size_t mapped_count{0};
+    std::size_t bytes{0};
+    bool pending{false};
+    std::array<std::uint64_t, 8> pending_values{};
+  };
+
+  void send(const can::Frame& f) noexcept;
+  void reset_communication(std::uint64_t now_ns) noexcept;
+  void set_nmt(cia301::NmtState s) noexcept;
+  void handle_nmt(const can::Frame& f, std::uint64_t now_ns) noexcept;
+  void handle_sdo(const can::Frame& f, std::uint64_t now_ns) noexcept;
+  void handle_sync(const can::Frame& f, std::uint64_t now_ns) noexcept;
+  void handle_rpdo(Pdo& p, const can::Frame& f) noexcept;
+  void abort(std::uint16_t index, std::uint8_t sub, std::uint32_t code) noexcept;
+  [[nodiscard]] std::uint32_t check_pdo_write(const Object& o, std::int64_t v) noexcept;
+  void compile(Pdo& p) noexcept;
+  void write_mapped(Pdo& p, std::span<const std::uint64_t> raw) noexcept;
+  [[nodiscard]] Pdo* pdo_of(std::uint16_t index) noexcept;
+  [[nodiscard]] bool pdo_valid(const Pdo& p) const noexcept;
+
+  std::uint8_t node_;
+  std::vector<Object> od_;
+  std::vector<Pdo> pdos_;
+  bool finished_{false};
+  bool powered_{false};
+  cia301::NmtState nmt_{cia301::NmtState::kBootUp};
+  std::uint64_t next_heartbeat_ns_{0};
+  std::uint8_t sync_count_{0};
+  std::uint32_t emcy_sent_{0};
+  std::uint32_t aborts_sent_{0};
+  std::uint32_t syncs_{0};
+  std::uint32_t pdo_length_errors_{0};
+  std::array<can::Frame, 16> rx_{};
+};
+
+// Several nodes on one port (the in-process bus has 8 ports: master + 7 drives + sensor
+// need 9). Nodes of a rack do not hear each other, which these nodes never need.
+class NodeRack {
+ public:
+  explicit NodeRack(can::Port& port) : port_(&port) {}
+  void add(Node& n) { nodes_.push_back(&n); }
+  void step(std::uint64_t now_ns) noexcept;
+
+ private:
+  can::Port* port_;
+  std::vector<Node*> nodes_;
+  std::array<can::Frame, 32> rx_{};
+};
+
+// Object indices of the communication area used by both nodes.
+namespace od {
+inline constexpr std::uint16_t kDeviceType = 0x1000;
+inline constexpr std::uint16_t kErrorRegister = 0x1001;
+inline constexpr std::uint16_t kCobIdSync = 0x1005;
+inline constexpr std::uint16_t kStoreParameters = 0x1010;
+inline constexpr std::uint16_t kCobIdEmcy = 0x1014;
+inline constexpr std::uint16_t kProducerHeartbeat = 0x1017;
+inline constexpr std::uint16_t kIdentity = 0x1018;
+inline constexpr std::uint32_t kSaveSignature = 0x65766173;  // "save", CiA 301 §7.5.2.13
+}  // namespace od
+
+}  // namespace lwrctl::emulated

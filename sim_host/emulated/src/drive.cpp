@@ -1,0 +1,248 @@
+#include "lwrctl/emulated/drive.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "lwrctl/hal/cia301/cob_id.hpp"
+#include "lwrctl/hal/cia301/emcy.hpp"
+#include "lwrctl/hal/cia301/sdo_abort.hpp"
+#include "lwrctl/hal/cia402/objects.hpp"
+
+namespace lwrctl::emulated {
+
+namespace {
+namespace c402 = hal::cia402;
+namespace obj = hal::cia402::object;
+using c402::DriveState;
+using cia301::SdoAbort;
+constexpr std::uint32_t code(SdoAbort a) noexcept { return static_cast<std::uint32_t>(a); }
+constexpr std::uint32_t kDeviceTypeServo = 0x00020192;  // CiA 402 (0x0192), servo drive (0x02)
+constexpr std::int8_t kCst = static_cast<std::int8_t>(c402::Mode::kCyclicSyncTorque);
+
+std::int64_t wrap_i32(double x) noexcept {
+  if (!std::isfinite(x)) return 0;
+  const double r = std::round(x);
+  const double m = 4294967296.0;
+  double w = std::fmod(r, m);
+  if (w >= 2147483648.0) w -= m;
+  if (w < -2147483648.0) w += m;
+  return static_cast<std::int64_t>(w);
+}
+
+std::uint8_t register_bits(std::uint16_t c) noexcept {
+  std::uint8_t r = cia301::error_register::kGeneric;
+  switch (cia301::emcy_class(c)) {
+    case cia301::EmcyClass::kCurrent: r |= cia301::error_register::kCurrent; break;
+    case cia301::EmcyClass::kVoltage: r |= cia301::error_register::kVoltage; break;
+    case cia301::EmcyClass::kTemperature: r |= cia301::error_register::kTemperature; break;
+    case cia301::EmcyClass::kCommunication:
+    case cia301::EmcyClass::kProtocol: r |= cia301::error_register::kCommunication; break;
+    default: r |= cia301::error_register::kDeviceProfile; break;
+  }
+  return r;
+}
+
+// A command that re-asserts the present state is accepted without a transition.
+bool reasserts(DriveState s, c402::Command c) noexcept {
+  switch (c) {
+    case c402::Command::kNone: return true;
+    case c402::Command::kShutdown: return s == DriveState::kReadyToSwitchOn;
+    case c402::Command::kSwitchOn: return s == DriveState::kSwitchedOn;
+    case c402::Command::kEnableOperation: return s == DriveState::kOperationEnabled;
+    case c402::Command::kDisableVoltage: return s == DriveState::kSwitchOnDisabled;
+    case c402::Command::kQuickStop: return s == DriveState::kSwitchOnDisabled || s == DriveState::kQuickStopActive;
+    case c402::Command::kFaultReset: return false;
+  }
+  return false;
+}
+}  // namespace
+
+EmulatedDrive::EmulatedDrive(can::Port& port, JointPlantIo& plant, const DriveConfig& cfg)
+    : Node(port, cfg.node, kDeviceTypeServo), plant_(&plant), cfg_(cfg) {
+  const std::int64_t n = cfg.node;
+  using D = DataType;
+  using A = Access;
+  const std::int64_t i16min = -32768, i16max = 32767, i32min = -2147483648ll, i32max = 2147483647ll;
+  add_pdo(true, 1, static_cast<std::uint32_t>(0x200 + n), true, 1, std::array<std::uint32_t, 1>{0x60400010u});
+  add_pdo(true, 2, static_cast<std::uint32_t>(0x300 + n), false, 1, {});
+  add_pdo(false, 1, static_cast<std::uint32_t>(0x180 + n), true, 1, std::array<std::uint32_t, 1>{0x60410010u});
+  add_pdo(false, 2, static_cast<std::uint32_t>(0x280 + n), false, 1, {});
+  const std::int64_t mnm = cfg.max_torque_mnm;
+  add({drive_od::kTargetTorqueMnm, 0, D::kI32, A::kRw, true, -mnm, mnm, 0, "target torque (manufacturer)", "mN m"});
+  add({drive_od::kTorqueSource, 0, D::kU8, A::kRw, false, 0, 1, 0, "target torque source", "0: 0x6071, 1: 0x2000"});
+  add({drive_od::kSimulateFault, 0, D::kU16, A::kWo, false, 0, 65535, 0, "simulate fault", "EMCY code"});
+  add({drive_od::kAbortConnection, 0, D::kI16, A::kRw, false, 0, 3, 2, "abort connection option code", ""});
+  add({drive_od::kErrorCode, 0, D::kU16, A::kRo, true, 0, 65535, 0, "error code", "EMCY code"});
+  add({obj::kControlword, 0, D::kU16, A::kRw, true, 0, 65535, 0, "controlword", ""});
+  add({obj::kStatusword, 0, D::kU16, A::kRo, true, 0, 65535, 0, "statusword", ""});
+  add({drive_od::kQuickStopOption, 0, D::kI16, A::kRw, false, 0, 8, 2, "quick stop option code", ""});
+  add({obj::kModesOfOperation, 0, D::kI8, A::kRw, true, -128, 127, 0, "modes of operation", "0 or 10"});
+  add({obj::kModesOfOperationDisplay, 0, D::kI8, A::kRo, true, -128, 127, 0, "modes of operation display", ""});
+  add({obj::kPositionActual, 0, D::kI32, A::kRo, true, i32min, i32max, 0, "position actual value", "increments"});
+  add({obj::kVelocityActual, 0, D::kI32, A::kRo, true, i32min, i32max, 0, "velocity actual value", "increments/s"});
+  add({obj::kTargetTorque, 0, D::kI16, A::kRw, true, i16min, i16max, 0, "target torque", "per mille of 0x6076"});
+  add({drive_od::kMaxTorque, 0, D::kU16, A::kRw, false, 0, 3000, cfg.max_torque_per_mille, "max torque",
+       "per mille of 0x6076"});
+  add({obj::kRatedTorque, 0, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, cfg.rated_torque_mnm, "motor rated torque",
+       "mN m"});
+  add({obj::kTorqueActual, 0, D::kI16, A::kRo, true, i16min, i16max, 0, "torque actual value", "per mille of 0x6076"});
+  add({drive_od::kEncoderResolution, 0, D::kU8, A::kConst, false, 2, 2, 2, "position encoder resolution: highest sub", ""});
+  add({drive_od::kEncoderResolution, 1, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, cfg.encoder_increments,
+       "encoder increments", "per motor revolution"});
+  add({drive_od::kEncoderResolution, 2, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, 1, "motor revolutions", ""});
+  add({drive_od::kGearRatio, 0, D::kU8, A::kConst, false, 2, 2, 2, "gear ratio: highest sub", ""});
+  add({drive_od::kGearRatio, 1, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, cfg.gear_ratio, "motor revolutions", ""});
+  add({drive_od::kGearRatio, 2, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, 1, "shaft revolutions", ""});
+  add({drive_od::kSupportedModes, 0, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, 0x200, "supported drive modes",
+       "bit 9: cst"});
+  finish_dictionary();
+  controlword_ = find_mut(obj::kControlword, 0);
+}
+
+double EmulatedDrive::increments_per_rad() const noexcept {
+  return static_cast<double>(cfg_.encoder_increments) * static_cast<double>(cfg_.gear_ratio) /
+         (2.0 * std::numbers::pi);
+}
+
+std::uint32_t EmulatedDrive::check_device_write(const Object& o, std::int64_t v) noexcept {
+  switch (o.def.index) {
+    case obj::kModesOfOperation:
+      if (v != 0 && v != kCst) return code(SdoAbort::kInvalidValue);  // 0x6502: only cst
+      if (state() == DriveState::kOperationEnabled && v != value(obj::kModesOfOperationDisplay, 0)) {
+        return code(SdoAbort::kCannotTransferDeviceState);  // no mode change while operation enabled
+      }
+      return 0;
+    case obj::kTargetTorque: {
+      const std::int64_t lim = value(drive_od::kMaxTorque, 0);
+      if (v > lim) return code(SdoAbort::kValueTooHigh);
+      if (v < -lim) return code(SdoAbort::kValueTooLow);
+      return 0;
+    }
+    case drive_od::kSimulateFault: {
+      const auto c = cia301::emcy_class(static_cast<std::uint16_t>(v));
+      if (c == cia301::EmcyClass::kNoError || c == cia301::EmcyClass::kUnknown) return code(SdoAbort::kInvalidValue);
+      return 0;
+    }
+    default: return 0;
+  }
+}
+
+void EmulatedDrive::update_status() noexcept {
+  std::uint16_t sw = dsm_.statusword();
+  if (internal_limit_) sw = static_cast<std::uint16_t>(sw | c402::statusword::kInternalLimit);
+  set_value(obj::kStatusword, 0, sw);
+}
+
+void EmulatedDrive::on_written(Object& o) noexcept {
+  if (&o == controlword_) {
+    const auto cw = static_cast<std::uint16_t>(o.value);
+    const DriveState before = dsm_.state();
+    const c402::Command cmd = c402::decode_controlword(cw, 0);  // for the refusal count only
+    if (before == DriveState::kFault && fault_condition_) {
+      // The cause is still present: a fault reset cannot clear it.
+    } else {
+      dsm_.on_controlword(cw);
+    }
+    const DriveState after = dsm_.state();
+    if (after == before && !reasserts(before, cmd)) ++refused_;
+    if (before == DriveState::kFault && after != DriveState::kFault) {
+      set_value(drive_od::kErrorCode, 0, 0);
+      set_value(od::kErrorRegister, 0, 0);
+      send_emcy(0x0000, 0);  // error reset (CiA 301 §7.2.7.1)
+    }
+    if (after != DriveState::kOperationEnabled && after != before) apply(0.0);
+    update_status();
+    return;
+  }
+  if (o.def.index == obj::kModesOfOperation) {
+    set_value(obj::kModesOfOperationDisplay, 0, o.value);
+    return;
+  }
+  if (o.def.index == drive_od::kSimulateFault) inject_fault(static_cast<std::uint16_t>(o.value));
+}
+
+void EmulatedDrive::inject_fault(std::uint16_t emcy_code) noexcept {
+  if (!powered()) return;
+  fault_condition_ = true;
+  const std::uint8_t reg = register_bits(emcy_code);
+  set_value(drive_od::kErrorCode, 0, emcy_code);
+  set_value(od::kErrorRegister, 0, value(od::kErrorRegister, 0) | reg);
+  dsm_.on_event(c402::DriveEvent::kFault);  // transition 13: fault reaction active
+  apply(0.0);                               // fault reaction of a torque drive: power stage off
+  update_status();
+  send_emcy(emcy_code, static_cast<std::uint8_t>(value(od::kErrorRegister, 0)));
+}
+
+void EmulatedDrive::on_sync_sample(std::uint64_t) noexcept {
+  const double k = increments_per_rad();
+  set_value(obj::kPositionActual, 0, wrap_i32(plant_->position(cfg_.joint) * k));
+  set_value(obj::kVelocityActual, 0, wrap_i32(plant_->velocity(cfg_.joint) * k));
+  std::int16_t pm = 0;
+  (void)c402::torque_to_per_mille(plant_->torque(cfg_.joint), cfg_.rated_torque_mnm, pm);
+  set_value(obj::kTorqueActual, 0, pm);
+  update_status();
+}
+
+void EmulatedDrive::on_sync_apply(std::uint64_t) noexcept {
+  if (dsm_.state() == DriveState::kFaultReactionActive) dsm_.on_event(c402::DriveEvent::kFaultReactionDone);
+  const std::int64_t qs = value(drive_od::kQuickStopOption, 0);
+  dsm_.set_quick_stop_to_enabled(qs >= 5);
+  if (dsm_.state() == DriveState::kQuickStopActive && qs <= 4) dsm_.on_event(c402::DriveEvent::kQuickStopDone);
+  internal_limit_ = false;
+  double tau = 0.0;
+  if (dsm_.state() == DriveState::kOperationEnabled && value(obj::kModesOfOperationDisplay, 0) == kCst) {
+    const std::int64_t lim_pm = value(drive_od::kMaxTorque, 0);
+    const double rated = static_cast<double>(cfg_.rated_torque_mnm);
+    if (value(drive_od::kTorqueSource, 0) == 0) {
+      const std::int64_t pm = value(obj::kTargetTorque, 0);
+      const std::int64_t c = std::clamp(pm, -lim_pm, lim_pm);
+      internal_limit_ = c != pm;
+      tau = static_cast<double>(c) * rated / 1e6;
+    } else {
+      const auto lim = static_cast<std::int64_t>(std::floor(static_cast<double>(lim_pm) * rated / 1000.0));
+      const std::int64_t m = value(drive_od::kTargetTorqueMnm, 0);
+      const std::int64_t c = std::clamp(m, -lim, lim);
+      internal_limit_ = c != m;
+      tau = static_cast<double>(c) / 1000.0;
+    }
+  }
+  apply(tau);
+  update_status();
+}
+
+void EmulatedDrive::apply(double torque_nm) noexcept {
+  applied_ = torque_nm;
+  plant_->set_torque(cfg_.joint, torque_nm);
+}
+
+void EmulatedDrive::on_nmt(cia301::NmtState from, cia301::NmtState to) noexcept {
+  if (from != cia301::NmtState::kOperational || to == cia301::NmtState::kOperational) return;
+  // Leaving operational: no more SYNC / RPDO. Abort connection option code (0x6007).
+  if (dsm_.state() == DriveState::kOperationEnabled || dsm_.state() == DriveState::kQuickStopActive) {
+    switch (value(drive_od::kAbortConnection, 0)) {
+      case 1: inject_fault(0x8100); fault_condition_ = false; break;  // fault signal (communication)
+      case 2: dsm_.on_controlword(c402::controlword::kCmdDisableVoltage); break;
+      case 3:
+        dsm_.on_controlword(c402::controlword::kCmdQuickStop);
+        if (value(drive_od::kQuickStopOption, 0) <= 4) dsm_.on_event(c402::DriveEvent::kQuickStopDone);
+        break;
+      default: break;
+    }
+  }
+  apply(0.0);  // outside operational the drive applies no torque
+  update_status();
+}
+
+void EmulatedDrive::on_reset_application() noexcept {
+  dsm_ = {};
+  dsm_.on_event(c402::DriveEvent::kSelfTestDone);  // transition 1: self test passes at once
+  fault_condition_ = false;
+  internal_limit_ = false;
+  apply(0.0);
+  update_status();
+}
+
+void EmulatedDrive::on_power_off() noexcept { apply(0.0); }
+
+}  // namespace lwrctl::emulated

@@ -1,0 +1,22 @@
+# Emulated drives + sensor against the hal's JointDrives facade on the in-process bus,
+# the SDO server's abort codes, the bus budget, docs/hal.md against the dictionaries.
+# lwrctl_hal is built without RTTI: no UBSan vptr checks on its virtual classes.
+if(NOT TARGET lwrctl_emulated)  # sim_host/emulated is host only
+  return()
+endif()
+add_executable(lwrctl_tests_emulated
+  test_emulated_drives.cpp
+  test_bus_budget.cpp
+)
+target_link_libraries(lwrctl_tests_emulated PRIVATE lwrctl_emulated lwrctl_test_main)
+target_compile_definitions(lwrctl_tests_emulated PRIVATE LWRCTL_HAL_DOC="${PROJECT_SOURCE_DIR}/docs/hal.md")
+lwrctl_warnings(lwrctl_tests_emulated)
+target_compile_options(lwrctl_tests_emulated PRIVATE -fno-sanitize=vptr)
+gtest_discover_tests(lwrctl_tests_emulated DISCOVERY_MODE PRE_TEST)
+
+# Zero heap per cycle (links the process-wide allocation counter, so its own executable).
+add_executable(lwrctl_tests_emulated_alloc test_emulated_alloc.cpp)
+target_link_libraries(lwrctl_tests_emulated_alloc PRIVATE lwrctl_emulated lwrctl_test_alloc lwrctl_test_main)
+lwrctl_warnings(lwrctl_tests_emulated_alloc)
+target_compile_options(lwrctl_tests_emulated_alloc PRIVATE -fno-sanitize=vptr)
+gtest_discover_tests(lwrctl_tests_emulated_alloc DISCOVERY_MODE PRE_TEST)

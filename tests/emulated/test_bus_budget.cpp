@@ -1,0 +1,88 @@
+// Bus budget of one 1 ms cycle (issue 9 §3) from the PDO configuration the hal's
+// JointDrives facade actually leaves in the emulated drives (plus the sensor's default
+// TPDOs and the SYNC): classic CAN and CAN FD, one bus or two.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "emu_rig.hpp"
+#include "lwrctl/emulated/bus_budget.hpp"
+
+using namespace emu_test;
+
+namespace {
+constexpr double kCycle = 1e-3;
+const em::BusTiming kClassic1M{false, 1e6, 1e6};
+const em::BusTiming kFd1M5M{true, 1e6, 5e6};
+
+struct Buses {
+  std::vector<em::CycleFrame> all, a, b;  // one bus; joints 1-4 / joints 5-7 + sensor
+};
+
+Buses configured_frames(Rig& r) {
+  std::vector<const em::Node*> all, a, b;
+  for (std::size_t j = 0; j < r.drives.size(); ++j) {
+    all.push_back(r.drives[j].get());
+    (j < 4 ? a : b).push_back(r.drives[j].get());
+  }
+  all.push_back(r.sensor.get());
+  b.push_back(r.sensor.get());
+  return {em::cycle_frames(all), em::cycle_frames(a), em::cycle_frames(b)};
+}
+}  // namespace
+
+TEST(EmulatedBusBudget, FrameLengthFormulas) {
+  // Classic, 11-bit id, worst-case stuffing: 47 + 8n + floor((34 + 8n - 1) / 4).
+  EXPECT_EQ(em::frame_bits(0, kClassic1M).nominal_bits, 55u);
+  EXPECT_EQ(em::frame_bits(4, kClassic1M).nominal_bits, 95u);
+  EXPECT_EQ(em::frame_bits(8, kClassic1M).nominal_bits, 135u);
+  EXPECT_DOUBLE_EQ(em::frame_bits(8, kClassic1M).seconds, 135e-6);
+  // FD: 33 bits at the arbitration rate, the rest at the data rate (docs/hal.md).
+  const em::FrameBits fd8 = em::frame_bits(8, kFd1M5M);
+  EXPECT_EQ(fd8.nominal_bits, 33u);
+  EXPECT_EQ(fd8.data_bits, 114u);
+  EXPECT_NEAR(fd8.seconds, 33e-6 + 114 / 5e6, 1e-12);
+  EXPECT_EQ(em::frame_bits(0, kFd1M5M).data_bits, 34u);
+  EXPECT_EQ(em::frame_bits(64, kFd1M5M).data_bits, 5u + 512u + 129u + 4u + 21u + 7u + 1u);
+  EXPECT_EQ(em::fd_length(13), 16u);
+}
+
+TEST(EmulatedBusBudget, DefaultConfigurationFitsOnlyOnTwoFdBuses) {
+  Rig r;
+  r.tool.nmt(c301::NmtCommand::kStart, 8);
+  r.bring_up();
+  const Buses f = configured_frames(r);
+  // SYNC + 7 x (RPDO1 4 B, TPDO1 8 B, TPDO2 4 B) + sensor TPDO1 8 B + TPDO2 5 B.
+  ASSERT_EQ(f.all.size(), 1u + 7u * 3u + 2u);
+  struct Row {
+    const char* what;
+    std::vector<em::CycleFrame>* frames;
+    em::BusTiming t;
+  };
+  Buses g = f;
+  const Row rows[] = {
+      {"classic 1 Mbit/s, one bus", &g.all, kClassic1M},
+      {"classic 1 Mbit/s, bus A (joints 1-4)", &g.a, kClassic1M},
+      {"classic 1 Mbit/s, bus B (joints 5-7 + sensor)", &g.b, kClassic1M},
+      {"FD 1/5 Mbit/s, one bus", &g.all, kFd1M5M},
+      {"FD 1/5 Mbit/s, bus A (joints 1-4)", &g.a, kFd1M5M},
+      {"FD 1/5 Mbit/s, bus B (joints 5-7 + sensor)", &g.b, kFd1M5M},
+  };
+  std::printf("| configuration | frames | bits | time (us) | load of 1 ms |\n|---|---|---|---|---|\n");
+  std::vector<em::BusLoad> loads;
+  for (const Row& row : rows) {
+    const em::BusLoad l = em::bus_load(*row.frames, row.t, kCycle);
+    loads.push_back(l);
+    std::printf("| %s | %zu | %zu | %.1f | %.1f %% |\n", row.what, l.frames, l.bits, l.seconds * 1e6, 100 * l.load);
+  }
+  // Classic CAN at 1 Mbit/s does not fit, on one bus or on two.
+  EXPECT_GT(loads[0].load, 1.0);
+  EXPECT_GT(loads[1].load, 1.0);
+  EXPECT_GT(loads[2].load, 1.0);
+  // One FD bus at 1/5 Mbit/s does not fit in 70 % either: 23 arbitration phases alone
+  // take 24 x 33 us at 1 Mbit/s.
+  EXPECT_GT(loads[3].load, 0.7);
+  // The proposed default: two FD buses at 1/5 Mbit/s, each under 70 %.
+  EXPECT_LT(loads[4].load, 0.7);
+  EXPECT_LT(loads[5].load, 0.7);
+}

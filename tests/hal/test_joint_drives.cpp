@@ -1,0 +1,339 @@
+// The joint-drives facade against 7 emulated CiA 402 drives on the in-process bus:
+// configuration by SDO, activation, torque cycle with scaled feedback, deactivation,
+// and the failure paths (drive fault, heartbeat loss, SDO abort, bad torque).
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <map>
+
+#include "lwrctl/hal/can/inproc_bus.hpp"
+#include "lwrctl/hal/cia301/nmt.hpp"
+#include "lwrctl/hal/cia301/pdo.hpp"
+#include "lwrctl/hal/cia301/sdo.hpp"
+#include "lwrctl/hal/cia301/sync.hpp"
+#include "lwrctl/hal/cia402/state_machine.hpp"
+#include "lwrctl/hal/joint_drives.hpp"
+
+using namespace lwrctl::hal;
+using lwrctl::hal::can::Frame;
+namespace c301 = lwrctl::hal::cia301;
+namespace c402 = lwrctl::hal::cia402;
+
+namespace {
+constexpr std::uint64_t kMs = 1'000'000;
+constexpr std::uint32_t kRated = 176000;
+constexpr double kIncPerRad = 100000.0;
+constexpr double kVelPerRadS = 1000.0;
+
+std::uint32_t key(std::uint16_t index, std::uint8_t sub) { return (std::uint32_t{index} << 8) | sub; }
+
+// One emulated drive: NMT, an SDO server that stores every expedited download, RPDO1
+// / TPDO1 / TPDO2 as the facade maps them, heartbeat producer, the CiA 402 device control.
+struct EmulatedDrive {
+  std::uint8_t node{0};
+  c301::NmtState nmt{c301::NmtState::kPreOperational};
+  c402::DriveStateMachine dsm{};
+  std::map<std::uint32_t, std::uint32_t> od{};
+  std::uint32_t refuse_key{0};  // SDO download of this object is aborted
+  std::uint32_t refuse_code{0};
+  bool silent{false};
+  std::uint16_t cw{0};
+  std::int16_t target{0};
+  std::int32_t position{0};
+  std::int32_t velocity{0};
+  std::uint64_t next_heartbeat{0};
+  std::uint32_t rpdos{0};
+};
+
+struct DriveNet {
+  can::Port* port{nullptr};
+  std::array<EmulatedDrive, kJointCount> d{};
+  std::array<Frame, 64> rx{};
+
+  void send(const Frame& f) { ASSERT_EQ(port->send(f), Status::kOk); }
+
+  void step(std::uint64_t now) {
+    const std::size_t n = port->poll(rx);
+    for (std::size_t i = 0; i < n; ++i) on_frame(rx[i]);
+    for (EmulatedDrive& e : d) {
+      const auto hb_ms = e.od.count(key(0x1017, 0)) ? e.od[key(0x1017, 0)] : 0u;
+      if (!e.silent && hb_ms > 0 && now >= e.next_heartbeat) {
+        Frame f{};
+        ASSERT_EQ(c301::encode_heartbeat(e.node, e.nmt, f), Status::kOk);
+        send(f);
+        e.next_heartbeat = now + hb_ms * kMs;
+      }
+    }
+  }
+
+  void on_frame(const Frame& f) {
+    c301::NmtCommand cmd{};
+    std::uint8_t target_node = 0;
+    if (c301::decode_nmt(f, cmd, target_node) == Status::kOk) {
+      for (EmulatedDrive& e : d) {
+        if (target_node != 0 && target_node != e.node) continue;
+        if (cmd == c301::NmtCommand::kStart) e.nmt = c301::NmtState::kOperational;
+        if (cmd == c301::NmtCommand::kEnterPreOperational) e.nmt = c301::NmtState::kPreOperational;
+        if (cmd == c301::NmtCommand::kStop) e.nmt = c301::NmtState::kStopped;
+      }
+      return;
+    }
+    std::uint8_t counter = 0;
+    if (c301::decode_sync(f, counter) == Status::kOk) {
+      for (EmulatedDrive& e : d) on_sync(e);
+      return;
+    }
+    for (EmulatedDrive& e : d) {
+      if (f.id == 0x600u + e.node) on_sdo(e, f);
+      if (f.id == 0x200u + e.node && e.nmt == c301::NmtState::kOperational) {
+        ASSERT_EQ(f.len, 4);
+        e.cw = static_cast<std::uint16_t>(f.data[0] | (f.data[1] << 8));
+        e.target = static_cast<std::int16_t>(f.data[2] | (f.data[3] << 8));
+        ++e.rpdos;
+      }
+    }
+  }
+
+  void on_sdo(EmulatedDrive& e, const Frame& f) {
+    const auto index = static_cast<std::uint16_t>(f.data[1] | (f.data[2] << 8));
+    const std::uint8_t sub = f.data[3];
+    Frame r{};
+    r.id = 0x580u + e.node;
+    r.len = 8;
+    r.data = f.data;
+    if ((f.data[0] & 0xE3) == 0x23) {  // expedited download with size
+      if (key(index, sub) == e.refuse_key) {
+        r.data[0] = 0x80;
+        for (std::size_t i = 0; i < 4; ++i) r.data[4 + i] = static_cast<std::uint8_t>(e.refuse_code >> (8 * i));
+      } else {
+        std::uint32_t v = 0;
+        for (std::size_t i = 0; i < 4; ++i) v |= std::uint32_t{f.data[4 + i]} << (8 * i);
+        e.od[key(index, sub)] = v;
+        r.data[0] = 0x60;
+        for (std::size_t i = 4; i < 8; ++i) r.data[i] = 0;
+      }
+      send(r);
+    }
+  }
+
+  void on_sync(EmulatedDrive& e) {
+    if (e.nmt != c301::NmtState::kOperational) return;
+    e.dsm.on_controlword(e.cw);
+    const bool enabled = e.dsm.state() == c402::DriveState::kOperationEnabled;
+    const std::int16_t torque = enabled ? e.target : std::int16_t{0};
+    e.position += 10 * e.node;
+    e.velocity = 500 * e.node;
+    c301::PdoMapping t1{};
+    t1.entries[0] = {0x6041, 0, 16};
+    t1.entries[1] = {0x6064, 0, 32};
+    t1.entries[2] = {0x6077, 0, 16};
+    t1.count = 3;
+    c301::PdoMapping t2{};
+    t2.entries[0] = {0x606C, 0, 32};
+    t2.count = 1;
+    const std::array<std::uint64_t, 3> v1 = {e.dsm.statusword(), static_cast<std::uint32_t>(e.position),
+                                             static_cast<std::uint16_t>(torque)};
+    const std::array<std::uint64_t, 1> v2 = {static_cast<std::uint32_t>(e.velocity)};
+    Frame f{};
+    ASSERT_EQ(c301::encode_pdo(t1, 0x180u + e.node, v1, f), Status::kOk);
+    send(f);
+    ASSERT_EQ(c301::encode_pdo(t2, 0x280u + e.node, v2, f), Status::kOk);
+    send(f);
+  }
+};
+
+struct Rig {
+  can::InprocBus bus;
+  can::InprocPort* master = bus.attach();
+  DriveNet net;
+  JointDrives drives;
+  JointFeedback fb{};
+  std::uint64_t now{0};
+  std::array<double, kJointCount> torque{};
+
+  explicit Rig(bool self_test_done = true) {
+    net.port = bus.attach();
+    for (std::size_t j = 0; j < kJointCount; ++j) {
+      net.d[j].node = static_cast<std::uint8_t>(j + 1);
+      if (self_test_done) net.d[j].dsm.on_event(c402::DriveEvent::kSelfTestDone);
+    }
+  }
+  static JointDrivesConfig config() {
+    JointDrivesConfig c{};
+    c.rated_torque_mnm.fill(kRated);
+    c.increments_per_rad.fill(kIncPerRad);
+    c.velocity_units_per_rad_s.fill(kVelPerRadS);
+    return c;
+  }
+  // One control cycle: read, write, the drives react.
+  Status cycle() {
+    now += kMs;
+    (void)bus.deliver(now);
+    const Status r = drives.read(now, fb);
+    EXPECT_EQ(r, Status::kOk);
+    const Status w = drives.write(now, torque);
+    (void)bus.deliver(now + kMs / 4);
+    net.step(now + kMs / 4);
+    return w;
+  }
+  bool run_until(DrivesState s, int max_cycles) {
+    for (int i = 0; i < max_cycles && drives.state() != s; ++i) (void)cycle();
+    return drives.state() == s;
+  }
+  void bring_up() {
+    ASSERT_EQ(drives.init(*master, config()), Status::kOk);
+    ASSERT_EQ(drives.configure(now), Status::kOk);
+    ASSERT_TRUE(run_until(DrivesState::kInactive, 400)) << static_cast<int>(drives.error());
+    ASSERT_EQ(drives.activate(now), Status::kOk);
+    ASSERT_TRUE(run_until(DrivesState::kActive, 20)) << static_cast<int>(drives.error());
+  }
+};
+}  // namespace
+
+TEST(JointDrives, InitRejectsBadConfigs) {
+  can::InprocBus bus;
+  JointDrives jd;
+  JointDrivesConfig c = Rig::config();
+  EXPECT_EQ(jd.init(*bus.attach(), c), Status::kOk);
+  can::InprocPort* p = bus.attach();
+  c.node[3] = c.node[2];
+  EXPECT_EQ(jd.init(*p, c), Status::kInvalidArgument);
+  c = Rig::config();
+  c.node[0] = 0;
+  EXPECT_EQ(jd.init(*p, c), Status::kInvalidArgument);
+  c = Rig::config();
+  c.rated_torque_mnm[6] = 0;
+  EXPECT_EQ(jd.init(*p, c), Status::kInvalidArgument);
+  c = Rig::config();
+  c.increments_per_rad[1] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(jd.init(*p, c), Status::kInvalidArgument);
+  c = Rig::config();
+  c.cycle_ns = 0;
+  EXPECT_EQ(jd.init(*p, c), Status::kInvalidArgument);
+  EXPECT_EQ(jd.state(), DrivesState::kUnconfigured);
+  EXPECT_EQ(jd.activate(0), Status::kBadCommand);
+}
+
+TEST(JointDrives, ConfiguresEveryDriveBySdo) {
+  Rig r;
+  ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
+  EXPECT_EQ(r.drives.activate(0), Status::kBadCommand);  // not configured yet
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  EXPECT_EQ(r.drives.config_steps_total(), kJointCount * 23u);
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
+  for (const EmulatedDrive& e : r.net.d) {
+    EXPECT_EQ(e.nmt, c301::NmtState::kOperational);
+    EXPECT_EQ(e.od.at(key(0x6060, 0)), 10u);  // cyclic synchronous torque
+    EXPECT_EQ(e.od.at(key(0x1400, 1)), 0x200u + e.node);  // RPDO1 valid
+    EXPECT_EQ(e.od.at(key(0x1600, 0)), 2u);
+    EXPECT_EQ(e.od.at(key(0x1600, 1)), 0x60400010u);
+    EXPECT_EQ(e.od.at(key(0x1600, 2)), 0x60710010u);
+    EXPECT_EQ(e.od.at(key(0x1800, 1)), 0x40000180u + e.node);
+    EXPECT_EQ(e.od.at(key(0x1A00, 0)), 3u);
+    EXPECT_EQ(e.od.at(key(0x1A01, 1)), 0x606C0020u);
+    EXPECT_EQ(e.od.at(key(0x1801, 2)), 1u);
+    EXPECT_EQ(e.od.at(key(0x1017, 0)), 20u);
+    EXPECT_EQ(e.dsm.state(), c402::DriveState::kSwitchOnDisabled);
+  }
+}
+
+TEST(JointDrives, ActivatesAndRunsTorqueWithScaledFeedback) {
+  Rig r(false);  // drives still in self test: activation waits for them
+  ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
+  ASSERT_EQ(r.drives.activate(r.now), Status::kOk);
+  for (int i = 0; i < 3; ++i) (void)r.cycle();
+  EXPECT_EQ(r.drives.state(), DrivesState::kActivating);
+  for (EmulatedDrive& e : r.net.d) e.dsm.on_event(c402::DriveEvent::kSelfTestDone);
+  ASSERT_TRUE(r.run_until(DrivesState::kActive, 20));
+  for (std::size_t j = 0; j < kJointCount; ++j) r.torque[j] = 1.76 * static_cast<double>(j + 1);  // (j+1)% of rated
+  for (int i = 0; i < 3; ++i) ASSERT_EQ(r.cycle(), Status::kOk);
+  (void)r.bus.deliver(r.now + kMs / 2);  // the TPDOs the drives sent after this cycle's SYNC
+  ASSERT_EQ(r.drives.read(r.now + kMs / 2, r.fb), Status::kOk);
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    const EmulatedDrive& e = r.net.d[j];
+    EXPECT_EQ(e.target, static_cast<std::int16_t>(10 * (j + 1)));  // per mille
+    EXPECT_EQ(e.dsm.state(), c402::DriveState::kOperationEnabled);
+    EXPECT_NEAR(r.fb.tau[j], r.torque[j], 1e-9);
+    EXPECT_DOUBLE_EQ(r.fb.q[j], e.position / kIncPerRad);
+    EXPECT_DOUBLE_EQ(r.fb.qd[j], e.velocity / kVelPerRadS);
+    EXPECT_EQ(r.fb.drive[j], c402::DriveState::kOperationEnabled);
+  }
+  EXPECT_EQ(r.fb.fresh, 0x7F);
+  // deactivate: controlled walk back to switch on disabled
+  ASSERT_EQ(r.drives.deactivate(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 20));
+  for (const EmulatedDrive& e : r.net.d) {
+    EXPECT_EQ(e.dsm.state(), c402::DriveState::kSwitchOnDisabled);
+    EXPECT_EQ(e.target, 0);
+  }
+}
+
+TEST(JointDrives, DriveFaultWhileActiveIsAnErrorWithZeroTorque) {
+  Rig r;
+  r.bring_up();
+  r.torque.fill(5.0);
+  (void)r.cycle();
+  r.net.d[4].dsm.on_event(c402::DriveEvent::kFault);
+  for (int i = 0; i < 3; ++i) (void)r.cycle();
+  EXPECT_EQ(r.drives.state(), DrivesState::kError);
+  EXPECT_EQ(r.drives.error(), DrivesError::kDriveFault);
+  EXPECT_EQ(r.drives.error_joint(), 4u);
+  for (const EmulatedDrive& e : r.net.d) EXPECT_EQ(e.target, 0);
+  // recover: deactivate resets the fault (CiA 402 transition 15) back to inactive
+  r.net.d[4].dsm.on_event(c402::DriveEvent::kFaultReactionDone);
+  ASSERT_EQ(r.drives.deactivate(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 20));
+  EXPECT_EQ(r.net.d[4].dsm.state(), c402::DriveState::kSwitchOnDisabled);
+}
+
+TEST(JointDrives, HeartbeatLossIsAnError) {
+  Rig r;
+  r.bring_up();
+  r.net.d[2].silent = true;
+  ASSERT_TRUE(r.run_until(DrivesState::kError, 200));
+  EXPECT_EQ(r.drives.error(), DrivesError::kHeartbeatLost);
+  EXPECT_EQ(r.drives.error_joint(), 2u);
+}
+
+TEST(JointDrives, SdoAbortDuringConfigurationNamesJointAndCode) {
+  Rig r;
+  r.net.d[5].refuse_key = key(0x1A00, 2);
+  r.net.d[5].refuse_code = 0x06040041;  // object cannot be mapped
+  ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kError, 400));
+  EXPECT_EQ(r.drives.error(), DrivesError::kSdoAbort);
+  EXPECT_EQ(r.drives.error_joint(), 5u);
+  EXPECT_EQ(r.drives.abort_code(), 0x06040041u);
+  EXPECT_STREQ(c301::sdo_abort_name(r.drives.abort_code()), "Object cannot be mapped to the PDO");
+  EXPECT_EQ(r.net.d[5].nmt, c301::NmtState::kPreOperational);  // never started
+}
+
+TEST(JointDrives, SilentDriveTimesOutTheSdo) {
+  Rig r;
+  ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
+  ASSERT_EQ(r.bus.add_fault({can::FaultKind::kDrop, 0x600u + 3, false, 0}), Status::kOk);
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kError, 600));
+  EXPECT_EQ(r.drives.error(), DrivesError::kSdoTimeout);
+  EXPECT_EQ(r.drives.error_joint(), 2u);
+  EXPECT_EQ(r.drives.abort_code(), 0x05040000u);
+}
+
+TEST(JointDrives, NonFiniteAndHugeTorques) {
+  Rig r;
+  r.bring_up();
+  r.torque.fill(1.0);
+  r.torque[1] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(r.cycle(), Status::kNonFinite);
+  EXPECT_EQ(r.net.d[1].target, 0);
+  EXPECT_EQ(r.net.d[0].target, 6);  // 1 N m of 176 N m = 5.68 per mille -> 6
+  r.torque[1] = 1e12;
+  EXPECT_EQ(r.cycle(), Status::kClamped);
+  EXPECT_EQ(r.net.d[1].target, INT16_MAX);
+}
