@@ -94,18 +94,7 @@ void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
   }
   for (const json& t : s["tasks"]) {
     const std::string unit = t["unit"];
-    auto f = [&](const json& v) {
-      if (!v.is_number()) return std::string("no data");
-      char b[48];
-      const double x = v.get<double>();
-      if (unit == "m")
-        std::snprintf(b, sizeof b, "%.3f mm", x * 1e3);
-      else if (unit == "N")
-        std::snprintf(b, sizeof b, "%.3f N", x);
-      else
-        std::snprintf(b, sizeof b, "%.2e", x);
-      return std::string(b);
-    };
+    auto f = [&](const json& v) { return format_task_value(v, unit); };
     std::cout << "  " << t["label"].get<std::string>() << ": RMS " << f(t["windows"]["all"]["rms"])
               << ", max " << f(t["windows"]["all"]["max"]) << "\n";
   }

@@ -8,6 +8,19 @@
 
 namespace lwrctl::sim {
 
+std::string format_task_value(const nlohmann::json& v, const std::string& unit) {
+  if (!v.is_number()) return "no data";
+  const double x = v.get<double>();
+  char b[48];
+  if (unit == "m")
+    std::snprintf(b, sizeof b, "%.3f mm", x * 1e3);
+  else if (unit == "N")
+    std::snprintf(b, sizeof b, "%.3f N", x);
+  else
+    std::snprintf(b, sizeof b, "%.2e", x);
+  return b;
+}
+
 namespace fw = lwrctl::firmware;
 using nlohmann::json;
 

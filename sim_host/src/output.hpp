@@ -14,6 +14,10 @@
 
 namespace lwrctl::sim {
 
+// A task statistic for the tables: "1.234 mm" (unit m), "0.123 N" (unit N), "1.23e-03"
+// (otherwise); "no data" where the window had no sample (a JSON null).
+std::string format_task_value(const nlohmann::json& v, const std::string& unit);
+
 class CsvWriter {
  public:
   // Opens `file` and writes the header. max_bytes: the run stops with OutputError

@@ -173,18 +173,6 @@ int run_exit_code(const json& summary, bool check) {
 
 namespace {
 
-std::string fmt(const json& v, const std::string& unit) {
-  if (!v.is_number()) return "no data";
-  const double x = v.get<double>();
-  char b[48];
-  if (unit == "m")
-    std::snprintf(b, sizeof b, "%.3f mm", x * 1e3);
-  else if (unit == "N")
-    std::snprintf(b, sizeof b, "%.3f N", x);
-  else
-    std::snprintf(b, sizeof b, "%.2e", x);
-  return b;
-}
 
 // "" for a run that ended "ok", else e.g. " [fallback]".
 std::string mark(const json& run) {
@@ -243,7 +231,7 @@ std::string comparison_table(const std::vector<std::pair<json, json>>& runs) {
         if (a.is_number() && b.is_number() && a.get<double>() > 0)
           std::snprintf(ratio, sizeof ratio, "%.1f", b.get<double>() / a.get<double>());
         o << "| " << with["scenario"].get<std::string>() << " | " << tw["label"].get<std::string>()
-          << " | " << name << " | " << fmt(a, unit) << mw << " | " << fmt(b, unit) << mn << " | "
+          << " | " << name << " | " << format_task_value(a, unit) << mw << " | " << format_task_value(b, unit) << mn << " | "
           << ratio << " |\n";
       }
     }

@@ -5,6 +5,8 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
+#include <nlohmann/json.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -33,6 +35,16 @@ inline CliResult run_cli(const std::string& args, const std::filesystem::path& c
   r.exited = WIFEXITED(st);
   r.code = r.exited ? WEXITSTATUS(st) : -1;
   return r;
+}
+
+// Every number of a JSON value is finite (nlohmann writes NaN and inf as null, so this
+// looks at an in-memory summary).
+inline bool all_finite(const nlohmann::json& j) {
+  if (j.is_number_float()) return std::isfinite(j.get<double>());
+  if (j.is_structured())
+    for (const nlohmann::json& x : j)
+      if (!all_finite(x)) return false;
+  return true;
 }
 
 // A fresh folder per test under the temporary directory.

@@ -19,6 +19,7 @@ namespace lwrctl::sim {
 namespace {
 
 using nlohmann::json;
+using test::all_finite;
 using test::read_file;
 using test::run_cli;
 using test::test_dir;
@@ -191,13 +192,6 @@ std::string cli_extra(Gen& g) {
   }
 }
 
-bool all_finite(const json& j) {
-  if (j.is_number_float()) return std::isfinite(j.get<double>());
-  if (j.is_structured())
-    for (const json& x : j)
-      if (!all_finite(x)) return false;
-  return true;
-}
 
 TEST(Fuzz, RandomScenariosThroughTheCommandLine) {
   Gen g(kSeed);

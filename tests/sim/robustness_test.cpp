@@ -15,6 +15,7 @@ namespace lwrctl::sim {
 namespace {
 
 using nlohmann::json;
+using test::all_finite;
 using test::read_file;
 using test::replace;
 using test::run_cli;
@@ -41,15 +42,6 @@ std::string args(const std::filesystem::path& scenario, const std::filesystem::p
   return "run '" + scenario.string() + "' --no-plots --out '" + out.string() + "' " + extra;
 }
 
-// Every number of a JSON value is finite (nlohmann writes NaN and inf as null, so this
-// looks at the in-memory summary).
-bool all_finite(const json& j) {
-  if (j.is_number_float()) return std::isfinite(j.get<double>());
-  if (j.is_structured())
-    for (const json& x : j)
-      if (!all_finite(x)) return false;
-  return true;
-}
 
 TEST(Robust, NonFiniteRunIsStoppedAndNeverReportedAsSuccess) {
   const auto d = test_dir("nonfinite");
