@@ -19,8 +19,12 @@ lwrctl_warnings(lwrctl_sim)
 # The closed loop needs the controller (firmware/) and the model.
 if(TARGET lwrctl_firmware)
   target_sources(lwrctl_sim PRIVATE src/runner.cpp src/cli.cpp src/closed_loop.cpp src/ground_truth.cpp
-                                    src/output.cpp src/setup.cpp src/statistics.cpp)
-  target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model)
+                                    src/output.cpp src/setup.cpp src/statistics.cpp
+                                    src/canopen_bus.cpp)
+  # The canopen transport: the hal facade and the emulated nodes on an in-process bus.
+  target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model lwrctl_emulated)
+  # lwrctl_hal has no RTTI (see sim_host/emulated/CMakeLists.txt).
+  set_source_files_properties(src/canopen_bus.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
   add_executable(lwrctl-sim src/main.cpp)
   target_link_libraries(lwrctl-sim PRIVATE lwrctl_sim)
   lwrctl_warnings(lwrctl-sim)

@@ -18,6 +18,7 @@ constexpr const char* kUsage = R"(lwrctl-sim: the paper's case studies on a Bull
 
 usage:
   lwrctl-sim run NAME|FILE [--no-observer] [--out DIR] [--duration S] [--no-plots] [--check]
+                           [--transport direct|canopen] [--drive-fault-at S]
                            [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim run --scenario FILE [...]
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
@@ -32,6 +33,13 @@ demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
 
+--transport T    direct (default): the controller's torque goes straight into the
+                 plant; canopen: through the CANopen bus (JointDrives facade, emulated
+                 CiA 402 drives and force sensor, SYNC/PDO lock-step, one cycle of
+                 transport delay, torque in per mille of the joint's torque limit);
+                 writes DIR/bus.log (candump -l format). Default DIR gets "_canopen".
+--drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
+                 fault at t = S (tests the fault path: exit 7, result "bus_fault").
 --check          exit 6 if a run hit the controller's safe hold or the section 5.4
                  fallback (they are reported in any case: summary.json "result",
                  marked in the table).
@@ -55,6 +63,8 @@ exit codes:
      plots; the CSV would pass --max-csv-bytes)
   5  a run produced a non-finite value (stopped there; see summary.json)
   6  --check: a run hit the safe hold or the fallback
+  7  --transport canopen: the bus failed during the run (e.g. a drive fault; stopped
+     there, summary.json result.bus_fault says where and why)
 )";
 
 double parse_duration(const std::string& v) {
@@ -88,6 +98,10 @@ void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
     std::cout << sc.name << " (" << ro.tag
               << ") STOPPED at t = " << r["non_finite"]["t"].get<double>() << " s: non-finite "
               << r["non_finite"]["what"].get<std::string>() << " (" << where << ")\n";
+  } else if (status == "bus_fault") {
+    std::cout << sc.name << " (" << ro.tag << ", " << ro.transport
+              << ") STOPPED at t = " << r["bus_fault"]["t"].get<double>() << " s: "
+              << r["bus_fault"]["what"].get<std::string>() << " (" << where << ")\n";
   } else {
     std::cout << sc.name << " (" << ro.tag << ") done in " << s["wall_time_s"].get<double>()
               << " s: " << where << "\n";
@@ -107,7 +121,7 @@ void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
 
 // The worse of two exit codes of runs (non-finite before --check).
 int worse(int a, int b) {
-  for (int c : {kExitNonFinite, kExitCheck})
+  for (int c : {kExitBus, kExitNonFinite, kExitCheck})
     if (a == c || b == c) return c;
   return kExitOk;
 }
@@ -123,7 +137,8 @@ int cli_main(int argc, char** argv) {
   try {
     const std::string cmd = a[0];
     std::optional<std::string> scenario, out;
-    std::optional<double> duration;
+    std::optional<double> duration, drive_fault_at;
+    std::string transport = "direct";
     bool observer = true, plots = true, check = false;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
@@ -137,6 +152,12 @@ int cli_main(int argc, char** argv) {
         return kExitOk;
       } else if (a[i] == "--no-observer" && cmd == "run") {
         observer = false;
+      } else if (a[i] == "--transport" && cmd == "run") {
+        transport = value("--transport");
+        if (transport != "direct" && transport != "canopen")
+          throw std::invalid_argument("--transport: expected direct or canopen");
+      } else if (a[i] == "--drive-fault-at" && cmd == "run") {
+        drive_fault_at = parse_duration(value("--drive-fault-at"));
       } else if (a[i] == "--no-plots") {
         plots = false;
       } else if (a[i] == "--check") {
@@ -175,9 +196,15 @@ int cli_main(int argc, char** argv) {
       ro.plots = plots;
       ro.duration = duration;
       ro.limits = limits;
+      if (drive_fault_at && transport != "canopen")
+        throw std::invalid_argument("--drive-fault-at needs --transport canopen");
+      ro.transport = transport;
+      ro.drive_fault_at = drive_fault_at;
       ro.tag = observer ? "observer" : "no observer";
+      const std::string suffix = transport == "canopen" ? "_canopen" : "";
       ro.out_dir = out ? std::filesystem::path(*out)
-                       : std::filesystem::path("out") / (sc.name + (observer ? "_obs" : "_noobs"));
+                       : std::filesystem::path("out") /
+                             (sc.name + (observer ? "_obs" : "_noobs") + suffix);
       const json s = run_scenario(sc, ro);
       print_run(sc, ro, s);
       return run_exit_code(s, check);

@@ -275,10 +275,11 @@ json make_summary(const SummaryInput& in) {
     return e ? json{{"first_time", e->first_time}, {"cycles", e->cycles}} : json(nullptr);
   };
   result["status"] = in.non_finite    ? "non_finite"
+                     : in.bus_fault   ? "bus_fault"
                      : st.safe_hold() ? "safe_hold"
                      : st.fallback()  ? "fallback"
                                       : "ok";
-  result["complete"] = in.steps_run == in.steps_planned && !in.non_finite;
+  result["complete"] = in.steps_run == in.steps_planned && !in.non_finite && !in.bus_fault;
   result["steps"] = in.steps_run;
   result["steps_planned"] = in.steps_planned;
   result["samples"] = st.samples();
@@ -286,6 +287,10 @@ json make_summary(const SummaryInput& in) {
                                               {"t", in.non_finite->t},
                                               {"what", in.non_finite->what}}
                                        : json(nullptr);
+  result["bus_fault"] = in.bus_fault ? json{{"step", in.bus_fault->step},
+                                            {"t", in.bus_fault->t},
+                                            {"what", in.bus_fault->what}}
+                                     : json(nullptr);
   result["safe_hold"] = event(st.safe_hold());
   result["fallback"] = event(st.fallback());
   s["result"] = result;
@@ -293,6 +298,7 @@ json make_summary(const SummaryInput& in) {
     s["csv"] = {{"file", in.csv->file().filename().string()},
                 {"rows", in.csv->rows()},
                 {"bytes", in.csv->bytes()}};
+  s["transport"] = in.ro.transport;
   s["wall_time_s"] = in.wall_time_s;
   return s;
 }

@@ -67,6 +67,7 @@ struct SummaryInput {
   std::optional<NonFinite> non_finite;
   const CsvWriter* csv = nullptr;
   double wall_time_s = 0;
+  std::optional<NonFinite> bus_fault = {};  // the transport failed at this step (what: why)
 };
 nlohmann::json make_summary(const SummaryInput& in);
 

@@ -63,9 +63,14 @@ class Recorder final : public StepSink {
       std::fflush(stderr);
       next_progress_ += std::chrono::milliseconds(200);
     }
+    if (!out.bus_fault.empty()) {
+      bus_fault_ = NonFinite{k, t, out.bus_fault};
+      return false;
+    }
     return true;
   }
   [[nodiscard]] const std::optional<NonFinite>& stopped() const { return stopped_; }
+  [[nodiscard]] const std::optional<NonFinite>& bus_fault() const { return bus_fault_; }
 
  private:
   static const char* non_finite(const Measurement& m, const ControllerReply& out,
@@ -88,7 +93,7 @@ class Recorder final : public StepSink {
   CsvWriter* csv_;
   bool show_progress_;
   Clock::time_point next_progress_;
-  std::optional<NonFinite> stopped_;
+  std::optional<NonFinite> stopped_, bus_fault_;
 };
 
 // --duration that ends the run before some pushes or intervals: said, not silent
@@ -137,19 +142,22 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   }
 
   long steps_run = 0;
-  std::optional<NonFinite> stopped;
+  std::optional<NonFinite> stopped, bus_fault;
   {
     Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr);
     steps_run = run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, rec);
     stopped = rec.stopped();
+    bus_fault = rec.bus_fault();
   }
   if (csv) csv->close();
+  if (!ro.out_dir.empty()) ctl.transport->write_outputs(ro.out_dir);
 
-  const SummaryInput in{
+  SummaryInput in{
       sc, ro, plan.duration, plan.dt, plan.steps, steps_run, po, truth.layout(), stats, ctl.q_d,
       // After a non-finite stop the plant holds NaN: the last sample's q.
       stopped ? stats.last_q().value_or(sc.q0) : plant.q(), stopped, csv ? &*csv : nullptr,
       std::chrono::duration<double>(Clock::now() - wall0).count()};
+  in.bus_fault = bus_fault;
   json s = make_summary(in);
   if (!ro.out_dir.empty()) {
     write_text_file(ro.out_dir / "summary.json", s.dump(2) + "\n");
@@ -166,6 +174,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
 int run_exit_code(const json& summary, bool check) {
   const json& r = summary.at("result");
   const std::string status = r.at("status").get<std::string>();
+  if (status == "bus_fault") return kExitBus;
   if (status == "non_finite" || !r.at("complete").get<bool>()) return kExitNonFinite;
   if (check && status != "ok") return kExitCheck;
   return kExitOk;
@@ -180,6 +189,7 @@ std::string mark(const json& run) {
   if (st == "ok") return "";
   if (st == "non_finite") return " [non-finite]";
   if (st == "safe_hold") return " [safe hold]";
+  if (st == "bus_fault") return " [bus fault]";
   return " [" + st + "]";
 }
 
@@ -187,6 +197,11 @@ std::string describe(const json& run) {
   const json& r = run["result"];
   const std::string st = r["status"].get<std::string>();
   char b[160];
+  if (st == "bus_fault") {
+    std::snprintf(b, sizeof b, "stopped at t = %.4f s: %s", r["bus_fault"]["t"].get<double>(),
+                  r["bus_fault"]["what"].get<std::string>().c_str());
+    return b;
+  }
   if (st == "non_finite") {
     std::snprintf(b, sizeof b, "stopped at t = %.4f s, non-finite %s",
                   r["non_finite"]["t"].get<double>(),

@@ -1,5 +1,7 @@
 #include "setup.hpp"
 
+#include "lwrctl/sim/canopen_transport.hpp"
+
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -167,7 +169,15 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   out.layout.contact_force = cfg.contact_force;
   out.layout.force_axes = Stack::kForceAxes;
   out.q_d = q_d;
-  out.transport = std::make_unique<DirectTransport<Stack>>(std::move(ctrl));
+  if (ro.transport == "canopen") {
+    CanopenOptions co;
+    co.dt = dt;
+    co.rated_torque = mp.tau_max;  // per mille of the joint's torque limit
+    co.fault_at = ro.drive_fault_at;
+    out.transport = std::make_unique<CanopenTransport<Stack>>(std::move(ctrl), co);
+  } else {
+    out.transport = std::make_unique<DirectTransport<Stack>>(std::move(ctrl));
+  }
   return out;
 }
 

@@ -39,3 +39,11 @@ if(TARGET lwrctl-sim)
     gtest_discover_tests(lwrctl_tests_sim_${name} DISCOVERY_MODE PRE_TEST)
   endforeach()
 endif()
+
+# The cases through the CANopen transport (issue 9 section 4).
+if(TARGET lwrctl-sim)
+  add_executable(lwrctl_tests_sim_canopen canopen_test.cpp)
+  target_link_libraries(lwrctl_tests_sim_canopen PRIVATE lwrctl_sim GTest::gtest_main)
+  lwrctl_warnings(lwrctl_tests_sim_canopen)
+  gtest_discover_tests(lwrctl_tests_sim_canopen DISCOVERY_MODE PRE_TEST)
+endif()

@@ -25,6 +25,7 @@ enum ExitCode : int {
   kExitOutput = 4,     // an output could not be written completely
   kExitNonFinite = 5,  // the run produced a non-finite value (stopped there)
   kExitCheck = 6,      // --check: a run hit the safe hold or the section 5.4 fallback
+  kExitBus = 7,        // --transport canopen: the bus failed (drive fault, lost node), stopped there
 };
 
 // An output (CSV, summary.json, table.md, plots, the output folder) could not be written.
@@ -45,6 +46,10 @@ struct RunOptions {
   bool plots = true;               // run sim_host/plot/plot_run.py (needs out_dir)
   bool progress = true;            // progress line on stderr for runs > 1 s
   std::string tag;                 // shown in the progress line
+  std::string transport = "direct";  // "direct" (Controller::step in-process) or "canopen"
+  // canopen only (tests): the drive of joint 4 reports an over-temperature fault from
+  // this time [s] on.
+  std::optional<double> drive_fault_at;
   RunLimits limits;
 };
 

@@ -4,7 +4,9 @@
 // back. DirectTransport calls Controller::step in-process; a CANopen or SocketCAN
 // transport implements the same interface over the bus (PDOs / frames), and the closed
 // loop (closed_loop.hpp), the ground truth, the statistics and the output stay as they are.
+#include <filesystem>
 #include <memory>
+#include <string>
 #include <string_view>
 #include <utility>
 
@@ -22,6 +24,9 @@ struct ControllerReply {
   double fallback_blend = 0.0;           // 0 = eq. 19 tasks, 1 = joint impedance
   firmware::Mode mode = firmware::Mode::kNotStarted;
   firmware::StatusFlags status{};
+  // Non-empty: the transport failed (e.g. a drive fault on the bus); the run stops
+  // there with result.status = "bus_fault". tau is still what reached the plant.
+  std::string bus_fault;
 };
 
 class Transport {
@@ -33,6 +38,8 @@ class Transport {
   // One control cycle; dt is the time since the previous cycle (or start). The
   // reference stays valid until the next call.
   [[nodiscard]] virtual const ControllerReply& cycle(const Measurement& m, double dt) = 0;
+  // The transport's own outputs into the run's folder (canopen: bus.log).
+  virtual void write_outputs(const std::filesystem::path& /*dir*/) const {}
 };
 
 // The controller in the same process: cycle() is Controller<Stack>::step.

@@ -1,0 +1,182 @@
+// The paper's cases through the CANopen transport (lwrctl-sim --transport canopen):
+// the firmware behind the hal's JointDrives facade, the emulated CiA 402 drives and the
+// force sensor on an in-process bus, bridged to the Bullet plant. Shortened scenarios
+// as in cases_test.cpp; the bus log's COB-IDs; a drive fault ends the run "bus_fault".
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <string>
+
+#include "lwrctl/hal/can/candump.hpp"
+#include "lwrctl/sim/runner.hpp"
+#include "lwrctl/sim/scenario.hpp"
+
+namespace lwrctl::sim {
+namespace {
+
+using nlohmann::json;
+
+Scenario shortened(const std::string& name) {
+  Scenario s = load_scenario(scenario_path(name));
+  const double t0 = s.stack == StackKind::kCaseI ? 1.5 : 0.5;  // Case I: contact first
+  Push a = s.pushes.at(0), b = s.pushes.at(1);
+  a.t_start = t0;
+  a.t_end = t0 + 1.3;
+  a.ramp = 0.3;
+  b.t_start = t0 + 1.6;
+  b.t_end = t0 + 2.9;
+  b.ramp = 0.3;
+  s.pushes = {a, b};
+  s.intervals = {{"I", 0.0, t0}, {"A", a.t_start, a.t_end}, {"B", b.t_start, b.t_end}};
+  s.duration = t0 + 3.4;
+  return s;
+}
+
+json run(const Scenario& s, const std::string& transport, const std::filesystem::path& out = {},
+         std::optional<double> fault_at = std::nullopt) {
+  RunOptions ro;
+  ro.progress = false;
+  ro.plots = false;
+  ro.transport = transport;
+  ro.out_dir = out;
+  ro.drive_fault_at = fault_at;
+  return run_scenario(s, ro);
+}
+
+double window(const json& summary, std::size_t task, const char* w, const char* stat) {
+  return summary["tasks"][task]["windows"][w][stat].get<double>();
+}
+
+// Tolerance of "comparable" (docs/results.md): the canopen run's RMS and max over the
+// pushes within 10 % of the direct run's, plus the quantization floor of the bus (0.02
+// mm, 0.05 N, 2e-5 for |eps|).
+double floor_of(const json& task) {
+  const std::string kind = task["kind"];
+  if (kind == "force") return 0.05;
+  if (kind == "orientation") return 2e-5;
+  return 0.02e-3;
+}
+
+TEST(CanopenTransport, CaseIIThroughTheBusMatchesDirect) {
+  const Scenario s = shortened("case2");
+  const json d = run(s, "direct"), c = run(s, "canopen");
+  EXPECT_EQ(c["transport"], "canopen");
+  EXPECT_EQ(d["transport"], "direct");
+  ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
+  ASSERT_EQ(d["result"]["status"], "ok") << d["result"].dump();
+  for (std::size_t i = 0; i < d["tasks"].size(); ++i) {
+    const json& t = d["tasks"][i];
+    for (const char* stat : {"rms", "max"}) {
+      const double vd = window(d, i, "pushes", stat), vc = window(c, i, "pushes", stat);
+      EXPECT_NEAR(vc, vd, 0.1 * vd + floor_of(t)) << t["label"] << " " << stat;
+    }
+  }
+}
+
+// The stated bounds of cases_test.cpp (docs/results.md): positions 0.2 mm, force
+// 0.5 N, orientation |eps| 1e-3.
+double bound(const json& task) {
+  const std::string kind = task["kind"];
+  if (kind == "force") return 0.5;
+  if (kind == "orientation") return 1e-3;
+  return 0.2e-3;
+}
+
+// Case III: within the stated bounds until the first push (the direct run holds to
+// 1e-16 there; the bus adds the zero torque of the first interval and the torque
+// quantization: about 0.1 mm). With the push the null-space loop on
+// joint 7 (damping 0.2 N m s/rad on the tool's small inertia) does not tolerate the
+// bus's one-cycle transport delay (issue 8 section 1; the same happens with the direct
+// transport and a one-cycle torque delay): the controller goes to its safe hold and
+// the run says so. When the controller is made robust to the delay, this test fails
+// and the expectation becomes "ok" (docs/results.md).
+TEST(CanopenTransport, CaseIIIComparableBeforeThePushSafeHoldWithIt) {
+  const Scenario s = shortened("case3");
+  const json d = run(s, "direct"), c = run(s, "canopen");
+  ASSERT_EQ(d["result"]["status"], "ok") << d["result"].dump();
+  for (std::size_t i = 0; i < d["tasks"].size(); ++i) {
+    const json& t = d["tasks"][i];
+    EXPECT_LT(window(d, i, "I", "max"), bound(t)) << t["label"];
+    EXPECT_LT(window(c, i, "I", "max"), bound(t)) << t["label"];
+  }
+  EXPECT_NE(c["result"]["status"], "ok") << c["result"].dump();
+  EXPECT_EQ(run_exit_code(c, true), kExitCheck);
+  EXPECT_EQ(run_exit_code(c, false), kExitOk);  // reported, every number finite
+}
+
+TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
+  Scenario s = load_scenario(scenario_path("case2"));
+  s.duration = 0.05;
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_log_test";
+  std::filesystem::remove_all(dir);
+  const json c = run(s, "canopen", dir);
+  ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
+  std::ifstream in(dir / "bus.log");
+  ASSERT_TRUE(in.good());
+  std::map<std::uint32_t, std::size_t> count;
+  std::size_t lines = 0, bad = 0;
+  std::uint64_t last_t = 0;
+  bool monotonic = true;
+  for (std::string line; std::getline(in, line);) {
+    ++lines;
+    hal::can::Frame f{};
+    std::string_view iface;
+    if (hal::can::parse_candump(line, f, iface) != hal::Status::kOk || iface != "can0") {
+      ++bad;
+      continue;
+    }
+    monotonic = monotonic && f.timestamp_ns >= last_t;
+    last_t = f.timestamp_ns;
+    ++count[f.id];
+  }
+  EXPECT_EQ(bad, 0u);
+  EXPECT_TRUE(monotonic);
+  EXPECT_GT(lines, 100u);
+  EXPECT_GE(count[0x000], 8u);  // NMT: pre-operational, start (7 drives + the sensor)
+  const std::size_t steps = 50;
+  EXPECT_GE(count[0x080], steps);  // one SYNC per cycle
+  for (std::uint32_t n = 1; n <= 7; ++n) {
+    EXPECT_GE(count[0x600 + n], 5u) << n;     // SDO requests (configuration)
+    EXPECT_EQ(count[0x580 + n], count[0x600 + n]) << n;  // each answered
+    EXPECT_GE(count[0x200 + n], steps) << n;  // RPDO1: controlword, target torque
+    EXPECT_GE(count[0x180 + n], steps) << n;  // TPDO1
+    EXPECT_GE(count[0x280 + n], steps) << n;  // TPDO2
+    EXPECT_GE(count[0x700 + n], 1u) << n;     // heartbeat
+  }
+  EXPECT_GE(count[0x188], steps);  // force sensor
+  EXPECT_GE(count[0x288], steps);
+  EXPECT_EQ(count[0x081], 0u);  // no EMCY from a drive in a healthy run
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CanopenTransport, DriveFaultIsAReportedBusFaultNotACrash) {
+  Scenario s = load_scenario(scenario_path("case2"));
+  s.duration = 0.2;
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_fault_test";
+  std::filesystem::remove_all(dir);
+  const json c = run(s, "canopen", dir, 0.05);
+  const json& r = c["result"];
+  EXPECT_EQ(r["status"], "bus_fault") << r.dump();
+  EXPECT_FALSE(r["complete"].get<bool>());
+  ASSERT_TRUE(r["bus_fault"].is_object()) << r.dump();
+  const std::string what = r["bus_fault"]["what"];
+  EXPECT_NE(what.find("drive fault"), std::string::npos) << what;
+  EXPECT_NE(what.find("joint 4"), std::string::npos) << what;
+  EXPECT_NE(what.find("0x4310"), std::string::npos) << what;  // the EMCY the facade saw
+  const double t = r["bus_fault"]["t"].get<double>();
+  EXPECT_GE(t, 0.05);
+  EXPECT_LT(t, 0.06);  // detected within a few cycles
+  EXPECT_LT(r["steps"].get<long>(), r["steps_planned"].get<long>());
+  EXPECT_EQ(run_exit_code(c, false), kExitBus);
+  EXPECT_TRUE(std::filesystem::exists(dir / "bus.log"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "summary.json"));
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace lwrctl::sim
