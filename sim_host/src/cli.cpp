@@ -22,6 +22,7 @@ usage:
                            [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim run --scenario FILE [...]
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
+                  [--transport direct|canopen|both]
                   [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim --help
 
@@ -38,6 +39,9 @@ demo   all cases with and without the observer; prints the comparison table
                  CiA 402 drives and force sensor, SYNC/PDO lock-step, one cycle of
                  transport delay, torque in per mille of the joint's torque limit);
                  writes DIR/bus.log (candump -l format). Default DIR gets "_canopen".
+                 demo: --transport both runs every case through both and adds a
+                 table with the two side by side (default: direct only; Cases I
+                 and III reach the safe hold through the bus, docs/results.md).
 --drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
                  fault at t = S (tests the fault path: exit 7, result "bus_fault").
 --check          exit 6 if a run hit the controller's safe hold or the section 5.4
@@ -152,10 +156,11 @@ int cli_main(int argc, char** argv) {
         return kExitOk;
       } else if (a[i] == "--no-observer" && cmd == "run") {
         observer = false;
-      } else if (a[i] == "--transport" && cmd == "run") {
+      } else if (a[i] == "--transport" && (cmd == "run" || cmd == "demo")) {
         transport = value("--transport");
-        if (transport != "direct" && transport != "canopen")
-          throw std::invalid_argument("--transport: expected direct or canopen");
+        if (transport != "direct" && transport != "canopen" && (transport != "both" || cmd != "demo"))
+          throw std::invalid_argument(cmd == "run" ? "--transport: expected direct or canopen"
+                                                   : "--transport: expected direct, canopen or both");
       } else if (a[i] == "--drive-fault-at" && cmd == "run") {
         drive_fault_at = parse_duration(value("--drive-fault-at"));
       } else if (a[i] == "--no-plots") {
@@ -217,6 +222,8 @@ int cli_main(int argc, char** argv) {
       d.plots = plots;
       d.duration = duration;
       d.limits = limits;
+      d.transports = transport == "both" ? std::vector<std::string>{"direct", "canopen"}
+                                         : std::vector<std::string>{transport};
       const DemoResult res = run_demo(d);
       std::cout << res.table;
       std::cout << "demo: " << res.runs.size() << " runs in "

@@ -264,30 +264,69 @@ std::string comparison_table(const std::vector<std::pair<json, json>>& runs) {
   return o.str();
 }
 
+std::string transport_table(const std::vector<std::pair<json, json>>& runs) {
+  std::ostringstream o;
+  o << "| case | observer | task | interval | RMS error direct | canopen |\n";
+  o << "|---|---|---|---|---|---|\n";
+  for (const auto& [dr, cr] : runs) {
+    const std::string md = mark(dr), mc = mark(cr);
+    const bool obs = dr["observer_compensation"].is_boolean() ? dr["observer_compensation"].get<bool>() : true;
+    for (std::size_t i = 0; i < dr["tasks"].size(); ++i) {
+      const json& td = dr["tasks"][i];
+      const json& tc = cr["tasks"][i];
+      const std::string unit = td["unit"];
+      for (const char* name : {"pushes", "all.hold", "all"}) {
+        o << "| " << dr["scenario"].get<std::string>() << " | " << (obs ? "with" : "without") << " | "
+          << td["label"].get<std::string>() << " | " << name << " | "
+          << format_task_value(td["windows"][name]["rms"], unit) << md << " | "
+          << format_task_value(tc["windows"][name]["rms"], unit) << mc << " |\n";
+      }
+    }
+  }
+  return o.str();
+}
+
 DemoResult run_demo(const DemoOptions& d) {
   std::vector<std::pair<json, json>> runs;
+  std::vector<std::pair<json, json>> by_transport;
   make_output_dir(d.out_dir);
   DemoResult res;
+  if (d.transports.empty() || d.transports.size() > 2)
+    throw std::invalid_argument("demo: one or two transports");
   for (const std::string& c : d.cases) {
     const Scenario sc = load_scenario(scenario_path(c));
     std::pair<json, json> pair;
     for (bool obs : {true, false}) {
+     json first_transport;
+     for (std::size_t ti = 0; ti < d.transports.size(); ++ti) {
+      const std::string& tr = d.transports[ti];
       RunOptions ro;
       ro.observer = obs;
-      ro.out_dir = d.out_dir / (sc.name + (obs ? "_obs" : "_noobs"));
+      ro.transport = tr;
+      ro.out_dir = d.out_dir / (sc.name + (obs ? "_obs" : "_noobs") + (tr == "direct" ? "" : "_" + tr));
       ro.plots = d.plots;
       ro.duration = d.duration;
       ro.limits = d.limits;
-      ro.tag = obs ? "observer" : "no observer";
+      ro.tag = std::string(obs ? "observer" : "no observer") + (tr == "direct" ? "" : ", " + tr);
       json s = run_scenario(sc, ro);
       std::cerr << "  " << sc.name << " (" << ro.tag << "): " << s["wall_time_s"].get<double>()
                 << " s -> " << ro.out_dir.string() << "\n";
       res.runs.push_back(s);
-      (obs ? pair.first : pair.second) = std::move(s);
+      if (ti == 0) {
+        first_transport = s;
+        (obs ? pair.first : pair.second) = std::move(s);
+      } else {
+        by_transport.emplace_back(first_transport, std::move(s));
+      }
+     }
     }
     runs.push_back(std::move(pair));
   }
   res.table = comparison_table(runs);
+  if (d.transports.size() == 2)
+    res.table += "\nThe same runs through both transports (" + d.transports[0] + " vs " +
+                 d.transports[1] + "; docs/results.md, \"Through the CANopen bus\"):\n\n" +
+                 transport_table(by_transport);
   write_text_file(d.out_dir / "table.md", res.table);
   return res;
 }

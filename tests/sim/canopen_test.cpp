@@ -178,5 +178,29 @@ TEST(CanopenTransport, DriveFaultIsAReportedBusFaultNotACrash) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(CanopenTransport, DemoWithBothTransportsAddsTheSideBySideTable) {
+  DemoOptions d;
+  d.out_dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_demo_test";
+  std::filesystem::remove_all(d.out_dir);
+  d.cases = {"case2"};
+  d.plots = false;
+  d.duration = 0.2;
+  d.transports = {"direct", "canopen"};
+  const DemoResult r = run_demo(d);
+  ASSERT_EQ(r.runs.size(), 4u);
+  EXPECT_NE(r.table.find("| case | task | interval | RMS error with observer"), std::string::npos);
+  EXPECT_NE(r.table.find("| case | observer | task | interval | RMS error direct | canopen |"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(d.out_dir / "case2_obs" / "summary.json"));
+  EXPECT_FALSE(std::filesystem::exists(d.out_dir / "case2_obs" / "bus.log"));
+  EXPECT_TRUE(std::filesystem::exists(d.out_dir / "case2_noobs_canopen" / "bus.log"));
+  // The direct-only demo table is the first part, unchanged.
+  DemoOptions one = d;
+  one.transports = {"direct"};
+  const DemoResult r1 = run_demo(one);
+  EXPECT_EQ(r.table.substr(0, r1.table.size()), r1.table);
+  EXPECT_EQ(r1.table.find("RMS error direct"), std::string::npos);
+  std::filesystem::remove_all(d.out_dir);
+}
+
 }  // namespace
 }  // namespace lwrctl::sim

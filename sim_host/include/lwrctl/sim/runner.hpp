@@ -71,6 +71,9 @@ struct DemoOptions {
   bool plots = true;
   std::optional<double> duration;
   RunLimits limits;
+  // "direct" and/or "canopen"; the table is the first transport's, with two, a second
+  // table puts both side by side (same runs, RMS per window).
+  std::vector<std::string> transports = {"direct"};
 };
 struct DemoResult {
   std::string table;                 // markdown, also written to out_dir/table.md
@@ -86,6 +89,9 @@ std::string run_demo(const std::filesystem::path& out_dir, const std::vector<std
 // Windows without samples show "no data"; runs that did not end "ok" are marked in
 // their cells and listed below the table.
 std::string comparison_table(const std::vector<std::pair<nlohmann::json, nlohmann::json>>& runs);
+// The same cases through two transports: (direct, canopen) summaries per case and
+// observer setting, RMS per kept window side by side, non-ok runs marked.
+std::string transport_table(const std::vector<std::pair<nlohmann::json, nlohmann::json>>& runs);
 
 // The command line of lwrctl-sim (returns the exit code).
 int cli_main(int argc, char** argv);
