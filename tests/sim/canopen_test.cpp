@@ -10,9 +10,12 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <sstream>
+#include <vector>
 #include <string>
 
 #include "lwrctl/hal/can/candump.hpp"
+#include "lwrctl/model/lwr4.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
 
@@ -151,6 +154,42 @@ TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
   EXPECT_GE(count[0x188], steps);  // force sensor
   EXPECT_GE(count[0x288], steps);
   EXPECT_EQ(count[0x081], 0u);  // no EMCY from a drive in a healthy run
+  std::filesystem::remove_all(dir);
+}
+
+// The torque the closed loop puts on the plant (CSV tau, = ControllerReply::tau) is
+// what the drives apply: per mille of the joint's torque limit, zero in the first cycle.
+TEST(CanopenTransport, PlantTorqueIsTheDrivesQuantizedTorque) {
+  Scenario s = load_scenario(scenario_path("case2"));
+  s.duration = 0.1;
+  s.csv_every = 1;
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_tau_test";
+  std::filesystem::remove_all(dir);
+  const json c = run(s, "canopen", dir);
+  ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
+  const Vec7 tau_max = model::nominal_params().tau_max;
+  std::ifstream in(dir / "timeseries.csv");
+  std::string line;
+  ASSERT_TRUE(std::getline(in, line));  // header
+  std::size_t rows = 0, nonzero = 0;
+  while (std::getline(in, line)) {
+    std::vector<double> v;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) v.push_back(std::stod(cell));
+    ASSERT_GE(v.size(), 22u);
+    for (int j = 0; j < 7; ++j) {
+      const double tau = v[15 + static_cast<std::size_t>(j)];  // t, q1..7, qd1..7, tau1..7
+      const double steps = tau / (tau_max[j] * 1e-3);
+      EXPECT_NEAR(steps, std::round(steps), 1e-3) << "row " << rows << " joint " << j + 1;
+      if (rows == 0) {
+        EXPECT_EQ(tau, 0.0) << j + 1;  // the drives held zero while activating
+      }
+      nonzero += tau != 0.0 ? 1u : 0u;
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, 100u);
+  EXPECT_GT(nonzero, 100u);  // gravity torques on joints 2 and 4 at least
   std::filesystem::remove_all(dir);
 }
 
