@@ -63,9 +63,14 @@ class Recorder final : public StepSink {
       std::fflush(stderr);
       next_progress_ += std::chrono::milliseconds(200);
     }
+    if (!out.bus_fault.empty()) {
+      bus_fault_ = NonFinite{k, t, out.bus_fault};
+      return false;
+    }
     return true;
   }
   [[nodiscard]] const std::optional<NonFinite>& stopped() const { return stopped_; }
+  [[nodiscard]] const std::optional<NonFinite>& bus_fault() const { return bus_fault_; }
 
  private:
   static const char* non_finite(const Measurement& m, const ControllerReply& out,
@@ -88,7 +93,7 @@ class Recorder final : public StepSink {
   CsvWriter* csv_;
   bool show_progress_;
   Clock::time_point next_progress_;
-  std::optional<NonFinite> stopped_;
+  std::optional<NonFinite> stopped_, bus_fault_;
 };
 
 // --duration that ends the run before some pushes or intervals: said, not silent
@@ -137,19 +142,22 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   }
 
   long steps_run = 0;
-  std::optional<NonFinite> stopped;
+  std::optional<NonFinite> stopped, bus_fault;
   {
     Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr);
     steps_run = run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, rec);
     stopped = rec.stopped();
+    bus_fault = rec.bus_fault();
   }
   if (csv) csv->close();
+  if (!ro.out_dir.empty()) ctl.transport->write_outputs(ro.out_dir);
 
-  const SummaryInput in{
+  SummaryInput in{
       sc, ro, plan.duration, plan.dt, plan.steps, steps_run, po, truth.layout(), stats, ctl.q_d,
       // After a non-finite stop the plant holds NaN: the last sample's q.
       stopped ? stats.last_q().value_or(sc.q0) : plant.q(), stopped, csv ? &*csv : nullptr,
       std::chrono::duration<double>(Clock::now() - wall0).count()};
+  in.bus_fault = bus_fault;
   json s = make_summary(in);
   if (!ro.out_dir.empty()) {
     write_text_file(ro.out_dir / "summary.json", s.dump(2) + "\n");
@@ -166,6 +174,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
 int run_exit_code(const json& summary, bool check) {
   const json& r = summary.at("result");
   const std::string status = r.at("status").get<std::string>();
+  if (status == "bus_fault") return kExitBus;
   if (status == "non_finite" || !r.at("complete").get<bool>()) return kExitNonFinite;
   if (check && status != "ok") return kExitCheck;
   return kExitOk;
@@ -180,6 +189,7 @@ std::string mark(const json& run) {
   if (st == "ok") return "";
   if (st == "non_finite") return " [non-finite]";
   if (st == "safe_hold") return " [safe hold]";
+  if (st == "bus_fault") return " [bus fault]";
   return " [" + st + "]";
 }
 
@@ -187,6 +197,11 @@ std::string describe(const json& run) {
   const json& r = run["result"];
   const std::string st = r["status"].get<std::string>();
   char b[160];
+  if (st == "bus_fault") {
+    std::snprintf(b, sizeof b, "stopped at t = %.4f s: %s", r["bus_fault"]["t"].get<double>(),
+                  r["bus_fault"]["what"].get<std::string>().c_str());
+    return b;
+  }
   if (st == "non_finite") {
     std::snprintf(b, sizeof b, "stopped at t = %.4f s, non-finite %s",
                   r["non_finite"]["t"].get<double>(),
@@ -249,30 +264,69 @@ std::string comparison_table(const std::vector<std::pair<json, json>>& runs) {
   return o.str();
 }
 
+std::string transport_table(const std::vector<std::pair<json, json>>& runs) {
+  std::ostringstream o;
+  o << "| case | observer | task | interval | RMS error direct | canopen |\n";
+  o << "|---|---|---|---|---|---|\n";
+  for (const auto& [dr, cr] : runs) {
+    const std::string md = mark(dr), mc = mark(cr);
+    const bool obs = dr["observer_compensation"].is_boolean() ? dr["observer_compensation"].get<bool>() : true;
+    for (std::size_t i = 0; i < dr["tasks"].size(); ++i) {
+      const json& td = dr["tasks"][i];
+      const json& tc = cr["tasks"][i];
+      const std::string unit = td["unit"];
+      for (const char* name : {"pushes", "all.hold", "all"}) {
+        o << "| " << dr["scenario"].get<std::string>() << " | " << (obs ? "with" : "without") << " | "
+          << td["label"].get<std::string>() << " | " << name << " | "
+          << format_task_value(td["windows"][name]["rms"], unit) << md << " | "
+          << format_task_value(tc["windows"][name]["rms"], unit) << mc << " |\n";
+      }
+    }
+  }
+  return o.str();
+}
+
 DemoResult run_demo(const DemoOptions& d) {
   std::vector<std::pair<json, json>> runs;
+  std::vector<std::pair<json, json>> by_transport;
   make_output_dir(d.out_dir);
   DemoResult res;
+  if (d.transports.empty() || d.transports.size() > 2)
+    throw std::invalid_argument("demo: one or two transports");
   for (const std::string& c : d.cases) {
     const Scenario sc = load_scenario(scenario_path(c));
     std::pair<json, json> pair;
     for (bool obs : {true, false}) {
+     json first_transport;
+     for (std::size_t ti = 0; ti < d.transports.size(); ++ti) {
+      const std::string& tr = d.transports[ti];
       RunOptions ro;
       ro.observer = obs;
-      ro.out_dir = d.out_dir / (sc.name + (obs ? "_obs" : "_noobs"));
+      ro.transport = tr;
+      ro.out_dir = d.out_dir / (sc.name + (obs ? "_obs" : "_noobs") + (tr == "direct" ? "" : "_" + tr));
       ro.plots = d.plots;
       ro.duration = d.duration;
       ro.limits = d.limits;
-      ro.tag = obs ? "observer" : "no observer";
+      ro.tag = std::string(obs ? "observer" : "no observer") + (tr == "direct" ? "" : ", " + tr);
       json s = run_scenario(sc, ro);
       std::cerr << "  " << sc.name << " (" << ro.tag << "): " << s["wall_time_s"].get<double>()
                 << " s -> " << ro.out_dir.string() << "\n";
       res.runs.push_back(s);
-      (obs ? pair.first : pair.second) = std::move(s);
+      if (ti == 0) {
+        first_transport = s;
+        (obs ? pair.first : pair.second) = std::move(s);
+      } else {
+        by_transport.emplace_back(first_transport, std::move(s));
+      }
+     }
     }
     runs.push_back(std::move(pair));
   }
   res.table = comparison_table(runs);
+  if (d.transports.size() == 2)
+    res.table += "\nThe same runs through both transports (" + d.transports[0] + " vs " +
+                 d.transports[1] + "; docs/results.md, \"Through the CANopen bus\"):\n\n" +
+                 transport_table(by_transport);
   write_text_file(d.out_dir / "table.md", res.table);
   return res;
 }

@@ -25,6 +25,7 @@ enum ExitCode : int {
   kExitOutput = 4,     // an output could not be written completely
   kExitNonFinite = 5,  // the run produced a non-finite value (stopped there)
   kExitCheck = 6,      // --check: a run hit the safe hold or the section 5.4 fallback
+  kExitBus = 7,        // --transport canopen: the bus failed (drive fault, lost node), stopped there
 };
 
 // An output (CSV, summary.json, table.md, plots, the output folder) could not be written.
@@ -45,6 +46,10 @@ struct RunOptions {
   bool plots = true;               // run sim_host/plot/plot_run.py (needs out_dir)
   bool progress = true;            // progress line on stderr for runs > 1 s
   std::string tag;                 // shown in the progress line
+  std::string transport = "direct";  // "direct" (Controller::step in-process) or "canopen"
+  // canopen only (tests): the drive of joint 4 reports an over-temperature fault from
+  // this time [s] on.
+  std::optional<double> drive_fault_at;
   RunLimits limits;
 };
 
@@ -66,6 +71,9 @@ struct DemoOptions {
   bool plots = true;
   std::optional<double> duration;
   RunLimits limits;
+  // "direct" and/or "canopen"; the table is the first transport's, with two, a second
+  // table puts both side by side (same runs, RMS per window).
+  std::vector<std::string> transports = {"direct"};
 };
 struct DemoResult {
   std::string table;                 // markdown, also written to out_dir/table.md
@@ -81,6 +89,9 @@ std::string run_demo(const std::filesystem::path& out_dir, const std::vector<std
 // Windows without samples show "no data"; runs that did not end "ok" are marked in
 // their cells and listed below the table.
 std::string comparison_table(const std::vector<std::pair<nlohmann::json, nlohmann::json>>& runs);
+// The same cases through two transports: (direct, canopen) summaries per case and
+// observer setting, RMS per kept window side by side, non-ok runs marked.
+std::string transport_table(const std::vector<std::pair<nlohmann::json, nlohmann::json>>& runs);
 
 // The command line of lwrctl-sim (returns the exit code).
 int cli_main(int argc, char** argv);
