@@ -18,27 +18,14 @@
 #include "lwrctl/model/lwr4.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
+#include "short_scenarios.hpp"
 
 namespace lwrctl::sim {
 namespace {
 
 using nlohmann::json;
 
-Scenario shortened(const std::string& name) {
-  Scenario s = load_scenario(scenario_path(name));
-  const double t0 = s.stack == StackKind::kCaseI ? 1.5 : 0.5;  // Case I: contact first
-  Push a = s.pushes.at(0), b = s.pushes.at(1);
-  a.t_start = t0;
-  a.t_end = t0 + 1.3;
-  a.ramp = 0.3;
-  b.t_start = t0 + 1.6;
-  b.t_end = t0 + 2.9;
-  b.ramp = 0.3;
-  s.pushes = {a, b};
-  s.intervals = {{"I", 0.0, t0}, {"A", a.t_start, a.t_end}, {"B", b.t_start, b.t_end}};
-  s.duration = t0 + 3.4;
-  return s;
-}
+using test::shortened;
 
 json run(const Scenario& s, const std::string& transport, const std::filesystem::path& out = {},
          std::optional<double> fault_at = std::nullopt) {

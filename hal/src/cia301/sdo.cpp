@@ -128,14 +128,7 @@ Status SdoClient::start_download(std::uint8_t node, std::uint16_t index, std::ui
                                  can::Frame& request) noexcept {
   if (busy()) return Status::kBusy;
   if (const Status s = encode_download_request(node, index, sub, value, size, request); s != Status::kOk) return s;
-  state_ = SdoTransfer::kDownload;
-  node_ = node;
-  index_ = index;
-  sub_ = sub;
-  deadline_ns_ = deadline(now_ns, timeout_ns);
-  value_ = 0;
-  size_ = 0;
-  abort_code_ = 0;
+  begin(SdoTransfer::kDownload, node, index, sub, now_ns, timeout_ns);
   return Status::kOk;
 }
 
@@ -143,7 +136,13 @@ Status SdoClient::start_upload(std::uint8_t node, std::uint16_t index, std::uint
                                std::uint64_t timeout_ns, can::Frame& request) noexcept {
   if (busy()) return Status::kBusy;
   if (const Status s = encode_upload_request(node, index, sub, request); s != Status::kOk) return s;
-  state_ = SdoTransfer::kUpload;
+  begin(SdoTransfer::kUpload, node, index, sub, now_ns, timeout_ns);
+  return Status::kOk;
+}
+
+void SdoClient::begin(SdoTransfer transfer, std::uint8_t node, std::uint16_t index, std::uint8_t sub,
+                      std::uint64_t now_ns, std::uint64_t timeout_ns) noexcept {
+  state_ = transfer;
   node_ = node;
   index_ = index;
   sub_ = sub;
@@ -151,7 +150,6 @@ Status SdoClient::start_upload(std::uint8_t node, std::uint16_t index, std::uint
   value_ = 0;
   size_ = 0;
   abort_code_ = 0;
-  return Status::kOk;
 }
 
 SdoRx SdoClient::fail(std::uint32_t code, can::Frame& abort_out) noexcept {

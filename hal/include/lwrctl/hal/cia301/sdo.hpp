@@ -83,6 +83,9 @@ class SdoClient {
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
 
  private:
+  // The state of a transfer that has just been requested.
+  void begin(SdoTransfer transfer, std::uint8_t node, std::uint16_t index, std::uint8_t sub,
+             std::uint64_t now_ns, std::uint64_t timeout_ns) noexcept;
   [[nodiscard]] SdoRx fail(std::uint32_t code, can::Frame& abort_out) noexcept;
 
   SdoTransfer state_{SdoTransfer::kIdle};
