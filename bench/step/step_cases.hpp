@@ -79,6 +79,8 @@ ref::Config reference_config(const fw::Config<Stack>& c) {
   r.q_d = c.null_space.q_d;
   r.K_null = c.null_space.stiffness;
   r.D_null = c.null_space.damping;
+  r.loop_damping_bound = fw::limits::kLoopDampingBound;
+  r.loop_stiffness_bound = fw::limits::kLoopStiffnessBound;
   r.K_obs = c.observer.gain;
   r.trapezoid = c.observer.discretization == fw::ObserverDiscretization::kTrapezoid;
   r.held_torque = c.observer.torque_timing == fw::ObserverTorqueTiming::kHeld;

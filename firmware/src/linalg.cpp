@@ -82,19 +82,35 @@ void svd_null_space_basis(const Rows& J, const Rows& Jdot, Rows& Z, Rows& Zdot) 
   Zdot = ZdotT.transpose();
 }
 
-double max_symmetric_eigenvalue(const SquareView& S) noexcept {
-  const Index n = S.rows();
-  if (n == 1) return S(0, 0);
-  if (n == 2) {
-    const double mean = 0.5 * (S(0, 0) + S(1, 1));
-    const double half_diff = 0.5 * (S(0, 0) - S(1, 1));
-    const double b = 0.5 * (S(0, 1) + S(1, 0));
-    return mean + std::sqrt(half_diff * half_diff + b * b);
+double loop_gain_shaping(const SquareView& L, const SquareView& G, SquareOut S) noexcept {
+  const Index n = L.rows();
+  using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxSquare,
+                               kMaxSquare>;
+  // Linv = L^-1 (forward substitution, column by column).
+  Square Linv = Square::Zero(n, n);
+  for (Index c = 0; c < n; ++c) {
+    for (Index r = c; r < n; ++r) {
+      double v = r == c ? 1.0 : 0.0;
+      for (Index k = c; k < r; ++k) v -= L(r, k) * Linv(k, c);
+      Linv(r, c) = v / L(r, r);
+    }
   }
-  // Cyclic Jacobi: rotate away every off-diagonal entry until they are negligible; the
-  // diagonal converges quadratically to the eigenvalues.
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxSquare, kMaxSquare>
-      A = 0.5 * (S + S.transpose());
+  // A = Linv G Linv^T (symmetric), by plain loops (no GEMM kernel, see the file comment).
+  Square T = Square::Zero(n, n);
+  for (Index r = 0; r < n; ++r)
+    for (Index c = 0; c < n; ++c)
+      for (Index k = 0; k <= r; ++k) T(r, c) += Linv(r, k) * G(k, c);
+  Square A = Square::Zero(n, n);
+  for (Index r = 0; r < n; ++r)
+    for (Index c = 0; c <= r; ++c) {
+      double v = 0.0;
+      for (Index k = 0; k <= c; ++k) v += T(r, k) * Linv(c, k);
+      A(r, c) = v;
+      A(c, r) = v;
+    }
+  Square U = Square::Identity(n, n);
+  // Cyclic Jacobi: rotate away every off-diagonal entry of A until they are negligible
+  // (the diagonal converges quadratically to the eigenvalues), accumulating U.
   for (int sweep = 0; sweep < 30; ++sweep) {
     double off = 0.0;
     for (Index p = 0; p < n; ++p)
@@ -108,11 +124,15 @@ double max_symmetric_eigenvalue(const SquareView& S) noexcept {
                          (std::abs(theta) + std::sqrt(theta * theta + 1.0));
         const double c = 1.0 / std::sqrt(t * t + 1.0);
         const double s = t * c;
-        for (Index r = 0; r < n; ++r) {  // A <- A G (columns p, q)
+        for (Index r = 0; r < n; ++r) {  // A <- A G, U <- U G (columns p, q)
           const double arp = A(r, p);
           const double arq = A(r, q);
           A(r, p) = c * arp - s * arq;
           A(r, q) = s * arp + c * arq;
+          const double urp = U(r, p);
+          const double urq = U(r, q);
+          U(r, p) = c * urp - s * urq;
+          U(r, q) = s * urp + c * urq;
         }
         for (Index r = 0; r < n; ++r) {  // A <- G^T A (rows p, q)
           const double apr = A(p, r);
@@ -123,7 +143,39 @@ double max_symmetric_eigenvalue(const SquareView& S) noexcept {
       }
     }
   }
-  return A.diagonal().maxCoeff();
+  std::array<double, kMaxSquare> sigma{};
+  double sigma_min = 1.0;
+  bool shaped = false;
+  for (Index i = 0; i < n; ++i) {
+    const double gamma = A(i, i);
+    // A non-finite gamma (cannot happen for a finite, positive definite Lambda) gives
+    // sigma = 0: no feedback on that mode rather than an unbounded one.
+    const double v = gamma > 1.0 ? 1.0 / gamma : (std::isfinite(gamma) ? 1.0 : 0.0);
+    sigma[static_cast<std::size_t>(i)] = v;
+    if (v < 1.0) shaped = true;
+    if (v < sigma_min) sigma_min = v;
+  }
+  if (!shaped) {
+    S.setIdentity();
+    return 1.0;
+  }
+  // S = L (U diag(sigma) U^T) Linv.
+  Square W = Square::Zero(n, n);
+  for (Index r = 0; r < n; ++r)
+    for (Index c = 0; c < n; ++c)
+      for (Index k = 0; k < n; ++k)
+        W(r, c) += U(r, k) * sigma[static_cast<std::size_t>(k)] * U(c, k);
+  Square LW = Square::Zero(n, n);
+  for (Index r = 0; r < n; ++r)
+    for (Index c = 0; c < n; ++c)
+      for (Index k = 0; k <= r; ++k) LW(r, c) += L(r, k) * W(k, c);
+  for (Index r = 0; r < n; ++r)
+    for (Index c = 0; c < n; ++c) {
+      double v = 0.0;
+      for (Index k = c; k < n; ++k) v += LW(r, k) * Linv(k, c);
+      S(r, c) = v;
+    }
+  return sigma_min;
 }
 
 }  // namespace lwrctl::firmware::linalg

@@ -34,14 +34,13 @@ demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
 
---transport T    direct (default): the controller's torque goes straight into the
+--transport T    direct (default of run): the controller's torque goes straight into the
                  plant; canopen: through the CANopen bus (JointDrives facade, emulated
                  CiA 402 drives and force sensor, SYNC/PDO lock-step, one cycle of
                  transport delay, torque in per mille of the joint's torque limit);
                  writes DIR/bus.log (candump -l format). Default DIR gets "_canopen".
-                 demo: --transport both runs every case through both and adds a
-                 table with the two side by side (default: direct only; Cases I
-                 and III reach the safe hold through the bus, docs/results.md).
+                 demo: both (its default) runs every case through both and adds a
+                 table with the two side by side (docs/results.md).
 --drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
                  fault at t = S (tests the fault path: exit 7, result "bus_fault").
 --check          exit 6 if a run hit the controller's safe hold or the section 5.4
@@ -142,7 +141,7 @@ int cli_main(int argc, char** argv) {
     const std::string cmd = a[0];
     std::optional<std::string> scenario, out;
     std::optional<double> duration, drive_fault_at;
-    std::string transport = "direct";
+    std::string transport = cmd == "demo" ? "both" : "direct";
     bool observer = true, plots = true, check = false;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};

@@ -55,6 +55,7 @@ const TruthSample& GroundTruth::update(const Plant& plant) {
     s_.task_error_norm[i] = safe_norm(s_.task_error[i]);
   }
   s_.q = plant.q();
+  s_.qd = plant.qd();
   return s_;
 }
 

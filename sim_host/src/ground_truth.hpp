@@ -41,6 +41,7 @@ struct TruthSample {
   Vec7 tau_ext = Vec7::Zero();        // true accidental external torque (eq. 1 sign)
   double contact_torque = 0.0;        // |J_f^T f_f|: intentional contact, excluded (eq. 21)
   Vec7 q = Vec7::Zero();              // true joint positions
+  Vec7 qd = Vec7::Zero();             // true joint velocities
   [[nodiscard]] bool finite() const;
 };
 

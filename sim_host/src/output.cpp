@@ -268,6 +268,9 @@ json make_summary(const SummaryInput& in) {
   for (const auto& [t, mode] : st.mode_changes())
     mc.push_back({{"t", t}, {"mode", mode_name(mode)}});
   s["safety"] = {{"events", ev}, {"mode_changes", mc}};
+  if (const auto& pk = st.peak_velocity())
+    s["safety"]["peak_velocity"] = {
+        {"ratio_to_limit", pk->ratio}, {"joint", pk->joint}, {"t", pk->t}};
 
   // What the run amounts to: "non_finite" (stopped), "safe_hold", "fallback" or "ok".
   json result;

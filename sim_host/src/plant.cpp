@@ -220,7 +220,8 @@ void Plant::reset(const Vec7& q, const Vec7& qd) {
   tau_ext_pushes_.setZero();
   tau_other_contacts_.setZero();
   contact_force_.setZero();
-  have_delayed_ = false;
+  history_size_ = 0;
+  history_next_ = 0;
 }
 
 Vec7 Plant::q() const {
@@ -375,11 +376,14 @@ Measurement Plant::measure() {
     for (int i = 0; i < kJoints; ++i) m.qd[i] += s.qd_noise * n(rng_);
   if (s.force_noise > 0)
     for (int i = 0; i < 3; ++i) m.tip_force[i] += s.force_noise * n(rng_);
-  if (!s.one_cycle_delay) return m;
-  const Measurement out = have_delayed_ ? delayed_ : m;
-  delayed_ = m;
-  have_delayed_ = true;
-  return out;
+  if (s.delay_cycles <= 0) return m;
+  // Until the buffer is full, the oldest reading there is (the start state).
+  const int slots = s.delay_cycles + 1;
+  history_[static_cast<std::size_t>(history_next_)] = m;
+  history_next_ = (history_next_ + 1) % slots;
+  if (history_size_ < slots) ++history_size_;
+  const int oldest = history_size_ < slots ? 0 : history_next_;
+  return history_[static_cast<std::size_t>(oldest)];
 }
 
 }  // namespace lwrctl::sim

@@ -136,6 +136,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   double first_push = plan.duration;
   for (const Push& p : sc.pushes) first_push = std::min(first_push, p.t_start);
   RunStatistics stats(make_windows(sc, plan.duration), truth.layout(), first_push, ctl.q_d);
+  stats.set_velocity_limits(desc.qd_max);
   if (!ro.out_dir.empty()) {
     make_output_dir(ro.out_dir);
     csv.emplace(ro.out_dir / "timeseries.csv", truth.layout(), ro.limits.max_csv_bytes);

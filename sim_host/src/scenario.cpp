@@ -465,8 +465,8 @@ Scenario load_scenario(const std::filesystem::path& file) {
     if (p.contains("sensor")) {
       const json& se = p.at("sensor");
       r.only(se, "plant.sensor",
-             {"encoder_counts_per_rev", "q_noise", "qd_noise", "one_cycle_delay", "force_noise",
-              "seed", "comment"});
+             {"encoder_counts_per_rev", "q_noise", "qd_noise", "delay_cycles", "one_cycle_delay",
+              "force_noise", "seed", "comment"});
       const double counts = r.num(se, "encoder_counts_per_rev", "plant.sensor", 0);
       if (counts != 0 &&
           !(counts == std::floor(counts) && counts >= kEncoderMin && counts <= kEncoderMax))
@@ -481,7 +481,12 @@ Scenario load_scenario(const std::filesystem::path& file) {
           r.ranged(se, "qd_noise", "plant.sensor", 0, 0, kQdNoiseMax, "rad/s");
       s.plant.sensor.force_noise =
           r.ranged(se, "force_noise", "plant.sensor", 0, 0, kForceNoiseMax, "N");
-      s.plant.sensor.one_cycle_delay = r.boolean(se, "one_cycle_delay", "plant.sensor", false);
+      // delay_cycles; one_cycle_delay (true = 1 cycle) is the older spelling.
+      if (se.contains("delay_cycles") && se.contains("one_cycle_delay"))
+        r.fail("plant.sensor.one_cycle_delay", "give either delay_cycles or one_cycle_delay");
+      s.plant.sensor.delay_cycles =
+          static_cast<int>(r.integer(se, "delay_cycles", "plant.sensor", 0, 0, kMaxSensorDelay));
+      if (r.boolean(se, "one_cycle_delay", "plant.sensor", false)) s.plant.sensor.delay_cycles = 1;
       // Seeds up to 2^53: every whole number a JSON double holds exactly.
       s.plant.sensor.seed =
           static_cast<std::uint64_t>(r.integer(se, "seed", "plant.sensor", 1, 0, 1LL << 53));

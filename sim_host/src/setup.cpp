@@ -79,9 +79,6 @@ void check_task_gains(const Scenario& sc, std::size_t i, fw::TaskKind kind, cons
     case fw::Status::kSingularStart:
       scenario_fail(sc, "q0",
                     why + ": expected a configuration away from the singularities of the tasks");
-    case fw::Status::kNullSpaceUnstable:
-      scenario_fail(sc, "null_space.damping, null_space.stiffness or dt",
-                    why + " (dt = " + num_text(dt) + " s): lower them or dt");
     case fw::Status::kInvalidGain:
     case fw::Status::kGainOutOfRange:
       scenario_fail(sc, "tasks[].kp, kd, kf_*, null_space, observer or fallback",

@@ -27,6 +27,8 @@ constexpr FlagInfo kFlags[] = {
     {fw::Flag::kExternalTorqueHigh, "external_torque_high"},
     {fw::Flag::kFallback, "fallback_joint_impedance"},
     {fw::Flag::kForceIntegralClamped, "force_integral_clamped"},
+    {fw::Flag::kVelocityGlitch, "velocity_glitch"},
+    {fw::Flag::kVelocityInconsistent, "velocity_inconsistent"},
 };
 
 bool ends_with(const std::string& s, const std::string& tail) {
@@ -136,6 +138,12 @@ const char* RunStatistics::add(double t, const TruthSample& truth, const Control
   if (!std::isfinite(q_dev)) return "null-space deviation |q - q_d|";
   ++samples_;
   last_q_ = truth.q;
+  if (qd_max_) {
+    for (int j = 0; j < 7; ++j) {
+      const double ratio = std::abs(truth.qd[j]) / (*qd_max_)[j];
+      if (!peak_qd_ || ratio > peak_qd_->ratio) peak_qd_ = PeakVelocity{ratio, j + 1, t};
+    }
+  }
   for (ForceTrack& f : force_) f.final_error = truth.task_error[f.task][0];
   if (has_force_) {
     if (!contact_time_ && f_tip > 0.01) contact_time_ = t;

@@ -60,6 +60,13 @@ struct ForceTrack {
   std::optional<double> final_error;  // f~ of the last recorded cycle
 };
 
+// The largest true joint speed relative to its limit, max_j |qd_j| / qd_max_j.
+struct PeakVelocity {
+  double ratio = 0;
+  int joint = 0;  // 1..7
+  double t = 0;
+};
+
 struct EventCount {
   long cycles = 0;
   double first_time = 0;
@@ -89,6 +96,9 @@ class RunStatistics {
   [[nodiscard]] const std::optional<EventCount>& safe_hold() const { return safe_hold_; }
   [[nodiscard]] const std::optional<EventCount>& fallback() const { return fallback_; }
   [[nodiscard]] long samples() const { return samples_; }
+  // The joint velocity limits the peak is measured against (the robot's qd_max).
+  void set_velocity_limits(const Vec7& qd_max) { qd_max_ = qd_max; }
+  [[nodiscard]] const std::optional<PeakVelocity>& peak_velocity() const { return peak_qd_; }
   // True joint positions of the last sample (nullopt before the first).
   [[nodiscard]] const std::optional<Vec7>& last_q() const { return last_q_; }
 
@@ -107,6 +117,8 @@ class RunStatistics {
   std::optional<EventCount> safe_hold_, fallback_;
   long samples_ = 0;
   std::optional<Vec7> last_q_;
+  std::optional<Vec7> qd_max_;
+  std::optional<PeakVelocity> peak_qd_;
 };
 
 // Names used in summary.json.

@@ -35,3 +35,10 @@ add_test(NAME firmware.cortex_m7_cross_build_no_heap_io_exceptions
                  ${CMAKE_BINARY_DIR}/cortex-m7-check)
 set_tests_properties(firmware.cortex_m7_cross_build_no_heap_io_exceptions PROPERTIES
                      TIMEOUT 1200 RUN_SERIAL TRUE)
+
+# The stability region of the sampled joint-space loops (config.hpp, limits): the
+# script's constants are the header's, and the design claim (stable with a gain margin
+# above 1 for delays up to 2 cycles and plants from 0.6x the model up) holds.
+add_test(NAME firmware.stability_region_matches_limits
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/stability-margin
+                 --check-limits ${PROJECT_SOURCE_DIR}/firmware/include/lwrctl/firmware/config.hpp)

@@ -33,10 +33,15 @@ double max_task_error(const Output<Stack>& out) {
 // Z_{r-1} (K_r,p q~ - tau_ext) at the current state (eq. 50).
 template <class Stack>
 double eq50_residual(const Controller<Stack>& c, const Vec7& q, const Vec7& tau_ext) {
+  // eq. 50 with the stiffness the sampled loop acts with: S Z K q~ = Z tau_ext, where S
+  // is the gain shaping of config.hpp (limits; S = I for modes heavy enough for their
+  // gains, e.g. everywhere in Case II; joint 7's mode in Cases I and III is shaped).
   const Vec7 qerr = c.config().null_space.q_d - q;
-  const auto& Z = c.projection().null.Z;
-  return (Z * (c.config().null_space.stiffness.cwiseProduct(qerr) - tau_ext)).norm() /
-         (Z * tau_ext).norm();
+  const auto& n = c.projection().null;
+  Mat<Stack::kNullDim, Stack::kNullDim> S;
+  (void)null_space_gain_shaping(n, c.config().null_space, kDt, S);
+  return (S * (n.Z * c.config().null_space.stiffness.cwiseProduct(qerr)) - n.Z * tau_ext).norm() /
+         (n.Z * tau_ext).norm();
 }
 
 struct PushRun {
@@ -97,17 +102,20 @@ TYPED_TEST(ClosedLoop, Proposition1AndEquation50) {
   L.start();
   const Vec7 tau_ext = L.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 20.0, 0.0));
   L.plant.tau_ext = tau_ext;
-  double err = 0.0, obs = 0.0, ferr = 0.0;
+  double err = 0.0, obs = 0.0, ferr = 0.0, gain_scale = 1.0;
   for (int k = 0; k < 3000; ++k) {
     const auto& out = L.cycle();
     ASSERT_TRUE(out.tau.allFinite());
+    gain_scale = out.null_space_gain_scale;
     err = max_task_error(out);
     obs = (out.residual + tau_ext).norm() / tau_ext.norm();
     ferr = std::abs(out.force_error);
   }
   const double eq50 = eq50_residual(L.ctrl, L.plant.q, tau_ext);
-  std::printf("final task error %.3g m, observer error %.3g, eq.50 residual %.3g, |qd| %.3g\n",
-              err, obs, eq50, L.plant.qd.norm());
+  std::printf(
+      "final task error %.3g m, observer error %.3g, eq.50 residual %.3g, |qd| %.3g, "
+      "null-space gain scale %.3g\n",
+      err, obs, eq50, L.plant.qd.norm(), gain_scale);
   EXPECT_LT(err, 1e-5);
   EXPECT_LT(obs, 1e-3);
   EXPECT_LT(eq50, 1e-3);
@@ -178,7 +186,7 @@ TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
     Controller<Stack> c(p);
     ASSERT_EQ(c.configure(cfg), Status::kOk);
     const Status st = c.start(q, qd, Vec3::Zero());
-    if (st == Status::kSingularStart || st == Status::kNullSpaceUnstable) continue;
+    if (st == Status::kSingularStart) continue;
     ASSERT_EQ(st, Status::kOk);
     ++checked;
     const auto& pr = c.projection();

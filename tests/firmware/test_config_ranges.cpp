@@ -168,22 +168,37 @@ TEST(ConfigRanges, SafetyLimitsThatSwitchTheGuardOff) {
             Status::kInvalidSafetyLimit);
 }
 
-TEST(ConfigRanges, StartRefusesUnstableJointSpaceLoops) {
-  const model::Params p = model::nominal_params();
-  Controller<CaseIII> c(p);
-  auto cfg = default_config<CaseIII>();
-  // Null space: stiffness alone can break the explicit loop too, not only damping.
-  cfg.null_space.stiffness(6) = 1e4;
-  ASSERT_EQ(c.configure(cfg), Status::kOk);
-  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kNullSpaceUnstable);
-  // The fallback joint impedance on joint 7's small inertia.
-  cfg = default_config<CaseIII>();
-  cfg.fallback.damping(6) = 5.0;
-  ASSERT_EQ(c.configure(cfg), Status::kOk);
-  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kGainOutOfRange);
-  cfg.fallback.enabled = false;  // not used, not checked
-  ASSERT_EQ(c.configure(cfg), Status::kOk);
-  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kOk);
+// The joint-space loops (null space, fallback) are shaped in every cycle; configure()
+// refuses what shaping cannot mend: too little damping for the stiffness (the delayed
+// loop needs d >= 4 dt k, config.hpp limits) and values beyond the physical ranges.
+TEST(ConfigRanges, JointSpaceGainsNeedDampingForTheDelayedLoop) {
+  using limits::kMinDampingPerStiffness;
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) { c.null_space.stiffness(6) = 1e3; }),
+            Status::kGainOutOfRange);  // 0.2 < 4 ms x 1000
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) {
+              c.null_space.stiffness(6) = 1e3;
+              c.null_space.damping(6) = kMinDampingPerStiffness * 1e-3 * 1e3;
+            }),
+            Status::kOk);  // on the bound
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) { c.null_space.stiffness(0) = 2e4; }),
+            Status::kGainOutOfRange);
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) { c.null_space.damping(0) = 2e3; }),
+            Status::kGainOutOfRange);
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) { c.fallback.damping(6) = 0.1; }),
+            Status::kGainOutOfRange);  // 0.1 < 4 ms x 50
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) { c.fallback.damping(6) = 5.0; }),
+            Status::kOk);  // shaped on joint 7's inertia
+  // Task loops: the same ratio on kd / kp (defaults 50 >= 4 ms x 625).
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) {
+              c.tasks[0].gains.kp(0) = 5000.0;
+              c.tasks[0].gains.kd(0) = 10.0;
+            }),
+            Status::kGainOutOfRange);
+  EXPECT_EQ(configure_with<CaseIII>([](Config<CaseIII>& c) {
+              c.tasks[0].gains.kp(0) = 5000.0;
+              c.tasks[0].gains.kd(0) = 20.0;
+            }),
+            Status::kOk);
 }
 
 TEST(ConfigRanges, EveryStatusHasItsOwnName) {

@@ -226,6 +226,7 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
   NullSpaceConfig ns{};
   ns.damping << 6, 5, 4, 3, 2, 1, 0.5;
   ns.stiffness << 30, 20, 10, 10, 5, 5, 2;
+  int shaped = 0;
   for (int trial = 0; trial < 30; ++trial) {
     RandomCurve<Stack> curve(rng);
     Projection<Stack> po, ps;
@@ -241,10 +242,22 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
       qerr(j) = n01(rng);
       r(j) = n01(rng);
     }
-    Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
-    add_null_space_torque(po.null, curve.C, qd, qerr, ns, to);
-    add_null_space_torque(ps.null, curve.C, qd, qerr, ns, ts);
-    EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
+    // As configured (S = I) and with the gain shaping of the sampled loop, which is
+    // active at this long cycle time: the same torque in both bases.
+    constexpr int Nr = Stack::kNullDim;
+    using MatR = Mat<Nr, Nr>;
+    MatR So, Ss;
+    const double scale_o = null_space_gain_shaping(po.null, ns, 0.5, So);
+    const double scale_s = null_space_gain_shaping(ps.null, ns, 0.5, Ss);
+    EXPECT_NEAR(scale_o, scale_s, 1e-9 * scale_o);
+    if (scale_o < 1.0) ++shaped;
+    for (const auto& [So_, Ss_] : {std::pair<MatR, MatR>{MatR::Identity(), MatR::Identity()},
+                                   std::pair<MatR, MatR>{So, Ss}}) {
+      Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
+      add_null_space_torque(po.null, curve.C, qd, qerr, ns, So_, to);
+      add_null_space_torque(ps.null, curve.C, qd, qerr, ns, Ss_, ts);
+      EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
+    }
     for_each_level<Stack>([&](auto level) {
       constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
       constexpr int i = static_cast<int>(I);
@@ -259,6 +272,7 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
       EXPECT_LT((a - b).cwiseAbs().maxCoeff() / (1.0 + a.cwiseAbs().maxCoeff()), 1e-9);
     });
   }
+  EXPECT_GT(shaped, 0);  // the shaped case was exercised
 }
 
 // Sum of the observer compensation over the main levels is -(I - Jbar_r^T Z) r: the

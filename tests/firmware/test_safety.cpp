@@ -12,6 +12,8 @@
 #endif
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -85,6 +87,9 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
   model::Workspace ws;
   model::update_dynamics(p, ws, rig.plant.q, rig.plant.qd);
   const Vec7 g_last = ws.g;
+  // The brake is bounded per joint by the last valid M (config.hpp, limits): joint j's
+  // damping d_j at most kLoopDampingBound / (dt sum_i |(M^-1)_ji|).
+  const Vec7 minv_rows = Mat7(ws.M.inverse()).cwiseAbs().rowwise().sum();
   (void)rig.ctrl.step(rig.input());  // last valid = current q
   const Vec7 r_before = rig.ctrl.observer().r;
 
@@ -117,8 +122,13 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
     // if that velocity passed the guard (issue 8: never on a rejected one). Otherwise
     // the brake uses the position difference, zero here (the plant does not move).
     Vec7 expected = g_last;
+    const double dt = in.dt > 0.0 && in.dt <= rig.cfg.safety.dt_max ? in.dt : rig.cfg.nominal_dt;
+    Vec7 brake = rig.cfg.fallback.damping;
+    for (int j = 0; j < 7; ++j)
+      brake(j) = std::min(brake(j), limits::kLoopDampingBound / (dt * minv_rows(j)));
+    EXPECT_LT(brake(6), rig.cfg.fallback.damping(6));  // joint 7 is bounded by its inertia
     if (velocity_in_guard(p, rig.cfg.safety, in.qd))
-      expected -= rig.cfg.fallback.damping.cwiseProduct(in.qd.cwiseMax(-p.qd_max).cwiseMin(p.qd_max));
+      expected -= brake.cwiseProduct(in.qd.cwiseMax(-p.qd_max).cwiseMin(p.qd_max));
     EXPECT_LT((out.tau - expected).cwiseAbs().maxCoeff(), 1e-9);
     EXPECT_LT((rig.ctrl.observer().r - r_before).norm(), 1e-15);  // observer frozen
   }
@@ -205,30 +215,43 @@ TEST(SafetyConfig, ValidationAndNullSpaceBound) {
   cfg2.tasks[0].target.R_d(0, 0) = 2.0;  // not a rotation
   EXPECT_EQ(c2.configure(cfg2), Status::kInvalidTarget);
 
-  // Joint 7's null-space inertia is tiny: B dt / lambda_min < 2 is required.
+  // Joint 7's null-space inertia is tiny: a damping of 6 (30x the default) is accepted
+  // and shaped in every cycle (next test); too little damping per stiffness is refused.
   bad = cfg;
   bad.null_space.damping(6) = 6.0;
   ASSERT_EQ(c.configure(bad), Status::kOk);
-  EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kNullSpaceUnstable);
-  ASSERT_EQ(c.configure(cfg), Status::kOk);
   EXPECT_EQ(c.start(cfg.null_space.q_d, Vec7::Zero(), Vec3::Zero()), Status::kOk);
+  bad.null_space.stiffness(6) = 2000.0;  // needs damping >= 4 dt K = 8
+  EXPECT_EQ(c.configure(bad), Status::kGainOutOfRange);
 }
 
-// Without the bound check, B = 6 on joint 7 diverges (the reason for the check).
-TEST(SafetyConfig, NullSpaceDampingAboveBoundDiverges) {
+// Gains far beyond what joint 7's null-space inertia carries at 1 kHz (D7 = 6, K7 = 1000;
+// unshaped b = D dt / m = 25, k = K dt^2 / m = 4: divergent within a few cycles), with
+// the torque applied two cycles late: the shaping keeps the mode stable and damped.
+TEST(SafetyConfig, NullSpaceGainsAreShapedForTheDelayedLoop) {
   Rig<CaseIII> rig;
   rig.cfg.null_space.damping(6) = 6.0;
-  rig.cfg.nominal_dt = 1e-5;  // defeat the start() check on purpose
+  rig.cfg.null_space.stiffness(6) = 1000.0;
   rig.cfg.fallback.enabled = false;
   rig.start();
-  rig.plant.qd(6) = 0.01;
+  rig.plant.qd(6) = 0.5;
+  std::array<Vec7, 3> queue{};  // torque of cycles k, k-1, k-2
+  for (auto& t : queue) t = rig.ctrl.step(rig.input()).tau;
   double max_qd7 = 0.0;
-  for (int k = 0; k < 300; ++k) {
-    (void)rig.cycle();
-    max_qd7 = std::max(max_qd7, std::abs(rig.plant.qd(6)));
+  double scale = 1.0;
+  for (int k = 0; k < 3000; ++k) {
+    const auto& out = rig.ctrl.step(rig.input());
+    scale = out.null_space_gain_scale;
+    queue = {out.tau, queue[0], queue[1]};
+    rig.plant.step(queue[2], Rig<CaseIII>::kDt);
+    if (k > 100) max_qd7 = std::max(max_qd7, std::abs(rig.plant.qd(6)));
+    ASSERT_NE(out.mode, Mode::kSafeHold) << k;
   }
-  std::printf("joint 7 speed with D7 = 6: max %.3g rad/s within 0.3 s\n", max_qd7);
-  EXPECT_GT(max_qd7, 1.0);
+  std::printf("D7 = 6, K7 = 1000, 2 cycles late: gain scale %.3g, |qd7| after 0.1 s <= %.3g\n",
+              scale, max_qd7);
+  EXPECT_LT(scale, 0.1);
+  EXPECT_LT(max_qd7, 0.1);
+  EXPECT_LT(std::abs(rig.plant.qd(6)), 1e-4);
 }
 
 TEST(SafetyMonitoring, JointAndVelocityLimitsFlagged) {

@@ -52,21 +52,32 @@ double floor_of(const json& task) {
   return 0.02e-3;
 }
 
-TEST(CanopenTransport, CaseIIThroughTheBusMatchesDirect) {
-  const Scenario s = shortened("case2");
+// Every case through the bus matches the direct run: the bus adds one cycle of transport
+// delay and the torque quantization (per mille of the rated torque), which the loop
+// takes (issue 8: the null-space gains are shaped for up to two cycles of delay; before
+// that, Cases I and III went to their safe hold here).
+class CanopenCases : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(CanopenCases, ThroughTheBusMatchesDirect) {
+  const Scenario s = shortened(GetParam());
   const json d = run(s, "direct"), c = run(s, "canopen");
   EXPECT_EQ(c["transport"], "canopen");
   EXPECT_EQ(d["transport"], "direct");
   ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
   ASSERT_EQ(d["result"]["status"], "ok") << d["result"].dump();
+  EXPECT_EQ(run_exit_code(c, true), kExitOk);
   for (std::size_t i = 0; i < d["tasks"].size(); ++i) {
     const json& t = d["tasks"][i];
     for (const char* stat : {"rms", "max"}) {
       const double vd = window(d, i, "pushes", stat), vc = window(c, i, "pushes", stat);
+      std::printf("  %s %s %s: direct %.4g, canopen %.4g\n", GetParam(),
+                  t["label"].get<std::string>().c_str(), stat, vd, vc);
       EXPECT_NEAR(vc, vd, 0.1 * vd + floor_of(t)) << t["label"] << " " << stat;
     }
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Paper, CanopenCases, ::testing::Values("case1", "case2"));
 
 // The stated bounds of cases_test.cpp (docs/results.md): positions 0.2 mm, force
 // 0.5 N, orientation |eps| 1e-3.
@@ -77,26 +88,31 @@ double bound(const json& task) {
   return 0.2e-3;
 }
 
-// Case III: within the stated bounds until the first push (the direct run holds to
-// 1e-16 there; the bus adds the zero torque of the first interval and the torque
-// quantization: about 0.1 mm). With the push the null-space loop on
-// joint 7 (damping 0.2 N m s/rad on the tool's small inertia) does not tolerate the
-// bus's one-cycle transport delay (issue 8 section 1; the same happens with the direct
-// transport and a one-cycle torque delay): the controller goes to its safe hold and
-// the run says so. When the controller is made robust to the delay, this test fails
-// and the expectation becomes "ok" (docs/results.md).
-TEST(CanopenTransport, CaseIIIComparableBeforeThePushSafeHoldWithIt) {
+// Case III through the bus runs without a safe hold or fallback now (it used to reach
+// the safe hold 0.2 s after the first push), and the wrist matches the direct run. The
+// tool tip keeps an offset of about 0.3 mm during the constant pushes (direct: 0.003
+// mm): the torque reaches the drives in per mille of the joint's torque limit (0.18 N m
+// on joints 1-2), and the tip task is the stiffest; the direct transport with up to 3
+// cycles of delay shows no such offset (scripts/stability-margin), so it is the
+// quantization, not the delay (the torque-quantization study is open in issue 9).
+TEST(CanopenTransport, CaseIIIRunsThroughTheBusWithTheTipOffsetOfTheTorqueQuantization) {
   const Scenario s = shortened("case3");
   const json d = run(s, "direct"), c = run(s, "canopen");
+  ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
   ASSERT_EQ(d["result"]["status"], "ok") << d["result"].dump();
-  for (std::size_t i = 0; i < d["tasks"].size(); ++i) {
-    const json& t = d["tasks"][i];
-    EXPECT_LT(window(d, i, "I", "max"), bound(t)) << t["label"];
-    EXPECT_LT(window(c, i, "I", "max"), bound(t)) << t["label"];
+  EXPECT_EQ(run_exit_code(c, true), kExitOk);
+  EXPECT_TRUE(c["safety"]["events"].empty()) << c["safety"].dump();
+  const std::size_t tip = 0, wrist = 1;
+  for (const char* stat : {"rms", "max"}) {
+    const double vd = window(d, wrist, "pushes", stat), vc = window(c, wrist, "pushes", stat);
+    EXPECT_NEAR(vc, vd, 0.1 * vd + floor_of(d["tasks"][wrist])) << stat;
   }
-  EXPECT_NE(c["result"]["status"], "ok") << c["result"].dump();
-  EXPECT_EQ(run_exit_code(c, true), kExitCheck);
-  EXPECT_EQ(run_exit_code(c, false), kExitOk);  // reported, every number finite
+  const double hold_d = window(d, tip, "all.hold", "max"),
+               hold_c = window(c, tip, "all.hold", "max");
+  std::printf("  case3 tip, constant pushes: max %.3g mm direct, %.3g mm through the bus\n",
+              1e3 * hold_d, 1e3 * hold_c);
+  EXPECT_LT(hold_d, bound(d["tasks"][tip]));
+  EXPECT_LT(hold_c, 0.5e-3);
 }
 
 TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {

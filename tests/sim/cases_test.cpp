@@ -122,6 +122,41 @@ TEST_P(Cases, WithMassErrorAndFrictionTheObserverStillMeetsLooserBounds) {
   }
 }
 
+// Issue 8: the worst corners of the stability margin (docs/controller.md): the plant's
+// masses and inertias at 0.6x and 1.5x the model's, two cycles of sensor delay,
+// friction, encoder quantization and noise. No velocity-limit event, no safe hold, no
+// fallback, and the tasks still within 5x the nominal bounds.
+TEST_P(Cases, WorstCornersOfTheStabilityMarginStayStable) {
+  for (const double scale : {0.6, 1.5}) {
+    Scenario s = shortened(GetParam());
+    s.plant.mismatch.mass_scale = scale;
+    // Friction graded with the drive size, as in the test above.
+    s.plant.mismatch.viscous = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.05, 0.02).finished();
+    s.plant.mismatch.coulomb = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.05, 0.02).finished();
+    s.plant.sensor.delay_cycles = 2;
+    s.plant.sensor.encoder_counts_per_rev = 1 << 20;
+    s.plant.sensor.q_noise = 1e-5;
+    s.plant.sensor.qd_noise = 2e-3;
+    s.plant.sensor.force_noise = 0.05;
+    const json r = run(s, true);
+    const json& events = r["safety"]["events"];
+    EXPECT_FALSE(events.contains("velocity_limit")) << scale << ": " << events.dump();
+    EXPECT_FALSE(events.contains("velocity_glitch")) << scale << ": " << events.dump();
+    EXPECT_EQ(r["result"]["status"], "ok") << scale << ": " << r["result"].dump();
+    const double peak = r["safety"]["peak_velocity"]["ratio_to_limit"];
+    EXPECT_LT(peak, 0.5) << scale;
+    for (std::size_t i = 0; i < r["tasks"].size(); ++i) {
+      const json& t = r["tasks"][i];
+      EXPECT_LT(hold_max(r, i), 5 * bound(t)) << scale << " " << t["label"];
+      std::printf(
+          "  %s %.1fx, 2 cycles late, friction, 2^20 counts, noise: %s hold max %.3g "
+          "(bound %.3g), peak |qd|/qd_max %.2f\n",
+          GetParam(), scale, t["label"].get<std::string>().c_str(), hold_max(r, i), 5 * bound(t),
+          peak);
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Paper, Cases, ::testing::Values("case1", "case2", "case3"));
 
 TEST(Cases, PushFarFromTheTasksMovesTheJointsMoreThanAPushAtATaskPoint) {

@@ -130,7 +130,8 @@ void mutate(Gen& g, json& s) {
       {"platform", "top_center"},    {"platform", "half_extents"},   {"platform", "stiffness"},
       {"platform", "friction"},      {"platform", "damping"},        {"plant", "bogus"}};
   static const std::vector<std::string> sensor = {
-      "encoder_counts_per_rev", "q_noise", "qd_noise", "force_noise", "one_cycle_delay", "seed"};
+      "encoder_counts_per_rev", "q_noise",      "qd_noise", "force_noise",
+      "one_cycle_delay",        "delay_cycles", "seed"};
   static const std::vector<std::string> task = {
       "kp", "kd", "x_d", "f_d", "kf_p", "kf_i", "kf_d", "integral_limit", "kind", "point", "label"};
   static const std::vector<std::string> push = {"interval", "link", "point", "force",

@@ -1,13 +1,16 @@
 // The Bullet plant against an independent evaluation from the DH table (the sim's own
 // FK, a composite-rigid-body mass matrix and the potential energy written here).
+#include "lwrctl/sim/plant.hpp"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "lwrctl/sim/description.hpp"
-#include "lwrctl/sim/plant.hpp"
 
 namespace lwrctl::sim {
 namespace {
@@ -252,7 +255,7 @@ TEST(Sensor, QuantizationNoiseAndDelay) {
   const RobotDescription d = desc();
   PlantOptions o;
   o.sensor.encoder_counts_per_rev = 4096;
-  o.sensor.one_cycle_delay = true;
+  o.sensor.delay_cycles = 1;
   Plant plant(d, o);
   Vec7 q;
   q << 0.1234, -0.4321, 0.5, -1.0, 0.2, 0.7, -0.3;
@@ -268,6 +271,32 @@ TEST(Sensor, QuantizationNoiseAndDelay) {
   EXPECT_EQ(m1.q, m0.q);  // one cycle old: the reading taken before the steps
   const Measurement m2 = plant.measure();
   EXPECT_NE(m2.q, m1.q);
+}
+
+// delay_cycles = d: the k-th reading is the state of reading k - d (the first d readings
+// repeat the start state).
+TEST(Sensor, DelayOfSeveralCycles) {
+  const RobotDescription d = desc();
+  for (const int delay : {2, 3, kMaxSensorDelay}) {
+    PlantOptions o;
+    o.sensor.delay_cycles = delay;
+    Plant plant(d, o);
+    Plant exact(d, PlantOptions{});
+    Vec7 q;
+    q << 0.1, -0.4, 0.5, -1.0, 0.2, 0.7, -0.3;
+    plant.reset(q, Vec7::Zero());
+    exact.reset(q, Vec7::Zero());
+    std::vector<Vec7> truth;
+    for (int k = 0; k < 12; ++k) {
+      truth.push_back(exact.measure().q);
+      const Measurement m = plant.measure();
+      EXPECT_EQ(m.q, truth[static_cast<std::size_t>(std::max(0, k - delay))]) << delay << " " << k;
+      for (int s = 0; s < 10; ++s) {  // falls under gravity
+        plant.step(Vec7::Zero());
+        exact.step(Vec7::Zero());
+      }
+    }
+  }
 }
 
 }  // namespace

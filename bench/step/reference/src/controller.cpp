@@ -3,6 +3,7 @@
 // dynamically sized Eigen and plain inverses.
 #include "lwrctl/reference/controller.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -223,8 +224,18 @@ const Output& Controller::step(const VectorXd& q, const VectorXd& qd, const Eige
     const MatrixXd mu_r = Z * m.C * Z.transpose() - Lambda_r * Jbar_r_dot * Z.transpose();
     const MatrixXd B_r = Z * cfg_.D_null.asDiagonal() * Z.transpose();
     const VectorXd q_err = cfg_.q_d - q;
-    const VectorXd nu_dot_c =
-        -Lambda_r_inv * ((mu_r + B_r) * nu - Z * cfg_.K_null.asDiagonal() * q_err);
+    // Gain shaping: with the generalised eigenvectors V of (G, Lambda_r), V^T Lambda_r V = I
+    // and V^T G V = diag(gamma), the impedance acts on the floored inertia Lambda_d =
+    // V^-T diag(max(1, gamma)) V^-1, i.e. Lambda_d^-1 = V diag(1 / max(1, gamma)) V^T.
+    const MatrixXd K_r = Z * cfg_.K_null.asDiagonal() * Z.transpose();
+    const MatrixXd G =
+        (dt / cfg_.loop_damping_bound) * B_r + (dt * dt / cfg_.loop_stiffness_bound) * K_r;
+    Eigen::GeneralizedSelfAdjointEigenSolver<MatrixXd> ges(G, Lambda_r);
+    const MatrixXd& V = ges.eigenvectors();
+    const VectorXd floor_inv = ges.eigenvalues().cwiseMax(1.0).cwiseInverse();
+    const MatrixXd Lambda_d_inv = V * floor_inv.asDiagonal() * V.transpose();
+    const VectorXd nu_dot_c = -Lambda_r_inv * (mu_r * nu) +
+                              Lambda_d_inv * (Z * cfg_.K_null.asDiagonal() * q_err - B_r * nu);
     tau += Jbar_r.transpose() * Lambda_r * (nu_dot_c - Jbar_r_dot * qd);
   }
 

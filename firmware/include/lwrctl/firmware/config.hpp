@@ -66,8 +66,9 @@ struct ObserverConfig {
 //   K_r,p = diag(stiffness), and the damping of eq. 26 is B_r = Z D Z^T with
 //   D = diag(damping), i.e. the joint damping torque -D qd projected onto the null
 //   space. The resulting torque is identical for every basis.
-// Stability of the explicit loop: dt * lambda_max(Lambda_r^-1 B_r) < 2 (joint 7 has
-// only ~2.4e-4 kg m^2 in the null space of Cases I/III: keep damping[6] ~ 0.2).
+// Stability of the sampled loop with model error and delay: see limits (below), the
+// gains are shaped per mode in every cycle; configure() requires
+// damping >= kMinDampingPerStiffness dt stiffness per joint.
 struct NullSpaceConfig {
   Vec7 q_d = Vec7::Zero();                        // desired joint configuration [rad]
   Vec7 stiffness = Vec7::Constant(10.0);          // K_r,p diagonal [N m/rad]
@@ -157,7 +158,7 @@ struct Config {
   // (the paper's Fig. 6). Stacks without a force task ignore f_tip.
   ContactForce contact_force =
       Stack::kHasForceTask ? ContactForce::kForceTaskAxes : ContactForce::kOff;
-  double nominal_dt = 1e-3;  // [s] only for the start() stability check of the null space
+  double nominal_dt = 1e-3;  // [s] the cycle time the gain ranges are judged at
 };
 
 // Accepted configuration ranges: configure() refuses anything outside them with a
@@ -190,13 +191,34 @@ inline constexpr double kMaxQdInvalidFactor = 10.0;
 inline constexpr double kMaxForce = 5000.0;  // f_max [N]
 inline constexpr double kMaxJointLimitMargin = 0.5;  // [rad]
 inline constexpr double kMaxExternalTorqueLimit = 1000.0;  // fallback tau_ext_limit [N m]
-// Explicit joint-space loops (the null space, eq. 26, and the section 5.4 joint
-// impedance): a mode of inertia m with damping d and stiffness k, sampled at dt, is
-// stable iff a = d dt/m < 2 and k dt^2/m < 4 - 2a (Jury, semi-implicit plant). start()
-// checks the sufficient bound dt lambda_max(Lambda^-1 B) + dt^2 lambda_max(Lambda^-1 K)/2 < 2
-// with the inertia scaled by kInertiaMargin: the plant may be that much lighter than the
-// model and the loop still stable.
+// Explicit joint-space loops: the null space (eq. 26), the section 5.4 joint impedance
+// and the safe-hold brake. They act on the arm's own inertia, which is tiny for some
+// modes (joint 7: about 2.4e-4 kg m^2), so gains that suit the arm at large would make
+// those modes unstable in a sampled loop. They are designed for
+//   - a plant whose inertia is down to kInertiaMargin times the model's, and
+//   - kDesignDelayCycles cycles of delay from measurement to torque (cyclic synchronous
+//     torque applies the target at the next SYNC; a bus or sensor adds another),
+// as follows. A mode of model inertia m with damping d and stiffness k at period dt has
+// the loop gains b = d dt / m and k' = k dt^2 / m. The controller keeps every mode in
+//   b / kLoopDampingBound + k' / kLoopStiffnessBound <= 1      (in every cycle)
+// by raising the inertia the gains act on where a mode is too light for them
+// (linalg::loop_gain_shaping; Output::loop_gain_scale), and configure() requires
+//   d >= kMinDampingPerStiffness dt k   (joint-space diagonals; the ratio of a mode's
+// damping to its stiffness is what the delay needs and what the shaping keeps).
+// Inside this region the sampled loop (semi-implicit or zero-order-hold plant) is stable
+// for every plant inertia from kInertiaMargin x the model's upwards and every delay of
+// 0 to 2 cycles, with a gain margin of 1.27 at the corner (0.6 x, 2 cycles), 2.1 for
+// the nominal plant with 2 cycles and 3.4 with 1 cycle (docs/controller.md, "Stability
+// margin", and scripts/stability-margin). The task loops' ranges above (kp dt^2 <= 0.01,
+// kd dt <= 0.2, kd >= kMinDampingPerStiffness dt kp) lie in the same region.
 inline constexpr double kInertiaMargin = 0.6;
+inline constexpr int kDesignDelayCycles = 2;
+inline constexpr double kLoopDampingBound = 0.30;
+inline constexpr double kLoopStiffnessBound = 0.03;
+inline constexpr double kMinDampingPerStiffness = 4.0;
+// Physical ranges of the joint-space gains (null space, fallback) [N m/rad, N m s/rad].
+inline constexpr double kMaxJointStiffness = 1e4;
+inline constexpr double kMaxJointDamping = 1e3;
 }  // namespace limits
 
 // A non-singular, elbow-bent configuration clear of every joint limit (q2 = 30 deg,

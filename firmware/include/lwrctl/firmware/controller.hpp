@@ -60,6 +60,11 @@ struct Output {
   std::array<double, static_cast<std::size_t>(Stack::kMainLevels)> singularity_measure{};
   std::array<BasisMethod, static_cast<std::size_t>(Stack::kMainLevels)> basis{};
   double fallback_blend = 0.0;  // 0 = eq. 19 tasks, 1 = joint impedance (section 5.4)
+  // Gain shaping of the explicit joint-space loops (config.hpp, limits): the smallest
+  // factor on a null-space mode's configured gains this cycle (1 = eq. 26 as
+  // configured), and per joint the factor on the fallback's joint impedance.
+  double null_space_gain_scale = 1.0;
+  Vec7 joint_gain_scale = Vec7::Ones();
   Mode mode = Mode::kNotStarted;
   StatusFlags status{};
 };
@@ -79,8 +84,8 @@ class Controller {
   [[nodiscard]] Status configure(const Config<Stack>& config) noexcept;
 
   // Arms the controller at the measured state: observer p(0) = M(q0) qd0, r(0) = 0,
-  // force integrators zero, fallback off. Checks the null-space damping bound at q0
-  // (Status::kNullSpaceUnstable) and the inputs.
+  // force integrators zero, fallback off. Checks the inputs and that no task is singular
+  // at q0 (the loops' gains are shaped in every cycle, config.hpp limits).
   [[nodiscard]] Status start(const Vec7& q0, const Vec7& qd0, const Vec3& f0) noexcept;
 
   // Changes the task set points between cycles (validated like configure()).
@@ -112,6 +117,11 @@ class Controller {
   // qd_trusted: in.qd may be braked on if it is inside the guard.
   void safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted) noexcept;
   void remember_position(const Vec7& q, bool in_guard) noexcept;
+  // Row sums of |M^-1| from this cycle's factorization (before any torque is computed).
+  void update_joint_loop_bound() noexcept;
+  // Per-joint factors of the joint-space loops from the last valid M (config.hpp, limits).
+  [[nodiscard]] Vec7 joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
+                                      double dt) const noexcept;
 
   model::Params params_;
   model::Workspace mws_{};
@@ -136,6 +146,9 @@ class Controller {
   bool q_prev_ok_ = false;
   int glitch_cycles_ = 0;  // consecutive cycles with an implausible velocity
   Vec7 g_last_valid_ = Vec7::Zero();
+  // Row sums of |M^-1| of the last valid cycle: joint j's loop gains are bounded by
+  // them (Gershgorin, joint_loop_scale()).
+  Vec7 minv_row_sum_ = Vec7::Zero();
   bool configured_ = false;
   bool started_ = false;
 };

@@ -68,27 +68,25 @@ template <class Stack>
            g.kf_i * g.force_integral_limit <= limits::kMaxTaskAcceleration;
   }
   const double kp_max = (limits::kMaxPoleTimesDt / dt) * (limits::kMaxPoleTimesDt / dt);
-  return (g.kp.array() <= kp_max).all() && (g.kd.array() * dt <= limits::kMaxDampingTimesDt).all();
+  return (g.kp.array() <= kp_max).all() &&
+         (g.kd.array() * dt <= limits::kMaxDampingTimesDt).all() &&
+         (g.kd.array() >= limits::kMinDampingPerStiffness * dt * g.kp.array()).all();
 }
 
 [[nodiscard]] inline bool within_joint_limits(const model::Params& p, const Vec7& q) noexcept {
   return (q.array() >= p.q_min.array()).all() && (q.array() <= p.q_max.array()).all();
 }
 
-// Sufficient discrete stability measure of an explicit joint-space loop with inertia
-// Lambda = L L^T, damping B and stiffness K at period dt (config.hpp, limits): the loop is
-// stable (with the inertia margin) when the result is < 2.
-template <int N>
-[[nodiscard]] double explicit_loop_measure(const Eigen::LLT<Mat<N, N>>& llt, const Mat<N, N>& B,
-                                           const Mat<N, N>& K, double dt) noexcept {
-  // lambda_max(Lambda^-1 X) = lambda_max(L^-1 X L^-T).
-  Mat<N, N> Linv;
-  solve_columns(llt.matrixL(), Mat<N, N>::Identity(), Linv);
-  const Mat<N, N> SB = Linv * B * Linv.transpose();
-  const Mat<N, N> SK = Linv * K * Linv.transpose();
-  return (dt * linalg::max_symmetric_eigenvalue(linalg::view(SB)) +
-          0.5 * dt * dt * linalg::max_symmetric_eigenvalue(linalg::view(SK))) /
-         limits::kInertiaMargin;
+// Joint-space gains (null space, fallback): finite, non-negative, inside the physical
+// ranges, and damped enough for the delayed sampled loop (config.hpp, limits).
+[[nodiscard]] inline Status joint_gains_check(const Vec7& stiffness, const Vec7& damping,
+                                              double dt) noexcept {
+  if (!finite_nonneg(stiffness) || !finite_nonneg(damping)) return Status::kInvalidGain;
+  if ((stiffness.array() > limits::kMaxJointStiffness).any() ||
+      (damping.array() > limits::kMaxJointDamping).any() ||
+      (damping.array() < limits::kMinDampingPerStiffness * dt * stiffness.array()).any())
+    return Status::kGainOutOfRange;
+  return Status::kOk;
 }
 
 }  // namespace detail
@@ -127,8 +125,9 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
     return st;
   if (!c.null_space.q_d.allFinite()) return Status::kInvalidTarget;
   if (!detail::within_joint_limits(params_, c.null_space.q_d)) return Status::kTargetOutOfRange;
-  if (!finite_nonneg(c.null_space.stiffness) || !finite_nonneg(c.null_space.damping))
-    return Status::kInvalidGain;
+  if (const Status st = detail::joint_gains_check(c.null_space.stiffness, c.null_space.damping, dt);
+      st != Status::kOk)
+    return st;
   if (!c.observer.gain.allFinite() || (c.observer.gain.array() <= 0.0).any())
     return Status::kInvalidGain;
   const double k_dt_max = c.observer.discretization == ObserverDiscretization::kEuler
@@ -147,9 +146,10 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   const auto& f = c.fallback;
   if (!f.tau_ext_limit.allFinite() || (f.tau_ext_limit.array() <= 0.0).any() ||
       !(f.exit_fraction > 0.0 && f.exit_fraction < 1.0) || !finite_nonneg(f.hold_time) ||
-      !finite_nonneg(f.blend_in_time) || !finite_nonneg(f.blend_out_time) ||
-      !finite_nonneg(f.stiffness) || !finite_nonneg(f.damping))
+      !finite_nonneg(f.blend_in_time) || !finite_nonneg(f.blend_out_time))
     return Status::kInvalidGain;
+  if (const Status st = detail::joint_gains_check(f.stiffness, f.damping, dt); st != Status::kOk)
+    return st;
   if ((f.tau_ext_limit.array() > limits::kMaxExternalTorqueLimit).any())
     return Status::kInvalidSafetyLimit;
   // Ranges last: a gain that is finite and non-negative but beyond its bound.
@@ -221,24 +221,9 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
     singular = singular || proj_.template level<decltype(level)::value>().damped;
   });
   if (singular) return Status::kSingularStart;
-  // Stability of the explicit joint-space loops at q0 (limits::kInertiaMargin): the
-  // null space (eq. 26: Lambda_r = Z M Z^T, B_r = Z D Z^T, K_r = Z K Z^T; joint 7's tiny
-  // null-space inertia sets the bound) and, if enabled, the section 5.4 joint impedance
-  // (M, D, K). dt is the nominal cycle time.
-  {
-    constexpr int Nr = Stack::kNullDim;
-    const auto& n = proj_.null;
-    const Mat<Nr, Nr> B = n.Z * config_.null_space.damping.asDiagonal() * n.Z.transpose();
-    const Mat<Nr, Nr> K = n.Z * config_.null_space.stiffness.asDiagonal() * n.Z.transpose();
-    if (detail::explicit_loop_measure<Nr>(n.Lambda_llt, B, K, config_.nominal_dt) >= 2.0)
-      return Status::kNullSpaceUnstable;
-    const auto& fb = config_.fallback;
-    if (fb.enabled &&
-        detail::explicit_loop_measure<7>(proj_.M_llt, Mat7(fb.damping.asDiagonal()),
-                                         Mat7(fb.stiffness.asDiagonal()),
-                                         config_.nominal_dt) >= 2.0)
-      return Status::kGainOutOfRange;
-  }
+  // The loops' gains need no check at q0: they are shaped in every cycle for the
+  // configuration at hand (config.hpp, limits).
+  update_joint_loop_bound();
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
   have_tau_prev_ = false;
@@ -278,9 +263,13 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in,
   } else if (q_ok && q_prev_ok_ && in.dt > 0.0 && in.dt <= s.dt_max) {
     brake_velocity = (in.q - q_prev_) / in.dt;
   }
+  // The brake is a damper on the arm's inertia like the others: per joint bounded by the
+  // last valid M (config.hpp, limits), at this cycle's dt if it is valid.
+  const double dt = in.dt > 0.0 && in.dt <= s.dt_max ? in.dt : config_.nominal_dt;
+  const Vec7 brake_scale = joint_loop_scale(config_.fallback.damping, Vec7::Zero(), dt);
   Vec7 tau = g_last_valid_;
-  tau -= config_.fallback.damping.cwiseProduct(
-      brake_velocity.cwiseMax(-params_.qd_max).cwiseMin(params_.qd_max));
+  tau -= brake_scale.cwiseProduct(config_.fallback.damping)
+             .cwiseProduct(brake_velocity.cwiseMax(-params_.qd_max).cwiseMin(params_.qd_max));
   out_.tau_command = tau;
   out_.status.saturated_joints =
       saturate_torque(params_.tau_max, config_.safety.torque_scale, tau, out_.tau);
@@ -296,6 +285,25 @@ template <class Stack>
 void Controller<Stack>::remember_position(const Vec7& q, bool in_guard) noexcept {
   if (in_guard) q_prev_ = q;
   q_prev_ok_ = in_guard;
+}
+
+template <class Stack>
+void Controller<Stack>::update_joint_loop_bound() noexcept {
+  Mat7 Minv;
+  solve_columns(proj_.M_llt, Mat7::Identity(), Minv);
+  minv_row_sum_ = Minv.cwiseAbs().rowwise().sum();
+}
+
+// Per joint j: s_j = 1 / max(1, w_j (dt d_j / kLoopDampingBound + dt^2 k_j /
+// kLoopStiffnessBound)) with w_j = sum_i |(M^-1)_ji|. Then every row of diag(s g) M^-1
+// sums to at most 1 in absolute value, so (Gershgorin, and diag(g) M^-1 is similar to
+// M^-1 diag(g)) no mode of the joint-space loop leaves the region of config.hpp.
+template <class Stack>
+Vec7 Controller<Stack>::joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
+                                         double dt) const noexcept {
+  const Vec7 g = (dt / limits::kLoopDampingBound) * damping +
+                 (dt * dt / limits::kLoopStiffnessBound) * stiffness;
+  return (minv_row_sum_.cwiseProduct(g).array().max(1.0)).inverse().matrix();
 }
 
 // eq. 24 (position) and eq. 25 (orientation): the commanded acceleration of the task's
@@ -391,7 +399,9 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   // Level r: eq. 26 in eq. 19 (task_law.hpp).
   const Vec7 q_err = config_.null_space.q_d - in.q;
   out_.null_space_error = q_err;
-  add_null_space_torque(proj_.null, mws_.C, qd, q_err, config_.null_space, tau);
+  Mat<Stack::kNullDim, Stack::kNullDim> S;
+  out_.null_space_gain_scale = null_space_gain_shaping(proj_.null, config_.null_space, in.dt, S);
+  add_null_space_torque(proj_.null, mws_.C, qd, q_err, config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
   tau += tau_contact;
@@ -403,7 +413,10 @@ template <class Stack>
 void Controller<Stack>::compute_impedance_torque(const Input& in, const Vec7& tau_contact,
                                                  Vec7& tau) noexcept {
   const Vec7 gc = mws_.g + tau_contact;
-  tau = joint_impedance_torque(config_.fallback, fallback_.q_anchor, in.q, in.qd, gc);
+  out_.joint_gain_scale =
+      joint_loop_scale(config_.fallback.damping, config_.fallback.stiffness, in.dt);
+  tau = joint_impedance_torque(config_.fallback, out_.joint_gain_scale, fallback_.q_anchor, in.q,
+                               in.qd, gc);
 }
 
 template <class Stack>
@@ -457,6 +470,8 @@ void Controller<Stack>::process(const Input& in) noexcept {
   model::update_dynamics(params_, mws_, in.q, in.qd);
   fill_jacobians();
   project<Stack>(config_.basis, config_.dls, proj_);
+  update_joint_loop_bound();
+  out_.joint_gain_scale.setOnes();  // set by the joint impedance when it acts
 
   // Fallback decision on the estimate of the previous cycle, -r_{k-1}.
   const Vec7 tau_ext_prev = -observer_.r;

@@ -124,8 +124,26 @@ template <int N, class Lu>
   return inverse_norm == 0.0 ? 0.0 : (1.0 / inverse_norm) / l1_norm;
 }
 
-// Largest eigenvalue of the symmetric n x n matrix S (1 <= n <= 7), by cyclic Jacobi
-// rotations (closed form for n <= 2). Used by start()'s null-space stability bound.
-[[nodiscard]] double max_symmetric_eigenvalue(const SquareView& S) noexcept;
+// A mutable view of a square matrix (output of loop_gain_shaping).
+using SquareOut = Eigen::Map<Eigen::MatrixXd, 0, Eigen::OuterStride<>>;
+template <class Square>
+[[nodiscard]] SquareOut view_out(Square& m) noexcept {
+  return SquareOut(m.data(), m.rows(), m.cols(), Eigen::OuterStride<>(m.outerStride()));
+}
+
+// Gain shaping of an explicit loop  Lambda nu_dot = S (-B nu + K x)  with an inertia
+// floor (config.hpp, limits::kLoopDampingBound): `L` is the lower Cholesky factor of
+// the n x n inertia Lambda = L L^T (1 <= n <= 7), `G` the symmetric positive
+// semi-definite matrix of normalised gains (dt/b_max) B + (dt^2/k_max) K. With the
+// generalised eigenpairs G v_i = gamma_i Lambda v_i (Lambda-orthonormal), the floored
+// inertia Lambda_d has the eigenvalues max(1, gamma_i) in the same pencil, so
+// Lambda_d >= Lambda and Lambda_d >= G, and
+//   S = Lambda Lambda_d^-1 = L U diag(1 / max(1, gamma_i)) U^T L^-1,
+// where U are the eigenvectors of L^-1 G L^-T. S = I when no mode is too light for its
+// gains. The construction is invariant under a change of null-space basis (Lambda, B, K
+// and G transform by congruence), so the torque stays basis independent. Returns the
+// smallest factor 1 / max(1, gamma_i), in (0, 1].
+[[nodiscard]] double loop_gain_shaping(const SquareView& L, const SquareView& G,
+                                       SquareOut S) noexcept;
 
 }  // namespace lwrctl::firmware::linalg

@@ -6,19 +6,18 @@ namespace lwrctl::firmware {
 
 // Result of configure(), start(), set_targets(). [[nodiscard]] on the type makes
 // every function returning it nodiscard.
-enum class [[nodiscard]] Status : std::uint8_t {
-  kOk,
-  kNotConfigured,         // start()/step() before a successful configure()
-  kInvalidGain,           // a gain/limit is negative, non-finite, or a required one is zero
-  kInvalidTarget,         // non-finite target, or R_d not a rotation matrix
-  kInvalidPartition,      // Ott column set: wrong count for the level, or out of range
-  kInvalidInput,          // start(): non-finite or out-of-range q0, qd0, f0
-  kNullSpaceUnstable,     // start(): the explicit null-space loop is unstable at q0 (see Config)
-  kSingularStart,         // start(): a task level is singular (DLS active) at q0
-  kGainOutOfRange,        // finite, non-negative gain beyond its discrete-time bound (limits)
-  kTargetOutOfRange,      // finite target outside the workspace, the joint limits or +-f_max
-  kObserverUnstable,      // K_obs * nominal_dt beyond the discretization's bound
-  kInvalidSafetyLimit,    // a guard limit that switches the input guard off or is unphysical
+enum class [[nodiscard]] Status : std::uint8_t{
+    kOk,
+    kNotConfigured,       // start()/step() before a successful configure()
+    kInvalidGain,         // a gain/limit is negative, non-finite, or a required one is zero
+    kInvalidTarget,       // non-finite target, or R_d not a rotation matrix
+    kInvalidPartition,    // Ott column set: wrong count for the level, or out of range
+    kInvalidInput,        // start(): non-finite or out-of-range q0, qd0, f0
+    kSingularStart,       // start(): a task level is singular (DLS active) at q0
+    kGainOutOfRange,      // finite, non-negative gain beyond its discrete-time bound (limits)
+    kTargetOutOfRange,    // finite target outside the workspace, the joint limits or +-f_max
+    kObserverUnstable,    // K_obs * nominal_dt beyond the discretization's bound
+    kInvalidSafetyLimit,  // a guard limit that switches the input guard off or is unphysical
 };
 
 // A short, stable name of each status for logs and error messages.
@@ -29,10 +28,11 @@ enum class [[nodiscard]] Status : std::uint8_t {
     case Status::kInvalidGain: return "invalid gain (negative, zero where required, or not finite)";
     case Status::kInvalidTarget: return "invalid target (not finite, or R_d not a rotation)";
     case Status::kInvalidPartition: return "invalid Ott column set";
-    case Status::kInvalidInput: return "invalid input (not finite or out of range)";
-    case Status::kNullSpaceUnstable: return "null-space loop unstable at this dt (damping or stiffness)";
+    case Status::kInvalidInput:
+      return "invalid input (not finite or out of range)";
     case Status::kSingularStart: return "singular task at the start configuration";
-    case Status::kGainOutOfRange: return "gain beyond its discrete-time stability bound";
+    case Status::kGainOutOfRange:
+      return "gain beyond its discrete-time stability bound or physical range";
     case Status::kTargetOutOfRange: return "target outside the workspace, joint limits or force range";
     case Status::kObserverUnstable: return "observer gain too high for the cycle time";
     case Status::kInvalidSafetyLimit: return "safety limit out of range (guard would be off)";

@@ -98,30 +98,50 @@ template <int N, int Maug>
 
 // Level r: eq. 26 substituted in eq. 19,
 //   Jbar_r^T Lambda_r (nu_dot_c - dJbar_r/dt qd)
-//     = Jbar_r^T [ -(mu_r + B_r) nu + Z K_r,p q~ - Lambda_r dJbar_r/dt qd ],
+//     = Jbar_r^T [ -mu_r nu + S (-B_r nu + Z K_r,p q~) - Lambda_r dJbar_r/dt qd ],
 // nu = Jbar_r qd, mu_r = Z C Z^T - Lambda_r dJbar_r/dt Z^T (n_r x n_r matrix, so that
-// dLambda_r/dt = mu_r + mu_r^T), B_r = Z D Z^T, Lambda_r = Z M Z^T. Written with the
-// joint-space D and K_r,p, the result is the same for every basis Z.
+// dLambda_r/dt = mu_r + mu_r^T), B_r = Z D Z^T, Lambda_r = Z M Z^T. S = Lambda_r
+// Lambda_d^-1 is the gain shaping of the sampled loop (null_space_gain_shaping(); S = I
+// is eq. 26 as written). Written with the joint-space D and K_r,p, the result is the
+// same for every basis Z.
 template <int Nr>
 void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Vec7& qd,
-                           const Vec7& q_err, const NullSpaceConfig& cfg, Vec7& tau) noexcept {
+                           const Vec7& q_err, const NullSpaceConfig& cfg, const Mat<Nr, Nr>& S,
+                           Vec7& tau) noexcept {
   const Mat<Nr, 1> nu = n.Jbar * qd;
   const Vec7 Ztnu = n.Z.transpose() * nu;
-  Mat<Nr, 1> f = n.Z * (C * Ztnu);                      // Z C Z^T nu
-  f.noalias() -= n.Lambda * (n.Jbar_dot * Ztnu);        // - Lambda_r dJbar_r/dt Z^T nu
-  f.noalias() += n.Z * cfg.damping.cwiseProduct(Ztnu);  // + B_r nu
+  Mat<Nr, 1> f = n.Z * (C * Ztnu);                                 // Z C Z^T nu
+  f.noalias() -= n.Lambda * (n.Jbar_dot * Ztnu);                   // - Lambda_r dJbar_r/dt Z^T nu
+  Mat<Nr, 1> impedance = n.Z * cfg.stiffness.cwiseProduct(q_err);  // Z K_r,p q~
+  impedance.noalias() -= n.Z * cfg.damping.cwiseProduct(Ztnu);     // - B_r nu
   Mat<Nr, 1> fn = -f;
-  fn.noalias() += n.Z * cfg.stiffness.cwiseProduct(q_err);  // + Z K_r,p q~
-  fn.noalias() -= n.Lambda * (n.Jbar_dot * qd);             // - Lambda_r dJbar_r/dt qd
+  fn.noalias() += S * impedance;
+  fn.noalias() -= n.Lambda * (n.Jbar_dot * qd);  // - Lambda_r dJbar_r/dt qd
   tau.noalias() += n.Jbar.transpose() * fn;
 }
 
+// The gain shaping S of the null-space loop at cycle time dt (config.hpp, limits):
+// G = (dt / kLoopDampingBound) B_r + (dt^2 / kLoopStiffnessBound) K_r on the inertia
+// Lambda_r. Returns the smallest factor (1: S = I).
+template <int Nr>
+[[nodiscard]] double null_space_gain_shaping(const NullLevelWork<Nr>& n, const NullSpaceConfig& cfg,
+                                             double dt, Mat<Nr, Nr>& S) noexcept {
+  const Vec7 g = (dt / limits::kLoopDampingBound) * cfg.damping +
+                 (dt * dt / limits::kLoopStiffnessBound) * cfg.stiffness;
+  const Mat<Nr, Nr> G = n.Z * g.asDiagonal() * n.Z.transpose();
+  const Mat<Nr, Nr> L = n.Lambda_llt.matrixL();
+  return linalg::loop_gain_shaping(linalg::view(L), linalg::view(G), linalg::view_out(S));
+}
+
 // Section 5.4: Z_{r-1} = I in eq. 26 (nu = qd, Lambda_r = M, mu_r = C, Jbar_r = I) and
-// no main tasks in eq. 19: tau = K (q_anchor - q) - D qd + J_f^T f_f + g (C qd cancels).
-[[nodiscard]] inline Vec7 joint_impedance_torque(const FallbackConfig& cfg, const Vec7& q_anchor,
-                                                 const Vec7& q, const Vec7& qd,
+// no main tasks in eq. 19: tau = s (K (q_anchor - q) - D qd) + J_f^T f_f + g (C qd
+// cancels), with s the per-joint gain factor of the sampled loop (joint_loop_scale).
+[[nodiscard]] inline Vec7 joint_impedance_torque(const FallbackConfig& cfg, const Vec7& scale,
+                                                 const Vec7& q_anchor, const Vec7& q,
+                                                 const Vec7& qd,
                                                  const Vec7& gravity_and_contact) noexcept {
-  return cfg.stiffness.cwiseProduct(q_anchor - q) - cfg.damping.cwiseProduct(qd) +
+  return scale.cwiseProduct(cfg.stiffness.cwiseProduct(q_anchor - q) -
+                            cfg.damping.cwiseProduct(qd)) +
          gravity_and_contact;
 }
 

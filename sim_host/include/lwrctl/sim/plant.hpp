@@ -35,10 +35,12 @@ struct PlatformOptions {
   double friction = 0.5;                   // Coulomb coefficient tool-platform
 };
 
+inline constexpr int kMaxSensorDelay = 5;
+
 struct SensorOptions {
   double encoder_counts_per_rev = 0;  // 0: no quantization of q
   double q_noise = 0, qd_noise = 0;   // standard deviations, rad and rad/s
-  bool one_cycle_delay = false;       // q, qd and force are one cycle old
+  int delay_cycles = 0;  // q, qd and force are this many cycles old (0..kMaxSensorDelay)
   double force_noise = 0;             // N, standard deviation per axis
   std::uint64_t seed = 1;
 };
@@ -130,8 +132,10 @@ class Plant {
   Vec7 qdd_ = Vec7::Zero(), tau_friction_ = Vec7::Zero(), tau_ext_pushes_ = Vec7::Zero();
   Vec7 tau_other_contacts_ = Vec7::Zero();
   Vec3 contact_force_ = Vec3::Zero();
-  Measurement delayed_;
-  bool have_delayed_ = false;
+  // The last delay_cycles + 1 readings (ring buffer); the oldest is reported.
+  std::array<Measurement, kMaxSensorDelay + 1> history_{};
+  int history_size_ = 0;
+  int history_next_ = 0;
   std::mt19937_64 rng_;
 };
 

@@ -90,6 +90,10 @@ struct Level {
 struct Config {
   std::vector<Level> levels;  // main levels 1 .. r-1; level r is the null-space compliance
   Eigen::VectorXd q_d, K_null, D_null;  // eq. 26: K_r,p = diag(K), B_r = Z diag(D) Z^T
+  // The firmware's gain shaping of the sampled null-space loop (its config.hpp, limits):
+  // every null-space mode of inertia m keeps dt b / m / loop_damping_bound +
+  // dt^2 k / m / loop_stiffness_bound <= 1, by a floor on the inertia the gains act on.
+  double loop_damping_bound = 0.30, loop_stiffness_bound = 0.03;
   Eigen::VectorXd K_obs;                // eq. 21 (diagonal)
   bool trapezoid = true;                // observer discretization (else Euler, Algorithm 1)
   // Torque integrated by the observer over [t_{k-1}, t_k]: true = tau_{k-1}, the torque held
