@@ -29,6 +29,8 @@ constexpr FlagInfo kFlags[] = {
     {fw::Flag::kForceIntegralClamped, "force_integral_clamped"},
     {fw::Flag::kVelocityGlitch, "velocity_glitch"},
     {fw::Flag::kVelocityInconsistent, "velocity_inconsistent"},
+    {fw::Flag::kStaleData, "stale_data"},
+    {fw::Flag::kFaultLatched, "fault_latched"},
 };
 
 bool ends_with(const std::string& s, const std::string& tail) {
@@ -56,6 +58,10 @@ const char* mode_name(fw::Mode m) {
       return "to_tasks";
     case fw::Mode::kSafeHold:
       return "safe_hold";
+    case fw::Mode::kHoldTorque:
+      return "hold_torque";
+    case fw::Mode::kFault:
+      return "fault";
   }
   return "?";
 }
@@ -172,7 +178,8 @@ const char* RunStatistics::add(double t, const TruthSample& truth, const Control
     mode_changes_.emplace_back(t, out.mode);
     last_mode_ = out.mode;
   }
-  if (out.mode == fw::Mode::kSafeHold) count(safe_hold_, t);
+  // The latched fault holds the arm like the safe hold (and needs clear_fault()).
+  if (out.mode == fw::Mode::kSafeHold || out.mode == fw::Mode::kFault) count(safe_hold_, t);
   if (out.status.has(fw::Flag::kFallback)) count(fallback_, t);
   return nullptr;
 }

@@ -42,8 +42,9 @@ class Safety : public ::testing::Test {};
 TYPED_TEST_SUITE(Safety, test::PaperCases, test::StackNames);
 
 // Zero heap in step(): every path (tasks, SVD basis, DLS, fallback blends, bad
-// inputs, saturation) under the process-wide allocation counter (and Eigen's no-malloc
-// assertion for what this file instantiates): no allocation, no release.
+// inputs, saturation, stale data up to the latched fault and its reset) under the process-wide
+// allocation counter (and Eigen's no-malloc assertion for what this file instantiates): no
+// allocation, no release.
 TYPED_TEST(Safety, StepIsHeapFree) {
   using Stack = TypeParam;
   for (const bool svd : {false, true}) {
@@ -61,6 +62,9 @@ TYPED_TEST(Safety, StepIsHeapFree) {
       if (k == 300) in.q(2) = kNaN;
       if (k == 301) in.dt = -1.0;
       if (k == 302) in.q.setZero();  // singular (stretched) configuration
+      // Stale data: hold, safe hold, latched fault (stale_fault_cycles = 20), reset.
+      if (k >= 400 && k < 425) in.joints_fresh = 0x3F;
+      if (k == 430) rig.ctrl.clear_fault();
       const auto& out = rig.ctrl.step(in);
       ASSERT_TRUE(out.tau.allFinite());
       // The spoiled cycles' torques are not applied (the plant is not where they think).

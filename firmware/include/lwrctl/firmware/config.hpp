@@ -132,6 +132,13 @@ struct SafetyConfig {
   double qdd_plausible = 200.0;  // [rad/s^2]
   double qd_tolerance = 0.3;     // [rad/s]
   int glitch_max_cycles = 10;
+  // Stale data (Input::joints_fresh / force_fresh; docs/controller.md, "Stale data"): a
+  // dropout of up to stale_hold_cycles cycles repeats the previous torque (a lost PDO
+  // must not jerk the arm); longer, up to stale_fault_cycles, the safe hold (gravity of
+  // the last valid q, brake on the joints with fresh data); beyond, a latched fault
+  // (Mode::kFault) that only clear_fault() leaves. At 1 kHz: 2 ms and 20 ms.
+  int stale_hold_cycles = 2;
+  int stale_fault_cycles = 20;
 };
 
 // Treatment of the measured tip force (see Config::contact_force).

@@ -38,6 +38,11 @@ struct Input {
   Vec3 f_tip = Vec3::Zero();  // force the ROBOT applies to the environment at the tool
                               // tip, base frame [N] (negative z when pressing down)
   double dt = 1e-3;           // time elapsed since the previous cycle (or start()) [s]
+  // Freshness from the I/O layer (e.g. a drive's feedback PDO that did not arrive this
+  // cycle): bit j = q_j and qd_j of joint j+1 are new measurements; force_fresh = f_tip
+  // is. Stale data is never used as if it were new (docs/controller.md, "Stale data").
+  std::uint8_t joints_fresh = 0x7F;
+  bool force_fresh = true;
 };
 
 template <class Stack>
@@ -98,6 +103,12 @@ class Controller {
   // returned reference stays valid until the next call.
   const Output<Stack>& step(const Input& in) noexcept;
 
+  // Leaves the latched fault of stale data (Mode::kFault) after the cause is removed:
+  // the next cycle with fresh, valid data resumes the tasks (the observer re-anchored).
+  // No effect when no fault is latched. The only way out of kFault.
+  void clear_fault() noexcept;
+  [[nodiscard]] bool fault_latched() const noexcept { return fault_latched_; }
+
   [[nodiscard]] const Config<Stack>& config() const noexcept { return config_; }
   [[nodiscard]] const model::Params& params() const noexcept { return params_; }
   // Internals of the last valid cycle (projected Jacobians, bases, ...), for tests and logs.
@@ -114,8 +125,12 @@ class Controller {
   // Section 5.4 joint impedance.
   void compute_impedance_torque(const Input& in, const Vec7& tau_contact, Vec7& tau_imp) noexcept;
   void fill_jacobians() noexcept;
-  // qd_trusted: in.qd may be braked on if it is inside the guard.
-  void safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted) noexcept;
+  // qd_trusted: in.qd may be braked on if it is inside the guard; only the joints of
+  // `brake_joints` (bit j) are braked (a joint without fresh data gets none).
+  void safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted,
+                 std::uint8_t brake_joints = 0x7F) noexcept;
+  // The ladder for stale data (SafetyConfig::stale_*): true if it produced the output.
+  [[nodiscard]] bool handle_stale(const Input& in) noexcept;
   void remember_position(const Vec7& q, bool in_guard) noexcept;
   // Row sums of |M^-1| from this cycle's factorization (before any torque is computed).
   void update_joint_loop_bound() noexcept;
@@ -145,6 +160,8 @@ class Controller {
   Vec7 q_prev_ = Vec7::Zero();
   bool q_prev_ok_ = false;
   int glitch_cycles_ = 0;  // consecutive cycles with an implausible velocity
+  int stale_cycles_ = 0;   // consecutive cycles with stale joint or force data
+  bool fault_latched_ = false;
   Vec7 g_last_valid_ = Vec7::Zero();
   // Row sums of |M^-1| of the last valid cycle: joint j's loop gains are bounded by
   // them (Gershgorin, joint_loop_scale()).

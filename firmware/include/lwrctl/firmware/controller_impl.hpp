@@ -111,7 +111,9 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
       !(s.dt_max >= dt && s.dt_max <= limits::kMaxDt) ||
       !(s.qdd_plausible > 0.0 && s.qdd_plausible <= 1e4) ||
       !(s.qd_tolerance >= 0.0 && s.qd_tolerance <= 10.0) ||
-      !(s.glitch_max_cycles >= 1 && s.glitch_max_cycles <= 1000))
+      !(s.glitch_max_cycles >= 1 && s.glitch_max_cycles <= 1000) ||
+      !(s.stale_hold_cycles >= 0 && s.stale_hold_cycles <= 10) ||
+      !(s.stale_fault_cycles > s.stale_hold_cycles && s.stale_fault_cycles <= 1000))
     return Status::kInvalidSafetyLimit;
   for (std::size_t i = 0; i < c.tasks.size(); ++i) {
     const auto& g = c.tasks[i].gains;
@@ -235,6 +237,8 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   q_prev_ = q0;
   q_prev_ok_ = true;
   glitch_cycles_ = 0;
+  stale_cycles_ = 0;
+  fault_latched_ = false;  // start() is an explicit reset too
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
   out_.mode = Mode::kTasks;
@@ -244,8 +248,8 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
 }
 
 template <class Stack>
-void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in,
-                                  bool qd_trusted) noexcept {
+void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted,
+                                  std::uint8_t brake_joints) noexcept {
   // Defined safe output: the gravity torque of the last valid configuration plus a
   // joint brake, the fallback's joint damping on a velocity that can be trusted, clipped
   // to the velocity limits (bounded, so a glitch cannot command a large torque). The
@@ -263,6 +267,8 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in,
   } else if (q_ok && q_prev_ok_ && in.dt > 0.0 && in.dt <= s.dt_max) {
     brake_velocity = (in.q - q_prev_) / in.dt;
   }
+  for (int j = 0; j < 7; ++j)
+    if (((brake_joints >> j) & 1u) == 0) brake_velocity(j) = 0.0;
   // The brake is a damper on the arm's inertia like the others: per joint bounded by the
   // last valid M (config.hpp, limits), at this cycle's dt if it is valid.
   const double dt = in.dt > 0.0 && in.dt <= s.dt_max ? in.dt : config_.nominal_dt;
@@ -278,7 +284,54 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in,
   // The arm moved under a torque the observer did not integrate: re-anchor it at the
   // next valid cycle so r continues instead of jumping.
   resync_observer_ = true;
-  remember_position(in.q, q_ok);
+  remember_position(in.q, q_ok && brake_joints == 0x7F);
+  tau_prev_ = out_.tau;
+}
+
+template <class Stack>
+void Controller<Stack>::clear_fault() noexcept {
+  if (!fault_latched_) return;
+  fault_latched_ = false;
+  stale_cycles_ = 0;
+  q_prev_ok_ = false;  // no position difference across the fault
+  resync_observer_ = true;
+}
+
+// Stale data (config.hpp, SafetyConfig::stale_*): hold the previous torque for at most
+// stale_hold_cycles, then the safe hold with the brake on the joints with fresh data,
+// then the latched fault. The observer is frozen throughout and re-anchored afterwards;
+// the position difference is not used across stale cycles.
+template <class Stack>
+bool Controller<Stack>::handle_stale(const Input& in) noexcept {
+  const std::uint8_t fresh = in.joints_fresh & 0x7F;
+  const bool stale = fresh != 0x7F || !in.force_fresh;
+  if (!stale && !fault_latched_) {
+    stale_cycles_ = 0;
+    return false;
+  }
+  const SafetyConfig& s = config_.safety;
+  if (stale) {
+    out_.status.set(Flag::kStaleData);
+    out_.status.stale_joints = static_cast<std::uint8_t>(~fresh & 0x7F);
+    if (stale_cycles_ < 1000000) ++stale_cycles_;
+    if (stale_cycles_ > s.stale_fault_cycles) fault_latched_ = true;
+  }
+  if (fault_latched_) {
+    safe_hold(static_cast<std::uint32_t>(Flag::kFaultLatched), in, !stale, fresh);
+    out_.mode = Mode::kFault;
+    return true;
+  }
+  if (stale_cycles_ <= s.stale_hold_cycles && have_tau_prev_) {
+    out_.tau = tau_prev_;
+    out_.tau_command = tau_prev_;
+    out_.mode = Mode::kHoldTorque;
+    resync_observer_ = true;
+    q_prev_ok_ = false;
+    return true;
+  }
+  safe_hold(static_cast<std::uint32_t>(Flag::kStaleData), in, true, fresh);
+  q_prev_ok_ = false;
+  return true;
 }
 
 template <class Stack>
@@ -440,8 +493,10 @@ void Controller<Stack>::cycle(const Input& in) noexcept {
   const std::uint32_t bad = check_input(params_, config_.safety, in.q, in.qd, in.f_tip, in.dt);
   if (bad != 0u) {
     safe_hold(bad, in, true);
+    if (fault_latched_) out_.mode = Mode::kFault;
     return;
   }
+  if (handle_stale(in)) return;
   // Monitoring reports what the sensors say (also a glitch over the velocity limit).
   monitor_joints(params_, config_.safety, in.q, in.qd, out_.status);
   // From here on the cycle works on `x`: the input with every implausible joint velocity

@@ -54,11 +54,15 @@ enum class Flag : std::uint32_t {
                                   // ill-conditioned)
   kExternalTorqueHigh = 1u << 8,  // |tau_ext estimate| above the fallback limit this cycle
   kFallback = 1u << 9,            // section 5.4 joint impedance engaged (blend > 0)
-  kForceIntegralClamped = 1u << 10,  // eq. 23 anti-windup clamp active
+  kForceIntegralClamped = 1u << 10,     // eq. 23 anti-windup clamp active
   kObserverCompensationOff = 1u << 11,  // configured "without observer" run
-  kVelocityGlitch = 1u << 12,  // qd disagreed with the position difference on some joint:
-                               // that joint used (q - q_prev)/dt this cycle (SafetyConfig)
-  kVelocityInconsistent = 1u << 13,  // the disagreement lasted glitch_max_cycles: safe hold
+  kVelocityGlitch = 1u << 12,           // qd disagreed with the position difference on some joint:
+                                        // that joint used (q - q_prev)/dt this cycle (SafetyConfig)
+  kVelocityInconsistent = 1u << 13,     // the disagreement lasted glitch_max_cycles: safe hold
+  kStaleData = 1u << 14,                // some joint's q/qd or the tip force is not new this cycle
+                          // (Input::joints_fresh, force_fresh; StatusFlags::stale_joints)
+  kFaultLatched = 1u << 15,  // stale data lasted stale_fault_cycles: Mode::kFault until
+                             // clear_fault()
 };
 
 struct StatusFlags {
@@ -66,6 +70,7 @@ struct StatusFlags {
   std::uint8_t saturated_joints = 0;  // bit j: joint j+1 clipped this cycle
   std::uint8_t limit_joints = 0;      // bit j: joint j+1 near/over its position limit
   std::uint8_t velocity_joints = 0;   // bit j: joint j+1 over its velocity limit
+  std::uint8_t stale_joints = 0;      // bit j: joint j+1's data not new this cycle
 
   [[nodiscard]] constexpr bool has(Flag f) const noexcept {
     return (bits & static_cast<std::uint32_t>(f)) != 0;
@@ -76,11 +81,14 @@ struct StatusFlags {
 // What the torque of this cycle is made of.
 enum class Mode : std::uint8_t {
   kNotStarted,
-  kTasks,          // eq. 19 with all levels
-  kToImpedance,    // blending from eq. 19 to joint impedance (fallback engaging)
-  kImpedance,      // section 5.4: Z = I in eq. 26, main tasks suspended
-  kToTasks,        // blending back from joint impedance to eq. 19
-  kSafeHold,       // invalid input: gravity torque of the last valid q, clipped
+  kTasks,        // eq. 19 with all levels
+  kToImpedance,  // blending from eq. 19 to joint impedance (fallback engaging)
+  kImpedance,    // section 5.4: Z = I in eq. 26, main tasks suspended
+  kToTasks,      // blending back from joint impedance to eq. 19
+  kSafeHold,     // invalid input: gravity torque of the last valid q, clipped
+  kHoldTorque,   // stale data for at most stale_hold_cycles: the previous torque again
+  kFault,        // latched (stale data too long): safe-hold torque; the I/O layer quick-
+                 // stops the drives; only clear_fault() leaves it
 };
 
 }  // namespace lwrctl::firmware
