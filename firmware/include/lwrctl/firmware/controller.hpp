@@ -132,8 +132,6 @@ class Controller {
   // The ladder for stale data (SafetyConfig::stale_*): true if it produced the output.
   [[nodiscard]] bool handle_stale(const Input& in) noexcept;
   void remember_position(const Vec7& q, bool in_guard) noexcept;
-  // Row sums of |M^-1| from this cycle's factorization (before any torque is computed).
-  void update_joint_loop_bound() noexcept;
   // Per-joint factors of the joint-space loops from the last valid M (config.hpp, limits).
   [[nodiscard]] Vec7 joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                       double dt) const noexcept;
@@ -163,9 +161,6 @@ class Controller {
   int stale_cycles_ = 0;   // consecutive cycles with stale joint or force data
   bool fault_latched_ = false;
   Vec7 g_last_valid_ = Vec7::Zero();
-  // Row sums of |M^-1| of the last valid cycle: joint j's loop gains are bounded by
-  // them (Gershgorin, joint_loop_scale()).
-  Vec7 minv_row_sum_ = Vec7::Zero();
   bool configured_ = false;
   bool started_ = false;
 };

@@ -225,7 +225,6 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   if (singular) return Status::kSingularStart;
   // The loops' gains need no check at q0: they are shaped in every cycle for the
   // configuration at hand (config.hpp, limits).
-  update_joint_loop_bound();
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
   have_tau_prev_ = false;
@@ -340,23 +339,21 @@ void Controller<Stack>::remember_position(const Vec7& q, bool in_guard) noexcept
   q_prev_ok_ = in_guard;
 }
 
-template <class Stack>
-void Controller<Stack>::update_joint_loop_bound() noexcept {
-  Mat7 Minv;
-  solve_columns(proj_.M_llt, Mat7::Identity(), Minv);
-  minv_row_sum_ = Minv.cwiseAbs().rowwise().sum();
-}
-
 // Per joint j: s_j = 1 / max(1, w_j (dt d_j / kLoopDampingBound + dt^2 k_j /
-// kLoopStiffnessBound)) with w_j = sum_i |(M^-1)_ji|. Then every row of diag(s g) M^-1
-// sums to at most 1 in absolute value, so (Gershgorin, and diag(g) M^-1 is similar to
-// M^-1 diag(g)) no mode of the joint-space loop leaves the region of config.hpp.
+// kLoopStiffnessBound)) with w_j = sum_i |(M^-1)_ji| of the last valid cycle's M (the
+// factor in proj_, which the safe hold leaves untouched). Then every row of diag(s g)
+// M^-1 sums to at most 1 in absolute value, so (Gershgorin, and diag(g) M^-1 is similar
+// to M^-1 diag(g)) no mode of the joint-space loop leaves the region of config.hpp.
+// Computed only where a joint-space loop acts (fallback, safe hold), not every cycle.
 template <class Stack>
 Vec7 Controller<Stack>::joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                          double dt) const noexcept {
+  Mat7 Minv;
+  solve_columns(proj_.M_llt, Mat7::Identity(), Minv);
+  const Vec7 w = Minv.cwiseAbs().rowwise().sum();
   const Vec7 g = (dt / limits::kLoopDampingBound) * damping +
                  (dt * dt / limits::kLoopStiffnessBound) * stiffness;
-  return (minv_row_sum_.cwiseProduct(g).array().max(1.0)).inverse().matrix();
+  return (w.cwiseProduct(g).array().max(1.0)).inverse().matrix();
 }
 
 // eq. 24 (position) and eq. 25 (orientation): the commanded acceleration of the task's
@@ -525,7 +522,6 @@ void Controller<Stack>::process(const Input& in) noexcept {
   model::update_dynamics(params_, mws_, in.q, in.qd);
   fill_jacobians();
   project<Stack>(config_.basis, config_.dls, proj_);
-  update_joint_loop_bound();
   out_.joint_gain_scale.setOnes();  // set by the joint impedance when it acts
 
   // Fallback decision on the estimate of the previous cycle, -r_{k-1}.
