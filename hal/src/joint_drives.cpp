@@ -30,20 +30,34 @@ Status JointDrives::init(can::Port& port, const JointDrivesConfig& cfg) noexcept
     }
   }
   if (cfg.cycle_ns == 0 || cfg.heartbeat_timeout_ns == 0) return Status::kInvalidArgument;
+  if (cfg.torque_object != TorqueObject::kTargetTorquePerMille &&
+      cfg.torque_object != TorqueObject::kTargetTorqueFine) {
+    return Status::kInvalidArgument;
+  }
   port_ = &port;
   cfg_ = cfg;
+  torque_fine_ = cfg.torque_object == TorqueObject::kTargetTorqueFine;
   rpdo1_ = {};
   rpdo1_.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
-  rpdo1_.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
-  rpdo1_.count = 2;
   tpdo1_ = {};
   tpdo1_.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
   tpdo1_.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
-  tpdo1_.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
-  tpdo1_.count = 3;
   tpdo2_ = {};
   tpdo2_.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
-  tpdo2_.count = 1;
+  if (torque_fine_) {
+    // 16 + 32 + 32 bits of statusword, position and torque actual exceed a classic PDO's
+    // 64: torque actual moves next to the velocity.
+    rpdo1_.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
+    tpdo2_.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
+    tpdo1_.count = 2;
+    tpdo2_.count = 2;
+  } else {
+    rpdo1_.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
+    tpdo1_.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
+    tpdo1_.count = 3;
+    tpdo2_.count = 1;
+  }
+  rpdo1_.count = 2;
   heartbeat_ = {};
   for (std::size_t j = 0; j < kJointCount; ++j) {
     if (heartbeat_.configure(cfg.node[j], cfg.heartbeat_timeout_ns) != Status::kOk) return Status::kInvalidArgument;
@@ -178,13 +192,19 @@ void JointDrives::handle(const can::Frame& f, std::uint64_t now_ns, JointFeedbac
       statusword_[j] = static_cast<std::uint16_t>(v[0]);
       out.drive[j] = cia402::decode_statusword(statusword_[j]);
       out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
-      out.tau[j] = cia402::per_mille_to_torque(static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)),
-                                               cfg_.rated_torque_mnm[j]);
+      if (!torque_fine_) {
+        out.tau[j] = cia402::per_mille_to_torque(
+            static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)), cfg_.rated_torque_mnm[j]);
+      }
       out.fresh = static_cast<std::uint8_t>(out.fresh | (1u << j));
       return;
     }
     if (cia301::decode_pdo(tpdo2_, cia301::cob::kTpdo1Base + cia301::cob::kPdoStep + node, f, v) == Status::kOk) {
       out.qd[j] = static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
+      if (torque_fine_) {
+        out.tau[j] =
+            cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
+      }
       return;
     }
   }
@@ -264,12 +284,22 @@ Status JointDrives::write(std::uint64_t now_ns, const std::array<double, kJointC
         break;
       default: break;  // kError: keep the controlwords, zero torque; the caller decides
     }
-    std::int16_t pm = 0;
+    // The raw bit pattern of the target torque (encode_pdo takes the low 16 / 32 bits).
+    std::uint64_t target = 0;
     if (state_ == DrivesState::kActive) {
-      const Status s = cia402::torque_to_per_mille(torque_nm[j], cfg_.rated_torque_mnm[j], pm);
+      Status s = Status::kOk;
+      if (torque_fine_) {
+        std::int32_t fine = 0;
+        s = cia402::torque_to_fine(torque_nm[j], fine);
+        target = static_cast<std::uint32_t>(fine);
+      } else {
+        std::int16_t pm = 0;
+        s = cia402::torque_to_per_mille(torque_nm[j], cfg_.rated_torque_mnm[j], pm);
+        target = static_cast<std::uint16_t>(pm);
+      }
       if (s != Status::kOk && result == Status::kOk) result = s;
     }
-    const std::array<std::uint64_t, 2> v = {controlword_[j], static_cast<std::uint16_t>(pm)};
+    const std::array<std::uint64_t, 2> v = {controlword_[j], target};
     can::Frame f{};
     if (cia301::encode_pdo(rpdo1_, cia301::cob::kRpdo1Base + cfg_.node[j], v, f) != Status::kOk) {
       return Status::kInvalidArgument;

@@ -93,7 +93,6 @@ struct CanopenBus::Impl {
       c.joint = j;
       const double rated = o.rated_torque[j];
       c.rated_torque_mnm = static_cast<std::uint32_t>(std::llround(rated * 1000.0));
-      c.max_torque_mnm = static_cast<std::int32_t>(c.rated_torque_mnm);
       drives.push_back(std::make_unique<em::EmulatedDrive>(*nodes_port, io, c));
       rack.add(*drives.back());
     }

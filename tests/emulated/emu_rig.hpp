@@ -152,13 +152,12 @@ struct Rig {
   std::array<double, hal::kJointCount> torque{};
   std::uint64_t now{0};
 
-  Rig() {
+  explicit Rig(hal::TorqueObject t = hal::TorqueObject::kTargetTorquePerMille) : torque_object(t) {
     for (std::uint8_t j = 0; j < hal::kJointCount; ++j) {
       em::DriveConfig c{};
       c.node = static_cast<std::uint8_t>(j + 1);
       c.joint = j;
       c.rated_torque_mnm = kRated;
-      c.max_torque_mnm = static_cast<std::int32_t>(kRated);
       c.encoder_increments = 4096u << (j % 3);  // differing resolutions
       c.gear_ratio = 100u + 20u * j;
       drives.push_back(std::make_unique<em::EmulatedDrive>(*nodes_port, plant, c));
@@ -177,8 +176,12 @@ struct Rig {
     }
     tool.drain();
   }
+  // The facade's torque object (the drives follow their RPDO mapping).
+  hal::TorqueObject torque_object{hal::TorqueObject::kTargetTorquePerMille};
+
   hal::JointDrivesConfig config() const {
     hal::JointDrivesConfig c{};
+    c.torque_object = torque_object;
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       c.rated_torque_mnm[j] = kRated;
       c.increments_per_rad[j] = drives[j]->increments_per_rad();

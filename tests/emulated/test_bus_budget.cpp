@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <string>
 
 #include "emu_rig.hpp"
 #include "lwrctl/emulated/bus_budget.hpp"
@@ -47,13 +48,43 @@ TEST(EmulatedBusBudget, FrameLengthFormulas) {
   EXPECT_EQ(em::fd_length(13), 16u);
 }
 
-TEST(EmulatedBusBudget, DefaultConfigurationFitsOnlyOnTwoFdBuses) {
-  Rig r;
+namespace {
+struct Layout {
+  const char* name;
+  hal::TorqueObject object;
+  std::size_t rpdo1, tpdo1, tpdo2;  // bytes per drive
+  std::size_t classic_bits;         // one classic bus (the whole cycle)
+};
+// Per mille: RPDO1 controlword + 0x6071 (4 B), TPDO1 statusword + position + 0x6077
+// (8 B), TPDO2 velocity (4 B). Fine: RPDO1 controlword + 0x2071 (6 B), TPDO1 statusword
+// + position (6 B), TPDO2 velocity + 0x2077 (8 B): 4 bytes more per drive.
+const Layout kLayouts[] = {
+    {"per_mille_0x6071", hal::TorqueObject::kTargetTorquePerMille, 4, 8, 4, 2570},
+    {"fine_0x2071", hal::TorqueObject::kTargetTorqueFine, 6, 6, 8, 2850},
+};
+}  // namespace
+
+class EmulatedBusBudgetOf : public ::testing::TestWithParam<Layout> {};
+
+TEST_P(EmulatedBusBudgetOf, ConfigurationFitsOnlyOnTwoFdBuses) {
+  const Layout& lay = GetParam();
+  Rig r(lay.object);
   r.tool.nmt(c301::NmtCommand::kStart, 8);
   r.bring_up();
   const Buses f = configured_frames(r);
-  // SYNC + 7 x (RPDO1 4 B, TPDO1 8 B, TPDO2 4 B) + sensor TPDO1 8 B + TPDO2 5 B.
+  // SYNC + 7 x (RPDO1, TPDO1, TPDO2) + sensor TPDO1 8 B + TPDO2 5 B.
   ASSERT_EQ(f.all.size(), 1u + 7u * 3u + 2u);
+  for (std::uint32_t node = 1; node <= 7; ++node) {
+    for (const em::CycleFrame& c : f.all) {
+      if (c.id == 0x200 + node) {
+        EXPECT_EQ(c.bytes, lay.rpdo1) << node;
+      } else if (c.id == 0x180 + node) {
+        EXPECT_EQ(c.bytes, lay.tpdo1) << node;
+      } else if (c.id == 0x280 + node) {
+        EXPECT_EQ(c.bytes, lay.tpdo2) << node;
+      }
+    }
+  }
   struct Row {
     const char* what;
     std::vector<em::CycleFrame>* frames;
@@ -68,21 +99,30 @@ TEST(EmulatedBusBudget, DefaultConfigurationFitsOnlyOnTwoFdBuses) {
       {"FD 1/5 Mbit/s, bus A (joints 1-4)", &g.a, kFd1M5M},
       {"FD 1/5 Mbit/s, bus B (joints 5-7 + sensor)", &g.b, kFd1M5M},
   };
-  std::printf("| configuration | frames | bits | time (us) | load of 1 ms |\n|---|---|---|---|---|\n");
+  std::printf(
+      "%s:\n| configuration | frames | bits | time (us) | load of 1 ms |\n|---|---|---|---|---|\n",
+      lay.name);
   std::vector<em::BusLoad> loads;
   for (const Row& row : rows) {
     const em::BusLoad l = em::bus_load(*row.frames, row.t, kCycle);
     loads.push_back(l);
     std::printf("| %s | %zu | %zu | %.1f | %.1f %% |\n", row.what, l.frames, l.bits, l.seconds * 1e6, 100 * l.load);
   }
+  EXPECT_EQ(loads[0].bits, lay.classic_bits);  // docs/hal.md, bus budget table
   // Classic CAN at 1 Mbit/s does not fit, on one bus or on two.
   EXPECT_GT(loads[0].load, 1.0);
   EXPECT_GT(loads[1].load, 1.0);
   EXPECT_GT(loads[2].load, 1.0);
-  // One FD bus at 1/5 Mbit/s does not fit in 70 % either: 23 arbitration phases alone
+  // One FD bus at 1/5 Mbit/s does not fit in 70 % either: 24 arbitration phases alone
   // take 24 x 33 us at 1 Mbit/s.
   EXPECT_GT(loads[3].load, 0.7);
-  // The proposed default: two FD buses at 1/5 Mbit/s, each under 70 %.
+  // The proposed default: two FD buses at 1/5 Mbit/s, each under 70 % (the fine torque
+  // object's 4 more bytes per drive included).
   EXPECT_LT(loads[4].load, 0.7);
   EXPECT_LT(loads[5].load, 0.7);
 }
+
+INSTANTIATE_TEST_SUITE_P(TorqueObjects, EmulatedBusBudgetOf, ::testing::ValuesIn(kLayouts),
+                         [](const ::testing::TestParamInfo<Layout>& i) {
+                           return std::string(i.param.name);
+                         });

@@ -1,10 +1,12 @@
 // Strict emulated CiA 402 drives and force sensor (sim_host/emulated) against the hal:
-// the JointDrives facade through configure -> activate -> 100 cycles -> deactivate,
-// the one-cycle delay, the scaling round trip, every SDO abort code, refused
-// controlwords, mapping refused in operational, zero torque outside operation
-// enabled, heartbeat loss, EMCY on injected faults; docs/hal.md against the dictionaries.
+// the JointDrives facade through configure -> activate -> 100 cycles -> deactivate
+// (both torque objects), the one-cycle delay, the scaling round trip, every SDO abort
+// code, one target torque object per drive, refused controlwords, mapping refused in
+// operational, zero torque outside operation enabled, heartbeat loss, EMCY on injected
+// faults; docs/hal.md against the dictionaries.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -19,10 +21,25 @@ using hal::DrivesState;
 
 namespace {
 
-double quantized(double tau_nm) {
+double quantized(double tau_nm, hal::TorqueObject t = hal::TorqueObject::kTargetTorquePerMille) {
+  if (t == hal::TorqueObject::kTargetTorqueFine) {
+    std::int32_t fine = 0;
+    (void)c402::torque_to_fine(tau_nm, fine);
+    return c402::fine_to_torque(fine);
+  }
   std::int16_t pm = 0;
   (void)c402::torque_to_per_mille(tau_nm, kRated, pm);
   return c402::per_mille_to_torque(pm, kRated);
+}
+
+// An RPDO1 of the standard sequence (CiA 301 §7.2.2.4) by SDO: disable, entries, enable.
+void map_rpdo1(Bench& b, std::initializer_list<std::uint32_t> entries) {
+  ASSERT_EQ(b.write(3, 0x1400, 1, 0x80000203, 4).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1600, 0, 0, 1).abort, 0u);
+  std::uint8_t sub = 1;
+  for (const std::uint32_t e : entries) ASSERT_EQ(b.write(3, 0x1600, sub++, e, 4).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1600, 0, static_cast<std::uint32_t>(entries.size()), 1).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1400, 1, 0x00000203, 4).abort, 0u);
 }
 
 double commanded(int k, std::size_t j) { return 20.0 * std::sin(0.05 * k + static_cast<double>(j)); }
@@ -115,19 +132,34 @@ const SdoCase kSdoCases[] = {
     {"invalid value: fault code class none", 3, false, false, 0x2002, 0, 0x0001, 2, 0x06090030},
     {"value too high", 3, false, false, 0x6072, 0, 4000, 2, 0x06090031},
     {"value too high: target above max torque", 3, false, false, 0x6071, 0, 1001, 2, 0x06090031},
-    {"value too low: target below -max torque", 3, false, false, 0x6071, 0, 0xFC17 /* -1001 */, 2, 0x06090032},
+    {"value too low: target below -max torque", 3, false, false, 0x6071, 0, 0xFC17 /* -1001 */, 2,
+     0x06090032},
     {"value too low: quick stop option -1", 3, false, false, 0x605A, 0, 0xFFFF, 2, 0x06090032},
-    {"value too high: 0x2000 mN m", 3, false, false, 0x2000, 0, 176001, 4, 0x06090031},
+    // 0x2071 in 0.1 mN m against 0x6072 = 1000 per mille of 176 N m = 1 760 000.
+    {"value too high: 0x2071 above max torque", 3, false, false, 0x2071, 0, 1760001, 4, 0x06090031},
+    {"value too low: 0x2071 below -max torque", 3, false, false, 0x2071, 0,
+     static_cast<std::uint32_t>(-1760001), 4, 0x06090032},
+    {"0x2071 at max torque", 3, false, false, 0x2071, 0, static_cast<std::uint32_t>(-1760000), 4,
+     0},
+    {"length mismatch: 0x2071 is INTEGER32", 3, false, false, 0x2071, 0, 5, 2, 0x06070010},
+    {"read-only: 0x2077", 3, false, false, 0x2077, 0, 1, 4, 0x06010002},
+    {"read 0x2077", 3, false, true, 0x2077, 0, 0, 0, 0},
+    {"object does not exist: no torque source selector", 3, false, true, 0x2001, 0, 0, 0,
+     0x06020000},
     {"length mismatch", 3, false, false, 0x6040, 0, 6, 4, 0x06070010},
     {"length mismatch (1 for 2)", 3, false, false, 0x1017, 0, 6, 1, 0x06070010},
     {"general error: save without memory", 3, false, false, 0x1010, 1, 0x65766173, 4, 0x08000000},
-    {"cannot transfer: wrong save signature", 3, false, false, 0x1010, 1, 0x12345678, 4, 0x08000020},
+    {"cannot transfer: wrong save signature", 3, false, false, 0x1010, 1, 0x12345678, 4,
+     0x08000020},
     {"device state: mapping of a valid PDO", 3, false, false, 0x1A00, 0, 0, 1, 0x08000022},
     {"device state: entry of a valid PDO", 3, false, false, 0x1A00, 1, 0x60640020, 4, 0x08000022},
-    {"device state: transmission type of a valid PDO", 3, false, false, 0x1800, 2, 2, 1, 0x08000022},
-    {"invalid value: COB-ID change of a valid PDO", 3, false, false, 0x1800, 1, 0x40000190, 4, 0x06090030},
+    {"device state: transmission type of a valid PDO", 3, false, false, 0x1800, 2, 2, 1,
+     0x08000022},
+    {"invalid value: COB-ID change of a valid PDO", 3, false, false, 0x1800, 1, 0x40000190, 4,
+     0x06090030},
     {"invalid value: 29-bit COB-ID", 3, false, false, 0x1801, 1, 0xA0000283, 4, 0x06090030},
-    {"device state: disable a PDO in operational", 3, true, false, 0x1800, 1, 0xC0000183, 4, 0x08000022},
+    {"device state: disable a PDO in operational", 3, true, false, 0x1800, 1, 0xC0000183, 4,
+     0x08000022},
     {"device state: mapping in operational", 3, true, false, 0x1A01, 0, 0, 1, 0x08000022},
     {"write accepted in operational", 3, true, false, 0x1017, 0, 20, 2, 0},
     {"sensor: no CiA 402 objects", 8, false, true, 0x6041, 0, 0, 0, 0x06020000},
@@ -215,6 +247,35 @@ TEST(EmulatedSdo, PdoMappingOnlyByTheStandardSequence) {
   const double k = b.drive.increments_per_rad();
   EXPECT_EQ(static_cast<std::int32_t>(le32(f, 0)), static_cast<std::int32_t>(std::lround(0.5 * k)));    // 0x6064
   EXPECT_EQ(static_cast<std::int32_t>(le32(f, 4)), static_cast<std::int32_t>(std::lround(-0.25 * k)));  // 0x606C
+}
+
+// The drive applies the target torque object its RPDOs map (0x6071 or 0x2071): with both
+// mapped it could not tell which one the master means, so the second one's mapping is
+// refused (0x06040043 general parameter incompatibility) and left unchanged.
+TEST(EmulatedSdo, OneTargetTorqueObjectInTheRpdos) {
+  Bench b;
+  ASSERT_EQ(b.write(3, 0x1400, 1, 0x80000203, 4).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1600, 0, 0, 1).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1600, 1, 0x60400010, 4).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1600, 2, 0x60710010, 4).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x1600, 3, 0x20710020, 4).abort, 0u);  // an entry alone is not checked
+  EXPECT_EQ(b.write(3, 0x1600, 0, 3, 1).abort, 0x06040043u);  // both in one RPDO (64 bits: fits)
+  EXPECT_EQ(b.drive.value(0x1600, 0), 0);
+  EXPECT_EQ(b.write(3, 0x1600, 0, 2, 1).abort, 0u);  // controlword + 0x6071
+  // RPDO2 (invalid by default) with 0x2071 while RPDO1 maps 0x6071.
+  ASSERT_EQ(b.write(3, 0x1601, 1, 0x20710020, 4).abort, 0u);
+  EXPECT_EQ(b.write(3, 0x1601, 0, 1, 1).abort, 0x06040043u);
+  EXPECT_EQ(b.drive.value(0x1601, 0), 0);
+  ASSERT_EQ(b.write(3, 0x1600, 0, 1, 1).abort, 0u);  // RPDO1: controlword only
+  EXPECT_EQ(b.write(3, 0x1601, 0, 1, 1).abort, 0u);
+  // ... and now 0x6071 back into RPDO1 is the second one.
+  EXPECT_EQ(b.write(3, 0x1600, 0, 2, 1).abort, 0x06040043u);
+  EXPECT_EQ(b.drive.value(0x1600, 0), 1);
+  // 0x2077 is read-only: not in an RPDO; in a TPDO only at its 32 bits.
+  ASSERT_EQ(b.write(3, 0x1600, 0, 0, 1).abort, 0u);
+  EXPECT_EQ(b.write(3, 0x1600, 2, 0x20770020, 4).abort, 0x06040041u);
+  EXPECT_EQ(b.write(3, 0x1A01, 1, 0x20770010, 4).abort, 0x06040041u);
+  EXPECT_EQ(b.write(3, 0x1A01, 1, 0x20770020, 4).abort, 0u);
 }
 
 // ------------------------------------------------------------------ CiA 402 device control
@@ -340,29 +401,62 @@ TEST(EmulatedDrive, RpdoActsAtTheNextSyncOnly) {
   EXPECT_EQ(b.drive.pdo_length_errors(), 1u);
 }
 
-TEST(EmulatedDrive, ManufacturerTargetTorqueInMilliNewtonMetre) {
+// 0x2071 (INTEGER32, 0.1 mN m) mapped into RPDO1 instead of 0x6071: applied at the SYNC
+// like 0x6071, clamped by 0x6072, reported in 0x2077; 0x6071 is then ignored; a reset of
+// the communication restores the default mapping and with it 0x6071.
+TEST(EmulatedDrive, ManufacturerTargetTorqueInTenthMilliNewtonMetre) {
   Bench b;
   ASSERT_EQ(b.write(3, 0x6060, 0, 10, 1).abort, 0u);
-  ASSERT_EQ(b.write(3, 0x2001, 0, 1, 1).abort, 0u);  // torque source: 0x2000
-  ASSERT_EQ(b.write(3, 0x2000, 0, 12345, 4).abort, 0u);
-  ASSERT_EQ(b.write(3, 0x6071, 0, 500, 2).abort, 0u);  // ignored with source 1
+  map_rpdo1(b, {0x60400010, 0x20710020});
+  ASSERT_EQ(b.write(3, 0x6071, 0, 500, 2).abort, 0u);  // accepted, but not the mapped target
+  b.tool.nmt(c301::NmtCommand::kStart, 3);
+  b.run();
+  auto rpdo = [&](std::uint16_t cw, std::int32_t fine, std::uint8_t len = 6) {
+    can::Frame f{};
+    f.id = 0x203;
+    f.len = len;
+    const auto u = static_cast<std::uint32_t>(fine);
+    f.data[0] = static_cast<std::uint8_t>(cw);
+    f.data[1] = static_cast<std::uint8_t>(cw >> 8);
+    for (std::size_t i = 0; i < 4; ++i) f.data[2 + i] = static_cast<std::uint8_t>(u >> (8 * i));
+    b.tool.send(f);
+    b.tool.sync();
+    b.run();
+  };
+  for (const std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}})
+    rpdo(cw, 0);
+  ASSERT_EQ(b.drive.state(), DriveState::kOperationEnabled);
+  rpdo(0x0F, 123457);
+  EXPECT_DOUBLE_EQ(b.drive.applied_torque(), 12.3457);  // 0.1 mN m resolution
+  EXPECT_EQ(b.read(3, 0x6041, 0).value & 0x0800u, 0u);  // not limited
+  rpdo(0x0F, -123457);
+  EXPECT_DOUBLE_EQ(b.drive.applied_torque(), -12.3457);
+  // Torque actual of the previous SYNC's torque: 0x2077 exact, 0x6077 in per mille.
+  EXPECT_EQ(static_cast<std::int32_t>(b.read(3, 0x2077, 0).value), 123457);
+  EXPECT_EQ(b.read(3, 0x6077, 0).value, 70u);  // 12.3457 / 0.176 = 70.1
+  // Max torque 0x6072 = 50 per mille of 176 N m = 8.8 N m: the RPDO cannot be refused,
+  // it is clamped (internal limit, bit 11); an SDO write beyond it is refused.
+  ASSERT_EQ(b.write(3, 0x6072, 0, 50, 2).abort, 0u);
+  rpdo(0x0F, 123457);
+  EXPECT_DOUBLE_EQ(b.drive.applied_torque(), 8.8);
+  EXPECT_NE(b.read(3, 0x6041, 0).value & 0x0800u, 0u);
+  EXPECT_EQ(b.write(3, 0x2071, 0, 88001, 4).abort, 0x06090031u);
+  EXPECT_EQ(b.write(3, 0x2071, 0, 88000, 4).abort, 0u);
+  // An RPDO of the per-mille layout's length is not processed (EMCY 0x8210, too short).
+  const std::uint32_t errors = b.drive.pdo_length_errors();
+  rpdo(0x0F, 1000, 4);
+  EXPECT_EQ(b.drive.pdo_length_errors(), errors + 1);
+  // Reset communication: RPDO1 back to the controlword only, so 0x6071 applies again
+  // (6 per mille of 176 N m = 1.056 N m); 0x2071 keeps its last value, unused.
+  b.tool.nmt(c301::NmtCommand::kResetCommunication, 3);
+  b.run();
+  ASSERT_EQ(b.write(3, 0x6072, 0, 1000, 2).abort, 0u);
+  ASSERT_EQ(b.write(3, 0x6071, 0, 6, 2).abort, 0u);
   b.tool.nmt(c301::NmtCommand::kStart, 3);
   b.run();
   for (std::uint16_t cw : {std::uint16_t{0x06}, std::uint16_t{0x07}, std::uint16_t{0x0F}}) {
     ASSERT_EQ(b.write(3, 0x6040, 0, cw, 2).abort, 0u);
   }
-  b.tool.sync();
-  b.run();
-  EXPECT_DOUBLE_EQ(b.drive.applied_torque(), 12.345);  // 1 mN m resolution
-  // Max torque 0x6072 = 50 per mille of 176 N m = 8.8 N m: clamped, internal limit bit 11.
-  ASSERT_EQ(b.write(3, 0x6072, 0, 50, 2).abort, 0u);
-  b.tool.sync();
-  b.run();
-  EXPECT_DOUBLE_EQ(b.drive.applied_torque(), 8.8);
-  EXPECT_NE(b.read(3, 0x6041, 0).value & 0x0800u, 0u);
-  // Per mille source: 6 per mille of 176 N m = 1.056 N m (quantum 0.176 N m).
-  ASSERT_EQ(b.write(3, 0x2001, 0, 0, 1).abort, 0u);
-  ASSERT_EQ(b.write(3, 0x6071, 0, 6, 2).abort, 0u);
   b.tool.sync();
   b.run();
   EXPECT_DOUBLE_EQ(b.drive.applied_torque(), 6 * 0.176);
@@ -414,8 +508,11 @@ TEST(EmulatedDrive, HeartbeatPeriodFrom0x1017) {
 }
 
 // ------------------------------------------------------------------ with the hal facade
-TEST(EmulatedWithJointDrives, LifecycleHundredCyclesOneCycleDelayAndScaling) {
-  Rig r;
+class EmulatedWithJointDrivesBoth : public ::testing::TestWithParam<hal::TorqueObject> {};
+
+TEST_P(EmulatedWithJointDrivesBoth, LifecycleHundredCyclesOneCycleDelayAndScaling) {
+  const hal::TorqueObject obj = GetParam();
+  Rig r(obj);
   r.tool.nmt(c301::NmtCommand::kStart, 8);  // the sensor is not the facade's
   r.bring_up();
   for (std::size_t j = 0; j < hal::kJointCount; ++j) {
@@ -425,6 +522,7 @@ TEST(EmulatedWithJointDrives, LifecycleHundredCyclesOneCycleDelayAndScaling) {
   }
   r.force.force = {1.0, 2.0, -30.0};
   std::vector<std::array<double, hal::kJointCount>> sent;
+  double worst = 0.0;  // |applied - commanded|
   for (int k = 0; k < 100; ++k) {
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       r.torque[j] = commanded(k, j);
@@ -436,7 +534,9 @@ TEST(EmulatedWithJointDrives, LifecycleHundredCyclesOneCycleDelayAndScaling) {
     sent.push_back(r.torque);
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       // Written in cycle k (RPDO before this cycle's SYNC) -> acting from this SYNC on.
-      EXPECT_DOUBLE_EQ(r.plant.applied[j], quantized(sent[static_cast<std::size_t>(k)][j])) << k << " " << j;
+      EXPECT_DOUBLE_EQ(r.plant.applied[j], quantized(sent[static_cast<std::size_t>(k)][j], obj))
+          << k << " " << j;
+      worst = std::max(worst, std::abs(r.plant.applied[j] - sent[static_cast<std::size_t>(k)][j]));
     }
     // What the next read() sees: sampled at this SYNC, before the new torque was applied.
     (void)r.bus.deliver(r.now + kMs / 2);
@@ -447,7 +547,7 @@ TEST(EmulatedWithJointDrives, LifecycleHundredCyclesOneCycleDelayAndScaling) {
       const double res = 1.0 / r.drives[j]->increments_per_rad();
       EXPECT_NEAR(fb.q[j], q_sampled[j], 0.5 * res + 1e-12) << k << " " << j;
       EXPECT_NEAR(fb.qd[j], qd_sampled[j], 0.5 * res + 1e-12) << k << " " << j;
-      const double prev = k == 0 ? 0.0 : quantized(sent[static_cast<std::size_t>(k - 1)][j]);
+      const double prev = k == 0 ? 0.0 : quantized(sent[static_cast<std::size_t>(k - 1)][j], obj);
       EXPECT_NEAR(fb.tau[j], prev, 1e-9) << k << " " << j;  // torque actual lags by one SYNC
       EXPECT_EQ(fb.drive[j], DriveState::kOperationEnabled);
     }
@@ -463,7 +563,21 @@ TEST(EmulatedWithJointDrives, LifecycleHundredCyclesOneCycleDelayAndScaling) {
     EXPECT_EQ(r.drives[j]->state(), DriveState::kSwitchOnDisabled);
     EXPECT_EQ(r.plant.applied[j], 0.0);
   }
+  // The drives apply the object the facade mapped: the fine one resolves the commanded
+  // torque to 0.05 mN m, per mille only to 0.088 N m (half of 0.176 N m).
+  const double half_step = obj == hal::TorqueObject::kTargetTorqueFine ? 0.5e-4 : 0.5 * 0.176;
+  EXPECT_LE(worst, half_step + 1e-12);
+  EXPECT_GT(worst, 0.5 * half_step);  // the torques do probe the step
 }
+
+INSTANTIATE_TEST_SUITE_P(TorqueObjects, EmulatedWithJointDrivesBoth,
+                         ::testing::Values(hal::TorqueObject::kTargetTorquePerMille,
+                                           hal::TorqueObject::kTargetTorqueFine),
+                         [](const ::testing::TestParamInfo<hal::TorqueObject>& i) {
+                           return i.param == hal::TorqueObject::kTargetTorqueFine
+                                      ? "fine_0x2071"
+                                      : "per_mille_0x6071";
+                         });
 
 TEST(EmulatedWithJointDrives, MappingRefusedInOperational) {
   Rig r;

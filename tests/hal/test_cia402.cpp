@@ -276,3 +276,50 @@ TEST(Cia402Objects, TorqueScaling) {
     EXPECT_EQ(pm, v);
   }
 }
+
+// 0x2071 / 0x2077 (manufacturer-specific, INTEGER32 in 0.1 mN m): rounding to nearest,
+// halves away from zero, saturation only beyond what rounds into INTEGER32.
+TEST(Cia402Objects, FineTorqueScaling) {
+  const double tie = 12.5 / 1e4;  // 12.5 units
+  ASSERT_EQ(tie * 1e4, 12.5);     // the product is the exact tie, or the row below tests nothing
+  constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  struct Row {
+    double torque_nm;
+    std::int32_t expected;
+    Status status;
+  };
+  const Row rows[] = {
+      {0.0, 0, Status::kOk},
+      {12.3456, 123456, Status::kOk},
+      {-176.0, -1760000, Status::kOk},
+      {0.00004, 0, Status::kOk},  // 0.4 units
+      {0.00006, 1, Status::kOk},  // 0.6 units
+      {-0.00006, -1, Status::kOk},
+      {tie, 13, Status::kOk},
+      {-tie, -13, Status::kOk},
+      {214748.3647, INT32_MAX, Status::kOk},  // rounds into INTEGER32: not clamped
+      {-214748.3648, INT32_MIN, Status::kOk},
+      {214748.36475, INT32_MAX, Status::kClamped},  // 2147483647.5 units
+      {-214748.36485, INT32_MIN, Status::kClamped},
+      {1e9, INT32_MAX, Status::kClamped},
+      {-1e9, INT32_MIN, Status::kClamped},
+      {kNan, 0, Status::kNonFinite},
+      {kInf, 0, Status::kNonFinite},
+      {-kInf, 0, Status::kNonFinite},
+  };
+  for (const Row& r : rows) {
+    std::int32_t out = 77;
+    EXPECT_EQ(torque_to_fine(r.torque_nm, out), r.status) << r.torque_nm;
+    EXPECT_EQ(out, r.expected) << r.torque_nm;
+  }
+  EXPECT_EQ(kFineTorqueUnitsPerMnm, 10u);
+  EXPECT_DOUBLE_EQ(fine_to_torque(-1760000), -176.0);
+  EXPECT_DOUBLE_EQ(fine_to_torque(1), 1e-4);
+  // round trip over the whole range
+  for (std::int64_t v = INT32_MIN; v <= INT32_MAX; v += 9'999'991) {
+    std::int32_t out = 0;
+    ASSERT_EQ(torque_to_fine(fine_to_torque(static_cast<std::int32_t>(v)), out), Status::kOk) << v;
+    EXPECT_EQ(out, v);
+  }
+}

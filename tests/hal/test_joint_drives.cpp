@@ -1,6 +1,7 @@
 // The joint-drives facade against 7 emulated CiA 402 drives on the in-process bus:
 // configuration by SDO, activation, torque cycle with scaled feedback, deactivation,
-// and the failure paths (drive fault, heartbeat loss, SDO abort, bad torque).
+// and the failure paths (drive fault, heartbeat loss, SDO abort, bad torque); with
+// both torque objects (0x6071 per mille, 0x2071 in 0.1 mN m).
 #include <gtest/gtest.h>
 
 #include <array>
@@ -8,12 +9,14 @@
 #include <cstdint>
 #include <limits>
 #include <map>
+#include <span>
 
 #include "lwrctl/hal/can/inproc_bus.hpp"
 #include "lwrctl/hal/cia301/nmt.hpp"
 #include "lwrctl/hal/cia301/pdo.hpp"
 #include "lwrctl/hal/cia301/sdo.hpp"
 #include "lwrctl/hal/cia301/sync.hpp"
+#include "lwrctl/hal/cia402/objects.hpp"
 #include "lwrctl/hal/cia402/state_machine.hpp"
 #include "lwrctl/hal/joint_drives.hpp"
 
@@ -31,7 +34,8 @@ constexpr double kVelPerRadS = 1000.0;
 std::uint32_t key(std::uint16_t index, std::uint8_t sub) { return (std::uint32_t{index} << 8) | sub; }
 
 // One emulated drive: NMT, an SDO server that stores every expedited download, RPDO1
-// / TPDO1 / TPDO2 as the facade maps them, heartbeat producer, the CiA 402 device control.
+// / TPDO1 / TPDO2 by the mapping the facade wrote (0x1600 / 0x1A00 / 0x1A01), heartbeat
+// producer, the CiA 402 device control.
 struct EmulatedDrive {
   std::uint8_t node{0};
   c301::NmtState nmt{c301::NmtState::kPreOperational};
@@ -41,12 +45,27 @@ struct EmulatedDrive {
   std::uint32_t refuse_code{0};
   bool silent{false};
   std::uint16_t cw{0};
-  std::int16_t target{0};
+  std::int64_t target{0};         // raw target torque of the last RPDO1 (per mille or 0.1 mN m)
+  std::uint16_t target_index{0};  // the object that carried it: 0x6071 or 0x2071
+  std::size_t rpdo_len{0};
   std::int32_t position{0};
   std::int32_t velocity{0};
   std::uint64_t next_heartbeat{0};
   std::uint32_t rpdos{0};
 };
+
+// The mapping the facade wrote: sub 0 = count, subs 1..n = entries.
+c301::PdoMapping mapping_of(const EmulatedDrive& e, std::uint16_t map_index) {
+  c301::PdoMapping m{};
+  const auto it = e.od.find(key(map_index, 0));
+  if (it == e.od.end()) return m;
+  m.count = static_cast<std::uint8_t>(it->second);
+  for (std::uint8_t s = 1; s <= m.count && s <= c301::kMaxPdoEntries; ++s) {
+    const auto w = e.od.find(key(map_index, s));
+    if (w != e.od.end()) m.entries[s - 1u] = c301::mapping_entry(w->second);
+  }
+  return m;
+}
 
 struct DriveNet {
   can::Port* port{nullptr};
@@ -89,9 +108,19 @@ struct DriveNet {
     for (EmulatedDrive& e : d) {
       if (f.id == 0x600u + e.node) on_sdo(e, f);
       if (f.id == 0x200u + e.node && e.nmt == c301::NmtState::kOperational) {
-        ASSERT_EQ(f.len, 4);
-        e.cw = static_cast<std::uint16_t>(f.data[0] | (f.data[1] << 8));
-        e.target = static_cast<std::int16_t>(f.data[2] | (f.data[3] << 8));
+        const c301::PdoMapping m = mapping_of(e, 0x1600);
+        std::array<std::uint64_t, c301::kMaxPdoEntries> v{};
+        // The frame's length must be the mapping's (decode_pdo: kTooShort / kTooLong).
+        ASSERT_EQ(c301::decode_pdo(m, 0x200u + e.node, f, v), Status::kOk);
+        for (std::size_t i = 0; i < m.count; ++i) {
+          const c301::PdoEntry& en = m.entries[i];
+          if (en.index == 0x6040) e.cw = static_cast<std::uint16_t>(v[i]);
+          if (en.index == 0x6071 || en.index == 0x2071) {
+            e.target = c301::sign_extend(v[i], en.bits);
+            e.target_index = en.index;
+          }
+        }
+        e.rpdo_len = f.len;
         ++e.rpdos;
       }
     }
@@ -123,25 +152,49 @@ struct DriveNet {
     if (e.nmt != c301::NmtState::kOperational) return;
     e.dsm.on_controlword(e.cw);
     const bool enabled = e.dsm.state() == c402::DriveState::kOperationEnabled;
-    const std::int16_t torque = enabled ? e.target : std::int16_t{0};
+    double applied = 0.0;  // N m
+    if (enabled && e.target_index == 0x6071) {
+      applied = c402::per_mille_to_torque(static_cast<std::int16_t>(e.target), kRated);
+    } else if (enabled && e.target_index == 0x2071) {
+      applied = c402::fine_to_torque(static_cast<std::int32_t>(e.target));
+    }
+    std::int16_t pm = 0;
+    std::int32_t fine = 0;
+    (void)c402::torque_to_per_mille(applied, kRated, pm);  // saturated, as a drive reports it
+    (void)c402::torque_to_fine(applied, fine);
     e.position += 10 * e.node;
     e.velocity = 500 * e.node;
-    c301::PdoMapping t1{};
-    t1.entries[0] = {0x6041, 0, 16};
-    t1.entries[1] = {0x6064, 0, 32};
-    t1.entries[2] = {0x6077, 0, 16};
-    t1.count = 3;
-    c301::PdoMapping t2{};
-    t2.entries[0] = {0x606C, 0, 32};
-    t2.count = 1;
-    const std::array<std::uint64_t, 3> v1 = {e.dsm.statusword(), static_cast<std::uint32_t>(e.position),
-                                             static_cast<std::uint16_t>(torque)};
-    const std::array<std::uint64_t, 1> v2 = {static_cast<std::uint32_t>(e.velocity)};
-    Frame f{};
-    ASSERT_EQ(c301::encode_pdo(t1, 0x180u + e.node, v1, f), Status::kOk);
-    send(f);
-    ASSERT_EQ(c301::encode_pdo(t2, 0x280u + e.node, v2, f), Status::kOk);
-    send(f);
+    for (const std::uint16_t map : {std::uint16_t{0x1A00}, std::uint16_t{0x1A01}}) {
+      const c301::PdoMapping m = mapping_of(e, map);
+      if (m.count == 0) continue;
+      std::array<std::uint64_t, c301::kMaxPdoEntries> v{};
+      for (std::size_t i = 0; i < m.count; ++i) {
+        switch (m.entries[i].index) {
+          case 0x6041:
+            v[i] = e.dsm.statusword();
+            break;
+          case 0x6064:
+            v[i] = static_cast<std::uint32_t>(e.position);
+            break;
+          case 0x606C:
+            v[i] = static_cast<std::uint32_t>(e.velocity);
+            break;
+          case 0x6077:
+            v[i] = static_cast<std::uint16_t>(pm);
+            break;
+          case 0x2077:
+            v[i] = static_cast<std::uint32_t>(fine);
+            break;
+          default:
+            FAIL() << "unexpected TPDO object 0x" << std::hex << m.entries[i].index;
+        }
+      }
+      Frame f{};
+      const std::uint32_t cob = (map == 0x1A00 ? 0x180u : 0x280u) + e.node;
+      ASSERT_EQ(c301::encode_pdo(m, cob, std::span<const std::uint64_t>(v.data(), m.count), f),
+                Status::kOk);
+      send(f);
+    }
   }
 };
 
@@ -161,8 +214,9 @@ struct Rig {
       if (self_test_done) net.d[j].dsm.on_event(c402::DriveEvent::kSelfTestDone);
     }
   }
-  static JointDrivesConfig config() {
+  static JointDrivesConfig config(TorqueObject t = TorqueObject::kTargetTorquePerMille) {
     JointDrivesConfig c{};
+    c.torque_object = t;
     c.rated_torque_mnm.fill(kRated);
     c.increments_per_rad.fill(kIncPerRad);
     c.velocity_units_per_rad_s.fill(kVelPerRadS);
@@ -183,8 +237,8 @@ struct Rig {
     for (int i = 0; i < max_cycles && drives.state() != s; ++i) (void)cycle();
     return drives.state() == s;
   }
-  void bring_up() {
-    ASSERT_EQ(drives.init(*master, config()), Status::kOk);
+  void bring_up(TorqueObject t = TorqueObject::kTargetTorquePerMille) {
+    ASSERT_EQ(drives.init(*master, config(t)), Status::kOk);
     ASSERT_EQ(drives.configure(now), Status::kOk);
     ASSERT_TRUE(run_until(DrivesState::kInactive, 400)) << static_cast<int>(drives.error());
     ASSERT_EQ(drives.activate(now), Status::kOk);
@@ -336,4 +390,165 @@ TEST(JointDrives, NonFiniteAndHugeTorques) {
   r.torque[1] = 1e12;
   EXPECT_EQ(r.cycle(), Status::kClamped);
   EXPECT_EQ(r.net.d[1].target, INT16_MAX);
+}
+
+// ------------------------------------------------------------------ both torque objects
+namespace {
+struct MappingCase {
+  const char* name;
+  TorqueObject object;
+  std::array<std::uint32_t, 3> rpdo1, tpdo1, tpdo2;  // mapping words, 0 = unused
+  std::size_t rpdo1_bytes;
+};
+// RPDO1 = controlword + target torque; statusword, position, torque actual and velocity
+// in two TPDOs of at most 64 bits: 16 + 32 + 32 bits with the INTEGER32 torque do not
+// fit TPDO1, so torque actual moves to TPDO2.
+const MappingCase kMappings[] = {
+    {"per_mille_0x6071",
+     TorqueObject::kTargetTorquePerMille,
+     {0x60400010, 0x60710010, 0},
+     {0x60410010, 0x60640020, 0x60770010},
+     {0x606C0020, 0, 0},
+     4},
+    {"fine_0x2071",
+     TorqueObject::kTargetTorqueFine,
+     {0x60400010, 0x20710020, 0},
+     {0x60410010, 0x60640020, 0},
+     {0x606C0020, 0x20770020, 0},
+     6},
+};
+
+void expect_mapping(const EmulatedDrive& e, std::uint16_t map,
+                    const std::array<std::uint32_t, 3>& words) {
+  std::uint32_t n = 0;
+  for (const std::uint32_t w : words) n += w != 0 ? 1u : 0u;
+  EXPECT_EQ(e.od.at(key(map, 0)), n) << std::hex << map;
+  for (std::uint8_t s = 1; s <= n; ++s)
+    EXPECT_EQ(e.od.at(key(map, s)), words[s - 1u]) << std::hex << map << " " << +s;
+}
+}  // namespace
+
+class JointDrivesMapping : public ::testing::TestWithParam<MappingCase> {};
+
+TEST_P(JointDrivesMapping, ConfiguresThePdosOfTheTorqueObjectAndRunsTorque) {
+  const MappingCase& c = GetParam();
+  Rig r;
+  ASSERT_EQ(r.drives.init(*r.master, Rig::config(c.object)), Status::kOk);
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  EXPECT_EQ(r.drives.config_steps_total(), kJointCount * 23u);  // 2 + 7 + 7/8 + 6/7 per drive
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
+  for (const EmulatedDrive& e : r.net.d) {
+    expect_mapping(e, 0x1600, c.rpdo1);
+    expect_mapping(e, 0x1A00, c.tpdo1);
+    expect_mapping(e, 0x1A01, c.tpdo2);
+    EXPECT_EQ(e.od.at(key(0x1400, 1)), 0x200u + e.node);
+    EXPECT_EQ(e.od.at(key(0x1800, 1)), 0x40000180u + e.node);
+    EXPECT_EQ(e.od.at(key(0x1801, 1)), 0x40000280u + e.node);
+  }
+  ASSERT_EQ(r.drives.activate(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kActive, 20));
+  // Torques with a fractional part at the 0.1 mN m step: the per-mille object rounds them
+  // to 0.176 N m, the fine one keeps them.
+  for (std::size_t j = 0; j < kJointCount; ++j)
+    r.torque[j] = 1.2345 * static_cast<double>(j + 1) - 4.0;
+  for (int i = 0; i < 3; ++i) ASSERT_EQ(r.cycle(), Status::kOk);
+  (void)r.bus.deliver(r.now + kMs / 2);
+  ASSERT_EQ(r.drives.read(r.now + kMs / 2, r.fb), Status::kOk);
+  EXPECT_EQ(r.fb.fresh, 0x7F);
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    const EmulatedDrive& e = r.net.d[j];
+    EXPECT_EQ(e.rpdo_len, c.rpdo1_bytes);
+    std::int64_t expected = 0;
+    double applied = 0.0;
+    if (c.object == TorqueObject::kTargetTorqueFine) {
+      expected = std::lround(r.torque[j] * 1e4);
+      applied = static_cast<double>(expected) * 1e-4;
+      EXPECT_EQ(e.target_index, 0x2071);
+    } else {
+      expected = std::lround(r.torque[j] * 1e6 / kRated);
+      applied = static_cast<double>(expected) * kRated * 1e-6;
+      EXPECT_EQ(e.target_index, 0x6071);
+    }
+    EXPECT_EQ(e.target, expected) << j;
+    EXPECT_NEAR(r.fb.tau[j], applied, 1e-12) << j;  // torque actual, TPDO1 resp. TPDO2
+    EXPECT_DOUBLE_EQ(r.fb.q[j], e.position / kIncPerRad);
+    EXPECT_DOUBLE_EQ(r.fb.qd[j], e.velocity / kVelPerRadS);
+    EXPECT_EQ(r.fb.drive[j], c402::DriveState::kOperationEnabled);
+  }
+  // What each object resolves: the fine one within 0.05 mN m, per mille within 0.088 N m.
+  const double step = c.object == TorqueObject::kTargetTorqueFine ? 1e-4 : kRated * 1e-6;
+  for (std::size_t j = 0; j < kJointCount; ++j)
+    EXPECT_LE(std::abs(r.fb.tau[j] - r.torque[j]), 0.5 * step + 1e-12);
+  ASSERT_EQ(r.drives.deactivate(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 20));
+  for (const EmulatedDrive& e : r.net.d) EXPECT_EQ(e.target, 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(TorqueObjects, JointDrivesMapping, ::testing::ValuesIn(kMappings),
+                         [](const ::testing::TestParamInfo<MappingCase>& i) {
+                           return std::string(i.param.name);
+                         });
+
+namespace {
+struct WriteCase {
+  const char* name;
+  double torque_nm;
+  std::int64_t target;  // raw 0x2071, 0.1 mN m
+  Status status;
+};
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+const WriteCase kFineWrites[] = {
+    {"one_nm", 1.0, 10000, Status::kOk},
+    {"to_nearest", -12.34567, -123457, Status::kOk},  // to nearest
+    {"below_half_a_step", 0.00004, 0, Status::kOk},   // below half a step
+    {"above_half_a_step_negative", -0.00006, -1, Status::kOk},
+    {"rated_torque", 176.0, 1760000, Status::kOk},  // the drive limits to 0x6072, not the facade
+    {"nan", kNaN, 0, Status::kNonFinite},
+    {"infinity", std::numeric_limits<double>::infinity(), 0, Status::kNonFinite},
+    {"saturated_high", 1e12, INT32_MAX, Status::kClamped},
+    {"saturated_low", -1e12, INT32_MIN, Status::kClamped},
+};
+}  // namespace
+
+class JointDrivesFineWrite : public ::testing::TestWithParam<WriteCase> {};
+
+TEST_P(JointDrivesFineWrite, RoundsAndSaturatesToInteger32) {
+  const WriteCase& c = GetParam();
+  Rig r;
+  r.bring_up(TorqueObject::kTargetTorqueFine);
+  r.torque.fill(0.5);
+  r.torque[3] = c.torque_nm;
+  EXPECT_EQ(r.cycle(), c.status);
+  EXPECT_EQ(r.net.d[3].target, c.target);
+  EXPECT_EQ(r.net.d[3].target_index, 0x2071);
+  EXPECT_EQ(r.net.d[0].target, 5000);  // the others are sent
+  EXPECT_EQ(r.net.d[6].target, 5000);
+}
+
+INSTANTIATE_TEST_SUITE_P(TorqueObjects, JointDrivesFineWrite, ::testing::ValuesIn(kFineWrites),
+                         [](const ::testing::TestParamInfo<WriteCase>& i) {
+                           return std::string(i.param.name);
+                         });
+
+TEST(JointDrives, InitRejectsAnUnknownTorqueObject) {
+  can::InprocBus bus;
+  JointDrives jd;
+  JointDrivesConfig c = Rig::config();
+  c.torque_object = static_cast<TorqueObject>(7);
+  EXPECT_EQ(jd.init(*bus.attach(), c), Status::kInvalidArgument);
+  EXPECT_EQ(jd.state(), DrivesState::kUnconfigured);
+}
+
+TEST(JointDrives, FineDriveFaultWhileActiveIsAnErrorWithZeroTorque) {
+  Rig r;
+  r.bring_up(TorqueObject::kTargetTorqueFine);
+  r.torque.fill(5.0);
+  (void)r.cycle();
+  for (const EmulatedDrive& e : r.net.d) EXPECT_EQ(e.target, 50000);
+  r.net.d[4].dsm.on_event(c402::DriveEvent::kFault);
+  for (int i = 0; i < 3; ++i) (void)r.cycle();
+  EXPECT_EQ(r.drives.state(), DrivesState::kError);
+  EXPECT_EQ(r.drives.error(), DrivesError::kDriveFault);
+  EXPECT_EQ(r.drives.error_joint(), 4u);
+  for (const EmulatedDrive& e : r.net.d) EXPECT_EQ(e.target, 0);
 }

@@ -9,6 +9,9 @@ constexpr double kPerMillePerUnit = 1000.0;  // 1.0 of rated torque = 1000 per m
 constexpr double kMnmPerNm = 1000.0;
 constexpr double kMax = 32767.0;
 constexpr double kMin = -32768.0;
+constexpr double kMaxI32 = 2147483647.0;
+constexpr double kMinI32 = -2147483648.0;
+constexpr double kFinePerNm = kMnmPerNm * kFineTorqueUnitsPerMnm;  // 0x2071 / 0x2077 units per N m
 }  // namespace
 
 Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept {
@@ -33,5 +36,25 @@ Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16
 double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept {
   return static_cast<double>(per_mille) * static_cast<double>(rated_mnm) / (kMnmPerNm * kPerMillePerUnit);
 }
+
+Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept {
+  out = 0;
+  if (!std::isfinite(torque_nm)) return Status::kNonFinite;  // no torque: the defined safe value
+  const double units = torque_nm * kFinePerNm;
+  // As above: saturate only what would not round into INTEGER32. Both bounds are exact
+  // in a double, and inside them lround's result fits the 32-bit long of the Cortex-M7.
+  if (units >= kMaxI32 + 0.5) {
+    out = INT32_MAX;
+    return Status::kClamped;
+  }
+  if (units <= kMinI32 - 0.5) {
+    out = INT32_MIN;
+    return Status::kClamped;
+  }
+  out = static_cast<std::int32_t>(std::lround(units));
+  return Status::kOk;
+}
+
+double fine_to_torque(std::int32_t fine) noexcept { return static_cast<double>(fine) / kFinePerNm; }
 
 }  // namespace lwrctl::hal::cia402

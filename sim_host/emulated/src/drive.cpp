@@ -68,10 +68,13 @@ EmulatedDrive::EmulatedDrive(can::Port& port, JointPlantIo& plant, const DriveCo
   add_pdo(true, 2, static_cast<std::uint32_t>(0x300 + n), false, 1, {});
   add_pdo(false, 1, static_cast<std::uint32_t>(0x180 + n), true, 1, std::array<std::uint32_t, 1>{0x60410010u});
   add_pdo(false, 2, static_cast<std::uint32_t>(0x280 + n), false, 1, {});
-  const std::int64_t mnm = cfg.max_torque_mnm;
-  add({drive_od::kTargetTorqueMnm, 0, D::kI32, A::kRw, true, -mnm, mnm, 0, "target torque (manufacturer)", "mN m"});
-  add({drive_od::kTorqueSource, 0, D::kU8, A::kRw, false, 0, 1, 0, "target torque source", "0: 0x6071, 1: 0x2000"});
   add({drive_od::kSimulateFault, 0, D::kU16, A::kWo, false, 0, 65535, 0, "simulate fault", "EMCY code"});
+  // Manufacturer torque objects (0x2071 / 0x2077): like 0x6071 / 0x6077 in 0.1 mN m.
+  // The range of 0x2071 is checked against 0x6072 in check_device_write, as for 0x6071.
+  add({drive_od::kTargetTorqueFine, 0, D::kI32, A::kRw, true, i32min, i32max, 0,
+       "target torque (manufacturer)", "0.1 mN m"});
+  add({drive_od::kTorqueActualFine, 0, D::kI32, A::kRo, true, i32min, i32max, 0,
+       "torque actual value (manufacturer)", "0.1 mN m"});
   add({drive_od::kAbortConnection, 0, D::kI16, A::kRw, false, 0, 3, 2, "abort connection option code", ""});
   add({drive_od::kErrorCode, 0, D::kU16, A::kRo, true, 0, 65535, 0, "error code", "EMCY code"});
   add({obj::kControlword, 0, D::kU16, A::kRw, true, 0, 65535, 0, "controlword", ""});
@@ -113,8 +116,10 @@ std::uint32_t EmulatedDrive::check_device_write(const Object& o, std::int64_t v)
         return code(SdoAbort::kCannotTransferDeviceState);  // no mode change while operation enabled
       }
       return 0;
-    case obj::kTargetTorque: {
-      const std::int64_t lim = value(drive_od::kMaxTorque, 0);
+    case obj::kTargetTorque:
+    case drive_od::kTargetTorqueFine: {
+      const std::int64_t lim =
+          o.def.index == obj::kTargetTorque ? value(drive_od::kMaxTorque, 0) : max_torque_fine();
       if (v > lim) return code(SdoAbort::kValueTooHigh);
       if (v < -lim) return code(SdoAbort::kValueTooLow);
       return 0;
@@ -126,6 +131,29 @@ std::uint32_t EmulatedDrive::check_device_write(const Object& o, std::int64_t v)
     }
     default: return 0;
   }
+}
+
+// 0x6072 (per mille of 0x6076, mN m) in 0.1 mN m, rounded toward zero so that a 0x2071
+// within it never exceeds the per-mille limit; 0x6072 <= 3000 and 0x6076 < 2^32 keep
+// the product in int64.
+std::int64_t EmulatedDrive::max_torque_fine() const noexcept {
+  return value(drive_od::kMaxTorque, 0) * static_cast<std::int64_t>(cfg_.rated_torque_mnm) *
+         c402::kFineTorqueUnitsPerMnm / 1000;
+}
+
+// At most one target torque object in the RPDOs: the drive applies the mapped one, and
+// with both it could not tell which the master means. Refused when the second one's
+// mapping is enabled (0x06040043 general parameter incompatibility, CiA 301 Table 22).
+std::uint32_t EmulatedDrive::check_mapping(bool rpdo, std::uint16_t number,
+                                           std::span<const cia301::PdoEntry> entries) noexcept {
+  if (!rpdo) return 0;
+  bool per_mille = rpdo_maps(obj::kTargetTorque, 0, number);
+  bool fine = rpdo_maps(drive_od::kTargetTorqueFine, 0, number);
+  for (const cia301::PdoEntry& e : entries) {
+    per_mille = per_mille || (e.index == obj::kTargetTorque && e.sub == 0);
+    fine = fine || (e.index == drive_od::kTargetTorqueFine && e.sub == 0);
+  }
+  return per_mille && fine ? code(SdoAbort::kGeneralParameterIncompatibility) : 0;
 }
 
 void EmulatedDrive::update_status() noexcept {
@@ -178,9 +206,14 @@ void EmulatedDrive::on_sync_sample(std::uint64_t) noexcept {
   const double k = increments_per_rad();
   set_value(obj::kPositionActual, 0, wrap_i32(plant_->position(cfg_.joint) * k));
   set_value(obj::kVelocityActual, 0, wrap_i32(plant_->velocity(cfg_.joint) * k));
+  const double tau = plant_->torque(cfg_.joint);
+  // Both torque actual objects, saturated to their data type (0 if not finite).
   std::int16_t pm = 0;
-  (void)c402::torque_to_per_mille(plant_->torque(cfg_.joint), cfg_.rated_torque_mnm, pm);
+  (void)c402::torque_to_per_mille(tau, cfg_.rated_torque_mnm, pm);
   set_value(obj::kTorqueActual, 0, pm);
+  std::int32_t fine = 0;
+  (void)c402::torque_to_fine(tau, fine);
+  set_value(drive_od::kTorqueActualFine, 0, fine);
   update_status();
 }
 
@@ -192,19 +225,20 @@ void EmulatedDrive::on_sync_apply(std::uint64_t) noexcept {
   internal_limit_ = false;
   double tau = 0.0;
   if (dsm_.state() == DriveState::kOperationEnabled && value(obj::kModesOfOperationDisplay, 0) == kCst) {
-    const std::int64_t lim_pm = value(drive_od::kMaxTorque, 0);
-    const double rated = static_cast<double>(cfg_.rated_torque_mnm);
-    if (value(drive_od::kTorqueSource, 0) == 0) {
+    // The target an RPDO maps (check_mapping allows one); 0x6071 without any.
+    if (!rpdo_maps(drive_od::kTargetTorqueFine, 0)) {
+      const std::int64_t lim_pm = value(drive_od::kMaxTorque, 0);
       const std::int64_t pm = value(obj::kTargetTorque, 0);
       const std::int64_t c = std::clamp(pm, -lim_pm, lim_pm);
       internal_limit_ = c != pm;
-      tau = static_cast<double>(c) * rated / 1e6;
+      const double rated = static_cast<double>(cfg_.rated_torque_mnm);
+      tau = static_cast<double>(c) * rated / 1e6;  // per mille of mN m -> N m
     } else {
-      const auto lim = static_cast<std::int64_t>(std::floor(static_cast<double>(lim_pm) * rated / 1000.0));
-      const std::int64_t m = value(drive_od::kTargetTorqueMnm, 0);
-      const std::int64_t c = std::clamp(m, -lim, lim);
-      internal_limit_ = c != m;
-      tau = static_cast<double>(c) / 1000.0;
+      const std::int64_t lim = max_torque_fine();
+      const std::int64_t f = value(drive_od::kTargetTorqueFine, 0);
+      const std::int64_t c = std::clamp(f, -lim, lim);
+      internal_limit_ = c != f;
+      tau = c402::fine_to_torque(static_cast<std::int32_t>(c));  // |c| <= |f|: an INTEGER32
     }
   }
   apply(tau);

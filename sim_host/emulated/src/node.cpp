@@ -395,14 +395,17 @@ std::uint32_t Node::check_pdo_write(const Object& o, std::int64_t v) noexcept {
   if (o.def.sub == 0) {
     if (v > 8) return 0;  // the range check answers "value too high"
     std::size_t bits = 0;
-    for (std::size_t i = 0; i < static_cast<std::size_t>(v); ++i) {
+    std::array<cia301::PdoEntry, cia301::kMaxPdoEntries> entries{};
+    const auto n = static_cast<std::size_t>(v);
+    for (std::size_t i = 0; i < n; ++i) {
       const auto e = cia301::mapping_entry(static_cast<std::uint32_t>(od_[p->entry[i]].value));
       const Object* m = find(e.index, e.sub);
       if (m == nullptr) return code(SdoAbort::kObjectDoesNotExist);
       bits += e.bits;
+      entries[i] = e;
     }
     if (bits > cia301::kMaxPdoBits) return code(SdoAbort::kPdoLengthExceeded);
-    return 0;
+    return check_mapping(p->rpdo, p->number, std::span<const cia301::PdoEntry>(entries.data(), n));
   }
   if (od_[p->count].value != 0) return code(SdoAbort::kCannotTransferDeviceState);  // mapping not disabled
   if (u == 0) return 0;
@@ -520,7 +523,22 @@ void Node::cycle_frames(std::vector<CycleFrame>& out) const {
   }
 }
 
+bool Node::rpdo_maps(std::uint16_t index, std::uint8_t sub,
+                     std::uint16_t except_number) const noexcept {
+  for (const Pdo& p : pdos_) {
+    if (!p.rpdo || p.number == except_number) continue;
+    for (std::size_t i = 0; i < p.mapped_count; ++i) {
+      const ObjectDef& d = od_[p.mapped[i]].def;
+      if (d.index == index && d.sub == sub) return true;
+    }
+  }
+  return false;
+}
+
 std::uint32_t Node::check_device_write(const Object&, std::int64_t) noexcept { return 0; }
+std::uint32_t Node::check_mapping(bool, std::uint16_t, std::span<const cia301::PdoEntry>) noexcept {
+  return 0;
+}
 void Node::on_written(Object&) noexcept {}
 void Node::on_nmt(NmtState, NmtState) noexcept {}
 void Node::on_reset_application() noexcept {}

@@ -9,9 +9,15 @@
 // What it sets up on every drive (CiA 301 / CiA 402):
 //  - NMT enter pre-operational (PDO mapping may only change there, CiA 301 §7.3.2.2),
 //  - 0x6060 modes of operation = 10 (cyclic synchronous torque, CiA 402-2),
-//  - RPDO1 (0x200 + node, synchronous): controlword 0x6040, target torque 0x6071,
-//  - TPDO1 (0x180 + node, every SYNC): statusword 0x6041, position actual 0x6064,
-//    torque actual 0x6077 (64 bits); TPDO2 (0x280 + node): velocity actual 0x606C,
+//  - the PDOs, by JointDrivesConfig::torque_object (each PDO at most 64 bits):
+//      per mille (0x6071 / 0x6077, CiA 402, any drive):
+//        RPDO1 (0x200 + node, synchronous): controlword 0x6040, target torque 0x6071 (32 bits),
+//        TPDO1 (0x180 + node, every SYNC): statusword 0x6041, position actual 0x6064,
+//          torque actual 0x6077 (64 bits); TPDO2 (0x280 + node): velocity actual 0x606C (32);
+//      fine (0x2071 / 0x2077, the arm's drives, manufacturer-specific INTEGER32, 0.1 mN m):
+//        RPDO1: controlword, target torque 0x2071 (48 bits),
+//        TPDO1: statusword, position actual (48 bits); TPDO2: velocity actual,
+//          torque actual 0x2077 (64 bits) — 16 + 32 + 32 bits do not fit one TPDO,
 //  - 0x1017 producer heartbeat time, then NMT start.
 // Every cycle write() sends the 7 RPDOs, then the SYNC (CiA 301 §7.2.2.3: synchronous
 // RPDO data is applied at the next SYNC, so the drives act on this cycle's torques).
@@ -32,11 +38,20 @@ namespace lwrctl::hal {
 
 inline constexpr std::size_t kJointCount = 7;
 
+// The torque objects the facade maps (issue 9 §2, docs/hal.md "Torque resolution").
+enum class TorqueObject : std::uint8_t {
+  kTargetTorquePerMille,  // 0x6071 / 0x6077, CiA 402: INTEGER16 per mille of 0x6076
+  kTargetTorqueFine,      // 0x2071 / 0x2077, manufacturer-specific: INTEGER32 in 0.1 mN m
+};
+
 struct JointDrivesConfig {
   std::array<std::uint8_t, kJointCount> node{1, 2, 3, 4, 5, 6, 7};
   std::array<std::uint32_t, kJointCount> rated_torque_mnm{};   // 0x6076 of each drive, mN m
   std::array<double, kJointCount> increments_per_rad{};        // 0x6064 scaling (encoder x gear / 2 pi)
   std::array<double, kJointCount> velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
+  // Per mille works with every CiA 402 drive, at a step of rated / 1000 (0.176 N m for
+  // 176 N m); fine (0.1 mN m steps) needs the 0x2071 / 0x2077 objects of the arm's drives.
+  TorqueObject torque_object{TorqueObject::kTargetTorquePerMille};
   std::uint64_t cycle_ns{1'000'000};                 // SYNC period
   std::uint16_t heartbeat_producer_ms{20};           // written to 0x1017
   std::uint64_t heartbeat_timeout_ns{100'000'000};   // consumer side
@@ -71,13 +86,14 @@ struct JointFeedback {
   std::array<double, kJointCount> qd{};   // rad/s
   std::array<double, kJointCount> tau{};  // N m (torque actual)
   std::array<cia402::DriveState, kJointCount> drive{};
-  std::uint8_t fresh{0};  // bit j: TPDO1 of joint j arrived since the last read()
+  // bit j: TPDO1 of joint j (statusword, position) arrived since the last read()
+  std::uint8_t fresh{0};
 };
 
 class JointDrives {
  public:
   // kInvalidArgument for a node outside 1..127, duplicate nodes, rated torque 0, a
-  // non-finite or zero scaling, cycle 0.
+  // non-finite or zero scaling, cycle 0, an unknown torque object.
   [[nodiscard]] Status init(can::Port& port, const JointDrivesConfig& cfg) noexcept;
   // Starts the configuration (from kInitialized, kInactive or kError). kBadCommand in
   // other states.
@@ -90,8 +106,11 @@ class JointDrives {
   // checks heartbeats and timeouts. kOk, or the status of a failed send.
   [[nodiscard]] Status read(std::uint64_t now_ns, JointFeedback& out) noexcept;
   // Sends the RPDOs (controlword + target torque) and the SYNC when the drives are
-  // operational. Torque is applied only in kActive (else 0). A non-finite torque sends
-  // 0 for that joint and returns kNonFinite; saturation returns kClamped (others still sent).
+  // operational. Torque is applied only in kActive (else 0), rounded to the nearest step
+  // of the torque object (per mille of the rated torque, or 0.1 mN m). A non-finite torque
+  // sends 0 for that joint and returns kNonFinite; a torque beyond the object's data type
+  // (INTEGER16 per mille, INTEGER32 0.1 mN m) is saturated and returns kClamped (the others
+  // are still sent). The drive limits further, to its max torque 0x6072.
   [[nodiscard]] Status write(std::uint64_t now_ns, const std::array<double, kJointCount>& torque_nm) noexcept;
 
   [[nodiscard]] DrivesState state() const noexcept { return state_; }
@@ -134,6 +153,7 @@ class JointDrives {
   cia301::EmcyConsumer emcy_{};
   cia301::SyncProducer sync_{};
   cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{};
+  bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
   std::array<std::uint16_t, kJointCount> statusword_{};
   std::array<std::uint16_t, kJointCount> controlword_{};
   std::uint64_t phase_deadline_ns_{0};

@@ -1,6 +1,7 @@
 #pragma once
 // CiA 402-2 (drives and motion control, CANopen profile) objects used by the master,
-// with their data types and units, and the torque scaling of 0x6071/0x6077.
+// with their data types and units, and the torque scaling of 0x6071/0x6077; plus the
+// two manufacturer-specific torque objects of the arm's drives (0x2071/0x2077).
 #include <cstdint>
 
 #include "lwrctl/hal/status.hpp"
@@ -18,6 +19,15 @@ inline constexpr std::uint16_t kVelocityActual = 0x606C;     // INTEGER32, veloc
 inline constexpr std::uint16_t kTargetTorque = 0x6071;       // INTEGER16, per mille of 0x6076
 inline constexpr std::uint16_t kRatedTorque = 0x6076;        // UNSIGNED32, mN m
 inline constexpr std::uint16_t kTorqueActual = 0x6077;       // INTEGER16, per mille of 0x6076
+// Manufacturer-specific area (0x2000-0x5FFF, CiA 301 §7.4.1) of the arm's drives
+// (docs/hal.md, "Drive object dictionary"): the torque as INTEGER32 in 0.1 mN m, so the
+// step does not depend on the rated torque (0x6071 in per mille of 176 N m is 0.176 N m).
+// Not 1 mN m: Case II's tool roll (joint 7) is held with less than 1.5 N m/rad (Lambda
+// kp on its small inertia), so the +-0.5 mN m of rounding left it a dead band of 0.34 mrad
+// (docs/results.md, "Through the CANopen bus"). Same semantics as 0x6071/0x6077
+// otherwise; the indices mirror them.
+inline constexpr std::uint16_t kTargetTorqueFine = 0x2071;  // INTEGER32, 0.1 mN m
+inline constexpr std::uint16_t kTorqueActualFine = 0x2077;  // INTEGER32, 0.1 mN m
 // Bit lengths for PDO mapping entries.
 inline constexpr std::uint8_t kBits16 = 16;
 inline constexpr std::uint8_t kBits32 = 32;
@@ -48,5 +58,14 @@ enum class Mode : std::int8_t {
 [[nodiscard]] Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept;
 // 0x6077 torque actual (per mille) -> N m. Rated 0 gives 0.
 [[nodiscard]] double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept;
+
+// 0x2071 / 0x2077 count this many units per mN m (0.1 mN m each).
+inline constexpr std::uint32_t kFineTorqueUnitsPerMnm = 10;
+// Torque (N m) -> 0x2071 target torque, 0.1 mN m (INTEGER32): torque_nm * 10^4 rounded
+// to nearest, halves away from zero. Non-finite -> 0 and kNonFinite; beyond the
+// INTEGER32 range (+-214 748 N m) -> saturated and kClamped.
+[[nodiscard]] Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept;
+// 0x2077 torque actual (0.1 mN m) -> N m.
+[[nodiscard]] double fine_to_torque(std::int32_t fine) noexcept;
 
 }  // namespace lwrctl::hal::cia402

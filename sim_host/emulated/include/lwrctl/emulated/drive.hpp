@@ -2,6 +2,8 @@
 // Emulated CiA 402 joint drive (one per joint, node-IDs 1..7): the hal's drive-side
 // state machine behind controlword 0x6040 / statusword 0x6041, cyclic synchronous torque
 // (mode 10) only, encoder and torque quantization as configured, faults with EMCY.
+// Target torque: 0x6071 (INTEGER16, per mille of 0x6076, CiA 402) or the manufacturer
+// object 0x2071 (INTEGER32, 0.1 mN m), whichever an RPDO maps (docs/hal.md).
 // Cyclic behaviour at every SYNC in operational: sample position / velocity / torque and
 // the statusword, send the TPDOs, then write the RPDO data received since the previous
 // SYNC and apply its target torque until the next SYNC. A torque computed from the
@@ -10,6 +12,7 @@
 
 #include "lwrctl/emulated/node.hpp"
 #include "lwrctl/emulated/plant_io.hpp"
+#include "lwrctl/hal/cia402/objects.hpp"
 #include "lwrctl/hal/cia402/state_machine.hpp"
 
 namespace lwrctl::emulated {
@@ -21,14 +24,15 @@ struct DriveConfig {
   std::uint32_t encoder_increments{16384};        // 0x608F sub 1, per motor revolution
   std::uint32_t gear_ratio{160};                  // 0x6091 sub 1 : sub 2 (= 1)
   std::uint16_t max_torque_per_mille{1000};       // 0x6072 default
-  // 0x2000 manufacturer target torque (INTEGER32, mN m) limit: +- this.
-  std::int32_t max_torque_mnm{176'000};
 };
 
 namespace drive_od {
-inline constexpr std::uint16_t kTargetTorqueMnm = 0x2000;  // INTEGER32 mN m (manufacturer)
-inline constexpr std::uint16_t kTorqueSource = 0x2001;     // UNSIGNED8: 0 = 0x6071, 1 = 0x2000
 inline constexpr std::uint16_t kSimulateFault = 0x2002;    // UNSIGNED16 wo: EMCY code to raise
+// Manufacturer target torque / torque actual, INTEGER32 in 0.1 mN m (the hal's
+// constants). The drive applies 0x2071 when an RPDO maps it, else 0x6071; mapping both
+// is refused.
+inline constexpr std::uint16_t kTargetTorqueFine = hal::cia402::object::kTargetTorqueFine;
+inline constexpr std::uint16_t kTorqueActualFine = hal::cia402::object::kTorqueActualFine;
 inline constexpr std::uint16_t kAbortConnection = 0x6007;  // INTEGER16
 inline constexpr std::uint16_t kErrorCode = 0x603F;        // UNSIGNED16
 inline constexpr std::uint16_t kQuickStopOption = 0x605A;  // INTEGER16
@@ -60,6 +64,8 @@ class EmulatedDrive final : public Node {
 
  private:
   [[nodiscard]] std::uint32_t check_device_write(const Object& o, std::int64_t v) noexcept override;
+  [[nodiscard]] std::uint32_t check_mapping(
+      bool rpdo, std::uint16_t number, std::span<const cia301::PdoEntry> entries) noexcept override;
   void on_written(Object& o) noexcept override;
   void on_sync_sample(std::uint64_t now_ns) noexcept override;
   void on_sync_apply(std::uint64_t now_ns) noexcept override;
@@ -67,6 +73,7 @@ class EmulatedDrive final : public Node {
   void on_reset_application() noexcept override;
   void on_power_off() noexcept override;
   void apply(double torque_nm) noexcept;
+  [[nodiscard]] std::int64_t max_torque_fine() const noexcept;  // 0x6072 in 0.1 mN m
   void update_status() noexcept;
 
   JointPlantIo* plant_;

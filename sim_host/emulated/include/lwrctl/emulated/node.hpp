@@ -15,6 +15,7 @@
 #include "lwrctl/hal/can/frame.hpp"
 #include "lwrctl/hal/can/port.hpp"
 #include "lwrctl/hal/cia301/nmt.hpp"
+#include "lwrctl/hal/cia301/pdo.hpp"
 
 namespace lwrctl::emulated {
 
@@ -98,11 +99,19 @@ class Node {
   // EMCY (only in pre-operational and operational). code 0 = error reset.
   void send_emcy(std::uint16_t code, std::uint8_t error_register) noexcept;
   [[nodiscard]] Object* object_by_index(std::size_t i) noexcept { return &od_[i]; }
+  // Whether the enabled mapping (entries 1..sub 0) of an RPDO other than RPDO
+  // `except_number` holds (index, sub), whether or not that RPDO is valid.
+  [[nodiscard]] bool rpdo_maps(std::uint16_t index, std::uint8_t sub,
+                               std::uint16_t except_number = 0) const noexcept;
 
   // Device hooks.
   // SDO download after the generic checks (existence, access, length, range): 0 to
   // accept, or an abort code (device state, invalid value).
   [[nodiscard]] virtual std::uint32_t check_device_write(const Object& o, std::int64_t v) noexcept;
+  // A mapping about to be enabled (sub 0 = n, after the generic checks: objects exist,
+  // n <= 8, at most 64 bits) with its n entries: 0 to accept, or an abort code.
+  [[nodiscard]] virtual std::uint32_t check_mapping(
+      bool rpdo, std::uint16_t number, std::span<const cia301::PdoEntry> entries) noexcept;
   // An object was written (by SDO or by an RPDO).
   virtual void on_written(Object& o) noexcept;
   // SYNC in operational: sample the inputs (before the TPDOs go out) ...
