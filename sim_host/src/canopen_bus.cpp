@@ -108,6 +108,7 @@ struct CanopenBus::Impl {
       c.velocity_units_per_rad_s[j] = drives[j]->increments_per_rad();  // 0x606C in increments/s
     }
     c.cycle_ns = cycle_ns;
+    c.torque_object = opt.torque_object;
     return c;
   }
 

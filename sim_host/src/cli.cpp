@@ -18,11 +18,11 @@ constexpr const char* kUsage = R"(lwrctl-sim: the paper's case studies on a Bull
 
 usage:
   lwrctl-sim run NAME|FILE [--no-observer] [--out DIR] [--duration S] [--no-plots] [--check]
-                           [--transport direct|canopen] [--drive-fault-at S]
-                           [--max-steps N] [--max-csv-bytes N]
+                           [--transport direct|canopen] [--torque-object fine|per-mille]
+                           [--drive-fault-at S] [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim run --scenario FILE [...]
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
-                  [--transport direct|canopen|both]
+                  [--transport direct|canopen|both] [--torque-object fine|per-mille]
                   [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim --help
 
@@ -37,10 +37,16 @@ demo   all cases with and without the observer; prints the comparison table
 --transport T    direct (default of run): the controller's torque goes straight into the
                  plant; canopen: through the CANopen bus (JointDrives facade, emulated
                  CiA 402 drives and force sensor, SYNC/PDO lock-step, one cycle of
-                 transport delay, torque in per mille of the joint's torque limit);
-                 writes DIR/bus.log (candump -l format). Default DIR gets "_canopen".
+                 transport delay, torque quantized by --torque-object);
+                 writes DIR/bus.log (candump -l format). Default DIR gets "_canopen"
+                 ("_canopen_per_mille" with --torque-object per-mille).
                  demo: both (its default) runs every case through both and adds a
                  table with the two side by side (docs/results.md).
+--torque-object O  canopen: the drives' target / actual torque objects. fine (default):
+                 0x2071 / 0x2077, manufacturer-specific INTEGER32 in 0.1 mN m;
+                 per-mille: 0x6071 / 0x6077 of CiA 402, per mille of the joint's torque
+                 limit (0.176 / 0.100 / 0.038 N m steps; leaves the tool tip an offset of
+                 about 0.3 mm during constant pushes, docs/results.md).
 --drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
                  fault at t = S (tests the fault path: exit 7, result "bus_fault").
 --check          exit 6 if a run hit the controller's safe hold or the section 5.4
@@ -142,6 +148,7 @@ int cli_main(int argc, char** argv) {
     std::optional<std::string> scenario, out;
     std::optional<double> duration, drive_fault_at;
     std::string transport = cmd == "demo" ? "both" : "direct";
+    std::optional<std::string> torque_object;
     bool observer = true, plots = true, check = false;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
@@ -160,6 +167,11 @@ int cli_main(int argc, char** argv) {
         if (transport != "direct" && transport != "canopen" && (transport != "both" || cmd != "demo"))
           throw std::invalid_argument(cmd == "run" ? "--transport: expected direct or canopen"
                                                    : "--transport: expected direct, canopen or both");
+      } else if (a[i] == "--torque-object" && (cmd == "run" || cmd == "demo")) {
+        torque_object = value("--torque-object");
+        if (*torque_object != "fine" && *torque_object != "per-mille")
+          throw std::invalid_argument("--torque-object: expected fine or per-mille, got '" +
+                                      torque_object->substr(0, 40) + "'");
       } else if (a[i] == "--drive-fault-at" && cmd == "run") {
         drive_fault_at = parse_duration(value("--drive-fault-at"));
       } else if (a[i] == "--no-plots") {
@@ -202,10 +214,15 @@ int cli_main(int argc, char** argv) {
       ro.limits = limits;
       if (drive_fault_at && transport != "canopen")
         throw std::invalid_argument("--drive-fault-at needs --transport canopen");
+      if (torque_object && transport != "canopen")
+        throw std::invalid_argument("--torque-object needs --transport canopen");
       ro.transport = transport;
+      if (torque_object) ro.torque_object = *torque_object;
       ro.drive_fault_at = drive_fault_at;
       ro.tag = observer ? "observer" : "no observer";
-      const std::string suffix = transport == "canopen" ? "_canopen" : "";
+      const std::string suffix = transport != "canopen"            ? ""
+                                 : ro.torque_object == "per-mille" ? "_canopen_per_mille"
+                                                                   : "_canopen";
       ro.out_dir = out ? std::filesystem::path(*out)
                        : std::filesystem::path("out") /
                              (sc.name + (observer ? "_obs" : "_noobs") + suffix);
@@ -223,6 +240,9 @@ int cli_main(int argc, char** argv) {
       d.limits = limits;
       d.transports = transport == "both" ? std::vector<std::string>{"direct", "canopen"}
                                          : std::vector<std::string>{transport};
+      if (torque_object && transport == "direct")
+        throw std::invalid_argument("--torque-object needs --transport canopen or both");
+      if (torque_object) d.torque_object = *torque_object;
       const DemoResult res = run_demo(d);
       std::cout << res.table;
       std::cout << "demo: " << res.runs.size() << " runs in "

@@ -302,6 +302,8 @@ json make_summary(const SummaryInput& in) {
                 {"rows", in.csv->rows()},
                 {"bytes", in.csv->bytes()}};
   s["transport"] = in.ro.transport;
+  // The drives' torque object; only the canopen transport quantizes the torque.
+  s["torque_object"] = in.ro.transport == "canopen" ? json(in.ro.torque_object) : json(nullptr);
   s["wall_time_s"] = in.wall_time_s;
   return s;
 }

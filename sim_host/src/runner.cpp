@@ -304,6 +304,7 @@ DemoResult run_demo(const DemoOptions& d) {
       RunOptions ro;
       ro.observer = obs;
       ro.transport = tr;
+      ro.torque_object = d.torque_object;
       ro.out_dir = d.out_dir / (sc.name + (obs ? "_obs" : "_noobs") + (tr == "direct" ? "" : "_" + tr));
       ro.plots = d.plots;
       ro.duration = d.duration;

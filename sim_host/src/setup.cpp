@@ -169,7 +169,16 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   if (ro.transport == "canopen") {
     CanopenOptions co;
     co.dt = dt;
-    co.rated_torque = mp.tau_max;  // per mille of the joint's torque limit
+    // The rated torque is the joint's torque limit: 0x6072 = 1000 per mille clamps there,
+    // whichever torque object carries the target.
+    co.rated_torque = mp.tau_max;
+    if (ro.torque_object == "fine")
+      co.torque_object = hal::TorqueObject::kTargetTorqueFine;
+    else if (ro.torque_object == "per-mille")
+      co.torque_object = hal::TorqueObject::kTargetTorquePerMille;
+    else
+      throw std::invalid_argument("torque object: expected fine or per-mille, got '" +
+                                  ro.torque_object + "'");
     co.fault_at = ro.drive_fault_at;
     out.transport = std::make_unique<CanopenTransport<Stack>>(std::move(ctrl), co);
   } else {

@@ -1,7 +1,9 @@
 // The paper's cases through the CANopen transport (lwrctl-sim --transport canopen):
 // the firmware behind the hal's JointDrives facade, the emulated CiA 402 drives and the
 // force sensor on an in-process bus, bridged to the Bullet plant. Shortened scenarios
-// as in cases_test.cpp; the bus log's COB-IDs; a drive fault ends the run "bus_fault".
+// as in cases_test.cpp, with the fine torque object (0x2071, 0.1 mN m) and with per
+// mille (0x6071) for the offset it leaves; the bus log's COB-IDs; a drive fault ends the
+// run "bus_fault".
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,8 +13,10 @@
 #include <map>
 #include <set>
 #include <sstream>
-#include <vector>
 #include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
 
 #include "lwrctl/hal/can/candump.hpp"
 #include "lwrctl/model/lwr4.hpp"
@@ -28,11 +32,12 @@ using nlohmann::json;
 using test::shortened;
 
 json run(const Scenario& s, const std::string& transport, const std::filesystem::path& out = {},
-         std::optional<double> fault_at = std::nullopt) {
+         std::optional<double> fault_at = std::nullopt, const std::string& torque_object = "fine") {
   RunOptions ro;
   ro.progress = false;
   ro.plots = false;
   ro.transport = transport;
+  ro.torque_object = torque_object;
   ro.out_dir = out;
   ro.drive_fault_at = fault_at;
   return run_scenario(s, ro);
@@ -43,8 +48,8 @@ double window(const json& summary, std::size_t task, const char* w, const char* 
 }
 
 // Tolerance of "comparable" (docs/results.md): the canopen run's RMS and max over the
-// pushes within 10 % of the direct run's, plus the quantization floor of the bus (0.02
-// mm, 0.05 N, 2e-5 for |eps|).
+// pushes and over their constant parts within 10 % of the direct run's, plus the
+// quantization floor of the bus (0.02 mm, 0.05 N, 2e-5 for |eps|).
 double floor_of(const json& task) {
   const std::string kind = task["kind"];
   if (kind == "force") return 0.05;
@@ -52,10 +57,12 @@ double floor_of(const json& task) {
   return 0.02e-3;
 }
 
-// Every case through the bus matches the direct run: the bus adds one cycle of transport
-// delay and the torque quantization (per mille of the rated torque), which the loop
-// takes (issue 8: the null-space gains are shaped for up to two cycles of delay; before
-// that, Cases I and III went to their safe hold here).
+// Every case through the bus matches the direct run, over the pushes and over their
+// constant parts (all.hold): the bus adds one cycle of transport delay and the torque
+// quantization (0.1 mN m with the default fine torque object), which the loop takes
+// (issue 8: the null-space gains are shaped for up to two cycles of delay; before that,
+// Cases I and III went to their safe hold here). Case III joined with the fine object:
+// per mille of the torque limit left its tip a 0.3 mm offset in all.hold (below).
 class CanopenCases : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(CanopenCases, ThroughTheBusMatchesDirect) {
@@ -63,21 +70,26 @@ TEST_P(CanopenCases, ThroughTheBusMatchesDirect) {
   const json d = run(s, "direct"), c = run(s, "canopen");
   EXPECT_EQ(c["transport"], "canopen");
   EXPECT_EQ(d["transport"], "direct");
+  EXPECT_EQ(c["torque_object"], "fine");
+  EXPECT_TRUE(d["torque_object"].is_null());
   ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
   ASSERT_EQ(d["result"]["status"], "ok") << d["result"].dump();
   EXPECT_EQ(run_exit_code(c, true), kExitOk);
+  EXPECT_TRUE(c["safety"]["events"].empty()) << c["safety"].dump();
   for (std::size_t i = 0; i < d["tasks"].size(); ++i) {
     const json& t = d["tasks"][i];
-    for (const char* stat : {"rms", "max"}) {
-      const double vd = window(d, i, "pushes", stat), vc = window(c, i, "pushes", stat);
-      std::printf("  %s %s %s: direct %.4g, canopen %.4g\n", GetParam(),
-                  t["label"].get<std::string>().c_str(), stat, vd, vc);
-      EXPECT_NEAR(vc, vd, 0.1 * vd + floor_of(t)) << t["label"] << " " << stat;
+    for (const char* w : {"pushes", "all.hold"}) {
+      for (const char* stat : {"rms", "max"}) {
+        const double vd = window(d, i, w, stat), vc = window(c, i, w, stat);
+        std::printf("  %s %s %s %s: direct %.4g, canopen %.4g\n", GetParam(),
+                    t["label"].get<std::string>().c_str(), w, stat, vd, vc);
+        EXPECT_NEAR(vc, vd, 0.1 * vd + floor_of(t)) << t["label"] << " " << w << " " << stat;
+      }
     }
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Paper, CanopenCases, ::testing::Values("case1", "case2"));
+INSTANTIATE_TEST_SUITE_P(Paper, CanopenCases, ::testing::Values("case1", "case2", "case3"));
 
 // The stated bounds of cases_test.cpp (docs/results.md): positions 0.2 mm, force
 // 0.5 N, orientation |eps| 1e-3.
@@ -88,31 +100,40 @@ double bound(const json& task) {
   return 0.2e-3;
 }
 
-// Case III through the bus runs without a safe hold or fallback now (it used to reach
-// the safe hold 0.2 s after the first push), and the wrist matches the direct run. The
-// tool tip keeps an offset of about 0.3 mm during the constant pushes (direct: 0.003
-// mm): the torque reaches the drives in per mille of the joint's torque limit (0.18 N m
-// on joints 1-2), and the tip task is the stiffest; the direct transport with up to 3
-// cycles of delay shows no such offset (scripts/stability-margin), so it is the
-// quantization, not the delay (the torque-quantization study is open in issue 9).
-TEST(CanopenTransport, CaseIIIRunsThroughTheBusWithTheTipOffsetOfTheTorqueQuantization) {
+// The reason for the fine torque object: with the CiA 402 target torque 0x6071 in per
+// mille of the joint's torque limit (0.176 N m steps on joints 1-2) Case III runs ok and
+// the wrist matches the direct run, but the tool tip keeps an offset of about 0.3 mm
+// during the constant pushes (direct: 0.003 mm). The observer, integrating the computed
+// torque, takes the rounding for an external torque. It is the quantization, not the
+// delay: the same run with the fine object (0.1 mN m), which has the same delay, holds
+// the tip like the direct run, and so does the direct transport with up to 3 cycles of
+// sensor delay (scripts/stability-margin).
+TEST(CanopenTransport, PerMilleTorqueLeavesCaseIIIsTipAnOffsetTheFineObjectRemoves) {
   const Scenario s = shortened("case3");
-  const json d = run(s, "direct"), c = run(s, "canopen");
-  ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
+  const json d = run(s, "direct"), pm = run(s, "canopen", {}, std::nullopt, "per-mille"),
+             fine = run(s, "canopen");
+  EXPECT_EQ(pm["torque_object"], "per-mille");
+  for (const json* c : {&pm, &fine}) {
+    ASSERT_EQ((*c)["result"]["status"], "ok") << (*c)["result"].dump();
+    EXPECT_EQ(run_exit_code(*c, true), kExitOk);
+    EXPECT_TRUE((*c)["safety"]["events"].empty()) << (*c)["safety"].dump();
+  }
   ASSERT_EQ(d["result"]["status"], "ok") << d["result"].dump();
-  EXPECT_EQ(run_exit_code(c, true), kExitOk);
-  EXPECT_TRUE(c["safety"]["events"].empty()) << c["safety"].dump();
   const std::size_t tip = 0, wrist = 1;
   for (const char* stat : {"rms", "max"}) {
-    const double vd = window(d, wrist, "pushes", stat), vc = window(c, wrist, "pushes", stat);
+    const double vd = window(d, wrist, "pushes", stat), vc = window(pm, wrist, "pushes", stat);
     EXPECT_NEAR(vc, vd, 0.1 * vd + floor_of(d["tasks"][wrist])) << stat;
   }
   const double hold_d = window(d, tip, "all.hold", "max"),
-               hold_c = window(c, tip, "all.hold", "max");
-  std::printf("  case3 tip, constant pushes: max %.3g mm direct, %.3g mm through the bus\n",
-              1e3 * hold_d, 1e3 * hold_c);
+               hold_pm = window(pm, tip, "all.hold", "max"),
+               hold_fine = window(fine, tip, "all.hold", "max");
+  std::printf("  case3 tip, constant pushes: max %.3g mm direct, %.3g mm per mille, %.3g mm fine\n",
+              1e3 * hold_d, 1e3 * hold_pm, 1e3 * hold_fine);
   EXPECT_LT(hold_d, bound(d["tasks"][tip]));
-  EXPECT_LT(hold_c, 0.5e-3);
+  EXPECT_GT(hold_pm, 0.2e-3);  // the offset the per-mille object leaves (measured 0.33 mm) ...
+  EXPECT_LT(hold_pm, 0.5e-3);
+  EXPECT_GT(hold_pm, 10.0 * hold_fine);  // ... is gone with the fine one
+  EXPECT_NEAR(hold_fine, hold_d, 0.1 * hold_d + floor_of(d["tasks"][tip]));
 }
 
 TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
@@ -161,20 +182,25 @@ TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
 }
 
 // The torque the closed loop puts on the plant (CSV tau, = ControllerReply::tau) is
-// what the drives apply: per mille of the joint's torque limit, zero in the first cycle.
-TEST(CanopenTransport, PlantTorqueIsTheDrivesQuantizedTorque) {
+// what the drives apply: a whole number of the torque object's steps (per mille of the
+// joint's torque limit, or 0.1 mN m), zero in the first cycle.
+class PlantTorque : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(PlantTorque, IsTheDrivesQuantizedTorque) {
+  const std::string object = GetParam();
   Scenario s = load_scenario(scenario_path("case2"));
   s.duration = 0.1;
   s.csv_every = 1;
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_tau_test";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("lwrctl_canopen_tau_test_" + object);
   std::filesystem::remove_all(dir);
-  const json c = run(s, "canopen", dir);
+  const json c = run(s, "canopen", dir, std::nullopt, object);
   ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
   const Vec7 tau_max = model::nominal_params().tau_max;
   std::ifstream in(dir / "timeseries.csv");
   std::string line;
   ASSERT_TRUE(std::getline(in, line));  // header
-  std::size_t rows = 0, nonzero = 0;
+  std::size_t rows = 0, nonzero = 0, off_per_mille_grid = 0;
   while (std::getline(in, line)) {
     std::vector<double> v;
     std::stringstream ss(line);
@@ -182,8 +208,12 @@ TEST(CanopenTransport, PlantTorqueIsTheDrivesQuantizedTorque) {
     ASSERT_GE(v.size(), 22u);
     for (int j = 0; j < 7; ++j) {
       const double tau = v[15 + static_cast<std::size_t>(j)];  // t, q1..7, qd1..7, tau1..7
-      const double steps = tau / (tau_max[j] * 1e-3);
+      // The CSV's 7 significant digits hold 0.1 mN m exactly below 1000 N m.
+      const double step = object == "fine" ? 1e-4 : tau_max[j] * 1e-3;
+      const double steps = tau / step;
       EXPECT_NEAR(steps, std::round(steps), 1e-3) << "row " << rows << " joint " << j + 1;
+      const double pm = tau / (tau_max[j] * 1e-3);
+      off_per_mille_grid += std::abs(pm - std::round(pm)) > 1e-3 ? 1u : 0u;
       if (rows == 0) {
         EXPECT_EQ(tau, 0.0) << j + 1;  // the drives held zero while activating
       }
@@ -193,7 +223,43 @@ TEST(CanopenTransport, PlantTorqueIsTheDrivesQuantizedTorque) {
   }
   EXPECT_EQ(rows, 100u);
   EXPECT_GT(nonzero, 100u);  // gravity torques on joints 2 and 4 at least
+  if (object == "fine") {
+    EXPECT_GT(off_per_mille_grid, 100u);  // finer than per mille, visibly
+  } else {
+    EXPECT_EQ(off_per_mille_grid, 0u);
+  }
   std::filesystem::remove_all(dir);
+}
+
+INSTANTIATE_TEST_SUITE_P(TorqueObjects, PlantTorque, ::testing::Values("fine", "per-mille"),
+                         [](const ::testing::TestParamInfo<const char*>& i) {
+                           return std::string(i.param) == "fine" ? "fine_0x2071"
+                                                                 : "per_mille_0x6071";
+                         });
+
+// --torque-object: checked before any run, and only with a transport that has drives.
+TEST(CanopenTransport, TorqueObjectOptionOnTheCommandLine) {
+  auto code = [](std::vector<std::string> args) {
+    std::vector<char*> argv;
+    static char name[] = "lwrctl-sim";
+    argv.push_back(name);
+    for (std::string& a : args) argv.push_back(a.data());
+    testing::internal::CaptureStderr();
+    const int rc = cli_main(static_cast<int>(argv.size()), argv.data());
+    const std::string err = testing::internal::GetCapturedStderr();
+    return std::make_pair(rc, err);
+  };
+  auto [rc, err] = code({"run", "case2", "--transport", "canopen", "--torque-object", "mnm"});
+  EXPECT_EQ(rc, kExitUsage);
+  EXPECT_NE(err.find("expected fine or per-mille"), std::string::npos) << err;
+  std::tie(rc, err) = code({"run", "case2", "--torque-object", "fine"});  // direct: no drives
+  EXPECT_EQ(rc, kExitUsage);
+  EXPECT_NE(err.find("needs --transport canopen"), std::string::npos) << err;
+  std::tie(rc, err) = code({"demo", "--transport", "direct", "--torque-object", "per-mille"});
+  EXPECT_EQ(rc, kExitUsage);
+  std::tie(rc, err) = code({"run", "case2", "--transport", "canopen", "--torque-object"});
+  EXPECT_EQ(rc, kExitUsage);
+  EXPECT_NE(err.find("needs a value"), std::string::npos) << err;
 }
 
 TEST(CanopenTransport, DriveFaultIsAReportedBusFaultNotACrash) {

@@ -10,7 +10,8 @@
 //   1. the SYNC sent at the end of cycle k-1 is delivered: every drive samples the
 //      plant's measurement m_k (q, qd; the sensor the tip force) and sends its TPDOs,
 //      and applies the torque of the RPDO received before that SYNC (tau_{k-1},
-//      quantized to per mille of its rated torque) until the next SYNC;
+//      quantized to 0.1 mN m, or to per mille of its rated torque with
+//      CanopenOptions::torque_object = kTargetTorquePerMille) until the next SYNC;
 //   2. the facade's read() decodes the TPDOs (encoder / velocity / force quantization);
 //   3. Controller::step(q, qd, tip force, dt) -> tau_k;
 //   4. the facade's write(tau_k): RPDOs and the next SYNC, applied in cycle k+1.
@@ -28,6 +29,7 @@
 #include <utility>
 
 #include "lwrctl/firmware/controller.hpp"
+#include "lwrctl/hal/joint_drives.hpp"
 #include "lwrctl/sim/plant.hpp"
 #include "lwrctl/sim/transport.hpp"
 
@@ -35,7 +37,12 @@ namespace lwrctl::sim {
 
 struct CanopenOptions {
   double dt = 0.001;                             // SYNC period [s]
-  Vec7 rated_torque = Vec7::Constant(176.0);     // 0x6076 of each drive [N m] (per mille unit)
+  Vec7 rated_torque =
+      Vec7::Constant(176.0);  // 0x6076 of each drive [N m] (per mille unit; 0x6072 limit)
+  // The target / actual torque objects the facade maps. 0.1 mN m (0x2071 / 0x2077) by
+  // default: per mille of the torque limit (0x6071) leaves the tool tip a 0.3 mm offset
+  // during constant pushes (docs/results.md, "Through the CANopen bus").
+  hal::TorqueObject torque_object = hal::TorqueObject::kTargetTorqueFine;
   std::string iface = "can0";                    // interface name in bus.log
   // Fault injection for the tests: from this time on (s after start), the drive of
   // joint `fault_joint` (0..6) reports an over-temperature fault (EMCY 0x4310).

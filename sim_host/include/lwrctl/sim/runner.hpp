@@ -50,6 +50,9 @@ struct RunOptions {
   // canopen only (tests): the drive of joint 4 reports an over-temperature fault from
   // this time [s] on.
   std::optional<double> drive_fault_at;
+  // canopen only: the drives' torque object, "fine" (0x2071, INTEGER32 in 0.1 mN m) or
+  // "per-mille" (0x6071, CiA 402, per mille of the joint's torque limit).
+  std::string torque_object = "fine";
   RunLimits limits;
 };
 
@@ -74,6 +77,7 @@ struct DemoOptions {
   // "direct" and/or "canopen"; the table is the first transport's, with two, a second
   // table puts both side by side (same runs, RMS per window).
   std::vector<std::string> transports = {"direct"};
+  std::string torque_object = "fine";  // of the canopen runs (RunOptions::torque_object)
 };
 struct DemoResult {
   std::string table;                 // markdown, also written to out_dir/table.md
