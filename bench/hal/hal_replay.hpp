@@ -64,7 +64,6 @@ class Replay {
       c.node = static_cast<std::uint8_t>(j + 1);
       c.joint = j;
       c.rated_torque_mnm = kRatedMnm;
-      c.max_torque_mnm = static_cast<std::int32_t>(kRatedMnm);
       drives_.push_back(std::make_unique<em::EmulatedDrive>(*nodes_port_, plant_, c));
       rack_->add(*drives_.back());
     }

@@ -31,7 +31,8 @@ constexpr int kFrames = 300000;
 // The abort codes the server sends (docs/hal.md, "SDO server"; node.cpp and drive.cpp).
 const std::set<std::uint32_t> kDocumentedAborts = {
     0x05040001, 0x06020000, 0x06090011, 0x06010001, 0x06010000, 0x06010002, 0x06070010, 0x08000022,
-    0x06090030, 0x06040041, 0x06040042, 0x08000000, 0x08000020, 0x06090031, 0x06090032,
+    0x06090030, 0x06040041, 0x06040042, 0x06040043, 0x08000000, 0x08000020, 0x06090031,
+    0x06090032,
 };
 
 bool plain(const can::Frame& f) { return !f.fd() && !f.extended() && !f.rtr(); }
