@@ -133,6 +133,21 @@ struct CanopenBus::Impl {
       drives[static_cast<std::size_t>(opt.fault_joint)]->inject_over_temperature();
       fault_injected = true;
     }
+    if (opt.feedback_loss_at && running) {
+      const double t = static_cast<double>(cycles) * opt.dt;
+      const double end = *opt.feedback_loss_at + opt.feedback_loss_cycles * opt.dt;
+      if (!loss_active && t >= *opt.feedback_loss_at && t < end) {
+        hal::can::FaultRule r{};
+        r.kind = hal::can::FaultKind::kDrop;
+        r.id = 0x180u + static_cast<std::uint32_t>(opt.feedback_loss_joint + 1);
+        r.nth = 0;  // every one
+        (void)bus.add_fault(r);
+        loss_active = true;
+      } else if (loss_active && t >= end - 1e-12) {
+        bus.clear_faults();
+        loss_active = false;
+      }
+    }
     (void)bus.deliver(now);                // RPDOs + SYNC of the previous write
     rack.step(now);                        // sample, TPDOs, apply
     (void)bus.deliver(now + cycle_ns / 10);  // TPDOs to the master and the sensor reader
@@ -160,6 +175,8 @@ struct CanopenBus::Impl {
       seen.qd[static_cast<Eigen::Index>(j)] = fb.qd[j];
     }
     seen.tip_force = force;
+    seen.joints_fresh = fb.fresh;
+    seen.force_fresh = force_fresh == 3;
     if (running) {
       if (fb.fresh != 0x7F) ++stale;
       if (force_fresh != 3) ++stale;
@@ -252,6 +269,7 @@ struct CanopenBus::Impl {
   hal::JointFeedback fb{};
   Vec3 force = Vec3::Zero();
   unsigned force_fresh = 0;
+  bool loss_active = false;
   std::uint64_t now = 0;
   long cycles = 0;
   long stale = 0;
@@ -267,6 +285,10 @@ bool CanopenBus::sample(const Measurement& m, Measurement& seen, Vec7& applied) 
   return impl_->sample(m, seen, applied);
 }
 bool CanopenBus::write(const Vec7& tau) { return impl_->write(tau); }
+void CanopenBus::quick_stop(const std::string& why) {
+  (void)impl_->jd.deactivate(impl_->now);
+  impl_->fail(why);
+}
 const std::string& CanopenBus::error() const { return impl_->error; }
 const std::string& CanopenBus::log() const { return impl_->log.text; }
 long CanopenBus::cycles() const { return impl_->cycles; }

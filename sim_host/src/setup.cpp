@@ -180,6 +180,8 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
       throw std::invalid_argument("torque object: expected fine or per-mille, got '" +
                                   ro.torque_object + "'");
     co.fault_at = ro.drive_fault_at;
+    co.feedback_loss_at = ro.feedback_loss_at;
+    co.feedback_loss_cycles = ro.feedback_loss_cycles;
     out.transport = std::make_unique<CanopenTransport<Stack>>(std::move(ctrl), co);
   } else {
     out.transport = std::make_unique<DirectTransport<Stack>>(std::move(ctrl));

@@ -136,6 +136,45 @@ TEST(CanopenTransport, PerMilleTorqueLeavesCaseIIIsTipAnOffsetTheFineObjectRemov
   EXPECT_NEAR(hold_fine, hold_d, 0.1 * hold_d + floor_of(d["tasks"][tip]));
 }
 
+// A feedback PDO lost on the bus (joint 4's TPDO1 dropped for k cycles) reaches the
+// firmware as stale data (Input::joints_fresh), never as NaN: the ladder of
+// docs/controller.md "Stale data" - hold the torque 2 cycles, then the safe hold, beyond
+// 20 cycles the latched fault, to which the transport reacts with a quick stop and ends
+// the run as a bus fault.
+TEST(CanopenTransport, LostFeedbackPdosFollowTheStaleDataLadder) {
+  const Scenario base = shortened("case3");
+  auto run_loss = [&](int cycles) {
+    Scenario s = base;
+    s.duration = 1.0;
+    RunOptions ro;
+    ro.progress = false;
+    ro.plots = false;
+    ro.transport = "canopen";
+    ro.feedback_loss_at = 0.3;
+    ro.feedback_loss_cycles = cycles;
+    return run_scenario(s, ro);
+  };
+  auto cycles_of = [](const json& r, const char* event) -> long {
+    const json& e = r["safety"]["events"];
+    return e.contains(event) ? e[event]["cycles"].get<long>() : 0;
+  };
+  const json two = run_loss(2);
+  EXPECT_EQ(two["result"]["status"], "ok") << two["result"].dump();
+  EXPECT_EQ(cycles_of(two, "stale_data"), 2);
+  EXPECT_EQ(cycles_of(two, "fault_latched"), 0);
+  const json ten = run_loss(10);
+  EXPECT_EQ(ten["result"]["status"], "safe_hold") << ten["result"].dump();
+  EXPECT_TRUE(ten["result"]["complete"].get<bool>());
+  EXPECT_EQ(cycles_of(ten, "stale_data"), 10);
+  EXPECT_EQ(ten["result"]["safe_hold"]["cycles"].get<long>(), 8);  // cycles 3..10
+  const json long_loss = run_loss(40);
+  EXPECT_EQ(long_loss["result"]["status"], "bus_fault") << long_loss["result"].dump();
+  EXPECT_NE(long_loss["result"]["bus_fault"]["what"].get<std::string>().find("latched a fault"),
+            std::string::npos);
+  EXPECT_EQ(run_exit_code(long_loss, false), kExitBus);
+  EXPECT_EQ(cycles_of(long_loss, "stale_data"), 21);  // the 21st latches
+}
+
 TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
   Scenario s = load_scenario(scenario_path("case2"));
   s.duration = 0.05;

@@ -48,6 +48,11 @@ struct CanopenOptions {
   // joint `fault_joint` (0..6) reports an over-temperature fault (EMCY 0x4310).
   std::optional<double> fault_at;
   int fault_joint = 3;
+  // From this time on, for feedback_loss_cycles cycles, every TPDO1 of joint
+  // feedback_loss_joint (0..6) is dropped on the bus (docs/hal.md, "Faults").
+  std::optional<double> feedback_loss_at;
+  int feedback_loss_cycles = 0;
+  int feedback_loss_joint = 3;
 };
 
 // The bus, the facade, the emulated nodes and the candump log (no controller).
@@ -66,6 +71,9 @@ class CanopenBus {
   bool sample(const Measurement& m, Measurement& seen, Vec7& applied);
   // Step 4: RPDOs with tau and the next SYNC.
   bool write(const Vec7& tau);
+  // The reaction to the controller's latched fault: quick stop, then disable
+  // (JointDrives::deactivate); the run ends as a bus fault naming `why`.
+  void quick_stop(const std::string& why);
   // Empty while the bus is fine.
   [[nodiscard]] const std::string& error() const;
   [[nodiscard]] const std::string& log() const;  // candump -l lines of every delivered frame
@@ -109,13 +117,22 @@ class CanopenTransport final : public Transport {
       reply_.bus_fault = bus_.error();
       return reply_;
     }
-    const firmware::Output<Stack>& out = ctrl_->step(firmware::Input{seen.q, seen.qd, seen.tip_force, dt});
+    firmware::Input in{seen.q, seen.qd, seen.tip_force, dt};
+    in.joints_fresh = seen.joints_fresh;  // a missing feedback PDO is stale data, not NaN
+    in.force_fresh = seen.force_fresh;
+    const firmware::Output<Stack>& out = ctrl_->step(in);
     reply_.residual = out.residual;
     reply_.tau_ext_estimate = out.tau_ext_estimate;
     reply_.fallback_blend = out.fallback_blend;
     reply_.mode = out.mode;
     reply_.status = out.status;
     if (!bus_.write(out.tau)) reply_.bus_fault = bus_.error();
+    if (out.mode == firmware::Mode::kFault && reply_.bus_fault.empty()) {
+      bus_.quick_stop("the controller latched a fault (stale joint data for more than " +
+                      std::to_string(ctrl_->config().safety.stale_fault_cycles) +
+                      " cycles): drives quick-stopped");
+      reply_.bus_fault = bus_.error();
+    }
     return reply_;
   }
   void write_outputs(const std::filesystem::path& dir) const override;

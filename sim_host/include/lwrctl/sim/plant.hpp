@@ -67,6 +67,10 @@ struct Measurement {
   // Force the robot applies to the environment at the tool tip, base frame (the F/T
   // sensor reading in the convention of f_f, eq. 40: negative z when pressing down).
   Vec3 tip_force = Vec3::Zero();
+  // What is new this cycle (a bus transport clears the bits of missing feedback PDOs;
+  // firmware::Input::joints_fresh / force_fresh).
+  std::uint8_t joints_fresh = 0x7F;
+  bool force_fresh = true;
 };
 
 struct Pose {

@@ -50,6 +50,10 @@ struct RunOptions {
   // canopen only (tests): the drive of joint 4 reports an over-temperature fault from
   // this time [s] on.
   std::optional<double> drive_fault_at;
+  // canopen only (tests): from this time [s] on, joint 4's feedback PDO (TPDO1) is lost
+  // on the bus for feedback_loss_cycles cycles.
+  std::optional<double> feedback_loss_at;
+  int feedback_loss_cycles = 0;
   // canopen only: the drives' torque object, "fine" (0x2071, INTEGER32 in 0.1 mN m) or
   // "per-mille" (0x6071, CiA 402, per mille of the joint's torque limit).
   std::string torque_object = "fine";
