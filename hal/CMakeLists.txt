@@ -2,7 +2,7 @@
 # fault injection and candump log format, CANopen CiA 301 (NMT, heartbeat, SYNC,
 # expedited SDO, PDO, EMCY) and CiA 402 (drive state machine, objects). Embedded code:
 # fixed size, no heap, no exceptions/RTTI, no clocks, no I/O; built for the board too.
-# Platform ports (SocketCAN, later) live in hal/ports/ and are separate targets.
+# Platform ports live in hal/ports/ and are separate targets (SocketCAN: host builds).
 add_library(lwrctl_hal STATIC
   src/status.cpp
   src/can/frame.cpp
@@ -20,3 +20,8 @@ add_library(lwrctl_hal STATIC
 target_include_directories(lwrctl_hal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(lwrctl_hal PUBLIC cxx_std_20)
 lwrctl_embedded(lwrctl_hal)
+
+# Linux's CAN headers stay out of the core: the SocketCAN port is its own target.
+if(LWRCTL_HOST)
+  add_subdirectory(ports/socketcan)
+endif()

@@ -1,0 +1,49 @@
+# SocketCAN port (issue 10).
+#  - lwrctl_tests_socketcan_unit: the port without a bus (error-frame decoding, errno
+#    mapping, closed port); runs on any host, with the rest of the suite.
+#  - lwrctl_tests_vcan: the port on vcan0/vcan1 with can-utils as the peer. The build
+#    machines' kernels have no CAN, so ctest runs it inside a QEMU VM (run-in-vm.sh,
+#    label vcan), SKIPPED (77) with the reason when QEMU or the kernel is not installed.
+# lwrctl_hal is built without RTTI: no UBSan vptr checks on its virtual classes.
+if(NOT TARGET lwrctl_hal_socketcan)
+  return()
+endif()
+find_package(Threads REQUIRED)
+
+add_executable(lwrctl_tests_socketcan_unit test_socketcan_unit.cpp)
+target_link_libraries(lwrctl_tests_socketcan_unit PRIVATE lwrctl_hal_socketcan lwrctl_test_main)
+lwrctl_warnings(lwrctl_tests_socketcan_unit)
+target_compile_options(lwrctl_tests_socketcan_unit PRIVATE -fno-sanitize=vptr)
+gtest_discover_tests(lwrctl_tests_socketcan_unit DISCOVERY_MODE PRE_TEST)
+
+# Links the allocation counter (one test proves send/poll heap-free); counting does not
+# change what the other tests see.
+add_executable(lwrctl_tests_vcan test_socketcan.cpp)
+target_link_libraries(lwrctl_tests_vcan PRIVATE lwrctl_hal_socketcan lwrctl_test_alloc lwrctl_test_main
+                                                Threads::Threads)
+lwrctl_warnings(lwrctl_tests_vcan)
+target_compile_options(lwrctl_tests_vcan PRIVATE -fno-sanitize=vptr)
+
+# One VM boot for the whole binary (a boot costs ~6 s of emulation; one per test case
+# would be most of the label's time). The image is built once into the build directory.
+set(LWRCTL_VCAN_IMAGE ${CMAKE_BINARY_DIR}/vcan-vm)
+set(vm_out ${CMAKE_CURRENT_BINARY_DIR}/vm)
+add_test(NAME vcan.socketcan
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-in-vm.sh --image ${LWRCTL_VCAN_IMAGE}
+                 --out ${vm_out}/socketcan --timeout 240
+                 -- $<TARGET_FILE:lwrctl_tests_vcan> --gtest_output=xml:${vm_out}/socketcan/gtest.xml)
+# The harness itself: the guest's exit status (3, after checking the buses it promises)
+# must come back as such, or a failing test binary could pass.
+add_test(NAME vcan.harness_reports_guest_status
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-in-vm.sh --image ${LWRCTL_VCAN_IMAGE}
+                 --out ${vm_out}/harness --timeout 120 --expect-rc 3
+                 -- /bin/sh -c "test $(cat /sys/class/net/vcan0/mtu) = 72 && test -d /sys/class/net/vcan1 && grep -q '^can ' /proc/modules && exit 3")
+set_tests_properties(vcan.socketcan vcan.harness_reports_guest_status PROPERTIES
+                     LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 300)
+# And without QEMU it must say SKIPPED with the reason (exit 77), not pass or fail.
+add_test(NAME vcan.harness_skips_without_qemu
+         COMMAND ${CMAKE_COMMAND} -E env LWRCTL_VM_QEMU=/nonexistent/qemu-system-x86_64
+                 ${CMAKE_CURRENT_SOURCE_DIR}/run-in-vm.sh --image ${LWRCTL_VCAN_IMAGE}
+                 --out ${vm_out}/skip -- /bin/true)
+set_tests_properties(vcan.harness_skips_without_qemu PROPERTIES LABELS vcan
+                     PASS_REGULAR_EXPRESSION "^SKIPPED: qemu-system-x86_64 not found")
