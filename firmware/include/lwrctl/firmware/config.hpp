@@ -209,12 +209,13 @@ inline constexpr double kMaxExternalTorqueLimit = 1000.0;  // fallback tau_ext_l
 // the loop gains b = d dt / m and k' = k dt^2 / m. The controller keeps every mode in
 //   b / kLoopDampingBound + k' / kLoopStiffnessBound <= 1      (in every cycle)
 // by raising the inertia the gains act on where a mode is too light for them
-// (linalg::loop_gain_shaping; Output::loop_gain_scale), and configure() requires
+// (linalg::loop_gain_shaping, Output::null_space_gain_scale; per joint for the
+// joint impedance and the brake, Output::joint_gain_scale), and configure() requires
 //   d >= kMinDampingPerStiffness dt k   (joint-space diagonals; the ratio of a mode's
 // damping to its stiffness is what the delay needs and what the shaping keeps).
 // Inside this region the sampled loop (semi-implicit or zero-order-hold plant) is stable
 // for every plant inertia from kInertiaMargin x the model's upwards and every delay of
-// 0 to 2 cycles, with a gain margin of 1.27 at the corner (0.6 x, 2 cycles), 2.1 for
+// 0 to 2 cycles, with a gain margin of 1.26 at the corner (0.6 x, 2 cycles), 2.1 for
 // the nominal plant with 2 cycles and 3.4 with 1 cycle (docs/controller.md, "Stability
 // margin", and scripts/stability-margin). The task loops' ranges above (kp dt^2 <= 0.01,
 // kd dt <= 0.2, kd >= kMinDampingPerStiffness dt kp) lie in the same region.

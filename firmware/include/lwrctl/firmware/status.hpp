@@ -6,18 +6,19 @@ namespace lwrctl::firmware {
 
 // Result of configure(), start(), set_targets(). [[nodiscard]] on the type makes
 // every function returning it nodiscard.
-enum class [[nodiscard]] Status : std::uint8_t{
-    kOk,
-    kNotConfigured,       // start()/step() before a successful configure()
-    kInvalidGain,         // a gain/limit is negative, non-finite, or a required one is zero
-    kInvalidTarget,       // non-finite target, or R_d not a rotation matrix
-    kInvalidPartition,    // Ott column set: wrong count for the level, or out of range
-    kInvalidInput,        // start(): non-finite or out-of-range q0, qd0, f0
-    kSingularStart,       // start(): a task level is singular (DLS active) at q0
-    kGainOutOfRange,      // finite, non-negative gain beyond its discrete-time bound (limits)
-    kTargetOutOfRange,    // finite target outside the workspace, the joint limits or +-f_max
-    kObserverUnstable,    // K_obs * nominal_dt beyond the discretization's bound
-    kInvalidSafetyLimit,  // a guard limit that switches the input guard off or is unphysical
+enum class [[nodiscard]] Status : std::uint8_t {
+  kOk,
+  kNotConfigured,         // start()/step() before a successful configure()
+  kInvalidGain,           // a gain/limit is negative, non-finite, or a required one is zero
+  kInvalidTarget,         // non-finite target, or R_d not a rotation matrix
+  kInvalidPartition,      // Ott column set: wrong count for the level, or out of range
+  kInvalidInput,          // start(): non-finite or out-of-range q0, qd0, f0
+  kSingularStart,         // start(): a task level is singular (DLS active) at q0
+  kGainOutOfRange,        // finite, non-negative gain beyond its discrete-time bound or
+                          // physical range (limits)
+  kTargetOutOfRange,      // finite target outside the workspace, the joint limits or +-f_max
+  kObserverUnstable,      // K_obs * nominal_dt beyond the discretization's bound
+  kInvalidSafetyLimit,    // a guard limit that switches the input guard off or is unphysical
 };
 
 // A short, stable name of each status for logs and error messages.
@@ -28,11 +29,9 @@ enum class [[nodiscard]] Status : std::uint8_t{
     case Status::kInvalidGain: return "invalid gain (negative, zero where required, or not finite)";
     case Status::kInvalidTarget: return "invalid target (not finite, or R_d not a rotation)";
     case Status::kInvalidPartition: return "invalid Ott column set";
-    case Status::kInvalidInput:
-      return "invalid input (not finite or out of range)";
+    case Status::kInvalidInput: return "invalid input (not finite or out of range)";
     case Status::kSingularStart: return "singular task at the start configuration";
-    case Status::kGainOutOfRange:
-      return "gain beyond its discrete-time stability bound or physical range";
+    case Status::kGainOutOfRange: return "gain beyond its discrete-time stability bound or physical range";
     case Status::kTargetOutOfRange: return "target outside the workspace, joint limits or force range";
     case Status::kObserverUnstable: return "observer gain too high for the cycle time";
     case Status::kInvalidSafetyLimit: return "safety limit out of range (guard would be off)";
@@ -54,13 +53,13 @@ enum class Flag : std::uint32_t {
                                   // ill-conditioned)
   kExternalTorqueHigh = 1u << 8,  // |tau_ext estimate| above the fallback limit this cycle
   kFallback = 1u << 9,            // section 5.4 joint impedance engaged (blend > 0)
-  kForceIntegralClamped = 1u << 10,     // eq. 23 anti-windup clamp active
+  kForceIntegralClamped = 1u << 10,  // eq. 23 anti-windup clamp active
   kObserverCompensationOff = 1u << 11,  // configured "without observer" run
-  kVelocityGlitch = 1u << 12,           // qd disagreed with the position difference on some joint:
-                                        // that joint used (q - q_prev)/dt this cycle (SafetyConfig)
-  kVelocityInconsistent = 1u << 13,     // the disagreement lasted glitch_max_cycles: safe hold
-  kStaleData = 1u << 14,                // some joint's q/qd or the tip force is not new this cycle
-                          // (Input::joints_fresh, force_fresh; StatusFlags::stale_joints)
+  kVelocityGlitch = 1u << 12,  // qd disagreed with the position difference on some joint:
+                               // that joint used (q - q_prev)/dt this cycle (SafetyConfig)
+  kVelocityInconsistent = 1u << 13,  // the disagreement lasted glitch_max_cycles: safe hold
+  kStaleData = 1u << 14,     // some joint's q/qd or the tip force is not new this cycle
+                             // (Input::joints_fresh, force_fresh; StatusFlags::stale_joints)
   kFaultLatched = 1u << 15,  // stale data lasted stale_fault_cycles: Mode::kFault until
                              // clear_fault()
 };
