@@ -75,7 +75,7 @@ class Replay {
     discard(*master_);
     discard(*peer_);
 
-    hal::JointDrivesConfig cfg{};
+    hal::JointDrivesConfig cfg = hal::single_bus();
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       cfg.rated_torque_mnm[j] = kRatedMnm;
       cfg.increments_per_rad[j] = drives_[j]->increments_per_rad();

@@ -10,32 +10,72 @@ namespace lwrctl::hal {
 namespace {
 using cia301::PdoEntry;
 namespace obj = cia402::object;
+namespace cob = cia301::cob;
 
+constexpr std::uint16_t kDeviceType = 0x1000;             // CiA 301 §7.5.2.1, UNSIGNED32
+constexpr std::uint32_t kDeviceProfileMask = 0xFFFFu;     // low 16 bits: device profile number
+constexpr std::uint32_t kProfileDrive = 402;              // CiA 402 drives and motion control
+constexpr std::uint32_t kProfileMeasuring = 404;          // CiA 404 measuring devices
 constexpr std::uint16_t kProducerHeartbeatTime = 0x1017;  // CiA 301 §7.5.2.31, UNSIGNED16 ms
 constexpr std::uint8_t kTransmissionEverySync = 1;        // CiA 301 §7.5.2.35 Table 71
 constexpr std::uint8_t kSyncCounterOff = 0;               // no SYNC counter (0x1019 = 0)
+// The sensor's objects (docs/hal.md "Force sensor node").
+constexpr std::uint16_t kSensorForce = 0x2100;   // sub 1..3, INTEGER32 force units
+constexpr std::uint16_t kSensorStatus = 0x2101;  // UNSIGNED8
+constexpr std::uint8_t kNoSlot = 0xFF;
 
 bool positive_finite(double v) noexcept { return std::isfinite(v) && v != 0.0; }
 }  // namespace
 
+JointDrivesConfig single_bus(JointDrivesConfig c) noexcept {
+  c.bus.fill(0);
+  c.sensor.bus = 0;
+  c.pdo_format = cia301::PdoFormat::kClassic;
+  return c;
+}
+
 Status JointDrives::init(can::Port& port, const JointDrivesConfig& cfg) noexcept {
+  can::Port* const ports[] = {&port};
+  return init(std::span<can::Port* const>(ports), cfg);
+}
+
+Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesConfig& cfg) noexcept {
   state_ = DrivesState::kUnconfigured;
+  if (ports.empty() || ports.size() > kMaxBuses) return Status::kInvalidArgument;
+  for (can::Port* p : ports) {
+    if (p == nullptr) return Status::kInvalidArgument;
+  }
+  const bool sensor = cfg.sensor.node != 0;
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    if (!cia301::is_valid_node_id(cfg.node[j]) || cfg.rated_torque_mnm[j] == 0 ||
+    if (!cia301::is_valid_node_id(cfg.node[j]) || cfg.bus[j] >= ports.size() || cfg.rated_torque_mnm[j] == 0 ||
         !positive_finite(cfg.increments_per_rad[j]) || !positive_finite(cfg.velocity_units_per_rad_s[j])) {
       return Status::kInvalidArgument;
     }
     for (std::size_t k = 0; k < j; ++k) {
       if (cfg.node[k] == cfg.node[j]) return Status::kInvalidArgument;
     }
+    if (sensor && cfg.sensor.node == cfg.node[j]) return Status::kInvalidArgument;
+  }
+  if (sensor && (!cia301::is_valid_node_id(cfg.sensor.node) || cfg.sensor.bus >= ports.size() ||
+                 !positive_finite(cfg.sensor.newton_per_unit))) {
+    return Status::kInvalidArgument;
   }
   if (cfg.cycle_ns == 0 || cfg.heartbeat_timeout_ns == 0) return Status::kInvalidArgument;
   if (cfg.torque_object != TorqueObject::kTargetTorquePerMille &&
       cfg.torque_object != TorqueObject::kTargetTorqueFine) {
     return Status::kInvalidArgument;
   }
-  port_ = &port;
+  if (cfg.pdo_format != cia301::PdoFormat::kClassic && cfg.pdo_format != cia301::PdoFormat::kFdBrs) {
+    return Status::kInvalidArgument;
+  }
+  ports_ = {};
+  port_count_ = ports.size();
+  for (std::size_t b = 0; b < port_count_; ++b) ports_[b] = ports[b];
   cfg_ = cfg;
+  slot_of_node_.fill(kNoSlot);
+  for (std::size_t s = 0; s < kSlots; ++s) {
+    if (s < kJointCount || sensor) slot_of_node_[slot_node(s)] = static_cast<std::uint8_t>(s);
+  }
   torque_fine_ = cfg.torque_object == TorqueObject::kTargetTorqueFine;
   rpdo1_ = {};
   rpdo1_.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
@@ -58,12 +98,24 @@ Status JointDrives::init(can::Port& port, const JointDrivesConfig& cfg) noexcept
     tpdo2_.count = 1;
   }
   rpdo1_.count = 2;
+  sensor_tpdo1_ = {};
+  sensor_tpdo1_.entries[0] = PdoEntry{kSensorForce, 1, obj::kBits32};
+  sensor_tpdo1_.entries[1] = PdoEntry{kSensorForce, 2, obj::kBits32};
+  sensor_tpdo1_.count = 2;
+  sensor_tpdo2_ = {};
+  sensor_tpdo2_.entries[0] = PdoEntry{kSensorForce, 3, obj::kBits32};
+  sensor_tpdo2_.entries[1] = PdoEntry{kSensorStatus, 0, obj::kBits8};
+  sensor_tpdo2_.count = 2;
   heartbeat_ = {};
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    if (heartbeat_.configure(cfg.node[j], cfg.heartbeat_timeout_ns) != Status::kOk) return Status::kInvalidArgument;
+  for (std::size_t s = 0; s < kSlots; ++s) {
+    if (s == kSensorSlot && !sensor) continue;
+    if (heartbeat_.configure(slot_node(s), cfg.heartbeat_timeout_ns) != Status::kOk) return Status::kInvalidArgument;
   }
   statusword_ = {};
   controlword_ = {};
+  tpdo_seen_ = {};
+  fb_ = {};
+  counters_ = {};
   error_ = DrivesError::kNone;
   configured_ = false;
   state_ = DrivesState::kInitialized;
@@ -76,33 +128,63 @@ void JointDrives::fail(DrivesError e, std::size_t joint) noexcept {
   error_joint_ = joint;
 }
 
-Status JointDrives::send(const can::Frame& f) noexcept {
-  const Status s = port_->send(f);
+Status JointDrives::send(std::size_t bus, const can::Frame& f) noexcept {
+  const Status s = ports_[bus]->send(f);
   if (s != Status::kOk) fail(DrivesError::kPortError, 0);
   return s;
+}
+
+Status JointDrives::send_nmt(cia301::NmtCommand c) noexcept {
+  for (std::size_t s = 0; s < kSlots; ++s) {
+    if (s == kSensorSlot && !has_sensor()) continue;
+    can::Frame f{};
+    if (cia301::encode_nmt(c, slot_node(s), f) != Status::kOk) return Status::kInvalidArgument;
+    if (const Status st = send(slot_bus(s), f); st != Status::kOk) return st;
+  }
+  return Status::kOk;
+}
+
+Status JointDrives::add_pdo_steps(std::uint8_t slot, const cia301::PdoConfig& p) noexcept {
+  std::array<cia301::SdoWrite, cia301::kMaxPdoConfigSteps> w{};
+  std::size_t n = 0;
+  if (cia301::pdo_config_steps(p, w, n) != Status::kOk) return Status::kInvalidArgument;
+  for (std::size_t i = 0; i < n; ++i) steps_[step_count_++] = Step{slot, false, w[i], 0, 0};
+  return Status::kOk;
 }
 
 Status JointDrives::build_steps() noexcept {
   step_count_ = 0;
   step_ = 0;
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    const std::uint8_t node = cfg_.node[j];
-    const auto joint = static_cast<std::uint8_t>(j);
-    steps_[step_count_++] = Step{joint, {obj::kModesOfOperation, 0,
-                                         static_cast<std::uint32_t>(cia402::Mode::kCyclicSyncTorque), 1}};
-    const cia301::PdoConfig pdos[] = {
-        {cia301::PdoDirection::kRpdo, 1, cia301::cob::kRpdo1Base + node, kTransmissionEverySync, rpdo1_},
-        {cia301::PdoDirection::kTpdo, 1, cia301::cob::kTpdo1Base + node, kTransmissionEverySync, tpdo1_},
-        {cia301::PdoDirection::kTpdo, 2, cia301::cob::kTpdo1Base + cia301::cob::kPdoStep + node,
-         kTransmissionEverySync, tpdo2_},
-    };
-    for (const cia301::PdoConfig& p : pdos) {
-      std::array<cia301::SdoWrite, cia301::kMaxPdoConfigSteps> w{};
-      std::size_t n = 0;
-      if (cia301::pdo_config_steps(p, w, n) != Status::kOk) return Status::kInvalidArgument;
-      for (std::size_t i = 0; i < n; ++i) steps_[step_count_++] = Step{joint, w[i]};
+  for (std::size_t s = 0; s < kSlots; ++s) {
+    if (s == kSensorSlot && !has_sensor()) continue;
+    const std::uint8_t node = slot_node(s);
+    const auto slot = static_cast<std::uint8_t>(s);
+    const bool drive = s < kJointCount;
+    // Device type first: a node that is not the expected device gets no writes.
+    steps_[step_count_++] =
+        Step{slot, true, {kDeviceType, 0, 0, 4}, drive ? kProfileDrive : kProfileMeasuring, kDeviceProfileMask};
+    if (drive) {
+      steps_[step_count_++] = Step{
+          slot, false, {obj::kModesOfOperation, 0, static_cast<std::uint32_t>(cia402::Mode::kCyclicSyncTorque), 1}, 0, 0};
+      const cia301::PdoConfig pdos[] = {
+          {cia301::PdoDirection::kRpdo, 1, cob::kRpdo1Base + node, kTransmissionEverySync, rpdo1_},
+          {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync, tpdo1_},
+          {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node, kTransmissionEverySync, tpdo2_},
+      };
+      for (const cia301::PdoConfig& p : pdos) {
+        if (add_pdo_steps(slot, p) != Status::kOk) return Status::kInvalidArgument;
+      }
+    } else {
+      const cia301::PdoConfig pdos[] = {
+          {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync, sensor_tpdo1_},
+          {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node, kTransmissionEverySync,
+           sensor_tpdo2_},
+      };
+      for (const cia301::PdoConfig& p : pdos) {
+        if (add_pdo_steps(slot, p) != Status::kOk) return Status::kInvalidArgument;
+      }
     }
-    steps_[step_count_++] = Step{joint, {kProducerHeartbeatTime, 0, cfg_.heartbeat_producer_ms, 2}};
+    steps_[step_count_++] = Step{slot, false, {kProducerHeartbeatTime, 0, cfg_.heartbeat_producer_ms, 2}, 0, 0};
   }
   return Status::kOk;
 }
@@ -117,36 +199,33 @@ Status JointDrives::configure(std::uint64_t now_ns) noexcept {
   abort_code_ = 0;
   state_ = DrivesState::kConfiguring;
   // PDO mapping may only change in pre-operational (CiA 301 §7.3.2.2 Table 76).
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    can::Frame f{};
-    if (cia301::encode_nmt(cia301::NmtCommand::kEnterPreOperational, cfg_.node[j], f) != Status::kOk) {
-      return Status::kInvalidArgument;
-    }
-    if (const Status s = send(f); s != Status::kOk) return s;
-  }
+  if (const Status s = send_nmt(cia301::NmtCommand::kEnterPreOperational); s != Status::kOk) return s;
   return advance_configuration(now_ns);
 }
 
 Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
   if (sdo_.busy()) return Status::kOk;
   if (step_ == step_count_) {
-    for (std::size_t j = 0; j < kJointCount; ++j) {
-      can::Frame f{};
-      if (cia301::encode_nmt(cia301::NmtCommand::kStart, cfg_.node[j], f) != Status::kOk) return Status::kInvalidArgument;
-      if (const Status s = send(f); s != Status::kOk) return s;
-      controlword_[j] = cia402::controlword::kCmdDisableVoltage;
+    if (const Status s = send_nmt(cia301::NmtCommand::kStart); s != Status::kOk) return s;
+    for (std::size_t j = 0; j < kJointCount; ++j) controlword_[j] = cia402::controlword::kCmdDisableVoltage;
+    for (std::size_t b = 0; b < port_count_; ++b) {
+      if (sync_[b].configure(cfg_.cycle_ns, kSyncCounterOff, now_ns, cfg_.pdo_format) != Status::kOk) {
+        return Status::kInvalidArgument;
+      }
     }
-    if (sync_.configure(cfg_.cycle_ns, kSyncCounterOff, now_ns) != Status::kOk) return Status::kInvalidArgument;
+    started_ns_ = now_ns;
     configured_ = true;
     state_ = DrivesState::kInactive;
     return Status::kOk;
   }
   const Step& st = steps_[step_];
+  const std::uint8_t node = slot_node(st.slot);
   can::Frame req{};
-  const Status s = sdo_.start_download(cfg_.node[st.joint], st.write.index, st.write.sub, st.write.value, st.write.size,
-                                       now_ns, cfg_.sdo_timeout_ns, req);
+  const Status s = st.upload ? sdo_.start_upload(node, st.write.index, st.write.sub, now_ns, cfg_.sdo_timeout_ns, req)
+                             : sdo_.start_download(node, st.write.index, st.write.sub, st.write.value, st.write.size,
+                                                   now_ns, cfg_.sdo_timeout_ns, req);
   if (s != Status::kOk) return s;
-  return send(req);
+  return send(slot_bus(st.slot), req);
 }
 
 Status JointDrives::activate(std::uint64_t now_ns) noexcept {
@@ -166,69 +245,142 @@ Status JointDrives::deactivate(std::uint64_t now_ns) noexcept {
   return Status::kOk;
 }
 
-void JointDrives::handle(const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept {
-  if (heartbeat_.on_frame(f, now_ns) == Status::kOk) return;
-  if (emcy_.on_frame(f) == Status::kOk) return;
-  if (state_ == DrivesState::kConfiguring) {
-    can::Frame abort{};
-    switch (sdo_.on_frame(f, abort)) {
-      case cia301::SdoRx::kIgnored: break;
-      case cia301::SdoRx::kCompleted: ++step_; return;
-      case cia301::SdoRx::kServerAborted:
-        abort_code_ = sdo_.abort_code();
-        fail(DrivesError::kSdoAbort, steps_[step_].joint);
+void JointDrives::handle_sdo(const can::Frame& f) noexcept {
+  can::Frame abort{};
+  const Step& st = steps_[step_];
+  switch (sdo_.on_frame(f, abort)) {
+    case cia301::SdoRx::kIgnored: ++counters_.unknown_id; return;  // not the node we wait for
+    case cia301::SdoRx::kCompleted:
+      if (st.upload && (sdo_.value() & st.expect_mask) != st.expect) {
+        abort_code_ = 0;
+        fail(DrivesError::kWrongDevice, st.slot);
         return;
-      case cia301::SdoRx::kProtocolError:
-        abort_code_ = sdo_.abort_code();
-        (void)port_->send(abort);
-        fail(DrivesError::kSdoProtocol, steps_[step_].joint);
-        return;
-    }
-  }
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    const std::uint8_t node = cfg_.node[j];
-    std::array<std::uint64_t, 3> v{};
-    if (cia301::decode_pdo(tpdo1_, cia301::cob::kTpdo1Base + node, f, v) == Status::kOk) {
-      statusword_[j] = static_cast<std::uint16_t>(v[0]);
-      out.drive[j] = cia402::decode_statusword(statusword_[j]);
-      out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
-      if (!torque_fine_) {
-        out.tau[j] = cia402::per_mille_to_torque(
-            static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)), cfg_.rated_torque_mnm[j]);
       }
-      out.fresh = static_cast<std::uint8_t>(out.fresh | (1u << j));
+      ++step_;
       return;
-    }
-    if (cia301::decode_pdo(tpdo2_, cia301::cob::kTpdo1Base + cia301::cob::kPdoStep + node, f, v) == Status::kOk) {
-      out.qd[j] = static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
-      if (torque_fine_) {
-        out.tau[j] =
-            cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
-      }
+    case cia301::SdoRx::kServerAborted:
+      abort_code_ = sdo_.abort_code();
+      fail(DrivesError::kSdoAbort, st.slot);
       return;
-    }
+    case cia301::SdoRx::kProtocolError:
+      abort_code_ = sdo_.abort_code();
+      (void)ports_[slot_bus(st.slot)]->send(abort);
+      ++counters_.malformed;
+      fail(DrivesError::kSdoProtocol, st.slot);
+      return;
   }
 }
 
-Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
-  if (port_ == nullptr) return Status::kBadCommand;
-  out.fresh = 0;
-  for (;;) {
-    const std::size_t n = port_->poll(rx_);
-    for (std::size_t i = 0; i < n; ++i) handle(rx_[i], now_ns, out);
-    if (n < rx_.size()) break;
+// Dispatch by COB-ID (CiA 301 §7.3.3 pre-defined connection set): function code and
+// node-ID pick the one decoder that can apply, so a cycle's 16 TPDOs cost one table
+// lookup each rather than a scan over every joint's mappings.
+void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept {
+  const std::uint32_t node = f.id & cia301::kNodeIdMask;
+  const std::uint32_t function = f.id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
+  const std::uint8_t slot = f.extended() || f.id > can::kMaxStandardId || node == 0 ? kNoSlot : slot_of_node_[node];
+  if (slot == kNoSlot) {
+    ++counters_.unknown_id;
+    return;
   }
-  for (std::size_t j = 0; j < kJointCount; ++j) out.drive[j] = cia402::decode_statusword(statusword_[j]);
+  if (bus != slot_bus(slot)) {
+    ++counters_.wrong_bus;
+    return;
+  }
+  switch (function) {
+    case cob::kHeartbeatBase:
+      if (heartbeat_.on_frame(f, now_ns) != Status::kOk) ++counters_.malformed;
+      return;
+    case cob::kEmcyBase:
+      if (emcy_.on_frame(f) != Status::kOk) ++counters_.malformed;
+      return;
+    case cob::kSdoTxBase:
+      if (state_ == DrivesState::kConfiguring) {
+        handle_sdo(f);
+      } else {
+        ++counters_.unknown_id;
+      }
+      return;
+    case cob::kTpdo1Base:
+    case cob::kTpdo1Base + cob::kPdoStep: break;
+    default: ++counters_.unknown_id; return;
+  }
+  const bool first = function == cob::kTpdo1Base;
+  const std::uint8_t bit = first ? 1u : 2u;
+  std::array<std::uint64_t, 3> v{};
+  if (slot == kSensorSlot) {
+    const cia301::PdoMapping& m = first ? sensor_tpdo1_ : sensor_tpdo2_;
+    if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
+      ++counters_.malformed;
+      return;
+    }
+    const double k = cfg_.sensor.newton_per_unit;
+    if (first) {
+      out.tip_force[0] = k * static_cast<double>(cia301::sign_extend(v[0], 32));
+      out.tip_force[1] = k * static_cast<double>(cia301::sign_extend(v[1], 32));
+    } else {
+      out.tip_force[2] = k * static_cast<double>(cia301::sign_extend(v[0], 32));
+      out.sensor_status = static_cast<std::uint8_t>(v[1]);
+    }
+  } else {
+    const std::size_t j = slot;
+    const cia301::PdoMapping& m = first ? tpdo1_ : tpdo2_;
+    if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
+      ++counters_.malformed;
+      return;
+    }
+    if (first) {
+      statusword_[j] = static_cast<std::uint16_t>(v[0]);
+      out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
+      if (!torque_fine_) {
+        out.tau[j] = cia402::per_mille_to_torque(static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)),
+                                                 cfg_.rated_torque_mnm[j]);
+      }
+    } else {
+      out.qd[j] = static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
+      if (torque_fine_) out.tau[j] = cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
+    }
+  }
+  if ((tpdo_seen_[slot] & bit) != 0) ++counters_.duplicate_pdo;
+  tpdo_seen_[slot] = static_cast<std::uint8_t>(tpdo_seen_[slot] | bit);
+}
+
+Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
+  if (port_count_ == 0) return Status::kBadCommand;
+  tpdo_seen_ = {};
+  for (std::size_t b = 0; b < port_count_; ++b) {
+    for (;;) {
+      const std::size_t n = ports_[b]->poll(rx_);
+      for (std::size_t i = 0; i < n; ++i) handle(b, rx_[i], now_ns, fb_);
+      if (n < rx_.size()) break;
+    }
+  }
+  fb_.fresh = 0;
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    fb_.drive[j] = cia402::decode_statusword(statusword_[j]);
+    if (tpdo_seen_[j] == 3u) fb_.fresh = static_cast<std::uint8_t>(fb_.fresh | (1u << j));
+  }
+  fb_.force_fresh = has_sensor() && tpdo_seen_[kSensorSlot] == 3u;
+  out = fb_;
   (void)heartbeat_.check(now_ns);
   // A node silent for longer than its timeout is lost once the drives are running
   // (during configuration the SDO timeout covers a silent drive). Scanning the status
   // rather than check()'s count also catches a timeout that happened while configuring.
+  // A node that is heard but reports a state other than operational in a heartbeat sent
+  // after the NMT start (stopped by another master, reset, back in pre-operational)
+  // sends no PDOs: the same loss, reported as kNodeNotOperational.
   const bool running = state_ == DrivesState::kInactive || state_ == DrivesState::kActivating ||
                        state_ == DrivesState::kActive || state_ == DrivesState::kDeactivating;
-  for (std::size_t j = 0; running && j < kJointCount; ++j) {
-    const cia301::HeartbeatEntry* e = heartbeat_.find(cfg_.node[j]);
-    if (e != nullptr && e->status == cia301::HeartbeatStatus::kTimedOut) {
-      fail(DrivesError::kHeartbeatLost, j);
+  for (std::size_t s = 0; running && s < kSlots; ++s) {
+    if (s == kSensorSlot && !has_sensor()) continue;
+    const cia301::HeartbeatEntry* e = heartbeat_.find(slot_node(s));
+    if (e == nullptr) continue;
+    if (e->status == cia301::HeartbeatStatus::kTimedOut) {
+      fail(DrivesError::kHeartbeatLost, s);
+      break;
+    }
+    if (e->status == cia301::HeartbeatStatus::kAlive && e->last_ns > started_ns_ &&
+        e->state != cia301::NmtState::kOperational) {
+      fail(DrivesError::kNodeNotOperational, s);
       break;
     }
   }
@@ -236,9 +388,9 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
     case DrivesState::kConfiguring: {
       can::Frame abort{};
       if (sdo_.check_timeout(now_ns, abort)) {
-        (void)port_->send(abort);
+        (void)ports_[slot_bus(steps_[step_].slot)]->send(abort);
         abort_code_ = sdo_.abort_code();
-        fail(DrivesError::kSdoTimeout, steps_[step_].joint);
+        fail(DrivesError::kSdoTimeout, steps_[step_].slot);
         return Status::kOk;
       }
       return state_ == DrivesState::kConfiguring ? advance_configuration(now_ns) : Status::kOk;
@@ -269,7 +421,7 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
 }
 
 Status JointDrives::write(std::uint64_t now_ns, const std::array<double, kJointCount>& torque_nm) noexcept {
-  if (port_ == nullptr || !configured_ || state_ == DrivesState::kConfiguring) return Status::kOk;  // nothing to drive yet
+  if (port_count_ == 0 || !configured_ || state_ == DrivesState::kConfiguring) return Status::kOk;  // nothing to drive yet
   Status result = Status::kOk;
   for (std::size_t j = 0; j < kJointCount; ++j) {
     const cia402::DriveState ds = cia402::decode_statusword(statusword_[j]);
@@ -301,14 +453,16 @@ Status JointDrives::write(std::uint64_t now_ns, const std::array<double, kJointC
     }
     const std::array<std::uint64_t, 2> v = {controlword_[j], target};
     can::Frame f{};
-    if (cia301::encode_pdo(rpdo1_, cia301::cob::kRpdo1Base + cfg_.node[j], v, f) != Status::kOk) {
+    if (cia301::encode_pdo(rpdo1_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) != Status::kOk) {
       return Status::kInvalidArgument;
     }
-    if (const Status s = send(f); s != Status::kOk) return s;
+    if (const Status s = send(cfg_.bus[j], f); s != Status::kOk) return s;
   }
-  can::Frame sync{};
-  if (sync_.poll(now_ns, sync)) {
-    if (const Status s = send(sync); s != Status::kOk) return s;
+  for (std::size_t b = 0; b < port_count_; ++b) {
+    can::Frame sync{};
+    if (sync_[b].poll(now_ns, sync)) {
+      if (const Status s = send(b, sync); s != Status::kOk) return s;
+    }
   }
   return result;
 }

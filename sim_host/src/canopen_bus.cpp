@@ -37,35 +37,30 @@ class MeasurementIo final : public em::JointPlantIo, public em::TipForceSource {
   }
 };
 
+// One bus's frames in candump -l lines, appended to a log shared by the buses.
 class CandumpLog final : public can::FrameMonitor {
  public:
-  explicit CandumpLog(std::string iface) : iface_(std::move(iface)) {}
+  CandumpLog(std::string iface, std::string& text, std::size_t& lost)
+      : iface_(std::move(iface)), text_(&text), lost_(&lost) {}
   void on_delivered(const can::Frame& f, std::size_t) noexcept override {
     std::array<char, can::kCandumpLineMax> line{};
     std::size_t n = 0;
     if (can::format_candump(f, iface_, line, n) == hal::Status::kOk) {
       try {
-        text.append(line.data(), n);
+        text_->append(line.data(), n);
       } catch (...) {
-        ++lost;
+        ++*lost_;
       }
     } else {
-      ++lost;
+      ++*lost_;
     }
   }
-  std::string text;
-  std::size_t lost = 0;
 
  private:
   std::string iface_;
+  std::string* text_;
+  std::size_t* lost_;
 };
-
-std::int32_t le32(const can::Frame& f, std::size_t at) {
-  const std::uint32_t u = static_cast<std::uint32_t>(f.data[at]) | (static_cast<std::uint32_t>(f.data[at + 1]) << 8) |
-                          (static_cast<std::uint32_t>(f.data[at + 2]) << 16) |
-                          (static_cast<std::uint32_t>(f.data[at + 3]) << 24);
-  return static_cast<std::int32_t>(u);
-}
 
 const char* error_name(hal::DrivesError e) {
   switch (e) {
@@ -77,31 +72,62 @@ const char* error_name(hal::DrivesError e) {
     case hal::DrivesError::kDriveFault: return "drive fault";
     case hal::DrivesError::kActivateTimeout: return "activation timeout";
     case hal::DrivesError::kPortError: return "port error";
+    case hal::DrivesError::kWrongDevice: return "wrong device type";
+    case hal::DrivesError::kNodeNotOperational: return "node not operational";
   }
   return "unknown";
 }
 
 }  // namespace
 
-struct CanopenBus::Impl {
-  explicit Impl(const CanopenOptions& o) : opt(o), log(o.iface) {
-    cycle_ns = static_cast<std::uint64_t>(std::llround(o.dt * 1e9));
+// One CAN bus of the rig: the facade's port, the nodes' port (a NodeRack) and its log.
+struct RigBus {
+  RigBus(const std::string& iface, std::string& text, std::size_t& lost) : log(iface, text, lost) {
     bus.set_monitor(&log);
+  }
+  can::InprocBus bus;
+  can::InprocPort* master = bus.attach();
+  can::InprocPort* nodes = bus.attach();
+  em::NodeRack rack{*nodes};
+  CandumpLog log;
+};
+
+struct CanopenBus::Impl {
+  explicit Impl(const CanopenOptions& o) : opt(o) {
+    if (o.buses != 1 && o.buses != 2) throw std::invalid_argument("CANopen: buses must be 1 or 2");
+    cycle_ns = static_cast<std::uint64_t>(std::llround(o.dt * 1e9));
+    buses.push_back(std::make_unique<RigBus>(o.iface, log_text, log_lost));
+    if (o.buses == 2) buses.push_back(std::make_unique<RigBus>(o.iface2, log_text, log_lost));
+    facade = facade_layout();
     for (std::uint8_t j = 0; j < hal::kJointCount; ++j) {
       em::DriveConfig c{};
-      c.node = static_cast<std::uint8_t>(j + 1);
+      c.node = facade.node[j];
       c.joint = j;
       const double rated = o.rated_torque[j];
       c.rated_torque_mnm = static_cast<std::uint32_t>(std::llround(rated * 1000.0));
-      drives.push_back(std::make_unique<em::EmulatedDrive>(*nodes_port, io, c));
-      rack.add(*drives.back());
+      RigBus& b = *buses[facade.bus[j]];
+      drives.push_back(std::make_unique<em::EmulatedDrive>(*b.nodes, io, c));
+      drives.back()->set_pdo_format(o.pdo_format);
+      b.rack.add(*drives.back());
     }
-    sensor = std::make_unique<em::EmulatedForceSensor>(*nodes_port, io, em::SensorConfig{});
-    rack.add(*sensor);
+    em::SensorConfig sc{};
+    sc.node = facade.sensor.node;
+    RigBus& sb = *buses[facade.sensor.bus];
+    sensor = std::make_unique<em::EmulatedForceSensor>(*sb.nodes, io, sc);
+    sensor->set_pdo_format(o.pdo_format);
+    sb.rack.add(*sensor);
+  }
+
+  // The facade's bus layout: its default (two buses) or every node on one.
+  hal::JointDrivesConfig facade_layout() const {
+    hal::JointDrivesConfig c{};
+    if (opt.buses == 1) c = hal::single_bus(c);
+    c.pdo_format = opt.pdo_format;
+    return c;
   }
 
   hal::JointDrivesConfig config() const {
-    hal::JointDrivesConfig c{};
+    hal::JointDrivesConfig c = facade;
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       c.rated_torque_mnm[j] = drives[j]->config().rated_torque_mnm;
       c.increments_per_rad[j] = drives[j]->increments_per_rad();
@@ -119,11 +145,21 @@ struct CanopenBus::Impl {
     if (jd.state() != hal::DrivesState::kError) return;
     char b[200];
     const std::size_t j = jd.error_joint();
-    const std::uint8_t node = static_cast<std::uint8_t>(j + 1);
-    std::snprintf(b, sizeof b, "CANopen: %s, joint %zu (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
-                  error_name(jd.error()), j + 1, static_cast<unsigned>(node),
-                  static_cast<unsigned>(jd.emcy().last(node).code), static_cast<unsigned>(jd.abort_code()));
+    const std::uint8_t node = j < hal::kJointCount ? facade.node[j] : facade.sensor.node;
+    if (j < hal::kJointCount) {
+      std::snprintf(b, sizeof b, "CANopen: %s, joint %zu (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
+                    error_name(jd.error()), j + 1, static_cast<unsigned>(node),
+                    static_cast<unsigned>(jd.emcy().last(node).code), static_cast<unsigned>(jd.abort_code()));
+    } else {
+      std::snprintf(b, sizeof b, "CANopen: %s, force sensor (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
+                    error_name(jd.error()), static_cast<unsigned>(node),
+                    static_cast<unsigned>(jd.emcy().last(node).code), static_cast<unsigned>(jd.abort_code()));
+    }
     fail(b);
+  }
+
+  void deliver(std::uint64_t at) {
+    for (auto& b : buses) (void)b->bus.deliver(at);
   }
 
   // Steps 1-2 of a cycle at bus time now.
@@ -136,52 +172,36 @@ struct CanopenBus::Impl {
     if (opt.feedback_loss_at && running) {
       const double t = static_cast<double>(cycles) * opt.dt;
       const double end = *opt.feedback_loss_at + opt.feedback_loss_cycles * opt.dt;
+      const auto lj = static_cast<std::size_t>(opt.feedback_loss_joint);
+      can::InprocBus& lossy = buses[facade.bus[lj]]->bus;
       if (!loss_active && t >= *opt.feedback_loss_at && t < end) {
         hal::can::FaultRule r{};
         r.kind = hal::can::FaultKind::kDrop;
-        r.id = 0x180u + static_cast<std::uint32_t>(opt.feedback_loss_joint + 1);
+        r.id = 0x180u + facade.node[lj];
         r.nth = 0;  // every one
-        (void)bus.add_fault(r);
+        (void)lossy.add_fault(r);
         loss_active = true;
       } else if (loss_active && t >= end - 1e-12) {
-        bus.clear_faults();
+        lossy.clear_faults();
         loss_active = false;
       }
     }
-    (void)bus.deliver(now);                // RPDOs + SYNC of the previous write
-    rack.step(now);                        // sample, TPDOs, apply
-    (void)bus.deliver(now + cycle_ns / 10);  // TPDOs to the master and the sensor reader
+    deliver(now);                             // RPDOs + SYNC of the previous write
+    for (auto& b : buses) b->rack.step(now);  // sample, TPDOs, apply
+    deliver(now + cycle_ns / 10);             // TPDOs to the master
     applied = io.applied;
-    // Force sensor TPDOs (node 8): Fx, Fy in 0x188; Fz, status in 0x288; mN.
-    std::array<can::Frame, 32> buf{};
-    for (;;) {
-      const std::size_t n = sensor_reader->poll(buf);
-      for (std::size_t i = 0; i < n; ++i) {
-        const can::Frame& f = buf[i];
-        if (f.id == 0x188 && f.len >= 8) {
-          force[0] = 1e-3 * le32(f, 0);
-          force[1] = 1e-3 * le32(f, 4);
-          force_fresh |= 1;
-        } else if (f.id == 0x288 && f.len >= 5) {
-          force[2] = 1e-3 * le32(f, 0);
-          force_fresh |= 2;
-        }
-      }
-      if (n < buf.size()) break;
-    }
     if (jd.read(now + cycle_ns / 10, fb) != hal::Status::kOk) fail("CANopen: read() refused");
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       seen.q[static_cast<Eigen::Index>(j)] = fb.q[j];
       seen.qd[static_cast<Eigen::Index>(j)] = fb.qd[j];
     }
-    seen.tip_force = force;
+    seen.tip_force = Vec3(fb.tip_force[0], fb.tip_force[1], fb.tip_force[2]);
     seen.joints_fresh = fb.fresh;
-    seen.force_fresh = force_fresh == 3;
+    seen.force_fresh = fb.force_fresh;
     if (running) {
       if (fb.fresh != 0x7F) ++stale;
-      if (force_fresh != 3) ++stale;
+      if (!fb.force_fresh) ++stale;
     }
-    force_fresh = 0;
     check_facade();
     return error.empty();
   }
@@ -215,20 +235,15 @@ struct CanopenBus::Impl {
     // The nodes were powered before the master: their boot-up messages are gone when
     // it attaches (docs/hal.md: a boot-up the facade sees starts its heartbeat
     // monitoring before 0x1017 is configured).
-    (void)bus.deliver(now);
+    deliver(now);
     std::array<can::Frame, 64> buf{};
-    while (master->poll(buf) == buf.size()) {
+    for (auto& b : buses) {
+      while (b->master->poll(buf) == buf.size()) {
+      }
     }
-    while (sensor_reader->poll(buf) == buf.size()) {
-    }
-    // The sensor is not the facade's: NMT start from the controller's sensor port.
-    can::Frame f{};
-    if (hal::cia301::encode_nmt(hal::cia301::NmtCommand::kStart, 8, f) != hal::Status::kOk ||
-        sensor_reader->send(f) != hal::Status::kOk) {
-      fail("CANopen: cannot start the force sensor node");
-      return false;
-    }
-    if (jd.init(*master, config()) != hal::Status::kOk) {
+    std::array<can::Port*, 2> ports{};
+    for (std::size_t i = 0; i < buses.size(); ++i) ports[i] = buses[i]->master;
+    if (jd.init(std::span<can::Port* const>(ports.data(), buses.size()), config()) != hal::Status::kOk) {
       fail("CANopen: init() refused the configuration");
       return false;
     }
@@ -256,19 +271,15 @@ struct CanopenBus::Impl {
 
   CanopenOptions opt;
   std::uint64_t cycle_ns = 1'000'000;
-  can::InprocBus bus;
-  can::InprocPort* master = bus.attach();
-  can::InprocPort* sensor_reader = bus.attach();
-  can::InprocPort* nodes_port = bus.attach();
+  std::string log_text;
+  std::size_t log_lost = 0;
+  std::vector<std::unique_ptr<RigBus>> buses;
+  hal::JointDrivesConfig facade{};
   MeasurementIo io;
-  CandumpLog log;
   std::vector<std::unique_ptr<em::EmulatedDrive>> drives;
   std::unique_ptr<em::EmulatedForceSensor> sensor;
-  em::NodeRack rack{*nodes_port};
   hal::JointDrives jd;
   hal::JointFeedback fb{};
-  Vec3 force = Vec3::Zero();
-  unsigned force_fresh = 0;
   bool loss_active = false;
   std::uint64_t now = 0;
   long cycles = 0;
@@ -290,7 +301,7 @@ void CanopenBus::quick_stop(const std::string& why) {
   impl_->fail(why);
 }
 const std::string& CanopenBus::error() const { return impl_->error; }
-const std::string& CanopenBus::log() const { return impl_->log.text; }
+const std::string& CanopenBus::log() const { return impl_->log_text; }
 long CanopenBus::cycles() const { return impl_->cycles; }
 
 void write_bus_log(const CanopenBus& bus, const std::filesystem::path& dir) {

@@ -19,6 +19,7 @@ constexpr const char* kUsage = R"(lwrctl-sim: the paper's case studies on a Bull
 usage:
   lwrctl-sim run NAME|FILE [--no-observer] [--out DIR] [--duration S] [--no-plots] [--check]
                            [--transport direct|canopen] [--torque-object fine|per-mille]
+                           [--bus-layout two-fd|one-fd|one-classic]
                            [--drive-fault-at S] [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim run --scenario FILE [...]
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
@@ -47,6 +48,10 @@ demo   all cases with and without the observer; prints the comparison table
                  per-mille: 0x6071 / 0x6077 of CiA 402, per mille of the joint's torque
                  limit (0.176 / 0.100 / 0.038 N m steps; leaves the tool tip an offset of
                  about 0.3 mm during constant pushes, docs/results.md).
+--bus-layout L   canopen: two-fd (default): joints 1-4 on can0, joints 5-7 and the force
+                 sensor on can1, PDOs and SYNC as CAN FD frames with bit rate switch (the
+                 layout that fits 1 ms under 70 % load at 1 / 5 Mbit/s); one-fd / one-classic:
+                 every node on can0 (docs/hal.md "Bus budget").
 --drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
                  fault at t = S (tests the fault path: exit 7, result "bus_fault").
 --check          exit 6 if a run hit the controller's safe hold or the section 5.4
@@ -148,7 +153,7 @@ int cli_main(int argc, char** argv) {
     std::optional<std::string> scenario, out;
     std::optional<double> duration, drive_fault_at;
     std::string transport = cmd == "demo" ? "both" : "direct";
-    std::optional<std::string> torque_object;
+    std::optional<std::string> torque_object, bus_layout;
     bool observer = true, plots = true, check = false;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
@@ -172,6 +177,11 @@ int cli_main(int argc, char** argv) {
         if (*torque_object != "fine" && *torque_object != "per-mille")
           throw std::invalid_argument("--torque-object: expected fine or per-mille, got '" +
                                       torque_object->substr(0, 40) + "'");
+      } else if (a[i] == "--bus-layout" && cmd == "run") {
+        bus_layout = value("--bus-layout");
+        if (*bus_layout != "two-fd" && *bus_layout != "one-fd" && *bus_layout != "one-classic")
+          throw std::invalid_argument("--bus-layout: expected two-fd, one-fd or one-classic, got '" +
+                                      bus_layout->substr(0, 40) + "'");
       } else if (a[i] == "--drive-fault-at" && cmd == "run") {
         drive_fault_at = parse_duration(value("--drive-fault-at"));
       } else if (a[i] == "--no-plots") {
@@ -218,6 +228,9 @@ int cli_main(int argc, char** argv) {
         throw std::invalid_argument("--torque-object needs --transport canopen");
       ro.transport = transport;
       if (torque_object) ro.torque_object = *torque_object;
+      if (bus_layout && transport != "canopen")
+        throw std::invalid_argument("--bus-layout needs --transport canopen");
+      if (bus_layout) ro.bus_layout = *bus_layout;
       ro.drive_fault_at = drive_fault_at;
       ro.tag = observer ? "observer" : "no observer";
       const std::string suffix = transport != "canopen"            ? ""

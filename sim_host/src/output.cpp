@@ -304,6 +304,7 @@ json make_summary(const SummaryInput& in) {
   s["transport"] = in.ro.transport;
   // The drives' torque object; only the canopen transport quantizes the torque.
   s["torque_object"] = in.ro.transport == "canopen" ? json(in.ro.torque_object) : json(nullptr);
+  s["bus_layout"] = in.ro.transport == "canopen" ? json(in.ro.bus_layout) : json(nullptr);
   s["wall_time_s"] = in.wall_time_s;
   return s;
 }

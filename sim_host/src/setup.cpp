@@ -179,6 +179,14 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     else
       throw std::invalid_argument("torque object: expected fine or per-mille, got '" +
                                   ro.torque_object + "'");
+    if (ro.bus_layout == "two-fd" || ro.bus_layout == "one-fd" || ro.bus_layout == "one-classic") {
+      co.buses = ro.bus_layout == "two-fd" ? 2 : 1;
+      co.pdo_format = ro.bus_layout == "one-classic" ? hal::cia301::PdoFormat::kClassic
+                                                     : hal::cia301::PdoFormat::kFdBrs;
+    } else {
+      throw std::invalid_argument("bus layout: expected two-fd, one-fd or one-classic, got '" +
+                                  ro.bus_layout + "'");
+    }
     co.fault_at = ro.drive_fault_at;
     co.feedback_loss_at = ro.feedback_loss_at;
     co.feedback_loss_cycles = ro.feedback_loss_cycles;

@@ -180,7 +180,8 @@ struct Rig {
   hal::TorqueObject torque_object{hal::TorqueObject::kTargetTorquePerMille};
 
   hal::JointDrivesConfig config() const {
-    hal::JointDrivesConfig c{};
+    // One classic bus with the drives and the sensor (the two-bus FD default: TwoBusRig).
+    hal::JointDrivesConfig c = hal::single_bus();
     c.torque_object = torque_object;
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       c.rated_torque_mnm[j] = kRated;
@@ -209,6 +210,97 @@ struct Rig {
     ASSERT_EQ(jd.configure(now), hal::Status::kOk);
     ASSERT_TRUE(run_until(hal::DrivesState::kInactive, 600)) << static_cast<int>(jd.error()) << " abort 0x"
                                                              << std::hex << jd.abort_code();
+    ASSERT_EQ(jd.activate(now), hal::Status::kOk);
+    ASSERT_TRUE(run_until(hal::DrivesState::kActive, 40)) << static_cast<int>(jd.error());
+  }
+};
+
+// The arm's default layout (hal::JointDrivesConfig{}): two CAN FD buses, joints 1-4 on
+// bus 0, joints 5-7 and the sensor on bus 1, PDOs and SYNC as FD frames with BRS. Each
+// bus records what was delivered on it.
+struct TwoBusRig {
+  struct Recorder final : can::FrameMonitor {
+    std::vector<can::Frame> frames;
+    void on_delivered(const can::Frame& f, std::size_t) noexcept override { frames.push_back(f); }
+  };
+  struct Bus {
+    can::InprocBus bus;
+    can::InprocPort* master = bus.attach();
+    can::InprocPort* nodes_port = bus.attach();
+    em::NodeRack rack{*nodes_port};
+    Recorder log;
+  };
+  std::array<Bus, 2> buses;
+  em::HoldPlant plant;
+  em::ConstantForce force;
+  std::vector<std::unique_ptr<em::EmulatedDrive>> drives;
+  std::unique_ptr<em::EmulatedForceSensor> sensor;
+  hal::JointDrives jd;
+  hal::JointFeedback fb{};
+  std::array<double, hal::kJointCount> torque{};
+  std::uint64_t now{0};
+  const hal::JointDrivesConfig layout{};
+
+  explicit TwoBusRig(hal::TorqueObject t = hal::TorqueObject::kTargetTorqueFine) : torque_object(t) {
+    for (Bus& b : buses) b.bus.set_monitor(&b.log);
+    for (std::uint8_t j = 0; j < hal::kJointCount; ++j) {
+      em::DriveConfig c{};
+      c.node = layout.node[j];
+      c.joint = j;
+      c.rated_torque_mnm = kRated;
+      Bus& b = buses[layout.bus[j]];
+      drives.push_back(std::make_unique<em::EmulatedDrive>(*b.nodes_port, plant, c));
+      drives.back()->set_pdo_format(layout.pdo_format);
+      b.rack.add(*drives.back());
+    }
+    em::SensorConfig sc{};
+    sc.node = layout.sensor.node;
+    Bus& sb = buses[layout.sensor.bus];
+    sensor = std::make_unique<em::EmulatedForceSensor>(*sb.nodes_port, force, sc);
+    sensor->set_pdo_format(layout.pdo_format);
+    sb.rack.add(*sensor);
+    for (auto& d : drives) d->power_on(now);
+    sensor->power_on(now);
+    deliver(now);
+    std::array<can::Frame, 64> buf{};
+    for (Bus& b : buses) {
+      while (b.master->poll(buf) == buf.size()) {
+      }
+    }
+  }
+  hal::TorqueObject torque_object;
+
+  hal::JointDrivesConfig config() const {
+    hal::JointDrivesConfig c = layout;
+    c.torque_object = torque_object;
+    for (std::size_t j = 0; j < hal::kJointCount; ++j) {
+      c.rated_torque_mnm[j] = kRated;
+      c.increments_per_rad[j] = drives[j]->increments_per_rad();
+      c.velocity_units_per_rad_s[j] = drives[j]->increments_per_rad();
+    }
+    return c;
+  }
+  void deliver(std::uint64_t at) {
+    for (Bus& b : buses) (void)b.bus.deliver(at);
+  }
+  hal::Status cycle() {
+    now += kMs;
+    deliver(now);
+    EXPECT_EQ(jd.read(now, fb), hal::Status::kOk);
+    const hal::Status w = jd.write(now, torque);
+    deliver(now + kMs / 4);
+    for (Bus& b : buses) b.rack.step(now + kMs / 4);
+    return w;
+  }
+  bool run_until(hal::DrivesState s, int max_cycles) {
+    for (int i = 0; i < max_cycles && jd.state() != s; ++i) (void)cycle();
+    return jd.state() == s;
+  }
+  void bring_up() {
+    can::Port* const ports[] = {buses[0].master, buses[1].master};
+    ASSERT_EQ(jd.init(std::span<can::Port* const>(ports), config()), hal::Status::kOk);
+    ASSERT_EQ(jd.configure(now), hal::Status::kOk);
+    ASSERT_TRUE(run_until(hal::DrivesState::kInactive, 600)) << static_cast<int>(jd.error());
     ASSERT_EQ(jd.activate(now), hal::Status::kOk);
     ASSERT_TRUE(run_until(hal::DrivesState::kActive, 40)) << static_cast<int>(jd.error());
   }

@@ -126,3 +126,40 @@ INSTANTIATE_TEST_SUITE_P(TorqueObjects, EmulatedBusBudgetOf, ::testing::ValuesIn
                          [](const ::testing::TestParamInfo<Layout>& i) {
                            return std::string(i.param.name);
                          });
+
+// The default layout as it runs: two FD buses (hal::JointDrivesConfig{}), the frames of
+// one steady-state cycle taken from what each bus delivered, each in its own format.
+// Both buses stay under 70 % of 1 ms at 1 / 5 Mbit/s, with the fine torque object (the
+// longer of the two).
+TEST(EmulatedBusBudget, DefaultTwoFdBusLayoutFitsAsItRuns) {
+  TwoBusRig r(hal::TorqueObject::kTargetTorqueFine);
+  r.force.force = {1.0, 2.0, 3.0};
+  r.bring_up();
+  for (int i = 0; i < 30; ++i) (void)r.cycle();  // heartbeats land in some cycles
+  for (auto& b : r.buses) b.log.frames.clear();
+  (void)r.cycle();  // one cycle: read, write (RPDOs + SYNC), the nodes' TPDOs
+  ASSERT_TRUE(r.fb.force_fresh);
+  ASSERT_EQ(r.fb.fresh, 0x7F);
+  EXPECT_NEAR(r.fb.tip_force[2], 3.0, 1e-3);
+  std::printf("| bus | frames | FD+BRS | bits | time (us) | load of 1 ms |\n|---|---|---|---|---|---|\n");
+  for (std::size_t b = 0; b < 2; ++b) {
+    std::vector<can::Frame> cycle;
+    std::size_t fd = 0;
+    for (const can::Frame& f : r.buses[b].log.frames) {
+      if ((f.id & 0x780u) == 0x700u) continue;  // a heartbeat (20 ms period) is not per cycle
+      cycle.push_back(f);
+      if (f.fd() && f.brs()) ++fd;
+    }
+    // Bus 0: SYNC + 4 x (RPDO1, TPDO1, TPDO2); bus 1: SYNC + 3 x 3 + 2 sensor TPDOs.
+    EXPECT_EQ(cycle.size(), b == 0 ? 13u : 12u) << b;
+    EXPECT_EQ(fd, cycle.size()) << b;  // every PDO and the SYNC as FD with BRS
+    const em::BusLoad l = em::bus_load(cycle, 1e6, 5e6, kCycle);
+    std::printf("| %zu | %zu | %zu | %zu | %.1f | %.1f %% |\n", b, l.frames, fd, l.bits, l.seconds * 1e6,
+                100 * l.load);
+    EXPECT_LT(l.load, 0.7) << b;
+    // The same frames as classic CAN at 1 Mbit/s would not fit.
+    std::vector<can::Frame> classic = cycle;
+    for (can::Frame& f : classic) f.flags = 0;
+    EXPECT_GT(em::bus_load(classic, 1e6, 1e6, kCycle).load, 1.0) << b;
+  }
+}

@@ -621,14 +621,106 @@ TEST(EmulatedWithJointDrives, BootUpWhileTheMasterListens) {
 // NMT stop of one drive while active: it keeps its heartbeat (state 0x04) but sends no
 // TPDO and ignores the RPDOs; the facade checks neither, so it stays kActive on the last
 // statusword. Disabled until the hal detects it (docs/hal.md "Findings", item 2).
-TEST(EmulatedWithJointDrives, DISABLED_NmtStoppedDriveIsDetected) {
+// A node stopped by another master keeps its heartbeat (state 0x04) but sends no PDOs:
+// the facade reports it from the first heartbeat after the stop (20 ms producer time),
+// and the stale-data ladder of the firmware covers the cycles before (joints_fresh).
+TEST(EmulatedWithJointDrives, NmtStoppedDriveIsDetected) {
   Rig r;
   r.bring_up();
   r.tool.nmt(c301::NmtCommand::kStop, 3);
-  for (int i = 0; i < 50; ++i) (void)r.cycle();
+  int cycles = 0;
+  bool stale_seen = false;
+  for (; cycles < 50 && r.jd.state() == DrivesState::kActive; ++cycles) {
+    (void)r.cycle();
+    if ((r.fb.fresh & 0x04) == 0) stale_seen = true;
+  }
   EXPECT_EQ(r.drives[2]->nmt(), c301::NmtState::kStopped);
-  EXPECT_EQ(r.fb.fresh & 0x04, 0);         // no TPDO1 from joint 3 ...
-  EXPECT_EQ(r.jd.state(), DrivesState::kError);  // ... today the facade stays kActive
+  EXPECT_TRUE(stale_seen);  // no TPDOs from joint 3: not fresh
+  EXPECT_EQ(r.fb.fresh & 0x7B, 0x7B);  // the others are
+  ASSERT_EQ(r.jd.state(), DrivesState::kError);
+  EXPECT_EQ(r.jd.error(), hal::DrivesError::kNodeNotOperational);
+  EXPECT_EQ(r.jd.error_joint(), 2u);
+  EXPECT_LE(cycles, 22);  // within one heartbeat period (20 ms) and the cycle it lands in
+}
+
+// The sensor stopped the same way: reported as the sensor slot.
+TEST(EmulatedWithJointDrives, NmtStoppedSensorIsDetected) {
+  Rig r;
+  r.bring_up();
+  r.tool.nmt(c301::NmtCommand::kStop, 8);
+  ASSERT_TRUE(r.run_until(DrivesState::kError, 50));
+  EXPECT_EQ(r.jd.error(), hal::DrivesError::kNodeNotOperational);
+  EXPECT_EQ(r.jd.error_joint(), hal::kSensorSlot);
+  EXPECT_FALSE(r.fb.force_fresh);
+}
+
+// Only TPDO2 (velocity, and torque actual with the fine object) lost: the joint is
+// stale, not fresh with an old velocity.
+TEST(EmulatedWithJointDrives, LostTpdo2MakesTheJointStale) {
+  Rig r;
+  r.bring_up();
+  hal::can::FaultRule rule{};
+  rule.kind = hal::can::FaultKind::kDrop;
+  rule.id = 0x285;
+  rule.nth = 0;
+  ASSERT_EQ(r.bus.add_fault(rule), hal::Status::kOk);
+  (void)r.cycle();
+  (void)r.cycle();
+  EXPECT_EQ(r.fb.fresh, 0x7F & ~0x10);
+  EXPECT_TRUE(r.fb.force_fresh);
+  r.bus.clear_faults();
+  (void)r.cycle();
+  (void)r.cycle();
+  EXPECT_EQ(r.fb.fresh, 0x7F);
+}
+
+// The facade reads the force sensor: its TPDOs in N with the configured scaling.
+TEST(EmulatedWithJointDrives, FacadeReadsTheForceSensor) {
+  Rig r;
+  r.force.force = {1.2344, -20.5, 300.0};
+  r.bring_up();
+  (void)r.cycle();
+  (void)r.cycle();
+  ASSERT_TRUE(r.fb.force_fresh);
+  EXPECT_NEAR(r.fb.tip_force[0], 1.2344, 0.5e-3);  // INTEGER32 mN
+  EXPECT_NEAR(r.fb.tip_force[1], -20.5, 0.5e-3);
+  EXPECT_NEAR(r.fb.tip_force[2], 300.0, 0.5e-3);
+  EXPECT_EQ(r.fb.sensor_status, 0);
+}
+
+// A node answering 0x1000 with another profile is refused before any write.
+TEST(EmulatedWithJointDrives, WrongDeviceTypeIsRefused) {
+  Rig r;
+  hal::JointDrivesConfig c = r.config();
+  c.node[6] = 8;         // the sensor (CiA 404) where a drive is expected ...
+  c.sensor.node = 0;     // ... and no sensor
+  ASSERT_EQ(r.jd.init(*r.master, c), hal::Status::kOk);
+  ASSERT_EQ(r.jd.configure(r.now), hal::Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kError, 600));
+  EXPECT_EQ(r.jd.error(), hal::DrivesError::kWrongDevice);
+  EXPECT_EQ(r.jd.error_joint(), 6u);
+  EXPECT_EQ(r.sensor->value(0x1017, 0), 0);  // nothing was written to it
+}
+
+// Frames the facade cannot use are counted by reason, not dropped silently.
+TEST(EmulatedWithJointDrives, IgnoredFramesAreCounted) {
+  Rig r;
+  r.bring_up();
+  const hal::FacadeCounters before = r.jd.counters();
+  can::Frame f{};
+  f.id = 0x185;  // TPDO1 of joint 5, one byte short
+  f.len = 5;
+  r.tool.send(f);
+  f.id = 0x1A0;  // TPDO1 of node 32: not ours
+  f.len = 8;
+  r.tool.send(f);
+  f.id = 0x705;  // heartbeat with two bytes
+  f.len = 2;
+  r.tool.send(f);
+  (void)r.cycle();
+  const hal::FacadeCounters& after = r.jd.counters();
+  EXPECT_EQ(after.malformed - before.malformed, 2u);
+  EXPECT_EQ(after.unknown_id - before.unknown_id, 1u);
 }
 
 TEST(EmulatedWithJointDrives, HeartbeatTimeoutWhenADriveStops) {

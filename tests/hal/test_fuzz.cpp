@@ -208,7 +208,8 @@ constexpr std::size_t kJoints = kJointCount;
 constexpr std::uint64_t kHeartbeatNs = 20 * kMs;
 
 JointDrivesConfig facade_config() {
-  JointDrivesConfig c{};
+  JointDrivesConfig c = single_bus();
+  c.sensor.node = 0;
   for (std::size_t j = 0; j < kJoints; ++j) {
     c.rated_torque_mnm[j] = kRated;
     c.increments_per_rad[j] = 100000.0;
@@ -438,7 +439,8 @@ class FacadeFuzz {
       if (peer_->send(f) == Status::kOk) {
         ++stats_.frames_injected;
         Emcy e{};
-        if (decode_emcy(f, e) == Status::kOk) ++emcy_sent;
+        // The facade consumes the EMCYs of its own nodes (1-7); others count as unknown.
+        if (decode_emcy(f, e) == Status::kOk && e.node >= 1 && e.node <= kJoints) ++emcy_sent;
       } else {
         ++stats_.frames_refused;
       }
@@ -510,7 +512,7 @@ class FacadeFuzz {
   void check_state_and_feedback() {
     const DrivesState s = jd_.state();
     ASSERT_LE(static_cast<int>(s), static_cast<int>(DrivesState::kError));
-    ASSERT_LE(static_cast<int>(jd_.error()), static_cast<int>(DrivesError::kPortError));
+    ASSERT_LE(static_cast<int>(jd_.error()), static_cast<int>(DrivesError::kNodeNotOperational));
     ++stats_.states_seen[static_cast<std::size_t>(s)];
     ++stats_.errors_seen[static_cast<std::size_t>(jd_.error())];
     if (s == DrivesState::kError) {
@@ -621,6 +623,12 @@ class FacadeFuzz {
           a.len = 8;
           a.data[0] = 0x60;  // initiate download response
           for (std::size_t b = 1; b < 4; ++b) a.data[b] = f.data[b];
+          if (f.data[0] == 0x40 && f.data[1] == 0x00 && f.data[2] == 0x10) {  // upload of 0x1000
+            a.data[0] = 0x43;                                                // expedited, 4 bytes
+            a.data[4] = 0x92;  // 0x00020192: CiA 402 servo drive
+            a.data[5] = 0x01;
+            a.data[6] = 0x02;
+          }
           send_peer(a);
         }
       }

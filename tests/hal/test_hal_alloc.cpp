@@ -135,7 +135,7 @@ TEST(HalAlloc, JointDrivesCycleIsHeapFree) {
   InprocPort* port = bus.attach();
   InprocPort* sink = bus.attach();
   ASSERT_NE(port, nullptr);
-  JointDrivesConfig cfg{};
+  JointDrivesConfig cfg = single_bus();
   cfg.rated_torque_mnm.fill(176000);
   cfg.increments_per_rad.fill(1000.0);
   cfg.velocity_units_per_rad_s.fill(1000.0);

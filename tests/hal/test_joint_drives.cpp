@@ -43,6 +43,7 @@ struct EmulatedDrive {
   std::map<std::uint32_t, std::uint32_t> od{};
   std::uint32_t refuse_key{0};  // SDO download of this object is aborted
   std::uint32_t refuse_code{0};
+  std::uint32_t device_type{0x00020192};  // 0x1000: CiA 402 servo drive
   bool silent{false};
   std::uint16_t cw{0};
   std::int64_t target{0};         // raw target torque of the last RPDO1 (per mille or 0.1 mN m)
@@ -145,6 +146,10 @@ struct DriveNet {
         for (std::size_t i = 4; i < 8; ++i) r.data[i] = 0;
       }
       send(r);
+    } else if (f.data[0] == 0x40 && index == 0x1000 && sub == 0) {  // upload: device type
+      r.data[0] = 0x43;  // expedited, size indicated, 4 bytes
+      for (std::size_t i = 0; i < 4; ++i) r.data[4 + i] = static_cast<std::uint8_t>(e.device_type >> (8 * i));
+      send(r);
     }
   }
 
@@ -214,8 +219,10 @@ struct Rig {
       if (self_test_done) net.d[j].dsm.on_event(c402::DriveEvent::kSelfTestDone);
     }
   }
+  // One classic bus, no force sensor: this rig has only the drives.
   static JointDrivesConfig config(TorqueObject t = TorqueObject::kTargetTorquePerMille) {
-    JointDrivesConfig c{};
+    JointDrivesConfig c = single_bus();
+    c.sensor.node = 0;
     c.torque_object = t;
     c.rated_torque_mnm.fill(kRated);
     c.increments_per_rad.fill(kIncPerRad);
@@ -276,7 +283,7 @@ TEST(JointDrives, ConfiguresEveryDriveBySdo) {
   ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
   EXPECT_EQ(r.drives.activate(0), Status::kBadCommand);  // not configured yet
   ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
-  EXPECT_EQ(r.drives.config_steps_total(), kJointCount * 23u);
+  EXPECT_EQ(r.drives.config_steps_total(), kJointCount * 24u);  // 0x1000 read + 23 writes
   ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
   for (const EmulatedDrive& e : r.net.d) {
     EXPECT_EQ(e.nmt, c301::NmtState::kOperational);
@@ -435,7 +442,7 @@ TEST_P(JointDrivesMapping, ConfiguresThePdosOfTheTorqueObjectAndRunsTorque) {
   Rig r;
   ASSERT_EQ(r.drives.init(*r.master, Rig::config(c.object)), Status::kOk);
   ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
-  EXPECT_EQ(r.drives.config_steps_total(), kJointCount * 23u);  // 2 + 7 + 7/8 + 6/7 per drive
+  EXPECT_EQ(r.drives.config_steps_total(), kJointCount * 24u);  // 3 + 7 + 7/8 + 6/7 per drive
   ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
   for (const EmulatedDrive& e : r.net.d) {
     expect_mapping(e, 0x1600, c.rpdo1);

@@ -184,39 +184,52 @@ TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
   ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
   std::ifstream in(dir / "bus.log");
   ASSERT_TRUE(in.good());
-  std::map<std::uint32_t, std::size_t> count;
-  std::size_t lines = 0, bad = 0;
+  // The default layout: two buses, joints 1-4 on can0, joints 5-7 and the sensor on can1
+  // (docs/hal.md "Bus budget"); PDOs and SYNC as FD frames with bit rate switch.
+  std::map<std::string, std::map<std::uint32_t, std::size_t>> on;
+  std::size_t lines = 0, bad = 0, classic_pdos = 0;
   std::uint64_t last_t = 0;
   bool monotonic = true;
   for (std::string line; std::getline(in, line);) {
     ++lines;
     hal::can::Frame f{};
     std::string_view iface;
-    if (hal::can::parse_candump(line, f, iface) != hal::Status::kOk || iface != "can0") {
+    if (hal::can::parse_candump(line, f, iface) != hal::Status::kOk || (iface != "can0" && iface != "can1")) {
       ++bad;
       continue;
     }
     monotonic = monotonic && f.timestamp_ns >= last_t;
     last_t = f.timestamp_ns;
-    ++count[f.id];
+    ++on[std::string(iface)][f.id];
+    const std::uint32_t fn = f.id & 0x780u;
+    const bool pdo_or_sync = f.id == 0x080 || fn == 0x180 || fn == 0x200 || fn == 0x280;
+    if (pdo_or_sync && !(f.fd() && f.brs())) ++classic_pdos;
   }
   EXPECT_EQ(bad, 0u);
   EXPECT_TRUE(monotonic);
   EXPECT_GT(lines, 100u);
-  EXPECT_GE(count[0x000], 8u);  // NMT: pre-operational, start (7 drives + the sensor)
+  EXPECT_EQ(classic_pdos, 0u);
+  EXPECT_GE(on["can0"][0x000], 4u);  // NMT: pre-operational, start (4 drives)
+  EXPECT_GE(on["can1"][0x000], 4u);  // (3 drives + the sensor)
   const std::size_t steps = 50;
-  EXPECT_GE(count[0x080], steps);  // one SYNC per cycle
+  EXPECT_GE(on["can0"][0x080], steps);  // one SYNC per cycle on each bus
+  EXPECT_GE(on["can1"][0x080], steps);
   for (std::uint32_t n = 1; n <= 7; ++n) {
+    auto& count = on[n <= 4 ? "can0" : "can1"];
+    auto& other = on[n <= 4 ? "can1" : "can0"];
     EXPECT_GE(count[0x600 + n], 5u) << n;     // SDO requests (configuration)
     EXPECT_EQ(count[0x580 + n], count[0x600 + n]) << n;  // each answered
     EXPECT_GE(count[0x200 + n], steps) << n;  // RPDO1: controlword, target torque
     EXPECT_GE(count[0x180 + n], steps) << n;  // TPDO1
     EXPECT_GE(count[0x280 + n], steps) << n;  // TPDO2
     EXPECT_GE(count[0x700 + n], 1u) << n;     // heartbeat
+    EXPECT_EQ(other[0x200 + n] + other[0x180 + n] + other[0x600 + n], 0u) << n;  // nothing on the other bus
   }
+  auto& count = on["can1"];
+  EXPECT_GE(count[0x608], 5u);     // the facade configures the sensor too
   EXPECT_GE(count[0x188], steps);  // force sensor
   EXPECT_GE(count[0x288], steps);
-  EXPECT_EQ(count[0x081], 0u);  // no EMCY from a drive in a healthy run
+  EXPECT_EQ(on["can0"][0x081], 0u);  // no EMCY from a drive in a healthy run
   std::filesystem::remove_all(dir);
 }
 

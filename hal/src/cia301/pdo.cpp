@@ -28,11 +28,12 @@ std::size_t mapped_bits(const PdoMapping& m) noexcept {
 std::size_t pdo_length(const PdoMapping& m) noexcept { return (mapped_bits(m) + 7u) / 8u; }
 
 Status encode_pdo(const PdoMapping& m, std::uint32_t cob_id, std::span<const std::uint64_t> values,
-                  can::Frame& out) noexcept {
+                  can::Frame& out, PdoFormat format) noexcept {
   out = can::Frame{};
   if (validate(m) != Status::kOk || values.size() < m.count || cob_id > kMaxStdCanId) return Status::kInvalidArgument;
   out.id = cob_id;
-  out.len = static_cast<std::uint8_t>(pdo_length(m));
+  out.len = static_cast<std::uint8_t>(pdo_length(m));  // 0..8: a valid length in both formats
+  if (format == PdoFormat::kFdBrs) out.flags = can::flag::kFd | can::flag::kBrs;
   std::size_t bit = 0;
   for (std::size_t i = 0; i < m.count; ++i) {
     const std::uint8_t n = m.entries[i].bits;
@@ -45,9 +46,9 @@ Status encode_pdo(const PdoMapping& m, std::uint32_t cob_id, std::span<const std
 }
 
 Status decode_pdo(const PdoMapping& m, std::uint32_t cob_id, const can::Frame& f,
-                  std::span<std::uint64_t> values) noexcept {
+                  std::span<std::uint64_t> values, PdoFormat format) noexcept {
   if (validate(m) != Status::kOk || values.size() < m.count) return Status::kInvalidArgument;
-  if (f.id != cob_id || f.extended() || f.rtr() || f.fd()) return Status::kWrongCobId;
+  if (f.id != cob_id || f.extended() || f.rtr() || f.fd() != (format == PdoFormat::kFdBrs)) return Status::kWrongCobId;
   const std::size_t need = pdo_length(m);
   if (f.len < need) return Status::kTooShort;  // §7.2.2.2: not processed, EMCY 0x8210
   if (f.len > need) return Status::kTooLong;   // EMCY 0x8220 (length exceeded)

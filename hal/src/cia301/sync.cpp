@@ -4,7 +4,8 @@
 
 namespace lwrctl::hal::cia301 {
 
-Status SyncProducer::configure(std::uint64_t period_ns, std::uint8_t counter_overflow, std::uint64_t start_ns) noexcept {
+Status SyncProducer::configure(std::uint64_t period_ns, std::uint8_t counter_overflow, std::uint64_t start_ns,
+                               PdoFormat format) noexcept {
   period_ns_ = 0;
   const bool counter_ok = counter_overflow == 0 || (counter_overflow >= kSyncCounterMin && counter_overflow <= kSyncCounterMax);
   if (period_ns == 0 || !counter_ok) return Status::kInvalidArgument;
@@ -13,6 +14,7 @@ Status SyncProducer::configure(std::uint64_t period_ns, std::uint8_t counter_ove
   counter_ = 1;  // §7.2.5.2.1: the counter starts at 1 after configuration
   next_ns_ = start_ns;
   missed_ = 0;
+  flags_ = format == PdoFormat::kFdBrs ? static_cast<std::uint8_t>(can::flag::kFd | can::flag::kBrs) : std::uint8_t{0};
   return Status::kOk;
 }
 
@@ -20,6 +22,7 @@ bool SyncProducer::poll(std::uint64_t now_ns, can::Frame& out) noexcept {
   if (period_ns_ == 0 || now_ns < next_ns_) return false;
   out = can::Frame{};
   out.id = cob::kSync;
+  out.flags = flags_;
   if (overflow_ != 0) {
     out.len = 1;
     out.data[0] = counter_;
@@ -31,9 +34,9 @@ bool SyncProducer::poll(std::uint64_t now_ns, can::Frame& out) noexcept {
   return true;
 }
 
-Status decode_sync(const can::Frame& f, std::uint8_t& counter) noexcept {
+Status decode_sync(const can::Frame& f, std::uint8_t& counter, PdoFormat format) noexcept {
   counter = 0;
-  if (f.id != cob::kSync || f.extended() || f.rtr() || f.fd()) return Status::kWrongCobId;
+  if (f.id != cob::kSync || f.extended() || f.rtr() || f.fd() != (format == PdoFormat::kFdBrs)) return Status::kWrongCobId;
   if (f.len > 1) return Status::kTooLong;
   if (f.len == 1) {
     if (f.data[0] == 0 || f.data[0] > kSyncCounterMax) return Status::kBadValue;

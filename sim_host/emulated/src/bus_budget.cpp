@@ -51,6 +51,19 @@ BusLoad bus_load(std::span<const CycleFrame> frames, const BusTiming& t, double 
   return l;
 }
 
+BusLoad bus_load(std::span<const can::Frame> frames, double nominal_bps, double data_bps, double cycle_s) noexcept {
+  BusLoad l{};
+  for (const can::Frame& f : frames) {
+    const BusTiming t{f.fd(), nominal_bps, f.brs() ? data_bps : nominal_bps};
+    const FrameBits b = frame_bits(f.len, t);
+    ++l.frames;
+    l.bits += b.nominal_bits + b.data_bits;
+    l.seconds += b.seconds;
+  }
+  l.load = cycle_s > 0.0 ? l.seconds / cycle_s : 0.0;
+  return l;
+}
+
 std::vector<CycleFrame> cycle_frames(std::span<const Node* const> nodes) {
   std::vector<CycleFrame> out;
   out.push_back(CycleFrame{0x080, 0, true});  // SYNC without counter

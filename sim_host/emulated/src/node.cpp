@@ -223,7 +223,22 @@ void Node::tick(std::uint64_t now_ns) noexcept {
 }
 
 void Node::on_frame(const can::Frame& f, std::uint64_t now_ns) noexcept {
-  if (!powered_ || !plain(f)) return;
+  if (!powered_) return;
+  // PDO frame format: a node on an FD bus takes SYNC and RPDOs as FD frames only (and
+  // still every other service as classic frames); a classic node never takes FD frames.
+  const bool fd_pdos = pdo_format_ == cia301::PdoFormat::kFdBrs;
+  if (f.fd()) {
+    const bool pdo_or_sync = f.id == static_cast<std::uint32_t>(value(od::kCobIdSync, 0) & 0x7FF) ||
+                             std::any_of(pdos_.begin(), pdos_.end(), [&](const Pdo& p) {
+                               return p.rpdo && f.id == (static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu);
+                             });
+    if (!fd_pdos || !pdo_or_sync || f.extended()) {
+      if (pdo_or_sync || f.id == cia301::cob::kNmt || f.id == cia301::cob::kSdoRxBase + node_) ++format_errors_;
+      return;
+    }
+  } else if (!plain(f)) {
+    return;
+  }
   if (f.id == cia301::cob::kNmt) {
     handle_nmt(f, now_ns);
     return;
@@ -234,12 +249,20 @@ void Node::on_frame(const can::Frame& f, std::uint64_t now_ns) noexcept {
     return;
   }
   if (f.id == static_cast<std::uint32_t>(value(od::kCobIdSync, 0) & 0x7FF)) {
+    if (f.fd() != fd_pdos) {
+      ++format_errors_;
+      return;
+    }
     handle_sync(f, now_ns);
     return;
   }
   if (nmt_ != NmtState::kOperational) return;  // PDOs only in operational
   for (Pdo& p : pdos_) {
     if (p.rpdo && pdo_valid(p) && f.id == (static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu)) {
+      if (f.fd() != fd_pdos) {
+        ++format_errors_;
+        return;
+      }
       handle_rpdo(p, f);
       return;
     }
@@ -471,7 +494,7 @@ void Node::handle_rpdo(Pdo& p, const can::Frame& f) noexcept {
 
 void Node::handle_sync(const can::Frame& f, std::uint64_t now_ns) noexcept {
   std::uint8_t counter = 0;
-  if (cia301::decode_sync(f, counter) != Status::kOk) return;
+  if (cia301::decode_sync(f, counter, pdo_format_) != Status::kOk) return;
   ++syncs_;
   if (nmt_ != NmtState::kOperational) return;
   ++sync_count_;
@@ -484,7 +507,8 @@ void Node::handle_sync(const can::Frame& f, std::uint64_t now_ns) noexcept {
     for (std::size_t i = 0; i < p.mapped_count; ++i) v[i] = static_cast<std::uint64_t>(od_[p.mapped[i]].value);
     can::Frame out{};
     out.id = static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu;
-    out.len = static_cast<std::uint8_t>(p.bytes);
+    out.len = static_cast<std::uint8_t>(p.bytes);  // 0..8: valid in both formats
+    if (pdo_format_ == cia301::PdoFormat::kFdBrs) out.flags = can::flag::kFd | can::flag::kBrs;
     for (std::size_t i = 0, bit = 0; i < p.mapped_count; ++i) {
       for (std::size_t b = 0; b < p.bits[i]; ++b, ++bit) {
         out.data[bit / 8] = static_cast<std::uint8_t>(out.data[bit / 8] | (((v[i] >> b) & 1u) << (bit % 8)));

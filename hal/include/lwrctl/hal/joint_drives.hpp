@@ -1,15 +1,22 @@
 #pragma once
 // The joint-drives facade (issue 9 §3): one object owning the CANopen master for the 7
-// joint drives of the arm on one CAN port. Lifecycle in the style of ros2_control's
-// hardware interface: init -> configure -> activate -> (read / write every cycle) ->
-// deactivate. Non-blocking throughout: configure() and activate() only start a phase;
-// read() advances it with the frames that arrived, so a phase takes several cycles.
-// Time is an input of every call (no clock reads), everything is fixed size.
+// joint drives of the arm and its tip force sensor, on one or two CAN ports. Lifecycle in
+// the style of ros2_control's hardware interface: init -> configure -> activate -> (read /
+// write every cycle) -> deactivate. Non-blocking throughout: configure() and activate()
+// only start a phase; read() advances it with the frames that arrived, so a phase takes
+// several cycles. Time is an input of every call (no clock reads), everything is fixed size.
 //
-// What it sets up on every drive (CiA 301 / CiA 402):
+// Buses: JointDrivesConfig::bus puts each drive (and the sensor) on port 0 or 1. The
+// default, two CAN FD buses at 1 / 5 Mbit/s with joints 1-4 on bus 0 and joints 5-7 and
+// the sensor on bus 1, is the layout that fits the 1 ms cycle under 70 % load (docs/hal.md
+// "Bus budget"); each bus has its own SYNC. One port with every node on it is the
+// `single_bus()` configuration (classic CAN, for tests and benches; 2.9 ms of frames per cycle).
+//
+// What it sets up on every node (CiA 301 / CiA 402), one SDO transfer at a time:
 //  - NMT enter pre-operational (PDO mapping may only change there, CiA 301 §7.3.2.2),
-//  - 0x6060 modes of operation = 10 (cyclic synchronous torque, CiA 402-2),
-//  - the PDOs, by JointDrivesConfig::torque_object (each PDO at most 64 bits):
+//  - reads 0x1000 device type and checks the profile (402 drives, 404 the sensor),
+//  - drives: 0x6060 modes of operation = 10 (cyclic synchronous torque, CiA 402-2),
+//  - drives, the PDOs by JointDrivesConfig::torque_object (each PDO at most 64 bits):
 //      per mille (0x6071 / 0x6077, CiA 402, any drive):
 //        RPDO1 (0x200 + node, synchronous): controlword 0x6040, target torque 0x6071 (32 bits),
 //        TPDO1 (0x180 + node, every SYNC): statusword 0x6041, position actual 0x6064,
@@ -18,14 +25,20 @@
 //        RPDO1: controlword, target torque 0x2071 (48 bits),
 //        TPDO1: statusword, position actual (48 bits); TPDO2: velocity actual,
 //          torque actual 0x2077 (64 bits) — 16 + 32 + 32 bits do not fit one TPDO,
+//  - sensor: TPDO1 (0x180 + node): force x, y 0x2100 sub 1-2; TPDO2 (0x280 + node):
+//      force z 0x2100 sub 3, status 0x2101 (INTEGER32 force units, ForceSensorConfig),
 //  - 0x1017 producer heartbeat time, then NMT start.
-// Every cycle write() sends the 7 RPDOs, then the SYNC (CiA 301 §7.2.2.3: synchronous
-// RPDO data is applied at the next SYNC, so the drives act on this cycle's torques).
+// PDOs and SYNC go in JointDrivesConfig::pdo_format (classic, or FD with bit rate switch).
+// Every cycle write() sends the 7 RPDOs, then one SYNC per bus (CiA 301 §7.2.2.3:
+// synchronous RPDO data is applied at the next SYNC, so the drives act on this cycle's
+// torques).
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <span>
 
 #include "lwrctl/hal/can/port.hpp"
+#include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia301/emcy.hpp"
 #include "lwrctl/hal/cia301/nmt.hpp"
 #include "lwrctl/hal/cia301/pdo.hpp"
@@ -37,6 +50,9 @@
 namespace lwrctl::hal {
 
 inline constexpr std::size_t kJointCount = 7;
+inline constexpr std::size_t kMaxBuses = 2;
+// error_joint() of a failure of the force sensor node.
+inline constexpr std::size_t kSensorSlot = kJointCount;
 
 // The torque objects the facade maps (issue 9 §2, docs/hal.md "Torque resolution").
 enum class TorqueObject : std::uint8_t {
@@ -44,8 +60,19 @@ enum class TorqueObject : std::uint8_t {
   kTargetTorqueFine,      // 0x2071 / 0x2077, manufacturer-specific: INTEGER32 in 0.1 mN m
 };
 
+// The tip force/torque sensor node (docs/hal.md "Force sensor node").
+struct ForceSensorConfig {
+  std::uint8_t node{8};           // 1..127; 0: no sensor on this facade
+  std::uint8_t bus{1};            // port index
+  double newton_per_unit{1e-3};   // 0x2100 scaling: INTEGER32 in mN
+};
+
 struct JointDrivesConfig {
   std::array<std::uint8_t, kJointCount> node{1, 2, 3, 4, 5, 6, 7};
+  // Port index of each drive (< the number of ports given to init()).
+  std::array<std::uint8_t, kJointCount> bus{0, 0, 0, 0, 1, 1, 1};
+  cia301::PdoFormat pdo_format{cia301::PdoFormat::kFdBrs};
+  ForceSensorConfig sensor{};
   std::array<std::uint32_t, kJointCount> rated_torque_mnm{};   // 0x6076 of each drive, mN m
   std::array<double, kJointCount> increments_per_rad{};        // 0x6064 scaling (encoder x gear / 2 pi)
   std::array<double, kJointCount> velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
@@ -58,6 +85,10 @@ struct JointDrivesConfig {
   std::uint64_t sdo_timeout_ns{50'000'000};
   std::uint64_t activate_timeout_ns{1'000'000'000};  // walk to operation enabled
 };
+
+// Every drive and the sensor on port 0, classic frames (one bus: for rigs and benches;
+// 2.9 ms of frames per cycle at 1 Mbit/s, so not for a 1 kHz arm).
+[[nodiscard]] JointDrivesConfig single_bus(JointDrivesConfig c = {}) noexcept;
 
 enum class DrivesState : std::uint8_t {
   kUnconfigured,  // before init()
@@ -79,6 +110,8 @@ enum class DrivesError : std::uint8_t {
   kDriveFault,       // a drive left operation enabled while active (fault / quick stop)
   kActivateTimeout,
   kPortError,        // send() failed (queue full, bus-off)
+  kWrongDevice,      // 0x1000 device type is not the expected profile (402 / 404)
+  kNodeNotOperational,  // a node's heartbeat reports a state other than operational while running
 };
 
 struct JointFeedback {
@@ -86,14 +119,29 @@ struct JointFeedback {
   std::array<double, kJointCount> qd{};   // rad/s
   std::array<double, kJointCount> tau{};  // N m (torque actual)
   std::array<cia402::DriveState, kJointCount> drive{};
-  // bit j: TPDO1 of joint j (statusword, position) arrived since the last read()
+  // bit j: both TPDOs of joint j (statusword, position, velocity, torque) arrived since
+  // the last read(); a joint whose bit is clear holds its last values.
   std::uint8_t fresh{0};
+  std::array<double, 3> tip_force{};  // N, sensor frame
+  std::uint8_t sensor_status{0};      // 0x2101: bit 0 saturated, bit 1 sample not finite
+  bool force_fresh{false};            // both sensor TPDOs arrived since the last read()
+};
+
+// Frames the facade received and did not use, by reason (nothing is dropped silently).
+struct FacadeCounters {
+  std::uint32_t unknown_id{0};    // no node of this facade sends that COB-ID (or not now)
+  std::uint32_t malformed{0};     // a PDO / heartbeat / EMCY / SDO of ours that did not decode
+  std::uint32_t wrong_bus{0};     // a frame of one of our nodes on the other port
+  std::uint32_t duplicate_pdo{0}; // a TPDO arriving twice in one cycle (the later one wins)
 };
 
 class JointDrives {
  public:
-  // kInvalidArgument for a node outside 1..127, duplicate nodes, rated torque 0, a
-  // non-finite or zero scaling, cycle 0, an unknown torque object.
+  // kInvalidArgument for no port or a null one, more than kMaxBuses ports, a bus index
+  // without a port, a node outside 1..127, duplicate nodes (sensor included), rated
+  // torque 0, a non-finite or zero scaling, cycle 0, an unknown torque object or format.
+  [[nodiscard]] Status init(std::span<can::Port* const> ports, const JointDrivesConfig& cfg) noexcept;
+  // One port: every bus index of `cfg` must be 0 (see single_bus()).
   [[nodiscard]] Status init(can::Port& port, const JointDrivesConfig& cfg) noexcept;
   // Starts the configuration (from kInitialized, kInactive or kError). kBadCommand in
   // other states.
@@ -102,11 +150,11 @@ class JointDrives {
   [[nodiscard]] Status activate(std::uint64_t now_ns) noexcept;
   // From kActive / kActivating / kError (if configured). kBadCommand otherwise.
   [[nodiscard]] Status deactivate(std::uint64_t now_ns) noexcept;
-  // Receives everything pending on the port, updates feedback, advances the phase,
+  // Receives everything pending on the ports, updates feedback, advances the phase,
   // checks heartbeats and timeouts. kOk, or the status of a failed send.
   [[nodiscard]] Status read(std::uint64_t now_ns, JointFeedback& out) noexcept;
   // Sends the RPDOs (controlword + target torque) and the SYNC when the drives are
-  // operational. Torque is applied only in kActive (else 0), rounded to the nearest step
+  // operational (one SYNC per port). Torque is applied only in kActive (else 0), rounded to the nearest step
   // of the torque object (per mille of the rated torque, or 0.1 mN m). A non-finite torque
   // sends 0 for that joint and returns kNonFinite; a torque beyond the object's data type
   // (INTEGER16 per mille, INTEGER32 0.1 mN m) is saturated and returns kClamped (the others
@@ -120,23 +168,43 @@ class JointDrives {
   [[nodiscard]] const cia301::EmcyConsumer& emcy() const noexcept { return emcy_; }
   [[nodiscard]] std::size_t config_steps_done() const noexcept { return step_; }
   [[nodiscard]] std::size_t config_steps_total() const noexcept { return step_count_; }
+  [[nodiscard]] const FacadeCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] std::size_t bus_count() const noexcept { return port_count_; }
 
  private:
+  // One SDO transfer of the configuration: a download, or an upload whose value must
+  // match `expect` under `expect_mask`.
   struct Step {
-    std::uint8_t joint{0};
+    std::uint8_t slot{0};  // joint index, or kSensorSlot
+    bool upload{false};
     cia301::SdoWrite write{};
+    std::uint32_t expect{0};
+    std::uint32_t expect_mask{0};
   };
-  // Per drive: 0x6060, three PDO sequences (RPDO1, TPDO1, TPDO2), 0x1017 (23 in use).
-  static constexpr std::size_t kStepsPerDrive = 2 + 3 * cia301::kMaxPdoConfigSteps;
-  static constexpr std::size_t kMaxSteps = kJointCount * kStepsPerDrive;
+  // Per drive: 0x1000, 0x6060, three PDO sequences (RPDO1, TPDO1, TPDO2), 0x1017;
+  // the sensor: 0x1000, two PDO sequences, 0x1017.
+  static constexpr std::size_t kStepsPerDrive = 3 + 3 * cia301::kMaxPdoConfigSteps;
+  static constexpr std::size_t kMaxSteps = (kJointCount + 1) * kStepsPerDrive;
+  static constexpr std::size_t kSlots = kJointCount + 1;
 
-  [[nodiscard]] Status send(const can::Frame& f) noexcept;
+  [[nodiscard]] Status send(std::size_t bus, const can::Frame& f) noexcept;
+  [[nodiscard]] Status send_nmt(cia301::NmtCommand c) noexcept;
   [[nodiscard]] Status build_steps() noexcept;
+  [[nodiscard]] Status add_pdo_steps(std::uint8_t slot, const cia301::PdoConfig& p) noexcept;
   [[nodiscard]] Status advance_configuration(std::uint64_t now_ns) noexcept;
   void fail(DrivesError e, std::size_t joint) noexcept;
-  void handle(const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept;
+  void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept;
+  void handle_sdo(const can::Frame& f) noexcept;
+  [[nodiscard]] bool has_sensor() const noexcept { return cfg_.sensor.node != 0; }
+  [[nodiscard]] std::uint8_t slot_node(std::size_t slot) const noexcept {
+    return slot < kJointCount ? cfg_.node[slot] : cfg_.sensor.node;
+  }
+  [[nodiscard]] std::size_t slot_bus(std::size_t slot) const noexcept {
+    return slot < kJointCount ? cfg_.bus[slot] : cfg_.sensor.bus;
+  }
 
-  can::Port* port_{nullptr};
+  std::array<can::Port*, kMaxBuses> ports_{};
+  std::size_t port_count_{0};
   JointDrivesConfig cfg_{};
   DrivesState state_{DrivesState::kUnconfigured};
   DrivesError error_{DrivesError::kNone};
@@ -151,12 +219,18 @@ class JointDrives {
   cia301::SdoClient sdo_{};
   cia301::HeartbeatConsumer heartbeat_{};
   cia301::EmcyConsumer emcy_{};
-  cia301::SyncProducer sync_{};
-  cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{};
+  std::array<cia301::SyncProducer, kMaxBuses> sync_{};
+  cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{}, sensor_tpdo1_{}, sensor_tpdo2_{};
   bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
   std::array<std::uint16_t, kJointCount> statusword_{};
   std::array<std::uint16_t, kJointCount> controlword_{};
+  // Per slot, bits of the TPDOs received since the last read(): bit 0 TPDO1, bit 1 TPDO2.
+  std::array<std::uint8_t, kSlots> tpdo_seen_{};
+  std::array<std::uint8_t, cia301::kMaxNodeId + 1> slot_of_node_{};  // node-ID -> slot (0xFF none)
+  JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
+  std::uint64_t started_ns_{0};  // NMT start sent
   std::uint64_t phase_deadline_ns_{0};
+  FacadeCounters counters_{};
   std::array<can::Frame, 16> rx_{};
 };
 

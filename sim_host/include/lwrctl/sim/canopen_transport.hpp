@@ -1,8 +1,8 @@
 #pragma once
 // The controller behind the CANopen bus (issue 9 section 4): the firmware Controller<Stack>
-// reads and writes through the hal's JointDrives facade on one port of an InprocBus;
-// the strict emulated CiA 402 drives (nodes 1-7) and the force/torque sensor node
-// (node 8) sit on another port and sample / drive the Bullet plant through the
+// reads and writes through the hal's JointDrives facade on one port of each of two
+// InprocBuses (CanopenOptions::buses); the strict emulated CiA 402 drives (nodes 1-7)
+// and the force/torque sensor node (node 8) sit on another port of their bus and sample / drive the Bullet plant through the
 // JointPlantIo / TipForceSource seam (sim_host/emulated/include/lwrctl/emulated/plant_io.hpp).
 //
 // Lock-step, one call of cycle(m, dt) per control cycle k (docs/hal.md, "The canopen
@@ -43,7 +43,14 @@ struct CanopenOptions {
   // default: per mille of the torque limit (0x6071) leaves the tool tip a 0.3 mm offset
   // during constant pushes (docs/results.md, "Through the CANopen bus").
   hal::TorqueObject torque_object = hal::TorqueObject::kTargetTorqueFine;
-  std::string iface = "can0";                    // interface name in bus.log
+  // The buses (docs/hal.md "Bus budget"): by default two CAN FD buses, joints 1-4 on
+  // the first, joints 5-7 and the sensor on the second (the layout that fits 1 ms under
+  // 70 %); buses = 1 puts every node on one bus. pdo_format: FD with bit rate switch, or
+  // classic frames.
+  int buses = 2;
+  hal::cia301::PdoFormat pdo_format = hal::cia301::PdoFormat::kFdBrs;
+  std::string iface = "can0";                    // interface name of the first bus in bus.log
+  std::string iface2 = "can1";                   // and of the second
   // Fault injection for the tests: from this time on (s after start), the drive of
   // joint `fault_joint` (0..6) reports an over-temperature fault (EMCY 0x4310).
   std::optional<double> fault_at;

@@ -57,6 +57,10 @@ struct RunOptions {
   // canopen only: the drives' torque object, "fine" (0x2071, INTEGER32 in 0.1 mN m) or
   // "per-mille" (0x6071, CiA 402, per mille of the joint's torque limit).
   std::string torque_object = "fine";
+  // canopen only: "two-fd" (the default: two CAN FD buses, docs/hal.md "Bus budget"),
+  // "one-fd" or "one-classic" (every node on one bus; more than the 1 ms cycle holds on
+  // a real bus, the in-process bus does not model bit time).
+  std::string bus_layout = "two-fd";
   RunLimits limits;
 };
 

@@ -66,16 +66,24 @@ struct PdoMapping {
 [[nodiscard]] std::size_t mapped_bits(const PdoMapping& m) noexcept;
 [[nodiscard]] std::size_t pdo_length(const PdoMapping& m) noexcept;
 
+// Frame format of the PDOs (and of the SYNC that triggers them). Classic CANopen
+// (CiA 301) PDOs are classic frames; on a CAN FD bus the same PDOs travel as FD frames
+// with the bit rate switch (FDF + BRS), which shortens the data phase (docs/hal.md "Bus
+// budget"). SDO, NMT, heartbeat and EMCY stay classic frames on either bus (an FD
+// controller receives both formats).
+enum class PdoFormat : std::uint8_t { kClassic, kFdBrs };
+
 // values[i] holds entry i's raw bit pattern in its low `bits` bits (higher bits are
 // ignored, so a sign-extended negative value is fine). kInvalidArgument for a bad
 // mapping or fewer values than entries.
 [[nodiscard]] Status encode_pdo(const PdoMapping& m, std::uint32_t cob_id, std::span<const std::uint64_t> values,
-                                can::Frame& out) noexcept;
-// kWrongCobId (id, extended, RTR or FD mismatch), kTooShort (fewer bytes than mapped:
+                                can::Frame& out, PdoFormat format = PdoFormat::kClassic) noexcept;
+// kWrongCobId (id, extended, RTR, or a frame format other than `format`: an FD frame
+// where classic is expected or the reverse; BRS is not checked, it is bus timing), kTooShort (fewer bytes than mapped:
 // EMCY 0x8210 on a device, §7.2.2.2), kTooLong (more bytes: EMCY 0x8220), kInvalidArgument.
 // values[i] = raw bit pattern, zero-extended; see sign_extend().
 [[nodiscard]] Status decode_pdo(const PdoMapping& m, std::uint32_t cob_id, const can::Frame& f,
-                                std::span<std::uint64_t> values) noexcept;
+                                std::span<std::uint64_t> values, PdoFormat format = PdoFormat::kClassic) noexcept;
 [[nodiscard]] std::int64_t sign_extend(std::uint64_t raw, std::uint8_t bits) noexcept;
 
 // One SDO write (expedited download) of the configuration sequence.

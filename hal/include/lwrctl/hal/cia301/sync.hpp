@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "lwrctl/hal/can/frame.hpp"
+#include "lwrctl/hal/cia301/pdo.hpp"
 #include "lwrctl/hal/status.hpp"
 
 namespace lwrctl::hal::cia301 {
@@ -16,9 +17,10 @@ inline constexpr std::uint8_t kSyncCounterMax = 240;
 class SyncProducer {
  public:
   // period 0 or a reserved overflow value -> kInvalidArgument (producer disabled).
-  // The first SYNC is due at start_ns.
-  [[nodiscard]] Status configure(std::uint64_t period_ns, std::uint8_t counter_overflow,
-                                 std::uint64_t start_ns) noexcept;
+  // The first SYNC is due at start_ns. `format`: the SYNC goes in the frame format of
+  // the PDOs it triggers (an FD bus: FDF + BRS).
+  [[nodiscard]] Status configure(std::uint64_t period_ns, std::uint8_t counter_overflow, std::uint64_t start_ns,
+                                 PdoFormat format = PdoFormat::kClassic) noexcept;
   // true and `out` filled when a SYNC is due at now_ns. When several periods were missed
   // only one SYNC is sent and the schedule skips ahead (a late SYNC is not made up for:
   // the period defines the cycle, not a count). `missed` counts the skipped periods.
@@ -32,10 +34,13 @@ class SyncProducer {
   std::uint8_t overflow_{0};
   std::uint8_t counter_{1};
   std::uint32_t missed_{0};
+  std::uint8_t flags_{0};
 };
 
 // Consumer side (emulated drive): counter = 0 when the SYNC has no counter byte.
-// kWrongCobId, kTooLong (more than 1 byte), kBadValue (counter 0 or > 240).
-[[nodiscard]] Status decode_sync(const can::Frame& f, std::uint8_t& counter) noexcept;
+// kWrongCobId (also a frame format other than `format`), kTooLong (more than 1 byte),
+// kBadValue (counter 0 or > 240).
+[[nodiscard]] Status decode_sync(const can::Frame& f, std::uint8_t& counter,
+                                 PdoFormat format = PdoFormat::kClassic) noexcept;
 
 }  // namespace lwrctl::hal::cia301

@@ -38,6 +38,11 @@ struct BusLoad {
 };
 
 [[nodiscard]] BusLoad bus_load(std::span<const CycleFrame> frames, const BusTiming& t, double cycle_s) noexcept;
+// The load of frames as they went on the bus (e.g. one cycle of a bus log), each in its
+// own format: classic frames at nominal_bps, FD frames at nominal_bps / data_bps (the
+// data phase at data_bps only with BRS).
+[[nodiscard]] BusLoad bus_load(std::span<const can::Frame> frames, double nominal_bps, double data_bps,
+                               double cycle_s) noexcept;
 
 // The frames of one cycle on a bus carrying `nodes`: one SYNC (0 bytes, no counter)
 // and every valid synchronous RPDO / TPDO of the nodes.

@@ -86,6 +86,14 @@ class Node {
   [[nodiscard]] std::uint32_t sdo_aborts_sent() const noexcept { return aborts_sent_; }
   [[nodiscard]] std::uint32_t syncs_seen() const noexcept { return syncs_; }
   [[nodiscard]] std::uint32_t pdo_length_errors() const noexcept { return pdo_length_errors_; }
+  // The frame format of this node's PDOs and the SYNC it takes (the node's CAN FD
+  // setting, a device parameter like its bit rate): classic by default; kFdBrs on a CAN
+  // FD bus. SDO, NMT, heartbeat and EMCY are classic frames in both.
+  void set_pdo_format(cia301::PdoFormat f) noexcept { pdo_format_ = f; }
+  [[nodiscard]] cia301::PdoFormat pdo_format() const noexcept { return pdo_format_; }
+  // Frames addressed to this node in the wrong format (FD where classic is configured
+  // or the reverse): not processed, as a controller in the other mode would not.
+  [[nodiscard]] std::uint32_t format_errors() const noexcept { return format_errors_; }
 
  protected:
   // Builds the dictionary: communication area (0x1000-0x1FFF) from this base, then the
@@ -166,6 +174,8 @@ class Node {
   std::uint32_t aborts_sent_{0};
   std::uint32_t syncs_{0};
   std::uint32_t pdo_length_errors_{0};
+  std::uint32_t format_errors_{0};
+  cia301::PdoFormat pdo_format_{cia301::PdoFormat::kClassic};
   std::array<can::Frame, 16> rx_{};
 };
 
