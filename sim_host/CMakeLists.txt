@@ -20,11 +20,24 @@ lwrctl_warnings(lwrctl_sim)
 if(TARGET lwrctl_firmware)
   target_sources(lwrctl_sim PRIVATE src/runner.cpp src/cli.cpp src/closed_loop.cpp src/ground_truth.cpp
                                     src/output.cpp src/setup.cpp src/statistics.cpp
-                                    src/canopen_bus.cpp)
+                                    src/canopen_bus.cpp src/arm_bus.cpp)
   # The canopen transport: the hal facade and the emulated nodes on an in-process bus.
   target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model lwrctl_emulated)
   # lwrctl_hal has no RTTI (see sim_host/emulated/CMakeLists.txt).
-  set_source_files_properties(src/canopen_bus.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
+  set_source_files_properties(src/canopen_bus.cpp src/arm_bus.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
+  # The two-process loop over SocketCAN (issue 10): the plant side (lwrctl-sim plant) and
+  # the controller's host program (lwrctl-ctrl).
+  if(TARGET lwrctl_hal_socketcan)
+    target_sources(lwrctl_sim PRIVATE src/socketcan_nodes.cpp src/socketcan_plant.cpp)
+    target_link_libraries(lwrctl_sim PUBLIC lwrctl_hal_socketcan)
+    target_compile_definitions(lwrctl_sim PUBLIC LWRCTL_HAVE_SOCKETCAN=1)
+    set_source_files_properties(src/socketcan_nodes.cpp src/socketcan_plant.cpp PROPERTIES COMPILE_OPTIONS
+                                -fno-sanitize=vptr)
+    add_executable(lwrctl-ctrl src/ctrl_main.cpp)
+    target_link_libraries(lwrctl-ctrl PRIVATE lwrctl_sim)
+    lwrctl_warnings(lwrctl-ctrl)
+    set_source_files_properties(src/ctrl_main.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
+  endif()
   add_executable(lwrctl-sim src/main.cpp)
   target_link_libraries(lwrctl-sim PRIVATE lwrctl_sim)
   lwrctl_warnings(lwrctl-sim)

@@ -1,5 +1,6 @@
 #include "lwrctl/hal/joint_drives.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "lwrctl/hal/cia301/cob_id.hpp"
@@ -346,7 +347,6 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
 
 Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   if (port_count_ == 0) return Status::kBadCommand;
-  tpdo_seen_ = {};
   for (std::size_t b = 0; b < port_count_; ++b) {
     for (;;) {
       const std::size_t n = ports_[b]->poll(rx_);
@@ -458,10 +458,18 @@ Status JointDrives::write(std::uint64_t now_ns, const std::array<double, kJointC
     }
     if (const Status s = send(cfg_.bus[j], f); s != Status::kOk) return s;
   }
+  // One SYNC per write(), i.e. per control cycle: the SYNC belongs to the cycle whose
+  // RPDOs it makes the drives apply. A time-driven producer would skip a cycle's SYNC
+  // whenever a host loop's write came a little early or, after a late cycle, skip the
+  // next one; the drives would then answer fewer SYNCs than the controller ran cycles.
   for (std::size_t b = 0; b < port_count_; ++b) {
     can::Frame sync{};
-    if (sync_[b].poll(now_ns, sync)) {
+    if (sync_[b].poll(std::max(now_ns, sync_[b].next_due()), sync)) {
       if (const Status s = send(b, sync); s != Status::kOk) return s;
+      // A new cycle's feedback starts: the TPDOs of this SYNC make a node fresh again.
+      for (std::size_t s = 0; s < kSlots; ++s) {
+        if (slot_bus(s) == b) tpdo_seen_[s] = 0;
+      }
     }
   }
   return result;

@@ -14,6 +14,7 @@
 #include "lwrctl/hal/joint_drives.hpp"
 #include "lwrctl/sim/canopen_transport.hpp"
 #include "lwrctl/sim/runner.hpp"
+#include "arm_bus.hpp"
 
 namespace lwrctl::sim {
 
@@ -62,22 +63,6 @@ class CandumpLog final : public can::FrameMonitor {
   std::size_t* lost_;
 };
 
-const char* error_name(hal::DrivesError e) {
-  switch (e) {
-    case hal::DrivesError::kNone: return "none";
-    case hal::DrivesError::kSdoAbort: return "SDO abort";
-    case hal::DrivesError::kSdoTimeout: return "SDO timeout";
-    case hal::DrivesError::kSdoProtocol: return "SDO protocol error";
-    case hal::DrivesError::kHeartbeatLost: return "heartbeat lost";
-    case hal::DrivesError::kDriveFault: return "drive fault";
-    case hal::DrivesError::kActivateTimeout: return "activation timeout";
-    case hal::DrivesError::kPortError: return "port error";
-    case hal::DrivesError::kWrongDevice: return "wrong device type";
-    case hal::DrivesError::kNodeNotOperational: return "node not operational";
-  }
-  return "unknown";
-}
-
 }  // namespace
 
 // One CAN bus of the rig: the facade's port, the nodes' port (a NodeRack) and its log.
@@ -98,64 +83,26 @@ struct CanopenBus::Impl {
     cycle_ns = static_cast<std::uint64_t>(std::llround(o.dt * 1e9));
     buses.push_back(std::make_unique<RigBus>(o.iface, log_text, log_lost));
     if (o.buses == 2) buses.push_back(std::make_unique<RigBus>(o.iface2, log_text, log_lost));
-    facade = facade_layout();
-    for (std::uint8_t j = 0; j < hal::kJointCount; ++j) {
-      em::DriveConfig c{};
-      c.node = facade.node[j];
-      c.joint = j;
-      const double rated = o.rated_torque[j];
-      c.rated_torque_mnm = static_cast<std::uint32_t>(std::llround(rated * 1000.0));
+    ArmDrives arm;
+    arm.rated_torque = o.rated_torque;
+    facade = facade_config(arm, BusLayout{o.buses, o.pdo_format}, o.dt, o.torque_object);
+    for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       RigBus& b = *buses[facade.bus[j]];
-      drives.push_back(std::make_unique<em::EmulatedDrive>(*b.nodes, io, c));
+      drives.push_back(std::make_unique<em::EmulatedDrive>(*b.nodes, io, drive_config(arm, j)));
       drives.back()->set_pdo_format(o.pdo_format);
       b.rack.add(*drives.back());
     }
-    em::SensorConfig sc{};
-    sc.node = facade.sensor.node;
     RigBus& sb = *buses[facade.sensor.bus];
-    sensor = std::make_unique<em::EmulatedForceSensor>(*sb.nodes, io, sc);
+    sensor = std::make_unique<em::EmulatedForceSensor>(*sb.nodes, io, sensor_config());
     sensor->set_pdo_format(o.pdo_format);
     sb.rack.add(*sensor);
-  }
-
-  // The facade's bus layout: its default (two buses) or every node on one.
-  hal::JointDrivesConfig facade_layout() const {
-    hal::JointDrivesConfig c{};
-    if (opt.buses == 1) c = hal::single_bus(c);
-    c.pdo_format = opt.pdo_format;
-    return c;
-  }
-
-  hal::JointDrivesConfig config() const {
-    hal::JointDrivesConfig c = facade;
-    for (std::size_t j = 0; j < hal::kJointCount; ++j) {
-      c.rated_torque_mnm[j] = drives[j]->config().rated_torque_mnm;
-      c.increments_per_rad[j] = drives[j]->increments_per_rad();
-      c.velocity_units_per_rad_s[j] = drives[j]->increments_per_rad();  // 0x606C in increments/s
-    }
-    c.cycle_ns = cycle_ns;
-    c.torque_object = opt.torque_object;
-    return c;
   }
 
   void fail(const std::string& what) {
     if (error.empty()) error = what;
   }
   void check_facade() {
-    if (jd.state() != hal::DrivesState::kError) return;
-    char b[200];
-    const std::size_t j = jd.error_joint();
-    const std::uint8_t node = j < hal::kJointCount ? facade.node[j] : facade.sensor.node;
-    if (j < hal::kJointCount) {
-      std::snprintf(b, sizeof b, "CANopen: %s, joint %zu (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
-                    error_name(jd.error()), j + 1, static_cast<unsigned>(node),
-                    static_cast<unsigned>(jd.emcy().last(node).code), static_cast<unsigned>(jd.abort_code()));
-    } else {
-      std::snprintf(b, sizeof b, "CANopen: %s, force sensor (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
-                    error_name(jd.error()), static_cast<unsigned>(node),
-                    static_cast<unsigned>(jd.emcy().last(node).code), static_cast<unsigned>(jd.abort_code()));
-    }
-    fail(b);
+    if (jd.state() == hal::DrivesState::kError) fail("CANopen: " + describe_facade_error(jd));
   }
 
   void deliver(std::uint64_t at) {
@@ -243,7 +190,7 @@ struct CanopenBus::Impl {
     }
     std::array<can::Port*, 2> ports{};
     for (std::size_t i = 0; i < buses.size(); ++i) ports[i] = buses[i]->master;
-    if (jd.init(std::span<can::Port* const>(ports.data(), buses.size()), config()) != hal::Status::kOk) {
+    if (jd.init(std::span<can::Port* const>(ports.data(), buses.size()), facade) != hal::Status::kOk) {
       fail("CANopen: init() refused the configuration");
       return false;
     }

@@ -8,6 +8,9 @@
 
 #include "lwrctl/sim/runner.hpp"
 #include "output.hpp"
+#ifdef LWRCTL_HAVE_SOCKETCAN
+#include "socketcan_nodes.hpp"
+#endif
 
 namespace lwrctl::sim {
 namespace {
@@ -25,12 +28,22 @@ usage:
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
                   [--transport direct|canopen|both] [--torque-object fine|per-mille]
                   [--max-steps N] [--max-csv-bytes N]
+  lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
+                   [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
   lwrctl-sim --help
 
 run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a JSON
        file). Writes DIR/timeseries.csv, DIR/summary.json and DIR/*.png
        (default DIR: out/NAME_obs or out/NAME_noobs). --no-observer switches the
        observer compensation off (the observer still estimates, for the plots).
+plant  the plant side of the two-process loop (issue 10, docs/vcan.md): the Bullet plant
+       with the emulated drives and the force sensor on SocketCAN (--can, one
+       interface per bus of --bus-layout; default two-fd: --can vcan0,vcan2), one
+       physics step per SYNC of the controller (lwrctl-ctrl on the same interfaces).
+       Writes the run's outputs like run (ground truth, task errors), bus.log of what
+       the nodes received and sent; default DIR out/NAME_plant. Exit 7 when the
+       controller stops sending SYNC or disables the drives before the end.
+       --rt-priority N: SCHED_FIFO at N while serving the bus (when permitted).
 demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
@@ -153,8 +166,9 @@ int cli_main(int argc, char** argv) {
     std::optional<std::string> scenario, out;
     std::optional<double> duration, drive_fault_at;
     std::string transport = cmd == "demo" ? "both" : "direct";
-    std::optional<std::string> torque_object, bus_layout;
+    std::optional<std::string> torque_object, bus_layout, can_list;
     bool observer = true, plots = true, check = false;
+    int rt_priority = 0;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
     for (std::size_t i = 1; i < a.size(); ++i) {
@@ -177,7 +191,11 @@ int cli_main(int argc, char** argv) {
         if (*torque_object != "fine" && *torque_object != "per-mille")
           throw std::invalid_argument("--torque-object: expected fine or per-mille, got '" +
                                       torque_object->substr(0, 40) + "'");
-      } else if (a[i] == "--bus-layout" && cmd == "run") {
+      } else if (a[i] == "--can" && cmd == "plant") {
+        can_list = value("--can");
+      } else if (a[i] == "--rt-priority" && cmd == "plant") {
+        rt_priority = static_cast<int>(parse_count("--rt-priority", value("--rt-priority"), 1, 99));
+      } else if (a[i] == "--bus-layout" && (cmd == "run" || cmd == "plant")) {
         bus_layout = value("--bus-layout");
         if (*bus_layout != "two-fd" && *bus_layout != "one-fd" && *bus_layout != "one-classic")
           throw std::invalid_argument("--bus-layout: expected two-fd, one-fd or one-classic, got '" +
@@ -191,7 +209,7 @@ int cli_main(int argc, char** argv) {
       } else if (a[i] == "--out") {
         out = value("--out");
         if (out->empty()) throw std::invalid_argument("--out: expected a folder");
-      } else if (a[i] == "--scenario" && cmd == "run") {
+      } else if (a[i] == "--scenario" && (cmd == "run" || cmd == "plant")) {
         if (scenario) throw std::invalid_argument("run: one scenario only (see --help)");
         scenario = value("--scenario");
       } else if (a[i] == "--duration") {
@@ -208,7 +226,7 @@ int cli_main(int argc, char** argv) {
         for (std::string c; std::getline(ss, c, ',');)
           if (!c.empty()) cases.push_back(c);
         if (cases.empty()) throw std::invalid_argument("--cases: expected a list like case1,case3");
-      } else if (cmd == "run" && !scenario && a[i].rfind("--", 0) != 0) {
+      } else if ((cmd == "run" || cmd == "plant") && !scenario && a[i].rfind("--", 0) != 0) {
         scenario = a[i];
       } else {
         throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
@@ -242,6 +260,28 @@ int cli_main(int argc, char** argv) {
       const json s = run_scenario(sc, ro);
       print_run(sc, ro, s);
       return run_exit_code(s, check);
+    }
+    if (cmd == "plant") {
+#ifdef LWRCTL_HAVE_SOCKETCAN
+      if (!scenario) throw std::invalid_argument("plant: which scenario? (see --help)");
+      if (!can_list) throw std::invalid_argument("plant: --can IFACE[,IFACE2] is required");
+      const Scenario sc = load_scenario(scenario_path(*scenario));
+      RunOptions ro;
+      ro.plots = plots;
+      ro.duration = duration;
+      ro.limits = limits;
+      ro.transport = "socketcan-plant";
+      if (bus_layout) ro.bus_layout = *bus_layout;
+      ro.can_ifaces = parse_can_list(*can_list);
+      ro.rt_priority = rt_priority;
+      ro.tag = "plant (controller on the bus)";
+      ro.out_dir = out ? std::filesystem::path(*out) : std::filesystem::path("out") / (sc.name + "_plant");
+      const json s = run_scenario(sc, ro);
+      print_run(sc, ro, s);
+      return run_exit_code(s, check);
+#else
+      throw std::invalid_argument("plant: this build has no SocketCAN port");
+#endif
     }
     if (cmd == "demo") {
       const auto t0 = std::chrono::steady_clock::now();

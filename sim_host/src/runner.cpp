@@ -130,7 +130,6 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   std::optional<CsvWriter> csv;
   if (!ro.out_dir.empty()) check_csv_bound(sc, ro, plan, ctl.layout);
   const Measurement first = plant.measure();
-  start_controller(sc, *ctl.transport, first, plan.dt);
 
   GroundTruth truth(desc, ctl.layout);
   double first_push = plan.duration;
@@ -142,6 +141,8 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
     csv.emplace(ro.out_dir / "timeseries.csv", truth.layout(), ro.limits.max_csv_bytes);
   }
 
+  // Last before the loop: a controller on the bus (lwrctl-sim plant) runs from here on.
+  start_controller(sc, *ctl.transport, first, plan.dt);
   long steps_run = 0;
   std::optional<NonFinite> stopped, bus_fault;
   {
@@ -150,6 +151,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
     stopped = rec.stopped();
     bus_fault = rec.bus_fault();
   }
+  ctl.transport->finish();
   if (csv) csv->close();
   if (!ro.out_dir.empty()) ctl.transport->write_outputs(ro.out_dir);
 

@@ -1,11 +1,15 @@
 #include "setup.hpp"
 
 #include "lwrctl/sim/canopen_transport.hpp"
+#ifdef LWRCTL_HAVE_SOCKETCAN
+#include "socketcan_plant.hpp"
+#endif
 
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
+#include "arm_bus.hpp"
 #include "lwrctl/model/lwr4.hpp"
 #include "output.hpp"
 
@@ -179,18 +183,26 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     else
       throw std::invalid_argument("torque object: expected fine or per-mille, got '" +
                                   ro.torque_object + "'");
-    if (ro.bus_layout == "two-fd" || ro.bus_layout == "one-fd" || ro.bus_layout == "one-classic") {
-      co.buses = ro.bus_layout == "two-fd" ? 2 : 1;
-      co.pdo_format = ro.bus_layout == "one-classic" ? hal::cia301::PdoFormat::kClassic
-                                                     : hal::cia301::PdoFormat::kFdBrs;
-    } else {
-      throw std::invalid_argument("bus layout: expected two-fd, one-fd or one-classic, got '" +
-                                  ro.bus_layout + "'");
-    }
+    const BusLayout layout = parse_bus_layout(ro.bus_layout);
+    co.buses = layout.buses;
+    co.pdo_format = layout.pdo_format;
     co.fault_at = ro.drive_fault_at;
     co.feedback_loss_at = ro.feedback_loss_at;
     co.feedback_loss_cycles = ro.feedback_loss_cycles;
     out.transport = std::make_unique<CanopenTransport<Stack>>(std::move(ctrl), co);
+#ifdef LWRCTL_HAVE_SOCKETCAN
+  } else if (ro.transport == "socketcan-plant") {
+    // The controller is the other process (lwrctl-ctrl); this one only checks that the
+    // scenario configures (the same checks as lwrctl-ctrl's), and its layout is the
+    // ground truth's.
+    SocketCanPlantOptions po;
+    po.ifaces = ro.can_ifaces;
+    po.layout = parse_bus_layout(ro.bus_layout);
+    po.arm.rated_torque = mp.tau_max;
+    po.dt = dt;
+    po.rt_priority = ro.rt_priority;
+    out.transport = std::make_unique<SocketCanPlantTransport>(po);
+#endif
   } else {
     out.transport = std::make_unique<DirectTransport<Stack>>(std::move(ctrl));
   }

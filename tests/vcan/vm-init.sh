@@ -53,7 +53,8 @@ done </lib/modules/order
 # vcan1 gets a token bucket that lets 4 frames a second through, behind a queue of a few
 # frames: what a real controller with a full transmit FIFO looks like to a sender
 # (ENOBUFS once the queue is full).
-for dev in vcan0 vcan1; do
+# vcan2: a second CAN FD bus, for the arm's two-bus layout (joints 5-7 and the sensor).
+for dev in vcan0 vcan1 vcan2; do
   { ip link add dev $dev type vcan && ip link set $dev mtu 72 && ip link set $dev up; } ||
     { echo "lwrctl-vm: cannot create $dev"; report 121; }
 done
@@ -79,8 +80,8 @@ case "$mode" in
     [ -n "$rows" ] && [ -n "$cols" ] && stty rows "$rows" cols "$cols"
     cat <<BANNER
 
-lwrctl vcan VM: vcan0 (CAN FD, MTU 72) and vcan1 (slow bus: 4 frames/s behind a queue
-of 10) are up. ${out:+$out is writable (shared with the host). }Exit the shell to power off.
+lwrctl vcan VM: vcan0 and vcan2 (CAN FD, MTU 72) and vcan1 (slow bus: 4 frames/s behind
+a queue of 10) are up. ${out:+$out is writable (shared with the host). }Exit the shell to power off.
 BANNER
     if [ "$mode" = busybox ]; then
       echo "busybox shell; the host's root is at /host (chroot /host /bin/bash for its tools)"

@@ -29,7 +29,8 @@
 //      force z 0x2100 sub 3, status 0x2101 (INTEGER32 force units, ForceSensorConfig),
 //  - 0x1017 producer heartbeat time, then NMT start.
 // PDOs and SYNC go in JointDrivesConfig::pdo_format (classic, or FD with bit rate switch).
-// Every cycle write() sends the 7 RPDOs, then one SYNC per bus (CiA 301 §7.2.2.3:
+// Every cycle write() sends the 7 RPDOs, then one SYNC per bus (one per call: write() is
+// called once per control cycle) (CiA 301 §7.2.2.3:
 // synchronous RPDO data is applied at the next SYNC, so the drives act on this cycle's
 // torques).
 #include <array>
@@ -120,11 +121,12 @@ struct JointFeedback {
   std::array<double, kJointCount> tau{};  // N m (torque actual)
   std::array<cia402::DriveState, kJointCount> drive{};
   // bit j: both TPDOs of joint j (statusword, position, velocity, torque) arrived since
-  // the last read(); a joint whose bit is clear holds its last values.
+  // the facade sent the last SYNC on the joint's bus (several read()s within one cycle
+  // accumulate); a joint whose bit is clear holds its last values.
   std::uint8_t fresh{0};
   std::array<double, 3> tip_force{};  // N, sensor frame
   std::uint8_t sensor_status{0};      // 0x2101: bit 0 saturated, bit 1 sample not finite
-  bool force_fresh{false};            // both sensor TPDOs arrived since the last read()
+  bool force_fresh{false};            // both sensor TPDOs arrived since the last SYNC
 };
 
 // Frames the facade received and did not use, by reason (nothing is dropped silently).
@@ -224,7 +226,7 @@ class JointDrives {
   bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
   std::array<std::uint16_t, kJointCount> statusword_{};
   std::array<std::uint16_t, kJointCount> controlword_{};
-  // Per slot, bits of the TPDOs received since the last read(): bit 0 TPDO1, bit 1 TPDO2.
+  // Per slot, bits of the TPDOs received since the last SYNC on its bus: bit 0 TPDO1, bit 1 TPDO2.
   std::array<std::uint8_t, kSlots> tpdo_seen_{};
   std::array<std::uint8_t, cia301::kMaxNodeId + 1> slot_of_node_{};  // node-ID -> slot (0xFF none)
   JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones

@@ -61,6 +61,9 @@ struct RunOptions {
   // "one-fd" or "one-classic" (every node on one bus; more than the 1 ms cycle holds on
   // a real bus, the in-process bus does not model bit time).
   std::string bus_layout = "two-fd";
+  // transport "socketcan-plant" (lwrctl-sim plant): the interfaces, one per bus.
+  std::vector<std::string> can_ifaces;
+  int rt_priority = 0;  // socketcan-plant: SCHED_FIFO priority (0: normal scheduler)
   RunLimits limits;
 };
 

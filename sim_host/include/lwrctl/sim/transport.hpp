@@ -40,6 +40,9 @@ class Transport {
   [[nodiscard]] virtual const ControllerReply& cycle(const Measurement& m, double dt) = 0;
   // The transport's own outputs into the run's folder (canopen: bus.log).
   virtual void write_outputs(const std::filesystem::path& /*dir*/) const {}
+  // After the last cycle (or a stop): e.g. the SocketCAN plant keeps its nodes answering
+  // until the controller has taken the drives down.
+  virtual void finish() {}
 };
 
 // The controller in the same process: cycle() is Controller<Stack>::step.
@@ -54,7 +57,10 @@ class DirectTransport final : public Transport {
     return ctrl_->start(m.q, m.qd, m.tip_force);
   }
   [[nodiscard]] const ControllerReply& cycle(const Measurement& m, double dt) override {
-    const firmware::Output<Stack>& out = ctrl_->step(firmware::Input{m.q, m.qd, m.tip_force, dt});
+    firmware::Input in{m.q, m.qd, m.tip_force, dt};
+    in.joints_fresh = m.joints_fresh;  // all fresh from the plant; a bus measurement may clear bits
+    in.force_fresh = m.force_fresh;
+    const firmware::Output<Stack>& out = ctrl_->step(in);
     reply_.tau = out.tau;
     reply_.residual = out.residual;
     reply_.tau_ext_estimate = out.tau_ext_estimate;

@@ -27,6 +27,8 @@ class SyncProducer {
   [[nodiscard]] bool poll(std::uint64_t now_ns, can::Frame& out) noexcept;
   [[nodiscard]] std::uint32_t missed() const noexcept { return missed_; }
   [[nodiscard]] bool enabled() const noexcept { return period_ns_ != 0; }
+  // When the next SYNC is due (a cycle-driven master polls at max(now, next_due())).
+  [[nodiscard]] std::uint64_t next_due() const noexcept { return next_ns_; }
 
  private:
   std::uint64_t period_ns_{0};

@@ -1,0 +1,241 @@
+#include "socketcan_plant.hpp"
+
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <chrono>
+#include <deque>
+#include <limits>
+#include <cstdio>
+#include <fstream>
+#include <stdexcept>
+
+#include "lwrctl/emulated/node.hpp"
+#include "lwrctl/hal/cia301/cob_id.hpp"
+#include "lwrctl/hal/cia402/state_machine.hpp"
+#include "lwrctl/sim/runner.hpp"
+#include "socketcan_nodes.hpp"
+
+namespace lwrctl::sim {
+
+namespace em = lwrctl::emulated;
+namespace can = lwrctl::hal::can;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+class MeasurementIo final : public em::JointPlantIo, public em::TipForceSource {
+ public:
+  Measurement m;
+  Vec7 applied = Vec7::Zero();
+  [[nodiscard]] double position(int j) const override { return m.q[j]; }
+  [[nodiscard]] double velocity(int j) const override { return m.qd[j]; }
+  [[nodiscard]] double torque(int j) const override { return applied[j]; }
+  void set_torque(int j, double t) override { applied[j] = t; }
+  [[nodiscard]] std::array<double, 3> tip_force() const override {
+    return {m.tip_force[0], m.tip_force[1], m.tip_force[2]};
+  }
+};
+
+std::uint64_t bus_time_ns() {
+  return static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
+}
+}  // namespace
+
+struct SocketCanPlantTransport::Impl {
+  explicit Impl(const SocketCanPlantOptions& o) : opt(o) {
+    if (o.ifaces.size() != static_cast<std::size_t>(o.layout.buses))
+      throw std::invalid_argument("--can: the bus layout has " + std::to_string(o.layout.buses) +
+                                  " bus(es), got " + std::to_string(o.ifaces.size()) + " interface(s)");
+    const hal::JointDrivesConfig facade = facade_config(o.arm, o.layout, o.dt, hal::TorqueObject::kTargetTorqueFine);
+    for (const std::string& i : o.ifaces) ports.push_back(std::make_unique<LoggedSocketCan>(i));
+    bus_nodes.resize(ports.size());
+    for (std::size_t j = 0; j < hal::kJointCount; ++j) {
+      LoggedSocketCan& p = *ports[facade.bus[j]];
+      drives.push_back(std::make_unique<em::EmulatedDrive>(p, io, drive_config(o.arm, j)));
+      drives.back()->set_pdo_format(o.layout.pdo_format);
+      bus_nodes[facade.bus[j]].push_back(drives.back().get());
+    }
+    sensor = std::make_unique<em::EmulatedForceSensor>(*ports[facade.sensor.bus], io, sensor_config());
+    sensor->set_pdo_format(o.layout.pdo_format);
+    bus_nodes[facade.sensor.bus].push_back(sensor.get());
+    syncs.assign(ports.size(), 0);
+    queue.resize(ports.size());
+  }
+
+  // Receives what is pending on every port into its queue, then lets the nodes handle
+  // the queued frames in order, but on each bus only up to its SYNC number `limit`: a
+  // plant that fell behind handles one SYNC per physics step (the frames after it wait
+  // for the next cycle), as the in-process transport does in lock-step.
+  void serve_pending(long limit) {
+    for (std::size_t b = 0; b < ports.size(); ++b) {
+      for (;;) {
+        const std::size_t n = ports[b]->poll(rx);
+        for (std::size_t i = 0; i < n; ++i) queue[b].push_back(rx[i]);
+        if (n > 0) last_rx = Clock::now();
+        if (n < rx.size()) break;
+      }
+      const std::uint64_t now = bus_time_ns();
+      while (!queue[b].empty() && syncs[b] < limit) {
+        const can::Frame f = queue[b].front();
+        queue[b].pop_front();
+        for (em::Node* node : bus_nodes[b]) node->on_frame(f, now);
+        if (f.id == hal::cia301::cob::kSync) ++syncs[b];
+      }
+      for (em::Node* node : bus_nodes[b]) node->tick(bus_time_ns());
+    }
+  }
+  // Serves until every bus has seen `target` SYNCs; false on a timeout.
+  bool serve_until_syncs(long target, double timeout_s) {
+    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+    for (;;) {
+      bool all = true;
+      for (long s : syncs) all = all && s >= target;
+      if (all) return true;
+      if (Clock::now() > deadline) return false;
+      // Queued frames first (they arrived while the plant stepped), then wait for more.
+      bool queued = false;
+      for (std::size_t b = 0; b < ports.size(); ++b) queued = queued || (!queue[b].empty() && syncs[b] < target);
+      if (queued || wait_readable(ports, std::chrono::milliseconds(5))) serve_pending(target);
+    }
+  }
+  bool all_enabled() const {
+    for (const auto& d : drives)
+      if (d->state() != hal::cia402::DriveState::kOperationEnabled) return false;
+    return true;
+  }
+  long min_syncs() const {
+    long m = syncs.empty() ? 0 : syncs[0];
+    for (long s : syncs) m = std::min(m, s);
+    return m;
+  }
+
+  SocketCanPlantOptions opt;
+  MeasurementIo io;
+  std::vector<std::unique_ptr<LoggedSocketCan>> ports;
+  std::vector<std::vector<em::Node*>> bus_nodes;  // the nodes on each port
+  std::vector<std::unique_ptr<em::EmulatedDrive>> drives;
+  std::unique_ptr<em::EmulatedForceSensor> sensor;
+  std::vector<long> syncs;
+  std::vector<std::deque<can::Frame>> queue;  // received, not yet handled (per port)
+  long cycle_syncs = 0;  // SYNC count the last cycle waited for
+  std::vector<double> gaps_ms;  // wall time between the SYNCs of consecutive cycles
+  std::vector<double> outside_ms;  // wall time between cycle() calls: physics, ground truth, CSV
+  Clock::time_point left_at{};
+  Clock::time_point last_sync_at{};
+  Clock::time_point last_rx{};
+  std::array<can::Frame, 32> rx{};
+};
+
+SocketCanPlantTransport::SocketCanPlantTransport(const SocketCanPlantOptions& opt)
+    : impl_(std::make_unique<Impl>(opt)) {}
+SocketCanPlantTransport::~SocketCanPlantTransport() = default;
+
+firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
+  Impl& s = *impl_;
+  // The plant is paced by the controller from here on: page in and lock everything now
+  // (the code of Bullet and of the runner would otherwise fault in during the first
+  // cycles, tens of ms each from a 9p root in the VM), when permitted.
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    std::fprintf(stderr, "lwrctl-sim plant: mlockall refused (%s): memory not locked\n", std::strerror(errno));
+  if (s.opt.rt_priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = s.opt.rt_priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+      std::fprintf(stderr, "lwrctl-sim plant: SCHED_FIFO not permitted (%s): normal scheduler\n", std::strerror(errno));
+  }
+  for (auto& p : s.ports) p->open();
+  s.io.m = first;
+  const std::uint64_t now = bus_time_ns();
+  for (auto& d : s.drives) d->power_on(now);
+  s.sensor->power_on(now);
+  std::string names;
+  for (const auto& p : s.ports) names += (names.empty() ? "" : ",") + p->iface();
+  std::printf("lwrctl-sim plant: nodes 1-8 powered on (%s), waiting for the controller\n", names.c_str());
+  std::fflush(stdout);
+  const auto deadline = Clock::now() + std::chrono::duration<double>(s.opt.start_timeout_s);
+  // Until a SYNC finds every drive enabled: the controller's first active read.
+  for (;;) {
+    const long before = s.min_syncs();
+    bool queued = false;
+    for (const auto& q : s.queue) queued = queued || !q.empty();
+    if (queued || wait_readable(s.ports, std::chrono::milliseconds(5))) s.serve_pending(before + 1);
+    if (s.min_syncs() > before && s.all_enabled()) break;
+    if (Clock::now() > deadline)
+      throw std::runtime_error("plant: the controller did not configure and enable the drives within " +
+                               std::to_string(s.opt.start_timeout_s) + " s");
+  }
+  s.cycle_syncs = s.min_syncs();
+  s.last_sync_at = Clock::now();
+  return firmware::Status::kOk;
+}
+
+const ControllerReply& SocketCanPlantTransport::cycle(const Measurement& m, double /*dt*/) {
+  Impl& s = *impl_;
+  const auto entered = Clock::now();
+  if (s.left_at != Clock::time_point{})
+    s.outside_ms.push_back(std::chrono::duration<double, std::milli>(entered - s.left_at).count());
+  s.io.m = m;
+  reply_ = ControllerReply{};
+  if (!s.serve_until_syncs(s.cycle_syncs + 1, s.opt.sync_timeout_s)) {
+    reply_.tau = s.io.applied;
+    reply_.bus_fault = "plant: no SYNC for " + std::to_string(s.opt.sync_timeout_s) + " s (the controller stopped)";
+    return reply_;
+  }
+  const auto t = Clock::now();
+  s.gaps_ms.push_back(std::chrono::duration<double, std::milli>(t - s.last_sync_at).count());
+  s.last_sync_at = t;
+  ++s.cycle_syncs;
+  reply_.tau = s.io.applied;
+  s.left_at = Clock::now();
+  for (std::size_t j = 0; j < s.drives.size(); ++j) {
+    if (s.drives[j]->state() != hal::cia402::DriveState::kOperationEnabled) {
+      reply_.bus_fault = "plant: drive of joint " + std::to_string(j + 1) + " left operation enabled (" +
+                         hal::cia402::to_string(s.drives[j]->state()) + ")";
+      break;
+    }
+  }
+  return reply_;
+}
+
+void SocketCanPlantTransport::finish() {
+  Impl& s = *impl_;
+  if (s.ports.empty() || !s.ports[0]) return;
+  // Plant frozen: the nodes answer the controller's deactivate and NMT stop.
+  s.last_rx = Clock::now();
+  for (;;) {
+    bool stopped = true;
+    for (auto& d : s.drives) stopped = stopped && d->nmt() == hal::cia301::NmtState::kStopped;
+    if (stopped) break;
+    if (Clock::now() - s.last_rx > std::chrono::duration<double>(s.opt.finish_timeout_s)) break;
+    if (wait_readable(s.ports, std::chrono::milliseconds(20))) s.serve_pending(std::numeric_limits<long>::max());
+  }
+  std::printf("lwrctl-sim plant: %s\n", sync_report().c_str());
+}
+
+void SocketCanPlantTransport::write_outputs(const std::filesystem::path& dir) const {
+  const std::filesystem::path file = dir / "bus.log";
+  std::ofstream out(file, std::ios::binary);
+  for (const auto& p : impl_->ports) out << p->log();
+  out.close();
+  if (!out) throw OutputError("cannot write " + file.string());
+}
+
+std::string SocketCanPlantTransport::sync_report() const {
+  std::vector<double> g = impl_->gaps_ms, o = impl_->outside_ms;
+  if (g.empty() || o.empty()) return "no cycles";
+  std::sort(g.begin(), g.end());
+  std::sort(o.begin(), o.end());
+  char b[300];
+  std::snprintf(b, sizeof b,
+                "%zu SYNC-paced steps, wall time between SYNCs: median %.3f ms, p99 %.3f ms, max %.3f ms; "
+                "plant step + ground truth + CSV: median %.3f ms, p99 %.3f ms",
+                g.size(), g[g.size() / 2], g[std::min(g.size() - 1, g.size() * 99 / 100)], g.back(), o[o.size() / 2],
+                o[std::min(o.size() - 1, o.size() * 99 / 100)]);
+  return b;
+}
+
+}  // namespace lwrctl::sim
