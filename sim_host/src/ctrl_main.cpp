@@ -416,6 +416,15 @@ int run(const Args& args) {
                           {"wrong_bus", c.wrong_bus},
                           {"duplicate_pdo", c.duplicate_pdo}};
   s["drives_disabled_at_exit"] = disabled;
+  json emcy = json::object();
+  for (std::uint8_t node = 1; node <= 8; ++node) {
+    if (jd.emcy().count(node) > 0) {
+      char code[8];
+      std::snprintf(code, sizeof code, "0x%04X", static_cast<unsigned>(jd.emcy().last(node).code));
+      emcy[std::to_string(node)] = {{"count", jd.emcy().count(node)}, {"last_code", code}};
+    }
+  }
+  s["emcy"] = emcy;
   {
     std::ofstream f(out_dir / "ctrl_summary.json");
     f << s.dump(2) << "\n";
