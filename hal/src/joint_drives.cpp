@@ -215,6 +215,7 @@ Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
       }
     }
     started_ns_ = now_ns;
+    started_ = {};
     configured_ = true;
     state_ = DrivesState::kInactive;
     return Status::kOk;
@@ -365,9 +366,12 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   // A node silent for longer than its timeout is lost once the drives are running
   // (during configuration the SDO timeout covers a silent drive). Scanning the status
   // rather than check()'s count also catches a timeout that happened while configuring.
-  // A node that is heard but reports a state other than operational in a heartbeat sent
-  // after the NMT start (stopped by another master, reset, back in pre-operational)
-  // sends no PDOs: the same loss, reported as kNodeNotOperational.
+  // A node that is heard but no longer operational (stopped by another master, reset,
+  // back in pre-operational) sends no PDOs: the same loss, reported as
+  // kNodeNotOperational. A node counts as started with its first heartbeat saying
+  // operational after the NMT start (heartbeats it sent before it took the start may
+  // still say pre-operational); one that reports stopped, or does not confirm within the
+  // heartbeat timeout, did not start.
   const bool running = state_ == DrivesState::kInactive || state_ == DrivesState::kActivating ||
                        state_ == DrivesState::kActive || state_ == DrivesState::kDeactivating;
   for (std::size_t s = 0; running && s < kSlots; ++s) {
@@ -378,8 +382,12 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
       fail(DrivesError::kHeartbeatLost, s);
       break;
     }
-    if (e->status == cia301::HeartbeatStatus::kAlive && e->last_ns > started_ns_ &&
-        e->state != cia301::NmtState::kOperational) {
+    const bool heard_since_start = e->status == cia301::HeartbeatStatus::kAlive && e->last_ns > started_ns_;
+    if (heard_since_start && e->state == cia301::NmtState::kOperational) started_[s] = true;
+    const bool lost = started_[s] ? heard_since_start && e->state != cia301::NmtState::kOperational
+                                  : (heard_since_start && e->state == cia301::NmtState::kStopped) ||
+                                        now_ns > started_ns_ + cfg_.heartbeat_timeout_ns;
+    if (lost) {
       fail(DrivesError::kNodeNotOperational, s);
       break;
     }

@@ -231,6 +231,7 @@ class JointDrives {
   std::array<std::uint8_t, cia301::kMaxNodeId + 1> slot_of_node_{};  // node-ID -> slot (0xFF none)
   JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
   std::uint64_t started_ns_{0};  // NMT start sent
+  std::array<bool, kSlots> started_{};  // a heartbeat after the start said operational
   std::uint64_t phase_deadline_ns_{0};
   FacadeCounters counters_{};
   std::array<can::Frame, 16> rx_{};
