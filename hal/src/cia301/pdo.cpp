@@ -38,6 +38,11 @@ Status encode_pdo(const PdoMapping& m, std::uint32_t cob_id, std::span<const std
   for (std::size_t i = 0; i < m.count; ++i) {
     const std::uint8_t n = m.entries[i].bits;
     const std::uint64_t v = values[i] & low_mask(n);
+    if (bit % 8 == 0 && n % 8 == 0) {  // byte-aligned (every CiA 402 object): whole bytes, LSB first
+      for (std::size_t k = 0; k < n / 8u; ++k) out.data[bit / 8 + k] = static_cast<std::uint8_t>(v >> (8 * k));
+      bit += n;
+      continue;
+    }
     for (std::size_t k = 0; k < n; ++k, ++bit) {
       if (((v >> k) & 1u) != 0) out.data[bit / 8] = static_cast<std::uint8_t>(out.data[bit / 8] | (1u << (bit % 8)));
     }
@@ -55,7 +60,14 @@ Status decode_pdo(const PdoMapping& m, std::uint32_t cob_id, const can::Frame& f
   std::size_t bit = 0;
   for (std::size_t i = 0; i < m.count; ++i) {
     std::uint64_t v = 0;
-    for (std::size_t k = 0; k < m.entries[i].bits; ++k, ++bit) {
+    const std::uint8_t n = m.entries[i].bits;
+    if (bit % 8 == 0 && n % 8 == 0) {  // byte-aligned: whole bytes, LSB first
+      for (std::size_t k = 0; k < n / 8u; ++k) v |= static_cast<std::uint64_t>(f.data[bit / 8 + k]) << (8 * k);
+      bit += n;
+      values[i] = v;
+      continue;
+    }
+    for (std::size_t k = 0; k < n; ++k, ++bit) {
       if (((static_cast<unsigned>(f.data[bit / 8]) >> (bit % 8)) & 1u) != 0) v |= std::uint64_t{1} << k;
     }
     values[i] = v;
