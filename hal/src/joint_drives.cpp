@@ -48,8 +48,9 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   }
   const bool sensor = cfg.sensor.node != 0;
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    if (!cia301::is_valid_node_id(cfg.node[j]) || cfg.bus[j] >= ports.size() || cfg.rated_torque_mnm[j] == 0 ||
-        !positive_finite(cfg.increments_per_rad[j]) || !positive_finite(cfg.velocity_units_per_rad_s[j])) {
+    if (!cia301::is_valid_node_id(cfg.node[j]) || cfg.bus[j] >= ports.size() ||
+        cfg.rated_torque_mnm[j] == 0 || !positive_finite(cfg.increments_per_rad[j]) ||
+        !positive_finite(cfg.velocity_units_per_rad_s[j])) {
       return Status::kInvalidArgument;
     }
     for (std::size_t k = 0; k < j; ++k) {
@@ -66,7 +67,8 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
       cfg.torque_object != TorqueObject::kTargetTorqueFine) {
     return Status::kInvalidArgument;
   }
-  if (cfg.pdo_format != cia301::PdoFormat::kClassic && cfg.pdo_format != cia301::PdoFormat::kFdBrs) {
+  if (cfg.pdo_format != cia301::PdoFormat::kClassic &&
+      cfg.pdo_format != cia301::PdoFormat::kFdBrs) {
     return Status::kInvalidArgument;
   }
   ports_ = {};
@@ -110,7 +112,8 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   heartbeat_ = {};
   for (std::size_t s = 0; s < kSlots; ++s) {
     if (s == kSensorSlot && !sensor) continue;
-    if (heartbeat_.configure(slot_node(s), cfg.heartbeat_timeout_ns) != Status::kOk) return Status::kInvalidArgument;
+    if (heartbeat_.configure(slot_node(s), cfg.heartbeat_timeout_ns) != Status::kOk)
+      return Status::kInvalidArgument;
   }
   statusword_ = {};
   controlword_ = {};
@@ -162,36 +165,47 @@ Status JointDrives::build_steps() noexcept {
     const auto slot = static_cast<std::uint8_t>(s);
     const bool drive = s < kJointCount;
     // Device type first: a node that is not the expected device gets no writes.
-    steps_[step_count_++] =
-        Step{slot, true, {kDeviceType, 0, 0, 4}, drive ? kProfileDrive : kProfileMeasuring, kDeviceProfileMask};
+    steps_[step_count_++] = Step{slot,
+                                 true,
+                                 {kDeviceType, 0, 0, 4},
+                                 drive ? kProfileDrive : kProfileMeasuring,
+                                 kDeviceProfileMask};
     if (drive) {
-      steps_[step_count_++] = Step{
-          slot, false, {obj::kModesOfOperation, 0, static_cast<std::uint32_t>(cia402::Mode::kCyclicSyncTorque), 1}, 0, 0};
+      steps_[step_count_++] = Step{slot,
+                                   false,
+                                   {obj::kModesOfOperation, 0,
+                                    static_cast<std::uint32_t>(cia402::Mode::kCyclicSyncTorque), 1},
+                                   0,
+                                   0};
       const cia301::PdoConfig pdos[] = {
           {cia301::PdoDirection::kRpdo, 1, cob::kRpdo1Base + node, kTransmissionEverySync, rpdo1_},
           {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync, tpdo1_},
-          {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node, kTransmissionEverySync, tpdo2_},
+          {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node,
+           kTransmissionEverySync, tpdo2_},
       };
       for (const cia301::PdoConfig& p : pdos) {
         if (add_pdo_steps(slot, p) != Status::kOk) return Status::kInvalidArgument;
       }
     } else {
       const cia301::PdoConfig pdos[] = {
-          {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync, sensor_tpdo1_},
-          {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node, kTransmissionEverySync,
-           sensor_tpdo2_},
+          {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync,
+           sensor_tpdo1_},
+          {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node,
+           kTransmissionEverySync, sensor_tpdo2_},
       };
       for (const cia301::PdoConfig& p : pdos) {
         if (add_pdo_steps(slot, p) != Status::kOk) return Status::kInvalidArgument;
       }
     }
-    steps_[step_count_++] = Step{slot, false, {kProducerHeartbeatTime, 0, cfg_.heartbeat_producer_ms, 2}, 0, 0};
+    steps_[step_count_++] =
+        Step{slot, false, {kProducerHeartbeatTime, 0, cfg_.heartbeat_producer_ms, 2}, 0, 0};
   }
   return Status::kOk;
 }
 
 Status JointDrives::configure(std::uint64_t now_ns) noexcept {
-  if (state_ != DrivesState::kInitialized && state_ != DrivesState::kInactive && state_ != DrivesState::kError) {
+  if (state_ != DrivesState::kInitialized && state_ != DrivesState::kInactive &&
+      state_ != DrivesState::kError) {
     return Status::kBadCommand;
   }
   if (build_steps() != Status::kOk) return Status::kInvalidArgument;
@@ -200,7 +214,8 @@ Status JointDrives::configure(std::uint64_t now_ns) noexcept {
   abort_code_ = 0;
   state_ = DrivesState::kConfiguring;
   // PDO mapping may only change in pre-operational (CiA 301 §7.3.2.2 Table 76).
-  if (const Status s = send_nmt(cia301::NmtCommand::kEnterPreOperational); s != Status::kOk) return s;
+  if (const Status s = send_nmt(cia301::NmtCommand::kEnterPreOperational); s != Status::kOk)
+    return s;
   return advance_configuration(now_ns);
 }
 
@@ -208,9 +223,11 @@ Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
   if (sdo_.busy()) return Status::kOk;
   if (step_ == step_count_) {
     if (const Status s = send_nmt(cia301::NmtCommand::kStart); s != Status::kOk) return s;
-    for (std::size_t j = 0; j < kJointCount; ++j) controlword_[j] = cia402::controlword::kCmdDisableVoltage;
+    for (std::size_t j = 0; j < kJointCount; ++j)
+      controlword_[j] = cia402::controlword::kCmdDisableVoltage;
     for (std::size_t b = 0; b < port_count_; ++b) {
-      if (sync_[b].configure(cfg_.cycle_ns, kSyncCounterOff, now_ns, cfg_.pdo_format) != Status::kOk) {
+      if (sync_[b].configure(cfg_.cycle_ns, kSyncCounterOff, now_ns, cfg_.pdo_format) !=
+          Status::kOk) {
         return Status::kInvalidArgument;
       }
     }
@@ -223,9 +240,11 @@ Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
   const Step& st = steps_[step_];
   const std::uint8_t node = slot_node(st.slot);
   can::Frame req{};
-  const Status s = st.upload ? sdo_.start_upload(node, st.write.index, st.write.sub, now_ns, cfg_.sdo_timeout_ns, req)
-                             : sdo_.start_download(node, st.write.index, st.write.sub, st.write.value, st.write.size,
-                                                   now_ns, cfg_.sdo_timeout_ns, req);
+  const Status s =
+      st.upload
+          ? sdo_.start_upload(node, st.write.index, st.write.sub, now_ns, cfg_.sdo_timeout_ns, req)
+          : sdo_.start_download(node, st.write.index, st.write.sub, st.write.value, st.write.size,
+                                now_ns, cfg_.sdo_timeout_ns, req);
   if (s != Status::kOk) return s;
   return send(slot_bus(st.slot), req);
 }
@@ -251,7 +270,9 @@ void JointDrives::handle_sdo(const can::Frame& f) noexcept {
   can::Frame abort{};
   const Step& st = steps_[step_];
   switch (sdo_.on_frame(f, abort)) {
-    case cia301::SdoRx::kIgnored: ++counters_.unknown_id; return;  // not the node we wait for
+    case cia301::SdoRx::kIgnored:
+      ++counters_.unknown_id;
+      return;  // not the node we wait for
     case cia301::SdoRx::kCompleted:
       if (st.upload && (sdo_.value() & st.expect_mask) != st.expect) {
         abort_code_ = 0;
@@ -276,10 +297,12 @@ void JointDrives::handle_sdo(const can::Frame& f) noexcept {
 // Dispatch by COB-ID (CiA 301 §7.3.3 pre-defined connection set): function code and
 // node-ID pick the one decoder that can apply, so a cycle's 16 TPDOs cost one table
 // lookup each rather than a scan over every joint's mappings.
-void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept {
+void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
+                         JointFeedback& out) noexcept {
   const std::uint32_t node = f.id & cia301::kNodeIdMask;
   const std::uint32_t function = f.id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
-  const std::uint8_t slot = f.extended() || f.id > can::kMaxStandardId || node == 0 ? kNoSlot : slot_of_node_[node];
+  const std::uint8_t slot =
+      f.extended() || f.id > can::kMaxStandardId || node == 0 ? kNoSlot : slot_of_node_[node];
   if (slot == kNoSlot) {
     ++counters_.unknown_id;
     return;
@@ -303,8 +326,11 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
       }
       return;
     case cob::kTpdo1Base:
-    case cob::kTpdo1Base + cob::kPdoStep: break;
-    default: ++counters_.unknown_id; return;
+    case cob::kTpdo1Base + cob::kPdoStep:
+      break;
+    default:
+      ++counters_.unknown_id;
+      return;
   }
   const bool first = function == cob::kTpdo1Base;
   const std::uint8_t bit = first ? 1u : 2u;
@@ -334,12 +360,15 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
       statusword_[j] = static_cast<std::uint16_t>(v[0]);
       out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
       if (!torque_fine_) {
-        out.tau[j] = cia402::per_mille_to_torque(static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)),
-                                                 cfg_.rated_torque_mnm[j]);
+        out.tau[j] = cia402::per_mille_to_torque(
+            static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)), cfg_.rated_torque_mnm[j]);
       }
     } else {
-      out.qd[j] = static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
-      if (torque_fine_) out.tau[j] = cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
+      out.qd[j] =
+          static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
+      if (torque_fine_)
+        out.tau[j] =
+            cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
     }
   }
   if ((tpdo_seen_[slot] & bit) != 0) ++counters_.duplicate_pdo;
@@ -382,7 +411,8 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
       fail(DrivesError::kHeartbeatLost, s);
       break;
     }
-    const bool heard_since_start = e->status == cia301::HeartbeatStatus::kAlive && e->last_ns > started_ns_;
+    const bool heard_since_start =
+        e->status == cia301::HeartbeatStatus::kAlive && e->last_ns > started_ns_;
     if (heard_since_start && e->state == cia301::NmtState::kOperational) started_[s] = true;
     const bool lost = started_[s] ? heard_since_start && e->state != cia301::NmtState::kOperational
                                   : (heard_since_start && e->state == cia301::NmtState::kStopped) ||
@@ -405,8 +435,9 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
     }
     case DrivesState::kActivating:
     case DrivesState::kDeactivating: {
-      const cia402::DriveState goal = state_ == DrivesState::kActivating ? cia402::DriveState::kOperationEnabled
-                                                                          : cia402::DriveState::kSwitchOnDisabled;
+      const cia402::DriveState goal = state_ == DrivesState::kActivating
+                                          ? cia402::DriveState::kOperationEnabled
+                                          : cia402::DriveState::kSwitchOnDisabled;
       bool all = true;
       for (std::size_t j = 0; j < kJointCount; ++j) all = all && out.drive[j] == goal;
       if (all) {
@@ -424,25 +455,31 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
         }
       }
       return Status::kOk;
-    default: return Status::kOk;
+    default:
+      return Status::kOk;
   }
 }
 
-Status JointDrives::write(std::uint64_t now_ns, const std::array<double, kJointCount>& torque_nm) noexcept {
-  if (port_count_ == 0 || !configured_ || state_ == DrivesState::kConfiguring) return Status::kOk;  // nothing to drive yet
+Status JointDrives::write(std::uint64_t now_ns,
+                          const std::array<double, kJointCount>& torque_nm) noexcept {
+  if (port_count_ == 0 || !configured_ || state_ == DrivesState::kConfiguring)
+    return Status::kOk;  // nothing to drive yet
   Status result = Status::kOk;
   for (std::size_t j = 0; j < kJointCount; ++j) {
     const cia402::DriveState ds = cia402::decode_statusword(statusword_[j]);
     switch (state_) {
       case DrivesState::kActivating:
       case DrivesState::kActive:
-        controlword_[j] = cia402::next_controlword(ds, cia402::Target::kOperationEnabled, controlword_[j]);
+        controlword_[j] =
+            cia402::next_controlword(ds, cia402::Target::kOperationEnabled, controlword_[j]);
         break;
       case DrivesState::kDeactivating:
       case DrivesState::kInactive:
-        controlword_[j] = cia402::next_controlword(ds, cia402::Target::kSwitchOnDisabled, controlword_[j]);
+        controlword_[j] =
+            cia402::next_controlword(ds, cia402::Target::kSwitchOnDisabled, controlword_[j]);
         break;
-      default: break;  // kError: keep the controlwords, zero torque; the caller decides
+      default:
+        break;  // kError: keep the controlwords, zero torque; the caller decides
     }
     // The raw bit pattern of the target torque (encode_pdo takes the low 16 / 32 bits).
     std::uint64_t target = 0;
@@ -461,7 +498,8 @@ Status JointDrives::write(std::uint64_t now_ns, const std::array<double, kJointC
     }
     const std::array<std::uint64_t, 2> v = {controlword_[j], target};
     can::Frame f{};
-    if (cia301::encode_pdo(rpdo1_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) != Status::kOk) {
+    if (cia301::encode_pdo(rpdo1_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) !=
+        Status::kOk) {
       return Status::kInvalidArgument;
     }
     if (const Status s = send(cfg_.bus[j], f); s != Status::kOk) return s;

@@ -8,6 +8,7 @@
 
 #include "lwrctl/emulated/drive.hpp"
 #include "lwrctl/emulated/ft_sensor.hpp"
+#include "lwrctl/emulated/plant_io.hpp"
 #include "lwrctl/hal/joint_drives.hpp"
 #include "lwrctl/sim/plant.hpp"
 
@@ -40,6 +41,21 @@ emulated::SensorConfig sensor_config();
 // The facade's configuration: layout, scaling, cycle, torque object.
 hal::JointDrivesConfig facade_config(const ArmDrives& d, const BusLayout& layout, double dt,
                                      hal::TorqueObject torque_object);
+
+// The nodes' side of the plant: the measurement of this cycle (what the drives and the
+// sensor sample at a SYNC), the torque the drives apply.
+class MeasurementIo final : public emulated::JointPlantIo, public emulated::TipForceSource {
+ public:
+  Measurement m;
+  Vec7 applied = Vec7::Zero();
+  [[nodiscard]] double position(int j) const override { return m.q[j]; }
+  [[nodiscard]] double velocity(int j) const override { return m.qd[j]; }
+  [[nodiscard]] double torque(int j) const override { return applied[j]; }
+  void set_torque(int j, double t) override { applied[j] = t; }
+  [[nodiscard]] std::array<double, 3> tip_force() const override {
+    return {m.tip_force[0], m.tip_force[1], m.tip_force[2]};
+  }
+};
 
 // "drive fault, joint 4 (node 4, last EMCY 0x4310, SDO abort 0x00000000)" for a facade in kError.
 std::string describe_facade_error(const hal::JointDrives& jd);

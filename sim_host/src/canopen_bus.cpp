@@ -24,19 +24,6 @@ namespace em = lwrctl::emulated;
 
 namespace {
 
-// The nodes' side of the plant: the measurement of this cycle, the torque applied.
-class MeasurementIo final : public em::JointPlantIo, public em::TipForceSource {
- public:
-  Measurement m;
-  Vec7 applied = Vec7::Zero();
-  [[nodiscard]] double position(int j) const override { return m.q[j]; }
-  [[nodiscard]] double velocity(int j) const override { return m.qd[j]; }
-  [[nodiscard]] double torque(int j) const override { return applied[j]; }
-  void set_torque(int j, double t) override { applied[j] = t; }
-  [[nodiscard]] std::array<double, 3> tip_force() const override {
-    return {m.tip_force[0], m.tip_force[1], m.tip_force[2]};
-  }
-};
 
 // One bus's frames in candump -l lines, appended to a log shared by the buses.
 class CandumpLog final : public can::FrameMonitor {

@@ -79,7 +79,8 @@ extern "C" void on_signal(int) { g_stop.store(true); }
 std::uint64_t mono_ns() {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull + static_cast<std::uint64_t>(ts.tv_nsec);
+  return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull +
+         static_cast<std::uint64_t>(ts.tv_nsec);
 }
 void sleep_until(std::uint64_t t_ns) {
   timespec ts{};
@@ -140,19 +141,24 @@ Args parse(const std::vector<std::string>& a) {
       r.out = value("--out");
     } else if (a[i] == "--rt-priority") {
       r.rt_priority = std::stoi(value("--rt-priority"));
-      if (r.rt_priority < 1 || r.rt_priority > 99) throw std::invalid_argument("--rt-priority: 1..99");
+      if (r.rt_priority < 1 || r.rt_priority > 99)
+        throw std::invalid_argument("--rt-priority: 1..99");
     } else if (a[i] == "--period-ms") {
       r.period_ms = std::stod(value("--period-ms"));
-      if (!(*r.period_ms >= 0.1 && *r.period_ms <= 1000)) throw std::invalid_argument("--period-ms: 0.1..1000");
+      if (!(*r.period_ms >= 0.1 && *r.period_ms <= 1000))
+        throw std::invalid_argument("--period-ms: 0.1..1000");
     } else if (a[i] == "--feedback-window-us") {
       r.feedback_window_us = std::stod(value("--feedback-window-us"));
-      if (!(r.feedback_window_us >= 0)) throw std::invalid_argument("--feedback-window-us: expected >= 0");
+      if (!(r.feedback_window_us >= 0))
+        throw std::invalid_argument("--feedback-window-us: expected >= 0");
     } else if (a[i] == "--sdo-timeout-ms") {
       r.sdo_timeout_ms = std::stod(value("--sdo-timeout-ms"));
-      if (!(r.sdo_timeout_ms > 0)) throw std::invalid_argument("--sdo-timeout-ms: expected a positive time");
+      if (!(r.sdo_timeout_ms > 0))
+        throw std::invalid_argument("--sdo-timeout-ms: expected a positive time");
     } else if (a[i] == "--heartbeat-timeout-ms") {
       r.heartbeat_timeout_ms = std::stod(value("--heartbeat-timeout-ms"));
-      if (!(r.heartbeat_timeout_ms > 20)) throw std::invalid_argument("--heartbeat-timeout-ms: expected more than 20");
+      if (!(r.heartbeat_timeout_ms > 20))
+        throw std::invalid_argument("--heartbeat-timeout-ms: expected more than 20");
     } else if (a[i] == "--startup-timeout") {
       r.startup_timeout = std::stod(value("--startup-timeout"));
     } else if (r.scenario.empty() && a[i].rfind("--", 0) != 0) {
@@ -165,7 +171,8 @@ Args parse(const std::vector<std::string>& a) {
   if (r.scenario.empty()) throw std::invalid_argument("which scenario? (see --help)");
   if (static_cast<int>(r.ifaces.size()) != sim::parse_bus_layout(r.layout).buses)
     throw std::invalid_argument("--can: the bus layout " + r.layout + " needs " +
-                                std::to_string(sim::parse_bus_layout(r.layout).buses) + " interface(s)");
+                                std::to_string(sim::parse_bus_layout(r.layout).buses) +
+                                " interface(s)");
   return r;
 }
 
@@ -204,15 +211,18 @@ int run(const Args& args) {
   const sim::RunPlan plan = sim::plan_run(sc, ro);
   sim::ControllerSetup ctl = sim::make_controller(sc, ro, plan.dt);
   const sim::RobotDescription desc = sim::load_robot(sc);
-  const std::filesystem::path out_dir =
-      args.out ? std::filesystem::path(*args.out) : std::filesystem::path("out") / (sc.name + "_ctrl");
+  const std::filesystem::path out_dir = args.out
+                                            ? std::filesystem::path(*args.out)
+                                            : std::filesystem::path("out") / (sc.name + "_ctrl");
 
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   const std::string rt = realtime_setup(args.rt_priority);
-  std::cout << "lwrctl-ctrl: " << sc.name << " on " << args.ifaces[0] << (args.ifaces.size() > 1 ? "," + args.ifaces[1] : "")
-            << ", " << plan.steps << " cycles of " << plan.dt * 1e3 << " ms"
-            << (args.period_ms ? " every " + std::to_string(*args.period_ms) + " ms of wall time" : std::string())
+  std::cout << "lwrctl-ctrl: " << sc.name << " on " << args.ifaces[0]
+            << (args.ifaces.size() > 1 ? "," + args.ifaces[1] : "") << ", " << plan.steps
+            << " cycles of " << plan.dt * 1e3 << " ms"
+            << (args.period_ms ? " every " + std::to_string(*args.period_ms) + " ms of wall time"
+                               : std::string())
             << "; " << rt << "\n";
 
   std::vector<std::unique_ptr<hal::can::SocketCanPort>> ports;
@@ -220,9 +230,10 @@ int run(const Args& args) {
   for (std::size_t i = 0; i < args.ifaces.size(); ++i) {
     ports.push_back(std::make_unique<hal::can::SocketCanPort>());
     hal::can::SocketCanOptions o{};
-    if (const hal::Status s = ports.back()->open(args.ifaces[i].c_str(), o); s != hal::Status::kOk) {
-      std::cerr << "lwrctl-ctrl: cannot open " << args.ifaces[i] << ": " << hal::to_string(s) << " ("
-                << std::strerror(ports.back()->last_errno()) << ")\n";
+    if (const hal::Status s = ports.back()->open(args.ifaces[i].c_str(), o);
+        s != hal::Status::kOk) {
+      std::cerr << "lwrctl-ctrl: cannot open " << args.ifaces[i] << ": " << hal::to_string(s)
+                << " (" << std::strerror(ports.back()->last_errno()) << ")\n";
       return sim::kExitBus;
     }
     port_ptrs[i] = ports.back().get();
@@ -234,11 +245,13 @@ int run(const Args& args) {
                          args.torque_object == "fine" ? hal::TorqueObject::kTargetTorqueFine
                                                       : hal::TorqueObject::kTargetTorquePerMille);
   const double period_s = args.period_ms ? *args.period_ms * 1e-3 : plan.dt;
-  cfg.cycle_ns = static_cast<std::uint64_t>(std::llround(period_s * 1e9));  // the SYNC period on the bus
+  cfg.cycle_ns =
+      static_cast<std::uint64_t>(std::llround(period_s * 1e9));  // the SYNC period on the bus
   cfg.sdo_timeout_ns = static_cast<std::uint64_t>(args.sdo_timeout_ms * 1e6);
   cfg.heartbeat_timeout_ns = static_cast<std::uint64_t>(args.heartbeat_timeout_ms * 1e6);
   hal::JointDrives jd;
-  if (jd.init(std::span<hal::can::Port* const>(port_ptrs.data(), ports.size()), cfg) != hal::Status::kOk) {
+  if (jd.init(std::span<hal::can::Port* const>(port_ptrs.data(), ports.size()), cfg) !=
+      hal::Status::kOk) {
     std::cerr << "lwrctl-ctrl: the facade refused its configuration\n";
     return sim::kExitInternal;
   }
@@ -270,9 +283,9 @@ int run(const Args& args) {
     if (jd.state() == hal::DrivesState::kActive) break;
     (void)jd.write(bus_time(), zero);
     if (++startup_cycles > static_cast<long>(args.startup_timeout / period_s)) {
-      std::cerr << "lwrctl-ctrl: the drives did not come up within " << args.startup_timeout << " s (state "
-                << static_cast<int>(jd.state()) << ", " << jd.config_steps_done() << "/" << jd.config_steps_total()
-                << " SDO steps)\n";
+      std::cerr << "lwrctl-ctrl: the drives did not come up within " << args.startup_timeout
+                << " s (state " << static_cast<int>(jd.state()) << ", " << jd.config_steps_done()
+                << "/" << jd.config_steps_total() << " SDO steps)\n";
       return sim::kExitBus;
     }
   }
@@ -321,9 +334,11 @@ int run(const Args& args) {
       const auto window_end = woke + static_cast<std::uint64_t>(args.feedback_window_us * 1e3);
       while ((fresh != 0x7F || !force_fresh) && mono_ns() < window_end) {
         std::array<pollfd, hal::kMaxBuses> fds{};
-        for (std::size_t i = 0; i < ports.size(); ++i) fds[i] = pollfd{ports[i]->native_handle(), POLLIN, 0};
+        for (std::size_t i = 0; i < ports.size(); ++i)
+          fds[i] = pollfd{ports[i]->native_handle(), POLLIN, 0};
         const std::uint64_t left = window_end - std::min(window_end, mono_ns());
-        timespec ts{static_cast<time_t>(left / 1'000'000'000ull), static_cast<long>(left % 1'000'000'000ull)};
+        timespec ts{static_cast<time_t>(left / 1'000'000'000ull),
+                    static_cast<long>(left % 1'000'000'000ull)};
         if (ppoll(fds.data(), ports.size(), &ts, nullptr) <= 0) break;
         (void)jd.read(mono_ns() - t0, fb);
         fresh = static_cast<std::uint8_t>(fresh | fb.fresh);
@@ -352,8 +367,8 @@ int run(const Args& args) {
     for (std::size_t j = 0; j < hal::kJointCount; ++j) tau[j] = r.tau[static_cast<Eigen::Index>(j)];
     (void)jd.write(bus_time(), tau);
     step_us.push_back(static_cast<double>(mono_ns() - s0) * 1e-3);
-    rows.push_back(Row{static_cast<double>(k) * plan.dt, m.q, r.tau, static_cast<int>(r.mode), fb.fresh,
-                       fb.force_fresh, late_us.back(), step_us.back()});
+    rows.push_back(Row{static_cast<double>(k) * plan.dt, m.q, r.tau, static_cast<int>(r.mode),
+                       fb.fresh, fb.force_fresh, late_us.back(), step_us.back()});
     if (r.mode == lwrctl::firmware::Mode::kFault) {
       rc = kExitFault;
       why = "the controller latched a fault (stale data)";
@@ -372,7 +387,8 @@ int run(const Args& args) {
   const bool disabled = jd.state() == hal::DrivesState::kInactive;
   for (auto& p : ports) {
     hal::can::Frame f{};
-    if (hal::cia301::encode_nmt(hal::cia301::NmtCommand::kStop, 0, f) == hal::Status::kOk) (void)p->send(f);
+    if (hal::cia301::encode_nmt(hal::cia301::NmtCommand::kStop, 0, f) == hal::Status::kOk)
+      (void)p->send(f);
   }
 
   std::filesystem::create_directories(out_dir);
@@ -387,8 +403,8 @@ int run(const Args& args) {
       csv << r.t;
       for (int j = 0; j < 7; ++j) csv << ',' << r.q[j];
       for (int j = 0; j < 7; ++j) csv << ',' << r.tau[j];
-      csv << ',' << r.mode << ',' << r.fresh << ',' << (r.force_fresh ? 1 : 0) << ',' << r.late_us << ','
-          << r.step_us << '\n';
+      csv << ',' << r.mode << ',' << r.fresh << ',' << (r.force_fresh ? 1 : 0) << ',' << r.late_us
+          << ',' << r.step_us << '\n';
     }
     if (!csv) return sim::kExitOutput;
   }
@@ -407,10 +423,14 @@ int run(const Args& args) {
   s["late_cycles"] = late_cycles;  // woke more than half a period after the deadline
   s["late_frames"] = late_frames;  // cycles whose read() missed a joint's or the sensor's TPDOs
   s["skipped_periods"] = skipped_periods;  // wall-clock periods dropped after overruns
-  s["wake_late_us"] = {{"median", quantile(late_us, 0.5)}, {"p99", quantile(late_us, 0.99)},
-                       {"max", late_us.empty() ? 0.0 : *std::max_element(late_us.begin(), late_us.end())}};
-  s["step_us"] = {{"median", quantile(step_us, 0.5)}, {"p99", quantile(step_us, 0.99)},
-                  {"max", step_us.empty() ? 0.0 : *std::max_element(step_us.begin(), step_us.end())}};
+  s["wake_late_us"] = {
+      {"median", quantile(late_us, 0.5)},
+      {"p99", quantile(late_us, 0.99)},
+      {"max", late_us.empty() ? 0.0 : *std::max_element(late_us.begin(), late_us.end())}};
+  s["step_us"] = {
+      {"median", quantile(step_us, 0.5)},
+      {"p99", quantile(step_us, 0.99)},
+      {"max", step_us.empty() ? 0.0 : *std::max_element(step_us.begin(), step_us.end())}};
   s["facade_counters"] = {{"unknown_id", c.unknown_id},
                           {"malformed", c.malformed},
                           {"wrong_bus", c.wrong_bus},
@@ -430,9 +450,10 @@ int run(const Args& args) {
     f << s.dump(2) << "\n";
     if (!f) return sim::kExitOutput;
   }
-  std::cout << "lwrctl-ctrl: " << (rc == sim::kExitOk ? "ok" : why) << ", " << k << "/" << plan.steps
-            << " cycles, late cycles " << late_cycles << ", late frames " << late_frames << ", wake-up lateness p99 "
-            << quantile(late_us, 0.99) << " us, drives " << (disabled ? "disabled" : "NOT disabled") << "; "
+  std::cout << "lwrctl-ctrl: " << (rc == sim::kExitOk ? "ok" : why) << ", " << k << "/"
+            << plan.steps << " cycles, late cycles " << late_cycles << ", late frames "
+            << late_frames << ", wake-up lateness p99 " << quantile(late_us, 0.99) << " us, drives "
+            << (disabled ? "disabled" : "NOT disabled") << "; "
             << (out_dir / "ctrl_summary.json").string() << "\n";
   return rc;
 }

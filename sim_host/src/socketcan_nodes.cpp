@@ -26,8 +26,8 @@ void LoggedSocketCan::open() {
   o.error_frames = true;
   const hal::Status s = port_.open(iface_.c_str(), o);
   if (s != hal::Status::kOk)
-    throw std::runtime_error("cannot open CAN interface '" + iface_ + "': " + hal::to_string(s) + " (errno " +
-                             std::to_string(port_.last_errno()) + ")");
+    throw std::runtime_error("cannot open CAN interface '" + iface_ + "': " + hal::to_string(s) +
+                             " (errno " + std::to_string(port_.last_errno()) + ")");
 }
 
 void LoggedSocketCan::record(const hal::can::Frame& f) noexcept {
@@ -36,7 +36,8 @@ void LoggedSocketCan::record(const hal::can::Frame& f) noexcept {
   if (g.timestamp_ns == 0) {
     timespec ts{};
     clock_gettime(CLOCK_REALTIME, &ts);
-    g.timestamp_ns = static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull + static_cast<std::uint64_t>(ts.tv_nsec);
+    g.timestamp_ns = static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull +
+                     static_cast<std::uint64_t>(ts.tv_nsec);
   }
   std::array<char, hal::can::kCandumpLineMax> line{};
   std::size_t n = 0;
@@ -60,9 +61,11 @@ std::size_t LoggedSocketCan::poll(std::span<hal::can::Frame> out) noexcept {
   return n;
 }
 
-bool wait_readable(const std::vector<std::unique_ptr<LoggedSocketCan>>& ports, std::chrono::nanoseconds timeout) {
+bool wait_readable(const std::vector<std::unique_ptr<LoggedSocketCan>>& ports,
+                   std::chrono::nanoseconds timeout) {
   std::array<pollfd, hal::kMaxBuses> fds{};
-  for (std::size_t i = 0; i < ports.size(); ++i) fds[i] = pollfd{ports[i]->native_handle(), POLLIN, 0};
+  for (std::size_t i = 0; i < ports.size(); ++i)
+    fds[i] = pollfd{ports[i]->native_handle(), POLLIN, 0};
   timespec ts{};
   ts.tv_sec = static_cast<time_t>(timeout.count() / 1'000'000'000);
   ts.tv_nsec = static_cast<long>(timeout.count() % 1'000'000'000);

@@ -49,6 +49,7 @@ class LoggedSocketCan final : public hal::can::Port {
 };
 
 // Waits until one of the ports is readable or the timeout passes; true when readable.
-bool wait_readable(const std::vector<std::unique_ptr<LoggedSocketCan>>& ports, std::chrono::nanoseconds timeout);
+bool wait_readable(const std::vector<std::unique_ptr<LoggedSocketCan>>& ports,
+                   std::chrono::nanoseconds timeout);
 
 }  // namespace lwrctl::sim

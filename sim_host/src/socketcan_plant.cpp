@@ -5,12 +5,12 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cstring>
 #include <chrono>
-#include <deque>
-#include <limits>
 #include <cstdio>
+#include <cstring>
+#include <deque>
 #include <fstream>
+#include <limits>
 #include <stdexcept>
 
 #include "lwrctl/emulated/node.hpp"
@@ -26,22 +26,11 @@ namespace can = lwrctl::hal::can;
 using Clock = std::chrono::steady_clock;
 
 namespace {
-class MeasurementIo final : public em::JointPlantIo, public em::TipForceSource {
- public:
-  Measurement m;
-  Vec7 applied = Vec7::Zero();
-  [[nodiscard]] double position(int j) const override { return m.q[j]; }
-  [[nodiscard]] double velocity(int j) const override { return m.qd[j]; }
-  [[nodiscard]] double torque(int j) const override { return applied[j]; }
-  void set_torque(int j, double t) override { applied[j] = t; }
-  [[nodiscard]] std::array<double, 3> tip_force() const override {
-    return {m.tip_force[0], m.tip_force[1], m.tip_force[2]};
-  }
-};
 
 std::uint64_t bus_time_ns() {
   return static_cast<std::uint64_t>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch()).count());
+      std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
+          .count());
 }
 }  // namespace
 
@@ -49,8 +38,10 @@ struct SocketCanPlantTransport::Impl {
   explicit Impl(const SocketCanPlantOptions& o) : opt(o) {
     if (o.ifaces.size() != static_cast<std::size_t>(o.layout.buses))
       throw std::invalid_argument("--can: the bus layout has " + std::to_string(o.layout.buses) +
-                                  " bus(es), got " + std::to_string(o.ifaces.size()) + " interface(s)");
-    const hal::JointDrivesConfig facade = facade_config(o.arm, o.layout, o.dt, hal::TorqueObject::kTargetTorqueFine);
+                                  " bus(es), got " + std::to_string(o.ifaces.size()) +
+                                  " interface(s)");
+    const hal::JointDrivesConfig facade =
+        facade_config(o.arm, o.layout, o.dt, hal::TorqueObject::kTargetTorqueFine);
     for (const std::string& i : o.ifaces) ports.push_back(std::make_unique<LoggedSocketCan>(i));
     bus_nodes.resize(ports.size());
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
@@ -59,7 +50,8 @@ struct SocketCanPlantTransport::Impl {
       drives.back()->set_pdo_format(o.layout.pdo_format);
       bus_nodes[facade.bus[j]].push_back(drives.back().get());
     }
-    sensor = std::make_unique<em::EmulatedForceSensor>(*ports[facade.sensor.bus], io, sensor_config());
+    sensor =
+        std::make_unique<em::EmulatedForceSensor>(*ports[facade.sensor.bus], io, sensor_config());
     sensor->set_pdo_format(o.layout.pdo_format);
     bus_nodes[facade.sensor.bus].push_back(sensor.get());
     syncs.assign(ports.size(), 0);
@@ -98,7 +90,8 @@ struct SocketCanPlantTransport::Impl {
       if (Clock::now() > deadline) return false;
       // Queued frames first (they arrived while the plant stepped), then wait for more.
       bool queued = false;
-      for (std::size_t b = 0; b < ports.size(); ++b) queued = queued || (!queue[b].empty() && syncs[b] < target);
+      for (std::size_t b = 0; b < ports.size(); ++b)
+        queued = queued || (!queue[b].empty() && syncs[b] < target);
       if (queued || wait_readable(ports, std::chrono::milliseconds(5))) serve_pending(target);
     }
   }
@@ -121,8 +114,8 @@ struct SocketCanPlantTransport::Impl {
   std::unique_ptr<em::EmulatedForceSensor> sensor;
   std::vector<long> syncs;
   std::vector<std::deque<can::Frame>> queue;  // received, not yet handled (per port)
-  long cycle_syncs = 0;  // SYNC count the last cycle waited for
-  std::vector<double> gaps_ms;  // wall time between the SYNCs of consecutive cycles
+  long cycle_syncs = 0;                       // SYNC count the last cycle waited for
+  std::vector<double> gaps_ms;                // wall time between the SYNCs of consecutive cycles
   std::vector<double> outside_ms;  // wall time between cycle() calls: physics, ground truth, CSV
   Clock::time_point left_at{};
   Clock::time_point last_sync_at{};
@@ -140,12 +133,14 @@ firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
   // (the code of Bullet and of the runner would otherwise fault in during the first
   // cycles, tens of ms each from a 9p root in the VM), when permitted.
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
-    std::fprintf(stderr, "lwrctl-sim plant: mlockall refused (%s): memory not locked\n", std::strerror(errno));
+    std::fprintf(stderr, "lwrctl-sim plant: mlockall refused (%s): memory not locked\n",
+                 std::strerror(errno));
   if (s.opt.rt_priority > 0) {
     sched_param sp{};
     sp.sched_priority = s.opt.rt_priority;
     if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
-      std::fprintf(stderr, "lwrctl-sim plant: SCHED_FIFO not permitted (%s): normal scheduler\n", std::strerror(errno));
+      std::fprintf(stderr, "lwrctl-sim plant: SCHED_FIFO not permitted (%s): normal scheduler\n",
+                   std::strerror(errno));
   }
   for (auto& p : s.ports) p->open();
   s.io.m = first;
@@ -154,7 +149,8 @@ firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
   s.sensor->power_on(now);
   std::string names;
   for (const auto& p : s.ports) names += (names.empty() ? "" : ",") + p->iface();
-  std::printf("lwrctl-sim plant: nodes 1-8 powered on (%s), waiting for the controller\n", names.c_str());
+  std::printf("lwrctl-sim plant: nodes 1-8 powered on (%s), waiting for the controller\n",
+              names.c_str());
   std::fflush(stdout);
   const auto deadline = Clock::now() + std::chrono::duration<double>(s.opt.start_timeout_s);
   // Until a SYNC finds every drive enabled: the controller's first active read.
@@ -165,8 +161,9 @@ firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
     if (queued || wait_readable(s.ports, std::chrono::milliseconds(5))) s.serve_pending(before + 1);
     if (s.min_syncs() > before && s.all_enabled()) break;
     if (Clock::now() > deadline)
-      throw std::runtime_error("plant: the controller did not configure and enable the drives within " +
-                               std::to_string(s.opt.start_timeout_s) + " s");
+      throw std::runtime_error(
+          "plant: the controller did not configure and enable the drives within " +
+          std::to_string(s.opt.start_timeout_s) + " s");
   }
   s.cycle_syncs = s.min_syncs();
   s.last_sync_at = Clock::now();
@@ -182,7 +179,8 @@ const ControllerReply& SocketCanPlantTransport::cycle(const Measurement& m, doub
   reply_ = ControllerReply{};
   if (!s.serve_until_syncs(s.cycle_syncs + 1, s.opt.sync_timeout_s)) {
     reply_.tau = s.io.applied;
-    reply_.bus_fault = "plant: no SYNC for " + std::to_string(s.opt.sync_timeout_s) + " s (the controller stopped)";
+    reply_.bus_fault = "plant: no SYNC for " + std::to_string(s.opt.sync_timeout_s) +
+                       " s (the controller stopped)";
     return reply_;
   }
   const auto t = Clock::now();
@@ -193,7 +191,8 @@ const ControllerReply& SocketCanPlantTransport::cycle(const Measurement& m, doub
   s.left_at = Clock::now();
   for (std::size_t j = 0; j < s.drives.size(); ++j) {
     if (s.drives[j]->state() != hal::cia402::DriveState::kOperationEnabled) {
-      reply_.bus_fault = "plant: drive of joint " + std::to_string(j + 1) + " left operation enabled (" +
+      reply_.bus_fault = "plant: drive of joint " + std::to_string(j + 1) +
+                         " left operation enabled (" +
                          hal::cia402::to_string(s.drives[j]->state()) + ")";
       break;
     }
@@ -211,7 +210,8 @@ void SocketCanPlantTransport::finish() {
     for (auto& d : s.drives) stopped = stopped && d->nmt() == hal::cia301::NmtState::kStopped;
     if (stopped) break;
     if (Clock::now() - s.last_rx > std::chrono::duration<double>(s.opt.finish_timeout_s)) break;
-    if (wait_readable(s.ports, std::chrono::milliseconds(20))) s.serve_pending(std::numeric_limits<long>::max());
+    if (wait_readable(s.ports, std::chrono::milliseconds(20)))
+      s.serve_pending(std::numeric_limits<long>::max());
   }
   std::printf("lwrctl-sim plant: %s\n", sync_report().c_str());
 }
@@ -230,11 +230,12 @@ std::string SocketCanPlantTransport::sync_report() const {
   std::sort(g.begin(), g.end());
   std::sort(o.begin(), o.end());
   char b[300];
-  std::snprintf(b, sizeof b,
-                "%zu SYNC-paced steps, wall time between SYNCs: median %.3f ms, p99 %.3f ms, max %.3f ms; "
-                "plant step + ground truth + CSV: median %.3f ms, p99 %.3f ms",
-                g.size(), g[g.size() / 2], g[std::min(g.size() - 1, g.size() * 99 / 100)], g.back(), o[o.size() / 2],
-                o[std::min(o.size() - 1, o.size() * 99 / 100)]);
+  std::snprintf(
+      b, sizeof b,
+      "%zu SYNC-paced steps, wall time between SYNCs: median %.3f ms, p99 %.3f ms, max %.3f ms; "
+      "plant step + ground truth + CSV: median %.3f ms, p99 %.3f ms",
+      g.size(), g[g.size() / 2], g[std::min(g.size() - 1, g.size() * 99 / 100)], g.back(),
+      o[o.size() / 2], o[std::min(o.size() - 1, o.size() * 99 / 100)]);
   return b;
 }
 

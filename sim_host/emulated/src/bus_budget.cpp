@@ -39,29 +39,28 @@ FrameBits frame_bits(std::size_t bytes, const BusTiming& t) noexcept {
   return b;
 }
 
-BusLoad bus_load(std::span<const CycleFrame> frames, const BusTiming& t, double cycle_s) noexcept {
-  BusLoad l{};
-  for (const CycleFrame& f : frames) {
-    const FrameBits b = frame_bits(f.bytes, t);
-    ++l.frames;
-    l.bits += b.nominal_bits + b.data_bits;
-    l.seconds += b.seconds;
-  }
+namespace {
+void add(BusLoad& l, const FrameBits& b) noexcept {
+  ++l.frames;
+  l.bits += b.nominal_bits + b.data_bits;
+  l.seconds += b.seconds;
+}
+BusLoad finish(BusLoad l, double cycle_s) noexcept {
   l.load = cycle_s > 0.0 ? l.seconds / cycle_s : 0.0;
   return l;
+}
+}  // namespace
+
+BusLoad bus_load(std::span<const CycleFrame> frames, const BusTiming& t, double cycle_s) noexcept {
+  BusLoad l{};
+  for (const CycleFrame& f : frames) add(l, frame_bits(f.bytes, t));
+  return finish(l, cycle_s);
 }
 
 BusLoad bus_load(std::span<const can::Frame> frames, double nominal_bps, double data_bps, double cycle_s) noexcept {
   BusLoad l{};
-  for (const can::Frame& f : frames) {
-    const BusTiming t{f.fd(), nominal_bps, f.brs() ? data_bps : nominal_bps};
-    const FrameBits b = frame_bits(f.len, t);
-    ++l.frames;
-    l.bits += b.nominal_bits + b.data_bits;
-    l.seconds += b.seconds;
-  }
-  l.load = cycle_s > 0.0 ? l.seconds / cycle_s : 0.0;
-  return l;
+  for (const can::Frame& f : frames) add(l, frame_bits(f.len, BusTiming{f.fd(), nominal_bps, f.brs() ? data_bps : nominal_bps}));
+  return finish(l, cycle_s);
 }
 
 std::vector<CycleFrame> cycle_frames(std::span<const Node* const> nodes) {
