@@ -62,7 +62,7 @@ time) and DIR/ctrl_summary.json (default DIR: out/NAME_ctrl).
 --period-ms P: the loop's wall-clock period (and the SYNC period) when it must differ
 from the scenario's dt: the firmware and the plant still advance dt per cycle, so the
 run is the same in simulated time, slower or faster than real time (the VM tests run at
-a quarter of real time: software emulation cannot carry the two processes at 1 kHz).
+a tenth of real time: software emulation cannot carry the two processes at 1 kHz).
 --feedback-window-us W: after the wake-up, wait up to W us for TPDOs not yet received
 (the drives answer the SYNC of the previous write); default 0: step on what is there
 (missing TPDOs are stale data for the firmware, counted as late frames).
@@ -300,6 +300,7 @@ int run(const Args& args) {
     m.force_fresh = fb.force_fresh;
     return m;
   };
+  std::cout << "lwrctl-ctrl: drives enabled after " << startup_cycles << " cycles, running" << std::endl;
   // The controller starts on the feedback of the first SYNC with every drive enabled.
   const sim::Measurement first = measurement();
   sim::start_controller(sc, *ctl.transport, first, plan.dt);

@@ -49,12 +49,12 @@ set_tests_properties(vcan.harness_skips_without_qemu PROPERTIES LABELS vcan
                      PASS_REGULAR_EXPRESSION "^SKIPPED: qemu-system-x86_64 not found")
 
 # The two-process closed loop (issue 10): lwrctl-ctrl and lwrctl-sim plant over vcan0 +
-# vcan2 in one VM boot (a lifecycle run under candump with injected frames, then the
-# shortened Case I), checked against the in-process canopen run (tests/vcan/two-process.sh,
-# check_two_process.py; docs/vcan.md).
+# vcan2 in one VM boot (a lifecycle run under candump with injected frames, a SIGINT, the
+# shortened Cases I-III), checked against the in-process canopen run
+# (tests/vcan/two-process.sh, check_two_process.py; docs/vcan.md). About 3 minutes.
 if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim)
-  add_test(NAME vcan.two_process_case1
+  add_test(NAME vcan.two_process
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/two-process.sh ${CMAKE_BINARY_DIR} ${vm_out}/two_process)
-  set_tests_properties(vcan.two_process_case1 PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 600
+  set_tests_properties(vcan.two_process PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 600
                        RUN_SERIAL TRUE)
 endif()

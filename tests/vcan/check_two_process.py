@@ -7,10 +7,13 @@
 2. The controller's reaction to the injected frames: the wrong-length TPDO counted as
    malformed, the EMCY recorded with its code, the run still complete (an EMCY alone is
    not a fault: the drive's statusword is, docs/hal.md "Faults on the bus").
-3. The shortened Case I of the two processes against the in-process canopen run: the
-   same tasks' RMS and max errors within 10 % + an absolute floor (docs/vcan.md).
+3. The shortened Cases I-III of the two processes against the in-process canopen run:
+   without late frames, the plant's trajectory (t, q, qd, tau per cycle) identical; the
+   tasks' RMS and max errors within 10 % + an absolute floor, 3x + floor in windows
+   with late frames (docs/vcan.md).
 """
 import json
+import csv
 import re
 import sys
 from collections import Counter, defaultdict
@@ -26,8 +29,17 @@ def check(cond, what):
 
 # --- exit codes of the four programs
 rcs = dict(re.findall(r"^(.*) rc=(\d+)$", open(f"{out}/rc.txt").read(), re.M))
-for k in ("life ctrl", "life plant", "case ctrl", "case plant"):
+CASES = ("case1", "case2", "case3")
+for k in ("life ctrl", "life plant") + tuple(f"{c} {p}" for c in CASES for p in ("ctrl", "plant")):
     check(rcs.get(k) == "0", f"{k} exited {rcs.get(k)}")
+# SIGINT: the controller quick-stops and disables the drives and exits 9; the plant
+# sees the drives leave operation enabled before its end: a bus fault, exit 7.
+check(rcs.get("int ctrl") == "9", f"interrupted controller exited {rcs.get('int ctrl')}, not 9")
+check(rcs.get("int plant") == "7", f"plant of the interrupted run exited {rcs.get('int plant')}, not 7")
+intr = json.load(open(f"{out}/int_ctrl/ctrl_summary.json"))
+check(intr["result"] == "interrupted" and intr["drives_disabled_at_exit"],
+      f"interrupted run: {intr['result']}, drives disabled {intr['drives_disabled_at_exit']}")
+check(0 < intr["cycles"] < intr["cycles_planned"], f"interrupted run: {intr['cycles']} cycles")
 
 # --- 1. the bus record
 BUS = {n: ("vcan0" if n <= 4 else "vcan2") for n in range(1, 9)}
@@ -71,51 +83,73 @@ for iface, cob, fd, flags, data in frames:
     if fn in (0x000, 0x580, 0x600, 0x700) and cob != 0x080:
         check(not fd, f"0x{cob:03X} on {iface} is FD (service frames stay classic)")
 
-# --- 2. the reaction to the injected frames
+# --- 2. the reaction to the injected frames (sent while the controller ran: between
+# its first NMT command and its NMT stop at the end)
+stamp = lambda l: float(l[1:l.index(")")])
+log = open(f"{out}/candump.log").read().splitlines()
+nmt_t = [stamp(l) for l in log if " 000#" in l and "vcan0" in l]
+inj_t = [stamp(l) for l in log if "181##50102" in l or " 081#0010" in l]
+check(len(inj_t) == 2 and nmt_t and all(min(nmt_t) < t < max(nmt_t) for t in inj_t),
+      f"the injected frames were not sent while the controller ran (at {inj_t}, its NMT frames "
+      f"{min(nmt_t, default=0)}..{max(nmt_t, default=0)})")
 life = json.load(open(f"{out}/life_ctrl/ctrl_summary.json"))
 check(life["result"] == "ok", f"lifecycle controller result: {life['result']}")
 check(life["facade_counters"]["malformed"] >= 1, f"malformed TPDO not counted: {life['facade_counters']}")
 check(life["emcy"].get("1", {}).get("last_code") == "0x1000", f"EMCY of node 1 not recorded: {life['emcy']}")
 check(life["drives_disabled_at_exit"], "lifecycle: drives not disabled at exit")
 
-# --- 3. two processes against the in-process canopen run
-ctrl = json.load(open(f"{out}/ctrl/ctrl_summary.json"))
-plant = json.load(open(f"{out}/plant/summary.json"))
-ref = json.load(open(f"{out}/inproc/summary.json"))
-check(ctrl["result"] == "ok" and ctrl["cycles"] == ctrl["cycles_planned"], f"controller: {ctrl['result']}, "
-      f"{ctrl['cycles']}/{ctrl['cycles_planned']} cycles")
-check(plant["result"]["status"] == "ok", f"plant: {plant['result']}")
-print(f"controller: {ctrl['cycles']} cycles, late cycles {ctrl['late_cycles']}, late frames {ctrl['late_frames']}, "
-      f"skipped periods {ctrl['skipped_periods']}, wake-up lateness {ctrl['wake_late_us']}, step {ctrl['step_us']}")
+# --- 3. two processes against the in-process canopen run, each case
 # Floors: what one cycle of stale feedback (a late frame: the firmware holds the last
 # torque) moves the tasks by, in the units of the summary (m, N, rad).
-FLOOR = {"force": 0.05, "position": 2e-5, "orientation": 2e-4}
 # Late frames are the one expected difference (the in-process bus is never late): a
 # window's RMS and max are compared within 10 % + floor if no late frame fell into it
 # (the controller's CSV has the fresh bits of every cycle); with late frames inside,
 # within 3x + floor, and the table says how many.
-import csv
-
-late_t = [float(r["t"]) for r in csv.DictReader(open(f"{out}/ctrl/ctrl.csv"))
-          if r["joints_fresh"] != "127" or r["force_fresh"] != "1"]
-windows = {w["name"]: (w["start"], w["end"]) for w in json.load(open(f"{out}/case1_vm.json"))["intervals"]}
-windows["all"] = (0.0, float("inf"))
-print(f"late frames at t = {late_t[:20]}{' ...' if len(late_t) > 20 else ''}")
-print("| task | window | late frames in it | two processes RMS / max | in-process RMS / max |")
-print("|---|---|---|---|---|")
-for t2, t1 in zip(plant["tasks"], ref["tasks"]):
-    for w in ("I", "A", "all"):
-        a, b = t2["windows"][w], t1["windows"][w]
-        if b["rms"] is None:
-            continue
-        lo, hi = windows[w]
-        late = sum(1 for t in late_t if lo <= t < hi)
-        print(f"| {t2['label']} | {w} | {late} | {a['rms']:.6g} / {a['max']:.6g} | {b['rms']:.6g} / {b['max']:.6g} |")
-        floor = FLOOR.get(t2["kind"], 0.0)
-        for k in ("rms", "max"):
-            bound = 0.10 * abs(b[k]) + floor if late == 0 else 3.0 * abs(b[k]) + floor
-            check(abs(a[k] - b[k]) <= bound,
-                  f"{t2['label']} {w} {k}: {a[k]:.6g} two-process vs {b[k]:.6g} in-process ({late} late frames)")
+FLOOR = {"force": 0.05, "position": 2e-5, "orientation": 2e-4}
+print("| case | task | window | late frames in it | two processes RMS / max | in-process RMS / max |")
+print("|---|---|---|---|---|---|")
+notes = []
+for case in CASES:
+    ctrl = json.load(open(f"{out}/{case}/ctrl/ctrl_summary.json"))
+    plant = json.load(open(f"{out}/{case}/plant/summary.json"))
+    ref = json.load(open(f"{out}/{case}/inproc/summary.json"))
+    check(ctrl["result"] == "ok" and ctrl["cycles"] == ctrl["cycles_planned"],
+          f"{case} controller: {ctrl['result']}, {ctrl['cycles']}/{ctrl['cycles_planned']} cycles")
+    check(plant["result"]["status"] == "ok", f"{case} plant: {plant['result']}")
+    notes.append(f"{case}: {ctrl['cycles']} cycles, late cycles {ctrl['late_cycles']}, late frames "
+                 f"{ctrl['late_frames']}, skipped periods {ctrl['skipped_periods']}, wake-up lateness (us) "
+                 f"{ctrl['wake_late_us']}, step (us) {ctrl['step_us']}")
+    late_t = [float(r["t"]) for r in csv.DictReader(open(f"{out}/{case}/ctrl/ctrl.csv"))
+              if r["joints_fresh"] != "127" or r["force_fresh"] != "1"]
+    # Without late frames the two-process loop is the in-process loop: the plant's state
+    # and the torque it integrated, cycle by cycle, are the same numbers (the CSV's
+    # residual columns differ: the plant process does not know the controller's r).
+    if not late_t:
+        cols = lambda row: [v for k, v in row.items() if k == "t" or k[:-1] in ("q", "qd", "tau")]
+        a_rows = [cols(r) for r in csv.DictReader(open(f"{out}/{case}/plant/timeseries.csv"))]
+        b_rows = [cols(r) for r in csv.DictReader(open(f"{out}/{case}/inproc/timeseries.csv"))]
+        same = a_rows == b_rows
+        first = next((i for i, (x, y) in enumerate(zip(a_rows, b_rows)) if x != y), None)
+        check(same, f"{case}: no late frame, but t, q, qd, tau differ from the in-process run "
+              f"({len(a_rows)} vs {len(b_rows)} rows, first difference in row {first})")
+        notes.append(f"{case}: t, q, qd, tau identical to the in-process run in all {len(a_rows)} rows: {same}")
+    windows = {w["name"]: (w["start"], w["end"]) for w in json.load(open(f"{out}/{case}_vm.json"))["intervals"]}
+    windows["all"] = (0.0, float("inf"))
+    for t2, t1 in zip(plant["tasks"], ref["tasks"]):
+        for w in ("I", "A", "all"):
+            a, b = t2["windows"][w], t1["windows"][w]
+            if b["rms"] is None:
+                continue
+            lo, hi = windows[w]
+            late = sum(1 for t in late_t if lo <= t < hi)
+            print(f"| {case} | {t2['label']} | {w} | {late} | {a['rms']:.6g} / {a['max']:.6g} | "
+                  f"{b['rms']:.6g} / {b['max']:.6g} |")
+            floor = FLOOR.get(t2["kind"], 0.0)
+            for k in ("rms", "max"):
+                bound = 0.10 * abs(b[k]) + floor if late == 0 else 3.0 * abs(b[k]) + floor
+                check(abs(a[k] - b[k]) <= bound, f"{case} {t2['label']} {w} {k}: {a[k]:.6g} two-process vs "
+                      f"{b[k]:.6g} in-process ({late} late frames)")
+print("\n".join(notes))
 
 if failures:
     print("FAIL:\n  " + "\n  ".join(failures[:40]))

@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
-# ctest vcan.two_process_case1 (issue 10): the controller (lwrctl-ctrl) and the plant with
+# ctest vcan.two_process (issue 10): the controller (lwrctl-ctrl) and the plant with
 # its drives (lwrctl-sim plant) as two processes that talk only over vcan0 + vcan2 (the
 # arm's two CAN FD buses) inside the VM, against the in-process canopen run of the same
 # scenario on the host. In one boot:
 #   1. a short lifecycle run with candump -L recording both buses, cansend injecting a
 #      wrong-length TPDO and an EMCY once the drives run;
-#   2. the shortened Case I (contact, then push A) closed loop.
+#   2. SIGINT to the controller in the middle of a run;
+#   3. the shortened Cases I, II and III (push A) closed loop.
 # Then on the host: the bus record against the expected COB-IDs, formats and buses, the
 # controller's reaction to the injected frames, and the task errors of the two-process
 # run against the in-process run (docs/vcan.md states the tolerance and why).
@@ -22,66 +23,94 @@ ctrl=$build/sim_host/lwrctl-ctrl
 py=/usr/bin/python3
 [[ -x $py ]] || py=python3
 
-# The shortened Case I: contact, then push A (the upper arm, sideways) from 1.0 s.
-"$py" - "$here/../../sim_host/scenarios/case1.json" "$out/case1_vm.json" <<'PY'
+# The shortened cases: push A (Case I: after the contact, from 1.0 s; Cases II and III
+# from 0.5 s) for 1.2 s, then 0.3 s more.
+cases="case1 case2 case3"
+for c in $cases; do
+  "$py" - "$here/../../sim_host/scenarios/$c.json" "$out/${c}_vm.json" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
+t0 = 1.0 if s["stack"] == "CaseI" else 0.5  # Case I: the contact first
 a = dict(s["pushes"][0])
-a.update(start=1.0, end=2.2, ramp=0.3)
+a.update(start=t0, end=t0 + 1.2, ramp=0.3)
 s["pushes"] = [a]
-s["intervals"] = [{"name": "I", "start": 0.0, "end": 1.0}, {"name": "A", "start": 1.0, "end": 2.2}]
-s["duration"] = 2.5
-s["name"] = "case1_vm"
+s["intervals"] = [{"name": "I", "start": 0.0, "end": t0}, {"name": "A", "start": t0, "end": t0 + 1.2}]
+s["duration"] = t0 + 1.5
+s["name"] = s["name"] + "_vm"
 json.dump(s, open(sys.argv[2], "w"), indent=1)
 PY
+  # The in-process reference (the same firmware, facade and emulated nodes on the InprocBus).
+  "$sim" run "$out/${c}_vm.json" --transport canopen --out "$out/$c/inproc" --no-plots >"$out/$c.inproc.txt" 2>&1 ||
+    { cat "$out/$c.inproc.txt"; echo "FAIL: the in-process canopen run of $c failed"; exit 1; }
+done
 
-# The in-process reference (the same firmware, facade and emulated nodes on the InprocBus).
-"$sim" run "$out/case1_vm.json" --transport canopen --out "$out/inproc" --no-plots >"$out/inproc.txt" 2>&1 ||
-  { cat "$out/inproc.txt"; echo "FAIL: the in-process canopen run failed"; exit 1; }
-
-# The VM's part. Wall-clock period 20 ms for 1 ms of simulated time (software emulation
-# cannot carry the two processes at 1 kHz; the plant is paced by SYNC, so simulated
-# time is the same), feedback window 15 ms, the facade's timeouts raised for the VM's
-# stalls; the plant at SCHED_FIFO below the controller (on real hardware they are
-# separate machines).
+# The VM's part. The controller's loop every 10 ms of wall time for 1 ms of simulated
+# time (the plant is paced by SYNC, so simulated time is the same), waiting up to 500 ms
+# for each cycle's feedback: software emulation stalls for tens of ms when the host
+# deschedules QEMU, and this test is about the protocol and the loop's arithmetic, not
+# timing (a late frame would make the firmware hold its torque, a different run: the
+# stale-data reaction has its own tests on the in-process bus). The facade's timeouts
+# are raised for the same stalls; the plant at SCHED_FIFO below the controller (on real
+# hardware they are separate machines).
 cat >"$out/guest.sh" <<GUEST
 #!/bin/bash
 set -u
 cd "$out"
-common="--sdo-timeout-ms 500 --heartbeat-timeout-ms 500 --period-ms 20 --feedback-window-us 15000"
+common="--sdo-timeout-ms 500 --heartbeat-timeout-ms 500 --period-ms 10 --feedback-window-us 500000"
 wait_for() { for i in \$(seq 300); do grep -q "\$1" "\$2" 2>/dev/null && return 0; sleep 0.1; done; return 1; }
 
 # 1. Lifecycle with candump and cansend.
-candump -L vcan0 vcan2 >candump.log &
+# candump at real-time priority with a large socket buffer: at the normal priority it
+# loses frames behind the two SCHED_FIFO programs on the one vCPU.
+chrt -f 60 candump -r 8388608 -L vcan0 vcan2 >candump.log &
 cdpid=\$!
-"$sim" plant --can vcan0,vcan2 case1 --duration 0.3 --out life_plant --no-plots --rt-priority 70 >life_plant.txt 2>&1 &
+"$sim" plant --can vcan0,vcan2 case1 --duration 1 --out life_plant --no-plots --rt-priority 70 >life_plant.txt 2>&1 &
 pl=\$!
 wait_for "powered on" life_plant.txt || echo "guest: the plant did not start"
-"$ctrl" --can vcan0,vcan2 case1 --duration 0.3 \$common --out life_ctrl >life_ctrl.txt 2>&1 &
+# Injected once the controller's first frame (NMT, 0x000) is on vcan0, during its
+# configuration: a TPDO1 of joint 1 two bytes long (malformed: the mapping has 6) and an
+# EMCY of joint 1 (0x1000 generic, register 0x01).
+timeout 60 candump -n 1 vcan0,000:7FF >/dev/null &
+first=\$!
+"$ctrl" --can vcan0,vcan2 case1 --duration 1 \$common --out life_ctrl >life_ctrl.txt 2>&1 &
 ct=\$!
-# Once the drives run (FD TPDOs of joint 1 on vcan0): a TPDO1 of joint 1 two bytes long
-# (malformed: the mapping has 6) and an EMCY of joint 1 (0x1000 generic, register 0x01).
-wait_for "vcan0 181##" candump.log || echo "guest: no TPDO of joint 1 seen"
+wait \$first || echo "guest: no frame of the controller seen"
 cansend vcan0 181##50102
 cansend vcan0 081#0010010000000000
 wait \$ct; echo "life ctrl rc=\$?" >>rc.txt
 wait \$pl; echo "life plant rc=\$?" >>rc.txt
 sleep 0.2
-kill \$cdpid
+kill -INT \$cdpid  # candump ends cleanly on SIGINT and flushes its output
+wait \$cdpid
 
-# 2. The shortened Case I, both processes, no recorder beside them.
-"$sim" plant --can vcan0,vcan2 "$out/case1_vm.json" --out plant --no-plots --rt-priority 70 >plant.txt 2>&1 &
+# 2. SIGINT to the controller mid-run: quick stop, disable, exit 9; the plant sees the
+#    drives leave operation enabled (exit 7).
+"$sim" plant --can vcan0,vcan2 case1 --duration 5 --out int_plant --no-plots --rt-priority 70 >int_plant.txt 2>&1 &
 pl=\$!
-wait_for "powered on" plant.txt || echo "guest: the plant did not start"
-"$ctrl" --can vcan0,vcan2 "$out/case1_vm.json" \$common --out ctrl >ctrl.txt 2>&1
-echo "case ctrl rc=\$?" >>rc.txt
-wait \$pl; echo "case plant rc=\$?" >>rc.txt
-cat life_ctrl.txt life_plant.txt ctrl.txt plant.txt
+wait_for "powered on" int_plant.txt || echo "guest: the plant did not start"
+"$ctrl" --can vcan0,vcan2 case1 --duration 5 \$common --out int_ctrl >int_ctrl.txt 2>&1 &
+ct=\$!
+wait_for "running" int_ctrl.txt || echo "guest: the controller did not start running"
+sleep 1
+kill -INT \$ct
+wait \$ct; echo "int ctrl rc=\$?" >>rc.txt
+wait \$pl; echo "int plant rc=\$?" >>rc.txt
+
+# 3. The shortened cases, both processes, no recorder beside them.
+for c in $cases; do
+  "$sim" plant --can vcan0,vcan2 "$out/\${c}_vm.json" --out \$c/plant --no-plots --rt-priority 70 >\$c.plant.txt 2>&1 &
+  pl=\$!
+  wait_for "powered on" \$c.plant.txt || echo "guest: the plant did not start"
+  "$ctrl" --can vcan0,vcan2 "$out/\${c}_vm.json" \$common --out \$c/ctrl >\$c.ctrl.txt 2>&1
+  echo "\$c ctrl rc=\$?" >>rc.txt
+  wait \$pl; echo "\$c plant rc=\$?" >>rc.txt
+done
+cat life_ctrl.txt life_plant.txt int_ctrl.txt int_plant.txt *.ctrl.txt *.plant.txt
 exit 0
 GUEST
 chmod +x "$out/guest.sh"
 set +e
-"$here/run-in-vm.sh" --image "$build/vcan-vm" --out "$out" --timeout 420 -- "$out/guest.sh"
+"$here/run-in-vm.sh" --image "$build/vcan-vm" --out "$out" --timeout 540 -- "$out/guest.sh"
 rc=$?
 set -e
 [[ $rc -eq 77 ]] && exit 77
