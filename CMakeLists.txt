@@ -4,6 +4,7 @@ project(lwrctl VERSION 0.1.0 LANGUAGES C CXX)
 # Host builds (the default) add the tests, the Bullet simulation and the benchmarks.
 # Cross builds (presets cortex-m7, aarch64) build only model/ and firmware/.
 option(LWRCTL_HOST "Build host-only parts: tests, sim_host, benchmarks" ON)
+option(LWRCTL_CROSS_TESTS "Cross builds for a Linux board: the unit tests of model, firmware, hal (run under qemu-user)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -18,6 +19,17 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 add_subdirectory(model)
 add_subdirectory(firmware)
 add_subdirectory(hal)
+# Control boards (issue 11): the Cortex-M7 image (cross build, tests/boards runs it).
+if(NOT LWRCTL_HOST AND CMAKE_SYSTEM_PROCESSOR STREQUAL "cortex-m7")
+  add_subdirectory(firmware/boards/mps2-an500)
+endif()
+if(NOT LWRCTL_HOST AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
+  add_subdirectory(hal/ports/socketcan ${CMAKE_BINARY_DIR}/hal/ports/socketcan)
+  if(LWRCTL_CROSS_TESTS)
+    enable_testing()
+    add_subdirectory(tests/boards/cross)
+  endif()
+endif()
 
 if(LWRCTL_HOST)
   enable_testing()

@@ -7,8 +7,11 @@ set(CMAKE_CXX_COMPILER arm-none-eabi-g++)
 set(CMAKE_TRY_COMPILE_TARGET_TYPE STATIC_LIBRARY)
 
 set(LWRCTL_MCU_FLAGS "-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb")
-set(CMAKE_C_FLAGS_INIT "${LWRCTL_MCU_FLAGS} -ffunction-sections -fdata-sections")
-set(CMAKE_CXX_FLAGS_INIT "${LWRCTL_MCU_FLAGS} -ffunction-sections -fdata-sections -fno-exceptions -fno-rtti -fno-threadsafe-statics")
+# -ffp-contract=off: no fused multiply-add contraction (GCC contracts by default in C++ where
+# the FPU has VFMA, which FPv5 has), so the board computes the same IEEE operations as the
+# host's default x86-64 build, which has no FMA (the board comparisons, docs/boards.md).
+set(CMAKE_C_FLAGS_INIT "${LWRCTL_MCU_FLAGS} -ffunction-sections -fdata-sections -ffp-contract=off")
+set(CMAKE_CXX_FLAGS_INIT "${LWRCTL_MCU_FLAGS} -ffunction-sections -fdata-sections -ffp-contract=off -fno-exceptions -fno-rtti -fno-threadsafe-statics")
 
 # Eigen is a header-only host package; let find_package see /usr/share/eigen3.
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)

@@ -1,0 +1,52 @@
+# The control boards (issue 11): the fixed-input run of the three paper cases on the host,
+# on the emulated Cortex-M7 (qemu-system-arm -M mps2-an500) and on the emulated aarch64
+# Linux board (qemu-user), compared with each other; the aarch64 unit tests.
+#
+# Recorded inputs: lwrctl_board_gen_inputs (host) writes recorded_case{1,2,3}.hpp into the
+# build tree from bench/step's seeded closed loop; the host replay and both board builds
+# compile them in.
+set(LWRCTL_BOARD_INPUTS_DIR ${CMAKE_CURRENT_BINARY_DIR}/recorded)
+
+add_executable(lwrctl_board_gen_inputs gen_inputs.cpp)
+target_include_directories(lwrctl_board_gen_inputs PRIVATE ${PROJECT_SOURCE_DIR}/firmware/boards/common/include)
+target_link_libraries(lwrctl_board_gen_inputs PRIVATE lwrctl_step_cases)
+lwrctl_warnings(lwrctl_board_gen_inputs)
+
+set(recorded)
+foreach(c 1 2 3)
+  set(out ${LWRCTL_BOARD_INPUTS_DIR}/recorded_case${c}.hpp)
+  add_custom_command(OUTPUT ${out}
+                     COMMAND ${CMAKE_COMMAND} -E make_directory ${LWRCTL_BOARD_INPUTS_DIR}
+                     COMMAND lwrctl_board_gen_inputs ${c} ${out}
+                     DEPENDS lwrctl_board_gen_inputs
+                     COMMENT "Recorded inputs of case ${c} (closed loop on the model plant)")
+  list(APPEND recorded ${out})
+endforeach()
+add_custom_target(lwrctl_board_recorded_inputs ALL DEPENDS ${recorded})
+
+# The fixed-input run on the host: the reference output of the board comparisons.
+add_executable(lwrctl_board_replay replay_main.cpp ${recorded})
+target_include_directories(lwrctl_board_replay PRIVATE ${PROJECT_SOURCE_DIR}/firmware/boards/common/include
+                                                       ${LWRCTL_BOARD_INPUTS_DIR})
+target_link_libraries(lwrctl_board_replay PRIVATE lwrctl_firmware)
+lwrctl_warnings(lwrctl_board_replay)
+
+# Cortex-M7: cross build (in the build dir of the symbol check, which it shares), the three
+# images under qemu-system-arm -icount shift=0, compared with the host run; skipped (77)
+# where qemu-system-arm or the cross compiler is missing.
+add_test(NAME boards.cortex_m7_mps2_an500_matches_host
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-cortex-m7.sh ${CMAKE_BINARY_DIR}/cortex-m7-check
+                 ${LWRCTL_BOARD_INPUTS_DIR} $<TARGET_FILE:lwrctl_board_replay>
+                 ${CMAKE_CURRENT_BINARY_DIR}/cortex-m7)
+set_tests_properties(boards.cortex_m7_mps2_an500_matches_host PROPERTIES
+                     TIMEOUT 1200 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
+
+# aarch64 Linux board: cross build of model, firmware, hal (+ SocketCAN) and their unit
+# tests, run under qemu-user; the fixed-input run compared with the host's. Skipped (77)
+# where the cross compiler, qemu-user or the GoogleTest source is missing.
+add_test(NAME boards.aarch64_qemu_user_unit_tests_and_replay
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-aarch64.sh ${CMAKE_BINARY_DIR}/aarch64-check
+                 ${LWRCTL_BOARD_INPUTS_DIR} $<TARGET_FILE:lwrctl_board_replay>
+                 ${CMAKE_CURRENT_BINARY_DIR}/aarch64)
+set_tests_properties(boards.aarch64_qemu_user_unit_tests_and_replay PROPERTIES
+                     TIMEOUT 1800 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
