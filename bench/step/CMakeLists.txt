@@ -29,7 +29,8 @@ lwrctl_step_no_avx512(lwrctl_reference)
 # Shared set-up of the test (tests/step), the benchmark and the driver (step_cases.hpp);
 # the closed-loop states come from the model plant of tests/support.
 add_library(lwrctl_step_cases INTERFACE)
-target_include_directories(lwrctl_step_cases INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(lwrctl_step_cases INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}
+                                                      ${PROJECT_SOURCE_DIR}/firmware/boards/common/include)
 target_link_libraries(lwrctl_step_cases INTERFACE lwrctl_firmware lwrctl_reference
                                                   lwrctl_test_support lwrctl_model_file)
 

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "lwrctl/boards/replay.hpp"
 #include "lwrctl/firmware/controller.hpp"
 #include "lwrctl/model/lwr4.hpp"
 #include "lwrctl/model_file/params_file.hpp"
@@ -38,11 +39,10 @@ struct State {
 // here (the defaults of firmware/include/lwrctl/firmware/controller.hpp), without the
 // velocity plausibility check: the reference implements the paper's law, not the sensor
 // layer, and the states fed here are random or wrap around (not successive samples).
+// (One definition with the board runs: lwrctl/boards/replay.hpp.)
 template <class Stack>
 fw::Config<Stack> case_config() {
-  fw::Config<Stack> c = fw::default_config<Stack>();
-  c.safety.velocity_plausibility = false;
-  return c;
+  return lwrctl::boards::replay_config<Stack>();
 }
 
 // The same law in the reference's terms: task list per level, Ott columns, gains, targets.

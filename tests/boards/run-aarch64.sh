@@ -27,7 +27,7 @@ if [[ ! -f "$bdir/build.ninja" ]] || ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$r
     >"$out/configure.log" 2>&1 || { cat "$out/configure.log"; echo "run-aarch64: configure failed"; exit 1; }
 fi
 cmake --build "$bdir" -j "$jobs"
-file "$bdir/tests/boards/cross/lwrctl_board_replay" 2>/dev/null | grep -q aarch64 ||
+aarch64-linux-gnu-readelf -h "$bdir/tests/boards/cross/lwrctl_board_replay" 2>/dev/null | grep -q 'AArch64' ||
   { echo "run-aarch64: the replay program is not an aarch64 executable"; exit 1; }
 
 status=0

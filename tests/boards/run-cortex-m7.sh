@@ -4,7 +4,7 @@
 # check scripts/check-embedded-symbols.sh also uses), checks that the linked images define
 # no heap, stdio or exception runtime, runs each under
 #   qemu-system-arm -M mps2-an500 -icount shift=0 -semihosting-config enable=on,target=native
-# and compares its output with the host's run of the same recorded inputs
+# (semihosting output into a file) and compares its output with the host's run of the same recorded inputs
 # (compare_runs.py: 1e-12 relative, the same modes and flags; docs/boards.md).
 #   run-cortex-m7.sh CROSS_BUILD_DIR RECORDED_DIR HOST_REPLAY OUT_DIR
 # Exit 77 (ctest: skipped) with the reason where a tool is missing.
@@ -56,9 +56,11 @@ for c in 1 2 3; do
   "$host_replay" "$c" >"$out/host_case$c.txt"
   start=$(date +%s.%N)
   rc=0
+  rm -f "$out/board_case$c.txt"
   timeout 600 qemu-system-arm -M mps2-an500 -nographic -monitor none -serial null \
-    -semihosting-config enable=on,target=native -icount shift=0 -kernel "$elf" \
-    >"$out/board_case$c.txt" 2>"$out/board_case$c.err" || rc=$?
+    -chardev file,id=semihosting,path="$out/board_case$c.txt" \
+    -semihosting-config enable=on,target=native,chardev=semihosting -icount shift=0 -kernel "$elf" \
+    >"$out/board_case$c.err" 2>&1 || rc=$?
   wall=$(awk -v s="$start" -v e="$(date +%s.%N)" 'BEGIN{printf "%.1f", e - s}')
   echo "run-cortex-m7: case $name: qemu exit $rc, $wall s"
   if [[ $rc -ne 0 ]]; then

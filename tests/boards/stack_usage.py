@@ -17,23 +17,34 @@ edge_re = re.compile(r'edge:\s*\{\s*sourcename:\s*"([^"]+)"\s*targetname:\s*"([^
 size_re = re.compile(r"(\d+) bytes \((static|dynamic|dynamic,bounded)\)")
 
 
+def key(title):
+    # Titles are "file:mangled" for functions defined in that object, "mangled" for calls out.
+    return title.split(":")[-1]
+
+
 def load(root):
-    size, label, edges = {}, {}, {}
+    size, label, edges, steps = {}, {}, {}, {}
     for d, _, files in os.walk(root):
         for fn in files:
             if not fn.endswith(".ci"):
                 continue
             text = open(os.path.join(d, fn), errors="replace").read()
+            case = {"controller_case_i.cpp.ci": "CaseI", "controller_case_ii.cpp.ci": "CaseII",
+                    "controller_case_iii.cpp.ci": "CaseIII"}.get(fn)
             for t, lab in node_re.findall(text):
+                t = key(t)
                 m = size_re.search(lab)
+                name = lab.split("\\n")[0]
                 if m:
                     size[t] = int(m.group(1))
-                    label[t] = lab.split("\\n")[0]
+                    label[t] = name
+                    if case and re.search(r"Controller<Stack>::step\(", name):
+                        steps[case] = t
                 else:
-                    label.setdefault(t, lab.split("\\n")[0])
-            for s, t in edge_re.findall(text):
-                edges.setdefault(s, set()).add(t)
-    return size, label, edges
+                    label.setdefault(t, name)
+            for a, b in edge_re.findall(text):
+                edges.setdefault(key(a), set()).add(key(b))
+    return size, label, edges, steps
 
 
 def worst(fn, size, edges, memo, stack, unknown):
@@ -61,26 +72,23 @@ def worst(fn, size, edges, memo, stack, unknown):
 
 def main():
     root = sys.argv[1]
-    size, label, edges = load(root)
+    size, label, edges, steps = load(root)
     if not size:
         print("stack_usage: no .ci files under " + root, file=sys.stderr)
         return 1
     status = 0
     for case in ("CaseI", "CaseII", "CaseIII"):
-        steps = [t for t in size if re.search(r"ControllerIN\d*lwrctl\d*firmware\d*TaskStack", t) is None
-                 and "step" in label.get(t, "") and "Controller" in label.get(t, "")
-                 and re.search(r"\b" + case + r"\b|Controller<lwrctl::firmware::" + case + ">", label[t] + t)]
-        steps = [t for t in steps if label[t].split("(")[0].endswith("::step")]
-        if not steps:
+        if case not in steps:
             print(f"stack_usage: no Controller<{case}>::step in the call graphs")
             status = 1
             continue
         memo, unknown = {}, set()
-        depth, path = worst(steps[0], size, edges, memo, set(), unknown)
+        depth, path = worst(steps[case], size, edges, memo, set(), unknown)
         print(f"static stack of Controller<{case}>::step(): {depth} bytes on the deepest path "
-              f"({len(path)} frames; step() itself {size[steps[0]]} bytes)")
+              f"({len(path)} frames; step() itself {size[steps[case]]} bytes)")
         for t in path:
-            print(f"    {size[t]:6d}  {label[t][:110]}")
+            short = re.sub(r" \[with .*", "", label[t])[:110]
+            print(f"    {size[t]:6d}  {short}")
         if unknown:
             print("    not counted (no frame known: library code, or through a pointer): "
                   + ", ".join(sorted(unknown)[:12]))

@@ -34,7 +34,7 @@ extern void (*__preinit_array_start[])();
 extern void (*__preinit_array_end[])();
 extern void (*__init_array_start[])();
 extern void (*__init_array_end[])();
-void lwrctl_reset();
+[[noreturn]] void lwrctl_reset();
 void lwrctl_board_main();
 void lwrctl_fault();
 }
@@ -159,6 +159,14 @@ extern "C" [[gnu::naked, noreturn]] void lwrctl_reset() {
       "6: bl lwrctl_board_main\n"
       "7: b 7b\n"
       ".ltorg\n");
+}
+
+// Static objects with destructors (the controller) register them at construction; the
+// board never returns from main, so they are never run: no exit-time table (newlib's would
+// pull in more of the C library), and the DSO handle the registration names.
+extern "C" {
+void* __dso_handle = nullptr;
+int __aeabi_atexit(void*, void (*)(void*), void*) { return 0; }
 }
 
 extern "C" void lwrctl_fault() {
