@@ -12,20 +12,28 @@ target_include_directories(lwrctl_board_gen_inputs PRIVATE ${PROJECT_SOURCE_DIR}
 target_link_libraries(lwrctl_board_gen_inputs PRIVATE lwrctl_step_cases)
 lwrctl_warnings(lwrctl_board_gen_inputs)
 
+# The headers change only when the inputs do (copy_if_different; restat as byproducts), so a
+# rebuilt generator does not rebuild the board images.
 set(recorded)
+set(stamps)
 foreach(c 1 2 3)
   set(out ${LWRCTL_BOARD_INPUTS_DIR}/recorded_case${c}.hpp)
-  add_custom_command(OUTPUT ${out}
+  add_custom_command(OUTPUT ${out}.stamp
+                     BYPRODUCTS ${out}
                      COMMAND ${CMAKE_COMMAND} -E make_directory ${LWRCTL_BOARD_INPUTS_DIR}
-                     COMMAND lwrctl_board_gen_inputs ${c} ${out}
+                     COMMAND lwrctl_board_gen_inputs ${c} ${out}.tmp
+                     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${out}.tmp ${out}
+                     COMMAND ${CMAKE_COMMAND} -E touch ${out}.stamp
                      DEPENDS lwrctl_board_gen_inputs
                      COMMENT "Recorded inputs of case ${c} (closed loop on the model plant)")
   list(APPEND recorded ${out})
+  list(APPEND stamps ${out}.stamp)
 endforeach()
-add_custom_target(lwrctl_board_recorded_inputs ALL DEPENDS ${recorded})
+add_custom_target(lwrctl_board_recorded_inputs ALL DEPENDS ${stamps})
 
 # The fixed-input run on the host: the reference output of the board comparisons.
-add_executable(lwrctl_board_replay replay_main.cpp ${recorded})
+add_executable(lwrctl_board_replay replay_main.cpp)
+add_dependencies(lwrctl_board_replay lwrctl_board_recorded_inputs)
 target_include_directories(lwrctl_board_replay PRIVATE ${PROJECT_SOURCE_DIR}/firmware/boards/common/include
                                                        ${LWRCTL_BOARD_INPUTS_DIR})
 target_link_libraries(lwrctl_board_replay PRIVATE lwrctl_firmware)

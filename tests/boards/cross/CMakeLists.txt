@@ -12,9 +12,7 @@ endif()
 set(INSTALL_GTEST OFF CACHE BOOL "" FORCE)
 set(BUILD_GMOCK ON CACHE BOOL "" FORCE)
 add_subdirectory(${LWRCTL_GTEST_SOURCE} ${CMAKE_BINARY_DIR}/googletest EXCLUDE_FROM_ALL SYSTEM)
-add_library(GTest::gtest ALIAS gtest)
-add_library(GTest::gtest_main ALIAS gtest_main)
-add_library(GTest::gmock ALIAS gmock)
+# (googletest's own CMakeLists.txt defines GTest::gtest, GTest::gtest_main, GTest::gmock.)
 include(GoogleTest)
 
 # The host's test folders as they are (shared support, firmware, hal); the model's KDL and
