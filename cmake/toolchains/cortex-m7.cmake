@@ -10,8 +10,12 @@ set(LWRCTL_MCU_FLAGS "-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb")
 # -ffp-contract=off: no fused multiply-add contraction (GCC contracts by default in C++ where
 # the FPU has VFMA, which FPv5 has), so the board computes the same IEEE operations as the
 # host's default x86-64 build, which has no FMA (the board comparisons, docs/boards.md).
-set(CMAKE_C_FLAGS_INIT "${LWRCTL_MCU_FLAGS} -ffunction-sections -fdata-sections -ffp-contract=off")
-set(CMAKE_CXX_FLAGS_INIT "${LWRCTL_MCU_FLAGS} -ffunction-sections -fdata-sections -ffp-contract=off -fno-exceptions -fno-rtti -fno-threadsafe-statics")
+# -fstack-usage -fcallgraph-info=su: per-object stack frames and call graphs (.su, .ci beside
+# the objects) for the static stack figure of step() (tests/boards/stack_usage.py); they do
+# not change the code.
+set(LWRCTL_MCU_OPT "-ffunction-sections -fdata-sections -ffp-contract=off -fstack-usage -fcallgraph-info=su")
+set(CMAKE_C_FLAGS_INIT "${LWRCTL_MCU_FLAGS} ${LWRCTL_MCU_OPT}")
+set(CMAKE_CXX_FLAGS_INIT "${LWRCTL_MCU_FLAGS} ${LWRCTL_MCU_OPT} -fno-exceptions -fno-rtti -fno-threadsafe-statics")
 
 # Eigen is a header-only host package; let find_package see /usr/share/eigen3.
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)

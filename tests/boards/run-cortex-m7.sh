@@ -26,7 +26,12 @@ if ! qemu-system-arm -M help | grep -q '^mps2-an500'; then
 fi
 
 # Configure (or add the recorded inputs to an existing configuration), build the images.
-if [[ ! -f "$bdir/build.ninja" ]] || ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt"; then
+# A build dir configured before the toolchain had -fcallgraph-info=su is configured afresh.
+if [[ -f "$bdir/CMakeCache.txt" ]] && ! grep -q '^CMAKE_CXX_FLAGS:.*-fcallgraph-info=su' "$bdir/CMakeCache.txt"; then
+  rm -f "$bdir/CMakeCache.txt"
+fi
+if [[ ! -f "$bdir/build.ninja" || ! -f "$bdir/CMakeCache.txt" ]] ||
+   ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt"; then
   mkdir -p "$bdir"
   cmake -S "$src" -B "$bdir" -G Ninja -DCMAKE_TOOLCHAIN_FILE="$src/cmake/toolchains/cortex-m7.cmake" \
     -DCMAKE_BUILD_TYPE=Release -DLWRCTL_HOST=OFF -DLWRCTL_BOARD_INPUTS_DIR="$recorded" \

@@ -10,13 +10,8 @@ if(NOT LWRCTL_BOARD_INPUTS_DIR)
   return()
 endif()
 
-# Static stack figures (-fstack-usage, -fcallgraph-info=su: .su and .ci files beside the
-# objects) of the code the
-# image runs; tests/boards/stack_usage.py reads them.
-foreach(lib lwrctl_firmware lwrctl_model)
-  target_compile_options(${lib} PRIVATE -fstack-usage -fcallgraph-info=su)
-endforeach()
-
+# The static stack figures come from the toolchain's -fstack-usage -fcallgraph-info=su
+# (cmake/toolchains/cortex-m7.cmake; tests/boards/stack_usage.py reads them).
 set(ld ${CMAKE_CURRENT_SOURCE_DIR}/an500.ld)
 foreach(c 1 2 3)
   set(t lwrctl_board_an500_case${c})
@@ -26,7 +21,6 @@ foreach(c 1 2 3)
   target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../common/include
                                           ${LWRCTL_BOARD_INPUTS_DIR})
   target_link_libraries(${t} PRIVATE lwrctl_firmware)
-  target_compile_options(${t} PRIVATE -fstack-usage -fcallgraph-info=su)
   lwrctl_embedded(${t})
   # Own startup and vector table (no crt0: an image linked only with rdimon.specs locks up
   # at reset on mps2-an500, its crt0 has no vector table); newlib's libc/libm/libstdc++
