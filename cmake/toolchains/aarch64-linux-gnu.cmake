@@ -9,8 +9,10 @@ set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
 # -ffp-contract=off: GCC contracts a*b+c into FMADD by default in C++ on aarch64; off, the
 # board computes the same IEEE operations as the host's default x86-64 build (no FMA),
 # which the fixed-input comparison relies on (docs/boards.md).
+# The embedded libraries get -fno-exceptions -fno-rtti from lwrctl_embedded(); the unit tests
+# and GoogleTest are compiled as on the host (the allocation counter's operator new throws).
 set(CMAKE_C_FLAGS_INIT "-ffp-contract=off")
-set(CMAKE_CXX_FLAGS_INIT "-fno-exceptions -fno-rtti -ffp-contract=off")
+set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=off")
 
 set(CMAKE_FIND_ROOT_PATH /usr/aarch64-linux-gnu)
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)

@@ -20,7 +20,8 @@ qemu=$(command -v qemu-aarch64-static || command -v qemu-aarch64 || true)
 [[ -f /usr/src/googletest/CMakeLists.txt ]] || { echo "SKIPPED: no GoogleTest source in /usr/src/googletest (libgtest-dev)"; exit 77; }
 [[ -d /usr/aarch64-linux-gnu/lib ]] || { echo "SKIPPED: no aarch64 sysroot in /usr/aarch64-linux-gnu (libc6-dev-arm64-cross)"; exit 77; }
 
-if [[ ! -f "$bdir/build.ninja" ]] || ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt"; then
+if [[ ! -f "$bdir/build.ninja" || ! -f "$bdir/CMakeCache.txt" ]] ||
+   ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt"; then
   mkdir -p "$bdir"
   cmake -S "$src" -B "$bdir" -G Ninja -DCMAKE_TOOLCHAIN_FILE="$src/cmake/toolchains/aarch64-linux-gnu.cmake" \
     -DCMAKE_BUILD_TYPE=Release -DLWRCTL_HOST=OFF -DLWRCTL_CROSS_TESTS=ON -DLWRCTL_BOARD_INPUTS_DIR="$recorded" \
