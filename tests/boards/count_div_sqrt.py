@@ -8,7 +8,7 @@ Runs the image once more under qemu-system-arm with one instruction per translat
 vsqrt.f64 of the image, so the log has one line per executed division or square root;
 prints them per function, divided by the number of cycles (configure()/start() run once:
 their few operations add < 1 per cycle).
-    count_div_sqrt.py ELF [CYCLES]
+    count_div_sqrt.py ELF [CYCLES [TOP]]      (TOP: functions listed, default 12)
 """
 import collections
 import os
@@ -21,6 +21,7 @@ import tempfile
 def main():
     elf = sys.argv[1]
     cycles = int(sys.argv[2]) if len(sys.argv) > 2 else 1000
+    top = int(sys.argv[3]) if len(sys.argv) > 3 else 12
     dis = subprocess.run(["arm-none-eabi-objdump", "-d", "-C", "--no-show-raw-insn", elf],
                          check=True, capture_output=True, text=True).stdout
     ops, fn = {}, "?"
@@ -60,7 +61,7 @@ def main():
                 kinds[kind] += 1
     print(f"per cycle ({cycles} cycles): vdiv.f64 {kinds['vdiv.f64'] / cycles:.1f}, "
           f"vsqrt.f64 {kinds['vsqrt.f64'] / cycles:.1f}")
-    for (kind, f), n in per.most_common(12):
+    for (kind, f), n in per.most_common(top):
         short = re.sub(r"\(.*", "", f)
         short = re.sub(r"<[^<>]*(<[^<>]*(<[^<>]*>[^<>]*)*>[^<>]*)*>", "<>", short)
         print(f"  {n / cycles:7.1f}  {kind:10s} {short[:90]}")
