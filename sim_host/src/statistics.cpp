@@ -31,6 +31,8 @@ constexpr FlagInfo kFlags[] = {
     {fw::Flag::kVelocityInconsistent, "velocity_inconsistent"},
     {fw::Flag::kStaleData, "stale_data"},
     {fw::Flag::kFaultLatched, "fault_latched"},
+    {fw::Flag::kContact, "contact"},
+    {fw::Flag::kCollision, "collision"},
 };
 
 bool ends_with(const std::string& s, const std::string& tail) {
@@ -62,6 +64,8 @@ const char* mode_name(fw::Mode m) {
       return "hold_torque";
     case fw::Mode::kFault:
       return "fault";
+    case fw::Mode::kCollisionReaction:
+      return "collision_reaction";
   }
   return "?";
 }

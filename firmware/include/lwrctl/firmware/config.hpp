@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <numbers>
 
+#include "lwrctl/firmware/collision.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 
 namespace lwrctl::firmware {
@@ -157,6 +158,7 @@ struct Config {
   DlsConfig dls{};
   FallbackConfig fallback{};
   SafetyConfig safety{};
+  CollisionConfig collision{};  // collision.hpp (issue 12)
   // Which part of the measured tip force Input::f_tip is the intentional contact
   // force f_f of eq. 1: fed forward as J_f^T f_f (eq. 19) and excluded from the
   // observer (eq. 21). Default: the paper's reading, J_f = the force task rows

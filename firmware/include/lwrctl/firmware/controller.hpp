@@ -19,6 +19,7 @@
 #include <array>
 #include <cstdint>
 
+#include "lwrctl/firmware/collision.hpp"
 #include "lwrctl/firmware/config.hpp"
 #include "lwrctl/firmware/observer.hpp"
 #include "lwrctl/firmware/paper_cases.hpp"
@@ -70,6 +71,7 @@ struct Output {
   // configured), and per joint the factor on the fallback's joint impedance.
   double null_space_gain_scale = 1.0;
   Vec7 joint_gain_scale = Vec7::Ones();
+  CollisionReport collision{};  // collision.hpp (issue 12)
   Mode mode = Mode::kNotStarted;
   StatusFlags status{};
 };
@@ -108,6 +110,9 @@ class Controller {
   // No effect when no fault is latched. The only way out of kFault.
   void clear_fault() noexcept;
   [[nodiscard]] bool fault_latched() const noexcept { return fault_latched_; }
+  // Ends a latched collision reaction (collision.hpp): the next cycle resumes the tasks
+  // from where the arm is (the task targets are unchanged). No effect without one.
+  void clear_collision() noexcept;
 
   [[nodiscard]] const Config<Stack>& config() const noexcept { return config_; }
   [[nodiscard]] const model::Params& params() const noexcept { return params_; }
@@ -129,6 +134,11 @@ class Controller {
   // `brake_joints` (bit j) are braked (a joint without fresh data gets none).
   void safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted,
                  std::uint8_t brake_joints = 0x7F) noexcept;
+  // Collision pipeline after the observers (collision.hpp): classify, isolate,
+  // identify, latch the reaction.
+  void update_collision(const Input& in, const Vec7& p, const Vec7& tau_int, const Vec7& b) noexcept;
+  // The latched reaction's torque (reflex / stop / hold).
+  void collision_reaction_torque(const Input& in, const Vec7& tau_contact, Vec7& tau) noexcept;
   // The ladder for stale data (SafetyConfig::stale_*): true if it produced the output.
   [[nodiscard]] bool handle_stale(const Input& in) noexcept;
   void remember_position(const Vec7& q, bool in_guard) noexcept;
@@ -160,6 +170,15 @@ class Controller {
   int glitch_cycles_ = 0;  // consecutive cycles with an implausible velocity
   int stale_cycles_ = 0;   // consecutive cycles with stale joint or force data
   bool fault_latched_ = false;
+  // Collision pipeline (collision.hpp).
+  MomentumObserver det_observer_{};
+  Vec7 r_det_prev_ = Vec7::Zero();
+  ContactClass contact_class_ = ContactClass::kNone;
+  bool collision_latched_ = false;
+  bool holding_ = false;            // reaction finished: joint-impedance hold at hold_anchor_
+  double since_detection_ = 0.0;    // [s]
+  double reaction_time_ = 0.0;      // [s] since the reaction was latched
+  Vec7 hold_anchor_ = Vec7::Zero();
   Vec7 g_last_valid_ = Vec7::Zero();
   bool configured_ = false;
   bool started_ = false;

@@ -3,6 +3,7 @@
 // cases are instantiated once in firmware/src/controller_case_*.cpp).
 #include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 #include <type_traits>
 
 #include "lwrctl/firmware/controller.hpp"
@@ -154,6 +155,25 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
     return st;
   if ((f.tau_ext_limit.array() > limits::kMaxExternalTorqueLimit).any())
     return Status::kInvalidSafetyLimit;
+  {  // Collision pipeline (collision.hpp).
+    const CollisionConfig& cc = c.collision;
+    bool seg_ok = true;
+    for (std::size_t i = 0; i < 7; ++i)
+      seg_ok = seg_ok && cc.segment_begin[i].allFinite() && cc.segment_end[i].allFinite() &&
+               cc.segment_begin[i].norm() <= 1.0 && cc.segment_end[i].norm() <= 1.0;
+    if (!finite_nonneg(cc.lower) || (cc.lower.array() <= 0.0).any() || !cc.upper.allFinite() ||
+        (cc.upper.array() <= cc.lower.array()).any() || !finite_nonneg(cc.speed_margin) ||
+        !finite_nonneg(cc.impact_rate) || !(cc.release_fraction > 0.0 && cc.release_fraction < 1.0) ||
+        !(cc.isolation_fraction > 0.0 && cc.isolation_fraction <= 1.0) ||
+        !(cc.detection_gain > 0.0) || !finite_nonneg(cc.reflex_gain) ||
+        !(cc.reflex_time >= 0.0 && cc.reflex_time <= 10.0) ||
+        !(cc.stop_deceleration > 0.0 && cc.stop_deceleration <= 1e3) || !seg_ok)
+      return Status::kInvalidGain;
+    if (cc.detection_gain * dt > k_dt_max) return Status::kObserverUnstable;
+    if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
+        st != Status::kOk)
+      return st;
+  }
   // Ranges last: a gain that is finite and non-negative but beyond its bound.
   for (std::size_t i = 0; i < c.tasks.size(); ++i)
     if (!detail::task_gains_in_range(Stack::kTables.tasks[i].kind, c.tasks[i].gains, dt, s.f_max))
@@ -227,6 +247,13 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   // configuration at hand (config.hpp, limits).
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
+  observer_start(det_observer_, mws_.M, qd0);
+  r_det_prev_.setZero();
+  contact_class_ = ContactClass::kNone;
+  collision_latched_ = false;
+  holding_ = false;
+  since_detection_ = 0.0;
+  reaction_time_ = 0.0;
   have_tau_prev_ = false;
   resync_observer_ = false;
   fallback_reset(fallback_);
@@ -285,6 +312,127 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in, bool qd
   resync_observer_ = true;
   remember_position(in.q, q_ok && brake_joints == 0x7F);
   tau_prev_ = out_.tau;
+}
+
+template <class Stack>
+void Controller<Stack>::clear_collision() noexcept {
+  collision_latched_ = false;
+  holding_ = false;
+  reaction_time_ = 0.0;
+}
+
+// Identification (collision.hpp): the best contact point of the link's segment and the
+// force that explains r_det over joints 1..link in the least-squares sense.
+inline void identify_contact(const CollisionConfig& cc, const model::Workspace& ws, int link,
+                             const Vec7& r, CollisionReport& rep) noexcept {
+  const auto i = static_cast<std::size_t>(link - 1);
+  Vec7 target = r;  // J_c^T F = -tau_ext -> r_det
+  for (int j = link; j < 7; ++j) target(j) = 0.0;
+  double best = -1.0;
+  for (int k = 0; k < kIdentificationPoints; ++k) {
+    const double t = static_cast<double>(k) / static_cast<double>(kIdentificationPoints - 1);
+    const Vec3 s = cc.segment_begin[i] + t * (cc.segment_end[i] - cc.segment_begin[i]);
+    Mat67 J;
+    model::point_jacobian(ws, static_cast<model::Frame>(link - 1), s, J);
+    Eigen::Matrix<double, 7, 3> A = J.topRows<3>().transpose();
+    for (int j = link; j < 7; ++j) A.row(j).setZero();
+    // Normal equations, lightly regularised: links 1-2 give fewer than 3 equations.
+    const Mat3 N = A.transpose() * A + 1e-9 * Mat3::Identity();
+    const Vec3 F = N.llt().solve(A.transpose() * target);
+    const double res = (A * F - target).norm();
+    if (best < 0.0 || res < best) {
+      best = res;
+      rep.force = F;
+      const model::Pose& P = ws.frame[i];
+      rep.point = P.R * s + P.p;
+    }
+  }
+  rep.fit_residual = best;
+}
+
+template <class Stack>
+void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const Vec7& tau_int,
+                                         const Vec7& b) noexcept {
+  const CollisionConfig& cc = config_.collision;
+  ObserverConfig dc = config_.observer;
+  dc.gain.setConstant(cc.detection_gain);
+  if (!tau_int.allFinite()) {
+    observer_reanchor(dc, det_observer_, p);  // after a hold: continue, no jump
+  } else {
+    observer_update(dc, det_observer_, p, tau_int, b, in.dt);
+  }
+  const Vec7& r = det_observer_.r;
+  const Vec7 rate = (r.cwiseAbs() - r_det_prev_.cwiseAbs()) / in.dt;
+  r_det_prev_ = r;
+  const ContactClass previous = contact_class_;
+  const Classification k = classify(cc, r, rate, in.qd, previous);
+  contact_class_ = k.contact_class;
+  if (contact_class_ == ContactClass::kNone) {
+    since_detection_ = 0.0;
+  } else if (previous != ContactClass::kNone) {
+    since_detection_ += in.dt;
+  }
+  CollisionReport& rep = out_.collision;
+  rep = CollisionReport{};
+  rep.contact_class = contact_class_;
+  rep.impact = k.impact;
+  rep.residual = r;
+  rep.level = k.lower_level;
+  rep.time_since_detection = since_detection_;
+  if (contact_class_ != ContactClass::kNone) {
+    rep.link = isolate_link(r, k.lower_level, cc.isolation_fraction);
+    if (rep.link > 0) identify_contact(cc, mws_, rep.link, r, rep);
+    out_.status.set(contact_class_ == ContactClass::kCollision ? Flag::kCollision : Flag::kContact);
+  }
+  if (contact_class_ == ContactClass::kCollision && cc.reaction != CollisionReaction::kContinue &&
+      !collision_latched_) {
+    collision_latched_ = true;
+    holding_ = false;
+    reaction_time_ = 0.0;
+  }
+  rep.reacting = collision_latched_;
+  if (collision_latched_) out_.status.set(Flag::kCollision);
+}
+
+// The latched reaction (collision.hpp): reflex = gravity + K_R r_det - D qd (the arm gives
+// way in the direction it was struck) for reflex_time; stop = gravity + C qd + M a with
+// a = -qd / (10 dt) bounded by stop_deceleration (loop gain 0.1, inside the region of
+// config.hpp limits) until every |qd| < 0.01 rad/s; then a joint impedance at the
+// configuration reached. Damping and stiffness bounded per joint like the fallback's.
+template <class Stack>
+void Controller<Stack>::collision_reaction_torque(const Input& in, const Vec7& tau_contact,
+                                                  Vec7& tau) noexcept {
+  const CollisionConfig& cc = config_.collision;
+  const Vec7 gc = mws_.g + tau_contact;
+  if (!holding_) {
+    if (cc.reaction == CollisionReaction::kReflex) {
+      if (reaction_time_ < cc.reflex_time) {
+        const Vec7 scale = joint_loop_scale(cc.hold_damping, Vec7::Zero(), in.dt);
+        tau = gc + cc.reflex_gain.cwiseProduct(det_observer_.r) -
+              scale.cwiseProduct(cc.hold_damping).cwiseProduct(in.qd);
+      } else {
+        holding_ = true;
+        hold_anchor_ = in.q;
+      }
+    } else {  // kStop
+      if (in.qd.cwiseAbs().maxCoeff() < 0.01) {
+        holding_ = true;
+        hold_anchor_ = in.q;
+      } else {
+        const double a_max = cc.stop_deceleration;
+        const Vec7 a = (-in.qd / (10.0 * in.dt)).cwiseMax(-a_max).cwiseMin(a_max);
+        tau = gc;
+        tau.noalias() += mws_.C * in.qd;
+        tau.noalias() += mws_.M * a;
+      }
+    }
+  }
+  if (holding_) {
+    const Vec7 scale = joint_loop_scale(cc.hold_damping, cc.hold_stiffness, in.dt);
+    tau = gc + scale.cwiseProduct(cc.hold_stiffness.cwiseProduct(hold_anchor_ - in.q) -
+                                  cc.hold_damping.cwiseProduct(in.qd));
+  }
+  reaction_time_ += in.dt;
 }
 
 template <class Stack>
@@ -549,6 +697,10 @@ void Controller<Stack>::process(const Input& in) noexcept {
     out_.mode = Mode::kTasks;
   }
   out_.fallback_blend = beta;
+  if (collision_latched_) {
+    collision_reaction_torque(in, tau_contact, tau);
+    out_.mode = Mode::kCollisionReaction;
+  }
 
   if (!tau.allFinite()) {
     // Cannot happen with finite inputs and a finite model; kept as the last line of defence.
@@ -565,20 +717,22 @@ void Controller<Stack>::process(const Input& in) noexcept {
   b -= mws_.g;
   b -= tau_contact;
   const Vec7 p = mws_.M * in.qd;
-  if (resync_observer_) {
+  Vec7 tau_int = out_.tau;  // first cycle after start(): nothing held before
+  if (have_tau_prev_) {
+    if (config_.observer.torque_timing == ObserverTorqueTiming::kHeld) {
+      tau_int = tau_prev_;
+    } else if (config_.observer.discretization == ObserverDiscretization::kTrapezoid) {
+      tau_int = 0.5 * (out_.tau + tau_prev_);
+    }
+  }
+  const bool resync = resync_observer_;
+  if (resync) {
     observer_reanchor(config_.observer, observer_, p);
     resync_observer_ = false;
   } else {
-    Vec7 tau_int = out_.tau;  // first cycle after start(): nothing held before
-    if (have_tau_prev_) {
-      if (config_.observer.torque_timing == ObserverTorqueTiming::kHeld) {
-        tau_int = tau_prev_;
-      } else if (config_.observer.discretization == ObserverDiscretization::kTrapezoid) {
-        tau_int = 0.5 * (out_.tau + tau_prev_);
-      }
-    }
     observer_update(config_.observer, observer_, p, tau_int, b, in.dt);
   }
+  if (config_.collision.enabled) update_collision(in, p, resync ? Vec7(Vec7::Constant(std::numeric_limits<double>::quiet_NaN())) : tau_int, b);
   tau_prev_ = out_.tau;
   have_tau_prev_ = true;
   out_.residual = observer_.r;

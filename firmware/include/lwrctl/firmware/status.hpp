@@ -63,6 +63,8 @@ enum class Flag : std::uint32_t {
                           // (Input::joints_fresh, force_fresh; StatusFlags::stale_joints)
   kFaultLatched = 1u << 15,  // stale data lasted stale_fault_cycles: Mode::kFault until
                              // clear_fault()
+  kContact = 1u << 16,       // collision.hpp: the contact class (between the two levels)
+  kCollision = 1u << 17,     // collision.hpp: the collision class, or its latched reaction
 };
 
 struct StatusFlags {
@@ -89,6 +91,7 @@ enum class Mode : std::uint8_t {
   kHoldTorque,   // stale data for at most stale_hold_cycles: the previous torque again
   kFault,        // latched (stale data too long): safe-hold torque; the I/O layer quick-
                  // stops the drives; only clear_fault() leaves it
+  kCollisionReaction,  // collision.hpp: reflex or stop, then hold; clear_collision() leaves it
 };
 
 }  // namespace lwrctl::firmware
