@@ -82,6 +82,35 @@ TYPED_TEST(Safety, StepIsHeapFree) {
   }
 }
 
+// Zero heap with the collision pipeline (collision.hpp) enabled: detection, isolation,
+// identification every cycle of a contact, each reaction latched, held and cleared.
+TYPED_TEST(Safety, CollisionIsHeapFree) {
+  using Stack = TypeParam;
+  for (const CollisionReaction reaction :
+       {CollisionReaction::kContinue, CollisionReaction::kReflex, CollisionReaction::kStop}) {
+    Rig<Stack> rig;
+    rig.cfg.collision.enabled = true;
+    rig.cfg.collision.reaction = reaction;
+    rig.cfg.collision.reflex_time = 0.05;
+    rig.start();
+    const Vec7 push = rig.plant.push_torque(model::Frame::kLink4, Vec3(0.0, 60.0, 0.0));
+    test::AllocationScope scope;
+    Eigen::internal::set_is_malloc_allowed(false);
+    bool collided = false;
+    for (int k = 0; k < 500; ++k) {
+      rig.plant.tau_ext = (k > 50 && k < 150) ? push : Vec7::Zero();
+      if (k == 400) rig.ctrl.clear_collision();
+      const auto& out = rig.cycle();
+      ASSERT_TRUE(out.tau.allFinite());
+      collided = collided || out.collision.contact_class == ContactClass::kCollision;
+    }
+    Eigen::internal::set_is_malloc_allowed(true);
+    EXPECT_EQ(scope.allocations(), 0u);
+    EXPECT_EQ(scope.deallocations(), 0u);
+    EXPECT_TRUE(collided);
+  }
+}
+
 TYPED_TEST(Safety, BadInputsGiveSafeHold) {
   using Stack = TypeParam;
   Rig<Stack> rig;

@@ -136,7 +136,9 @@ class Controller {
                  std::uint8_t brake_joints = 0x7F) noexcept;
   // Collision pipeline after the observers (collision.hpp): classify, isolate,
   // identify, latch the reaction.
-  void update_collision(const Input& in, const Vec7& p, const Vec7& tau_int, const Vec7& b) noexcept;
+  // `resync`: the compensation observer was re-anchored this cycle (no valid interval).
+  void update_collision(const Input& in, const Vec7& p, const Vec7& tau_int, const Vec7& b,
+                        bool resync) noexcept;
   // The latched reaction's torque (reflex / stop / hold).
   void collision_reaction_torque(const Input& in, const Vec7& tau_contact, Vec7& tau) noexcept;
   // The ladder for stale data (SafetyConfig::stale_*): true if it produced the output.
@@ -172,7 +174,7 @@ class Controller {
   bool fault_latched_ = false;
   // Collision pipeline (collision.hpp).
   MomentumObserver det_observer_{};
-  Vec7 r_det_prev_ = Vec7::Zero();
+  Vec7 collision_base_ = Vec7::Zero();  // slow residual latched at an impact's onset
   ContactClass contact_class_ = ContactClass::kNone;
   bool collision_latched_ = false;
   bool holding_ = false;            // reaction finished: joint-impedance hold at hold_anchor_

@@ -3,7 +3,6 @@
 // cases are instantiated once in firmware/src/controller_case_*.cpp).
 #include <Eigen/Geometry>
 #include <cmath>
-#include <limits>
 #include <type_traits>
 
 #include "lwrctl/firmware/controller.hpp"
@@ -162,10 +161,12 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
       seg_ok = seg_ok && cc.segment_begin[i].allFinite() && cc.segment_end[i].allFinite() &&
                cc.segment_begin[i].norm() <= 1.0 && cc.segment_end[i].norm() <= 1.0;
     if (!finite_nonneg(cc.lower) || (cc.lower.array() <= 0.0).any() || !cc.upper.allFinite() ||
-        (cc.upper.array() <= cc.lower.array()).any() || !finite_nonneg(cc.speed_margin) ||
-        !finite_nonneg(cc.impact_rate) || !(cc.release_fraction > 0.0 && cc.release_fraction < 1.0) ||
-        !(cc.isolation_fraction > 0.0 && cc.isolation_fraction <= 1.0) ||
-        !(cc.detection_gain > 0.0) || !finite_nonneg(cc.reflex_gain) ||
+        (cc.upper.array() <= cc.lower.array()).any() || !finite_nonneg(cc.impact) ||
+        (cc.impact.array() <= 0.0).any() || !finite_nonneg(cc.speed_margin) ||
+        !finite_nonneg(cc.isolation_level) ||
+        !(cc.release_fraction > 0.0 && cc.release_fraction < 1.0) ||
+        !(cc.isolation_fraction >= 0.0 && cc.isolation_fraction < 1.0) ||
+        !(cc.detection_gain >= 2.0 * c.observer.gain.maxCoeff()) || !finite_nonneg(cc.reflex_gain) ||
         !(cc.reflex_time >= 0.0 && cc.reflex_time <= 10.0) ||
         !(cc.stop_deceleration > 0.0 && cc.stop_deceleration <= 1e3) || !seg_ok)
       return Status::kInvalidGain;
@@ -248,7 +249,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
   observer_start(det_observer_, mws_.M, qd0);
-  r_det_prev_.setZero();
+  collision_base_.setZero();
   contact_class_ = ContactClass::kNone;
   collision_latched_ = false;
   holding_ = false;
@@ -321,54 +322,30 @@ void Controller<Stack>::clear_collision() noexcept {
   reaction_time_ = 0.0;
 }
 
-// Identification (collision.hpp): the best contact point of the link's segment and the
-// force that explains r_det over joints 1..link in the least-squares sense.
-inline void identify_contact(const CollisionConfig& cc, const model::Workspace& ws, int link,
-                             const Vec7& r, CollisionReport& rep) noexcept {
-  const auto i = static_cast<std::size_t>(link - 1);
-  Vec7 target = r;  // J_c^T F = -tau_ext -> r_det
-  for (int j = link; j < 7; ++j) target(j) = 0.0;
-  double best = -1.0;
-  for (int k = 0; k < kIdentificationPoints; ++k) {
-    const double t = static_cast<double>(k) / static_cast<double>(kIdentificationPoints - 1);
-    const Vec3 s = cc.segment_begin[i] + t * (cc.segment_end[i] - cc.segment_begin[i]);
-    Mat67 J;
-    model::point_jacobian(ws, static_cast<model::Frame>(link - 1), s, J);
-    Eigen::Matrix<double, 7, 3> A = J.topRows<3>().transpose();
-    for (int j = link; j < 7; ++j) A.row(j).setZero();
-    // Normal equations, lightly regularised: links 1-2 give fewer than 3 equations.
-    const Mat3 N = A.transpose() * A + 1e-9 * Mat3::Identity();
-    const Vec3 F = N.llt().solve(A.transpose() * target);
-    const double res = (A * F - target).norm();
-    if (best < 0.0 || res < best) {
-      best = res;
-      rep.force = F;
-      const model::Pose& P = ws.frame[i];
-      rep.point = P.R * s + P.p;
-    }
-  }
-  rep.fit_residual = best;
-}
-
 template <class Stack>
 void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const Vec7& tau_int,
-                                         const Vec7& b) noexcept {
+                                         const Vec7& b, bool resync) noexcept {
   const CollisionConfig& cc = config_.collision;
   ObserverConfig dc = config_.observer;
   dc.gain.setConstant(cc.detection_gain);
-  if (!tau_int.allFinite()) {
+  if (resync) {
     observer_reanchor(dc, det_observer_, p);  // after a hold: continue, no jump
   } else {
-    observer_update(dc, det_observer_, p, tau_int, b, in.dt);
+    observer_update(dc, det_observer_, p, tau_int, b, in.dt);  // eq. 21 with K_det
   }
   const Vec7& r = det_observer_.r;
-  const Vec7 rate = (r.cwiseAbs() - r_det_prev_.cwiseAbs()) / in.dt;
-  r_det_prev_ = r;
+  const Vec7 r_hp = r - observer_.r;  // band pass on tau_ext (collision.hpp)
   const ContactClass previous = contact_class_;
-  const Classification k = classify(cc, r, rate, in.qd, previous);
+  const Classification k = classify(cc, r, r_hp, in.qd, previous);
   contact_class_ = k.contact_class;
+  if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
+    // Onset: an impact's collision torque is r_det minus the slow residual (the static
+    // model error and a push in progress), a contact's the whole r_det.
+    collision_base_ = k.impact ? observer_.r : Vec7(Vec7::Zero());
+  }
   if (contact_class_ == ContactClass::kNone) {
     since_detection_ = 0.0;
+    collision_base_.setZero();
   } else if (previous != ContactClass::kNone) {
     since_detection_ += in.dt;
   }
@@ -377,11 +354,16 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   rep.contact_class = contact_class_;
   rep.impact = k.impact;
   rep.residual = r;
-  rep.level = k.lower_level;
+  rep.impact_residual = r_hp;
+  rep.lower_level = k.lower_level;
+  rep.upper_level = k.upper_level;
+  rep.impact_level = k.impact_level;
   rep.time_since_detection = since_detection_;
   if (contact_class_ != ContactClass::kNone) {
-    rep.link = isolate_link(r, k.lower_level, cc.isolation_fraction);
-    if (rep.link > 0) identify_contact(cc, mws_, rep.link, r, rep);
+    const Vec7 e = r - collision_base_;
+    rep.torque = e;
+    rep.link = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
+    if (rep.link > 0) identify_contact(cc, mws_, rep.link, e, rep);
     out_.status.set(contact_class_ == ContactClass::kCollision ? Flag::kCollision : Flag::kContact);
   }
   if (contact_class_ == ContactClass::kCollision && cc.reaction != CollisionReaction::kContinue &&
@@ -394,11 +376,13 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   if (collision_latched_) out_.status.set(Flag::kCollision);
 }
 
-// The latched reaction (collision.hpp): reflex = gravity + K_R r_det - D qd (the arm gives
-// way in the direction it was struck) for reflex_time; stop = gravity + C qd + M a with
-// a = -qd / (10 dt) bounded by stop_deceleration (loop gain 0.1, inside the region of
-// config.hpp limits) until every |qd| < 0.01 rad/s; then a joint impedance at the
-// configuration reached. Damping and stiffness bounded per joint like the fallback's.
+// The latched reaction (collision.hpp), computed with the previous cycle's collision torque
+// e = r_det - base: reflex = gravity + K_R e - D qd (De Luca 2006's reflex torque: the arm
+// gives way in the direction it was struck) for reflex_time; stop = gravity + C qd + M a
+// with a = -qd / (10 dt) bounded by stop_deceleration (loop gain 0.1, inside the region
+// of config.hpp limits) until every |qd| < 0.01 rad/s; then a joint impedance at the
+// configuration reached. Damping and stiffness shaped per joint like the fallback's
+// (Output::joint_gain_scale reports the factor).
 template <class Stack>
 void Controller<Stack>::collision_reaction_torque(const Input& in, const Vec7& tau_contact,
                                                   Vec7& tau) noexcept {
@@ -408,7 +392,8 @@ void Controller<Stack>::collision_reaction_torque(const Input& in, const Vec7& t
     if (cc.reaction == CollisionReaction::kReflex) {
       if (reaction_time_ < cc.reflex_time) {
         const Vec7 scale = joint_loop_scale(cc.hold_damping, Vec7::Zero(), in.dt);
-        tau = gc + cc.reflex_gain.cwiseProduct(det_observer_.r) -
+        out_.joint_gain_scale = scale;
+        tau = gc + cc.reflex_gain.cwiseProduct(det_observer_.r - collision_base_) -
               scale.cwiseProduct(cc.hold_damping).cwiseProduct(in.qd);
       } else {
         holding_ = true;
@@ -429,6 +414,7 @@ void Controller<Stack>::collision_reaction_torque(const Input& in, const Vec7& t
   }
   if (holding_) {
     const Vec7 scale = joint_loop_scale(cc.hold_damping, cc.hold_stiffness, in.dt);
+    out_.joint_gain_scale = scale;
     tau = gc + scale.cwiseProduct(cc.hold_stiffness.cwiseProduct(hold_anchor_ - in.q) -
                                   cc.hold_damping.cwiseProduct(in.qd));
   }
@@ -732,7 +718,7 @@ void Controller<Stack>::process(const Input& in) noexcept {
   } else {
     observer_update(config_.observer, observer_, p, tau_int, b, in.dt);
   }
-  if (config_.collision.enabled) update_collision(in, p, resync ? Vec7(Vec7::Constant(std::numeric_limits<double>::quiet_NaN())) : tau_int, b);
+  if (config_.collision.enabled) update_collision(in, p, tau_int, b, resync);
   tau_prev_ = out_.tau;
   have_tau_prev_ = true;
   out_.residual = observer_.r;
