@@ -166,11 +166,15 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         !finite_nonneg(cc.isolation_level) ||
         !(cc.release_fraction > 0.0 && cc.release_fraction < 1.0) ||
         !(cc.isolation_fraction >= 0.0 && cc.isolation_fraction < 1.0) ||
-        !(cc.detection_gain >= 2.0 * c.observer.gain.maxCoeff()) || !finite_nonneg(cc.reflex_gain) ||
+        !(cc.detection_gain > 0.0) || !finite_nonneg(cc.reflex_gain) ||
         !(cc.reflex_time >= 0.0 && cc.reflex_time <= 10.0) ||
         !(cc.stop_deceleration > 0.0 && cc.stop_deceleration <= 1e3) || !seg_ok)
       return Status::kInvalidGain;
     if (cc.detection_gain * dt > k_dt_max) return Status::kObserverUnstable;
+    // The band pass r_det - r needs the detection observer clearly faster (only checked
+    // when enabled: the observer's own range is wider).
+    if (cc.enabled && !(cc.detection_gain >= 2.0 * c.observer.gain.maxCoeff()))
+      return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
         st != Status::kOk)
       return st;
