@@ -6,6 +6,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "lwrctl/sim/collision_study.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "output.hpp"
 
@@ -24,6 +25,8 @@ usage:
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
                   [--transport direct|canopen|both] [--torque-object fine|per-mille]
                   [--max-steps N] [--max-csv-bytes N]
+  lwrctl-sim collisions [--count N] [--seed S] [--window S] [--no-false-alarms] [--out DIR]
+  lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim --help
 
 run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a JSON
@@ -33,6 +36,11 @@ run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a J
 demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
+collisions  the randomized impact study of docs/collisions.md: N seeded real impacts
+       (default 200) during Cases I-III, each with the reflex and without reaction,
+       then the false-alarm runs; prints the table, writes DIR/study.json and
+       DIR/table.md (default DIR: out/collisions). --trace FILE.json: one impact
+       scenario traced every cycle into DIR/trace.csv (sim_host/plot/plot_collision.py).
 
 --transport T    direct (default of run): the controller's torque goes straight into the
                  plant; canopen: through the CANopen bus (JointDrives facade, emulated
@@ -145,6 +153,35 @@ int cli_main(int argc, char** argv) {
   }
   try {
     const std::string cmd = a[0];
+    if (cmd == "collisions") {
+      StudyOptions so;
+      std::optional<std::string> trace, cout_dir;
+      for (std::size_t i = 1; i < a.size(); ++i) {
+        auto value = [&](const char* opt) {
+          if (i + 1 >= a.size()) throw std::invalid_argument(std::string(opt) + " needs a value");
+          return a[++i];
+        };
+        if (a[i] == "--count") so.count = static_cast<int>(parse_count("--count", value("--count"), 0, 100000));
+        else if (a[i] == "--seed") so.seed = parse_count("--seed", value("--seed"), 0, 1ull << 53);
+        else if (a[i] == "--window") so.window = parse_duration(value("--window"));
+        else if (a[i] == "--case-duration") so.case_duration = parse_duration(value("--case-duration"));
+        else if (a[i] == "--no-false-alarms") so.false_alarms = false;
+        else if (a[i] == "--out") cout_dir = value("--out");
+        else if (a[i] == "--trace") trace = value("--trace");
+        else throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
+      }
+      const std::filesystem::path dir = cout_dir ? *cout_dir : "out/collisions";
+      if (trace) {
+        std::filesystem::create_directories(dir);
+        const json f = trace_impact_scenario(scenario_path(*trace), dir / "trace.csv");
+        std::cout << f.dump(1) << "\n" << (dir / "trace.csv").string() << "\n";
+        return kExitOk;
+      }
+      so.out_dir = dir;
+      const StudyResult r = run_collision_study(so);
+      std::cout << r.table;
+      return kExitOk;
+    }
     std::optional<std::string> scenario, out;
     std::optional<double> duration, drive_fault_at;
     std::string transport = cmd == "demo" ? "both" : "direct";

@@ -66,6 +66,7 @@ struct Plant::Bullet {
   std::vector<std::unique_ptr<btMultiBodyLinkCollider>> colliders;
   std::vector<std::unique_ptr<btMultiBodyJointMotor>> motors;
   std::unique_ptr<btCollisionObject> platform;
+  std::vector<std::unique_ptr<btRigidBody>> impactors;  // PlantOptions::impactors
   btTransform tool_center_in_link7;  // Bullet link-7 frame
   btAlignedObjectArray<btQuaternion> scratch_q;
   btAlignedObjectArray<btVector3> scratch_m;
@@ -74,6 +75,7 @@ struct Plant::Bullet {
   ~Bullet() {
     for (auto& m : motors) world.removeMultiBodyConstraint(m.get());
     if (platform) world.removeCollisionObject(platform.get());
+    for (auto& b : impactors) world.removeRigidBody(b.get());
     for (auto& c : colliders) world.removeCollisionObject(c.get());
     if (mb) world.removeMultiBody(mb.get());
   }
@@ -148,11 +150,14 @@ Plant::Plant(const RobotDescription& d, const PlantOptions& o)
       Eigen::Index ax = 0;
       (pm[k].array() - axial).abs().minCoeff(&ax);
       const double h = 0.5 * L.length, r = L.radius;
+      shapes_[k] = {L.com, principal_[k].col(ax), h, r};
       if (ax == 0) child = std::make_unique<btCylinderShapeX>(btVector3(h, r, r));
       else if (ax == 1) child = std::make_unique<btCylinderShape>(btVector3(r, h, r));
       else child = std::make_unique<btCylinderShapeZ>(btVector3(r, r, h));
     } else {
       child = std::make_unique<btSphereShape>(o.tool_radius);
+      shapes_[k] = {d.tool_tip_in_flange - o.tool_radius * Vec3::UnitZ(), Vec3::UnitZ(), 0.0,
+                    o.tool_radius};
       const Vec3 c = d.tool_tip_in_flange - o.tool_radius * Vec3::UnitZ() - L.com;
       local.setOrigin(bt(Vec3(principal_[k].transpose() * c)));
       bt_->tool_center_in_link7 = local;
@@ -192,6 +197,29 @@ Plant::Plant(const RobotDescription& d, const PlantOptions& o)
     bt_->platform = std::move(obj);
   }
 
+  // Impactors (issue 12): dynamic spheres without gravity, parked far away until their
+  // scripted path starts (guide_impactors).
+  for (const Impactor& im : o.impactors) {
+    if (im.link < 1 || im.link > kJoints || !(im.mass > 0) || !(im.radius > 0) ||
+        !(im.speed > 0) || !(im.direction.norm() > 0) || !(im.stiffness > 0) || im.damping < 0)
+      throw std::invalid_argument("plant: invalid impactor");
+    auto sphere = std::make_unique<btSphereShape>(im.radius);
+    btVector3 inertia(0, 0, 0);
+    sphere->calculateLocalInertia(im.mass, inertia);
+    btRigidBody::btRigidBodyConstructionInfo info(im.mass, nullptr, sphere.get(), inertia);
+    auto body = std::make_unique<btRigidBody>(info);
+    body->setFlags(body->getFlags() | BT_DISABLE_WORLD_GRAVITY);
+    body->setDamping(0.0, 0.0);
+    body->setContactStiffnessAndDamping(im.stiffness, im.damping);
+    body->setFriction(0.5);
+    body->setRestitution(0.0);
+    body->setActivationState(DISABLE_DEACTIVATION);
+    w.addRigidBody(body.get(), kGroupEnv, kGroupRobot);
+    body->setGravity(btVector3(0, 0, 0));
+    bt_->shapes.push_back(std::move(sphere));
+    bt_->impactors.push_back(std::move(body));
+  }
+
   // Unmodelled Coulomb friction as a velocity motor with target 0 and an impulse bound
   // fc dt: implicit, so it sticks without chattering even on the light wrist joints.
   for (int k = 0; k < kJoints; ++k) {
@@ -222,6 +250,43 @@ void Plant::reset(const Vec7& q, const Vec7& qd) {
   contact_force_.setZero();
   history_size_ = 0;
   history_next_ = 0;
+  impacts_.assign(opt_.impactors.size(), ImpactTruth{});
+  tau_ext_impacts_.setZero();
+  guide_impactors();
+}
+
+Vec3 Plant::impactor_position(std::size_t i) const {
+  return eig(bt_->impactors.at(i)->getWorldTransform().getOrigin());
+}
+
+// The scripted path of every impactor without contact so far (Impactor): parked 100 m
+// below before time - lead, then on the line through the moving target point.
+void Plant::guide_impactors() {
+  for (std::size_t i = 0; i < opt_.impactors.size(); ++i) {
+    const Impactor& im = opt_.impactors[i];
+    if (impacts_[i].first_time >= 0) continue;  // free since its first contact
+    btRigidBody& b = *bt_->impactors[i];
+    btTransform tr = btTransform::getIdentity();
+    Vec3 v = Vec3::Zero();
+    const double to_go = im.time - time_;
+    if (to_go > im.lead) {
+      tr.setOrigin(btVector3(0, 0, -100.0 - 10.0 * static_cast<double>(i)));
+    } else if (to_go > 0) {
+      const Vec3 d = im.direction.normalized();
+      const Pose f = frame(im.link);
+      const Vec3 target = f.R * im.point + f.p;
+      const Vec3 v_target = point_jacobian(im.link, im.point).topRows<3>() * qd();
+      tr.setOrigin(bt(Vec3(target - d * (im.radius + im.speed * to_go))));
+      v = im.speed * d + v_target;
+    } else {
+      continue;  // the path's end without contact: free from here on
+    }
+    b.setWorldTransform(tr);
+    b.setInterpolationWorldTransform(tr);
+    b.setLinearVelocity(bt(v));
+    b.setInterpolationLinearVelocity(bt(v));
+    b.setAngularVelocity(btVector3(0, 0, 0));
+  }
 }
 
 Vec7 Plant::q() const {
@@ -310,6 +375,7 @@ void Plant::step(const Vec7& tau_cmd) {
     tau_ext_pushes_ -= point_jacobian(p.link, p.point).topRows<3>().transpose() * F;  // eq. 1 sign
   }
 
+  guide_impactors();
   bt_->world.stepSimulation(opt_.dt, 0, opt_.dt);
   time_ += opt_.dt;
   qdd_ = (qd() - qd0) / opt_.dt;
@@ -323,6 +389,7 @@ void Plant::step(const Vec7& tau_cmd) {
 void Plant::read_contacts() {
   contact_force_.setZero();
   tau_other_contacts_.setZero();
+  read_impacts();
   if (!bt_->platform) return;
   btCollisionDispatcher& disp = bt_->dispatcher;
   for (int m = 0; m < disp.getNumManifolds(); ++m) {
@@ -356,6 +423,84 @@ void Plant::read_contacts() {
         tau_other_contacts_ -= point_jacobian(link, local).topRows<3>().transpose() * f;
       }
     }
+  }
+}
+
+// Ground truth of the impactors from the contact manifolds (impulses / dt on the robot).
+void Plant::read_impacts() {
+  tau_ext_impacts_.setZero();
+  if (bt_->impactors.empty()) return;
+  for (ImpactTruth& t : impacts_) {
+    t.contact = false;
+    t.link = 0;
+    t.force.setZero();
+    t.point.setZero();
+    t.tau_ext.setZero();
+  }
+  std::vector<std::array<double, kJoints>> per_link(impacts_.size());
+  btCollisionDispatcher& disp = bt_->dispatcher;
+  for (int m = 0; m < disp.getNumManifolds(); ++m) {
+    const btPersistentManifold* man = disp.getManifoldByIndexInternal(m);
+    const btCollisionObject* a = man->getBody0();
+    const btCollisionObject* b = man->getBody1();
+    std::size_t which = impacts_.size();
+    double sign = 1.0;  // impulse on body 0 is +n lambda (normal points from B to A)
+    const btCollisionObject* robot = a;
+    for (std::size_t i = 0; i < bt_->impactors.size(); ++i) {
+      if (b == bt_->impactors[i].get()) which = i;
+      if (a == bt_->impactors[i].get()) {
+        which = i;
+        robot = b;
+        sign = -1.0;
+      }
+    }
+    if (which == impacts_.size()) continue;
+    const btMultiBodyLinkCollider* col = btMultiBodyLinkCollider::upcast(robot);
+    if (!col) continue;
+    ImpactTruth& t = impacts_[which];
+    const int link = col->m_link + 1;
+    for (int c = 0; c < man->getNumContacts(); ++c) {
+      const btManifoldPoint& pt = man->getContactPoint(c);
+      const btVector3 imp = pt.m_normalWorldOnB * pt.getAppliedImpulse() +
+                            pt.m_lateralFrictionDir1 * pt.m_appliedImpulseLateral1 +
+                            pt.m_lateralFrictionDir2 * pt.m_appliedImpulseLateral2;
+      const Vec3 f = sign * eig(imp) / opt_.dt;  // on the robot
+      if (f.norm() <= 0.0) continue;
+      const Vec3 pw = eig(sign > 0 ? pt.getPositionWorldOnA() : pt.getPositionWorldOnB());
+      const Pose fr = frame(link);
+      const Vec3 local = fr.R.transpose() * (pw - fr.p);
+      const Vec7 tau = -point_jacobian(link, local).topRows<3>().transpose() * f;
+      t.contact = true;
+      t.force += f;
+      t.point += f.norm() * pw;
+      t.tau_ext += tau;
+      per_link[which][static_cast<std::size_t>(link - 1)] += f.norm();
+      tau_ext_impacts_ += tau;
+    }
+  }
+  for (std::size_t i = 0; i < impacts_.size(); ++i) {
+    ImpactTruth& t = impacts_[i];
+    if (!t.contact) continue;
+    double wsum = 0, best = 0;
+    for (std::size_t k = 0; k < kJoints; ++k) {
+      wsum += per_link[i][k];
+      if (per_link[i][k] > best) {
+        best = per_link[i][k];
+        t.link = static_cast<int>(k) + 1;
+      }
+      if (per_link[i][k] > 0) t.links_touched |= 1 << k;
+    }
+    t.point /= wsum;
+    if (t.first_time < 0) {
+      t.first_time = time_;
+      t.first_link = t.link;
+      t.first_point = t.point;
+      const Pose fr = frame(t.link);
+      t.first_point_local = fr.R.transpose() * (t.point - fr.p);
+    }
+    t.last_time = time_;
+    t.peak_force = std::max(t.peak_force, t.force.norm());
+    t.impulse += t.force * opt_.dt;
   }
 }
 

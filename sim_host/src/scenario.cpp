@@ -299,7 +299,7 @@ Scenario load_scenario(const std::filesystem::path& file) {
   r.only(j, "",
          {"name", "description", "stack", "duration", "dt", "q0", "qd0", "tasks", "null_space",
           "observer", "fallback", "plant", "platform", "pushes", "intervals", "robot", "csv_every",
-          "comment"});
+          "collision", "impacts", "comment"});
   Scenario s;
   s.file = file;
   s.name = r.text(j, "name", "", file.stem().string());
@@ -606,6 +606,46 @@ Scenario load_scenario(const std::filesystem::path& file) {
                                     "\": expected 1 to 32 letters, digits, '_' or '-'");
       }
       s.pushes.push_back(p);
+    }
+  }
+  // Collision pipeline and real impacts (issue 12, docs/collisions.md).
+  if (j.contains("collision")) {
+    const json& c = j.at("collision");
+    r.only(c, "collision", {"enabled", "reaction", "comment"});
+    s.collision.enabled = r.boolean(c, "enabled", "collision", true);
+    s.collision.reaction = r.text(c, "reaction", "collision", "reflex");
+    if (s.collision.reaction != "continue" && s.collision.reaction != "reflex" &&
+        s.collision.reaction != "stop")
+      r.fail("collision.reaction", "expected \"continue\", \"reflex\" or \"stop\"");
+  }
+  if (j.contains("impacts")) {
+    const json& is = j.at("impacts");
+    if (!is.is_array()) r.fail("impacts", "expected an array");
+    for (std::size_t i = 0; i < is.size(); ++i) {
+      const std::string w = "impacts[" + std::to_string(i) + "]";
+      r.only(is[i], w,
+             {"link", "point", "direction", "speed", "mass", "radius", "time", "lead",
+              "stiffness", "damping", "comment"});
+      Impactor im;
+      const double link = r.num(r.req(is[i], "link", w), w + ".link");
+      if (link != std::floor(link) || link < 1 || link > 7)
+        r.fail(w + ".link", "expected an integer 1..7");
+      im.link = static_cast<int>(link);
+      im.point = r.vec<3>(r.req(is[i], "point", w), w + ".point");
+      r.check_range(im.point, w + ".point", -kPushPointMax, kPushPointMax, "m",
+                    "a point of the link's surface, DH frame");
+      im.direction = r.vec<3>(r.req(is[i], "direction", w), w + ".direction");
+      if (!(im.direction.norm() > 1e-6)) r.fail(w + ".direction", "expected a non-zero vector");
+      im.speed = r.ranged(is[i], "speed", w, im.speed, 0.01, 5.0, "m/s");
+      im.mass = r.ranged(is[i], "mass", w, im.mass, 0.05, 50.0, "kg");
+      im.radius = r.ranged(is[i], "radius", w, im.radius, 0.005, 0.5, "m");
+      im.time = r.num(r.req(is[i], "time", w), w + ".time");
+      r.check_range(im.time, w + ".time", 0, s.duration, "s", "the run");
+      im.lead = r.ranged(is[i], "lead", w, im.lead, 0.001, 1.0, "s");
+      if (im.lead > im.time) r.fail(w + ".lead", "the path would start before the run");
+      im.stiffness = r.ranged(is[i], "stiffness", w, im.stiffness, 100.0, 1e6, "N/m");
+      im.damping = r.ranged(is[i], "damping", w, im.damping, 0.0, 1e4, "N s/m");
+      s.plant.impactors.push_back(im);
     }
   }
   // Without "intervals", each push label is an interval from its first push's start to

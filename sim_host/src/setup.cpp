@@ -153,6 +153,10 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.fallback.enabled = sc.fallback_enabled;
   cfg.fallback.tau_ext_limit = Vec7::Constant(sc.fallback_limit);
   cfg.nominal_dt = dt;
+  cfg.collision.enabled = sc.collision.enabled;  // collision.hpp (issue 12)
+  cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
+                           : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop
+                                                               : fw::CollisionReaction::kReflex;
   // What the checks above and the scenario file validation leave to configure(): its
   // verdict, blamed on the fields that feed it.
   if (const fw::Status st = ctrl->configure(cfg); st != fw::Status::kOk)

@@ -3,6 +3,7 @@
 // parameter file. Featherstone's articulated-body dynamics in Bullet are an
 // implementation independent of the generated model: agreement between the two is
 // evidence that both are right (tests/sim/plant_test.cpp).
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <random>
@@ -35,6 +36,45 @@ struct PlatformOptions {
   double friction = 0.5;                   // Coulomb coefficient tool-platform
 };
 
+// A real impact (issue 12): a dynamic Bullet sphere (mass, radius, no gravity) that strikes
+// a link through Bullet's contact solver, so the force profile is the plant's. Until its
+// first contact it moves on a scripted straight path: every step it is placed on the line
+// through the target point (fixed on the link, so the path follows the moving arm) along
+// `direction`, at the gap speed x (time - t_now) - radius, with the velocity
+// speed x direction + the target's velocity; it reaches the target at `time` with the
+// relative speed `speed`. From the first contact on it is free (momentum m v).
+// Contact: a spring-damper (setContactStiffnessAndDamping, the robot side rigid).
+struct Impactor {
+  int link = 4;                    // 1..7, the link the path aims at
+  Vec3 point = Vec3::Zero();       // target point on the link's surface, DH frame `link`
+  Vec3 direction = -Vec3::UnitX(); // world, travel direction (normalized by the plant)
+  double speed = 1.0;              // m/s, relative to the target point
+  double mass = 2.0;               // kg
+  double radius = 0.05;            // m
+  double time = 0.5;               // s, the sphere's surface reaches the target
+  double lead = 0.05;              // s of scripted path shown before `time`
+  double stiffness = 2e4;          // N/m, contact
+  double damping = 20;             // N s/m, contact
+};
+
+// Ground truth of one impactor from the contact manifolds (force on the robot).
+struct ImpactTruth {
+  bool contact = false;            // in contact in the last step
+  int link = 0;                    // link of the largest contact force in the last step
+  Vec3 force = Vec3::Zero();       // total force on the robot in the last step (impulse / dt)
+  Vec3 point = Vec3::Zero();       // world, force-weighted contact point of the last step
+  Vec7 tau_ext = Vec7::Zero();     // its joint torque, -sum J_c^T f (eq. 1 sign)
+  // Over the run:
+  double first_time = -1;          // s, plant time at the end of the first contact step
+  int first_link = 0;
+  Vec3 first_point = Vec3::Zero(); // world
+  Vec3 first_point_local = Vec3::Zero();  // DH frame of first_link
+  double last_time = -1;           // s, last step in contact
+  double peak_force = 0;           // N, largest |force|
+  Vec3 impulse = Vec3::Zero();     // N s, integral of the force
+  int links_touched = 0;           // bit (link - 1)
+};
+
 inline constexpr int kMaxSensorDelay = 5;
 
 struct SensorOptions {
@@ -60,6 +100,7 @@ struct PlantOptions {
   PlatformOptions platform;
   SensorOptions sensor;
   MismatchOptions mismatch;
+  std::vector<Impactor> impactors;  // real impacts (issue 12)
 };
 
 struct Measurement {
@@ -110,6 +151,21 @@ class Plant {
   [[nodiscard]] const Vec7& tau_other_contacts() const { return tau_other_contacts_; }
   // True tau_ext of the pushes active in the last step: -sum J_c^T F (eq. 1 sign).
   [[nodiscard]] const Vec7& tau_ext_pushes() const { return tau_ext_pushes_; }
+  // Ground truth of the impactors (PlantOptions::impactors, same order).
+  [[nodiscard]] const std::vector<ImpactTruth>& impacts() const { return impacts_; }
+  // True tau_ext of every impactor contact in the last step (eq. 1 sign).
+  [[nodiscard]] const Vec7& tau_ext_impacts() const { return tau_ext_impacts_; }
+  // World position of impactor i's centre.
+  [[nodiscard]] Vec3 impactor_position(std::size_t i) const;
+  // Collision geometry of link (1..7) in its DH frame: a cylinder (centre, unit axis,
+  // half length, radius) or, for link 7, the tool sphere (half_length 0).
+  struct LinkShape {
+    Vec3 center = Vec3::Zero(), axis = Vec3::UnitZ();
+    double half_length = 0, radius = 0;
+  };
+  [[nodiscard]] const LinkShape& link_shape(int link) const {
+    return shapes_[static_cast<std::size_t>(link - 1)];
+  }
   // Friction torque applied in the last step (viscous + Coulomb).
   [[nodiscard]] const Vec7& tau_friction() const { return tau_friction_; }
   // Platform top minus the lowest point of the tool sphere (> 0: penetration).
@@ -127,6 +183,11 @@ class Plant {
  private:
   struct Bullet;
   void read_contacts();
+  void read_impacts();
+  void guide_impactors();
+  std::vector<ImpactTruth> impacts_;
+  Vec7 tau_ext_impacts_ = Vec7::Zero();
+  std::array<LinkShape, kJoints> shapes_{};
   RobotDescription desc_;
   PlantOptions opt_;
   std::unique_ptr<Bullet> bt_;

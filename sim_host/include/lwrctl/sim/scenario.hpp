@@ -39,6 +39,13 @@ struct Interval {
   double start = 0, end = 0;
 };
 
+// The firmware's collision pipeline (firmware/collision.hpp; docs/collisions.md): off
+// unless the scenario has "collision": {"enabled": true, "reaction": ...}.
+struct CollisionScenario {
+  bool enabled = false;
+  std::string reaction = "reflex";  // "continue", "reflex", "stop"
+};
+
 struct Scenario {
   std::filesystem::path file;
   std::string name, description;
@@ -56,6 +63,7 @@ struct Scenario {
   PlantOptions plant;
   std::optional<double> platform_gap_below_tip;  // m; else plant.platform.top_center
   std::vector<Push> pushes;
+  CollisionScenario collision;  // impactors: plant.impactors ("impacts")
   // Reporting windows. A file without "intervals" gets one per push label, from its
   // first push's start to its last push's end.
   std::vector<Interval> intervals;

@@ -24,6 +24,7 @@ struct ControllerReply {
   double fallback_blend = 0.0;           // 0 = eq. 19 tasks, 1 = joint impedance
   firmware::Mode mode = firmware::Mode::kNotStarted;
   firmware::StatusFlags status{};
+  firmware::CollisionReport collision{};  // the collision pipeline's report (issue 12)
   // Non-empty: the transport failed (e.g. a drive fault on the bus); the run stops
   // there with result.status = "bus_fault". tau is still what reached the plant.
   std::string bus_fault;
@@ -61,6 +62,7 @@ class DirectTransport final : public Transport {
     reply_.fallback_blend = out.fallback_blend;
     reply_.mode = out.mode;
     reply_.status = out.status;
+    reply_.collision = out.collision;
     return reply_;
   }
   [[nodiscard]] const firmware::Controller<Stack>& controller() const { return *ctrl_; }
