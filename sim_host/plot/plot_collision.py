@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Plots of a traced impact run (lwrctl-sim collisions --trace FILE --out DIR): the
-detection residual r_det and the band-passed r_hp = r_det - r per joint with their
+detection residual r_det and its high pass r_hp (collision.hpp) per joint with their
 levels, the first contact (ground truth) and the detection instant, the class and the
 reaction mode. Usage: plot_collision.py DIR/trace.csv OUT.png [title]"""
 import sys
@@ -27,7 +27,7 @@ if not joints:
 fig, ax = plt.subplots(len(joints) + 2, 1, figsize=(9, 2.1 * (len(joints) + 2)), sharex=True)
 for a, j in zip(ax, joints):
     a.plot(t, d[f"r{j}"], label=f"r_det,{j}")
-    a.plot(t, d[f"hp{j}"], label=f"r_hp,{j} = r_det - r")
+    a.plot(t, d[f"hp{j}"], label=f"r_hp,{j} (high pass)")
     a.plot(t, d[f"rt{j}"], "k:", lw=1, label="true -tau_ext (filtered)")
     for lv, st, nm in (("lo", "--", "contact level"), ("up", "-.", "collision level"), ("im", ":", "impact level")):
         a.plot(t, d[f"{lv}{j}"], color="C3", ls=st, lw=0.8, label=nm)

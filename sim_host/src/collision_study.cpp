@@ -188,6 +188,27 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv) {
   return sink.figures();
 }
 
+// Motion during the case: the position tasks' targets stepped by up to +-`reach` m per
+// axis from their q0 values and the null-space target by up to +-`joints` rad, so the
+// paper's gains (kp 625, kd 50) move the arm from rest (speeds ~0.3-1 m/s at the tip).
+// (Not a start with qd0 != 0: the runner's first cycle repeats the start measurement,
+// and the velocity plausibility check then sees a glitch.)
+void add_motion(Scenario& sc, const RobotDescription& desc, std::mt19937_64& rng, double reach,
+                double joints) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const auto T0 = dh_forward(desc, sc.q0);
+  const Vec3 tip = T0[7].block<3, 3>(0, 0) * desc.tool_tip_in_flange + T0[7].block<3, 1>(0, 3);
+  const Vec3 wrist = T0[5].block<3, 1>(0, 3);
+  for (TaskScenario& t : sc.tasks) {
+    if (t.kind != "position") continue;
+    t.hold = false;
+    t.x_d = (t.point == "wrist" ? wrist : tip) + reach * Vec3(u(rng), u(rng), u(rng));
+  }
+  Vec7 qd = sc.null_q_d.value_or(sc.q0);
+  for (int j = 0; j < kJoints; ++j) qd(j) += joints * u(rng);
+  sc.null_q_d = qd;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
   std::sort(v.begin(), v.end());
@@ -251,8 +272,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
     sc.duration = opt.window;
     sc.pushes.clear();
     sc.intervals.clear();
-    // Motion: the case's controller started with random joint velocities.
-    for (int j = 0; j < kJoints; ++j) sc.qd0(j) = 0.8 * (u(rng) - 0.5);
+    add_motion(sc, desc, rng, 0.05, 0.3);
     Impactor im;
     im.link = 2 + static_cast<int>(u(rng) * 6.0);  // links 2..7 (see docs: link 1)
     im.link = std::min(im.link, 7);
@@ -430,8 +450,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
         }
         if (v.fast) {
           std::mt19937_64 rng(opt.seed + 77 * c);
-          std::uniform_real_distribution<double> u(-1.0, 1.0);
-          for (int j = 0; j < kJoints; ++j) sc.qd0(j) = 1.2 * u(rng);
+          add_motion(sc, desc, rng, 0.08, 0.4);
           sc.pushes.clear();
           sc.intervals.clear();
           sc.duration = 2.0;

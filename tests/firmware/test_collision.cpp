@@ -307,15 +307,19 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
   rig.run(100);
   const Vec3 F = 20.0 * across_link4();
   rig.set_push(push_at(rig.plant, model::Frame::kLink4, kOnLink4, F), 0.001);
+  rig.first_collision = -1;
   rig.run(30);
-  EXPECT_EQ(rig.out.collision.contact_class, ContactClass::kCollision);
+  EXPECT_GE(rig.first_collision, 0);
+  // 30 ms later the impact part has passed (r_hp decays with 1/w_c = 7 ms): a contact
+  // while the force is held, the event's link and torque still reported.
+  EXPECT_EQ(rig.out.collision.contact_class, ContactClass::kContact);
   EXPECT_EQ(rig.out.collision.link, 4);
-  EXPECT_TRUE(rig.out.status.has(Flag::kCollision));
+  EXPECT_TRUE(rig.out.status.has(Flag::kContact));
   std::printf("impact: identified force %.3g %.3g %.3g N, fit residual %.3g\n",
               rig.out.collision.force.x(), rig.out.collision.force.y(),
               rig.out.collision.force.z(), rig.out.collision.fit_residual);
-  // After 30 ms the fast residual has converged and the slow residual latched at the
-  // onset (2 ms in) is still small: the collision torque e is the push's (r -> -tau_ext),
+  // After 30 ms the fast residual has converged and its low pass latched at the onset
+  // (2 ms in) is still small: the collision torque e is the push's (r -> -tau_ext),
   // and the identified force reproduces it. (At this pose the force is in the arm's plane: joints 2 and 4 only
   // see it, and the force's two components and the point are not all identifiable;
   // CollisionIdentification covers the well-posed case.)
@@ -370,9 +374,9 @@ TEST(CollisionReaction, ReflexTorqueThenHoldUntilCleared) {
   cc.reflex_time = 0.1;
   rig.cfg.fallback.enabled = false;
   rig.start();
-  rig.run(50);
+  rig.run(100);  // past startup_blanking
   rig.set_push(push_at(rig.plant, model::Frame::kLink4, kOnLink4, 40.0 * across_link4()), 0.001);
-  while (rig.first_collision < 0 && rig.cycle_count < 100) rig.run(1);
+  while (rig.first_collision < 0 && rig.cycle_count < 200) rig.run(1);
   ASSERT_GE(rig.first_collision, 0);
   EXPECT_EQ(rig.out.collision.link, 4);
   EXPECT_TRUE(rig.out.collision.reacting);
@@ -434,9 +438,10 @@ TEST(CollisionReaction, StopTorqueAndBoundedDeceleration) {
   cc.stop_deceleration = 2.0;
   rig.cfg.fallback.enabled = false;
   rig.start();
+  rig.run(100);  // past startup_blanking
   rig.plant.qd = (Vec7() << 0.3, -0.2, 0.2, 0.3, -0.3, 0.2, 0.4).finished();  // moving
   rig.set_push(push_at(rig.plant, model::Frame::kLink4, kOnLink4, 60.0 * across_link4()), 0.001);
-  while (rig.first_collision < 0 && rig.cycle_count < 30) rig.run(1);
+  while (rig.first_collision < 0 && rig.cycle_count < 130) rig.run(1);
   ASSERT_GE(rig.first_collision, 0);
   rig.set_push(Vec7::Zero(), 1e-9);
   model::Workspace ws{};
@@ -481,7 +486,7 @@ TEST(CollisionConfigRanges, AreChecked) {
   bad.collision.detection_gain = 5000.0;  // K dt = 5 > 2 (trapezoid)
   EXPECT_EQ(c.configure(bad), Status::kObserverUnstable);
   bad = cfg;
-  bad.collision.detection_gain = 80.0;  // < 2 x the compensation's 50: no band pass
+  bad.collision.impact_corner = 600.0;  // above K_det: no band pass
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.hold_damping(6) = 0.01;  // < 4 dt K

@@ -29,7 +29,7 @@ endif()
 # Issue 8 section 3 (a wrong or missing result is never a success), the random-scenario
 # fuzzer and the runner's pieces (sim_host/src: ground truth, statistics, transport).
 if(TARGET lwrctl-sim)
-  foreach(name robustness fuzz ground_truth)
+  foreach(name robustness fuzz ground_truth collision)
     add_executable(lwrctl_tests_sim_${name} ${name}_test.cpp)
     target_link_libraries(lwrctl_tests_sim_${name} PRIVATE lwrctl_sim GTest::gtest_main)
     target_include_directories(lwrctl_tests_sim_${name} PRIVATE ${PROJECT_SOURCE_DIR}/sim_host/src)

@@ -11,16 +11,20 @@
 // first-order dynamics dr/dt = K_det (-tau_ext - r) (eq. 22 with K_det). Two signals:
 //
 //   r_det            the faster estimate of the external torque (contact, collision);
-//   r_hp = r_det - r the difference of the two observers: a band pass on tau_ext,
-//                    K_det/(s + K_det) - K/(s + K): zero for a constant tau_ext
-//                    (static model error, a held push), about 0.02 s x d(tau_ext)/dt
-//                    for a slow ramp, 0.55-0.7 x the step within 2-5 ms for an impact.
-//                    It separates impacts from the slow intended pushes by their
-//                    frequency content (the survey's "collision vs. intended contact"
-//                    distinction, sec. VII) and is free of the static model error.
+//   r_hp             r_det minus its own low pass at impact_corner w_c (150 1/s): a high
+//                    pass on r_det, a band pass on tau_ext, K_det/(s + K_det) x
+//                    s/(s + w_c): zero for a constant tau_ext (static model error, a held
+//                    push), about d(tau_ext)/dt / w_c for a slow ramp (0.035 x the push
+//                    for the paper's 0.3 s cosine ramps), 0.6 x the step within 2-4 ms
+//                    for an impact. It separates impacts from the slow intended pushes
+//                    by their frequency content (the survey's distinction of collisions
+//                    from intended contacts, sec. VII) and is free of the static model
+//                    error. Its own low pass (not the compensation observer) keeps it
+//                    independent of the compensation's gain and resyncs.
 //
-//   detection: per joint, with the speed margin m_j = speed_margin_j |qd_j| (the model's
-//     error grows with the speed), contact when |r_det,j| > lower_j + m_j; collision
+//   detection: per joint, with the margin m_j = speed_margin_j |qd_j| +
+//     acceleration_margin_j max|qdd_cmd| (the model's error grows with the speed and the
+//     acceleration), contact when |r_det,j| > lower_j + m_j; collision
 //     when |r_det,j| > upper_j + m_j (the two thresholds of libfranka's
 //     setCollisionBehavior) or when |r_hp,j| > impact_j + m_j (an impact, also below
 //     the upper level). Hysteresis: a class that was set stays at least a contact
@@ -33,7 +37,7 @@
 //     distal joints leaves them without torque, and the link found is then proximal to
 //     the true one.
 //   identification (the survey, sec. VI): on the event's collision torque e (r_det minus
-//     the slow residual latched at the onset of an impact, r_det for a contact) the
+//     the low pass of r_det latched at the onset of an impact, r_det for a contact) the
 //     force F minimising |J_p^T F - e| over joints 1..L for each of kIdentificationPoints
 //     candidate points p on the isolated link's segment (its axis through the model's
 //     geometry), the best point with its fit residual.
@@ -75,17 +79,26 @@ struct CollisionConfig {
   // paper's pushes (up to ~12 N m) and the gravity error of a +-10 % mass mismatch.
   Vec7 lower = (Vec7() << 3, 3, 2, 2, 1, 0.5, 0.5).finished();
   Vec7 upper = (Vec7() << 25, 25, 15, 15, 8, 4, 4).finished();
-  // Level on |r_hp| = |r_det - r| per joint [N m]: an impact.
+  // Level on |r_hp| per joint [N m]: an impact.
   Vec7 impact = (Vec7() << 0.8, 0.8, 0.5, 0.5, 0.25, 0.15, 0.15).finished();
   // Added to every level per rad/s of joint speed [N m s/rad].
   Vec7 speed_margin = (Vec7() << 1.0, 1.0, 0.5, 0.5, 0.2, 0.1, 0.1).finished();
+  // Added to every level per rad/s^2 of the largest commanded joint acceleration
+  // M^-1 (tau - C qd - g) of the last cycle [N m s^2/rad]: the inertia error of the model
+  // (about 10 % of M's diagonal). Commanded, so an impact's own acceleration does not
+  // raise the levels.
+  Vec7 acceleration_margin = (Vec7() << 0.15, 0.15, 0.04, 0.04, 0.01, 0.005, 0.005).finished();
+  // No class for this long after start() [s]: the static model error appears as a step
+  // in r_det at the start and would look like an impact.
+  double startup_blanking = 0.05;
   double release_fraction = 0.5;  // hysteresis of the classes, in (0, 1)
   // Isolation: joint j is significant when |e_j| > isolation_level_j +
   // isolation_fraction x max_k |e_k| (the relative part covers the inertia error of a
   // mass mismatch, which grows with the impact).
   Vec7 isolation_level = (Vec7() << 0.3, 0.3, 0.2, 0.2, 0.1, 0.05, 0.05).finished();
   double isolation_fraction = 0.02;
-  double detection_gain = 500.0;  // K_det [1/s]; at least 2x the observer's gain
+  double detection_gain = 500.0;  // K_det [1/s]
+  double impact_corner = 150.0;   // w_c of r_hp [1/s], below K_det
   CollisionReaction reaction = CollisionReaction::kReflex;
   Vec7 reflex_gain = Vec7::Constant(1.0);  // K_R
   double reflex_time = 0.2;                // [s], then hold
@@ -119,7 +132,7 @@ struct CollisionReport {
   double time_since_detection = 0.0;  // [s] since the class left kNone (0 without)
   Vec7 torque = Vec7::Zero();           // the event's collision torque e (0 without)
   Vec7 residual = Vec7::Zero();         // r_det (-> -tau_ext, like Output::residual)
-  Vec7 impact_residual = Vec7::Zero();  // r_hp = r_det - r
+  Vec7 impact_residual = Vec7::Zero();  // r_hp = r_det - its low pass
   Vec7 lower_level = Vec7::Zero();      // this cycle's levels per joint [N m]
   Vec7 upper_level = Vec7::Zero();
   Vec7 impact_level = Vec7::Zero();
@@ -134,11 +147,13 @@ struct Classification {
   Vec7 impact_level = Vec7::Zero();
 };
 
+// `qdd_cmd`: the largest commanded joint acceleration [rad/s^2] (0 in pure tests).
 [[nodiscard]] inline Classification classify(const CollisionConfig& c, const Vec7& r_det,
                                              const Vec7& r_hp, const Vec7& qd,
-                                             ContactClass previous) noexcept {
+                                             ContactClass previous,
+                                             double qdd_cmd = 0.0) noexcept {
   Classification out;
-  const Vec7 m = c.speed_margin.cwiseProduct(qd.cwiseAbs());
+  const Vec7 m = c.speed_margin.cwiseProduct(qd.cwiseAbs()) + c.acceleration_margin * qdd_cmd;
   out.lower_level = c.lower + m;
   out.upper_level = c.upper + m;
   out.impact_level = c.impact + m;

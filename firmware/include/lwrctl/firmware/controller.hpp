@@ -136,9 +136,10 @@ class Controller {
                  std::uint8_t brake_joints = 0x7F) noexcept;
   // Collision pipeline after the observers (collision.hpp): classify, isolate,
   // identify, latch the reaction.
-  // `resync`: the compensation observer was re-anchored this cycle (no valid interval).
+  // `anchor`: no valid interval to integrate this cycle (the first cycle after start(),
+  // or the compensation observer was re-anchored).
   void update_collision(const Input& in, const Vec7& p, const Vec7& tau_int, const Vec7& b,
-                        bool resync) noexcept;
+                        bool anchor) noexcept;
   // The latched reaction's torque (reflex / stop / hold).
   void collision_reaction_torque(const Input& in, const Vec7& tau_contact, Vec7& tau) noexcept;
   // The ladder for stale data (SafetyConfig::stale_*): true if it produced the output.
@@ -174,7 +175,10 @@ class Controller {
   bool fault_latched_ = false;
   // Collision pipeline (collision.hpp).
   MomentumObserver det_observer_{};
-  Vec7 collision_base_ = Vec7::Zero();  // slow residual latched at an impact's onset
+  Vec7 r_det_low_ = Vec7::Zero();       // low pass of r_det at impact_corner
+  double qdd_cmd_ = 0.0;                // largest commanded joint acceleration, last cycle
+  double since_start_ = 0.0;            // [s], for startup_blanking
+  Vec7 collision_base_ = Vec7::Zero();  // r_det_low_ latched at an impact's onset
   ContactClass contact_class_ = ContactClass::kNone;
   bool collision_latched_ = false;
   bool holding_ = false;            // reaction finished: joint-impedance hold at hold_anchor_

@@ -171,9 +171,9 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         !(cc.stop_deceleration > 0.0 && cc.stop_deceleration <= 1e3) || !seg_ok)
       return Status::kInvalidGain;
     if (cc.detection_gain * dt > k_dt_max) return Status::kObserverUnstable;
-    // The band pass r_det - r needs the detection observer clearly faster (only checked
-    // when enabled: the observer's own range is wider).
-    if (cc.enabled && !(cc.detection_gain >= 2.0 * c.observer.gain.maxCoeff()))
+    if (!(cc.impact_corner > 0.0 && cc.impact_corner < cc.detection_gain) ||
+        !finite_nonneg(cc.acceleration_margin) ||
+        !(cc.startup_blanking >= 0.0 && cc.startup_blanking <= 10.0))
       return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
         st != Status::kOk)
@@ -253,6 +253,9 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
 
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
   observer_start(det_observer_, mws_.M, qd0);
+  r_det_low_.setZero();
+  qdd_cmd_ = 0.0;
+  since_start_ = 0.0;
   collision_base_.setZero();
   contact_class_ = ContactClass::kNone;
   collision_latched_ = false;
@@ -328,24 +331,37 @@ void Controller<Stack>::clear_collision() noexcept {
 
 template <class Stack>
 void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const Vec7& tau_int,
-                                         const Vec7& b, bool resync) noexcept {
+                                         const Vec7& b, bool anchor) noexcept {
   const CollisionConfig& cc = config_.collision;
   ObserverConfig dc = config_.observer;
   dc.gain.setConstant(cc.detection_gain);
-  if (resync) {
-    observer_reanchor(dc, det_observer_, p);  // after a hold: continue, no jump
+  if (anchor) {
+    // No interval to integrate: the first cycle after start() (no torque held before it)
+    // or after a hold; r_det continues from its last value, no jump.
+    observer_reanchor(dc, det_observer_, p);
   } else {
     observer_update(dc, det_observer_, p, tau_int, b, in.dt);  // eq. 21 with K_det
   }
   const Vec7& r = det_observer_.r;
-  const Vec7 r_hp = r - observer_.r;  // band pass on tau_ext (collision.hpp)
+  // Low pass at w_c (backward Euler, stable at any dt) and the high pass r_hp.
+  const double a = cc.impact_corner * in.dt / (1.0 + cc.impact_corner * in.dt);
+  const Vec7 low_before = r_det_low_;  // the onset's baseline: before this cycle's rise
+  r_det_low_ += a * (r - r_det_low_);
+  const Vec7 r_hp = r - r_det_low_;
   const ContactClass previous = contact_class_;
-  const Classification k = classify(cc, r, r_hp, in.qd, previous);
+  Classification k = classify(cc, r, r_hp, in.qd, previous, qdd_cmd_);
+  since_start_ += in.dt;
+  if (since_start_ <= cc.startup_blanking) {
+    k.contact_class = ContactClass::kNone;
+    k.impact = false;
+  }
   contact_class_ = k.contact_class;
+  // This cycle's commanded acceleration, for the next cycle's margin.
+  qdd_cmd_ = mws_.M.llt().solve(Vec7(out_.tau - mws_.g - mws_.C * in.qd)).cwiseAbs().maxCoeff();
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
-    // Onset: an impact's collision torque is r_det minus the slow residual (the static
-    // model error and a push in progress), a contact's the whole r_det.
-    collision_base_ = k.impact ? observer_.r : Vec7(Vec7::Zero());
+    // Onset: an impact's collision torque is r_det minus its low pass (the static model
+    // error and a push in progress), a contact's the whole r_det.
+    collision_base_ = k.impact ? low_before : Vec7(Vec7::Zero());
   }
   if (contact_class_ == ContactClass::kNone) {
     since_detection_ = 0.0;
@@ -722,7 +738,7 @@ void Controller<Stack>::process(const Input& in) noexcept {
   } else {
     observer_update(config_.observer, observer_, p, tau_int, b, in.dt);
   }
-  if (config_.collision.enabled) update_collision(in, p, tau_int, b, resync);
+  if (config_.collision.enabled) update_collision(in, p, tau_int, b, resync || !have_tau_prev_);
   tau_prev_ = out_.tau;
   have_tau_prev_ = true;
   out_.residual = observer_.r;

@@ -1,0 +1,151 @@
+// Real impacts (issue 12): the impactor's ground truth from Bullet's contact manifolds,
+// the firmware's detection residual against it, and a small seeded run of the collision
+// study (sim_host/src/collision_study.cpp) with its false-alarm runs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "lwrctl/sim/collision_study.hpp"
+#include "lwrctl/sim/description.hpp"
+#include "lwrctl/sim/plant.hpp"
+#include "lwrctl/sim/scenario.hpp"
+
+namespace lwrctl::sim {
+namespace {
+
+// The sphere is parked far away before its scripted path, then follows the line through
+// the moving target point; a plant without impactors reports none.
+TEST(Impactor, ParkedThenOnItsPathToTheTarget) {
+  const RobotDescription d = load_description(default_description_path());
+  PlantOptions o;
+  Impactor im;
+  im.link = 4;
+  im.point = Vec3(0.06, 0, 0.12);
+  im.direction = Vec3(0.5, 0, -0.866);
+  im.speed = 1.0;
+  im.time = 0.05;
+  im.lead = 0.02;
+  o.impactors = {im};
+  Plant p(d, o);
+  const Vec7 q0 = (Vec7() << 0, 0.5, 0, -1.5, 0, 1.0, 0).finished();
+  p.reset(q0, Vec7::Zero());
+  EXPECT_LT(p.impactor_position(0).z(), -50.0);
+  ASSERT_EQ(p.impacts().size(), 1u);
+  EXPECT_LT(p.impacts()[0].first_time, 0.0);
+  // Hold the arm with gravity only roughly (it moves a little): the path follows it.
+  for (int k = 0; k < 40; ++k) p.step(Vec7::Zero());
+  const Pose f = p.frame(4);
+  const Vec3 target = f.R * im.point + f.p;
+  const double to_go = im.time - p.time();
+  const Vec3 expected = target - im.direction.normalized() * (im.radius + im.speed * to_go);
+  // Placed before the last step from the target then, moved by one step since.
+  EXPECT_LT((p.impactor_position(0) - expected).norm(), 0.01);
+  EXPECT_LT(p.impacts()[0].first_time, 0.0);  // not yet in contact
+  Plant none(d, PlantOptions{});
+  none.reset(q0, Vec7::Zero());
+  none.step(Vec7::Zero());
+  EXPECT_TRUE(none.impacts().empty());
+  EXPECT_EQ(none.tau_ext_impacts(), Vec7::Zero());
+}
+
+std::vector<std::vector<double>> read_csv(const std::filesystem::path& f, std::vector<std::string>& head) {
+  std::ifstream in(f);
+  std::string line;
+  std::getline(in, line);
+  std::stringstream hs(line);
+  for (std::string c; std::getline(hs, c, ',');) head.push_back(c);
+  std::vector<std::vector<double>> rows;
+  while (std::getline(in, line)) {
+    std::vector<double> r;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) r.push_back(std::stod(c));
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// impact_link4.json: a 2 kg sphere at 1 m/s on the forearm at t = 0.4 s. Ground truth:
+// the first contact at the scripted time on link 4 near the target point, an impulse
+// between the plastic bounds of the momentum m v; the firmware's detection residual
+// follows the true -tau_ext (seen through the same first-order filter); the collision is
+// detected within 5 ms and isolated on link 4; the slow push afterwards stays a contact.
+TEST(Impactor, GroundTruthAndDetectionOnImpactLink4) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_collision_test";
+  std::filesystem::create_directories(dir);
+  const nlohmann::json f = trace_impact_scenario(scenario_path("impact_link4"), dir / "trace.csv");
+  std::printf("%s\n", f.dump().c_str());
+  ASSERT_TRUE(f["contact"].get<bool>());
+  EXPECT_NEAR(f["first_contact"].get<double>(), 0.4, 0.002);
+  EXPECT_EQ(f["true_link"].get<int>(), 4);
+  EXPECT_EQ(f["links_touched"].get<int>(), 1 << 3);
+  const double mv = 2.0 * 1.0;
+  EXPECT_GT(f["impulse"].get<double>(), 0.3 * mv);
+  EXPECT_LT(f["impulse"].get<double>(), 2.0 * mv);
+  EXPECT_GT(f["contact_time"].get<double>(), 0.005);  // a soft contact, not one step
+  ASSERT_TRUE(f["detected"].get<bool>());
+  EXPECT_LE(f["delay_ms"].get<double>(), 5.0);
+  EXPECT_EQ(f["detect_link"].get<int>(), 4);
+  EXPECT_EQ(f["alarms_before_contact"].get<int>(), 0);
+  EXPECT_TRUE(f["reacted"].get<bool>());
+  std::vector<std::string> head;
+  const auto rows = read_csv(dir / "trace.csv", head);
+  auto col = [&](const std::string& n) {
+    for (std::size_t i = 0; i < head.size(); ++i)
+      if (head[i] == n) return i;
+    ADD_FAILURE() << n;
+    return std::size_t{0};
+  };
+  double worst = 0, peak = 0;
+  for (const auto& r : rows) {
+    const double t = r[col("t")];
+    if (t < 0.35 || t > 0.6) continue;
+    for (int j = 1; j <= 4; ++j) {
+      const std::string s = std::to_string(j);
+      peak = std::max(peak, std::abs(r[col("rt" + s)]));
+      worst = std::max(worst, std::abs(r[col("r" + s)] - r[col("rt" + s)]));
+    }
+  }
+  std::printf("detection residual vs true -tau_ext (filtered): worst %.3g N m of a peak %.3g\n",
+              worst, peak);
+  EXPECT_GT(peak, 5.0);
+  EXPECT_LT(worst, 0.2 * peak);
+  // The push A (1.0-1.8 s) is a contact, never a collision.
+  long push_collision = 0, push_contact = 0;
+  for (const auto& r : rows) {
+    const double t = r[col("t")];
+    if (t < 1.0 || t > 1.9) continue;
+    push_collision += r[col("class")] == 2;
+    push_contact += r[col("class")] == 1;
+  }
+  EXPECT_EQ(push_collision, 0);
+  EXPECT_GT(push_contact, 50);
+}
+
+// A small seeded study: every impact with a contact detected, within 10 ms; the link
+// right or the isolation rule's answer on the true torque in at least 80 %; no alarm
+// before a contact; and no collision-class alarm in any false-alarm run (the cases with
+// their pushes, +-10 % masses, friction, fast free motion).
+TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
+  StudyOptions o;
+  o.count = 12;
+  o.seed = 5;
+  o.progress = false;
+  const StudyResult r = run_collision_study(o);
+  std::printf("%s", r.table.c_str());
+  const auto& a = r.json["aggregate"];
+  const long n = a["with_contact"].get<long>();
+  EXPECT_GE(n, 10);
+  EXPECT_EQ(a["detected"].get<long>(), n);
+  EXPECT_LE(a["delay_ms_max"].get<double>(), 10.0);
+  EXPECT_GE(static_cast<double>(a["isolated_right_or_rule"].get<long>()), 0.8 * static_cast<double>(n));
+  EXPECT_EQ(a["runs_with_alarm_before_contact"].get<long>(), 0);
+  EXPECT_EQ(a["false_alarm_cycles"].get<long>(), 0);
+}
+
+}  // namespace
+}  // namespace lwrctl::sim
