@@ -87,7 +87,7 @@ struct CollisionConfig {
   // M^-1 (tau - C qd - g) of the last cycle [N m s^2/rad]: the inertia error of the model
   // (about 10 % of M's diagonal). Commanded, so an impact's own acceleration does not
   // raise the levels.
-  Vec7 acceleration_margin = (Vec7() << 0.15, 0.15, 0.04, 0.04, 0.01, 0.005, 0.005).finished();
+  Vec7 acceleration_margin = (Vec7() << 0.06, 0.06, 0.02, 0.02, 0.005, 0.0025, 0.0025).finished();
   // No class for this long after start() [s]: the static model error appears as a step
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
