@@ -55,6 +55,8 @@ set_tests_properties(vcan.harness_skips_without_qemu PROPERTIES LABELS vcan
 if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim)
   add_test(NAME vcan.two_process
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/two-process.sh ${CMAKE_BINARY_DIR} ${vm_out}/two_process)
-  set_tests_properties(vcan.two_process PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 600
-                       RUN_SERIAL TRUE)
+  # Not serial: it waits for each cycle's feedback, so a busy host slows it but does not
+  # change its result (measured at load 5 on the 2 cores); in parallel it overlaps the
+  # cross builds of the boards tests.
+  set_tests_properties(vcan.two_process PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()
