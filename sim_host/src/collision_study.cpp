@@ -51,7 +51,10 @@ struct RunFigures {
   long collision_cycles = 0, contact_cycles = 0;
   long alarms_before_contact = 0;  // collision-class cycles before the first contact
   double detect_time = -1;
-  int detect_link = 0;
+  int detect_link = 0;        // the link reported at the detection (the rule: no fit yet)
+  int peak_link = 0;          // the link reported at the filtered truth's peak
+  int peak_ambiguous = 0;     // its stated ambiguous alternative (0: none)
+  bool peak_fitted = false;   // from a completed fit
   int rule_link_on_truth = 0;  // the isolation rule applied to the (filtered) true torque
   double force_error = -1;     // |F_hat - F_true| / |F_true| at the filtered truth's peak
   double point_error = -1;     // m
@@ -92,6 +95,9 @@ class StudySink final : public StepSink {
       f_.t_filtered_peak = t;
       f_.force_error = (c.force - filt_.force).norm() / filt_.force.norm();
       f_.point_error = (c.point - last_point_).norm();
+      f_.peak_link = c.link;
+      f_.peak_ambiguous = c.ambiguous_link;
+      f_.peak_fitted = c.fitted;
     }
     if (csv_) {
       std::ostream& o = *csv_;
@@ -154,6 +160,9 @@ json to_json(const RunFigures& f) {
           {"detected", f.detect_time >= 0},
           {"delay_ms", f.detect_time >= 0 ? json(1e3 * (f.detect_time - f.first_contact)) : json()},
           {"detect_link", f.detect_link},
+          {"peak_link", f.peak_link},
+          {"peak_ambiguous_link", f.peak_ambiguous},
+          {"peak_fitted", f.peak_fitted},
           {"rule_link_on_truth", f.rule_link_on_truth},
           {"force_error", f.force_error >= 0 ? json(f.force_error) : json()},
           {"point_error", f.point_error >= 0 ? json(f.point_error) : json()},
@@ -331,7 +340,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   // Aggregates. Detection and isolation on the reflex runs (identical to the runs without
   // reaction until the detection); the 20 N class by the peak force without reaction.
   long n_contact = 0, n_det = 0, n20 = 0, n20_det = 0, n20_5ms = 0, n_iso = 0, n_iso_rule = 0,
-       n_pre = 0, n_none_det = 0;
+       n_pre = 0, n_none_det = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0, n_peak_fit = 0;
   std::vector<double> delay, delay20, ferr, ferr4, perr, peak_r, peak_n, dur_r, dur_n, ratio_peak;
   std::array<long, 8> link_n{}, link_ok{};
   for (const Pair& p : pairs) {
@@ -346,12 +355,18 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       ++n_det;
       delay.push_back(d);
       const std::size_t tl = static_cast<std::size_t>(r.true_link);
-      ++link_n[tl];
-      if (r.detect_link == r.true_link) {
-        ++n_iso;
-        ++link_ok[tl];
-      }
+      if (r.detect_link == r.true_link) ++n_iso;
       if (r.detect_link == r.true_link || r.detect_link == r.rule_link_on_truth) ++n_iso_rule;
+      if (r.peak_link > 0) {
+        ++n_peak;
+        ++link_n[tl];
+        n_peak_fit += r.peak_fitted;
+        if (r.peak_link == r.true_link) {
+          ++n_peak_ok;
+          ++link_ok[tl];
+        }
+        if (r.peak_link == r.true_link || r.peak_ambiguous == r.true_link) ++n_peak_amb;
+      }
       if (r.force_error >= 0) {
         ferr.push_back(r.force_error);
         if (r.true_link >= 4) ferr4.push_back(r.force_error);
@@ -386,16 +401,21 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   t << "| ... detected within 5 ms | " << pct(n20_5ms, n20) << " |\n";
   t << "| ... delay median / max | " << num(median(delay20)) << " / " << num(maximum(delay20))
     << " ms |\n";
-  t << "| isolation: right link (of detected) | " << pct(n_iso, n_det) << " |\n";
-  t << "| isolation: right link or the rule's answer on the true torque | "
-    << pct(n_iso_rule, n_det) << " |\n";
+  t << "| isolation at the force's peak: right link | " << pct(n_peak_ok, n_peak) << " |\n";
+  t << "| ... right link or the stated ambiguous alternative | " << pct(n_peak_amb, n_peak)
+    << " |\n";
+  t << "| ... from a completed fit | " << pct(n_peak_fit, n_peak) << " |\n";
+  t << "| isolation at the detection (the rule, before the fit): right link | "
+    << pct(n_iso, n_det) << " |\n";
+  t << "| ... right link or the rule's answer on the true torque | " << pct(n_iso_rule, n_det)
+    << " |\n";
   std::string per_link;
   for (int l = 1; l <= 7; ++l)
     if (link_n[static_cast<std::size_t>(l)] > 0)
       per_link += (per_link.empty() ? "" : ", ") + std::to_string(l) + ": " +
                   std::to_string(link_ok[static_cast<std::size_t>(l)]) + "/" +
                   std::to_string(link_n[static_cast<std::size_t>(l)]);
-  t << "| isolation per true link | " << per_link << " |\n";
+  t << "| isolation at the peak per true link | " << per_link << " |\n";
   t << "| force identification error, median (all / links 4-7) | " << num(median(ferr), "%.2f")
     << " / " << num(median(ferr4), "%.2f") << " |\n";
   t << "| contact point error, median | " << num(1e3 * median(perr), "%.0f") << " mm |\n";
@@ -411,7 +431,10 @@ StudyResult run_collision_study(const StudyOptions& opt) {
               {"detected", n_det},            {"delay_ms_median", median(delay)},
               {"delay_ms_max", maximum(delay)}, {"reaching_20N", n20},
               {"reaching_20N_detected", n20_det}, {"reaching_20N_within_5ms", n20_5ms},
-              {"isolated_right", n_iso},      {"isolated_right_or_rule", n_iso_rule},
+              {"isolated_right_at_detection", n_iso},
+              {"isolated_right_or_rule_at_detection", n_iso_rule},
+              {"isolated_at_peak", n_peak},   {"isolated_right_at_peak", n_peak_ok},
+              {"isolated_right_or_ambiguous_at_peak", n_peak_amb},
               {"force_error_median", median(ferr)}, {"force_error_median_links_4_7", median(ferr4)},
               {"peak_force_median_reflex", median(peak_r)},
               {"peak_force_median_no_reaction", median(peak_n)},

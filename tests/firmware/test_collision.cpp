@@ -84,16 +84,25 @@ TEST(CollisionClassify, LevelsSpeedMarginImpactAndHysteresis) {
             ContactClass::kNone);
 }
 
-// A point on the surface of link `link` (radius 0.04 m off the identification segment,
-// across it) in its DH frame.
-Vec3 surface_point(const CollisionConfig& c, int link, double t, double angle) {
-  const auto i = static_cast<std::size_t>(link - 1);
-  const Vec3 s = c.segment_begin[i] + t * (c.segment_end[i] - c.segment_begin[i]);
-  Vec3 axis = c.segment_end[i] - c.segment_begin[i];
-  if (axis.norm() < 1e-9) axis = Vec3::UnitZ();
-  axis.normalize();
-  const Vec3 u = axis.unitOrthogonal(), v = axis.cross(u);
-  return s + 0.04 * (std::cos(angle) * u + std::sin(angle) * v);
+// A point on the collision surface of link `link` (CollisionConfig::shapes, its DH frame)
+// at axial position t in [-1, 1] of the half length and angle `angle` around the axis (for
+// the tool sphere: t = cos of the polar angle); `normal` is the outward normal.
+Vec3 surface_point(const CollisionConfig& c, int link, double t, double angle,
+                   Vec3* normal = nullptr) {
+  const ContactShape& sh = c.shapes[static_cast<std::size_t>(link - 1)];
+  const Vec3 a = sh.axis, u = a.unitOrthogonal(), v = a.cross(u);
+  Vec3 n;
+  Vec3 p;
+  if (sh.half_length > 0) {
+    n = std::cos(angle) * u + std::sin(angle) * v;
+    p = sh.center + t * sh.half_length * a + sh.radius * n;
+  } else {
+    const double st = std::sqrt(std::max(0.0, 1.0 - t * t));
+    n = t * a + st * (std::cos(angle) * u + std::sin(angle) * v);
+    p = sh.center + sh.radius * n;
+  }
+  if (normal) *normal = n;
+  return p;
 }
 
 // tau_ext = -J_c^T F of a 20 N force on link L reaches joints 1..L only (r -> J_c^T F).
@@ -171,10 +180,62 @@ TEST(CollisionIsolation, ForceThroughTheJointAxisIsIsolatedProximally) {
   EXPECT_LT(found, 4);
 }
 
-// Identification on the isolated link: with joints 1..L >= 4 (as many equations as the
-// force's 3 components and more), a force at one of the sampled points is recovered
-// exactly with a zero fit residual; a point off the segment leaves a residual.
-TEST(CollisionIdentification, RecoversForceAndPointOnTheSegment) {
+// The cone fit against a brute force over the cone (weights on a fine grid of the
+// pyramid's edges and a dense radial search): never above it, and within its grid error.
+TEST(CollisionIdentification, ConeLeastSquaresIsTheConstrainedMinimum) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double mu = 0.6;
+  int inside = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    Eigen::Matrix<double, 7, 3> A;
+    for (int r = 0; r < 7; ++r)
+      for (int k = 0; k < 3; ++k) A(r, k) = u(rng);
+    if (trial % 4 == 1) A.col(2) = A.col(0) + A.col(1);  // rank deficient
+    if (trial % 4 == 2) A.rightCols<2>().setZero();      // rank 1
+    Vec7 e;
+    for (int r = 0; r < 7; ++r) e(r) = u(rng);
+    const Vec3 n = Vec3(u(rng), u(rng), u(rng)).normalized();
+    if (trial % 2 == 0) e = A * (n + 0.3 * Vec3(u(rng), u(rng), u(rng)).cross(n));  // inside
+    Vec3 F;
+    const double v = cone_least_squares(A.transpose() * A, A.transpose() * e, e.squaredNorm(),
+                                        n, mu, F);
+    EXPECT_NEAR(v, (A * F - e).squaredNorm(), 1e-9) << trial;
+    // F in the cone: its tangential part within mu times its normal part.
+    const double fn = F.dot(n);
+    EXPECT_GE(fn, -1e-12);
+    EXPECT_LE((F - fn * n).norm(), mu * fn + 1e-9) << trial;
+    // Brute force: directions on the pyramid (the same edges, convex combinations of
+    // neighbours, and towards the axis), the best magnitude along each.
+    const Vec3 t1 = n.unitOrthogonal(), t2 = n.cross(t1);
+    double brute = e.squaredNorm();
+    for (int k = 0; k < 8; ++k) {
+      const double a0 = k * std::numbers::pi / 4, a1 = (k + 1) * std::numbers::pi / 4;
+      const Vec3 d0 = n + mu * (std::cos(a0) * t1 + std::sin(a0) * t2);
+      const Vec3 d1 = n + mu * (std::cos(a1) * t1 + std::sin(a1) * t2);
+      for (int i = 0; i <= 40; ++i)
+        for (int j = 0; j <= 40; ++j) {
+          const double w = i / 40.0, s = j / 40.0;
+          const Vec3 d = s * ((1 - w) * d0 + w * d1) + (1 - s) * n;
+          const Vec7 Ad = A * d;
+          const double g = Ad.dot(e), h = Ad.squaredNorm();
+          if (g > 0 && h > 0) brute = std::min(brute, e.squaredNorm() - g * g / h);
+        }
+    }
+    EXPECT_LE(v, brute + 1e-9) << trial;
+    EXPECT_GE(v, brute - 0.02 * e.squaredNorm() - 1e-9) << trial;  // grid error only
+    inside += v < 1e-12;
+  }
+  EXPECT_GT(inside, 50);  // the exact inside cases are found exactly
+}
+
+// A force inside the cone at a point of a link's surface, radial or tilted along the
+// axis, is recovered (force, point, residual) to the fit's resolution (12 stations along
+// the axis, normals in steps of a quarter of the cone's angle) where the link's joints
+// fix it (links 4-7: 4 or more equations for 3 components); on the tool sphere a force
+// towards its centre exactly.
+TEST(CollisionIdentification, FitRecoversForceAndPointOnTheSurface) {
+  double worst_res = 0.0, worst_point = 0.0;
   const model::Params p = model::nominal_params();
   model::Workspace ws{};
   const CollisionConfig c{};
@@ -185,34 +246,95 @@ TEST(CollisionIdentification, RecoversForceAndPointOnTheSegment) {
     if (pose > 0)
       for (int j = 0; j < 7; ++j) q(j) += 0.6 * u(rng);
     model::update_kinematics(p, ws, q);
-    for (int link : {4, 5, 7}) {
+    for (int link : {4, 5, 6, 7}) {
       const auto i = static_cast<std::size_t>(link - 1);
-      const Vec3 s = c.segment_begin[i] + 0.75 * (c.segment_end[i] - c.segment_begin[i]);
+      // Station 9 of 12 (t = 7/12) of a cylinder.
+      Vec3 n;
+      const double t = link == 7 ? u(rng) : 7.0 / 12.0;
+      const Vec3 s = surface_point(c, link, t, std::numbers::pi * u(rng), &n);
       Mat67 J;
       model::point_jacobian(ws, static_cast<model::Frame>(link - 1), s, J);
-      const Vec3 F = 30.0 * Vec3(u(rng), u(rng), u(rng)).normalized();
+      const Vec3 n_in = -(ws.frame[i].R * n), a = ws.frame[i].R * c.shapes[i].axis;
+      const Vec3 F = 30.0 * (link == 7 ? n_in : Vec3(n_in + 0.3 * u(rng) * a)).normalized();
       const Vec7 e = J.topRows<3>().transpose() * F;
-      CollisionReport rep;
-      identify_contact(c, ws, link, e, rep);
+      const SurfaceFit fit = fit_link_surface(c, ws, link, e);
       const Vec3 point = ws.frame[i].R * s + ws.frame[i].p;
-      EXPECT_LT(rep.fit_residual, 1e-6) << link;
-      EXPECT_LT((rep.force - F).norm(), 1e-3 * F.norm()) << link;
-      EXPECT_LT((rep.point - point).norm(), 1e-6) << link;
+      // The sphere exactly (the residual's square is formed as a difference, so its root
+      // carries sqrt(eps) relative).
+      const double tol = link == 7 ? 1e-4 : 1.0;
+      EXPECT_LT(fit.residual, tol * 0.01 * e.norm()) << link;
+      EXPECT_LT((fit.force - F).norm(), tol * 0.05 * F.norm()) << link;
+      EXPECT_LT((fit.point - point).norm(), tol * 0.01) << link;
+      worst_res = std::max(worst_res, fit.residual / e.norm());
+      worst_point = std::max(worst_point, (fit.point - point).norm());
     }
   }
-  // Off the segment (a surface point of link 4): the best sampled point leaves a fit
-  // residual, and the force is still close (the lever changes little).
-  model::update_kinematics(p, ws, ready_pose());
-  const Vec3 s = surface_point(c, 4, 0.6, 0.3);
-  Mat67 J;
-  model::point_jacobian(ws, model::Frame::kLink4, s, J);
-  const Vec3 F(0.0, 25.0, 5.0);
-  CollisionReport rep;
-  identify_contact(c, ws, 4, J.topRows<3>().transpose() * F, rep);
-  std::printf("surface point of link 4: |F - F_true| %.3g N of %.3g, fit residual %.3g N m\n",
-              (rep.force - F).norm(), F.norm(), rep.fit_residual);
-  EXPECT_GT(rep.fit_residual, 1e-3);
-  EXPECT_LT((rep.force - F).norm(), 0.5 * F.norm());
+  std::printf("largest fit residual %.3g of |e|, point error %.3g m\n", worst_res, worst_point);
+}
+
+// Isolation by the fit (the sweep from the rule's link to 7) on synthetic tau_ext =
+// -J_c^T F at random points of every link's surface with forces in the friction cone,
+// radial or tilted, at several poses: the right link, or for link 2 the stated
+// ambiguity (links 2 and 3 are one tube around joint 3's axis, joints 1-2 alone see a
+// force on it and cannot tell where along it; the answer is 3 with ambiguous_link 2).
+TEST(CollisionIsolation, FitSweepFindsTheLinkOnTheSurface) {
+  const model::Params p = model::nominal_params();
+  model::Workspace ws{};
+  const CollisionConfig c{};
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::array<int, 8> total{}, right{}, right_or_ambiguous{};
+  double worst_fit = 0.0;
+  int unseen = 0;
+  for (int pose = 0; pose < 4; ++pose) {
+    Vec7 q = ready_pose();
+    if (pose > 0)
+      for (int j = 0; j < 7; ++j) q(j) += 0.7 * u(rng);
+    model::update_kinematics(p, ws, q);
+    for (int link = 1; link <= 7; ++link) {
+      for (int n_try = 0; n_try < 6; ++n_try) {
+        const auto i = static_cast<std::size_t>(link - 1);
+        Vec3 n;
+        const Vec3 s = surface_point(c, link, 0.8 * u(rng), std::numbers::pi * u(rng), &n);
+        const Vec3 n_in = -(ws.frame[i].R * n);
+        const double tilt = n_try % 2 == 0 ? 0.0 : 0.4;  // radial, or tilted in the cone
+        const Vec3 t = n_in.unitOrthogonal();
+        const Vec3 dir = (n_in + tilt * (std::cos(u(rng) * 3.2) * t +
+                                         std::sin(u(rng) * 3.2) * n_in.cross(t)))
+                             .normalized();
+        Mat67 J;
+        model::point_jacobian(ws, static_cast<model::Frame>(link - 1), s, J);
+        const Vec7 e = J.topRows<3>().transpose() * (50.0 * dir);
+        IsolationSweep sw;
+        if (isolate_link(e, c.isolation_level, c.isolation_fraction) == 0) {
+          ++unseen;  // no joint sees it (a radial force on link 1's column): nothing to isolate
+          continue;
+        }
+        for (int k = 0; k < 7 && !sw.done; ++k) isolation_sweep_step(c, ws, sw, e);
+        ASSERT_TRUE(sw.done);
+        const auto L = static_cast<std::size_t>(link);
+        ++total[L];
+        right[L] += sw.link == link;
+        right_or_ambiguous[L] += sw.link == link || sw.ambiguous_link == link;
+        // The identified force explains e up to the sample grid's spacing.
+        worst_fit = std::max(worst_fit, sw.best.residual / e.norm());
+      }
+    }
+  }
+  for (int l = 1; l <= 7; ++l) {
+    const auto L = static_cast<std::size_t>(l);
+    std::printf("link %d: right %d / %d, right or the ambiguous link %d\n", l, right[L], total[L],
+                right_or_ambiguous[L]);
+  }
+  std::printf("largest fit residual: %.3g of |e|; not seen by any joint: %d\n", worst_fit, unseen);
+  // Radial forces on link 1's column (half of link 1's 24) and lines through joint 2's axis.
+  EXPECT_LE(unseen, 16);
+  EXPECT_LT(worst_fit, 0.1);
+  EXPECT_EQ(right[1], total[1]);
+  for (int l = 3; l <= 7; ++l) EXPECT_GE(right[static_cast<std::size_t>(l)], 21) << l;
+  for (int l = 1; l <= 7; ++l)
+    EXPECT_GE(right_or_ambiguous[static_cast<std::size_t>(l)], total[static_cast<std::size_t>(l)] - 1)
+        << l;
 }
 
 // tau_ext = -J_c^T F of a force F (base frame) at `point` (DH frame of `frame`) on the
@@ -290,7 +412,10 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
       EXPECT_EQ(rig.first_collision, -1);
       ASSERT_GE(rig.first_class, 0);
       EXPECT_EQ(rig.out.collision.contact_class, ContactClass::kContact);
-      EXPECT_EQ(rig.out.collision.link, 4);
+      // At this pose the force is in the arm's plane and only joints 2 and 4 see it:
+      // link 5's more constrained hypothesis fits as well, the stated ambiguity.
+      EXPECT_TRUE(rig.out.collision.link == 4 || rig.out.collision.ambiguous_link == 4);
+      EXPECT_TRUE(rig.out.collision.fitted);
       EXPECT_TRUE(rig.out.status.has(Flag::kContact));
       EXPECT_FALSE(rig.out.status.has(Flag::kCollision));
     } else {
@@ -298,7 +423,7 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
       EXPECT_LE(rig.first_collision - t0, 5);
     }
   }
-  // Identification at the impact (the point is on link 4's segment).
+  // Identification at the impact (the point is on link 4's axis).
   ImpactRig<CaseIII> rig;
   rig.cfg.collision.enabled = true;
   rig.cfg.collision.reaction = CollisionReaction::kContinue;
@@ -313,7 +438,7 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
   // 30 ms later the impact part has passed (r_hp decays with 1/w_c = 7 ms): a contact
   // while the force is held, the event's link and torque still reported.
   EXPECT_EQ(rig.out.collision.contact_class, ContactClass::kContact);
-  EXPECT_EQ(rig.out.collision.link, 4);
+  EXPECT_TRUE(rig.out.collision.link == 4 || rig.out.collision.ambiguous_link == 4);
   EXPECT_TRUE(rig.out.status.has(Flag::kContact));
   std::printf("impact: identified force %.3g %.3g %.3g N, fit residual %.3g\n",
               rig.out.collision.force.x(), rig.out.collision.force.y(),
@@ -495,7 +620,13 @@ TEST(CollisionConfigRanges, AreChecked) {
   bad.collision.release_fraction = 1.0;
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
-  bad.collision.segment_end[3] = Vec3(0, 0, std::nan(""));
+  bad.collision.shapes[3].radius = std::nan("");
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.shapes[2].axis = Vec3(0, 2, 0);  // not a unit vector
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.friction_coefficient = 0.0;
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
 }
 

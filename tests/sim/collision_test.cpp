@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "lwrctl/firmware/collision.hpp"
 #include "lwrctl/sim/collision_study.hpp"
 #include "lwrctl/sim/description.hpp"
 #include "lwrctl/sim/plant.hpp"
@@ -91,6 +92,10 @@ TEST(Impactor, GroundTruthAndDetectionOnImpactLink4) {
   ASSERT_TRUE(f["detected"].get<bool>());
   EXPECT_LE(f["delay_ms"].get<double>(), 5.0);
   EXPECT_EQ(f["detect_link"].get<int>(), 4);
+  // The pose and the push are in the arm's plane: joints 2, 4 and 6 alone see it, and
+  // link 5's hypothesis fits as well (the stated ambiguity).
+  EXPECT_TRUE(f["peak_link"].get<int>() == 4 || f["peak_ambiguous_link"].get<int>() == 4);
+  EXPECT_TRUE(f["peak_fitted"].get<bool>());
   EXPECT_EQ(f["alarms_before_contact"].get<int>(), 0);
   EXPECT_TRUE(f["reacted"].get<bool>());
   std::vector<std::string> head;
@@ -127,8 +132,24 @@ TEST(Impactor, GroundTruthAndDetectionOnImpactLink4) {
   std::printf("push A: %ld contact-class cycles\n", push_contact);
 }
 
+// The firmware's contact hypotheses (CollisionConfig::shapes) are the plant's collision
+// shapes, link by link, in the DH frames.
+TEST(Impactor, FirmwareContactShapesAreThePlants) {
+  const Plant plant(load_description(default_description_path()), PlantOptions{});
+  const firmware::CollisionConfig cc{};
+  for (int l = 1; l <= kJoints; ++l) {
+    const Plant::LinkShape& p = plant.link_shape(l);
+    const firmware::ContactShape& f = cc.shapes[static_cast<std::size_t>(l - 1)];
+    EXPECT_LT((p.center - f.center).norm(), 1e-9) << l;
+    EXPECT_LT(p.axis.cross(f.axis).norm(), 1e-9) << l;
+    EXPECT_NEAR(p.half_length, f.half_length, 1e-9) << l;
+    EXPECT_NEAR(p.radius, f.radius, 1e-9) << l;
+  }
+}
+
 // A small seeded study: every impact with a contact detected, within 10 ms; the link
-// right or the isolation rule's answer on the true torque in at least 80 %; no alarm
+// right or the isolation rule's answer on the true torque in at least 80 % at the
+// detection, right or the stated ambiguous alternative in 80 % at the peak; no alarm
 // before a contact; and no collision-class alarm in any false-alarm run (the cases with
 // their pushes, +-10 % masses, friction, fast free motion).
 TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
@@ -143,7 +164,11 @@ TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
   EXPECT_GE(n, 10);
   EXPECT_EQ(a["detected"].get<long>(), n);
   EXPECT_LE(a["delay_ms_max"].get<double>(), 10.0);
-  EXPECT_GE(static_cast<double>(a["isolated_right_or_rule"].get<long>()), 0.8 * static_cast<double>(n));
+  EXPECT_GE(static_cast<double>(a["isolated_right_or_rule_at_detection"].get<long>()),
+            0.8 * static_cast<double>(n));
+  // At the force's peak (the fit): right, or the stated ambiguous alternative.
+  EXPECT_GE(static_cast<double>(a["isolated_right_or_ambiguous_at_peak"].get<long>()),
+            0.8 * static_cast<double>(a["isolated_at_peak"].get<long>()));
   EXPECT_EQ(a["runs_with_alarm_before_contact"].get<long>(), 0);
   EXPECT_EQ(a["false_alarm_cycles"].get<long>(), 0);
 }

@@ -29,18 +29,27 @@
 //     setCollisionBehavior) or when |r_hp,j| > impact_j + m_j (an impact, also below
 //     the upper level). Hysteresis: a class that was set stays at least a contact
 //     until every joint is below release_fraction x both its contact and impact levels.
-//   isolation (the survey, sec. V): tau_ext = -J_c^T F reaches only joints 1..L of the
-//     contact link L, so L is the most distal joint whose collision torque e_j exceeds
-//     isolation_level_j + isolation_fraction x max_k |e_k|. e = r_hp at the onset of an
-//     impact (free of the static model error), r_det for a contact. Ambiguous case,
-//     stated: a force whose line passes through (or is parallel to) the axes of the
-//     distal joints leaves them without torque, and the link found is then proximal to
-//     the true one.
-//   identification (the survey, sec. VI): on the event's collision torque e (r_det minus
-//     the low pass of r_det latched at the onset of an impact, r_det for a contact) the
-//     force F minimising |J_p^T F - e| over joints 1..L for each of kIdentificationPoints
-//     candidate points p on the isolated link's segment (its axis through the model's
-//     geometry), the best point with its fit residual.
+//   isolation and identification (the survey, sec. V-VI; the contact-point fit of
+//     Manuelli and Tedrake, "Localizing external contact using proprioceptive sensors",
+//     IROS 2016): on the event's collision torque e (r_det minus the low pass of r_det
+//     latched at the onset of an impact, r_det for a contact), every link is a
+//     hypothesis: points sampled on its collision surface (ContactShape: a cylinder or a
+//     sphere in the link's DH frame), at each point the force F inside the friction cone
+//     of the inward normal that minimises |J_p^T F - e| over all 7 joints (a contact on
+//     link L leaves joints L+1..7 without torque, so a hypothesis proximal to the contact
+//     is charged with the torque it cannot explain). The link is the most distal whose
+//     best residual is within the tie band (isolation_tie_fraction |e| +
+//     isolation_tie_level) of the smallest: a distal hypothesis that fits is the more
+//     constrained one (a radial force on link 5 or on the tool passes through joint 5's
+//     or 7's axis and leaves that joint without torque; only the force's line, which
+//     joints 1-4 or 1-6 fix, tells it from link 4 or 6). Ambiguous case, stated: when
+//     only joints 1-2 see the force, its line is not fixed (links 2 and 3 form one tube
+//     around joint 3's axis, and a radial force on it gives joints 1-2 the same torques
+//     from either link); the report then names the most proximal link in the band as
+//     ambiguous_link. The fit covers one link per cycle (a sweep of 7 cycles on e
+//     latched at its start), so the first fitted link comes 7 cycles after the onset;
+//     until then `link` is isolate_link's rule (the most distal joint with a
+//     significant |e_j|), which has the same ambiguity for every coaxial joint.
 //   reaction (CollisionConfig::reaction), for the collision class only, latched until
 //     Controller::clear_collision(): continue (the paper's behaviour: tasks held, null
 //     space compliant), reflex (gravity + K_R e - D qd: the "reflex torque" of De Luca
@@ -50,8 +59,6 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
-
-#include <Eigen/Cholesky>
 
 #include "lwrctl/firmware/task_stack.hpp"
 #include "lwrctl/model/lwr4.hpp"
@@ -68,6 +75,15 @@ enum class CollisionReaction : std::uint8_t {
   kContinue,  // report only: tasks held, null space compliant (the paper)
   kReflex,    // gravity + K_R e - D qd for reflex_time, then joint-impedance hold
   kStop,      // gravity + deceleration bounded by stop_deceleration, then hold
+};
+
+// A link's collision surface in its DH frame: a cylinder (centre, unit axis, half length,
+// radius) or, with half_length 0, a sphere (centre, radius).
+struct ContactShape {
+  Vec3 center = Vec3::Zero();
+  Vec3 axis = Vec3::UnitZ();
+  double half_length = 0.0;
+  double radius = 0.0;
 };
 
 struct CollisionConfig {
@@ -92,9 +108,9 @@ struct CollisionConfig {
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
   double release_fraction = 0.5;  // hysteresis of the classes, in (0, 1)
-  // Isolation: joint j is significant when |e_j| > isolation_level_j +
-  // isolation_fraction x max_k |e_k| (the relative part covers the inertia error of a
-  // mass mismatch, which grows with the impact).
+  // The rule of isolate_link, until the first fit: joint j is significant when |e_j| >
+  // isolation_level_j + isolation_fraction x max_k |e_k| (the relative part covers the
+  // inertia error of a mass mismatch, which grows with the impact).
   Vec7 isolation_level = (Vec7() << 0.3, 0.3, 0.2, 0.2, 0.1, 0.05, 0.05).finished();
   double isolation_fraction = 0.02;
   double detection_gain = 500.0;  // K_det [1/s]
@@ -107,18 +123,32 @@ struct CollisionConfig {
   // Also the reflex's D; about twice the fallback's, so that the hold settles within ~1 s
   // from the speed the reflex leaves.
   Vec7 hold_damping = (Vec7() << 12, 12, 6, 6, 2, 1.5, 0.4).finished();
-  // Contact-point hypotheses of identification: a segment per link in its DH frame,
-  // sampled at kIdentificationPoints points. Defaults from model/lwr4.json's link
-  // geometry: from the frame origin to twice the centre of mass; link 7 with the tool
-  // up to the tool tip.
-  std::array<Vec3, 7> segment_begin{Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero(),
-                                    Vec3::Zero(), Vec3::Zero(), Vec3(0, 0, -0.028)};
-  std::array<Vec3, 7> segment_end{Vec3(0, -0.2005, 0), Vec3(0, 0, 0.2), Vec3(0, 0.2, 0),
-                                  Vec3(0, 0, 0.2),     Vec3(0, -0.19, 0), Vec3::Zero(),
-                                  Vec3(0, 0, 0.045)};
+  // Isolation by fit: the tie band of the residuals [fraction of |e|, N m] and the
+  // friction coefficient of the contact's cone (a pyramid of kConeEdges edges inscribed
+  // in it); above the plant's 0.5, so that a force at the edge of the cone still fits.
+  double isolation_tie_fraction = 0.004;
+  double isolation_tie_level = 0.05;
+  double friction_coefficient = 0.6;
+  // Collision surfaces, in each link's DH frame: the plant's geometry (model/lwr4.json:
+  // each link a cylinder of its radius and length centred on its centre of mass along its
+  // principal axis; link 7 the tool sphere, 5 mm, at the tip). Checked against the Bullet
+  // plant's shapes by the simulation's tests.
+  std::array<ContactShape, 7> shapes{
+      ContactShape{Vec3(0, -0.10025, 0), Vec3::UnitY(), 0.10025, 0.06},
+      ContactShape{Vec3(0, 0, 0.1), Vec3::UnitZ(), 0.1, 0.06},
+      ContactShape{Vec3(0, 0.1, 0), Vec3::UnitY(), 0.1, 0.06},
+      ContactShape{Vec3(0, 0, 0.1), Vec3::UnitZ(), 0.1, 0.06},
+      ContactShape{Vec3(0, -0.095, 0), Vec3::UnitY(), 0.095, 0.055},
+      ContactShape{Vec3(0, 0, 0), Vec3::UnitZ(), 0.05, 0.05},
+      ContactShape{Vec3(0, 0, 0.04), Vec3::UnitZ(), 0.0, 0.005}};
 };
 
-inline constexpr int kIdentificationPoints = 9;
+// The fit on a cylinder: kCylinderStations stations along its axis (bin centres), at each
+// the force through the axis, then kContactAngles contact normals around that force's
+// direction across the axis (within the friction cone's angle) and the cone fit there.
+inline constexpr int kCylinderStations = 12;
+inline constexpr int kContactAngles = 5;
+inline constexpr int kConeEdges = 8;
 
 // What the pipeline reports every cycle (Output::collision); all zero when disabled.
 struct CollisionReport {
@@ -126,9 +156,13 @@ struct CollisionReport {
   bool impact = false;      // the impact level is exceeded this cycle
   bool reacting = false;    // the latched reaction is acting (collision class seen)
   std::uint8_t link = 0;    // isolated contact link 1..7, 0 = none
+  // The most proximal link whose fit is also in the tie band, if it is not `link`
+  // (the stated ambiguity); 0 otherwise.
+  std::uint8_t ambiguous_link = 0;
+  bool fitted = false;        // link, force and point are from a completed fit
   Vec3 force = Vec3::Zero();  // identified contact force on the robot, base frame [N]
   Vec3 point = Vec3::Zero();  // identified contact point, base frame [m]
-  double fit_residual = 0.0;  // |J_p^T F - e| over joints 1..link [N m]
+  double fit_residual = 0.0;  // |J_p^T F - e| over the 7 joints [N m]
   double time_since_detection = 0.0;  // [s] since the class left kNone (0 without)
   Vec7 torque = Vec7::Zero();           // the event's collision torque e (0 without)
   Vec7 residual = Vec7::Zero();         // r_det (-> -tau_ext, like Output::residual)
@@ -185,37 +219,50 @@ struct Classification {
   return 0;
 }
 
-// Identification: the point of link `link`'s segment (1..7) and the force F on the robot
-// (base frame) that best explain e = J_p^T F over joints 1..link, least squares. Sign:
-// a force F on the robot gives tau_ext = -J^T F and r -> -tau_ext = J^T F
-// (docs/architecture.md). With link < 3 the normal equations are rank deficient and a
-// small regularisation picks the least-norm force. After model::update_kinematics (or
-// update_dynamics) of `ws`.
-inline void identify_contact(const CollisionConfig& cc, const model::Workspace& ws, int link,
-                             const Vec7& e, CollisionReport& rep) noexcept {
-  if (link < 1 || link > 7) return;
-  const auto i = static_cast<std::size_t>(link - 1);
-  Vec7 target = e;
-  for (int j = link; j < 7; ++j) target(j) = 0.0;
-  double best = -1.0;
-  for (int k = 0; k < kIdentificationPoints; ++k) {
-    const double t = static_cast<double>(k) / static_cast<double>(kIdentificationPoints - 1);
-    const Vec3 s = cc.segment_begin[i] + t * (cc.segment_end[i] - cc.segment_begin[i]);
-    Mat67 J;
-    model::point_jacobian(ws, static_cast<model::Frame>(link - 1), s, J);
-    Eigen::Matrix<double, 7, 3> A = J.topRows<3>().transpose();
-    for (int j = link; j < 7; ++j) A.row(j).setZero();
-    const Mat3 N = A.transpose() * A + 1e-9 * Mat3::Identity();
-    const Vec3 F = N.llt().solve(A.transpose() * target);
-    const double res = (A * F - target).norm();
-    if (best < 0.0 || res < best) {
-      best = res;
-      rep.force = F;
-      const model::Pose& P = ws.frame[i];
-      rep.point = P.R * s + P.p;
-    }
-  }
-  rep.fit_residual = best;
-}
+// The best contact hypothesis on one link's surface: the contact point and the force in
+// its friction cone with the smallest |J_p^T F - e| (all 7 joints). The point: at each
+// station of a cylinder (the sphere's centre), the force through the axis, then the
+// point where it enters the surface. Sign: a force F on the robot gives tau_ext =
+// -J^T F and r -> -tau_ext = J^T F (docs/architecture.md). After
+// model::update_kinematics (or update_dynamics) of `ws`. firmware/src/collision.cpp.
+struct SurfaceFit {
+  double residual = -1.0;  // [N m]; < 0: not fitted
+  Vec3 force = Vec3::Zero(), point = Vec3::Zero();  // base frame
+};
+[[nodiscard]] SurfaceFit fit_link_surface(const CollisionConfig& cc, const model::Workspace& ws,
+                                          int link, const Vec7& e) noexcept;
+
+// min |A F - e|^2 over F in the polyhedral cone of kConeEdges edges around the unit
+// inward normal n (friction coefficient mu, edges on the circular cone), given
+// N = A^T A, b = A^T e and c = e^T e; returns the minimum (>= 0) and the force. Exact:
+// the minimum is inside the cone (the unconstrained least squares), on one of its faces,
+// on an edge or at the apex, and each is tried.
+[[nodiscard]] double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n,
+                                        double mu, Vec3& F) noexcept;
+
+// Whether link `link`'s collision surface is coaxial with its own joint (a cylinder along
+// the joint's axis, or a sphere centred on it): a radial force on it then leaves that
+// joint without torque (links 3, 5 and the tool on the LWR).
+[[nodiscard]] bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& ws,
+                                          int link) noexcept;
+
+// Isolation by the fit, one link per call (a call per cycle while an event lasts). The
+// first call of a sweep latches e and starts at the rule's link L = isolate_link(e) (no
+// contact proximal to the most distal joint with a clear torque); one call per link
+// L..7; the last decides: among the links whose residual is within the tie band of the
+// smallest, the most distal that is not degenerate (its joint sees the force, or its
+// surface is coaxial with its joint); the next call starts over on the e of its cycle.
+struct IsolationSweep {
+  Vec7 e = Vec7::Zero();  // latched at the sweep's start
+  int next = 0;           // the link the next call fits; 0 starts a sweep
+  int first = 0;          // the rule's link, the sweep's first candidate
+  std::array<SurfaceFit, 7> fits{};
+  // The last completed sweep.
+  bool done = false;
+  std::uint8_t link = 0, ambiguous_link = 0;
+  SurfaceFit best{};
+};
+void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
+                          IsolationSweep& sweep, const Vec7& e) noexcept;
 
 }  // namespace lwrctl::firmware

@@ -179,6 +179,7 @@ class Controller {
   double qdd_cmd_ = 0.0;                // largest commanded joint acceleration, last cycle
   double since_start_ = 0.0;            // [s], for startup_blanking
   Vec7 collision_base_ = Vec7::Zero();  // r_det_low_ latched at an impact's onset
+  IsolationSweep isolation_{};          // the contact fit, one link per cycle of an event
   ContactClass contact_class_ = ContactClass::kNone;
   bool collision_latched_ = false;
   bool holding_ = false;            // reaction finished: joint-impedance hold at hold_anchor_

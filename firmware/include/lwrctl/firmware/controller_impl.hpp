@@ -156,10 +156,13 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
     return Status::kInvalidSafetyLimit;
   {  // Collision pipeline (collision.hpp).
     const CollisionConfig& cc = c.collision;
-    bool seg_ok = true;
-    for (std::size_t i = 0; i < 7; ++i)
-      seg_ok = seg_ok && cc.segment_begin[i].allFinite() && cc.segment_end[i].allFinite() &&
-               cc.segment_begin[i].norm() <= 1.0 && cc.segment_end[i].norm() <= 1.0;
+    bool seg_ok = cc.friction_coefficient > 0.0 && cc.friction_coefficient <= 2.0 &&
+                  cc.isolation_tie_fraction >= 0.0 && cc.isolation_tie_fraction < 1.0 &&
+                  cc.isolation_tie_level >= 0.0 && cc.isolation_tie_level <= 100.0;
+    for (const ContactShape& sh : cc.shapes)
+      seg_ok = seg_ok && sh.center.allFinite() && sh.center.norm() <= 1.0 &&
+               std::abs(sh.axis.norm() - 1.0) < 1e-6 && sh.half_length >= 0.0 &&
+               sh.half_length <= 1.0 && sh.radius > 0.0 && sh.radius <= 0.5;
     if (!finite_nonneg(cc.lower) || (cc.lower.array() <= 0.0).any() || !cc.upper.allFinite() ||
         (cc.upper.array() <= cc.lower.array()).any() || !finite_nonneg(cc.impact) ||
         (cc.impact.array() <= 0.0).any() || !finite_nonneg(cc.speed_margin) ||
@@ -257,6 +260,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   qdd_cmd_ = 0.0;
   since_start_ = 0.0;
   collision_base_.setZero();
+  isolation_ = IsolationSweep{};
   contact_class_ = ContactClass::kNone;
   collision_latched_ = false;
   holding_ = false;
@@ -357,7 +361,8 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   }
   contact_class_ = k.contact_class;
   // This cycle's commanded acceleration, for the next cycle's margin.
-  qdd_cmd_ = mws_.M.llt().solve(Vec7(out_.tau - mws_.g - mws_.C * in.qd)).cwiseAbs().maxCoeff();
+  // (proj_.M_llt: this cycle's factor of M, from the projections.)
+  qdd_cmd_ = proj_.M_llt.solve(Vec7(out_.tau - mws_.g - mws_.C * in.qd)).cwiseAbs().maxCoeff();
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
     // error and a push in progress), a contact's the whole r_det.
@@ -366,6 +371,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   if (contact_class_ == ContactClass::kNone) {
     since_detection_ = 0.0;
     collision_base_.setZero();
+    isolation_ = IsolationSweep{};
   } else if (previous != ContactClass::kNone) {
     since_detection_ += in.dt;
   }
@@ -382,8 +388,17 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   if (contact_class_ != ContactClass::kNone) {
     const Vec7 e = r - collision_base_;
     rep.torque = e;
-    rep.link = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
-    if (rep.link > 0) identify_contact(cc, mws_, rep.link, e, rep);
+    isolation_sweep_step(cc, mws_, isolation_, e);
+    if (isolation_.done) {
+      rep.fitted = true;
+      rep.link = isolation_.link;
+      rep.ambiguous_link = isolation_.ambiguous_link;
+      rep.force = isolation_.best.force;
+      rep.point = isolation_.best.point;
+      rep.fit_residual = isolation_.best.residual;
+    } else {
+      rep.link = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
+    }
     out_.status.set(contact_class_ == ContactClass::kCollision ? Flag::kCollision : Flag::kContact);
   }
   if (contact_class_ == ContactClass::kCollision && cc.reaction != CollisionReaction::kContinue &&

@@ -1,0 +1,239 @@
+// Isolation and identification by a contact fit over the links' surfaces (collision.hpp).
+// Compiled once here, not in each case's translation unit: the fit is the same for every
+// task stack.
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "lwrctl/firmware/collision.hpp"
+
+namespace lwrctl::firmware {
+namespace {
+
+// cos and sin of k x 45 degrees: the directions of the cone's edges.
+constexpr double kHalfSqrt2 = 0.70710678118654752440;
+constexpr double kCos8[kConeEdges] = {1, kHalfSqrt2, 0, -kHalfSqrt2, -1, -kHalfSqrt2, 0, kHalfSqrt2};
+constexpr double kSin8[kConeEdges] = {0, kHalfSqrt2, 1, kHalfSqrt2, 0, -kHalfSqrt2, -1, -kHalfSqrt2};
+
+// Solution of the symmetric 3 x 3 system N x = b by the adjugate, N regularised by a
+// trace-relative 1e-9 so that a rank-deficient N (hypotheses on links 1 and 2, which
+// only joints 1-2 see) gives the least-norm solution and no division by zero.
+Vec3 solve_sym3(const Mat3& N, const Vec3& b) noexcept {
+  const double eps = 1e-9 * (N.trace() + 1e-12);
+  Mat3 A = N;
+  A.diagonal().array() += eps;
+  Mat3 adj;
+  adj(0, 0) = A(1, 1) * A(2, 2) - A(1, 2) * A(2, 1);
+  adj(0, 1) = A(0, 2) * A(2, 1) - A(0, 1) * A(2, 2);
+  adj(0, 2) = A(0, 1) * A(1, 2) - A(0, 2) * A(1, 1);
+  adj(1, 0) = adj(0, 1);
+  adj(1, 1) = A(0, 0) * A(2, 2) - A(0, 2) * A(2, 0);
+  adj(1, 2) = A(0, 2) * A(1, 0) - A(0, 0) * A(1, 2);
+  adj(2, 0) = adj(0, 2);
+  adj(2, 1) = adj(1, 2);
+  adj(2, 2) = A(0, 0) * A(1, 1) - A(0, 1) * A(1, 0);
+  const double det = A(0, 0) * adj(0, 0) + A(0, 1) * adj(1, 0) + A(0, 2) * adj(2, 0);
+  if (!(std::abs(det) > 0.0)) return Vec3::Zero();
+  return (adj * b) / det;
+}
+
+}  // namespace
+
+double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n, double mu,
+                          Vec3& F) noexcept {
+  const auto value = [&](const Vec3& f) { return c - 2.0 * b.dot(f) + f.dot(N * f); };
+  const Vec3 t1 = n.unitOrthogonal(), t2 = n.cross(t1);
+  Vec3 d[kConeEdges], Nd[kConeEdges];
+  for (int k = 0; k < kConeEdges; ++k) {
+    d[k] = n + mu * (kCos8[k] * t1 + kSin8[k] * t2);
+    Nd[k] = N * d[k];
+  }
+  // Inside: the unconstrained least squares is the answer when it lies in the cone (on
+  // the inner side of every face plane d_k x d_k+1).
+  const Vec3 F0 = solve_sym3(N, b);
+  bool inside = true;
+  for (int k = 0; k < kConeEdges && inside; ++k)
+    inside = F0.dot(d[k].cross(d[(k + 1) % kConeEdges])) >= 0.0;
+  if (inside) {
+    F = F0;
+    return std::max(0.0, value(F0));
+  }
+  // Otherwise on the boundary: the apex, an edge or a face (two adjacent edges with
+  // non-negative weights), each the exact minimum of its piece.
+  double best = c;
+  F = Vec3::Zero();
+  for (int k = 0; k < kConeEdges; ++k) {
+    const int l = (k + 1) % kConeEdges;
+    const double gk = d[k].dot(b), gl = d[l].dot(b);
+    const double Gkk = d[k].dot(Nd[k]), Gll = d[l].dot(Nd[l]), Gkl = d[k].dot(Nd[l]);
+    if (gk > 0.0 && Gkk > 0.0) {
+      const double lam = gk / Gkk, v = c - gk * lam;
+      if (v < best) {
+        best = v;
+        F = lam * d[k];
+      }
+    }
+    const double det = Gkk * Gll - Gkl * Gkl;
+    if (det > 1e-12 * Gkk * Gll) {
+      const double inv = 1.0 / det;
+      const double lk = (Gll * gk - Gkl * gl) * inv, ll = (Gkk * gl - Gkl * gk) * inv;
+      if (lk >= 0.0 && ll >= 0.0) {
+        const double v = c - (lk * gk + ll * gl);
+        if (v < best) {
+          best = v;
+          F = lk * d[k] + ll * d[l];
+        }
+      }
+    }
+  }
+  return std::max(0.0, best);
+}
+
+SurfaceFit fit_link_surface(const CollisionConfig& cc, const model::Workspace& ws, int link,
+                            const Vec7& e) noexcept {
+  SurfaceFit out;
+  if (link < 1 || link > 7) return out;
+  const auto i = static_cast<std::size_t>(link - 1);
+  const auto frame = static_cast<model::Frame>(link - 1);
+  const ContactShape& sh = cc.shapes[i];
+  const model::Pose& P = ws.frame[i];
+  const double c = e.squaredNorm();
+  const bool cylinder = sh.half_length > 0.0;
+  const Vec3 a = P.R * sh.axis;  // base frame
+  const int stations = cylinder ? kCylinderStations : 1;
+  double best = -1.0;
+  for (int st = 0; st < stations; ++st) {
+    const double z =
+        cylinder ? sh.half_length * (static_cast<double>(2 * st + 1) / kCylinderStations - 1.0) : 0.0;
+    const Vec3 q = sh.center + z * sh.axis;  // on the axis (the centre), DH frame
+    // Start: the force through q, unconstrained (the line of a radial force passes
+    // through the axis, so this is exact for it at any angle around the axis).
+    Mat67 J;
+    model::point_jacobian(ws, frame, q, J);
+    Eigen::Matrix<double, 3, 7> Jl = J.topRows<3>();
+    Vec3 F = solve_sym3(Mat3(Jl * Jl.transpose()), Vec3(Jl * e));
+    // Then the contact point where that force enters the surface and the cone fit there.
+    // A sphere: from the force's direction, twice. A cylinder: the normal is the
+    // force's part across the axis turned by up to the cone's angle (friction tilts the
+    // force away from the normal), searched at kContactAngles angles, then once more
+    // halfway to the best one's neighbours.
+    Vec3 p_local = q, F_best = F;
+    double v = c;
+    const auto fit_at = [&](const Vec3& n_in, Vec3& f) {
+      const Vec3 pl = q - sh.radius * (P.R.transpose() * n_in);
+      model::point_jacobian(ws, frame, pl, J);
+      Jl = J.topRows<3>();
+      const double val = cone_least_squares(Mat3(Jl * Jl.transpose()), Vec3(Jl * e), c, n_in,
+                                            cc.friction_coefficient, f);
+      if (val < v) {
+        v = val;
+        F_best = f;
+        p_local = pl;
+      }
+    };
+    if (!cylinder) {
+      Vec3 n_in = -Vec3::UnitZ();
+      for (int it = 0; it < 2; ++it) {
+        if (F.norm() > 1e-12) n_in = F.normalized();
+        v = c;
+        fit_at(n_in, F);
+        F = F_best;
+      }
+    } else {
+      const Vec3 across = F - F.dot(a) * a;
+      const Vec3 u0 = across.norm() > 1e-9 * (1.0 + F.norm()) ? Vec3(across.normalized())
+                                                              : Vec3(a.unitOrthogonal());
+      const Vec3 w0 = a.cross(u0);
+      const double span = std::atan(cc.friction_coefficient);
+      const double step = 2.0 * span / (kContactAngles - 1);
+      double best_angle = 0.0;
+      for (int k = 0; k < kContactAngles; ++k) {
+        const double ang = -span + step * k, before = v;
+        Vec3 f;
+        fit_at(std::cos(ang) * u0 + std::sin(ang) * w0, f);
+        if (v < before) best_angle = ang;
+      }
+      for (const double ang : {best_angle - 0.5 * step, best_angle + 0.5 * step}) {
+        Vec3 f;
+        fit_at(std::cos(ang) * u0 + std::sin(ang) * w0, f);
+      }
+    }
+    F = F_best;
+    if (best < 0.0 || v < best) {
+      best = v;
+      out.force = F;
+      out.point = P.R * p_local + P.p;
+    }
+  }
+  out.residual = std::sqrt(std::max(0.0, best));
+  return out;
+}
+
+bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& ws,
+                            int link) noexcept {
+  if (link < 1 || link > 7) return false;
+  const auto i = static_cast<std::size_t>(link - 1);
+  const ContactShape& sh = cc.shapes[i];
+  Mat67 J;
+  model::point_jacobian(ws, static_cast<model::Frame>(link - 1), sh.center, J);
+  const auto c = static_cast<Eigen::Index>(link - 1);
+  const Vec3 lever = J.block<3, 1>(0, c), joint_axis = J.block<3, 1>(3, c);
+  // The centre on the joint's axis (no velocity from the joint), and a cylinder along it.
+  const bool on_axis = lever.norm() < 1e-3 * sh.radius;
+  if (sh.half_length <= 0.0) return on_axis;
+  return on_axis && (ws.frame[i].R * sh.axis).cross(joint_axis).norm() < 1e-6;
+}
+
+void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
+                          IsolationSweep& sw, const Vec7& e) noexcept {
+  if (sw.next == 0) {
+    sw.e = e;
+    sw.first = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
+    if (sw.first == 0) return;  // nothing significant in e yet
+    sw.next = sw.first;
+    for (SurfaceFit& f : sw.fits) f = SurfaceFit{};
+  }
+  if (sw.next < 1 || sw.next > 7) {
+    sw.next = 0;
+    return;
+  }
+  sw.fits[static_cast<std::size_t>(sw.next - 1)] = fit_link_surface(cc, ws, sw.next, sw.e);
+  if (++sw.next <= 7) return;
+  sw.next = 0;
+  // The smallest residual, and the band of the hypotheses that fit as well.
+  int arg = 0;
+  for (int l = sw.first; l <= 7; ++l) {
+    const double r = sw.fits[static_cast<std::size_t>(l - 1)].residual;
+    if (r >= 0.0 && (arg == 0 || r < sw.fits[static_cast<std::size_t>(arg - 1)].residual)) arg = l;
+  }
+  if (arg == 0) return;
+  const double tol = cc.isolation_tie_fraction * sw.e.norm() + cc.isolation_tie_level;
+  const double band = sw.fits[static_cast<std::size_t>(arg - 1)].residual + tol;
+  // In the band, the most distal link whose hypothesis is not degenerate: every joint
+  // between the rule's link and it sees the force (|e_j| above the tolerance), and so
+  // does its own joint unless its surface is coaxial with that joint (then a radial
+  // force leaves the joint without torque by construction). A distal link that fits
+  // only with its force's line through the axes of joints that see nothing is not
+  // preferred.
+  int proximal = arg;
+  for (int l = sw.first; l <= 7; ++l) {
+    const double r = sw.fits[static_cast<std::size_t>(l - 1)].residual;
+    if (r >= 0.0 && r <= band) proximal = std::min(proximal, l);
+  }
+  int pick = proximal;
+  bool chain = true;  // joints first+1 .. l-1 all see the force
+  for (int l = sw.first; l <= 7; ++l) {
+    const double r = sw.fits[static_cast<std::size_t>(l - 1)].residual;
+    const bool sees = std::abs(sw.e(l - 1)) > tol;
+    if (r >= 0.0 && r <= band && l > pick && chain && (sees || coaxial_with_its_joint(cc, ws, l)))
+      pick = l;
+    if (l > sw.first) chain = chain && sees;
+  }
+  sw.done = true;
+  sw.link = static_cast<std::uint8_t>(pick);
+  sw.ambiguous_link = proximal != pick ? static_cast<std::uint8_t>(proximal) : std::uint8_t{0};
+  sw.best = sw.fits[static_cast<std::size_t>(pick - 1)];
+}
+
+}  // namespace lwrctl::firmware
