@@ -1,20 +1,22 @@
 // Isolation and identification by a contact fit over the links' surfaces (collision.hpp).
 // Compiled once here, not in each case's translation unit: the fit is the same for every
 // task stack.
-#include <algorithm>
-#include <cmath>
+#include "lwrctl/firmware/collision.hpp"
 
 #include <Eigen/Geometry>
-
-#include "lwrctl/firmware/collision.hpp"
+#include <algorithm>
+#include <array>
+#include <cmath>
 
 namespace lwrctl::firmware {
 namespace {
 
 // cos and sin of k x 45 degrees: the directions of the cone's edges.
 constexpr double kHalfSqrt2 = 0.70710678118654752440;
-constexpr double kCos8[kConeEdges] = {1, kHalfSqrt2, 0, -kHalfSqrt2, -1, -kHalfSqrt2, 0, kHalfSqrt2};
-constexpr double kSin8[kConeEdges] = {0, kHalfSqrt2, 1, kHalfSqrt2, 0, -kHalfSqrt2, -1, -kHalfSqrt2};
+constexpr double kCos8[kConeEdges] = {1,  kHalfSqrt2,  0, -kHalfSqrt2,
+                                      -1, -kHalfSqrt2, 0, kHalfSqrt2};
+constexpr double kSin8[kConeEdges] = {0, kHalfSqrt2,  1,  kHalfSqrt2,
+                                      0, -kHalfSqrt2, -1, -kHalfSqrt2};
 
 // Solution of the symmetric 3 x 3 system N x = b by the adjugate, N regularised by a
 // trace-relative 1e-9 so that a rank-deficient N (hypotheses on links 1 and 2, which
@@ -90,10 +92,21 @@ double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n,
   return std::max(0.0, best);
 }
 
+int surface_stations(const CollisionConfig& cc, int link) noexcept {
+  if (link < 1 || link > 7) return 0;
+  return cc.shapes[static_cast<std::size_t>(link - 1)].half_length > 0.0 ? kCylinderStations : 1;
+}
+
 SurfaceFit fit_link_surface(const CollisionConfig& cc, const model::Workspace& ws, int link,
                             const Vec7& e) noexcept {
   SurfaceFit out;
-  if (link < 1 || link > 7) return out;
+  fit_link_stations(cc, ws, link, e, 0, surface_stations(cc, link), out);
+  return out;
+}
+
+void fit_link_stations(const CollisionConfig& cc, const model::Workspace& ws, int link,
+                       const Vec7& e, int first, int last, SurfaceFit& out) noexcept {
+  if (link < 1 || link > 7) return;
   const auto i = static_cast<std::size_t>(link - 1);
   const auto frame = static_cast<model::Frame>(link - 1);
   const ContactShape& sh = cc.shapes[i];
@@ -101,35 +114,54 @@ SurfaceFit fit_link_surface(const CollisionConfig& cc, const model::Workspace& w
   const double c = e.squaredNorm();
   const bool cylinder = sh.half_length > 0.0;
   const Vec3 a = P.R * sh.axis;  // base frame
-  const int stations = cylinder ? kCylinderStations : 1;
-  double best = -1.0;
-  for (int st = 0; st < stations; ++st) {
+  last = std::min(last, surface_stations(cc, link));
+  // The contact normals around the force's direction across the axis: every half step of
+  // the search (kContactAngles steps over +-atan(mu)), so the refinement reuses them.
+  constexpr int kHalfSteps = 2 * kContactAngles + 1;
+  const double span = std::atan(cc.friction_coefficient);
+  const double half = span / (kContactAngles - 1);
+  std::array<double, kHalfSteps> cos_t{}, sin_t{};
+  for (int k = 0; k < kHalfSteps; ++k) {
+    const double ang = -span - half + half * k;
+    cos_t[static_cast<std::size_t>(k)] = std::cos(ang);
+    sin_t[static_cast<std::size_t>(k)] = std::sin(ang);
+  }
+  double best = out.residual >= 0.0 ? out.residual * out.residual : -1.0;
+  for (int st = std::max(first, 0); st < last; ++st) {
     const double z =
-        cylinder ? sh.half_length * (static_cast<double>(2 * st + 1) / kCylinderStations - 1.0) : 0.0;
+        cylinder ? sh.half_length * (static_cast<double>(2 * st + 1) / kCylinderStations - 1.0)
+                 : 0.0;
     const Vec3 q = sh.center + z * sh.axis;  // on the axis (the centre), DH frame
-    // Start: the force through q, unconstrained (the line of a radial force passes
-    // through the axis, so this is exact for it at any angle around the axis).
+    // The Jacobian at q once: a point p = q + d of the same link has
+    // J_p = A - [d]x B (A, B the linear and angular rows at q), so that N = J_p J_p^T and
+    // b = J_p e follow from A A^T, A B^T, B B^T, A e and B e with 3 x 3 algebra.
     Mat67 J;
     model::point_jacobian(ws, frame, q, J);
-    Eigen::Matrix<double, 3, 7> Jl = J.topRows<3>();
-    Vec3 F = solve_sym3(Mat3(Jl * Jl.transpose()), Vec3(Jl * e));
+    const Eigen::Matrix<double, 3, 7> A = J.topRows<3>(), B = J.bottomRows<3>();
+    const Mat3 AA = A * A.transpose(), AB = A * B.transpose(), BB = B * B.transpose();
+    const Vec3 Ae = A * e, Be = B * e;
+    // Start: the force through q, unconstrained (the line of a radial force passes
+    // through the axis, so this is exact for it at any angle around the axis).
+    Vec3 F = solve_sym3(AA, Ae);
     // Then the contact point where that force enters the surface and the cone fit there.
     // A sphere: from the force's direction, twice. A cylinder: the normal is the
     // force's part across the axis turned by up to the cone's angle (friction tilts the
     // force away from the normal), searched at kContactAngles angles, then once more
     // halfway to the best one's neighbours.
-    Vec3 p_local = q, F_best = F;
+    Vec3 d_best = Vec3::Zero(), F_best = F;
     double v = c;
     const auto fit_at = [&](const Vec3& n_in, Vec3& f) {
-      const Vec3 pl = q - sh.radius * (P.R.transpose() * n_in);
-      model::point_jacobian(ws, frame, pl, J);
-      Jl = J.topRows<3>();
-      const double val = cone_least_squares(Mat3(Jl * Jl.transpose()), Vec3(Jl * e), c, n_in,
-                                            cc.friction_coefficient, f);
+      const Vec3 d = -sh.radius * n_in;  // q to the contact point, base frame
+      Mat3 S;
+      S << 0, -d.z(), d.y(), d.z(), 0, -d.x(), -d.y(), d.x(), 0;
+      const Mat3 SAB = S * AB.transpose();
+      const Mat3 N = AA - SAB - SAB.transpose() + S * BB * S.transpose();
+      const double val =
+          cone_least_squares(N, Vec3(Ae - S * Be), c, n_in, cc.friction_coefficient, f);
       if (val < v) {
         v = val;
         F_best = f;
-        p_local = pl;
+        d_best = d;
       }
     };
     if (!cylinder) {
@@ -145,29 +177,30 @@ SurfaceFit fit_link_surface(const CollisionConfig& cc, const model::Workspace& w
       const Vec3 u0 = across.norm() > 1e-9 * (1.0 + F.norm()) ? Vec3(across.normalized())
                                                               : Vec3(a.unitOrthogonal());
       const Vec3 w0 = a.cross(u0);
-      const double span = std::atan(cc.friction_coefficient);
-      const double step = 2.0 * span / (kContactAngles - 1);
-      double best_angle = 0.0;
-      for (int k = 0; k < kContactAngles; ++k) {
-        const double ang = -span + step * k, before = v;
+      const auto normal = [&](int k) {
+        const auto kk = static_cast<std::size_t>(k);
+        return Vec3(cos_t[kk] * u0 + sin_t[kk] * w0);
+      };
+      int best_k = 1;
+      for (int k = 1; k < kHalfSteps; k += 2) {
+        const double before = v;
         Vec3 f;
-        fit_at(std::cos(ang) * u0 + std::sin(ang) * w0, f);
-        if (v < before) best_angle = ang;
+        fit_at(normal(k), f);
+        if (v < before) best_k = k;
       }
-      for (const double ang : {best_angle - 0.5 * step, best_angle + 0.5 * step}) {
+      for (const int k : {best_k - 1, best_k + 1}) {
         Vec3 f;
-        fit_at(std::cos(ang) * u0 + std::sin(ang) * w0, f);
+        fit_at(normal(k), f);
       }
     }
     F = F_best;
     if (best < 0.0 || v < best) {
       best = v;
       out.force = F;
-      out.point = P.R * p_local + P.p;
+      out.point = P.R * q + P.p + d_best;
     }
   }
-  out.residual = std::sqrt(std::max(0.0, best));
-  return out;
+  if (best >= 0.0) out.residual = std::sqrt(std::max(0.0, best));
 }
 
 bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& ws,
@@ -185,20 +218,35 @@ bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& w
   return on_axis && (ws.frame[i].R * sh.axis).cross(joint_axis).norm() < 1e-6;
 }
 
-void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
-                          IsolationSweep& sw, const Vec7& e) noexcept {
-  if (sw.next == 0) {
+void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws, IsolationSweep& sw,
+                          const Vec7& e) noexcept {
+  // A new sweep when none runs, or when the event's torque has grown past twice the
+  // latched one (an impact still rising: the sweep would decide on its first
+  // milliseconds).
+  ++sw.result_age;
+  if (sw.next == 0 || e.norm() > 2.0 * sw.e.norm()) {
+    sw.next = 0;
+    sw.age = 0;
     sw.e = e;
     sw.first = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
     if (sw.first == 0) return;  // nothing significant in e yet
     sw.next = sw.first;
+    sw.station = 0;
     for (SurfaceFit& f : sw.fits) f = SurfaceFit{};
+  } else {
+    ++sw.age;
   }
   if (sw.next < 1 || sw.next > 7) {
     sw.next = 0;
     return;
   }
-  sw.fits[static_cast<std::size_t>(sw.next - 1)] = fit_link_surface(cc, ws, sw.next, sw.e);
+  const int stations = surface_stations(cc, sw.next);
+  const int last = std::min(stations, sw.station + std::max(1, cc.isolation_stations_per_cycle));
+  fit_link_stations(cc, ws, sw.next, sw.e, sw.station, last,
+                    sw.fits[static_cast<std::size_t>(sw.next - 1)]);
+  sw.station = last;
+  if (sw.station < stations) return;
+  sw.station = 0;
   if (++sw.next <= 7) return;
   sw.next = 0;
   // The smallest residual, and the band of the hypotheses that fit as well.
@@ -231,6 +279,7 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
     if (l > sw.first) chain = chain && sees;
   }
   sw.done = true;
+  sw.result_age = sw.age;
   sw.link = static_cast<std::uint8_t>(pick);
   sw.ambiguous_link = proximal != pick ? static_cast<std::uint8_t>(proximal) : std::uint8_t{0};
   sw.best = sw.fits[static_cast<std::size_t>(pick - 1)];

@@ -32,6 +32,7 @@ usage:
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
                    [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
   lwrctl-sim collisions [--count N] [--seed S] [--window S] [--no-false-alarms] [--out DIR]
+                        [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim --help
 
@@ -186,6 +187,8 @@ int cli_main(int argc, char** argv) {
         else if (a[i] == "--no-false-alarms") so.false_alarms = false;
         else if (a[i] == "--out") cout_dir = value("--out");
         else if (a[i] == "--trace") trace = value("--trace");
+        else if (a[i] == "--trace-index")
+          so.trace_index = static_cast<int>(parse_count("--trace-index", value("--trace-index"), 0, 100000));
         else throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
       }
       const std::filesystem::path dir = cout_dir ? *cout_dir : "out/collisions";

@@ -10,8 +10,10 @@
 #include <numbers>
 #include <random>
 #include <sstream>
+#include <vector>
 
 #include "closed_loop.hpp"
+#include "ground_truth.hpp"
 #include "lwrctl/firmware/collision.hpp"
 #include "output.hpp"
 #include "setup.hpp"
@@ -47,14 +49,18 @@ struct RunFigures {
   double peak_force = 0;      // N
   double contact_time = 0;    // s in contact (sum of contact steps)
   double impulse = 0;         // N s
+  double torque_peak = 0;     // N m, largest true |tau_ext,j| of the impact over the joints
   // the pipeline
   long collision_cycles = 0, contact_cycles = 0;
   long alarms_before_contact = 0;  // collision-class cycles before the first contact
   double detect_time = -1;
   int detect_link = 0;        // the link reported at the detection (the rule: no fit yet)
-  int peak_link = 0;          // the link reported at the filtered truth's peak
-  int peak_ambiguous = 0;     // its stated ambiguous alternative (0: none)
-  bool peak_fitted = false;   // from a completed fit
+  // The fit nearest the force's peak (see on_step): link, stated alternative, the age of
+  // the torque it explains and the time from the detection to its report.
+  int peak_link = 0;
+  int peak_ambiguous = 0;
+  bool peak_fitted = false;
+  double fit_age = -1, fit_latency = -1;  // s
   int rule_link_on_truth = 0;  // the isolation rule applied to the (filtered) true torque
   double force_error = -1;     // |F_hat - F_true| / |F_true| at the filtered truth's peak
   double point_error = -1;     // m
@@ -62,12 +68,21 @@ struct RunFigures {
   double t_filtered_peak = -1;
   bool reacted = false;
   double max_speed = 0;       // rad/s, largest joint speed seen
+  // Cycles in which the true accidental torque (GroundTruth: pushes, contacts on the
+  // links, the tool's force off the force-task axes), seen through the detection's own
+  // filters (K_det, then the high pass at w_c), crosses this cycle's collision levels.
+  long truth_collision_cycles = 0;
+  // Collision-class cycles before any impactor contact and without a crossing of the
+  // true accidental torque in the 50 ms up to them: false alarms.
+  long false_alarm_cycles = 0;
+  double link_contact_peak = 0;  // N m, largest |tau| of contacts on links 1-7 (not the tool)
 };
 
 class StudySink final : public StepSink {
  public:
-  StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv)
-      : cc_(cc), filt_(cc.detection_gain, dt), csv_(csv) {}
+  StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv, GroundTruth* truth)
+      : cc_(cc), filt_(cc.detection_gain, dt), csv_(csv), all_(cc.detection_gain, dt),
+        truth_(truth), low_gain_(cc.impact_corner * dt / (1.0 + cc.impact_corner * dt)) {}
   bool on_step(long /*k*/, double t, const Measurement& m, const ControllerReply& out,
                const Plant& plant) override {
     const fw::CollisionReport& c = out.collision;
@@ -75,6 +90,25 @@ class StudySink final : public StepSink {
     const ImpactTruth* tr = has_imp ? &plant.impacts()[0] : nullptr;
     const bool contacted_before = f_.contact;  // before this cycle's step
     f_.max_speed = std::max(f_.max_speed, m.qd.cwiseAbs().maxCoeff());
+    if (truth_) {
+      // The levels of this cycle's report against the truth up to t (as filt_ below).
+      const Vec7 hp = all_.tau - all_low_;
+      bool over = false;
+      for (int j = 0; j < 7; ++j)
+        over = over || std::abs(hp(j)) > c.impact_level(j) ||
+               std::abs(all_.tau(j)) > c.upper_level(j);
+      if (over && c.impact_level.norm() > 0) {
+        ++f_.truth_collision_cycles;
+        last_over_ = t;
+      }
+      if (c.contact_class == fw::ContactClass::kCollision && !contacted_before &&
+          !(last_over_ >= 0 && t - last_over_ <= 0.05))
+        ++f_.false_alarm_cycles;
+      all_.update(-truth_->update(plant).tau_ext, Vec3::Zero());
+      all_low_ += low_gain_ * (all_.tau - all_low_);
+    }
+    f_.link_contact_peak =
+        std::max(f_.link_contact_peak, plant.tau_other_contacts().cwiseAbs().maxCoeff());
     if (c.contact_class == fw::ContactClass::kCollision) {
       ++f_.collision_cycles;
       if (!contacted_before) ++f_.alarms_before_contact;
@@ -89,15 +123,33 @@ class StudySink final : public StepSink {
       f_.detect_link = c.link;
       f_.rule_link_on_truth = fw::isolate_link(filt_.tau, cc_.isolation_level, cc_.isolation_fraction);
     }
-    if (contacted_before && f_.detect_time >= 0 && c.link > 0 &&
-        filt_.force.norm() > f_.filtered_peak && t - f_.first_contact < 0.1) {
+    // The truth up to t, for the fits: each explains the collision torque of fit_age
+    // ago, so it is compared with the truth of then.
+    hist_force_.push_back(filt_.force);
+    hist_point_.push_back(last_point_);
+    if (contacted_before && filt_.force.norm() > f_.filtered_peak && t - f_.first_contact < 0.1) {
       f_.filtered_peak = filt_.force.norm();
       f_.t_filtered_peak = t;
-      f_.force_error = (c.force - filt_.force).norm() / filt_.force.norm();
-      f_.point_error = (c.point - last_point_).norm();
-      f_.peak_link = c.link;
-      f_.peak_ambiguous = c.ambiguous_link;
-      f_.peak_fitted = c.fitted;
+    }
+    // Isolation and identification: of the fits reported within 0.1 s of the first
+    // contact, the one whose torque is from the instant nearest the force's peak (the
+    // largest filtered true force then).
+    if (contacted_before && f_.detect_time >= 0 && c.fitted && t - f_.first_contact < 0.1) {
+      const auto back = static_cast<std::size_t>(std::lround(c.fit_age / plant.dt()));
+      const std::size_t now = hist_force_.size() - 1;
+      if (back <= now) {
+        const Vec3& F = hist_force_[now - back];
+        if (F.norm() > fit_truth_force_ && F.norm() > 0.0) {
+          fit_truth_force_ = F.norm();
+          f_.force_error = (c.force - F).norm() / F.norm();
+          f_.point_error = (c.point - hist_point_[now - back]).norm();
+          f_.peak_link = c.link;
+          f_.peak_ambiguous = c.ambiguous_link;
+          f_.peak_fitted = true;
+          f_.fit_age = c.fit_age;
+          f_.fit_latency = t - f_.detect_time;
+        }
+      }
     }
     if (csv_) {
       std::ostream& o = *csv_;
@@ -119,6 +171,7 @@ class StudySink final : public StepSink {
     // This cycle's step (t -> t + dt).
     if (tr) {
       filt_.update(-plant.tau_ext_impacts(), tr->force);
+      f_.torque_peak = std::max(f_.torque_peak, plant.tau_ext_impacts().cwiseAbs().maxCoeff());
       if (tr->contact) {
         last_point_ = tr->point;
         f_.contact_time += plant.dt();
@@ -144,6 +197,12 @@ class StudySink final : public StepSink {
   std::ostream* csv_;
   RunFigures f_;
   Vec3 last_point_ = Vec3::Zero();
+  double last_over_ = -1, fit_truth_force_ = 0;
+  std::vector<Vec3> hist_force_, hist_point_;
+  TruthFilter all_;  // the whole accidental torque through K_det
+  Vec7 all_low_ = Vec7::Zero();
+  GroundTruth* truth_;
+  double low_gain_;
 };
 
 json to_json(const RunFigures& f) {
@@ -154,6 +213,7 @@ json to_json(const RunFigures& f) {
           {"peak_force", f.peak_force},
           {"contact_time", f.contact_time},
           {"impulse", f.impulse},
+          {"torque_peak", f.torque_peak},
           {"collision_cycles", f.collision_cycles},
           {"contact_cycles", f.contact_cycles},
           {"alarms_before_contact", f.alarms_before_contact},
@@ -163,12 +223,16 @@ json to_json(const RunFigures& f) {
           {"peak_link", f.peak_link},
           {"peak_ambiguous_link", f.peak_ambiguous},
           {"peak_fitted", f.peak_fitted},
+          {"fit_age_ms", 1e3 * f.fit_age},
+          {"fit_latency_ms", 1e3 * f.fit_latency},
           {"rule_link_on_truth", f.rule_link_on_truth},
           {"force_error", f.force_error >= 0 ? json(f.force_error) : json()},
           {"point_error", f.point_error >= 0 ? json(f.point_error) : json()},
           {"filtered_peak", f.filtered_peak},
           {"reacted", f.reacted},
-          {"max_speed", f.max_speed}};
+          {"max_speed", f.max_speed},
+          {"truth_collision_cycles", f.truth_collision_cycles},
+          {"false_alarm_cycles", f.false_alarm_cycles}};
 }
 
 const char* kCsvHeader =
@@ -192,7 +256,8 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv) {
   const Measurement first = plant.measure();
   start_controller(sc, *ctl.transport, first, plan.dt);
   fw::CollisionConfig cc{};  // the levels the controller runs with (setup.cpp: defaults)
-  StudySink sink(cc, plan.dt, csv);
+  GroundTruth truth(desc, ctl.layout);
+  StudySink sink(cc, plan.dt, csv, &truth);
   run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, sink);
   return sink.figures();
 }
@@ -319,7 +384,17 @@ StudyResult run_collision_study(const StudyOptions& opt) {
     sc.collision.reaction = "reflex";
     pr.reflex = run_one(sc, nullptr);
     sc.collision.reaction = "continue";
-    pr.none = run_one(sc, nullptr);
+    if (i == opt.trace_index && !opt.out_dir.empty()) {
+      std::filesystem::create_directories(opt.out_dir);
+      const std::filesystem::path csv = opt.out_dir / ("impact_" + std::to_string(i) + ".csv");
+      std::ofstream o(csv);
+      o << kCsvHeader;
+      o.precision(9);
+      pr.none = run_one(sc, &o);
+      if (!o) throw OutputError("cannot write " + csv.string());
+    } else {
+      pr.none = run_one(sc, nullptr);
+    }
     json rec = {{"index", i},
                 {"case", cases[static_cast<std::size_t>(i % 3)]},
                 {"aimed_link", im.link},
@@ -340,12 +415,15 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   // Aggregates. Detection and isolation on the reflex runs (identical to the runs without
   // reaction until the detection); the 20 N class by the peak force without reaction.
   long n_contact = 0, n_det = 0, n20 = 0, n20_det = 0, n20_5ms = 0, n_iso = 0, n_iso_rule = 0,
-       n_pre = 0, n_none_det = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0, n_peak_fit = 0;
+       n_pre = 0, n_pre_false = 0, n_none_det = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0;
   std::vector<double> delay, delay20, ferr, ferr4, perr, peak_r, peak_n, dur_r, dur_n, ratio_peak;
+  double missed20_torque = 0;
+  std::vector<double> fit_latency;  // ms from the detection to the fit used  // the largest true joint torque among the 20 N impacts missed
   std::array<long, 8> link_n{}, link_ok{};
   for (const Pair& p : pairs) {
     const RunFigures& r = p.reflex;
     if (r.alarms_before_contact > 0 || p.none.alarms_before_contact > 0) ++n_pre;
+    if (r.false_alarm_cycles > 0 || p.none.false_alarm_cycles > 0) ++n_pre_false;
     if (!r.contact) continue;
     ++n_contact;
     const bool det = r.detect_time >= 0;
@@ -360,12 +438,12 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       if (r.peak_link > 0) {
         ++n_peak;
         ++link_n[tl];
-        n_peak_fit += r.peak_fitted;
         if (r.peak_link == r.true_link) {
           ++n_peak_ok;
           ++link_ok[tl];
         }
         if (r.peak_link == r.true_link || r.peak_ambiguous == r.true_link) ++n_peak_amb;
+        if (r.fit_latency >= 0) fit_latency.push_back(1e3 * r.fit_latency);
       }
       if (r.force_error >= 0) {
         ferr.push_back(r.force_error);
@@ -380,6 +458,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
         delay20.push_back(d);
         if (d <= 5.0 + 1e-9) ++n20_5ms;
       }
+      if (!det || d > 5.0 + 1e-9) missed20_torque = std::max(missed20_torque, p.none.torque_peak);
     }
     if (p.none.contact) {
       peak_r.push_back(r.peak_force);
@@ -401,10 +480,14 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   t << "| ... detected within 5 ms | " << pct(n20_5ms, n20) << " |\n";
   t << "| ... delay median / max | " << num(median(delay20)) << " / " << num(maximum(delay20))
     << " ms |\n";
-  t << "| isolation at the force's peak: right link | " << pct(n_peak_ok, n_peak) << " |\n";
+  t << "| ... not within 5 ms: their largest true joint torque | " << num(missed20_torque, "%.2f")
+    << " N m |\n";
+  t << "| isolation by the fit (of detected) | " << pct(n_peak, n_det) << " fitted |\n";
+  t << "| ... right link | " << pct(n_peak_ok, n_peak) << " |\n";
   t << "| ... right link or the stated ambiguous alternative | " << pct(n_peak_amb, n_peak)
     << " |\n";
-  t << "| ... from a completed fit | " << pct(n_peak_fit, n_peak) << " |\n";
+  t << "| ... the fit's report after the detection, median / max | "
+    << num(median(fit_latency)) << " / " << num(maximum(fit_latency)) << " ms |\n";
   t << "| isolation at the detection (the rule, before the fit): right link | "
     << pct(n_iso, n_det) << " |\n";
   t << "| ... right link or the rule's answer on the true torque | " << pct(n_iso_rule, n_det)
@@ -415,7 +498,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       per_link += (per_link.empty() ? "" : ", ") + std::to_string(l) + ": " +
                   std::to_string(link_ok[static_cast<std::size_t>(l)]) + "/" +
                   std::to_string(link_n[static_cast<std::size_t>(l)]);
-  t << "| isolation at the peak per true link | " << per_link << " |\n";
+  t << "| isolation by the fit per true link | " << per_link << " |\n";
   t << "| force identification error, median (all / links 4-7) | " << num(median(ferr), "%.2f")
     << " / " << num(median(ferr4), "%.2f") << " |\n";
   t << "| contact point error, median | " << num(1e3 * median(perr), "%.0f") << " mm |\n";
@@ -426,25 +509,30 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   t << "| time in contact, median: reflex / no reaction | " << num(median(dur_r), "%.0f") << " / "
     << num(median(dur_n), "%.0f") << " ms |\n";
   t << "| runs with a collision alarm before the first contact | " << n_pre << " |\n";
+  t << "| ... not explained by a true contact (a link on the platform) | " << n_pre_false
+    << " |\n";
 
   json agg = {{"impacts", pairs.size()},      {"with_contact", n_contact},
               {"detected", n_det},            {"delay_ms_median", median(delay)},
               {"delay_ms_max", maximum(delay)}, {"reaching_20N", n20},
               {"reaching_20N_detected", n20_det}, {"reaching_20N_within_5ms", n20_5ms},
+              {"reaching_20N_missed_largest_joint_torque", missed20_torque},
               {"isolated_right_at_detection", n_iso},
               {"isolated_right_or_rule_at_detection", n_iso_rule},
-              {"isolated_at_peak", n_peak},   {"isolated_right_at_peak", n_peak_ok},
-              {"isolated_right_or_ambiguous_at_peak", n_peak_amb},
+              {"isolated_by_fit", n_peak},   {"isolated_right_by_fit", n_peak_ok},
+              {"isolated_right_or_ambiguous_by_fit", n_peak_amb},
+              {"fit_latency_ms_median", median(fit_latency)},
               {"force_error_median", median(ferr)}, {"force_error_median_links_4_7", median(ferr4)},
               {"peak_force_median_reflex", median(peak_r)},
               {"peak_force_median_no_reaction", median(peak_n)},
               {"contact_ms_median_reflex", median(dur_r)},
               {"contact_ms_median_no_reaction", median(dur_n)},
-              {"runs_with_alarm_before_contact", n_pre}};
+              {"runs_with_alarm_before_contact", n_pre},
+              {"runs_with_false_alarm", n_pre_false}};
 
   // False alarms: the cases with their pushes, model mismatch, fast free motion.
   json fa = json::array();
-  long fa_alarms = 0;
+  long fa_alarms = 0, fa_collision = 0;
   if (opt.false_alarms) {
     struct Variant {
       std::string name;
@@ -456,11 +544,13 @@ StudyResult run_collision_study(const StudyOptions& opt) {
                                            {"pushes, masses -10 %", 0.9, false, false},
                                            {"pushes, masses +10 %", 1.1, false, false},
                                            {"pushes, friction", 1.0, true, false},
-                                           {"fast free motion", 1.0, false, true},
-                                           {"fast free motion, masses +10 %", 1.1, false, true},
-                                           {"fast free motion, masses -10 %, friction", 0.9, true, true}};
-    t << "\n| false-alarm run | case | s | collision-class cycles | contact-class cycles | "
-         "largest joint speed |\n|---|---|---|---|---|---|\n";
+                                           {"fast motion", 1.0, false, true},
+                                           {"fast motion, masses +10 %", 1.1, false, true},
+                                           {"fast motion, masses -10 %, friction", 0.9, true, true}};
+    t << "\n| false-alarm run | case | s | collision-class cycles | ... false (no true crossing) | "
+         "cycles the true accidental torque crosses the levels | contact-class cycles | "
+         "links on the platform: peak torque | largest joint speed |\n"
+         "|---|---|---|---|---|---|---|---|---|\n";
     for (const Variant& v : variants) {
       for (std::size_t c = 0; c < 3; ++c) {
         Scenario sc = base[c];
@@ -489,24 +579,32 @@ StudyResult run_collision_study(const StudyOptions& opt) {
           sc.intervals = iv;
         }
         const RunFigures f = run_one(sc, nullptr);
-        fa_alarms += f.collision_cycles;
+        fa_alarms += f.false_alarm_cycles;
+        fa_collision += f.collision_cycles;
         t << "| " << v.name << " | " << cases[c] << " | " << sc.duration << " | "
-          << f.collision_cycles << " | " << f.contact_cycles << " | "
+          << f.collision_cycles << " | " << f.false_alarm_cycles << " | "
+          << f.truth_collision_cycles << " | " << f.contact_cycles << " | "
+          << num(f.link_contact_peak, "%.1f") << " N m | "
           << num(f.max_speed, "%.2f") << " rad/s |\n";
         fa.push_back({{"variant", v.name},
                       {"case", cases[c]},
                       {"duration", sc.duration},
                       {"collision_cycles", f.collision_cycles},
                       {"contact_cycles", f.contact_cycles},
+                      {"truth_collision_cycles", f.truth_collision_cycles},
+                      {"false_alarm_cycles", f.false_alarm_cycles},
+                      {"link_contact_peak", f.link_contact_peak},
                       {"max_speed", f.max_speed}});
       }
     }
-    t << "\nfalse collision alarms over all false-alarm runs: " << fa_alarms << " cycles\n";
+    t << "\ncollision-class cycles over all false-alarm runs: " << fa_collision
+      << ", false (no true crossing of the levels within 50 ms): " << fa_alarms << "\n";
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
   t << "\nstudy: seed " << opt.seed << ", " << opt.count << " impacts, " << num(wall, "%.1f")
     << " s wall\n";
   agg["false_alarm_cycles"] = fa_alarms;
+  agg["false_alarm_runs_collision_cycles"] = fa_collision;
   StudyResult res;
   res.table = t.str();
   res.json = {{"seed", opt.seed}, {"count", opt.count}, {"window", opt.window},

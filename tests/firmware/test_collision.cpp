@@ -310,7 +310,7 @@ TEST(CollisionIsolation, FitSweepFindsTheLinkOnTheSurface) {
           ++unseen;  // no joint sees it (a radial force on link 1's column): nothing to isolate
           continue;
         }
-        for (int k = 0; k < 7 && !sw.done; ++k) isolation_sweep_step(c, ws, sw, e);
+        for (int k = 0; k < 64 && !sw.done; ++k) isolation_sweep_step(c, ws, sw, e);
         ASSERT_TRUE(sw.done);
         const auto L = static_cast<std::size_t>(link);
         ++total[L];

@@ -167,8 +167,8 @@ TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
   EXPECT_GE(static_cast<double>(a["isolated_right_or_rule_at_detection"].get<long>()),
             0.8 * static_cast<double>(n));
   // At the force's peak (the fit): right, or the stated ambiguous alternative.
-  EXPECT_GE(static_cast<double>(a["isolated_right_or_ambiguous_at_peak"].get<long>()),
-            0.8 * static_cast<double>(a["isolated_at_peak"].get<long>()));
+  EXPECT_GE(static_cast<double>(a["isolated_right_or_ambiguous_by_fit"].get<long>()),
+            0.8 * static_cast<double>(a["isolated_by_fit"].get<long>()));
   EXPECT_EQ(a["runs_with_alarm_before_contact"].get<long>(), 0);
   EXPECT_EQ(a["false_alarm_cycles"].get<long>(), 0);
 }

@@ -22,10 +22,10 @@
 //                    error. Its own low pass (not the compensation observer) keeps it
 //                    independent of the compensation's gain and resyncs.
 //
-//   detection: per joint, with the margin m_j = speed_margin_j |qd_j| +
-//     acceleration_margin_j max|qdd_cmd| (the model's error grows with the speed and the
-//     acceleration), contact when |r_det,j| > lower_j + m_j; collision
-//     when |r_det,j| > upper_j + m_j (the two thresholds of libfranka's
+//   detection: per joint, with the margin m_j = speed_margin_j |qd_j| + inertia_error
+//     (|M| |qdd_cmd|)_j (the model's error grows with the speed, and with the inertia
+//     torque of the commanded acceleration on that joint), contact when |r_det,j| >
+//     lower_j + m_j; collision when |r_det,j| > upper_j + m_j (the two thresholds of libfranka's
 //     setCollisionBehavior) or when |r_hp,j| > impact_j + m_j (an impact, also below
 //     the upper level). Hysteresis: a class that was set stays at least a contact
 //     until every joint is below release_fraction x both its contact and impact levels.
@@ -99,11 +99,13 @@ struct CollisionConfig {
   Vec7 impact = (Vec7() << 0.8, 0.8, 0.5, 0.5, 0.25, 0.15, 0.15).finished();
   // Added to every level per rad/s of joint speed [N m s/rad].
   Vec7 speed_margin = (Vec7() << 1.0, 1.0, 0.5, 0.5, 0.2, 0.1, 0.1).finished();
-  // Added to every level per rad/s^2 of the largest commanded joint acceleration
-  // M^-1 (tau - C qd - g) of the last cycle [N m s^2/rad]: the inertia error of the model
-  // (about 10 % of M's diagonal). Commanded, so an impact's own acceleration does not
-  // raise the levels.
-  Vec7 acceleration_margin = (Vec7() << 0.06, 0.06, 0.02, 0.02, 0.005, 0.0025, 0.0025).finished();
+  // Added to joint j's levels: this fraction of (|M| |qdd_cmd|)_j, the inertia torque on
+  // joint j of the commanded joint acceleration qdd_cmd = M^-1 (tau - C qd - g) of the
+  // last cycle (elementwise absolute values: the bound of a relative error of M's
+  // entries). A mass error of the model shows in r as that share of the inertia
+  // torque; per joint, so that a fast wrist does not raise the shoulder's levels; and
+  // commanded, so that an impact's own acceleration does not raise them.
+  double inertia_error = 0.1;
   // No class for this long after start() [s]: the static model error appears as a step
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
@@ -116,9 +118,9 @@ struct CollisionConfig {
   double detection_gain = 500.0;  // K_det [1/s]
   double impact_corner = 150.0;   // w_c of r_hp [1/s], below K_det
   CollisionReaction reaction = CollisionReaction::kReflex;
-  Vec7 reflex_gain = Vec7::Constant(1.0);  // K_R
-  double reflex_time = 0.2;                // [s], then hold
-  double stop_deceleration = 5.0;          // [rad/s^2] per joint
+  Vec7 reflex_gain = Vec7::Constant(1.0);      // K_R
+  double reflex_time = 0.2;                    // [s], then hold
+  double stop_deceleration = 5.0;              // [rad/s^2] per joint
   Vec7 hold_stiffness = Vec7::Constant(50.0);  // joint impedance after reflex / stop
   // Also the reflex's D; about twice the fallback's, so that the hold settles within ~1 s
   // from the speed the reflex leaves.
@@ -128,6 +130,9 @@ struct CollisionConfig {
   // in it); above the plant's 0.5, so that a force at the edge of the cone still fits.
   double isolation_tie_fraction = 0.004;
   double isolation_tie_level = 0.05;
+  // Stations of a cylinder fitted per cycle (of kCylinderStations): the fit's cost per
+  // cycle against the time to the first fitted link (docs/collisions.md, "Cost").
+  int isolation_stations_per_cycle = 3;
   double friction_coefficient = 0.6;
   // Collision surfaces, in each link's DH frame: the plant's geometry (model/lwr4.json:
   // each link a cylinder of its radius and length centred on its centre of mass along its
@@ -153,17 +158,18 @@ inline constexpr int kConeEdges = 8;
 // What the pipeline reports every cycle (Output::collision); all zero when disabled.
 struct CollisionReport {
   ContactClass contact_class = ContactClass::kNone;
-  bool impact = false;      // the impact level is exceeded this cycle
-  bool reacting = false;    // the latched reaction is acting (collision class seen)
-  std::uint8_t link = 0;    // isolated contact link 1..7, 0 = none
+  bool impact = false;    // the impact level is exceeded this cycle
+  bool reacting = false;  // the latched reaction is acting (collision class seen)
+  std::uint8_t link = 0;  // isolated contact link 1..7, 0 = none
   // The most proximal link whose fit is also in the tie band, if it is not `link`
   // (the stated ambiguity); 0 otherwise.
   std::uint8_t ambiguous_link = 0;
-  bool fitted = false;        // link, force and point are from a completed fit
-  Vec3 force = Vec3::Zero();  // identified contact force on the robot, base frame [N]
-  Vec3 point = Vec3::Zero();  // identified contact point, base frame [m]
-  double fit_residual = 0.0;  // |J_p^T F - e| over the 7 joints [N m]
-  double time_since_detection = 0.0;  // [s] since the class left kNone (0 without)
+  bool fitted = false;                  // link, force and point are from a completed fit
+  double fit_age = 0.0;                 // [s] since the collision torque that fit explains
+  Vec3 force = Vec3::Zero();            // identified contact force on the robot, base frame [N]
+  Vec3 point = Vec3::Zero();            // identified contact point, base frame [m]
+  double fit_residual = 0.0;            // |J_p^T F - e| over the 7 joints [N m]
+  double time_since_detection = 0.0;    // [s] since the class left kNone (0 without)
   Vec7 torque = Vec7::Zero();           // the event's collision torque e (0 without)
   Vec7 residual = Vec7::Zero();         // r_det (-> -tau_ext, like Output::residual)
   Vec7 impact_residual = Vec7::Zero();  // r_hp = r_det - its low pass
@@ -181,13 +187,13 @@ struct Classification {
   Vec7 impact_level = Vec7::Zero();
 };
 
-// `qdd_cmd`: the largest commanded joint acceleration [rad/s^2] (0 in pure tests).
+// `inertia_torque`: |M| |qdd_cmd| per joint [N m] (0 in pure tests).
 [[nodiscard]] inline Classification classify(const CollisionConfig& c, const Vec7& r_det,
                                              const Vec7& r_hp, const Vec7& qd,
                                              ContactClass previous,
-                                             double qdd_cmd = 0.0) noexcept {
+                                             const Vec7& inertia_torque = Vec7::Zero()) noexcept {
   Classification out;
-  const Vec7 m = c.speed_margin.cwiseProduct(qd.cwiseAbs()) + c.acceleration_margin * qdd_cmd;
+  const Vec7 m = c.speed_margin.cwiseProduct(qd.cwiseAbs()) + c.inertia_error * inertia_torque;
   out.lower_level = c.lower + m;
   out.upper_level = c.upper + m;
   out.impact_level = c.impact + m;
@@ -226,11 +232,16 @@ struct Classification {
 // -J^T F and r -> -tau_ext = J^T F (docs/architecture.md). After
 // model::update_kinematics (or update_dynamics) of `ws`. firmware/src/collision.cpp.
 struct SurfaceFit {
-  double residual = -1.0;  // [N m]; < 0: not fitted
+  double residual = -1.0;                           // [N m]; < 0: not fitted
   Vec3 force = Vec3::Zero(), point = Vec3::Zero();  // base frame
 };
 [[nodiscard]] SurfaceFit fit_link_surface(const CollisionConfig& cc, const model::Workspace& ws,
                                           int link, const Vec7& e) noexcept;
+// The same over the stations [first, last) of the link's surface only (a cylinder has
+// kCylinderStations, a sphere 1), merged into `fit` (the better of it and these).
+void fit_link_stations(const CollisionConfig& cc, const model::Workspace& ws, int link,
+                       const Vec7& e, int first, int last, SurfaceFit& fit) noexcept;
+[[nodiscard]] int surface_stations(const CollisionConfig& cc, int link) noexcept;
 
 // min |A F - e|^2 over F in the polyhedral cone of kConeEdges edges around the unit
 // inward normal n (friction coefficient mu, edges on the circular cone), given
@@ -246,21 +257,25 @@ struct SurfaceFit {
 [[nodiscard]] bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& ws,
                                           int link) noexcept;
 
-// Isolation by the fit, one link per call (a call per cycle while an event lasts). The
-// first call of a sweep latches e and starts at the rule's link L = isolate_link(e) (no
-// contact proximal to the most distal joint with a clear torque); one call per link
-// L..7; the last decides: among the links whose residual is within the tie band of the
-// smallest, the most distal that is not degenerate (its joint sees the force, or its
-// surface is coaxial with its joint); the next call starts over on the e of its cycle.
+// Isolation by the fit, isolation_stations_per_cycle stations of one link per call (a
+// call per cycle while an event lasts). The first call of a sweep latches e and starts at
+// the rule's link L = isolate_link(e) (no contact proximal to the most distal joint with
+// a clear torque); a sweep restarts when |e| grows past twice the latched one (a rising
+// impact); after links L..7 it decides: among the links whose residual is within the tie band of
+// the smallest, the most distal that is not degenerate (its joint sees the force, or its surface is
+// coaxial with its joint); the next call starts over on the e of its cycle.
 struct IsolationSweep {
   Vec7 e = Vec7::Zero();  // latched at the sweep's start
   int next = 0;           // the link the next call fits; 0 starts a sweep
+  int station = 0;        // its next station
+  int age = 0;            // calls since this sweep latched e
   int first = 0;          // the rule's link, the sweep's first candidate
   std::array<SurfaceFit, 7> fits{};
   // The last completed sweep.
   bool done = false;
   std::uint8_t link = 0, ambiguous_link = 0;
   SurfaceFit best{};
+  int result_age = 0;  // calls since the e it explains was latched
 };
 void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
                           IsolationSweep& sweep, const Vec7& e) noexcept;

@@ -176,7 +176,7 @@ class Controller {
   // Collision pipeline (collision.hpp).
   MomentumObserver det_observer_{};
   Vec7 r_det_low_ = Vec7::Zero();       // low pass of r_det at impact_corner
-  double qdd_cmd_ = 0.0;                // largest commanded joint acceleration, last cycle
+  Vec7 inertia_torque_ = Vec7::Zero();  // |M| |qdd_cmd| of the last cycle, per joint
   double since_start_ = 0.0;            // [s], for startup_blanking
   Vec7 collision_base_ = Vec7::Zero();  // r_det_low_ latched at an impact's onset
   IsolationSweep isolation_{};          // the contact fit, one link per cycle of an event

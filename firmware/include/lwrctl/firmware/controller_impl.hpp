@@ -157,6 +157,8 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   {  // Collision pipeline (collision.hpp).
     const CollisionConfig& cc = c.collision;
     bool seg_ok = cc.friction_coefficient > 0.0 && cc.friction_coefficient <= 2.0 &&
+                  cc.isolation_stations_per_cycle >= 1 &&
+                  cc.isolation_stations_per_cycle <= kCylinderStations &&
                   cc.isolation_tie_fraction >= 0.0 && cc.isolation_tie_fraction < 1.0 &&
                   cc.isolation_tie_level >= 0.0 && cc.isolation_tie_level <= 100.0;
     for (const ContactShape& sh : cc.shapes)
@@ -175,7 +177,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
       return Status::kInvalidGain;
     if (cc.detection_gain * dt > k_dt_max) return Status::kObserverUnstable;
     if (!(cc.impact_corner > 0.0 && cc.impact_corner < cc.detection_gain) ||
-        !finite_nonneg(cc.acceleration_margin) ||
+        !(cc.inertia_error >= 0.0 && cc.inertia_error <= 1.0) ||
         !(cc.startup_blanking >= 0.0 && cc.startup_blanking <= 10.0))
       return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
@@ -257,7 +259,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   observer_start(observer_, mws_.M, qd0);  // p(0) = M(q0) qd0, r(0) = 0
   observer_start(det_observer_, mws_.M, qd0);
   r_det_low_.setZero();
-  qdd_cmd_ = 0.0;
+  inertia_torque_.setZero();
   since_start_ = 0.0;
   collision_base_.setZero();
   isolation_ = IsolationSweep{};
@@ -353,7 +355,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   r_det_low_ += a * (r - r_det_low_);
   const Vec7 r_hp = r - r_det_low_;
   const ContactClass previous = contact_class_;
-  Classification k = classify(cc, r, r_hp, in.qd, previous, qdd_cmd_);
+  Classification k = classify(cc, r, r_hp, in.qd, previous, inertia_torque_);
   since_start_ += in.dt;
   if (since_start_ <= cc.startup_blanking) {
     k.contact_class = ContactClass::kNone;
@@ -362,7 +364,8 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   contact_class_ = k.contact_class;
   // This cycle's commanded acceleration, for the next cycle's margin.
   // (proj_.M_llt: this cycle's factor of M, from the projections.)
-  qdd_cmd_ = proj_.M_llt.solve(Vec7(out_.tau - mws_.g - mws_.C * in.qd)).cwiseAbs().maxCoeff();
+  const Vec7 qdd_cmd = proj_.M_llt.solve(Vec7(out_.tau - mws_.g - mws_.C * in.qd));
+  inertia_torque_.noalias() = mws_.M.cwiseAbs() * qdd_cmd.cwiseAbs();
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
     // error and a push in progress), a contact's the whole r_det.
@@ -396,6 +399,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
       rep.force = isolation_.best.force;
       rep.point = isolation_.best.point;
       rep.fit_residual = isolation_.best.residual;
+      rep.fit_age = static_cast<double>(isolation_.result_age) * in.dt;
     } else {
       rep.link = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
     }

@@ -19,6 +19,9 @@ struct StudyOptions {
   double case_duration = 15;   // s of each Case I-III false-alarm run (their pushes)
   std::filesystem::path out_dir;  // empty: write nothing; else study.json, table.md, traces
   bool progress = true;
+  // >= 0: also trace impact `trace_index`'s run without reaction every cycle into
+  // out_dir/impact_<index>.csv (the columns of trace_impact_scenario).
+  int trace_index = -1;
 };
 
 struct StudyResult {
