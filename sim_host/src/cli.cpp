@@ -31,8 +31,8 @@ usage:
                   [--max-steps N] [--max-csv-bytes N]
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
                    [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
-  lwrctl-sim collisions [--count N] [--seed S] [--window S] [--no-false-alarms] [--out DIR]
-                        [--trace-index I]
+  lwrctl-sim collisions [--count N] [--pushes N] [--seed S] [--window S] [--no-false-alarms]
+                        [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim --help
 
@@ -53,7 +53,9 @@ demo   all cases with and without the observer; prints the comparison table
        writes DIR/table.md (default DIR: out/demo).
 collisions  the randomized impact study of docs/collisions.md: N seeded real impacts
        (default 200) during Cases I-III, each with the reflex and without reaction,
-       then the false-alarm runs; prints the table, writes DIR/study.json and
+       --pushes N pushing bodies (default 60) each with the reflex, the stop and
+       without reaction, then the false-alarm runs; prints the table, writes
+       DIR/study.json and
        DIR/table.md (default DIR: out/collisions). --trace FILE.json: one impact
        scenario traced every cycle into DIR/trace.csv (sim_host/plot/plot_collision.py).
 
@@ -185,6 +187,7 @@ int cli_main(int argc, char** argv) {
         else if (a[i] == "--window") so.window = parse_duration(value("--window"));
         else if (a[i] == "--case-duration") so.case_duration = parse_duration(value("--case-duration"));
         else if (a[i] == "--no-false-alarms") so.false_alarms = false;
+        else if (a[i] == "--pushes") so.pushes = static_cast<int>(parse_count("--pushes", value("--pushes"), 0, 100000));
         else if (a[i] == "--out") cout_dir = value("--out");
         else if (a[i] == "--trace") trace = value("--trace");
         else if (a[i] == "--trace-index")

@@ -50,6 +50,7 @@ struct RunFigures {
   double contact_time = 0;    // s in contact (sum of contact steps)
   double impulse = 0;         // N s
   double torque_peak = 0;     // N m, largest true |tau_ext,j| of the impact over the joints
+  double over20_time = 0;     // s with a contact force above 20 N
   // the pipeline
   long collision_cycles = 0, contact_cycles = 0;
   long alarms_before_contact = 0;  // collision-class cycles before the first contact
@@ -175,6 +176,7 @@ class StudySink final : public StepSink {
       if (tr->contact) {
         last_point_ = tr->point;
         f_.contact_time += plant.dt();
+        if (tr->force.norm() > 20.0) f_.over20_time += plant.dt();
       }
       if (f_.first_contact < 0 && tr->first_time >= 0) {
         f_.contact = true;
@@ -214,6 +216,7 @@ json to_json(const RunFigures& f) {
           {"contact_time", f.contact_time},
           {"impulse", f.impulse},
           {"torque_peak", f.torque_peak},
+          {"over20_ms", 1e3 * f.over20_time},
           {"collision_cycles", f.collision_cycles},
           {"contact_cycles", f.contact_cycles},
           {"alarms_before_contact", f.alarms_before_contact},
@@ -283,6 +286,42 @@ void add_motion(Scenario& sc, const RobotDescription& desc, std::mt19937_64& rng
   sc.null_q_d = qd;
 }
 
+// A random impactor of the study: link 2..7 (see docs: link 1), speed in [lo, hi] m/s,
+// 0.5-5 kg, at 0.15-0.35 s, on a random point of the link's surface, its direction into
+// the surface (world, at q0) tilted by up to 30 degrees.
+Impactor random_impactor(std::mt19937_64& rng, const std::vector<Plant::LinkShape>& shapes,
+                         const RobotDescription& desc, const Vec7& q0, double lo, double hi) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Impactor im;
+  im.link = 2 + static_cast<int>(u(rng) * 6.0);  // links 2..7 (see docs: link 1)
+  im.link = std::min(im.link, 7);
+  im.speed = lo + (hi - lo) * u(rng);
+  im.mass = 0.5 + 4.5 * u(rng);
+  im.radius = 0.04;
+  im.time = 0.15 + 0.2 * u(rng);
+  im.lead = 0.03;
+  const Plant::LinkShape& sh = shapes[static_cast<std::size_t>(im.link - 1)];
+  Vec3 n;
+  if (sh.half_length > 0) {
+    const Vec3 a = sh.axis.normalized(), b1 = a.unitOrthogonal(), b2 = a.cross(b1);
+    const double phi = 2 * std::numbers::pi * u(rng);
+    n = std::cos(phi) * b1 + std::sin(phi) * b2;
+    im.point = sh.center + a * (0.8 * (2 * u(rng) - 1) * sh.half_length) + sh.radius * n;
+  } else {  // the tool sphere
+    const double z = 2 * u(rng) - 1, phi = 2 * std::numbers::pi * u(rng);
+    n = Vec3(std::sqrt(1 - z * z) * std::cos(phi), std::sqrt(1 - z * z) * std::sin(phi), z);
+    im.point = sh.center + sh.radius * n;
+  }
+  // Direction: into the surface (world, at q0), tilted by up to 30 degrees.
+  const auto T0 = dh_forward(desc, q0);
+  const Mat3 R = T0[static_cast<std::size_t>(im.link)].block<3, 3>(0, 0);
+  const Vec3 inward = -(R * n);
+  const Vec3 p1 = inward.unitOrthogonal(), p2 = inward.cross(p1);
+  const double tilt = (std::numbers::pi / 6) * std::sqrt(u(rng)), psi = 2 * std::numbers::pi * u(rng);
+  im.direction = std::cos(tilt) * inward + std::sin(tilt) * (std::cos(psi) * p1 + std::sin(psi) * p2);
+  return im;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
   std::sort(v.begin(), v.end());
@@ -321,6 +360,7 @@ json trace_impact_scenario(const std::filesystem::path& scenario, const std::fil
 
 StudyResult run_collision_study(const StudyOptions& opt) {
   if (opt.count < 0 || opt.count > 100000) throw std::invalid_argument("--count: 0 to 100000");
+  if (opt.pushes < 0 || opt.pushes > 100000) throw std::invalid_argument("--pushes: 0 to 100000");
   const auto t0 = Clock::now();
   const std::array<std::string, 3> cases = {"case1", "case2", "case3"};
   std::array<Scenario, 3> base;
@@ -341,39 +381,12 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   for (int i = 0; i < opt.count; ++i) {
     const std::uint64_t stream = opt.seed * std::uint64_t{1000003} + static_cast<std::uint64_t>(i);
     std::mt19937_64 rng(stream);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
     Scenario sc = base[static_cast<std::size_t>(i % 3)];
     sc.duration = opt.window;
     sc.pushes.clear();
     sc.intervals.clear();
     add_motion(sc, desc, rng, 0.05, 0.3);
-    Impactor im;
-    im.link = 2 + static_cast<int>(u(rng) * 6.0);  // links 2..7 (see docs: link 1)
-    im.link = std::min(im.link, 7);
-    im.speed = 0.2 + 1.3 * u(rng);
-    im.mass = 0.5 + 4.5 * u(rng);
-    im.radius = 0.04;
-    im.time = 0.15 + 0.2 * u(rng);
-    im.lead = 0.03;
-    const Plant::LinkShape& sh = shapes[static_cast<std::size_t>(im.link - 1)];
-    Vec3 n;
-    if (sh.half_length > 0) {
-      const Vec3 a = sh.axis.normalized(), b1 = a.unitOrthogonal(), b2 = a.cross(b1);
-      const double phi = 2 * std::numbers::pi * u(rng);
-      n = std::cos(phi) * b1 + std::sin(phi) * b2;
-      im.point = sh.center + a * (0.8 * (2 * u(rng) - 1) * sh.half_length) + sh.radius * n;
-    } else {  // the tool sphere
-      const double z = 2 * u(rng) - 1, phi = 2 * std::numbers::pi * u(rng);
-      n = Vec3(std::sqrt(1 - z * z) * std::cos(phi), std::sqrt(1 - z * z) * std::sin(phi), z);
-      im.point = sh.center + sh.radius * n;
-    }
-    // Direction: into the surface (world, at q0), tilted by up to 30 degrees.
-    const auto T0 = dh_forward(desc, sc.q0);
-    const Mat3 R = T0[static_cast<std::size_t>(im.link)].block<3, 3>(0, 0);
-    const Vec3 inward = -(R * n);
-    const Vec3 p1 = inward.unitOrthogonal(), p2 = inward.cross(p1);
-    const double tilt = (std::numbers::pi / 6) * std::sqrt(u(rng)), psi = 2 * std::numbers::pi * u(rng);
-    im.direction = std::cos(tilt) * inward + std::sin(tilt) * (std::cos(psi) * p1 + std::sin(psi) * p2);
+    const Impactor im = random_impactor(rng, shapes, desc, sc.q0, 0.2, 1.5);
     sc.plant.impactors = {im};
     sc.collision.enabled = true;
     sc.fallback_enabled = false;  // "without any reaction": no section 5.4 fallback either
@@ -412,13 +425,55 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   }
   if (opt.progress && opt.count >= 10) std::fprintf(stderr, "\n");
 
+  // Pushing bodies (Impactor::push_time): driven on for 0.15 s after the contact, then
+  // held for 0.3 s: where a reaction matters. Each run with the reflex, the stop and no
+  // reaction.
+  struct PushRuns {
+    RunFigures reflex, stop, none;
+  };
+  std::vector<PushRuns> push_runs;
+  for (int i = 0; i < opt.pushes; ++i) {
+    const std::uint64_t stream =
+        opt.seed * std::uint64_t{1000003} + 500000 + static_cast<std::uint64_t>(i);
+    std::mt19937_64 rng(stream);
+    Scenario sc = base[static_cast<std::size_t>(i % 3)];
+    sc.duration = opt.window;
+    sc.pushes.clear();
+    sc.intervals.clear();
+    add_motion(sc, desc, rng, 0.05, 0.3);
+    Impactor im = random_impactor(rng, shapes, desc, sc.q0, 0.05, 0.25);
+    im.push_time = 0.15;
+    im.hold_time = 0.3;
+    sc.plant.impactors = {im};
+    sc.collision.enabled = true;
+    sc.fallback_enabled = false;
+    PushRuns pr;
+    sc.collision.reaction = "reflex";
+    pr.reflex = run_one(sc, nullptr);
+    sc.collision.reaction = "stop";
+    pr.stop = run_one(sc, nullptr);
+    sc.collision.reaction = "continue";
+    pr.none = run_one(sc, nullptr);
+    impacts.push_back({{"index", i},
+                       {"kind", "push"},
+                       {"case", cases[static_cast<std::size_t>(i % 3)]},
+                       {"aimed_link", im.link},
+                       {"speed", im.speed},
+                       {"impact_time", im.time},
+                       {"reflex", to_json(pr.reflex)},
+                       {"stop", to_json(pr.stop)},
+                       {"no_reaction", to_json(pr.none)}});
+    push_runs.push_back(pr);
+  }
+
   // Aggregates. Detection and isolation on the reflex runs (identical to the runs without
   // reaction until the detection); the 20 N class by the peak force without reaction.
   long n_contact = 0, n_det = 0, n20 = 0, n20_det = 0, n20_5ms = 0, n_iso = 0, n_iso_rule = 0,
        n_pre = 0, n_pre_false = 0, n_none_det = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0;
   std::vector<double> delay, delay20, ferr, ferr4, perr, peak_r, peak_n, dur_r, dur_n, ratio_peak;
   double missed20_torque = 0;
-  std::vector<double> fit_latency;  // ms from the detection to the fit used  // the largest true joint torque among the 20 N impacts missed
+  std::vector<double> fit_latency;  // ms from the detection to the fit used
+  json push_agg = json::object();  // the largest true joint torque among the 20 N impacts missed
   std::array<long, 8> link_n{}, link_ok{};
   for (const Pair& p : pairs) {
     const RunFigures& r = p.reflex;
@@ -512,6 +567,43 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   t << "| ... not explained by a true contact (a link on the platform) | " << n_pre_false
     << " |\n";
 
+  if (!push_runs.empty()) {
+    std::vector<double> pk_r, pk_s, pk_n, t20_r, t20_s, t20_n, ratio_r, ratio_s;
+    long det = 0, contact = 0;
+    for (const PushRuns& p : push_runs) {
+      if (!p.none.contact) continue;
+      ++contact;
+      det += p.reflex.detect_time >= 0;
+      pk_r.push_back(p.reflex.peak_force);
+      pk_s.push_back(p.stop.peak_force);
+      pk_n.push_back(p.none.peak_force);
+      t20_r.push_back(1e3 * p.reflex.over20_time);
+      t20_s.push_back(1e3 * p.stop.over20_time);
+      t20_n.push_back(1e3 * p.none.over20_time);
+      if (p.reflex.peak_force > 0) ratio_r.push_back(p.none.peak_force / p.reflex.peak_force);
+      if (p.stop.peak_force > 0) ratio_s.push_back(p.none.peak_force / p.stop.peak_force);
+    }
+    t << "\n| pushing bodies (0.05-0.25 m/s, driven 0.15 s, held 0.3 s) | value |\n|---|---|\n";
+    t << "| pushes with a contact | " << contact << " |\n";
+    t << "| detected (collision class) | " << pct(det, contact) << " |\n";
+    t << "| peak contact force, median: reflex / stop / no reaction | " << num(median(pk_r), "%.1f")
+      << " / " << num(median(pk_s), "%.1f") << " / " << num(median(pk_n), "%.1f") << " N |\n";
+    t << "| peak force ratio no reaction / reaction, median: reflex / stop | "
+      << num(median(ratio_r), "%.2f") << " / " << num(median(ratio_s), "%.2f") << " |\n";
+    t << "| time above 20 N, median: reflex / stop / no reaction | " << num(median(t20_r), "%.0f")
+      << " / " << num(median(t20_s), "%.0f") << " / " << num(median(t20_n), "%.0f") << " ms |\n";
+    push_agg = {{"pushes", contact},
+                {"detected", det},
+                {"peak_force_median_reflex", median(pk_r)},
+                {"peak_force_median_stop", median(pk_s)},
+                {"peak_force_median_no_reaction", median(pk_n)},
+                {"peak_ratio_median_reflex", median(ratio_r)},
+                {"peak_ratio_median_stop", median(ratio_s)},
+                {"over20_ms_median_reflex", median(t20_r)},
+                {"over20_ms_median_stop", median(t20_s)},
+                {"over20_ms_median_no_reaction", median(t20_n)}};
+  }
+
   json agg = {{"impacts", pairs.size()},      {"with_contact", n_contact},
               {"detected", n_det},            {"delay_ms_median", median(delay)},
               {"delay_ms_max", maximum(delay)}, {"reaching_20N", n20},
@@ -604,6 +696,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   t << "\nstudy: seed " << opt.seed << ", " << opt.count << " impacts, " << num(wall, "%.1f")
     << " s wall\n";
   agg["false_alarm_cycles"] = fa_alarms;
+  agg["pushes"] = push_agg;
   agg["false_alarm_runs_collision_cycles"] = fa_collision;
   StudyResult res;
   res.table = t.str();

@@ -251,6 +251,7 @@ void Plant::reset(const Vec7& q, const Vec7& qd) {
   history_size_ = 0;
   history_next_ = 0;
   impacts_.assign(opt_.impactors.size(), ImpactTruth{});
+  drive_origin_.assign(opt_.impactors.size(), Vec3::Zero());
   tau_ext_impacts_.setZero();
   guide_impactors();
 }
@@ -260,16 +261,22 @@ Vec3 Plant::impactor_position(std::size_t i) const {
 }
 
 // The scripted path of every impactor without contact so far (Impactor): parked 100 m
-// below before time - lead, then on the line through the moving target point.
+// below before time - lead, then on the line through the moving target point. A pushing
+// impactor after its first contact: driven on from where it touched, then held.
 void Plant::guide_impactors() {
   for (std::size_t i = 0; i < opt_.impactors.size(); ++i) {
     const Impactor& im = opt_.impactors[i];
-    if (impacts_[i].first_time >= 0) continue;  // free since its first contact
     btRigidBody& b = *bt_->impactors[i];
     btTransform tr = btTransform::getIdentity();
     Vec3 v = Vec3::Zero();
     const double to_go = im.time - time_;
-    if (to_go > im.lead) {
+    if (impacts_[i].first_time >= 0) {
+      const double since = time_ - impacts_[i].first_time;
+      if (!(im.push_time > 0) || since > im.push_time + im.hold_time) continue;  // free
+      const Vec3 d = im.direction.normalized();
+      tr.setOrigin(bt(Vec3(drive_origin_[i] + d * im.speed * std::min(since, im.push_time))));
+      if (since < im.push_time) v = im.speed * d;
+    } else if (to_go > im.lead) {
       tr.setOrigin(btVector3(0, 0, -100.0 - 10.0 * static_cast<double>(i)));
     } else if (to_go > 0) {
       const Vec3 d = im.direction.normalized();
@@ -493,6 +500,7 @@ void Plant::read_impacts() {
     t.point /= wsum;
     if (t.first_time < 0) {
       t.first_time = time_;
+      drive_origin_[i] = impactor_position(i);
       t.first_link = t.link;
       t.first_point = t.point;
       const Pose fr = frame(t.link);

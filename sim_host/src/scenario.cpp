@@ -625,7 +625,7 @@ Scenario load_scenario(const std::filesystem::path& file) {
       const std::string w = "impacts[" + std::to_string(i) + "]";
       r.only(is[i], w,
              {"link", "point", "direction", "speed", "mass", "radius", "time", "lead",
-              "stiffness", "damping", "comment"});
+              "stiffness", "damping", "push_time", "hold_time", "comment"});
       Impactor im;
       const double link = r.num(r.req(is[i], "link", w), w + ".link");
       if (link != std::floor(link) || link < 1 || link > 7)
@@ -645,6 +645,8 @@ Scenario load_scenario(const std::filesystem::path& file) {
       if (im.lead > im.time) r.fail(w + ".lead", "the path would start before the run");
       im.stiffness = r.ranged(is[i], "stiffness", w, im.stiffness, 100.0, 1e6, "N/m");
       im.damping = r.ranged(is[i], "damping", w, im.damping, 0.0, 1e4, "N s/m");
+      im.push_time = r.ranged(is[i], "push_time", w, im.push_time, 0.0, 10.0, "s");
+      im.hold_time = r.ranged(is[i], "hold_time", w, im.hold_time, 0.0, 10.0, "s");
       s.plant.impactors.push_back(im);
     }
   }

@@ -55,6 +55,56 @@ TEST(Impactor, ParkedThenOnItsPathToTheTarget) {
   EXPECT_EQ(none.tau_ext_impacts(), Vec7::Zero());
 }
 
+// A pushing body (Impactor::push_time): after its first contact it moves on along its
+// direction at its speed whatever the contact force, then stays where it is for
+// hold_time, then is free; the contact force it keeps up is the plant's.
+TEST(Impactor, PushingBodyIsDrivenThenHeld) {
+  const RobotDescription d = load_description(default_description_path());
+  PlantOptions o;
+  Impactor im;
+  im.link = 4;
+  im.point = Vec3(0.06, 0, 0.12);
+  im.direction = Vec3(-1, 0, 0);
+  im.speed = 0.2;
+  im.time = 0.05;
+  im.lead = 0.02;
+  im.push_time = 0.1;
+  im.hold_time = 0.1;
+  o.impactors = {im};
+  Plant p(d, o);
+  const Vec7 q0 = (Vec7() << 0, 0.5, 0, -1.5, 0, 1.0, 0).finished();
+  p.reset(q0, Vec7::Zero());
+  Vec3 at_contact = Vec3::Zero();
+  double t_contact = -1, force_in_push = 0;
+  Vec3 at_push_end = Vec3::Zero();
+  while (p.time() < 0.4) {
+    p.step(Vec7::Zero());
+    const ImpactTruth& tr = p.impacts()[0];
+    if (tr.first_time >= 0 && t_contact < 0) {
+      t_contact = tr.first_time;
+      at_contact = p.impactor_position(0);
+    }
+    if (t_contact < 0) continue;
+    const double since = p.time() - t_contact;
+    const Vec3 pos = p.impactor_position(0);
+    if (since > 0.01 && since < 0.1) {
+      // Driven: on the line from the contact point, at the speed (placed at the start
+      // of each step, then moved by the step's contact impulse: within 1 mm).
+      const Vec3 expect = at_contact + im.speed * since * im.direction;
+      EXPECT_LT((pos - expect).norm(), 1e-3) << since;
+      force_in_push = std::max(force_in_push, tr.force.norm());
+    }
+    if (since >= 0.1 - 1e-9 && since < 0.1 + 1.5 * p.dt()) at_push_end = pos;
+    if (since > 0.11 && since < 0.2) {
+      EXPECT_LT((pos - at_push_end).norm(), 1e-3) << since;
+    }
+  }
+  ASSERT_GE(t_contact, 0.0);
+  EXPECT_LT(t_contact, im.time + 0.003);  // (the unpowered arm falls towards it)
+  std::printf("pushing body: largest contact force while driven %.1f N\n", force_in_push);
+  EXPECT_GT(force_in_push, 20.0);  // the arm (no torque) is pushed, not merely touched
+}
+
 std::vector<std::vector<double>> read_csv(const std::filesystem::path& f, std::vector<std::string>& head) {
   std::ifstream in(f);
   std::string line;
@@ -151,10 +201,12 @@ TEST(Impactor, FirmwareContactShapesAreThePlants) {
 // right or the isolation rule's answer on the true torque in at least 80 % at the
 // detection, right or the stated ambiguous alternative in 80 % at the peak; no alarm
 // before a contact; and no collision-class alarm in any false-alarm run (the cases with
-// their pushes, +-10 % masses, friction, fast free motion).
+// their pushes, +-10 % masses, friction, fast motion); pushing bodies detected, their
+// peak force lowered and their time above 20 N cut to under a third by either reaction.
 TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
   StudyOptions o;
   o.count = 12;
+  o.pushes = 6;
   o.seed = 5;
   o.progress = false;
   const StudyResult r = run_collision_study(o);
@@ -171,6 +223,15 @@ TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
             0.8 * static_cast<double>(a["isolated_by_fit"].get<long>()));
   EXPECT_EQ(a["runs_with_alarm_before_contact"].get<long>(), 0);
   EXPECT_EQ(a["false_alarm_cycles"].get<long>(), 0);
+  // Pushing bodies: detected; a reaction lowers the peak force (the first contact's peak
+  // comes before any reaction can act) and cuts the time above 20 N to under a third.
+  const auto& pu = a["pushes"];
+  EXPECT_EQ(pu["detected"].get<long>(), pu["pushes"].get<long>());
+  EXPECT_GT(pu["peak_ratio_median_reflex"].get<double>(), 1.0);
+  EXPECT_GT(pu["peak_ratio_median_stop"].get<double>(), 1.0);
+  const double t_none = pu["over20_ms_median_no_reaction"].get<double>();
+  EXPECT_LT(3.0 * pu["over20_ms_median_reflex"].get<double>(), t_none);
+  EXPECT_LT(3.0 * pu["over20_ms_median_stop"].get<double>(), t_none);
 }
 
 }  // namespace

@@ -13,6 +13,7 @@ namespace lwrctl::sim {
 
 struct StudyOptions {
   int count = 200;             // randomized impacts
+  int pushes = 60;             // randomized pushing bodies (Impactor::push_time)
   std::uint64_t seed = 1;
   double window = 0.8;         // s simulated per impact run (impact at 0.15-0.35 s)
   bool false_alarms = true;    // also the false-alarm runs

@@ -55,6 +55,12 @@ struct Impactor {
   double lead = 0.05;              // s of scripted path shown before `time`
   double stiffness = 2e4;          // N/m, contact
   double damping = 20;             // N s/m, contact
+  // A pushing body: for push_time s after its first contact it is driven on along
+  // `direction` at `speed` (world, whatever the contact force: as if of infinite mass),
+  // then held where it is for hold_time s (a clamp), then free. 0: free from its first
+  // contact (an impact).
+  double push_time = 0;            // s
+  double hold_time = 0;            // s
 };
 
 // Ground truth of one impactor from the contact manifolds (force on the robot).
@@ -186,6 +192,7 @@ class Plant {
   void read_impacts();
   void guide_impactors();
   std::vector<ImpactTruth> impacts_;
+  std::vector<Vec3> drive_origin_;  // a pushing impactor's position at its first contact
   Vec7 tau_ext_impacts_ = Vec7::Zero();
   std::array<LinkShape, kJoints> shapes_{};
   RobotDescription desc_;
