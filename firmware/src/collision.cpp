@@ -46,11 +46,8 @@ double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n,
                           Vec3& F) noexcept {
   const auto value = [&](const Vec3& f) { return c - 2.0 * b.dot(f) + f.dot(N * f); };
   const Vec3 t1 = n.unitOrthogonal(), t2 = n.cross(t1);
-  Vec3 d[kConeEdges], Nd[kConeEdges];
-  for (int k = 0; k < kConeEdges; ++k) {
-    d[k] = n + mu * (kCos8[k] * t1 + kSin8[k] * t2);
-    Nd[k] = N * d[k];
-  }
+  Vec3 d[kConeEdges];
+  for (int k = 0; k < kConeEdges; ++k) d[k] = n + mu * (kCos8[k] * t1 + kSin8[k] * t2);
   // Inside: the unconstrained least squares is the answer when it lies in the cone (on
   // the inner side of every face plane d_k x d_k+1).
   const Vec3 F0 = solve_sym3(N, b);
@@ -63,6 +60,8 @@ double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n,
   }
   // Otherwise on the boundary: the apex, an edge or a face (two adjacent edges with
   // non-negative weights), each the exact minimum of its piece.
+  Vec3 Nd[kConeEdges];
+  for (int k = 0; k < kConeEdges; ++k) Nd[k] = N * d[k];
   double best = c;
   F = Vec3::Zero();
   for (int k = 0; k < kConeEdges; ++k) {

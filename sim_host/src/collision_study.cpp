@@ -81,7 +81,7 @@ struct RunFigures {
 
 class StudySink final : public StepSink {
  public:
-  StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv, GroundTruth* truth)
+  StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv, GroundTruth& truth)
       : cc_(cc), filt_(cc.detection_gain, dt), csv_(csv), all_(cc.detection_gain, dt),
         truth_(truth), low_gain_(cc.impact_corner * dt / (1.0 + cc.impact_corner * dt)) {}
   bool on_step(long /*k*/, double t, const Measurement& m, const ControllerReply& out,
@@ -91,21 +91,21 @@ class StudySink final : public StepSink {
     const ImpactTruth* tr = has_imp ? &plant.impacts()[0] : nullptr;
     const bool contacted_before = f_.contact;  // before this cycle's step
     f_.max_speed = std::max(f_.max_speed, m.qd.cwiseAbs().maxCoeff());
-    if (truth_) {
+    {
       // The levels of this cycle's report against the truth up to t (as filt_ below).
       const Vec7 hp = all_.tau - all_low_;
       bool over = false;
       for (int j = 0; j < 7; ++j)
         over = over || std::abs(hp(j)) > c.impact_level(j) ||
                std::abs(all_.tau(j)) > c.upper_level(j);
-      if (over && c.impact_level.norm() > 0) {
+      if (over && c.impact_level.norm() > 0) {  // (no levels: the pipeline is off)
         ++f_.truth_collision_cycles;
         last_over_ = t;
       }
       if (c.contact_class == fw::ContactClass::kCollision && !contacted_before &&
           !(last_over_ >= 0 && t - last_over_ <= 0.05))
         ++f_.false_alarm_cycles;
-      all_.update(-truth_->update(plant).tau_ext, Vec3::Zero());
+      all_.update(-truth_.update(plant).tau_ext, Vec3::Zero());
       all_low_ += low_gain_ * (all_.tau - all_low_);
     }
     f_.link_contact_peak =
@@ -203,7 +203,7 @@ class StudySink final : public StepSink {
   std::vector<Vec3> hist_force_, hist_point_;
   TruthFilter all_;  // the whole accidental torque through K_det
   Vec7 all_low_ = Vec7::Zero();
-  GroundTruth* truth_;
+  GroundTruth& truth_;
   double low_gain_;
 };
 
@@ -260,7 +260,7 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv) {
   start_controller(sc, *ctl.transport, first, plan.dt);
   fw::CollisionConfig cc{};  // the levels the controller runs with (setup.cpp: defaults)
   GroundTruth truth(desc, ctl.layout);
-  StudySink sink(cc, plan.dt, csv, &truth);
+  StudySink sink(cc, plan.dt, csv, truth);
   run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, sink);
   return sink.figures();
 }
@@ -322,6 +322,25 @@ Impactor random_impactor(std::mt19937_64& rng, const std::vector<Plant::LinkShap
   return im;
 }
 
+// Run i of the study: Case (i mod 3) without its pushes, for opt.window s, with the
+// seeded motion and one random impactor at lo-hi m/s (stream offset: impacts 0, pushing
+// bodies 500000); the collision pipeline on, the section 5.4 fallback off ("without any
+// reaction" means none of either).
+Scenario study_run(const std::array<Scenario, 3>& base, const RobotDescription& desc,
+                   const std::vector<Plant::LinkShape>& shapes, const StudyOptions& opt, int i,
+                   std::uint64_t offset, double lo, double hi) {
+  std::mt19937_64 rng(opt.seed * std::uint64_t{1000003} + offset + static_cast<std::uint64_t>(i));
+  Scenario sc = base[static_cast<std::size_t>(i % 3)];
+  sc.duration = opt.window;
+  sc.pushes.clear();
+  sc.intervals.clear();
+  add_motion(sc, desc, rng, 0.05, 0.3);
+  sc.plant.impactors = {random_impactor(rng, shapes, desc, sc.q0, lo, hi)};
+  sc.collision.enabled = true;
+  sc.fallback_enabled = false;
+  return sc;
+}
+
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
   std::sort(v.begin(), v.end());
@@ -379,17 +398,8 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   };
   std::vector<Pair> pairs;
   for (int i = 0; i < opt.count; ++i) {
-    const std::uint64_t stream = opt.seed * std::uint64_t{1000003} + static_cast<std::uint64_t>(i);
-    std::mt19937_64 rng(stream);
-    Scenario sc = base[static_cast<std::size_t>(i % 3)];
-    sc.duration = opt.window;
-    sc.pushes.clear();
-    sc.intervals.clear();
-    add_motion(sc, desc, rng, 0.05, 0.3);
-    const Impactor im = random_impactor(rng, shapes, desc, sc.q0, 0.2, 1.5);
-    sc.plant.impactors = {im};
-    sc.collision.enabled = true;
-    sc.fallback_enabled = false;  // "without any reaction": no section 5.4 fallback either
+    Scenario sc = study_run(base, desc, shapes, opt, i, 0, 0.2, 1.5);
+    const Impactor& im = sc.plant.impactors[0];
     Pair pr{};
     pr.link = im.link;
     pr.speed = im.speed;
@@ -433,20 +443,10 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   };
   std::vector<PushRuns> push_runs;
   for (int i = 0; i < opt.pushes; ++i) {
-    const std::uint64_t stream =
-        opt.seed * std::uint64_t{1000003} + 500000 + static_cast<std::uint64_t>(i);
-    std::mt19937_64 rng(stream);
-    Scenario sc = base[static_cast<std::size_t>(i % 3)];
-    sc.duration = opt.window;
-    sc.pushes.clear();
-    sc.intervals.clear();
-    add_motion(sc, desc, rng, 0.05, 0.3);
-    Impactor im = random_impactor(rng, shapes, desc, sc.q0, 0.05, 0.25);
+    Scenario sc = study_run(base, desc, shapes, opt, i, 500000, 0.05, 0.25);
+    Impactor& im = sc.plant.impactors[0];
     im.push_time = 0.15;
     im.hold_time = 0.3;
-    sc.plant.impactors = {im};
-    sc.collision.enabled = true;
-    sc.fallback_enabled = false;
     PushRuns pr;
     sc.collision.reaction = "reflex";
     pr.reflex = run_one(sc, nullptr);

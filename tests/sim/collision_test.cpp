@@ -20,22 +20,28 @@
 namespace lwrctl::sim {
 namespace {
 
+// An impactor aimed at link 4 at t = 0.05 s (the plant tests' rig, at rest at kRigQ0).
+Impactor link4_impactor(const Vec3& direction, double speed) {
+  Impactor im;
+  im.link = 4;
+  im.point = Vec3(0.06, 0, 0.12);
+  im.direction = direction;
+  im.speed = speed;
+  im.time = 0.05;
+  im.lead = 0.02;
+  return im;
+}
+const Vec7 kRigQ0 = (Vec7() << 0, 0.5, 0, -1.5, 0, 1.0, 0).finished();
+
 // The sphere is parked far away before its scripted path, then follows the line through
 // the moving target point; a plant without impactors reports none.
 TEST(Impactor, ParkedThenOnItsPathToTheTarget) {
   const RobotDescription d = load_description(default_description_path());
   PlantOptions o;
-  Impactor im;
-  im.link = 4;
-  im.point = Vec3(0.06, 0, 0.12);
-  im.direction = Vec3(0.5, 0, -0.866);
-  im.speed = 1.0;
-  im.time = 0.05;
-  im.lead = 0.02;
+  const Impactor im = link4_impactor(Vec3(0.5, 0, -0.866), 1.0);
   o.impactors = {im};
   Plant p(d, o);
-  const Vec7 q0 = (Vec7() << 0, 0.5, 0, -1.5, 0, 1.0, 0).finished();
-  p.reset(q0, Vec7::Zero());
+  p.reset(kRigQ0, Vec7::Zero());
   EXPECT_LT(p.impactor_position(0).z(), -50.0);
   ASSERT_EQ(p.impacts().size(), 1u);
   EXPECT_LT(p.impacts()[0].first_time, 0.0);
@@ -49,7 +55,7 @@ TEST(Impactor, ParkedThenOnItsPathToTheTarget) {
   EXPECT_LT((p.impactor_position(0) - expected).norm(), 0.01);
   EXPECT_LT(p.impacts()[0].first_time, 0.0);  // not yet in contact
   Plant none(d, PlantOptions{});
-  none.reset(q0, Vec7::Zero());
+  none.reset(kRigQ0, Vec7::Zero());
   none.step(Vec7::Zero());
   EXPECT_TRUE(none.impacts().empty());
   EXPECT_EQ(none.tau_ext_impacts(), Vec7::Zero());
@@ -61,19 +67,12 @@ TEST(Impactor, ParkedThenOnItsPathToTheTarget) {
 TEST(Impactor, PushingBodyIsDrivenThenHeld) {
   const RobotDescription d = load_description(default_description_path());
   PlantOptions o;
-  Impactor im;
-  im.link = 4;
-  im.point = Vec3(0.06, 0, 0.12);
-  im.direction = Vec3(-1, 0, 0);
-  im.speed = 0.2;
-  im.time = 0.05;
-  im.lead = 0.02;
+  Impactor im = link4_impactor(Vec3(-1, 0, 0), 0.2);
   im.push_time = 0.1;
   im.hold_time = 0.1;
   o.impactors = {im};
   Plant p(d, o);
-  const Vec7 q0 = (Vec7() << 0, 0.5, 0, -1.5, 0, 1.0, 0).finished();
-  p.reset(q0, Vec7::Zero());
+  p.reset(kRigQ0, Vec7::Zero());
   Vec3 at_contact = Vec3::Zero();
   double t_contact = -1, force_in_push = 0;
   Vec3 at_push_end = Vec3::Zero();

@@ -374,7 +374,9 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   if (contact_class_ == ContactClass::kNone) {
     since_detection_ = 0.0;
     collision_base_.setZero();
-    isolation_ = IsolationSweep{};
+    // The event ended: the next one starts a new sweep (between events the sweep is not
+    // touched, so this runs once per event, not every free cycle).
+    if (previous != ContactClass::kNone) isolation_ = IsolationSweep{};
   } else if (previous != ContactClass::kNone) {
     since_detection_ += in.dt;
   }
