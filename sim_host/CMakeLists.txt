@@ -19,7 +19,7 @@ lwrctl_warnings(lwrctl_sim)
 # The closed loop needs the controller (firmware/) and the model.
 if(TARGET lwrctl_firmware)
   target_sources(lwrctl_sim PRIVATE src/runner.cpp src/cli.cpp src/closed_loop.cpp src/ground_truth.cpp
-                                    src/output.cpp src/setup.cpp src/statistics.cpp src/collision_study.cpp
+                                    src/output.cpp src/setup.cpp src/statistics.cpp src/collision_study.cpp src/robustness_study.cpp
                                     src/canopen_bus.cpp src/arm_bus.cpp)
   # The canopen transport: the hal facade and the emulated nodes on an in-process bus.
   target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model lwrctl_emulated)

@@ -10,6 +10,7 @@
 // with every level at 1e-9 N m and no margins, so that every cycle is a collision-class cycle and the
 // isolation fit runs in each (its worst case per cycle; reaction "continue", so the
 // torque path is the tasks').
+// sensing: the firmware with the plausibility check of q and qd on (sensing.hpp).
 // Outside valgrind the client requests are no-ops.
 #include <valgrind/callgrind.h>
 
@@ -23,7 +24,7 @@ namespace {
 
 using namespace lwrctl::bench;
 
-enum class Mode { kFirmware, kReference, kCollision, kCollisionEvent };
+enum class Mode { kFirmware, kReference, kCollision, kCollisionEvent, kSensing };
 
 template <class Stack>
 int run(Mode mode, int n, std::uint64_t seed, int case_no) {
@@ -35,7 +36,10 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
   if (firmware) {
     fw::Controller<Stack> ctrl(mdl::nominal_params());
     fw::Config<Stack> cfg = case_config<Stack>();
-    if (mode != Mode::kFirmware) {
+    // sensing: the plausibility check of q and qd on (sensing.hpp, the default of every
+    // deployed configuration; the states are successive samples of a closed loop).
+    if (mode == Mode::kSensing) cfg.sensing = fw::SensorModel{};
+    if (mode == Mode::kCollision || mode == Mode::kCollisionEvent) {
       cfg.collision.enabled = true;
       cfg.collision.reaction = fw::CollisionReaction::kContinue;
       if (mode == Mode::kCollisionEvent) {
@@ -84,7 +88,7 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s {firmware|reference|collision|collision-event} {1|2|3} [N]\n",
+    std::fprintf(stderr, "usage: %s {firmware|reference|collision|collision-event|sensing} {1|2|3} [N]\n",
                  argv[0]);
     return 2;
   }
@@ -96,6 +100,7 @@ int main(int argc, char** argv) {
   else if (which == "reference") mode = Mode::kReference;
   else if (which == "collision") mode = Mode::kCollision;
   else if (which == "collision-event") mode = Mode::kCollisionEvent;
+  else if (which == "sensing") mode = Mode::kSensing;
   else return 2;
   if (n < 1) return 2;
   // Same seeds as lwrctl_bench_step.

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstdint>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <string>
@@ -79,8 +80,8 @@ ref::Config reference_config(const fw::Config<Stack>& c) {
   r.q_d = c.null_space.q_d;
   r.K_null = c.null_space.stiffness;
   r.D_null = c.null_space.damping;
-  r.loop_damping_bound = fw::limits::kLoopDampingBound;
-  r.loop_stiffness_bound = fw::limits::kLoopStiffnessBound;
+  r.loop_damping_bound = c.loop.shaping ? c.loop.damping_bound : std::numeric_limits<double>::infinity();
+  r.loop_stiffness_bound = c.loop.shaping ? c.loop.stiffness_bound : std::numeric_limits<double>::infinity();
   r.K_obs = c.observer.gain;
   r.trapezoid = c.observer.discretization == fw::ObserverDiscretization::kTrapezoid;
   r.held_torque = c.observer.torque_timing == fw::ObserverTorqueTiming::kHeld;

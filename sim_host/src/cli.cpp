@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "lwrctl/sim/collision_study.hpp"
+#include "lwrctl/sim/robustness_study.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "output.hpp"
 #ifdef LWRCTL_HAVE_SOCKETCAN
@@ -34,6 +35,8 @@ usage:
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S] [--window S] [--no-false-alarms]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
+  lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
+                        [--out DIR]
   lwrctl-sim --help
 
 run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a JSON
@@ -58,6 +61,15 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        DIR/study.json and
        DIR/table.md (default DIR: out/collisions). --trace FILE.json: one impact
        scenario traced every cycle into DIR/trace.csv (sim_host/plot/plot_collision.py).
+robustness  the randomized robustness study of docs/results.md (issue 18): N runs
+       (default 60) cycling through Cases I-III with and without the observer, each
+       under conditions drawn with --seed S from the design region (sensor noise,
+       quantization, one-sample glitches of q and qd, delay, force noise and bias,
+       link masses 0.6-1.5x, friction, pushes of 5-40 N on random links), each with
+       its nominal twin; --jobs J runs in parallel (default 1); --duration S per run
+       (default 6); prints one table, writes DIR/robustness.json, DIR/table.md and the
+       --worst K runs (default 5) as scenario files that reproduce them (default DIR:
+       out/robustness). Exit 0 when every run was made, whatever they showed.
 
 --transport T    direct (default of run): the controller's torque goes straight into the
                  plant; canopen: through the CANopen bus (JointDrives facade, emulated
@@ -103,29 +115,13 @@ exit codes:
   6  --check: a run hit the safe hold or the fallback
   7  --transport canopen: the bus failed during the run (e.g. a drive fault; stopped
      there, summary.json result.bus_fault says where and why)
+  8  the plant left the physics it models: a joint at Bullet's velocity clamp or beyond
+     its limits (stopped there, summary.json result.plant_limit says where and which)
 )";
 
-double parse_duration(const std::string& v) {
-  char* end = nullptr;
-  const double d = std::strtod(v.c_str(), &end);
-  if (end == v.c_str() || *end != '\0' || !(d > 0) || !std::isfinite(d))
-    throw std::invalid_argument("--duration: expected a finite number of seconds > 0, got '" + v +
-                                "'");
-  return d;
-}
-
-unsigned long long parse_count(const char* opt, const std::string& v, unsigned long long lo,
-                               unsigned long long hi) {
-  const std::string range =
-      "expected a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
-  if (v.empty() || v.size() > 20 || v.find_first_not_of("0123456789") != std::string::npos)
-    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v.substr(0, 40) +
-                                "'");
-  errno = 0;
-  const unsigned long long n = std::strtoull(v.c_str(), nullptr, 10);
-  if (n < lo || n > hi || errno == ERANGE)
-    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v + "'");
-  return n;
+// A duration option's value: a finite number of seconds > 0.
+double parse_duration(const char* opt, const std::string& v) {
+  return parse_number(opt, v, 0.0, 1e9, true, "s");
 }
 
 void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
@@ -136,10 +132,11 @@ void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
     std::cout << sc.name << " (" << ro.tag
               << ") STOPPED at t = " << r["non_finite"]["t"].get<double>() << " s: non-finite "
               << r["non_finite"]["what"].get<std::string>() << " (" << where << ")\n";
-  } else if (status == "bus_fault") {
+  } else if (status == "bus_fault" || status == "plant_limit") {
     std::cout << sc.name << " (" << ro.tag << ", " << ro.transport
-              << ") STOPPED at t = " << r["bus_fault"]["t"].get<double>() << " s: "
-              << r["bus_fault"]["what"].get<std::string>() << " (" << where << ")\n";
+              << ") STOPPED at t = " << r[status]["t"].get<double>() << " s: "
+              << (status == "plant_limit" ? "the plant left its physics: " : "")
+              << r[status]["what"].get<std::string>() << " (" << where << ")\n";
   } else {
     std::cout << sc.name << " (" << ro.tag << ") done in " << s["wall_time_s"].get<double>()
               << " s: " << where << "\n";
@@ -159,7 +156,7 @@ void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
 
 // The worse of two exit codes of runs (non-finite before --check).
 int worse(int a, int b) {
-  for (int c : {kExitBus, kExitNonFinite, kExitCheck})
+  for (int c : {kExitBus, kExitPlantLimit, kExitNonFinite, kExitCheck})
     if (a == c || b == c) return c;
   return kExitOk;
 }
@@ -184,8 +181,8 @@ int cli_main(int argc, char** argv) {
         };
         if (a[i] == "--count") so.count = static_cast<int>(parse_count("--count", value("--count"), 0, 100000));
         else if (a[i] == "--seed") so.seed = parse_count("--seed", value("--seed"), 0, 1ull << 53);
-        else if (a[i] == "--window") so.window = parse_duration(value("--window"));
-        else if (a[i] == "--case-duration") so.case_duration = parse_duration(value("--case-duration"));
+        else if (a[i] == "--window") so.window = parse_duration("--window", value("--window"));
+        else if (a[i] == "--case-duration") so.case_duration = parse_duration("--case-duration", value("--case-duration"));
         else if (a[i] == "--no-false-alarms") so.false_alarms = false;
         else if (a[i] == "--pushes") so.pushes = static_cast<int>(parse_count("--pushes", value("--pushes"), 0, 100000));
         else if (a[i] == "--out") cout_dir = value("--out");
@@ -196,13 +193,34 @@ int cli_main(int argc, char** argv) {
       }
       const std::filesystem::path dir = cout_dir ? *cout_dir : "out/collisions";
       if (trace) {
-        std::filesystem::create_directories(dir);
+        make_output_dir(dir);
         const json f = trace_impact_scenario(scenario_path(*trace), dir / "trace.csv");
         std::cout << f.dump(1) << "\n" << (dir / "trace.csv").string() << "\n";
         return kExitOk;
       }
       so.out_dir = dir;
       const StudyResult r = run_collision_study(so);
+      std::cout << r.table;
+      return kExitOk;
+    }
+    if (cmd == "robustness") {
+      RobustnessOptions ro;
+      std::optional<std::string> rout;
+      for (std::size_t i = 1; i < a.size(); ++i) {
+        auto value = [&](const char* opt) {
+          if (i + 1 >= a.size()) throw std::invalid_argument(std::string(opt) + " needs a value");
+          return a[++i];
+        };
+        if (a[i] == "--count") ro.count = static_cast<int>(parse_count("--count", value("--count"), 1, 100000));
+        else if (a[i] == "--seed") ro.seed = parse_count("--seed", value("--seed"), 0, 1ull << 53);
+        else if (a[i] == "--jobs") ro.jobs = static_cast<int>(parse_count("--jobs", value("--jobs"), 1, 64));
+        else if (a[i] == "--worst") ro.worst = static_cast<int>(parse_count("--worst", value("--worst"), 0, 1000));
+        else if (a[i] == "--duration") ro.duration = parse_duration("--duration", value("--duration"));
+        else if (a[i] == "--out") rout = value("--out");
+        else throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
+      }
+      ro.out_dir = rout ? *rout : "out/robustness";
+      const RobustnessResult r = run_robustness_study(ro);
       std::cout << r.table;
       return kExitOk;
     }
@@ -244,7 +262,7 @@ int cli_main(int argc, char** argv) {
           throw std::invalid_argument("--bus-layout: expected two-fd, one-fd or one-classic, got '" +
                                       bus_layout->substr(0, 40) + "'");
       } else if (a[i] == "--drive-fault-at" && cmd == "run") {
-        drive_fault_at = parse_duration(value("--drive-fault-at"));
+        drive_fault_at = parse_duration("--drive-fault-at", value("--drive-fault-at"));
       } else if (a[i] == "--no-plots") {
         plots = false;
       } else if (a[i] == "--check") {
@@ -256,7 +274,7 @@ int cli_main(int argc, char** argv) {
         if (scenario) throw std::invalid_argument("run: one scenario only (see --help)");
         scenario = value("--scenario");
       } else if (a[i] == "--duration") {
-        duration = parse_duration(value("--duration"));
+        duration = parse_duration("--duration", value("--duration"));
       } else if (a[i] == "--max-steps") {
         limits.max_steps = static_cast<long long>(
             parse_count("--max-steps", value("--max-steps"), 1, 1000000000000ull));
@@ -293,6 +311,10 @@ int cli_main(int argc, char** argv) {
         throw std::invalid_argument("--bus-layout needs --transport canopen");
       if (bus_layout) ro.bus_layout = *bus_layout;
       ro.drive_fault_at = drive_fault_at;
+      if (drive_fault_at && *drive_fault_at >= duration.value_or(sc.duration))
+        throw std::invalid_argument("--drive-fault-at: " + num_text(*drive_fault_at) +
+                                    " s is not before the end of the run (" +
+                                    num_text(duration.value_or(sc.duration)) + " s)");
       ro.tag = observer ? "observer" : "no observer";
       const std::string suffix = transport != "canopen"            ? ""
                                  : ro.torque_object == "per-mille" ? "_canopen_per_mille"
@@ -358,6 +380,9 @@ int cli_main(int argc, char** argv) {
   } catch (const OutputError& e) {
     std::cerr << "lwrctl-sim: output error: " << e.what() << "\n";
     return kExitOutput;
+  } catch (const BusError& e) {
+    std::cerr << "lwrctl-sim: bus error: " << e.what() << "\n";
+    return kExitBus;
   } catch (const std::exception& e) {
     std::cerr << "lwrctl-sim: internal error: " << e.what() << "\n";
     return kExitInternal;

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -367,6 +368,19 @@ std::string num(double v, const char* fmt = "%.3g") {
 
 json trace_impact_scenario(const std::filesystem::path& scenario, const std::filesystem::path& csv) {
   const Scenario sc = load_scenario(scenario);
+  // The bounds of `run` (RunLimits): every cycle is a row here.
+  const RunLimits limits{};
+  const auto steps = static_cast<long long>(std::llround(sc.duration / sc.dt));
+  if (steps > limits.max_steps)
+    throw ScenarioError(scenario.string() + ": field 'duration': " + num_text(sc.duration) +
+                        " s is " + std::to_string(steps) + " cycles, more than the trace's bound of " +
+                        std::to_string(limits.max_steps));
+  const auto columns = static_cast<std::uintmax_t>(std::count(kCsvHeader, kCsvHeader + std::strlen(kCsvHeader), ',') + 1);
+  const std::uintmax_t bytes = static_cast<std::uintmax_t>(steps) * (columns * 18 + 1);
+  if (bytes > limits.max_csv_bytes)
+    throw ScenarioError(scenario.string() + ": field 'duration': the trace would be about " +
+                        std::to_string(bytes >> 20) + " MiB, more than its bound of " +
+                        std::to_string(limits.max_csv_bytes >> 20) + " MiB");
   std::ofstream o(csv);
   if (!o) throw OutputError("cannot write " + csv.string());
   o << kCsvHeader;
@@ -380,6 +394,12 @@ json trace_impact_scenario(const std::filesystem::path& scenario, const std::fil
 StudyResult run_collision_study(const StudyOptions& opt) {
   if (opt.count < 0 || opt.count > 100000) throw std::invalid_argument("--count: 0 to 100000");
   if (opt.pushes < 0 || opt.pushes > 100000) throw std::invalid_argument("--pushes: 0 to 100000");
+  if (opt.trace_index >= opt.count)
+    throw std::invalid_argument("--trace-index: " + std::to_string(opt.trace_index) +
+                                " is not one of the study's impacts (0 to --count - 1 = " +
+                                std::to_string(opt.count - 1) + ")");
+  if (opt.trace_index >= 0 && opt.out_dir.empty())
+    throw std::invalid_argument("--trace-index needs an output folder");
   const auto t0 = Clock::now();
   const std::array<std::string, 3> cases = {"case1", "case2", "case3"};
   std::array<Scenario, 3> base;
@@ -408,7 +428,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
     pr.reflex = run_one(sc, nullptr);
     sc.collision.reaction = "continue";
     if (i == opt.trace_index && !opt.out_dir.empty()) {
-      std::filesystem::create_directories(opt.out_dir);
+      make_output_dir(opt.out_dir);
       const std::filesystem::path csv = opt.out_dir / ("impact_" + std::to_string(i) + ".csv");
       std::ofstream o(csv);
       o << kCsvHeader;
@@ -704,7 +724,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
               {"aggregate", agg}, {"impacts", impacts}, {"false_alarm_runs", fa},
               {"wall_time_s", wall}};
   if (!opt.out_dir.empty()) {
-    std::filesystem::create_directories(opt.out_dir);
+    make_output_dir(opt.out_dir);
     std::ofstream j(opt.out_dir / "study.json");
     j << res.json.dump(1) << '\n';
     std::ofstream m(opt.out_dir / "table.md");

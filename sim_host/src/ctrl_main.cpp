@@ -31,6 +31,7 @@
 #include "lwrctl/hal/cia301/nmt.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
+#include "output.hpp"
 #include "setup.hpp"
 #include "socketcan_nodes.hpp"
 
@@ -126,8 +127,7 @@ Args parse(const std::vector<std::string>& a) {
     } else if (a[i] == "--scenario") {
       r.scenario = value("--scenario");
     } else if (a[i] == "--duration") {
-      r.duration = std::stod(value("--duration"));
-      if (!(*r.duration > 0)) throw std::invalid_argument("--duration: expected a positive time");
+      r.duration = sim::parse_number("--duration", value("--duration"), 0.0, 1e9, true, "s");
     } else if (a[i] == "--no-observer") {
       r.observer = false;
     } else if (a[i] == "--bus-layout") {
@@ -140,27 +140,21 @@ Args parse(const std::vector<std::string>& a) {
     } else if (a[i] == "--out") {
       r.out = value("--out");
     } else if (a[i] == "--rt-priority") {
-      r.rt_priority = std::stoi(value("--rt-priority"));
-      if (r.rt_priority < 1 || r.rt_priority > 99)
-        throw std::invalid_argument("--rt-priority: 1..99");
+      r.rt_priority = static_cast<int>(sim::parse_count("--rt-priority", value("--rt-priority"), 1, 99));
     } else if (a[i] == "--period-ms") {
-      r.period_ms = std::stod(value("--period-ms"));
-      if (!(*r.period_ms >= 0.1 && *r.period_ms <= 1000))
-        throw std::invalid_argument("--period-ms: 0.1..1000");
+      r.period_ms = sim::parse_number("--period-ms", value("--period-ms"), 0.1, 1000, false, "ms");
     } else if (a[i] == "--feedback-window-us") {
-      r.feedback_window_us = std::stod(value("--feedback-window-us"));
-      if (!(r.feedback_window_us >= 0))
-        throw std::invalid_argument("--feedback-window-us: expected >= 0");
+      r.feedback_window_us =
+          sim::parse_number("--feedback-window-us", value("--feedback-window-us"), 0, 1e9, false, "us");
     } else if (a[i] == "--sdo-timeout-ms") {
-      r.sdo_timeout_ms = std::stod(value("--sdo-timeout-ms"));
-      if (!(r.sdo_timeout_ms > 0))
-        throw std::invalid_argument("--sdo-timeout-ms: expected a positive time");
+      r.sdo_timeout_ms =
+          sim::parse_number("--sdo-timeout-ms", value("--sdo-timeout-ms"), 0, 1e7, true, "ms");
     } else if (a[i] == "--heartbeat-timeout-ms") {
-      r.heartbeat_timeout_ms = std::stod(value("--heartbeat-timeout-ms"));
-      if (!(r.heartbeat_timeout_ms > 20))
-        throw std::invalid_argument("--heartbeat-timeout-ms: expected more than 20");
+      r.heartbeat_timeout_ms = sim::parse_number("--heartbeat-timeout-ms",
+                                                 value("--heartbeat-timeout-ms"), 20, 1e7, true, "ms");
     } else if (a[i] == "--startup-timeout") {
-      r.startup_timeout = std::stod(value("--startup-timeout"));
+      r.startup_timeout =
+          sim::parse_number("--startup-timeout", value("--startup-timeout"), 0, 1e6, true, "s");
     } else if (r.scenario.empty() && a[i].rfind("--", 0) != 0) {
       r.scenario = a[i];
     } else {

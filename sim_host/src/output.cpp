@@ -1,9 +1,11 @@
 #include "output.hpp"
 
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <stdexcept>
 #include <system_error>
 
 namespace lwrctl::sim {
@@ -183,6 +185,46 @@ json make_summary(const SummaryInput& in) {
                   {"stiffness", po.platform.stiffness},
                   {"damping", po.platform.damping},
                   {"friction", po.platform.friction}}}};
+  s["plant"]["link_mass_scale"] = to_json(po.mismatch.link_mass_scale);
+  {  // The plant's sensors (plant.sensor) and the model the controller was told (sensing).
+    const SensorOptions& se = po.sensor;
+    json glitches = json::array();
+    for (const SensorGlitch& g : se.glitches)
+      glitches.push_back({{"time", g.time},
+                          {"joint", g.joint},
+                          {"channel", g.velocity ? "qd" : "q"},
+                          {"size", g.size}});
+    s["plant"]["sensor"] = {{"encoder_counts_per_rev", se.encoder_counts_per_rev},
+                            {"q_noise", se.q_noise},
+                            {"qd_noise", se.qd_noise},
+                            {"delay_cycles", se.delay_cycles},
+                            {"force_noise", se.force_noise},
+                            {"force_bias", to_json(se.force_bias)},
+                            {"glitches", glitches},
+                            {"seed", se.seed}};
+    s["sensing"] = {{"plausibility", sc.sensing.plausibility},
+                    {"encoder_counts_per_rev", sc.sensing.encoder_counts_per_rev},
+                    {"q_noise", sc.sensing.q_noise},
+                    {"qd_noise", sc.sensing.qd_noise},
+                    {"tare_force_at_start", sc.sensing.tare_force_at_start}};
+    s["loop_design"] = {{"shaping", sc.loop.shaping},
+                        {"inertia_margin", sc.loop.inertia_margin},
+                        {"delay_cycles", sc.loop.delay_cycles}};
+    json impacts = json::array();
+    for (const Impactor& m : po.impactors)
+      impacts.push_back({{"link", m.link},
+                         {"point", to_json(m.point)},
+                         {"direction", to_json(m.direction)},
+                         {"speed", m.speed},
+                         {"mass", m.mass},
+                         {"radius", m.radius},
+                         {"time", m.time},
+                         {"stiffness", m.stiffness},
+                         {"damping", m.damping},
+                         {"push_time", m.push_time},
+                         {"hold_time", m.hold_time}});
+    s["impacts"] = impacts;
+  }
   json jw = json::array();
   for (const Window& w : windows) {
     json seg = json::array();
@@ -279,10 +321,12 @@ json make_summary(const SummaryInput& in) {
   };
   result["status"] = in.non_finite    ? "non_finite"
                      : in.bus_fault   ? "bus_fault"
+                     : in.plant_limit ? "plant_limit"
                      : st.safe_hold() ? "safe_hold"
                      : st.fallback()  ? "fallback"
                                       : "ok";
-  result["complete"] = in.steps_run == in.steps_planned && !in.non_finite && !in.bus_fault;
+  result["complete"] =
+      in.steps_run == in.steps_planned && !in.non_finite && !in.bus_fault && !in.plant_limit;
   result["steps"] = in.steps_run;
   result["steps_planned"] = in.steps_planned;
   result["samples"] = st.samples();
@@ -294,6 +338,10 @@ json make_summary(const SummaryInput& in) {
                                             {"t", in.bus_fault->t},
                                             {"what", in.bus_fault->what}}
                                      : json(nullptr);
+  result["plant_limit"] = in.plant_limit ? json{{"step", in.plant_limit->step},
+                                                {"t", in.plant_limit->t},
+                                                {"what", in.plant_limit->what}}
+                                         : json(nullptr);
   result["safe_hold"] = event(st.safe_hold());
   result["fallback"] = event(st.fallback());
   s["result"] = result;
@@ -307,6 +355,34 @@ json make_summary(const SummaryInput& in) {
   s["bus_layout"] = in.ro.transport == "canopen" ? json(in.ro.bus_layout) : json(nullptr);
   s["wall_time_s"] = in.wall_time_s;
   return s;
+}
+
+double parse_number(const char* opt, const std::string& v, double lo, double hi, bool lo_open,
+                    const char* unit) {
+  const std::string u = *unit ? std::string(" ") + unit : std::string();
+  const std::string range = "expected a number " + std::string(lo_open ? "> " : ">= ") +
+                            num_text(lo) + u + " and <= " + num_text(hi) + u;
+  char* end = nullptr;
+  errno = 0;
+  const double d = v.empty() ? std::nan("") : std::strtod(v.c_str(), &end);
+  const bool parsed = !v.empty() && end != v.c_str() && *end == '\0' && std::isfinite(d);
+  if (!parsed || (lo_open ? !(d > lo) : !(d >= lo)) || !(d <= hi))
+    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v.substr(0, 40) + "'");
+  return d;
+}
+
+unsigned long long parse_count(const char* opt, const std::string& v, unsigned long long lo,
+                               unsigned long long hi) {
+  const std::string range =
+      "expected a whole number from " + std::to_string(lo) + " to " + std::to_string(hi);
+  if (v.empty() || v.size() > 20 || v.find_first_not_of("0123456789") != std::string::npos)
+    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v.substr(0, 40) +
+                                "'");
+  errno = 0;
+  const unsigned long long n = std::strtoull(v.c_str(), nullptr, 10);
+  if (n < lo || n > hi || errno == ERANGE)
+    throw std::invalid_argument(std::string(opt) + ": " + range + ", got '" + v + "'");
+  return n;
 }
 
 void write_text_file(const std::filesystem::path& file, const std::string& text) {

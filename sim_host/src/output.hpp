@@ -68,6 +68,7 @@ struct SummaryInput {
   const CsvWriter* csv = nullptr;
   double wall_time_s = 0;
   std::optional<NonFinite> bus_fault = {};  // the transport failed at this step (what: why)
+  std::optional<NonFinite> plant_limit = {};  // the plant left its physics (runner.cpp)
 };
 nlohmann::json make_summary(const SummaryInput& in);
 
@@ -80,5 +81,13 @@ void run_plots(const std::filesystem::path& run_dir);
 
 // "1.5", "1e-300", "1e+300": short text of a number for messages.
 std::string num_text(double v);
+
+// Command-line values (lwrctl-sim, lwrctl-ctrl): the whole text must be the number, finite
+// and in [lo, hi] ((lo, hi] with lo_open); else std::invalid_argument naming the option,
+// the accepted range and the text given.
+double parse_number(const char* opt, const std::string& v, double lo, double hi,
+                    bool lo_open = false, const char* unit = "");
+unsigned long long parse_count(const char* opt, const std::string& v, unsigned long long lo,
+                               unsigned long long hi);
 
 }  // namespace lwrctl::sim

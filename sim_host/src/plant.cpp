@@ -126,7 +126,8 @@ Plant::Plant(const RobotDescription& d, const PlantOptions& o)
     const Vec3 parent_com_to_pivot = Pparent.transpose() * (-cparent);  // pivot: origin of DH frame k
     const Vec3 pivot_to_com = R_this.transpose() * (t0 + R0 * d.links[k].com);
     const int ki = static_cast<int>(k);
-    mb.setupRevolute(ki, d.links[k].mass * ms, bt(Vec3(pm[k] * ms * is)), ki - 1, rot_parent_to_this,
+    const double msk = ms * o.mismatch.link_mass_scale[ki];
+    mb.setupRevolute(ki, d.links[k].mass * msk, bt(Vec3(pm[k] * msk * is)), ki - 1, rot_parent_to_this,
                      bt(axis_this), bt(parent_com_to_pivot), bt(pivot_to_com), true);
   }
   mb.finalizeMultiDof();
@@ -250,6 +251,9 @@ void Plant::reset(const Vec7& q, const Vec7& qd) {
   contact_force_.setZero();
   history_size_ = 0;
   history_next_ = 0;
+  next_glitch_ = 0;
+  inverse_inertia_diagonal_.setZero();
+  if ((opt_.mismatch.viscous.array() > 0).any()) update_inverse_inertia_diagonal(true);
   impacts_.assign(opt_.impactors.size(), ImpactTruth{});
   drive_origin_.assign(opt_.impactors.size(), Vec3::Zero());
   tau_ext_impacts_.setZero();
@@ -357,15 +361,22 @@ Mat3 Plant::link_inertia_world(int link) const {
   return Rb * I.asDiagonal() * Rb.transpose();
 }
 double Plant::linear_damping() const { return bt_->mb->getLinearDamping(); }
+double Plant::max_joint_velocity() const { return bt_->mb->getMaxCoordinateVelocity(); }
 double Plant::angular_damping() const { return bt_->mb->getAngularDamping(); }
 bool Plant::gyro_term() const { return bt_->mb->getUseGyroTerm(); }
 
 void Plant::step(const Vec7& tau_cmd) {
   btMultiBody& mb = *bt_->mb;
   const Vec7 qd0 = qd();
-  // Viscous friction explicit (stable for the gains used: b dt / I << 2).
+  // Viscous friction, implicit per joint: -b qd_end with qd_end = qd0 - dt (M^-1)_jj b qd_end,
+  // i.e. -b qd0 / (1 + b dt (M^-1)_jj) with Bullet's own M^-1 of the last step. Stable for
+  // every b >= 0 (an explicit -b qd0 diverges once b dt (M^-1)_jj > 2, e.g. b > 0.38 N m s
+  // on joint 7); equal to it while b dt (M^-1)_jj << 1.
   Vec7 tau = tau_cmd;
-  tau_friction_ = -opt_.mismatch.viscous.cwiseProduct(qd0);
+  for (int i = 0; i < kJoints; ++i) {
+    const double b = opt_.mismatch.viscous[i];
+    tau_friction_[i] = -b * qd0[i] / (1.0 + b * opt_.dt * inverse_inertia_diagonal_[i]);
+  }
   tau += tau_friction_;
   for (int i = 0; i < kJoints; ++i) mb.addJointTorque(i, tau[i]);
 
@@ -386,11 +397,36 @@ void Plant::step(const Vec7& tau_cmd) {
   bt_->world.stepSimulation(opt_.dt, 0, opt_.dt);
   time_ += opt_.dt;
   qdd_ = (qd() - qd0) / opt_.dt;
+  if ((opt_.mismatch.viscous.array() > 0).any()) update_inverse_inertia_diagonal(false);
   for (const auto& m : bt_->motors) {
     const int link = m->getLinkA();
     tau_friction_[link] += m->getAppliedImpulse(0) / opt_.dt;
   }
   read_contacts();
+}
+
+// (M^-1)_jj from Bullet's articulated-body algorithm: the joint acceleration response to a
+// unit joint torque. After a step the algorithm's factors are those of that step; at
+// reset() (recompute) one pass at dt = 0 forms them without moving the arm.
+void Plant::update_inverse_inertia_diagonal(bool recompute) {
+  btMultiBody& mb = *bt_->mb;
+  btAlignedObjectArray<btScalar> scratch_r;
+  btAlignedObjectArray<btVector3> scratch_v;
+  if (recompute) {
+    btAlignedObjectArray<btMatrix3x3> scratch_m;
+    mb.clearForcesAndTorques();
+    mb.computeAccelerationsArticulatedBodyAlgorithmMultiDof(0.0, scratch_r, scratch_v, scratch_m,
+                                                            false, false, false);
+  }
+  constexpr int kDofs = 6 + kJoints;  // base torque, base force, joint torques
+  for (int j = 0; j < kJoints; ++j) {
+    btScalar force[kDofs] = {};
+    btScalar acc[kDofs] = {};
+    force[6 + j] = 1.0;
+    mb.calcAccelerationDeltasMultiDof(force, acc, scratch_r, scratch_v);
+    const double a = acc[6 + j];
+    inverse_inertia_diagonal_[j] = std::isfinite(a) && a > 0.0 ? a : 0.0;
+  }
 }
 
 void Plant::read_contacts() {
@@ -518,6 +554,7 @@ Measurement Plant::measure() {
   m.qd = qd();
   m.tip_force = -contact_force_;  // the robot's force on the environment
   const SensorOptions& s = opt_.sensor;
+  m.tip_force += s.force_bias;
   if (s.encoder_counts_per_rev > 0) {
     const double res = 2.0 * std::numbers::pi / s.encoder_counts_per_rev;
     for (int i = 0; i < kJoints; ++i) m.q[i] = std::round(m.q[i] / res) * res;
@@ -529,6 +566,13 @@ Measurement Plant::measure() {
     for (int i = 0; i < kJoints; ++i) m.qd[i] += s.qd_noise * n(rng_);
   if (s.force_noise > 0)
     for (int i = 0; i < 3; ++i) m.tip_force[i] += s.force_noise * n(rng_);
+  // One-sample glitches: the first reading at or after their time (half a step early, so
+  // rounding of the plant's time does not move a glitch to the next sample).
+  while (next_glitch_ < s.glitches.size() &&
+         s.glitches[next_glitch_].time <= time_ + 0.5 * opt_.dt) {
+    const SensorGlitch& g = s.glitches[next_glitch_++];
+    (g.velocity ? m.qd : m.q)[g.joint - 1] += g.size;
+  }
   if (s.delay_cycles <= 0) return m;
   // Until the buffer is full, the oldest reading there is (the start state).
   const int slots = s.delay_cycles + 1;

@@ -27,8 +27,9 @@ using Clock = std::chrono::steady_clock;
 class Recorder final : public StepSink {
  public:
   Recorder(const Scenario& sc, const RunOptions& ro, double duration, GroundTruth& truth,
-           RunStatistics& stats, CsvWriter* csv)
-      : sc_(sc),
+           RunStatistics& stats, CsvWriter* csv, const RobotDescription& desc)
+      : desc_(desc),
+        sc_(sc),
         ro_(ro),
         duration_(duration),
         truth_(truth),
@@ -52,6 +53,10 @@ class Recorder final : public StepSink {
       stopped_ = NonFinite{k, t, what};
       return false;
     }
+    if (std::string what = plant_limit(plant, tr); !what.empty()) {
+      plant_limit_ = NonFinite{k, t, what};
+      return false;
+    }
     if (csv_ && k % sc_.csv_every == 0) {
       double ps = 0;
       for (const Push& p : sc_.pushes) ps = std::max(ps, p.scale(t));
@@ -71,8 +76,26 @@ class Recorder final : public StepSink {
   }
   [[nodiscard]] const std::optional<NonFinite>& stopped() const { return stopped_; }
   [[nodiscard]] const std::optional<NonFinite>& bus_fault() const { return bus_fault_; }
+  [[nodiscard]] const std::optional<NonFinite>& plant_limit() const { return plant_limit_; }
 
  private:
+  // A plant that reached Bullet's velocity clamp or left the joint limits has left the
+  // physics it models (a real arm would have hit its end stops or its drives' limits):
+  // the run stops there and is never reported as a result (issue 18).
+  std::string plant_limit(const Plant& plant, const TruthSample& tr) const {
+    const double clamp = plant.max_joint_velocity();
+    for (int j = 0; j < 7; ++j) {
+      if (std::abs(tr.qd[j]) >= 0.99 * clamp)
+        return "joint " + std::to_string(j + 1) + " at Bullet's velocity clamp (" +
+               num_text(tr.qd[j]) + " rad/s)";
+      if (tr.q[j] < desc_.q_min[j] || tr.q[j] > desc_.q_max[j])
+        return "joint " + std::to_string(j + 1) + " beyond its limit (q = " + num_text(tr.q[j]) +
+               " rad, limits " + num_text(desc_.q_min[j]) + " .. " + num_text(desc_.q_max[j]) +
+               ")";
+    }
+    return {};
+  }
+
   static const char* non_finite(const Measurement& m, const ControllerReply& out,
                                 const TruthSample& tr) {
     if (!m.q.allFinite() || !m.qd.allFinite() || !m.tip_force.allFinite())
@@ -85,6 +108,7 @@ class Recorder final : public StepSink {
     return nullptr;
   }
 
+  const RobotDescription& desc_;
   const Scenario& sc_;
   const RunOptions& ro_;
   double duration_;
@@ -93,7 +117,7 @@ class Recorder final : public StepSink {
   CsvWriter* csv_;
   bool show_progress_;
   Clock::time_point next_progress_;
-  std::optional<NonFinite> stopped_, bus_fault_;
+  std::optional<NonFinite> stopped_, bus_fault_, plant_limit_;
 };
 
 // --duration that ends the run before some pushes or intervals: said, not silent
@@ -113,6 +137,30 @@ void note_cut(const Scenario& sc, double duration) {
   std::cerr << "\n";
 }
 
+// An impact's target point must lie on its link's collision surface (a point inside the
+// link or off it would make the scripted path aim at nothing the plant can touch).
+void check_impact_points(const Scenario& sc, const Plant& plant) {
+  for (std::size_t i = 0; i < sc.plant.impactors.size(); ++i) {
+    const Impactor& m = sc.plant.impactors[i];
+    const Plant::LinkShape& sh = plant.link_shape(m.link);
+    const Vec3 d = m.point - sh.center;
+    double distance = 0;
+    if (sh.half_length <= 0) {
+      distance = std::abs(d.norm() - sh.radius);
+    } else {
+      const double axial = d.dot(sh.axis);
+      const double radial = (d - axial * sh.axis).norm();
+      const double beyond = std::max(0.0, std::abs(axial) - sh.half_length);
+      distance = beyond > 0 ? std::hypot(beyond, std::max(0.0, radial - sh.radius))
+                            : std::abs(radial - sh.radius);
+    }
+    if (distance > 2e-3)
+      throw ScenarioError(sc.file.string() + ": field 'impacts[" + std::to_string(i) +
+                          "].point': " + num_text(1e3 * distance) + " mm from the surface of link " +
+                          std::to_string(m.link) + " (expected a point on it, within 2 mm)");
+  }
+}
+
 }  // namespace
 
 json run_scenario(const Scenario& sc, const RunOptions& ro) {
@@ -123,6 +171,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
 
   const PlantOptions po = plant_options(sc, desc, plan.dt);
   Plant plant(desc, po);
+  check_impact_points(sc, plant);
   plant.reset(sc.q0, sc.qd0);
   plant.set_pushes(sc.pushes);
 
@@ -144,12 +193,13 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   // Last before the loop: a controller on the bus (lwrctl-sim plant) runs from here on.
   start_controller(sc, *ctl.transport, first, plan.dt);
   long steps_run = 0;
-  std::optional<NonFinite> stopped, bus_fault;
+  std::optional<NonFinite> stopped, bus_fault, plant_stop;
   {
-    Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr);
+    Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr, desc);
     steps_run = run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, rec);
     stopped = rec.stopped();
     bus_fault = rec.bus_fault();
+    plant_stop = rec.plant_limit();
   }
   ctl.transport->finish();
   if (csv) csv->close();
@@ -161,6 +211,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
       stopped ? stats.last_q().value_or(sc.q0) : plant.q(), stopped, csv ? &*csv : nullptr,
       std::chrono::duration<double>(Clock::now() - wall0).count()};
   in.bus_fault = bus_fault;
+  in.plant_limit = plant_stop;
   json s = make_summary(in);
   if (!ro.out_dir.empty()) {
     write_text_file(ro.out_dir / "summary.json", s.dump(2) + "\n");
@@ -178,6 +229,7 @@ int run_exit_code(const json& summary, bool check) {
   const json& r = summary.at("result");
   const std::string status = r.at("status").get<std::string>();
   if (status == "bus_fault") return kExitBus;
+  if (status == "plant_limit") return kExitPlantLimit;
   if (status == "non_finite" || !r.at("complete").get<bool>()) return kExitNonFinite;
   if (check && status != "ok") return kExitCheck;
   return kExitOk;
@@ -193,6 +245,7 @@ std::string mark(const json& run) {
   if (st == "non_finite") return " [non-finite]";
   if (st == "safe_hold") return " [safe hold]";
   if (st == "bus_fault") return " [bus fault]";
+  if (st == "plant_limit") return " [plant limit]";
   return " [" + st + "]";
 }
 
@@ -200,9 +253,10 @@ std::string describe(const json& run) {
   const json& r = run["result"];
   const std::string st = r["status"].get<std::string>();
   char b[160];
-  if (st == "bus_fault") {
-    std::snprintf(b, sizeof b, "stopped at t = %.4f s: %s", r["bus_fault"]["t"].get<double>(),
-                  r["bus_fault"]["what"].get<std::string>().c_str());
+  for (const char* k : {"bus_fault", "plant_limit"}) {
+    if (st != k) continue;
+    std::snprintf(b, sizeof b, "stopped at t = %.4f s: %s", r[k]["t"].get<double>(),
+                  r[k]["what"].get<std::string>().c_str());
     return b;
   }
   if (st == "non_finite") {

@@ -262,6 +262,7 @@ constexpr double kGapMax = 0.2;           // m
 constexpr double kPushForceMax = 1000;    // |F| [N]
 constexpr double kPushPointMax = 1;       // per axis [m]
 constexpr double kTauExtLimitMax = 1000;  // fallback [N m]
+constexpr double kGlitchQMax = 1.0, kGlitchQdMax = 100.0;  // one-sample glitches [rad, rad/s]
 
 }  // namespace
 
@@ -295,11 +296,16 @@ Scenario load_scenario(const std::filesystem::path& file) {
   } catch (const json::exception& e) {  // syntax errors, and numbers like 1e400 (out_of_range)
     throw ScenarioError(file.string() + ": not valid JSON: " + e.what());
   }
+  return scenario_from_json(j, file);
+}
+
+Scenario scenario_from_json(const json& j, const std::filesystem::path& file) {
+  std::error_code ec;
   const Reader r(file);
   r.only(j, "",
          {"name", "description", "stack", "duration", "dt", "q0", "qd0", "tasks", "null_space",
           "observer", "fallback", "plant", "platform", "pushes", "intervals", "robot", "csv_every",
-          "collision", "impacts", "comment"});
+          "collision", "impacts", "sensing", "loop_design", "comment"});
   Scenario s;
   s.file = file;
   s.name = r.text(j, "name", "", file.stem().string());
@@ -448,10 +454,19 @@ Scenario load_scenario(const std::filesystem::path& file) {
   if (j.contains("plant")) {
     const json& p = j.at("plant");
     r.only(p, "plant",
-           {"mass_scale", "inertia_scale", "viscous_friction", "coulomb_friction",
-            "solver_iterations", "tool_radius", "sensor", "comment"});
+           {"mass_scale", "link_mass_scale", "inertia_scale", "viscous_friction",
+            "coulomb_friction", "solver_iterations", "tool_radius", "sensor", "comment"});
     s.plant.mismatch.mass_scale =
         r.ranged(p, "mass_scale", "plant", 1, kMassScaleMin, kMassScaleMax, "");
+    s.plant.mismatch.link_mass_scale = r.vec<7>(p, "link_mass_scale", "plant", Vec7::Ones());
+    r.check_range(s.plant.mismatch.link_mass_scale, "plant.link_mass_scale", kMassScaleMin,
+                  kMassScaleMax, "");
+    for (int k = 0; k < 7; ++k)
+      if (s.plant.mismatch.link_mass_scale[k] * s.plant.mismatch.mass_scale < kMassScaleMin ||
+          s.plant.mismatch.link_mass_scale[k] * s.plant.mismatch.mass_scale > kMassScaleMax)
+        r.fail("plant.link_mass_scale", "times mass_scale must stay in [" +
+                                            num_text(kMassScaleMin) + ", " +
+                                            num_text(kMassScaleMax) + "]");
     s.plant.mismatch.inertia_scale =
         r.ranged(p, "inertia_scale", "plant", 1, kMassScaleMin, kMassScaleMax, "");
     s.plant.mismatch.viscous = r.vec<7>(p, "viscous_friction", "plant", Vec7::Zero());
@@ -466,7 +481,7 @@ Scenario load_scenario(const std::filesystem::path& file) {
       const json& se = p.at("sensor");
       r.only(se, "plant.sensor",
              {"encoder_counts_per_rev", "q_noise", "qd_noise", "delay_cycles", "one_cycle_delay",
-              "force_noise", "seed", "comment"});
+              "force_noise", "force_bias", "glitches", "seed", "comment"});
       const double counts = r.num(se, "encoder_counts_per_rev", "plant.sensor", 0);
       if (counts != 0 &&
           !(counts == std::floor(counts) && counts >= kEncoderMin && counts <= kEncoderMax))
@@ -481,6 +496,35 @@ Scenario load_scenario(const std::filesystem::path& file) {
           r.ranged(se, "qd_noise", "plant.sensor", 0, 0, kQdNoiseMax, "rad/s");
       s.plant.sensor.force_noise =
           r.ranged(se, "force_noise", "plant.sensor", 0, 0, kForceNoiseMax, "N");
+      s.plant.sensor.force_bias = r.vec<3>(se, "force_bias", "plant.sensor", Vec3::Zero());
+      r.check_range(s.plant.sensor.force_bias, "plant.sensor.force_bias", -kForceNoiseMax,
+                    kForceNoiseMax, "N");
+      if (se.contains("glitches")) {
+        const json& gs = se.at("glitches");
+        if (!gs.is_array()) r.fail("plant.sensor.glitches", "expected an array");
+        for (std::size_t i = 0; i < gs.size(); ++i) {
+          const std::string w = "plant.sensor.glitches[" + std::to_string(i) + "]";
+          r.only(gs[i], w, {"time", "joint", "channel", "size", "comment"});
+          SensorGlitch g;
+          g.time = r.num(r.req(gs[i], "time", w), w + ".time");
+          r.check_range(g.time, w + ".time", 0, s.duration, "s", "the run");
+          const double joint = r.num(r.req(gs[i], "joint", w), w + ".joint");
+          if (joint != std::floor(joint) || joint < 1 || joint > 7)
+            r.fail(w + ".joint", "expected an integer 1..7");
+          g.joint = static_cast<int>(joint);
+          const std::string ch = r.text(gs[i], "channel", w);
+          if (ch != "q" && ch != "qd") r.fail(w + ".channel", "expected \"q\" or \"qd\"");
+          g.velocity = ch == "qd";
+          g.size = r.num(r.req(gs[i], "size", w), w + ".size");
+          if (g.velocity)
+            r.check_range(g.size, w + ".size", -kGlitchQdMax, kGlitchQdMax, "rad/s");
+          else
+            r.check_range(g.size, w + ".size", -kGlitchQMax, kGlitchQMax, "rad");
+          s.plant.sensor.glitches.push_back(g);
+        }
+        std::stable_sort(s.plant.sensor.glitches.begin(), s.plant.sensor.glitches.end(),
+                         [](const SensorGlitch& a, const SensorGlitch& b) { return a.time < b.time; });
+      }
       // delay_cycles; one_cycle_delay (true = 1 cycle) is the older spelling.
       if (se.contains("delay_cycles") && se.contains("one_cycle_delay"))
         r.fail("plant.sensor.one_cycle_delay", "give either delay_cycles or one_cycle_delay");
@@ -609,6 +653,26 @@ Scenario load_scenario(const std::filesystem::path& file) {
     }
   }
   // Collision pipeline and real impacts (issue 12, docs/collisions.md).
+  if (j.contains("sensing")) {  // the controller's stated sensor model (sensing.hpp)
+    const json& c = j.at("sensing");
+    r.only(c, "sensing",
+           {"plausibility", "encoder_counts_per_rev", "q_noise", "qd_noise", "tare_force_at_start",
+            "comment"});
+    SensingScenario& m = s.sensing;
+    m.plausibility = r.boolean(c, "plausibility", "sensing", m.plausibility);
+    m.encoder_counts_per_rev =
+        r.ranged(c, "encoder_counts_per_rev", "sensing", m.encoder_counts_per_rev, 0, kEncoderMax, "");
+    m.q_noise = r.ranged(c, "q_noise", "sensing", m.q_noise, 0, 0.01, "rad");
+    m.qd_noise = r.ranged(c, "qd_noise", "sensing", m.qd_noise, 0, 1, "rad/s");
+    m.tare_force_at_start = r.boolean(c, "tare_force_at_start", "sensing", m.tare_force_at_start);
+  }
+  if (j.contains("loop_design")) {  // config.hpp LoopDesign
+    const json& c = j.at("loop_design");
+    r.only(c, "loop_design", {"shaping", "inertia_margin", "delay_cycles", "comment"});
+    s.loop.shaping = r.boolean(c, "shaping", "loop_design", true);
+    s.loop.inertia_margin = r.ranged(c, "inertia_margin", "loop_design", 0.6, 0.1, 1, "");
+    s.loop.delay_cycles = static_cast<int>(r.integer(c, "delay_cycles", "loop_design", 2, 0, 3));
+  }
   if (j.contains("collision")) {
     const json& c = j.at("collision");
     r.only(c, "collision", {"enabled", "reaction", "comment"});
@@ -635,6 +699,7 @@ Scenario load_scenario(const std::filesystem::path& file) {
       r.check_range(im.point, w + ".point", -kPushPointMax, kPushPointMax, "m",
                     "a point of the link's surface, DH frame");
       im.direction = r.vec<3>(r.req(is[i], "direction", w), w + ".direction");
+      r.check_range(im.direction, w + ".direction", -1e3, 1e3, "", "a direction (normalized)");
       if (!(im.direction.norm() > 1e-6)) r.fail(w + ".direction", "expected a non-zero vector");
       im.speed = r.ranged(is[i], "speed", w, im.speed, 0.01, 5.0, "m/s");
       im.mass = r.ranged(is[i], "mass", w, im.mass, 0.05, 50.0, "kg");

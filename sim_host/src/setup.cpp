@@ -93,7 +93,7 @@ void check_task_gains(const Scenario& sc, std::size_t i, fw::TaskKind kind, cons
     case fw::Status::kObserverUnstable:
       scenario_fail(sc, "observer.gain", why + " (dt = " + num_text(dt) + " s)");
     case fw::Status::kInvalidSafetyLimit:
-      scenario_fail(sc, "fallback.tau_ext_limit or dt", why);
+      scenario_fail(sc, "fallback.tau_ext_limit, sensing or dt", why);
     default:
       throw std::runtime_error(sc.file.string() + ": " + why);
   }
@@ -157,6 +157,13 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.fallback.enabled = sc.fallback_enabled;
   cfg.fallback.tau_ext_limit = Vec7::Constant(sc.fallback_limit);
   cfg.nominal_dt = dt;
+  cfg.sensing.plausibility = sc.sensing.plausibility;  // sensing.hpp (issue 18)
+  cfg.sensing.encoder_counts_per_rev = sc.sensing.encoder_counts_per_rev;
+  cfg.sensing.q_noise = sc.sensing.q_noise;
+  cfg.sensing.qd_noise = sc.sensing.qd_noise;
+  cfg.sensing.tare_force_at_start = sc.sensing.tare_force_at_start;
+  cfg.loop = fw::LoopDesign::for_margin_and_delay(sc.loop.inertia_margin, sc.loop.delay_cycles);
+  cfg.loop.shaping = sc.loop.shaping;
   cfg.collision.enabled = sc.collision.enabled;  // collision.hpp (issue 12)
   cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
                            : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "lwrctl/hal/can/candump.hpp"
+#include "lwrctl/sim/runner.hpp"
 
 namespace lwrctl::sim {
 
@@ -26,7 +27,7 @@ void LoggedSocketCan::open() {
   o.error_frames = true;
   const hal::Status s = port_.open(iface_.c_str(), o);
   if (s != hal::Status::kOk)
-    throw std::runtime_error("cannot open CAN interface '" + iface_ + "': " + hal::to_string(s) +
+    throw BusError("cannot open CAN interface '" + iface_ + "': " + hal::to_string(s) +
                              " (errno " + std::to_string(port_.last_errno()) + ")");
 }
 

@@ -161,7 +161,7 @@ firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
     if (queued || wait_readable(s.ports, std::chrono::milliseconds(5))) s.serve_pending(before + 1);
     if (s.min_syncs() > before && s.all_enabled()) break;
     if (Clock::now() > deadline)
-      throw std::runtime_error(
+      throw BusError(
           "plant: the controller did not configure and enable the drives within " +
           std::to_string(s.opt.start_timeout_s) + " s");
   }

@@ -39,7 +39,7 @@ double eq50_residual(const Controller<Stack>& c, const Vec7& q, const Vec7& tau_
   const Vec7 qerr = c.config().null_space.q_d - q;
   const auto& n = c.projection().null;
   Mat<Stack::kNullDim, Stack::kNullDim> S;
-  (void)null_space_gain_shaping(n, c.config().null_space, kDt, S);
+  (void)null_space_gain_shaping(n, c.config().null_space, c.config().loop, kDt, S);
   return (S * (n.Z * c.config().null_space.stiffness.cwiseProduct(qerr)) - n.Z * tau_ext).norm() /
          (n.Z * tau_ext).norm();
 }

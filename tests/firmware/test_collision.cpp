@@ -562,6 +562,10 @@ TEST(CollisionReaction, StopTorqueAndBoundedDeceleration) {
   cc.reaction = CollisionReaction::kStop;
   cc.stop_deceleration = 2.0;
   rig.cfg.fallback.enabled = false;
+  // The plant's velocity is set below without its position having moved: to the
+  // plausibility check (sensing.hpp) a glitch, which it would replace. This test is about
+  // the stop law on the measured velocity, so it runs without that check.
+  rig.cfg.sensing.plausibility = false;
   rig.start();
   rig.run(100);  // past startup_blanking
   rig.plant.qd = (Vec7() << 0.3, -0.2, 0.2, 0.3, -0.3, 0.2, 0.4).finished();  // moving

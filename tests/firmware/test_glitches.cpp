@@ -64,7 +64,7 @@ TYPED_TEST(Glitches, PersistentlyInconsistentVelocityLeadsToSafeHold) {
   Rig<Stack> rig;
   rig.start();
   for (int k = 0; k < 50; ++k) rig.cycle();
-  const int n = rig.cfg.safety.glitch_max_cycles;
+  const int n = rig.cfg.sensing.max_replaced_cycles;
   for (int k = 0; k < n; ++k) {
     Input in = rig.input();
     in.qd(3) += 1.0;  // 1 rad/s off, far beyond qdd_plausible dt + qd_tolerance
@@ -104,7 +104,10 @@ TYPED_TEST(Glitches, SafeHoldBrakeIgnoresRejectedVelocity) {
   }
 }
 
-// Normal closed loops never see a glitch: the plausibility bound holds for physical motion.
+// Normal closed loops never see a glitch: the plausibility bounds hold for physical motion.
+// The model plant's push is a step of 30 N (a human push ramps): where the step falls inside
+// a cycle, a noiseless encoder has not moved far enough yet to show the velocity change is
+// real, so at most one sample at each step is replaced, and the tasks run throughout.
 TYPED_TEST(Glitches, NoFalseGlitchDuringAPush) {
   using Stack = TypeParam;
   Rig<Stack> rig;
@@ -113,10 +116,18 @@ TYPED_TEST(Glitches, NoFalseGlitchDuringAPush) {
   rig.plant.push.begin = 0.2;
   rig.plant.push.end = 1.2;
   rig.start();
+  int replaced = 0;
   for (int k = 0; k < 2000; ++k) {
     const Output<Stack>& out = rig.cycle();
-    ASSERT_FALSE(out.status.has(Flag::kVelocityGlitch)) << k;
+    ASSERT_EQ(out.mode, Mode::kTasks) << k;
+    ASSERT_FALSE(out.status.has(Flag::kPositionGlitch)) << k;
+    if (out.status.has(Flag::kVelocityGlitch)) {
+      ++replaced;
+      const bool at_a_step = std::abs(k - 200) <= 1 || std::abs(k - 1200) <= 1;
+      EXPECT_TRUE(at_a_step) << k;
+    }
   }
+  EXPECT_LE(replaced, 2);
 }
 
 }  // namespace

@@ -247,8 +247,8 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     constexpr int Nr = Stack::kNullDim;
     using MatR = Mat<Nr, Nr>;
     MatR So, Ss;
-    const double scale_o = null_space_gain_shaping(po.null, ns, 0.5, So);
-    const double scale_s = null_space_gain_shaping(ps.null, ns, 0.5, Ss);
+    const double scale_o = null_space_gain_shaping(po.null, ns, LoopDesign{}, 0.5, So);
+    const double scale_s = null_space_gain_shaping(ps.null, ns, LoopDesign{}, 0.5, Ss);
     EXPECT_NEAR(scale_o, scale_s, 1e-9 * scale_o);
     if (scale_o < 1.0) ++shaped;
     for (const auto& [So_, Ss_] : {std::pair<MatR, MatR>{MatR::Identity(), MatR::Identity()},

@@ -120,9 +120,8 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
   model::Workspace ws;
   model::update_dynamics(p, ws, rig.plant.q, rig.plant.qd);
   const Vec7 g_last = ws.g;
-  // The brake is bounded per joint by the last valid M (config.hpp, limits): joint j's
-  // damping d_j at most kLoopDampingBound / (dt sum_i |(M^-1)_ji|).
-  const Vec7 minv_rows = Mat7(ws.M.inverse()).cwiseAbs().rowwise().sum();
+  // The brake (config.hpp, SafetyConfig::brake_time): M v / brake_time with the last valid M.
+  const Mat7 brake = ws.M / rig.cfg.safety.brake_time;
   (void)rig.ctrl.step(rig.input());  // last valid = current q
   const Vec7 r_before = rig.ctrl.observer().r;
 
@@ -151,17 +150,12 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
     expect_safe_torque(out, p);
     EXPECT_TRUE(out.status.has(b.flag));
     EXPECT_EQ(out.mode, Mode::kSafeHold);
-    // Gravity of the last valid q plus the joint brake on the clipped measured velocity,
-    // if that velocity passed the guard (issue 8: never on a rejected one). Otherwise
-    // the brake uses the position difference, zero here (the plant does not move).
+    // Gravity of the best q (here the last valid one: the plant does not move) plus the
+    // brake on the measured velocity, unclipped, if it is finite and inside the guard (issue
+    // 8: never on a rejected one); otherwise on the position difference, zero here.
     Vec7 expected = g_last;
-    const double dt = in.dt > 0.0 && in.dt <= rig.cfg.safety.dt_max ? in.dt : rig.cfg.nominal_dt;
-    Vec7 brake = rig.cfg.fallback.damping;
-    for (int j = 0; j < 7; ++j)
-      brake(j) = std::min(brake(j), limits::kLoopDampingBound / (dt * minv_rows(j)));
-    EXPECT_LT(brake(6), rig.cfg.fallback.damping(6));  // joint 7 is bounded by its inertia
-    if (velocity_in_guard(p, rig.cfg.safety, in.qd))
-      expected -= brake.cwiseProduct(in.qd.cwiseMax(-p.qd_max).cwiseMin(p.qd_max));
+    if (in.qd.allFinite() && velocity_in_guard(p, rig.cfg.safety, in.qd))
+      expected -= brake * in.qd;  // small here: not scaled down by the torque limits
     EXPECT_LT((out.tau - expected).cwiseAbs().maxCoeff(), 1e-9);
     EXPECT_LT((rig.ctrl.observer().r - r_before).norm(), 1e-15);  // observer frozen
   }
@@ -176,6 +170,9 @@ TYPED_TEST(Safety, BadInputsGiveSafeHold) {
 TYPED_TEST(Safety, SingularConfigurationIsDampedAndFinite) {
   using Stack = TypeParam;
   Rig<Stack> rig;
+  // The input jumps to another configuration: not a successive measurement, so without
+  // the plausibility check (it would take the jump for a glitch).
+  rig.cfg.sensing.plausibility = false;
   rig.start();
   const model::Params p = model::nominal_params();
   // Stretched arm (all joints 0): the tool tip and the wrist lie on the joint-1 axis,
@@ -268,8 +265,11 @@ TEST(SafetyConfig, NullSpaceGainsAreShapedForTheDelayedLoop) {
   rig.cfg.fallback.enabled = false;
   rig.start();
   rig.plant.qd(6) = 0.5;
-  std::array<Vec7, 3> queue{};  // torque of cycles k, k-1, k-2
-  for (auto& t : queue) t = rig.ctrl.step(rig.input()).tau;
+  // Torque of cycles k, k-1, k-2; before the first cycle's torque arrives the drives hold
+  // gravity (every cycle measures the plant as it is: successive samples).
+  model::Workspace ws{};
+  model::update_dynamics(model::nominal_params(), ws, rig.plant.q, Vec7::Zero());
+  std::array<Vec7, 3> queue{ws.g, ws.g, ws.g};
   double max_qd7 = 0.0;
   double scale = 1.0;
   for (int k = 0; k < 3000; ++k) {
@@ -289,6 +289,9 @@ TEST(SafetyConfig, NullSpaceGainsAreShapedForTheDelayedLoop) {
 
 TEST(SafetyMonitoring, JointAndVelocityLimitsFlagged) {
   Rig<CaseIII> rig;
+  // The readings below jump: without the plausibility check, which would replace them
+  // (monitoring reports the values the cycle uses).
+  rig.cfg.sensing.plausibility = false;
   rig.start();
   const model::Params p = model::nominal_params();
   Input in = rig.input();

@@ -146,12 +146,16 @@ TEST(StaleDataBrake, StaleJointIsNotBraked) {
   const Input in = rig.measure(mask);
   const auto& out = rig.ctrl.step(in);
   ASSERT_EQ(out.mode, Mode::kSafeHold);
-  const Vec7 brake = out.tau - rig.ctrl.model_workspace().g;
-  EXPECT_EQ(brake(1), 0.0);  // stale: no brake
-  for (int j = 0; j < 7; ++j)
-    if (j != 1) {
-      EXPECT_LT(brake(j), 0.0) << j;  // braking against qd > 0
-    }
+  // The safe hold's gravity is that of the measured (plausible) q.
+  model::Workspace ws{};
+  Vec7 g_now;
+  model::inverse_dynamics(model::nominal_params(), ws, in.q, Vec7::Zero(), Vec7::Zero(), g_now);
+  const Vec7 brake = out.tau - g_now;
+  EXPECT_NEAR(brake(1), 0.0, 1e-9);  // stale: no brake (gravity by two model routines)
+  // The brake (M v / brake_time over the fresh joints) dissipates: against the motion.
+  Vec7 fresh_qd = in.qd;
+  fresh_qd(1) = 0.0;
+  EXPECT_LT(fresh_qd.dot(brake), 0.0);
 }
 
 TEST(StaleDataConfig, RangesAreChecked) {

@@ -40,6 +40,14 @@ if(TARGET lwrctl-sim)
   endforeach()
 endif()
 
+# The randomized robustness study (issue 18) on a seed derived from the commit.
+if(TARGET lwrctl-sim)
+  add_test(NAME sim.robustness_study
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/robustness_study.sh $<TARGET_FILE:lwrctl-sim>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/robustness_study 12)
+  set_tests_properties(sim.robustness_study PROPERTIES LABELS sim PROCESSORS 2 TIMEOUT 900)
+endif()
+
 # The cases through the CANopen transport (issue 9 section 4).
 if(TARGET lwrctl-sim)
   add_executable(lwrctl_tests_sim_canopen canopen_test.cpp)

@@ -203,6 +203,30 @@ TEST(Robust, InvalidScenariosExit3NamingTheFieldAndTheRange) {
        R"({"name": "all", "start": 0, "end": 0.1})", "'intervals[0].name'", ""},
       {"observer_gain", kBase, R"("dt": 0.001,)", R"("dt": 0.001, "observer": {"gain": 1e9},)",
        "'observer.gain'", "accepted range"},
+      // Issue 18: the sensor glitches, the plant's per-link masses, the stated sensor model,
+      // the loop design, the impacts' directions.
+      {"glitch_joint", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "plant": {"sensor": {"glitches": [{"time": 0.1, "joint": 8, "channel": "q", "size": 0.1}]}},)",
+       "'plant.sensor.glitches[0].joint'", "1..7"},
+      {"glitch_channel", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "plant": {"sensor": {"glitches": [{"time": 0.1, "joint": 2, "channel": "f", "size": 0.1}]}},)",
+       "'plant.sensor.glitches[0].channel'", "\"q\" or \"qd\""},
+      {"glitch_after_run", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "plant": {"sensor": {"glitches": [{"time": 9, "joint": 2, "channel": "q", "size": 0.1}]}},)",
+       "'plant.sensor.glitches[0].time'", "accepted range"},
+      {"glitch_size", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "plant": {"sensor": {"glitches": [{"time": 0.1, "joint": 2, "channel": "q", "size": 1e300}]}},)",
+       "'plant.sensor.glitches[0].size'", "accepted range"},
+      {"link_mass_scale", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "plant": {"link_mass_scale": [1, 1, 1, 1, 1, 1, 1e-9]},)",
+       "'plant.link_mass_scale", "accepted range"},
+      {"force_bias", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "plant": {"sensor": {"force_bias": [1e9, 0, 0]}},)",
+       "'plant.sensor.force_bias", "accepted range"},
+      {"stated_noise", kBase, R"("dt": 0.001,)", R"("dt": 0.001, "sensing": {"q_noise": 1},)",
+       "'sensing.q_noise'", "accepted range"},
+      {"loop_delay", kBase, R"("dt": 0.001,)", R"("dt": 0.001, "loop_design": {"delay_cycles": 4},)",
+       "'loop_design.delay_cycles'", "from 0 to 3"},
   };
   for (const BadCase& b : bad) {
     const auto f = write_file(d / (std::string(b.name) + ".json"), replace(b.base, b.from, b.to));
@@ -225,6 +249,48 @@ TEST(Robust, InvalidScenariosExit3NamingTheFieldAndTheRange) {
   EXPECT_EQ(e.code, kExitScenario) << e.output;
   EXPECT_TRUE(std::filesystem::is_empty(sub));
   EXPECT_FALSE(std::filesystem::exists(d / "out"));
+}
+
+// Issue 18: a plant that leaves the physics it models (Bullet's velocity clamp, the joint
+// limits) is never a result: it stops there, exit 8, summary.json says where and which.
+TEST(Robust, PlantLeavingItsLimitsIsNeverOk) {
+  const auto d = test_dir("plant_limit");
+  // Joint 1 starts 0.02 rad inside its limit, moving towards it at 2.5 qd_max: no torque the
+  // drives have stops it in time.
+  const auto f = write_file(
+      d / "s.json",
+      replace(replace(kBase, R"([0, "pi/6", 0, "-pi/2", 0, "pi/3", 0])",
+                      R"([2.947, "pi/6", 0, "-pi/2", 0, "pi/3", 0])"),
+              R"("dt": 0.001,)", R"("dt": 0.001, "qd0": [4.9, 0, 0, 0, 0, 0, 0],)"));
+  const auto r = run_cli(args(f, d / "o"));
+  EXPECT_EQ(r.code, kExitPlantLimit) << r.output;
+  EXPECT_NE(r.output.find("beyond its limit"), std::string::npos) << r.output;
+  const json s = json::parse(read_file(d / "o" / "summary.json"));
+  EXPECT_EQ(s["result"]["status"], "plant_limit") << s["result"].dump();
+  EXPECT_FALSE(s["result"]["complete"].get<bool>());
+  EXPECT_NE(s["result"]["plant_limit"]["what"].get<std::string>().find("joint 1"),
+            std::string::npos);
+}
+
+// Issue 18: the plant's viscous friction is integrated stably over the whole accepted range
+// (explicitly, joint 7 diverged above about 0.38 N m s/rad), and summary.json records the
+// sensor model, the stated one and the glitches.
+TEST(Robust, ViscousFrictionOverItsWholeRangeIsStable) {
+  const auto d = test_dir("viscous");
+  const auto f = write_file(
+      d / "s.json",
+      replace(kBase, R"("dt": 0.001,)",
+              R"("dt": 0.001, "plant": {"viscous_friction": [100, 100, 100, 100, 100, 100, 100],
+                 "sensor": {"q_noise": 1e-4, "glitches": [{"time": 0.2, "joint": 3, "channel": "qd", "size": 2}]}},)"));
+  const auto r = run_cli(args(f, d / "o"));
+  EXPECT_EQ(r.code, kExitOk) << r.output;
+  const json s = json::parse(read_file(d / "o" / "summary.json"));
+  EXPECT_EQ(s["result"]["status"], "ok") << s["result"].dump();
+  EXPECT_LT(s["safety"]["peak_velocity"]["ratio_to_limit"].get<double>(), 0.5) << s["safety"].dump();
+  EXPECT_EQ(s["plant"]["sensor"]["q_noise"].get<double>(), 1e-4);
+  EXPECT_EQ(s["plant"]["sensor"]["glitches"].size(), 1u);
+  EXPECT_EQ(s["sensing"]["q_noise"].get<double>(), 2e-4);  // the firmware's default model
+  EXPECT_TRUE(s["loop_design"]["shaping"].get<bool>());
 }
 
 TEST(Robust, RunLimitsAreStatedAndOverridable) {

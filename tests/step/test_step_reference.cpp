@@ -181,6 +181,39 @@ TYPED_TEST(StepVsReference, RandomStatesSvdBasis) {
   EXPECT_GT(c.svd, c.cycles / 2) << "the SVD path must actually run";
 }
 
+// The paper's law as printed (issue 18): LoopDesign::shaping = false gives eq. 26 with S = I,
+// checked against the reference with no shaping at all. The default (shaped) law differs
+// from it exactly where a mode is too light for its gains; the share of such states per
+// case is what docs/controller.md reports.
+TYPED_TEST(StepVsReference, PaperLawUnshapedByConfiguration) {
+  using Stack = TypeParam;
+  auto cfg = case_config<Stack>();
+  cfg.loop.shaping = false;
+  expect_agreement(random_state_comparison(cfg, 19), "random states, shaping off (eq. 26)");
+  // The shaped firmware against the unshaped reference: counts the states that are shaped.
+  const auto shaped = case_config<Stack>();
+  fw::Controller<Stack> c(mdl::nominal_params());
+  ASSERT_EQ(c.configure(shaped), fw::Status::kOk);
+  ref::Controller unshaped(ref::load_robot(kParamsPath), reference_config(cfg));
+  std::mt19937_64 rng(20);
+  int states = 0, scaled = 0, differ = 0;
+  while (states < 200) {
+    const State s = random_state(shaped, rng);
+    if (c.start(s.q, s.qd, s.f) != fw::Status::kOk) continue;
+    unshaped.start(dyn(s.q), dyn(s.qd));
+    ++states;
+    const auto& a = c.step({s.q, s.qd, s.f, s.dt});
+    const ref::Output& b = unshaped.step(dyn(s.q), dyn(s.qd), s.f, s.dt);
+    const bool is_scaled = a.null_space_gain_scale < 1.0;
+    const bool is_different = rel_diff(dyn(a.tau_command), b.tau_command) > kTol;
+    scaled += is_scaled ? 1 : 0;
+    differ += is_different ? 1 : 0;
+    EXPECT_EQ(is_scaled, is_different) << "the shaping changes the torque exactly where it scales";
+  }
+  std::printf("%s: %d of %d random states shaped (null-space gain scale < 1)\n",
+              lwrctl::test::StackNames::GetName<Stack>(0).c_str(), scaled, states);
+}
+
 // Firmware on the SVD basis, reference on Ott's: the torque does not depend on the
 // null-space basis (docs/controller.md; B_r and K_r,p are defined in joint space).
 TYPED_TEST(StepVsReference, TorqueIndependentOfNullSpaceBasis) {

@@ -11,13 +11,30 @@
 
 namespace lwrctl::test {
 
+// The stated sensor model of the model plant's exact measurements (sensing.hpp): no noise,
+// no quantization, so the plausibility gates are as tight as they get (and every
+// closed-loop test also checks that physical motion never trips them).
+inline firmware::SensorModel exact_sensors() {
+  firmware::SensorModel m;
+  m.encoder_counts_per_rev = 0.0;
+  m.q_noise = 0.0;
+  m.qd_noise = 0.0;
+  return m;
+}
+template <class Stack>
+firmware::Config<Stack> exact_sensor_config() {
+  firmware::Config<Stack> c = firmware::default_config<Stack>();
+  c.sensing = exact_sensors();
+  return c;
+}
+
 template <class Stack>
 struct Rig {
   static constexpr double kDt = 1e-3;  // control period [s]
 
   Plant plant;
   firmware::Controller<Stack> ctrl{model::nominal_params()};
-  firmware::Config<Stack> cfg = firmware::default_config<Stack>();
+  firmware::Config<Stack> cfg = exact_sensor_config<Stack>();
 
   // Plant at rest at q_d, then configure() and start() (with the contact force there).
   void start() {

@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "lwrctl/firmware/collision.hpp"
+#include "lwrctl/firmware/sensing.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 
 namespace lwrctl::firmware {
@@ -121,18 +122,12 @@ struct SafetyConfig {
   double qd_invalid_factor = 3.0;    // |qd| > factor * qd_max = sensor fault -> safe hold
   double f_max = 500.0;              // [N] |f_tip| above = sensor fault -> safe hold
   double dt_max = 0.05;              // [s] dt outside (0, dt_max] -> safe hold
-  // Velocity plausibility (a single-sample encoder/differentiation glitch must not reach
-  // the observer or the torque): the measured qd_j must agree with the mean velocity
-  // (q_j - q_j,prev) / dt of the elapsed cycle within qdd_plausible dt + qd_tolerance (the
-  // two differ by at most |qdd| dt / 2 for a physical motion, plus encoder noise / dt).
-  // A joint that disagrees uses the position difference for that cycle (kVelocityGlitch);
-  // glitch_max_cycles consecutive disagreements mean a broken sensor: safe hold.
-  // Off only for callers whose successive inputs are not successive measurements
-  // (a benchmark cycling through stored states, a comparison with a reference law).
-  bool velocity_plausibility = true;
-  double qdd_plausible = 200.0;  // [rad/s^2]
-  double qd_tolerance = 0.3;     // [rad/s]
-  int glitch_max_cycles = 10;
+  // Safe-hold brake: the torque M v / brake_time (M of the last valid cycle) on the best
+  // velocity v there is (docs/controller.md, "Safe hold"), never clipped to qd_max; scaled
+  // as a whole to the torque limits. brake_time is the time constant of the deceleration
+  // while the torque suffices; the sampled loop needs brake_time >= dt / kLoopDampingBound
+  // (limits below), which configure() checks at nominal_dt.
+  double brake_time = 0.02;  // [s]
   // Stale data (Input::joints_fresh / force_fresh; docs/controller.md, "Stale data"): a
   // dropout of up to stale_hold_cycles cycles repeats the previous torque (a lost PDO
   // must not jerk the arm); longer, up to stale_fault_cycles, the safe hold (gravity of
@@ -140,6 +135,27 @@ struct SafetyConfig {
   // (Mode::kFault) that only clear_fault() leaves. At 1 kHz: 2 ms and 20 ms.
   int stale_hold_cycles = 2;
   int stale_fault_cycles = 20;
+};
+
+// Design of the explicit joint-space loops (null space eq. 26, the section 5.4 joint
+// impedance, the collision hold; limits below has the reasoning): every mode of model
+// inertia m, damping d and stiffness k at period dt is kept in
+//   (d dt / m) / damping_bound + (k dt^2 / m) / stiffness_bound <= 1
+// by raising the inertia the gains act on. The defaults are the design for a plant down
+// to 0.6x the model's inertia and 2 cycles of delay; for_margin_and_delay() gives the
+// region for another inertia margin and delay. shaping = false is the paper's law as
+// printed (eq. 26 with S = I, the joint impedance with the configured gains).
+struct LoopDesign {
+  bool shaping = true;
+  double damping_bound = 0.30;    // limits::kLoopDampingBound at the default design
+  double stiffness_bound = 0.03;  // limits::kLoopStiffnessBound at the default design
+  // The region for a plant down to inertia_margin x the model's and delay_cycles (0..3)
+  // of delay, with the default design's gain margin of 1.26 at its corner (the loop
+  // gains a plant sees scale with 1 / its inertia, the region with the analytic margin
+  // of scripts/stability-margin for that delay). Invalid inputs give shaping on, bounds 0
+  // (refused by configure()).
+  [[nodiscard]] static LoopDesign for_margin_and_delay(double inertia_margin,
+                                                       int delay_cycles) noexcept;
 };
 
 // Treatment of the measured tip force (see Config::contact_force).
@@ -159,6 +175,8 @@ struct Config {
   FallbackConfig fallback{};
   SafetyConfig safety{};
   CollisionConfig collision{};  // collision.hpp (issue 12)
+  SensorModel sensing{};        // sensing.hpp (issue 18): plausibility of q and qd
+  LoopDesign loop{};            // gain shaping of the explicit joint-space loops (limits)
   // Which part of the measured tip force Input::f_tip is the intentional contact
   // force f_f of eq. 1: fed forward as J_f^T f_f (eq. 19) and excluded from the
   // observer (eq. 21). Default: the paper's reading, J_f = the force task rows
@@ -226,10 +244,33 @@ inline constexpr int kDesignDelayCycles = 2;
 inline constexpr double kLoopDampingBound = 0.30;
 inline constexpr double kLoopStiffnessBound = 0.03;
 inline constexpr double kMinDampingPerStiffness = 4.0;
+// Accepted LoopDesign bounds (a region beyond these is unstable for any delay).
+inline constexpr double kMaxLoopDampingBound = 2.0;
+inline constexpr double kMaxLoopStiffnessBound = 0.5;
 // Physical ranges of the joint-space gains (null space, fallback) [N m/rad, N m s/rad].
 inline constexpr double kMaxJointStiffness = 1e4;
 inline constexpr double kMaxJointDamping = 1e3;
 }  // namespace limits
+
+inline LoopDesign LoopDesign::for_margin_and_delay(double inertia_margin,
+                                                   int delay_cycles) noexcept {
+  // Analytic gain margin of the default region's edge on the nominal plant (1x), per delay
+  // (docs/controller.md, "Stability margin", from scripts/stability-margin); it scales with
+  // the plant's inertia and inversely with the region.
+  constexpr double kMarginAtNominal[4] = {6.80, 3.39, 2.10, 1.51};
+  constexpr double kDesignMargin = 1.26;  // the default design's margin at (0.6x, 2 cycles)
+  LoopDesign d{};
+  if (!(inertia_margin > 0.0 && inertia_margin <= 1.0) || delay_cycles < 0 || delay_cycles > 3) {
+    d.damping_bound = 0.0;
+    d.stiffness_bound = 0.0;
+    return d;
+  }
+  const double f =
+      kMarginAtNominal[delay_cycles] * inertia_margin / kDesignMargin;
+  d.damping_bound = limits::kLoopDampingBound * f;
+  d.stiffness_bound = limits::kLoopStiffnessBound * f;
+  return d;
+}
 
 // A non-singular, elbow-bent configuration clear of every joint limit (q2 = 30 deg,
 // q4 = -90 deg, q6 = 60 deg; also the paper's q_d of Cases I and III): the generic

@@ -25,6 +25,7 @@
 #include "lwrctl/firmware/paper_cases.hpp"
 #include "lwrctl/firmware/projection.hpp"
 #include "lwrctl/firmware/safety.hpp"
+#include "lwrctl/firmware/sensing.hpp"
 #include "lwrctl/firmware/status.hpp"
 #include "lwrctl/firmware/task_law.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
@@ -120,6 +121,7 @@ class Controller {
   [[nodiscard]] const Projection<Stack>& projection() const noexcept { return proj_; }
   [[nodiscard]] const model::Workspace& model_workspace() const noexcept { return mws_; }
   [[nodiscard]] const MomentumObserver& observer() const noexcept { return observer_; }
+  [[nodiscard]] const SensingState& sensing() const noexcept { return sensing_; }
   [[nodiscard]] bool started() const noexcept { return started_; }
 
  private:
@@ -132,8 +134,10 @@ class Controller {
   void fill_jacobians() noexcept;
   // qd_trusted: in.qd may be braked on if it is inside the guard; only the joints of
   // `brake_joints` (bit j) are braked (a joint without fresh data gets none).
+  // reset_sensing: forget the plausibility state (the next valid cycle is taken as it is);
+  // false for a broken channel, whose disagreement must keep the hold.
   void safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted,
-                 std::uint8_t brake_joints = 0x7F) noexcept;
+                 std::uint8_t brake_joints = 0x7F, bool reset_sensing = true) noexcept;
   // Collision pipeline after the observers (collision.hpp): classify, isolate,
   // identify, latch the reaction.
   // `anchor`: no valid interval to integrate this cycle (the first cycle after start(),
@@ -148,6 +152,7 @@ class Controller {
   // Per-joint factors of the joint-space loops from the last valid M (config.hpp, limits).
   [[nodiscard]] Vec7 joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                       double dt) const noexcept;
+  [[nodiscard]] Vec7 inverse_inertia_row_sums() const noexcept;
 
   model::Params params_;
   model::Workspace mws_{};
@@ -170,7 +175,8 @@ class Controller {
   // velocity plausibility check and of the safe-hold brake.
   Vec7 q_prev_ = Vec7::Zero();
   bool q_prev_ok_ = false;
-  int glitch_cycles_ = 0;  // consecutive cycles with an implausible velocity
+  SensingState sensing_{};          // plausibility of q and qd (sensing.hpp)
+  Vec3 force_bias_ = Vec3::Zero();  // tared at start() (SensorModel::tare_force_at_start)
   int stale_cycles_ = 0;   // consecutive cycles with stale joint or force data
   bool fault_latched_ = false;
   // Collision pipeline (collision.hpp).

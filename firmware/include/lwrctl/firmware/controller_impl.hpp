@@ -2,6 +2,7 @@
 // Definitions of Controller<Stack> (included by controller.hpp; the three paper
 // cases are instantiated once in firmware/src/controller_case_*.cpp).
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <type_traits>
 
@@ -109,12 +110,26 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
       !(s.qd_invalid_factor >= 1.0 && s.qd_invalid_factor <= limits::kMaxQdInvalidFactor) ||
       !(s.f_max > 0.0 && s.f_max <= limits::kMaxForce) ||
       !(s.dt_max >= dt && s.dt_max <= limits::kMaxDt) ||
-      !(s.qdd_plausible > 0.0 && s.qdd_plausible <= 1e4) ||
-      !(s.qd_tolerance >= 0.0 && s.qd_tolerance <= 10.0) ||
-      !(s.glitch_max_cycles >= 1 && s.glitch_max_cycles <= 1000) ||
+      !(s.brake_time >= dt / limits::kLoopDampingBound && s.brake_time <= 10.0) ||
       !(s.stale_hold_cycles >= 0 && s.stale_hold_cycles <= 10) ||
       !(s.stale_fault_cycles > s.stale_hold_cycles && s.stale_fault_cycles <= 1000))
     return Status::kInvalidSafetyLimit;
+  {  // The stated sensor model (sensing.hpp).
+    const SensorModel& m = c.sensing;
+    if (!(m.encoder_counts_per_rev == 0.0 ||
+          (m.encoder_counts_per_rev >= 256.0 && m.encoder_counts_per_rev <= 1e12)) ||
+        !(m.q_noise >= 0.0 && m.q_noise <= 0.01) || !(m.qd_noise >= 0.0 && m.qd_noise <= 1.0) ||
+        !(m.gate_sigmas >= 2.0 && m.gate_sigmas <= 20.0) || !finite_nonneg(m.unmodelled_torque) ||
+        (m.unmodelled_torque.array() > limits::kMaxExternalTorqueLimit).any() ||
+        !(m.prediction_delay_cycles >= 0 && m.prediction_delay_cycles <= 3) ||
+        !(m.bias_time >= dt && m.bias_time <= 1.0) ||
+        !(m.max_replaced_cycles >= 1 && m.max_replaced_cycles <= 1000) ||
+        !(m.force_bias_limit >= 0.0 && m.force_bias_limit <= 100.0))
+      return Status::kInvalidSafetyLimit;
+  }
+  if (!(c.loop.damping_bound > 0.0 && c.loop.damping_bound <= limits::kMaxLoopDampingBound) ||
+      !(c.loop.stiffness_bound > 0.0 && c.loop.stiffness_bound <= limits::kMaxLoopStiffnessBound))
+    return Status::kGainOutOfRange;
   for (std::size_t i = 0; i < c.tasks.size(); ++i) {
     const auto& g = c.tasks[i].gains;
     if (!finite_nonneg(g.kp) || !finite_nonneg(g.kd) || !finite_nonneg(g.kf_p) ||
@@ -245,6 +260,10 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   if (!configured_) return Status::kNotConfigured;
   if (check_input(params_, config_.safety, q0, qd0, f0, config_.nominal_dt) != 0u)
     return Status::kInvalidInput;
+  // Force sensor bias (SensorModel::tare_force_at_start): the tool must be free now.
+  if (config_.sensing.tare_force_at_start && f0.norm() > config_.sensing.force_bias_limit)
+    return Status::kInvalidInput;
+  force_bias_ = config_.sensing.tare_force_at_start ? f0 : Vec3(Vec3::Zero());
   model::update_dynamics(params_, mws_, q0, qd0);
   fill_jacobians();
   project<Stack>(config_.basis, config_.dls, proj_);
@@ -276,46 +295,101 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   g_last_valid_ = mws_.g;
   q_prev_ = q0;
   q_prev_ok_ = true;
-  glitch_cycles_ = 0;
+  sensing_reset(sensing_);
+  sensing_set_inertia(config_.sensing, sensing_, proj_.M_llt);
+  sensing_.q_used = q0;  // the first cycle is checked against the start state
+  sensing_.qd_used = qd0;
+  sensing_.valid = true;
   stale_cycles_ = 0;
   fault_latched_ = false;  // start() is an explicit reset too
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
   out_.mode = Mode::kTasks;
   started_ = true;
-  (void)f0;  // the force integrators start at zero whatever the contact
   return Status::kOk;
 }
 
 template <class Stack>
 void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in, bool qd_trusted,
-                                  std::uint8_t brake_joints) noexcept {
-  // Defined safe output: the gravity torque of the last valid configuration plus a
-  // joint brake, the fallback's joint damping on a velocity that can be trusted, clipped
-  // to the velocity limits (bounded, so a glitch cannot command a large torque). The
-  // velocity is the measured qd only if it passed the guard (and the plausibility
-  // check); otherwise the position difference of the last two positions inside the
-  // guard; otherwise there is no brake. Without the brake an arm that entered safe hold
-  // at speed would swing on freely; braking on a rejected qd (e.g. 1e308) would push it.
+                                  std::uint8_t brake_joints, bool reset_sensing) noexcept {
+  // Defined safe output that stops the arm from any state (docs/controller.md, "Safe
+  // hold"): the gravity torque of the best available configuration plus a brake on the
+  // best available velocity, limited only by the torque limits.
+  //  - Configuration: the measured q if it is plausible: finite and inside the guard, or
+  //    reached from the previous position at a physical speed (an arm that really left the
+  //    position range is braked and held where it is); otherwise the last valid q.
+  //  - Velocity: the measured qd if the caller trusts it and it is finite and inside the
+  //    guard or agrees with the position difference (a fast arm is real when its positions
+  //    move as fast); otherwise the difference of the last two plausible positions;
+  //    otherwise none (braking on a rejected qd, e.g. 1e308, would push the arm).
+  //  - Brake: M v / brake_time (M at that configuration), never clipped to qd_max; scaled
+  //    as a whole or clipped per joint to the torque limits, whichever dissipates more, so
+  //    the arm decelerates at what the drives can do (dt / brake_time <= kLoopDampingBound,
+  //    checked by configure()).
   // Observer, integrators and fallback state are frozen.
   out_.status.bits |= reason;
   const SafetyConfig& s = config_.safety;
-  const bool q_ok = position_in_guard(params_, s, in.q);
+  const bool dt_ok = std::isfinite(in.dt) && in.dt > 0.0 && in.dt <= s.dt_max;
+  const bool q_finite = in.q.allFinite();
+  // At most 0.5 rad per cycle (500 rad/s at 1 kHz, beyond any arm's mechanics, far below
+  // what a corrupted reading jumps): the position of an arm that moved there.
+  const bool q_continuous =
+      q_finite && q_prev_ok_ && (in.q - q_prev_).cwiseAbs().maxCoeff() <= 0.5;
+  const bool q_plausible = q_finite && (position_in_guard(params_, s, in.q) || q_continuous);
+  const bool have_difference = q_continuous && dt_ok;
+  Vec7 difference = Vec7::Zero();
+  if (have_difference) difference = (in.q - q_prev_) / in.dt;
+  bool qd_usable = qd_trusted && in.qd.allFinite();
+  if (qd_usable && !velocity_in_guard(params_, s, in.qd)) {
+    const double gate = position_gate(config_.sensing) / (dt_ok ? in.dt : config_.nominal_dt);
+    qd_usable = have_difference &&
+                ((in.qd - difference).array().abs() <= 0.25 * in.qd.array().abs() + gate).all();
+  }
   Vec7 brake_velocity = Vec7::Zero();
-  if (qd_trusted && velocity_in_guard(params_, s, in.qd)) {
+  if (qd_usable) {
     brake_velocity = in.qd;
-  } else if (q_ok && q_prev_ok_ && in.dt > 0.0 && in.dt <= s.dt_max) {
-    brake_velocity = (in.q - q_prev_) / in.dt;
+  } else if (have_difference) {
+    brake_velocity = difference;
   }
   for (int j = 0; j < 7; ++j)
     if (((brake_joints >> j) & 1u) == 0) brake_velocity(j) = 0.0;
-  // The brake is a damper on the arm's inertia like the others: per joint bounded by the
-  // last valid M (config.hpp, limits), at this cycle's dt if it is valid.
-  const double dt = in.dt > 0.0 && in.dt <= s.dt_max ? in.dt : config_.nominal_dt;
-  const Vec7 brake_scale = joint_loop_scale(config_.fallback.damping, Vec7::Zero(), dt);
+  // Gravity and inertia at the best configuration: the measured one if plausible (the arm
+  // may be far from the last valid pose, and a brake built on another pose's M can be a
+  // stiff, unstable damper for the modes whose inertia changed most), else the last valid.
   Vec7 tau = g_last_valid_;
-  tau -= brake_scale.cwiseProduct(config_.fallback.damping)
-             .cwiseProduct(brake_velocity.cwiseMax(-params_.qd_max).cwiseMin(params_.qd_max));
+  const Mat7* M = &proj_.M;
+  if (q_plausible) {
+    model::update_dynamics(params_, mws_, in.q, Vec7::Zero());
+    tau = mws_.g;
+    M = &mws_.M;
+  }
+  // The brake M v / brake_time: a damping matrix proportional to the inertia, so every mode decelerates alike
+  // (qdd = -v / brake_time on the model, a loop gain dt / brake_time whatever the mode's
+  // inertia) and the power -v^T M v / brake_time is negative for any SPD M. Scaled down as
+  // a whole (its direction kept, so it stays dissipative) until no joint's torque exceeds
+  // its limit.
+  // Two ways to meet the torque limits; the one that dissipates more power v^T brake is
+  // taken: the brake scaled as a whole (direction kept, always dissipative), or clipped per
+  // joint (each joint's full torque; taken only when it dissipates more, so never
+  // negative).
+  // A joint without fresh data gets no brake torque (its row is zero; its velocity, unknown,
+  // counts as zero), so the power stays that of the fresh joints' block of M.
+  Vec7 brake = *M * brake_velocity / s.brake_time;
+  for (int j = 0; j < 7; ++j)
+    if (((brake_joints >> j) & 1u) == 0) brake(j) = 0.0;
+  double share = 1.0;
+  Vec7 clipped = brake;
+  for (int j = 0; j < 7; ++j) {
+    const double lim = s.torque_scale * params_.tau_max(j);
+    const double room = brake(j) > 0.0 ? tau(j) + lim : lim - tau(j);
+    if (std::abs(brake(j)) > 0.0 && room >= 0.0) share = std::min(share, room / std::abs(brake(j)));
+    clipped(j) = std::clamp(brake(j), tau(j) - lim, tau(j) + lim);
+  }
+  if (brake_velocity.dot(clipped) > share * brake_velocity.dot(brake)) {
+    tau -= clipped;
+  } else {
+    tau -= share * brake;
+  }
   out_.tau_command = tau;
   out_.status.saturated_joints =
       saturate_torque(params_.tau_max, config_.safety.torque_scale, tau, out_.tau);
@@ -324,7 +398,8 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in, bool qd
   // The arm moved under a torque the observer did not integrate: re-anchor it at the
   // next valid cycle so r continues instead of jumping.
   resync_observer_ = true;
-  remember_position(in.q, q_ok && brake_joints == 0x7F);
+  if (reset_sensing) sensing_reset(sensing_);
+  remember_position(in.q, q_plausible && brake_joints == 0x7F);
   tau_prev_ = out_.tau;
 }
 
@@ -523,12 +598,19 @@ void Controller<Stack>::remember_position(const Vec7& q, bool in_guard) noexcept
 template <class Stack>
 Vec7 Controller<Stack>::joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                          double dt) const noexcept {
+  if (!config_.loop.shaping) return Vec7::Ones();
+  const Vec7 g = (dt / config_.loop.damping_bound) * damping +
+                 (dt * dt / config_.loop.stiffness_bound) * stiffness;
+  return (inverse_inertia_row_sums().cwiseProduct(g).array().max(1.0)).inverse().matrix();
+}
+
+// w_j = sum_i |(M^-1)_ji| of the last valid cycle's M (the factor in proj_, which the safe
+// hold leaves untouched).
+template <class Stack>
+Vec7 Controller<Stack>::inverse_inertia_row_sums() const noexcept {
   Mat7 Minv;
   solve_columns(proj_.M_llt, Mat7::Identity(), Minv);
-  const Vec7 w = Minv.cwiseAbs().rowwise().sum();
-  const Vec7 g = (dt / limits::kLoopDampingBound) * damping +
-                 (dt * dt / limits::kLoopStiffnessBound) * stiffness;
-  return (w.cwiseProduct(g).array().max(1.0)).inverse().matrix();
+  return Minv.cwiseAbs().rowwise().sum();
 }
 
 // eq. 24 (position) and eq. 25 (orientation): the commanded acceleration of the task's
@@ -625,7 +707,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   const Vec7 q_err = config_.null_space.q_d - in.q;
   out_.null_space_error = q_err;
   Mat<Stack::kNullDim, Stack::kNullDim> S;
-  out_.null_space_gain_scale = null_space_gain_shaping(proj_.null, config_.null_space, in.dt, S);
+  out_.null_space_gain_scale =
+      null_space_gain_shaping(proj_.null, config_.null_space, config_.loop, in.dt, S);
   add_null_space_torque(proj_.null, mws_.C, qd, q_err, config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
@@ -663,32 +746,51 @@ void Controller<Stack>::cycle(const Input& in) noexcept {
   }
   if (!config_.observer.compensation) out_.status.set(Flag::kObserverCompensationOff);
   const std::uint32_t bad = check_input(params_, config_.safety, in.q, in.qd, in.f_tip, in.dt);
-  if (bad != 0u) {
+  // A finite joint reading beyond the guard (with dt and the force in range) may be a single
+  // glitch: the plausibility check decides first, and the guard judges the values it keeps.
+  // Up to twice the guard's reach only: beyond, a reading is a sensor fault whatever it is.
+  SafetyConfig wide = config_.safety;
+  wide.q_invalid_margin *= 2.0;
+  wide.qd_invalid_factor *= 2.0;
+  const bool joints_only = bad == static_cast<std::uint32_t>(Flag::kInputOutOfRange) &&
+                           in.dt > 0.0 && in.dt <= config_.safety.dt_max &&
+                           in.f_tip.norm() <= config_.safety.f_max &&
+                           position_in_guard(params_, wide, in.q) &&
+                           velocity_in_guard(params_, wide, in.qd);
+  const bool deferred = joints_only && config_.sensing.plausibility && sensing_.valid &&
+                        !fault_latched_;
+  if (bad != 0u && !deferred) {
     safe_hold(bad, in, true);
     if (fault_latched_) out_.mode = Mode::kFault;
     return;
   }
   if (handle_stale(in)) return;
-  // Monitoring reports what the sensors say (also a glitch over the velocity limit).
-  monitor_joints(params_, config_.safety, in.q, in.qd, out_.status);
-  // From here on the cycle works on `x`: the input with every implausible joint velocity
-  // replaced by the position difference (SafetyConfig), so a single-sample glitch
-  // reaches neither the torque nor the observer.
+  // From here on the cycle works on `x`: the input with every implausible channel replaced
+  // by the one-cycle prediction (sensing.hpp), so a single-sample glitch of q or qd reaches
+  // neither the torque nor the observer; and the tip force less its tared bias.
   Input x = in;
-  if (q_prev_ok_ && config_.safety.velocity_plausibility) {
-    const std::uint8_t glitch =
-        plausible_velocity(config_.safety, in.q, q_prev_, in.qd, in.dt, x.qd);
-    if (glitch != 0) {
-      out_.status.set(Flag::kVelocityGlitch);
-      if (++glitch_cycles_ >= config_.safety.glitch_max_cycles) {
-        safe_hold(static_cast<std::uint32_t>(Flag::kVelocityInconsistent), in, false);
-        return;
-      }
-    } else {
-      glitch_cycles_ = 0;
-    }
+  x.f_tip -= force_bias_;
+  const SensingResult sense = sensing_check(config_.sensing, sensing_, in.q, in.qd, in.dt);
+  x.q = sensing_.q_used;
+  x.qd = sensing_.qd_used;
+  out_.status.q_glitch_joints = sense.q_replaced;
+  out_.status.qd_glitch_joints = sense.qd_replaced;
+  if (sense.qd_replaced != 0) out_.status.set(Flag::kVelocityGlitch);
+  if (sense.q_replaced != 0) out_.status.set(Flag::kPositionGlitch);
+  if (deferred && !(position_in_guard(params_, config_.safety, x.q) &&
+                    velocity_in_guard(params_, config_.safety, x.qd))) {
+    safe_hold(bad, in, true);  // the reading was plausible: a real motion beyond the guard
+    return;
   }
-  remember_position(in.q, true);
+  // Monitoring reports the values the cycle uses (a replaced glitch is reported as one).
+  monitor_joints(params_, config_.safety, x.q, x.qd, out_.status);
+  if (sense.broken != 0) {
+    // A channel that stays implausible is a broken sensor. The sensing state is kept, so
+    // the hold lasts while the channel disagrees; the brake uses the plausible values.
+    safe_hold(static_cast<std::uint32_t>(Flag::kVelocityInconsistent), x, true, 0x7F, false);
+    return;
+  }
+  remember_position(x.q, true);
   process(x);
 }
 
@@ -764,6 +866,13 @@ void Controller<Stack>::process(const Input& in) noexcept {
   have_tau_prev_ = true;
   out_.residual = observer_.r;
   out_.tau_ext_estimate = -observer_.r;
+
+  // The model acceleration of the coming interval for the next cycle's plausibility check.
+  if (config_.sensing.plausibility) {
+    Vec7 bias_torque = -mws_.g - tau_contact;
+    bias_torque.noalias() -= mws_.C * in.qd;
+    sensing_predict(config_.sensing, sensing_, proj_.M_llt, out_.tau, observer_.r, bias_torque);
+  }
 
   q_last_valid_ = in.q;
   g_last_valid_ = mws_.g;

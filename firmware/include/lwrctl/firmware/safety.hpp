@@ -43,26 +43,6 @@ namespace lwrctl::firmware {
   return true;
 }
 
-// Velocity plausibility against the position difference of the elapsed cycle
-// (SafetyConfig::qdd_plausible, qd_tolerance). Writes the velocity to use: qd where it
-// agrees, (q - q_prev) / dt where it does not; returns the mask of replaced joints.
-[[nodiscard]] inline std::uint8_t plausible_velocity(const SafetyConfig& s, const Vec7& q,
-                                                     const Vec7& q_prev, const Vec7& qd,
-                                                     double dt, Vec7& qd_used) noexcept {
-  std::uint8_t mask = 0;
-  const double tol = s.qdd_plausible * dt + s.qd_tolerance;
-  for (int j = 0; j < 7; ++j) {
-    const double mean = (q(j) - q_prev(j)) / dt;
-    if (std::abs(qd(j) - mean) > tol) {
-      qd_used(j) = mean;
-      mask = static_cast<std::uint8_t>(mask | (1u << j));
-    } else {
-      qd_used(j) = qd(j);
-    }
-  }
-  return mask;
-}
-
 // Position / velocity monitoring: sets kJointLimit / kVelocityLimit and the joint masks.
 inline void monitor_joints(const model::Params& p, const SafetyConfig& s, const Vec7& q,
                            const Vec7& qd, StatusFlags& st) noexcept {

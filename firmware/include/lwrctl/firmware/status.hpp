@@ -55,15 +55,18 @@ enum class Flag : std::uint32_t {
   kFallback = 1u << 9,            // section 5.4 joint impedance engaged (blend > 0)
   kForceIntegralClamped = 1u << 10,  // eq. 23 anti-windup clamp active
   kObserverCompensationOff = 1u << 11,  // configured "without observer" run
-  kVelocityGlitch = 1u << 12,  // qd disagreed with the position difference on some joint:
-                               // that joint used (q - q_prev)/dt this cycle (SafetyConfig)
-  kVelocityInconsistent = 1u << 13,  // the disagreement lasted glitch_max_cycles: safe hold
+  kVelocityGlitch = 1u << 12,  // some joint's qd was implausible (sensing.hpp): replaced by the
+                               // one-cycle prediction (StatusFlags::qd_glitch_joints)
+  kVelocityInconsistent = 1u << 13,  // a joint's q or qd channel stayed implausible for
+                                     // SensorModel::max_replaced_cycles: safe hold
   kStaleData = 1u << 14,     // some joint's q/qd or the tip force is not new this cycle
                              // (Input::joints_fresh, force_fresh; StatusFlags::stale_joints)
   kFaultLatched = 1u << 15,  // stale data lasted stale_fault_cycles: Mode::kFault until
                              // clear_fault()
   kContact = 1u << 16,       // collision.hpp: the contact class (between the two levels)
   kCollision = 1u << 17,     // collision.hpp: the collision class, or its latched reaction
+  kPositionGlitch = 1u << 18,  // some joint's q was implausible (sensing.hpp): replaced by the
+                               // prediction from the previous position (q_glitch_joints)
 };
 
 struct StatusFlags {
@@ -72,6 +75,8 @@ struct StatusFlags {
   std::uint8_t limit_joints = 0;      // bit j: joint j+1 near/over its position limit
   std::uint8_t velocity_joints = 0;   // bit j: joint j+1 over its velocity limit
   std::uint8_t stale_joints = 0;      // bit j: joint j+1's data not new this cycle
+  std::uint8_t q_glitch_joints = 0;   // bit j: joint j+1's q replaced this cycle
+  std::uint8_t qd_glitch_joints = 0;  // bit j: joint j+1's qd replaced this cycle
 
   [[nodiscard]] constexpr bool has(Flag f) const noexcept {
     return (bits & static_cast<std::uint32_t>(f)) != 0;

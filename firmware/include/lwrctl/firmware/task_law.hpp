@@ -120,14 +120,19 @@ void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Vec7
   tau.noalias() += n.Jbar.transpose() * fn;
 }
 
-// The gain shaping S of the null-space loop at cycle time dt (config.hpp, limits):
-// G = (dt / kLoopDampingBound) B_r + (dt^2 / kLoopStiffnessBound) K_r on the inertia
-// Lambda_r. Returns the smallest factor (1: S = I).
+// The gain shaping S of the null-space loop at cycle time dt (config.hpp, LoopDesign):
+// G = (dt / damping_bound) B_r + (dt^2 / stiffness_bound) K_r on the inertia Lambda_r.
+// Returns the smallest factor (1: S = I). design.shaping = false: S = I, eq. 26 as printed.
 template <int Nr>
 [[nodiscard]] double null_space_gain_shaping(const NullLevelWork<Nr>& n, const NullSpaceConfig& cfg,
-                                             double dt, Mat<Nr, Nr>& S) noexcept {
-  const Vec7 g = (dt / limits::kLoopDampingBound) * cfg.damping +
-                 (dt * dt / limits::kLoopStiffnessBound) * cfg.stiffness;
+                                             const LoopDesign& design, double dt,
+                                             Mat<Nr, Nr>& S) noexcept {
+  if (!design.shaping) {
+    S.setIdentity();
+    return 1.0;
+  }
+  const Vec7 g = (dt / design.damping_bound) * cfg.damping +
+                 (dt * dt / design.stiffness_bound) * cfg.stiffness;
   const Mat<Nr, Nr> G = n.Z * g.asDiagonal() * n.Z.transpose();
   const Mat<Nr, Nr> L = n.Lambda_llt.matrixL();
   return linalg::loop_gain_shaping(linalg::view(L), linalg::view(G), linalg::view_out(S));

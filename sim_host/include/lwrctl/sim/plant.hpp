@@ -83,17 +83,29 @@ struct ImpactTruth {
 
 inline constexpr int kMaxSensorDelay = 5;
 
+// A one-sample glitch of one joint's position or velocity reading (issue 18): the
+// measurement taken at plant time `time` (the first one at or after it) reads `size` off.
+struct SensorGlitch {
+  double time = 0;            // s
+  int joint = 1;              // 1..7
+  bool velocity = false;      // false: q [rad], true: qd [rad/s]
+  double size = 0;
+};
+
 struct SensorOptions {
   double encoder_counts_per_rev = 0;  // 0: no quantization of q
   double q_noise = 0, qd_noise = 0;   // standard deviations, rad and rad/s
   int delay_cycles = 0;  // q, qd and force are this many cycles old (0..kMaxSensorDelay)
   double force_noise = 0;             // N, standard deviation per axis
+  Vec3 force_bias = Vec3::Zero();     // N, added to every force reading
+  std::vector<SensorGlitch> glitches;  // in time order
   std::uint64_t seed = 1;
 };
 
 // Plant-side model errors (the controller's model stays nominal).
 struct MismatchOptions {
   double mass_scale = 1.0;     // scales every link mass and inertia
+  Vec7 link_mass_scale = Vec7::Ones();  // per link, on top of mass_scale (mass and inertia)
   double inertia_scale = 1.0;  // extra factor on the inertias only
   Vec7 viscous = Vec7::Zero(); // N m s/rad
   Vec7 coulomb = Vec7::Zero(); // N m, as a velocity constraint with bounded impulse
@@ -174,6 +186,8 @@ class Plant {
   }
   // Friction torque applied in the last step (viscous + Coulomb).
   [[nodiscard]] const Vec7& tau_friction() const { return tau_friction_; }
+  // Bullet's clamp on every joint velocity [rad/s]: a plant there has left physics.
+  [[nodiscard]] double max_joint_velocity() const;
   // Platform top minus the lowest point of the tool sphere (> 0: penetration).
   [[nodiscard]] double penetration() const;
   [[nodiscard]] int num_multibody_constraints() const;
@@ -189,6 +203,7 @@ class Plant {
  private:
   struct Bullet;
   void read_contacts();
+  void update_inverse_inertia_diagonal(bool recompute);
   void read_impacts();
   void guide_impactors();
   std::vector<ImpactTruth> impacts_;
@@ -206,6 +221,10 @@ class Plant {
   Vec3 contact_force_ = Vec3::Zero();
   // The last delay_cycles + 1 readings (ring buffer); the oldest is reported.
   std::array<Measurement, kMaxSensorDelay + 1> history_{};
+  std::size_t next_glitch_ = 0;  // SensorOptions::glitches not yet applied
+  // Diagonal of the plant's M^-1 at the last step (Bullet's articulated-body response),
+  // for the implicit viscous friction.
+  Vec7 inverse_inertia_diagonal_ = Vec7::Zero();
   int history_size_ = 0;
   int history_next_ = 0;
   std::mt19937_64 rng_;

@@ -26,10 +26,18 @@ enum ExitCode : int {
   kExitNonFinite = 5,  // the run produced a non-finite value (stopped there)
   kExitCheck = 6,      // --check: a run hit the safe hold or the section 5.4 fallback
   kExitBus = 7,        // --transport canopen: the bus failed (drive fault, lost node), stopped there
+  kExitPlantLimit = 8, // the plant reached Bullet's velocity clamp or left the joint limits
+                       // (it left the physics it models), stopped there
 };
 
 // An output (CSV, summary.json, table.md, plots, the output folder) could not be written.
 struct OutputError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// The bus could not be used (an interface that does not open, e.g. no CAN in the kernel;
+// a peer that never came up): exit kExitBus, like a bus that fails during a run.
+struct BusError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 

@@ -8,6 +8,7 @@
 // naming no interval or acting outside the run are errors (docs/results.md lists the
 // accepted ranges).
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -46,6 +47,23 @@ struct CollisionScenario {
   std::string reaction = "reflex";  // "continue", "reflex", "stop"
 };
 
+// The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
+// controller is told about its sensors, not what the plant's sensors do (plant.sensor).
+// The defaults are the firmware's (the robustness study's design region).
+struct SensingScenario {
+  bool plausibility = true;
+  double encoder_counts_per_rev = 65536, q_noise = 2e-4, qd_noise = 2e-2;
+  bool tare_force_at_start = false;
+};
+
+// The joint-space loops' design (firmware config.hpp, LoopDesign::for_margin_and_delay);
+// shaping false: the paper's eq. 26 as printed.
+struct LoopScenario {
+  bool shaping = true;
+  double inertia_margin = 0.6;
+  int delay_cycles = 2;
+};
+
 struct Scenario {
   std::filesystem::path file;
   std::string name, description;
@@ -64,6 +82,8 @@ struct Scenario {
   std::optional<double> platform_gap_below_tip;  // m; else plant.platform.top_center
   std::vector<Push> pushes;
   CollisionScenario collision;  // impactors: plant.impactors ("impacts")
+  SensingScenario sensing;
+  LoopScenario loop;
   // Reporting windows. A file without "intervals" gets one per push label, from its
   // first push's start to its last push's end.
   std::vector<Interval> intervals;
@@ -72,6 +92,9 @@ struct Scenario {
 };
 
 Scenario load_scenario(const std::filesystem::path& file);
+// The same from a parsed document (duplicate keys are the caller's matter); `file` names
+// it in messages and becomes Scenario::file.
+Scenario scenario_from_json(const nlohmann::json& j, const std::filesystem::path& file);
 // "case1" -> <source>/sim_host/scenarios/case1.json; a path is used as is.
 std::filesystem::path scenario_path(const std::string& name_or_path);
 const char* stack_name(StackKind);

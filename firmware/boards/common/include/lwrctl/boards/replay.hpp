@@ -46,7 +46,7 @@ constexpr std::uint64_t replay_seed(int case_no) noexcept {
 template <class Stack>
 firmware::Config<Stack> replay_config() noexcept {
   firmware::Config<Stack> c = firmware::default_config<Stack>();
-  c.safety.velocity_plausibility = false;
+  c.sensing.plausibility = false;
   return c;
 }
 
