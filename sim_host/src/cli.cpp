@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
+#include <limits>
 #include <sstream>
 
 #include "lwrctl/sim/collision_study.hpp"
@@ -121,7 +122,7 @@ exit codes:
 
 // A duration option's value: a finite number of seconds > 0.
 double parse_duration(const char* opt, const std::string& v) {
-  return parse_number(opt, v, 0.0, 1e9, true, "s");
+  return parse_number(opt, v, 0.0, std::numeric_limits<double>::max(), true, "s");
 }
 
 void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {

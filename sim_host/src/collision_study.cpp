@@ -403,7 +403,14 @@ StudyResult run_collision_study(const StudyOptions& opt) {
   const auto t0 = Clock::now();
   const std::array<std::string, 3> cases = {"case1", "case2", "case3"};
   std::array<Scenario, 3> base;
-  for (std::size_t i = 0; i < 3; ++i) base[i] = load_scenario(scenario_path(cases[i]));
+  for (std::size_t i = 0; i < 3; ++i) {
+    base[i] = load_scenario(scenario_path(cases[i]));
+    // The study's plant has exact sensors, and the controller is told so (sensing.hpp): its
+    // plausibility gates are then as tight as they get.
+    base[i].sensing.encoder_counts_per_rev = 0;
+    base[i].sensing.q_noise = 0;
+    base[i].sensing.qd_noise = 0;
+  }
   const RobotDescription desc = load_robot(base[0]);
   std::vector<Plant::LinkShape> shapes;
   {

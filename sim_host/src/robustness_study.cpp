@@ -94,7 +94,7 @@ struct Sample {
   json doc;          // the run's scenario
   json nominal_doc;  // its nominal twin: nominal plant, exact sensors, the same pushes
   double push_torque = 0;  // largest joint torque of a push at q0 [N m]
-  bool inside = true;      // push torque within the design region (kDesignPushShare)
+  bool push_inside = true; // push torque within the design region (kDesignPushShare)
   json conditions;         // the drawn conditions, for the table and robustness.json
 };
 
@@ -178,7 +178,7 @@ Sample draw(const RobustnessOptions& o, int i, const CaseBase& base) {
   }
   d["pushes"] = pushes;
   d["intervals"] = intervals;
-  s.inside = s.push_torque <= kDesignPushShare * base.fallback_limit;
+  s.push_inside = s.push_torque <= kDesignPushShare * base.fallback_limit;
   s.doc = d;
   // The nominal twin.
   json n = d;
@@ -192,14 +192,13 @@ Sample draw(const RobustnessOptions& o, int i, const CaseBase& base) {
                   {"link_mass_scale", vec_json(link_scale)},
                   {"sensor", sensor},
                   {"pushes", pushes},
-                  {"push_torque", s.push_torque},
-                  {"inside_design_region", s.inside}};
+                  {"push_torque", s.push_torque}};
   return s;
 }
 
 struct Outcome {
   std::string status, nominal_status;
-  std::set<std::string> events;
+  std::set<std::string> events, nominal_events;
   double ratio = 0;            // worst task: RMS over the pushes' constant parts / nominal's
   std::string ratio_task;      // which task
   double peak_velocity = 0;    // max_j |qd_j| / qd_max_j (truth)
@@ -228,6 +227,7 @@ Outcome run_sample(const Sample& s, const std::filesystem::path& file) {
     out.status = run["result"]["status"].get<std::string>();
     out.nominal_status = nom["result"]["status"].get<std::string>();
     for (const auto& [name, e] : run["safety"]["events"].items()) out.events.insert(name);
+    for (const auto& [name, e] : nom["safety"]["events"].items()) out.nominal_events.insert(name);
     const json& pk = run["safety"]["peak_velocity"];
     if (pk.is_object()) out.peak_velocity = pk["ratio_to_limit"].get<double>();
     for (std::size_t t = 0; t < run["tasks"].size(); ++t) {
@@ -258,11 +258,19 @@ double quantile(std::vector<double> v, double q) {
   return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
 }
 
-bool held(const Outcome& o) {
-  if (o.status != "ok") return false;
+bool held(const std::string& status, const std::set<std::string>& events) {
+  if (status != "ok") return false;
   for (const char* e : kBadEvents)
-    if (o.events.contains(e)) return false;
+    if (events.contains(e)) return false;
   return true;
+}
+bool held(const Outcome& o) { return held(o.status, o.events); }
+// Inside the design region: the pushes within their share of the fallback limit, and the
+// nominal twin (nominal plant, exact sensors) itself held: a push that throws the nominal
+// arm against a joint limit or past a velocity limit (e.g. on the wrist without the
+// observer) is beyond the controller, not a matter of robustness.
+bool inside(const Sample& s, const Outcome& o) {
+  return s.push_inside && held(o.nominal_status, o.nominal_events);
 }
 
 std::string fmt(double v, const char* f = "%.3g") {
@@ -331,16 +339,17 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
     const Sample& s = samples[k];
     const Outcome& r = outcomes[k];
     const std::string key = std::string(kCaseNames[s.case_index]) + (s.observer ? " obs" : " no-obs");
+    const bool in = inside(s, r);
     for (Group* g : {&groups[key], &all}) {
       ++g->runs;
-      if (!s.inside) continue;
+      if (!in) continue;
       ++g->inside;
       if (held(r)) ++g->held;
       ++g->status[r.status];
       for (const std::string& e : r.events) ++g->events[e];
       g->ratios.push_back(r.ratio);
     }
-    if (!s.inside) {
+    if (!in) {
       ++outside.runs;
       if (held(r)) ++outside.held;
       ++outside.status[r.status];
@@ -350,7 +359,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   t << "Robustness study: " << o.count << " runs, seed " << o.seed << " (Cases I-III with and "
     << "without the observer, " << num_text(o.duration) << " s each, pushes A at 2 s and B at 4 s)\n\n";
   t << "Inside the design region (push torque <= " << num_text(kDesignPushShare * 100)
-    << " % of the fallback limit at q0): " << all.inside << " of " << all.runs << " runs. "
+    << " % of the fallback limit at q0, and the nominal twin held): " << all.inside << " of "
+    << all.runs << " runs. "
     << "\"held\": ended ok with no fallback, safe hold, velocity-limit, inconsistent-sensor or "
        "input-guard event. Error ratio: the worst task's RMS error over the pushes' constant "
        "parts against the run's nominal twin (nominal plant, exact sensors, same pushes).\n\n";
@@ -367,7 +377,7 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   for (const auto& [st, n] : all.status) t << " " << st << " " << n << ";";
   t << "\nEvents (inside; runs with at least one cycle of):";
   for (const auto& [e, n] : all.events) t << " " << e << " " << n << ";";
-  t << "\nOutside the design region: " << outside.runs << " runs, held " << outside.held << " (";
+  t << "\nOutside the design region: " << outside.runs << " runs, held " << outside.held << " (end status ";
   for (const auto& [st, n] : outside.status) t << st << " " << n << "; ";
   t << ")\n";
 
@@ -375,7 +385,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   std::vector<std::size_t> order(samples.size());
   for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    const bool ha = held(outcomes[a]) || !samples[a].inside, hb = held(outcomes[b]) || !samples[b].inside;
+    const bool ha = held(outcomes[a]) || !inside(samples[a], outcomes[a]),
+               hb = held(outcomes[b]) || !inside(samples[b], outcomes[b]);
     if (ha != hb) return !ha;
     return outcomes[a].ratio > outcomes[b].ratio;
   });
@@ -400,7 +411,7 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
       reproduce = "`lwrctl-sim run " + f.string() + (s.observer ? "" : " --no-observer") + "`";
     }
     t << "| " << s.index << " | " << kCaseNames[s.case_index] << " | " << (s.observer ? "on" : "off")
-      << " | " << r.status << (s.inside ? "" : " (outside)") << " | " << (events.empty() ? "-" : events)
+      << " | " << r.status << (inside(s, r) ? "" : " (outside)") << " | " << (events.empty() ? "-" : events)
       << " | " << fmt(r.ratio) << " (" << r.ratio_task << ") | " << fmt(s.push_torque, "%.1f")
       << " N m | " << reproduce << " |\n";
     worst_json.push_back(s.index);
@@ -420,6 +431,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
     e["nominal_status"] = r.nominal_status;
     e["events"] = std::vector<std::string>(r.events.begin(), r.events.end());
     e["held"] = held(r);
+    e["inside_design_region"] = inside(samples[k], r);
+    e["nominal_events"] = std::vector<std::string>(r.nominal_events.begin(), r.nominal_events.end());
     e["error_ratio"] = r.ratio;
     e["error_ratio_task"] = r.ratio_task;
     e["peak_velocity_ratio"] = r.peak_velocity;

@@ -293,7 +293,7 @@ TEST(Fuzz, AbsurdScenariosInCodeAreNeverReportedAsSuccess) {
     ++seen[status];
     EXPECT_TRUE(all_finite(sum)) << i << ": " << sum["result"].dump();
     const bool complete = sum["result"]["complete"].get<bool>();
-    EXPECT_EQ(complete, status != "non_finite") << i;
+    EXPECT_EQ(complete, status != "non_finite" && status != "plant_limit") << i;
     EXPECT_EQ(run_exit_code(sum, false) == kExitOk, complete) << i;
     const std::string csv = read_file(ro.out_dir / "timeseries.csv");
     EXPECT_EQ(csv.find("nan"), std::string::npos) << i;

@@ -60,13 +60,17 @@ TEST(Robust, NonFiniteRunIsStoppedAndNeverReportedAsSuccess) {
     ro.out_dir = d / what;
     const json s = run_scenario(sc, ro);
     const json& r = s["result"];
-    EXPECT_EQ(r["status"], "non_finite") << what << ": " << r.dump();
+    // The push throws the plant to Bullet's velocity clamp before anything becomes
+    // non-finite (issue 18: that is a stop too), or straight to non-finite values.
+    const std::string st = r["status"];
+    EXPECT_TRUE(st == "non_finite" || st == "plant_limit") << what << ": " << r.dump();
     EXPECT_FALSE(r["complete"].get<bool>()) << what;
     EXPECT_LT(r["steps"].get<long>(), r["steps_planned"].get<long>()) << what;
-    ASSERT_TRUE(r["non_finite"].is_object()) << what;
-    EXPECT_GE(r["non_finite"]["t"].get<double>(), 0.1) << what;  // in the push, not before
-    EXPECT_EQ(run_exit_code(s, false), kExitNonFinite) << what;
-    EXPECT_EQ(run_exit_code(s, true), kExitNonFinite) << what;
+    ASSERT_TRUE(r[st].is_object()) << what;
+    EXPECT_GE(r[st]["t"].get<double>(), 0.1) << what;  // in the push, not before
+    const int code = st == "non_finite" ? kExitNonFinite : kExitPlantLimit;
+    EXPECT_EQ(run_exit_code(s, false), code) << what;
+    EXPECT_EQ(run_exit_code(s, true), code) << what;
     EXPECT_TRUE(all_finite(s)) << what;  // every reported number comes from finite data
     // The window of the push ran out of data: it is reported as such, not as 0 error.
     const json& all = s["tasks"][0]["windows"]["all"];
@@ -76,7 +80,7 @@ TEST(Robust, NonFiniteRunIsStoppedAndNeverReportedAsSuccess) {
     EXPECT_EQ(csv.find("nan"), std::string::npos) << what;
     EXPECT_EQ(csv.find("inf"), std::string::npos) << what;
     const json on_disk = json::parse(read_file(ro.out_dir / "summary.json"));
-    EXPECT_EQ(on_disk["result"]["status"], "non_finite") << what;
+    EXPECT_EQ(on_disk["result"]["status"], st) << what;
   }
 }
 
@@ -255,13 +259,13 @@ TEST(Robust, InvalidScenariosExit3NamingTheFieldAndTheRange) {
 // limits) is never a result: it stops there, exit 8, summary.json says where and which.
 TEST(Robust, PlantLeavingItsLimitsIsNeverOk) {
   const auto d = test_dir("plant_limit");
-  // Joint 1 starts 0.02 rad inside its limit, moving towards it at 2.5 qd_max: no torque the
-  // drives have stops it in time.
+  // Joint 1 starts 5 mrad inside its limit, moving towards it at its velocity limit: no
+  // torque the drives have stops it in time (at least 11 mrad at 176 N m).
   const auto f = write_file(
       d / "s.json",
       replace(replace(kBase, R"([0, "pi/6", 0, "-pi/2", 0, "pi/3", 0])",
-                      R"([2.947, "pi/6", 0, "-pi/2", 0, "pi/3", 0])"),
-              R"("dt": 0.001,)", R"("dt": 0.001, "qd0": [4.9, 0, 0, 0, 0, 0, 0],)"));
+                      R"([2.962, "pi/6", 0, "-pi/2", 0, "pi/3", 0])"),
+              R"("dt": 0.001,)", R"("dt": 0.001, "qd0": [1.9, 0, 0, 0, 0, 0, 0],)"));
   const auto r = run_cli(args(f, d / "o"));
   EXPECT_EQ(r.code, kExitPlantLimit) << r.output;
   EXPECT_NE(r.output.find("beyond its limit"), std::string::npos) << r.output;

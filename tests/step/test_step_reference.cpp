@@ -194,7 +194,8 @@ TYPED_TEST(StepVsReference, PaperLawUnshapedByConfiguration) {
   const auto shaped = case_config<Stack>();
   fw::Controller<Stack> c(mdl::nominal_params());
   ASSERT_EQ(c.configure(shaped), fw::Status::kOk);
-  ref::Controller unshaped(ref::load_robot(kParamsPath), reference_config(cfg));
+  const ref::Robot robot = ref::load_robot(kParamsPath);  // the controller keeps a reference
+  ref::Controller unshaped(robot, reference_config(cfg));
   std::mt19937_64 rng(20);
   int states = 0, scaled = 0, differ = 0;
   while (states < 200) {

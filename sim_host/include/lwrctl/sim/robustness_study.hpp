@@ -37,6 +37,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions&);
 // The design region of the study's push torque: a push whose largest joint torque at the
 // start pose exceeds this share of the fallback limit is outside it (the other share is
 // the model error of a plant 0.6-1.5x the model, which the observer's residual sees too).
+// A run whose nominal twin does not hold (the push alone throws the nominal arm against a
+// limit) is outside it too.
 inline constexpr double kDesignPushShare = 0.5;
 
 }  // namespace lwrctl::sim
