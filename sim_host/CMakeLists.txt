@@ -38,6 +38,8 @@ if(TARGET lwrctl_firmware)
     lwrctl_warnings(lwrctl-ctrl)
     set_source_files_properties(src/ctrl_main.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
   endif()
+  # replay.html and run.mcap of a run (issue 22).
+  add_subdirectory(replay)
   add_executable(lwrctl-sim src/main.cpp)
   target_link_libraries(lwrctl-sim PRIVATE lwrctl_sim)
   lwrctl_warnings(lwrctl-sim)

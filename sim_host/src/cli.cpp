@@ -25,12 +25,13 @@ usage:
                            [--transport direct|canopen] [--torque-object fine|per-mille]
                            [--bus-layout two-fd|one-fd|one-classic]
                            [--drive-fault-at S] [--max-steps N] [--max-csv-bytes N]
+                           [--mcap] [--no-replay]
   lwrctl-sim run --scenario FILE [...]
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
                   [--transport direct|canopen|both] [--torque-object fine|per-mille]
-                  [--max-steps N] [--max-csv-bytes N]
+                  [--max-steps N] [--max-csv-bytes N] [--mcap] [--no-replay]
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
-                   [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
+                   [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N] [--mcap] [--no-replay]
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S] [--window S] [--no-false-alarms]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
@@ -78,6 +79,9 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
                  every node on can0 (docs/hal.md "Bus budget").
 --drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
                  fault at t = S (tests the fault path: exit 7, result "bus_fault").
+--mcap           also write DIR/run.mcap (joint states, DH frames as transforms, forces,
+                 residual, mode, collision events; JSON channels for Foxglove / Lichtblick)
+--no-replay      no DIR/replay.html (written by default: open it in a browser, offline)
 --check          exit 6 if a run hit the controller's safe hold or the section 5.4
                  fallback (they are reported in any case: summary.json "result",
                  marked in the table).
@@ -144,6 +148,11 @@ void print_run(const Scenario& sc, const RunOptions& ro, const json& s) {
     std::cout << sc.name << " (" << ro.tag << ") done in " << s["wall_time_s"].get<double>()
               << " s: " << where << "\n";
   }
+  if (s.contains("replay"))
+    for (const char* k : {"html", "mcap"})
+      if (s["replay"].contains(k) && s["replay"][k].is_string())
+        std::cout << "  " << (std::string(k) == "html" ? "replay: " : "mcap: ")
+                  << s["replay"][k].get<std::string>() << "\n";
   for (const json& t : s["tasks"]) {
     const std::string unit = t["unit"];
     auto f = [&](const json& v) { return format_task_value(v, unit); };
@@ -211,6 +220,7 @@ int cli_main(int argc, char** argv) {
     std::string transport = cmd == "demo" ? "both" : "direct";
     std::optional<std::string> torque_object, bus_layout, can_list;
     bool observer = true, plots = true, check = false;
+    bool mcap = false, replay = true;  // issue 22
     int rt_priority = 0;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
@@ -245,6 +255,10 @@ int cli_main(int argc, char** argv) {
                                       bus_layout->substr(0, 40) + "'");
       } else if (a[i] == "--drive-fault-at" && cmd == "run") {
         drive_fault_at = parse_duration(value("--drive-fault-at"));
+      } else if (a[i] == "--mcap") {
+        mcap = true;
+      } else if (a[i] == "--no-replay") {
+        replay = false;
       } else if (a[i] == "--no-plots") {
         plots = false;
       } else if (a[i] == "--check") {
@@ -293,6 +307,8 @@ int cli_main(int argc, char** argv) {
         throw std::invalid_argument("--bus-layout needs --transport canopen");
       if (bus_layout) ro.bus_layout = *bus_layout;
       ro.drive_fault_at = drive_fault_at;
+      ro.mcap = mcap;
+      ro.replay = replay;
       ro.tag = observer ? "observer" : "no observer";
       const std::string suffix = transport != "canopen"            ? ""
                                  : ro.torque_object == "per-mille" ? "_canopen_per_mille"
@@ -317,6 +333,8 @@ int cli_main(int argc, char** argv) {
       if (bus_layout) ro.bus_layout = *bus_layout;
       ro.can_ifaces = parse_can_list(*can_list);
       ro.rt_priority = rt_priority;
+      ro.mcap = mcap;
+      ro.replay = replay;
       ro.tag = "plant (controller on the bus)";
       ro.out_dir = out ? std::filesystem::path(*out) : std::filesystem::path("out") / (sc.name + "_plant");
       const json s = run_scenario(sc, ro);
@@ -334,6 +352,8 @@ int cli_main(int argc, char** argv) {
       d.plots = plots;
       d.duration = duration;
       d.limits = limits;
+      d.mcap = mcap;
+      d.replay = replay;
       d.transports = transport == "both" ? std::vector<std::string>{"direct", "canopen"}
                                          : std::vector<std::string>{transport};
       if (torque_object && transport == "direct")

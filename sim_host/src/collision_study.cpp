@@ -16,6 +16,7 @@
 #include "ground_truth.hpp"
 #include "lwrctl/firmware/collision.hpp"
 #include "output.hpp"
+#include "replay.hpp"
 #include "setup.hpp"
 
 namespace lwrctl::sim {
@@ -245,14 +246,34 @@ const char* kCsvHeader =
     "im1,im2,im3,im4,im5,im6,im7,rt1,rt2,rt3,rt4,rt5,rt6,rt7,"
     "truth_contact,truth_link,truth_force,truth_force_filtered\n";
 
-// One closed-loop run of `sc` (its plant options, impactors and collision settings).
-RunFigures run_one(const Scenario& sc, std::ostream* csv) {
+// The study's sink, then the replay's recorder (issue 22) on the same cycle's truth.
+class ReplayTee final : public StepSink {
+ public:
+  ReplayTee(StepSink& inner, ReplayRecorder& rec, const GroundTruth& truth)
+      : inner_(inner), rec_(rec), truth_(truth) {}
+  bool on_step(long k, double t, const Measurement& m, const ControllerReply& out,
+               const Plant& plant) override {
+    const bool go_on = inner_.on_step(k, t, m, out, plant);  // updates truth_
+    rec_.on_step(k, t, m, out, truth_.last(), plant);
+    return go_on;
+  }
+
+ private:
+  StepSink& inner_;
+  ReplayRecorder& rec_;
+  const GroundTruth& truth_;
+};
+
+// One closed-loop run of `sc` (its plant options, impactors and collision settings);
+// with replay_file also its replay (a run the study keeps, next to its CSV).
+RunFigures run_one(const Scenario& sc, std::ostream* csv, const std::filesystem::path& replay_file = {}) {
   RunOptions ro;
   ro.plots = false;
   ro.progress = false;
   const RunPlan plan = plan_run(sc, ro);
   const RobotDescription desc = load_robot(sc);
-  Plant plant(desc, plant_options(sc, desc, plan.dt));
+  const PlantOptions po = plant_options(sc, desc, plan.dt);
+  Plant plant(desc, po);
   plant.reset(sc.q0, sc.qd0);
   plant.set_pushes(sc.pushes);
   ControllerSetup ctl = make_controller(sc, ro, plan.dt);
@@ -261,7 +282,14 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv) {
   fw::CollisionConfig cc{};  // the levels the controller runs with (setup.cpp: defaults)
   GroundTruth truth(desc, ctl.layout);
   StudySink sink(cc, plan.dt, csv, truth);
-  run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, sink);
+  if (replay_file.empty()) {
+    run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, sink);
+  } else {
+    ReplayRecorder rec(sc, truth.layout(), plant, po, plan.duration, plan.dt);
+    ReplayTee tee(sink, rec, truth);
+    run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, tee);
+    rec.write_html(replay_file.parent_path(), sc.name + " (collision study)", replay_file.filename().string());
+  }
   return sink.figures();
 }
 
@@ -371,7 +399,7 @@ json trace_impact_scenario(const std::filesystem::path& scenario, const std::fil
   if (!o) throw OutputError("cannot write " + csv.string());
   o << kCsvHeader;
   o.precision(9);
-  const RunFigures f = run_one(sc, &o);
+  const RunFigures f = run_one(sc, &o, csv.parent_path() / "replay.html");
   o.flush();
   if (!o) throw OutputError("cannot write " + csv.string());
   return to_json(f);
@@ -413,7 +441,7 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       std::ofstream o(csv);
       o << kCsvHeader;
       o.precision(9);
-      pr.none = run_one(sc, &o);
+      pr.none = run_one(sc, &o, opt.out_dir / ("impact_" + std::to_string(i) + ".replay.html"));
       if (!o) throw OutputError("cannot write " + csv.string());
     } else {
       pr.none = run_one(sc, nullptr);

@@ -13,6 +13,7 @@
 #include "closed_loop.hpp"
 #include "ground_truth.hpp"
 #include "output.hpp"
+#include "replay.hpp"
 #include "setup.hpp"
 #include "statistics.hpp"
 
@@ -27,8 +28,9 @@ using Clock = std::chrono::steady_clock;
 class Recorder final : public StepSink {
  public:
   Recorder(const Scenario& sc, const RunOptions& ro, double duration, GroundTruth& truth,
-           RunStatistics& stats, CsvWriter* csv)
-      : sc_(sc),
+           RunStatistics& stats, CsvWriter* csv, ReplayRecorder* replay = nullptr)
+      : replay_(replay),
+        sc_(sc),
         ro_(ro),
         duration_(duration),
         truth_(truth),
@@ -57,6 +59,11 @@ class Recorder final : public StepSink {
       for (const Push& p : sc_.pushes) ps = std::max(ps, p.scale(t));
       csv_->write(t, m, out, tr, ps);
     }
+    if (replay_) {
+      const auto r0 = Clock::now();
+      replay_->on_step(k, t, m, out, tr, plant);
+      replay_time_ += Clock::now() - r0;
+    }
     if (show_progress_ && (k & 255) == 0 && Clock::now() >= next_progress_) {
       std::fprintf(stderr, "\r  %-8s %-12s t = %5.1f / %.1f s", sc_.name.c_str(), ro_.tag.c_str(),
                    t, duration_);
@@ -71,8 +78,11 @@ class Recorder final : public StepSink {
   }
   [[nodiscard]] const std::optional<NonFinite>& stopped() const { return stopped_; }
   [[nodiscard]] const std::optional<NonFinite>& bus_fault() const { return bus_fault_; }
+  [[nodiscard]] double replay_seconds() const { return std::chrono::duration<double>(replay_time_).count(); }
 
  private:
+  ReplayRecorder* replay_;
+  Clock::duration replay_time_{};
   static const char* non_finite(const Measurement& m, const ControllerReply& out,
                                 const TruthSample& tr) {
     if (!m.q.allFinite() || !m.qd.allFinite() || !m.tip_force.allFinite())
@@ -145,11 +155,16 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   start_controller(sc, *ctl.transport, first, plan.dt);
   long steps_run = 0;
   std::optional<NonFinite> stopped, bus_fault;
+  std::optional<ReplayRecorder> replay;
+  if (!ro.out_dir.empty() && (ro.replay || ro.mcap))
+    replay.emplace(sc, truth.layout(), plant, po, plan.duration, plan.dt);
+  double replay_s = 0;
   {
-    Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr);
+    Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr, replay ? &*replay : nullptr);
     steps_run = run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, rec);
     stopped = rec.stopped();
     bus_fault = rec.bus_fault();
+    replay_s = rec.replay_seconds();
   }
   ctl.transport->finish();
   if (csv) csv->close();
@@ -162,6 +177,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
       std::chrono::duration<double>(Clock::now() - wall0).count()};
   in.bus_fault = bus_fault;
   json s = make_summary(in);
+  if (replay) s["replay"] = write_replay_outputs(*replay, ro, sc.name + " (" + ro.tag + ")", replay_s);
   if (!ro.out_dir.empty()) {
     write_text_file(ro.out_dir / "summary.json", s.dump(2) + "\n");
     if (ro.plots) {
@@ -311,6 +327,8 @@ DemoResult run_demo(const DemoOptions& d) {
       ro.plots = d.plots;
       ro.duration = d.duration;
       ro.limits = d.limits;
+      ro.mcap = d.mcap;
+      ro.replay = d.replay;
       ro.tag = std::string(obs ? "observer" : "no observer") + (tr == "direct" ? "" : ", " + tr);
       json s = run_scenario(sc, ro);
       std::cerr << "  " << sc.name << " (" << ro.tag << "): " << s["wall_time_s"].get<double>()

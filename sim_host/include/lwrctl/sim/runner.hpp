@@ -65,6 +65,8 @@ struct RunOptions {
   std::vector<std::string> can_ifaces;
   int rt_priority = 0;  // socketcan-plant: SCHED_FIFO priority (0: normal scheduler)
   RunLimits limits;
+  bool replay = true;  // replay.html in out_dir (issue 22; sim_host/src/replay.hpp)
+  bool mcap = false;   // run.mcap in out_dir (issue 22)
 };
 
 // Runs one scenario and returns its summary (the content of summary.json). A run
@@ -89,6 +91,7 @@ struct DemoOptions {
   // table puts both side by side (same runs, RMS per window).
   std::vector<std::string> transports = {"direct"};
   std::string torque_object = "fine";  // of the canopen runs (RunOptions::torque_object)
+  bool mcap = false, replay = true;  // RunOptions::mcap, ::replay of every run (issue 22)
 };
 struct DemoResult {
   std::string table;                 // markdown, also written to out_dir/table.md
