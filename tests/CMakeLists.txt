@@ -6,7 +6,7 @@ include(GoogleTest)
 add_subdirectory(support)
 
 # One folder per area; each owns its CMakeLists.txt.
-foreach(area model firmware step sim hal emulated vcan boards)
+foreach(area model firmware step sim hal emulated vcan boards replay)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
