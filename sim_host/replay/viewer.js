@@ -30,11 +30,11 @@ renderer.domElement.className = 'three';
 view.prepend(renderer.domElement);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color('#eef0f3');
-const camera = new THREE.PerspectiveCamera(40, 1, 0.01, 50);
+const camera = new THREE.PerspectiveCamera(36, 1, 0.01, 50);
 camera.up.set(0, 0, 1);
-camera.position.set(0.95, -1.25, 0.85);
+camera.position.set(1.0, -1.15, 0.95);
 const controls = new OrbitControls(camera, renderer.domElement);
-controls.target.set(-0.25, 0, 0.4);
+controls.target.set(-0.22, 0, 0.46);
 controls.update();
 scene.add(new THREE.HemisphereLight(0xffffff, 0x667788, 2.2));
 const sun = new THREE.DirectionalLight(0xffffff, 1.6);
@@ -171,7 +171,7 @@ scene.add(identifiedPoint);
 
 document.getElementById('legend').innerHTML =
   '<i style="background:#ff5a00"></i>push' +
-  '<i style="background:#00a040"></i>measured tool force' +
+  '<i style="background:#00a040"></i>force on the tool (F/T sensor)' +
   (S.impactors.length ? '<i style="background:#1565c0"></i>true impact force' : '') +
   '<i style="background:#d500f9"></i>identified force / point' +
   '<i style="background:#e53935"></i>named link' +
@@ -315,8 +315,10 @@ function setIndex(k) {
     }
   });
   const tip = vec3('tool_tip', k);
+  // The sensor reads the robot's force on the environment (eq. 40 sign); drawn is the
+  // force on the tool (its negative), from the tip like the other forces on the robot.
   const fm = vec3('f_tip', k);
-  showArrow(contactArrow, tip, fm, false);
+  showArrow(contactArrow, tip, fm.clone().negate(), false);
   contactLabel.visible = contactArrow.visible;
   if (contactArrow.visible) {
     setLabel(contactLabel, fm.length().toFixed(1) + ' N');

@@ -119,8 +119,9 @@ ReplayRecorder::ReplayRecorder(const Scenario& sc, const TaskLayout& layout, con
                                const PlantOptions& po, double duration, double dt)
     : sc_(sc), layout_(layout) {
   const long steps = std::max(1L, std::lround(duration / dt));
-  // 100 Hz, finer for short runs (an impact lasts milliseconds): at least 1500 samples.
-  every_ = std::max(1L, std::lround(std::min(kReplaySamplePeriod, duration / 1500.0) / dt));
+  // 50 Hz, finer for short runs (an impact lasts milliseconds): at least kMinReplaySamples.
+  every_ =
+      std::max(1L, std::lround(std::min(kReplaySamplePeriod, duration / kMinReplaySamples) / dt));
   if (steps / every_ + 1 > kMaxReplaySamples) every_ = steps / (kMaxReplaySamples - 1) + 1;
 
   int task_cols = 0;

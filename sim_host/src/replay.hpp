@@ -20,7 +20,8 @@ namespace lwrctl::sim {
 
 // The replay's size bound: samples are decimated so that a run of any length stays
 // below kMaxReplaySamples (the file then stays below kMaxReplayBytes, checked on write).
-inline constexpr double kReplaySamplePeriod = 0.01;  // s, 100 Hz: what the eye needs (runs > 15 s)
+inline constexpr double kReplaySamplePeriod = 0.02;  // s, 50 Hz: what the eye needs (long runs)
+inline constexpr double kMinReplaySamples = 1000;    // shorter runs: finer (a 15 s run: 15 ms)
 inline constexpr long kMaxReplaySamples = 3000;
 inline constexpr std::uintmax_t kMaxReplayBytes = 5u * 1024u * 1024u;
 

@@ -139,7 +139,7 @@ if (!chromium) {
     if (errors.length) fail('errors:\n  ' + errors.join('\n  '));
 
     if (shot) {
-      await page.setViewport({ width: 960, height: 640 });
+      await page.setViewport({ width: 900, height: 600 });
       await page.evaluate((tt) => window.lwrctlReplay.setTime(tt), shotAt);
       await new Promise((r) => setTimeout(r, 200));
       await page.evaluate((tt) => window.lwrctlReplay.setTime(tt), shotAt);

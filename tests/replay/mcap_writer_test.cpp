@@ -1,5 +1,7 @@
 // The MCAP writer's pieces against the specification's fixed points (mcap.dev/spec); the
 // whole file is read back by an independent reader in mcap_test.cjs (@mcap/core).
+#include "mcap_writer.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -8,14 +10,13 @@
 #include <iterator>
 #include <string>
 
-#include "mcap_writer.hpp"
-
 namespace lwrctl::sim {
 namespace {
 
 std::uint64_t u64_at(const std::string& s, std::size_t at) {
   std::uint64_t v = 0;
-  for (std::size_t i = 0; i < 8; ++i) v |= std::uint64_t{static_cast<std::uint8_t>(s[at + i])} << (8 * i);
+  for (std::size_t i = 0; i < 8; ++i)
+    v |= std::uint64_t{static_cast<std::uint8_t>(s[at + i])} << (8 * i);
   return v;
 }
 std::uint32_t u32_at(const std::string& s, std::size_t at) {
@@ -41,7 +42,8 @@ TEST(McapWriter, FileLayoutFooterAndCrcs) {
     const auto s = w.add_schema("test.S", R"({"type":"object"})");
     const auto a = w.add_channel("/a", s);
     const auto b = w.add_channel("/b", s);
-    for (std::uint64_t k = 0; k < 10; ++k) w.write_message(k % 2 ? a : b, 1000 * k, R"({"k":)" + std::to_string(k) + "}");
+    for (std::uint64_t k = 0; k < 10; ++k)
+      w.write_message(k % 2 ? a : b, 1000 * k, R"({"k":)" + std::to_string(k) + "}");
     w.finish();
     EXPECT_EQ(w.message_count(), 10u);
   }
