@@ -151,13 +151,14 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
     csv.emplace(ro.out_dir / "timeseries.csv", truth.layout(), ro.limits.max_csv_bytes);
   }
 
+  std::optional<ReplayRecorder> replay;  // issue 22; built before the controller starts
+  if (!ro.out_dir.empty() && (ro.replay || ro.mcap))
+    replay.emplace(sc, truth.layout(), plant, po, plan.duration, plan.dt);
+
   // Last before the loop: a controller on the bus (lwrctl-sim plant) runs from here on.
   start_controller(sc, *ctl.transport, first, plan.dt);
   long steps_run = 0;
   std::optional<NonFinite> stopped, bus_fault;
-  std::optional<ReplayRecorder> replay;
-  if (!ro.out_dir.empty() && (ro.replay || ro.mcap))
-    replay.emplace(sc, truth.layout(), plant, po, plan.duration, plan.dt);
   double replay_s = 0;
   {
     Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr, replay ? &*replay : nullptr);

@@ -44,3 +44,12 @@ replay_node_test(replay.browser_impact replay_impact ${CMAKE_CURRENT_SOURCE_DIR}
                  ${replay_out}/impact/replay.html --screenshot ${replay_out}/replay-impact.png --at 0.425)
 replay_node_test(replay.mcap_readback replay_demo ${CMAKE_CURRENT_SOURCE_DIR}/mcap_test.cjs
                  ${replay_out}/demo/case1_obs)
+
+# The two-process plant's replay (lwrctl-sim plant in the vcan VM): the Case I run of
+# vcan.two_process (tests/vcan), after it; skipped when that test did not run or write it.
+replay_node_test(replay.browser_plant replay_demo ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.cjs
+                 ${CMAKE_BINARY_DIR}/tests/vcan/vm/two_process/case1/plant/replay.html
+                 --skip-if-missing "the plant replay comes from vcan.two_process, run it first")
+# (DEPENDS only orders: without vcan.two_process in the run this test reads an older
+# output or skips.)
+set_tests_properties(replay.browser_plant PROPERTIES DEPENDS vcan.two_process)

@@ -3,7 +3,7 @@
 // canvas shows the arm (its pixels at t = 0 differ from those at a time the arm has
 // moved); scrubbing to the middle of each push shows that push's arrow (and not at
 // t = 0); the file is within the stated size limit. Optionally saves a screenshot.
-//   node browser_test.cjs REPLAY.html [--screenshot OUT.png --at T]
+//   node browser_test.cjs REPLAY.html [--screenshot OUT.png --at T] [--skip-if-missing WHY]
 // Exit 0 pass, 1 fail, 77 skipped (no chromium, no puppeteer-core), with the reason.
 'use strict';
 const fs = require('fs');
@@ -33,6 +33,14 @@ if (!chromium) {
 }
 
 (async () => {
+  if (!fs.existsSync(file)) {
+    if (args.includes('--skip-if-missing')) {
+      console.log(`SKIPPED: ${file} does not exist (${opt('--skip-if-missing')})`);
+      process.exit(SKIP);
+    }
+    fail(`${file} does not exist`);
+    return;
+  }
   const size = fs.statSync(file).size;
   if (size > MAX_BYTES) fail(`${file} is ${size} bytes, over ${MAX_BYTES}`);
   const browser = await puppeteer.launch({
