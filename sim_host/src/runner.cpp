@@ -13,6 +13,7 @@
 #include "closed_loop.hpp"
 #include "ground_truth.hpp"
 #include "output.hpp"
+#include "replay.hpp"
 #include "setup.hpp"
 #include "statistics.hpp"
 
@@ -27,8 +28,10 @@ using Clock = std::chrono::steady_clock;
 class Recorder final : public StepSink {
  public:
   Recorder(const Scenario& sc, const RunOptions& ro, double duration, GroundTruth& truth,
-           RunStatistics& stats, CsvWriter* csv, const RobotDescription& desc)
-      : desc_(desc),
+           RunStatistics& stats, CsvWriter* csv, const RobotDescription& desc,
+           ReplayRecorder* replay = nullptr)
+      : replay_(replay),
+        desc_(desc),
         sc_(sc),
         ro_(ro),
         duration_(duration),
@@ -62,6 +65,11 @@ class Recorder final : public StepSink {
       for (const Push& p : sc_.pushes) ps = std::max(ps, p.scale(t));
       csv_->write(t, m, out, tr, ps);
     }
+    if (replay_) {
+      const auto r0 = Clock::now();
+      replay_->on_step(k, t, m, out, tr, plant);
+      replay_time_ += Clock::now() - r0;
+    }
     if (show_progress_ && (k & 255) == 0 && Clock::now() >= next_progress_) {
       std::fprintf(stderr, "\r  %-8s %-12s t = %5.1f / %.1f s", sc_.name.c_str(), ro_.tag.c_str(),
                    t, duration_);
@@ -78,7 +86,11 @@ class Recorder final : public StepSink {
   [[nodiscard]] const std::optional<NonFinite>& bus_fault() const { return bus_fault_; }
   [[nodiscard]] const std::optional<NonFinite>& plant_limit() const { return plant_limit_; }
 
+  [[nodiscard]] double replay_seconds() const { return std::chrono::duration<double>(replay_time_).count(); }
+
  private:
+  ReplayRecorder* replay_;
+  Clock::duration replay_time_{};
   // A plant that reached Bullet's velocity clamp or left the joint limits has left the
   // physics it models (a real arm would have hit its end stops or its drives' limits):
   // the run stops there and is never reported as a result (issue 18).
@@ -190,16 +202,23 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
     csv.emplace(ro.out_dir / "timeseries.csv", truth.layout(), ro.limits.max_csv_bytes);
   }
 
+  std::optional<ReplayRecorder> replay;  // issue 22; built before the controller starts
+  if (!ro.out_dir.empty() && (ro.replay || ro.mcap))
+    replay.emplace(sc, truth.layout(), plant, po, plan.duration, plan.dt);
+
   // Last before the loop: a controller on the bus (lwrctl-sim plant) runs from here on.
   start_controller(sc, *ctl.transport, first, plan.dt);
   long steps_run = 0;
   std::optional<NonFinite> stopped, bus_fault, plant_stop;
+  double replay_s = 0;
   {
-    Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr, desc);
+    Recorder rec(sc, ro, plan.duration, truth, stats, csv ? &*csv : nullptr, desc,
+                 replay ? &*replay : nullptr);
     steps_run = run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, rec);
     stopped = rec.stopped();
     bus_fault = rec.bus_fault();
     plant_stop = rec.plant_limit();
+    replay_s = rec.replay_seconds();
   }
   ctl.transport->finish();
   if (csv) csv->close();
@@ -213,6 +232,7 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   in.bus_fault = bus_fault;
   in.plant_limit = plant_stop;
   json s = make_summary(in);
+  if (replay) s["replay"] = write_replay_outputs(*replay, ro, sc.name + " (" + ro.tag + ")", replay_s);
   if (!ro.out_dir.empty()) {
     write_text_file(ro.out_dir / "summary.json", s.dump(2) + "\n");
     if (ro.plots) {
@@ -365,6 +385,8 @@ DemoResult run_demo(const DemoOptions& d) {
       ro.plots = d.plots;
       ro.duration = d.duration;
       ro.limits = d.limits;
+      ro.mcap = d.mcap;
+      ro.replay = d.replay;
       ro.tag = std::string(obs ? "observer" : "no observer") + (tr == "direct" ? "" : ", " + tr);
       json s = run_scenario(sc, ro);
       std::cerr << "  " << sc.name << " (" << ro.tag << "): " << s["wall_time_s"].get<double>()
