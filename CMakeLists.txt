@@ -37,4 +37,5 @@ if(LWRCTL_HOST)
   add_subdirectory(sim_host)
   add_subdirectory(tests)
   add_subdirectory(bench)
+  add_subdirectory(python)  # the lwrctl Python module (issue 21), skipped without pybind11-dev
 endif()

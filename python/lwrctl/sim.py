@@ -1,0 +1,103 @@
+"""lwrctl.sim: scenarios on the Bullet plant (sim_host, docs/results.md), as numpy.
+
+run() takes a scenario name ("case1"), a file, or a dict in the JSON format of
+sim_host/scenarios/*.json, runs sim::run_scenario without the GIL and returns the
+summary (summary.json as a dict) and the time series (timeseries.csv as one float64
+array per column). demo() is the table of scripts/demo; collision_study() the study of
+docs/collisions.md with its table and its per-impact data.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+from ._lwrctl import sim as _sim
+from ._lwrctl.sim import OutputError, ScenarioError, scenario_path
+
+__all__ = ["run", "RunResult", "demo", "DemoResult", "collision_study", "StudyResult",
+           "read_timeseries", "scenario_path", "ScenarioError", "OutputError"]
+
+
+@dataclass
+class RunResult:
+    """One run: the summary (summary.json) and the time series (timeseries.csv by column)."""
+    summary: Dict[str, Any]
+    series: Dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.series["t"]
+
+
+def read_timeseries(path: Union[str, os.PathLike]) -> Dict[str, np.ndarray]:
+    """timeseries.csv of a run as {column: float64 array}."""
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64)
+    return {name: data[:, i].copy() for i, name in enumerate(header)}
+
+
+def _scenario_file(scenario, tmp: str) -> str:
+    if isinstance(scenario, dict):
+        path = os.path.join(tmp, str(scenario.get("name", "scenario")) + ".json")
+        with open(path, "w") as f:
+            json.dump(scenario, f)
+        return path
+    return os.fspath(scenario)
+
+
+def run(scenario: Union[str, os.PathLike, Dict[str, Any]], observer: bool = True,
+        duration: Optional[float] = None, out_dir: Optional[Union[str, os.PathLike]] = None,
+        transport: str = "direct", torque_object: str = "fine", bus_layout: str = "two-fd") -> RunResult:
+    """Runs one scenario (sim::run_scenario; the GIL is released during the run).
+
+    scenario: "case1" / "case2" / "case3" / "impact_link4", a path, or a dict in the same
+    JSON format. observer=False is the paper's run without the observer compensation
+    (eq. 23-25 without -Lambda^-1 Jbar^#T r). out_dir keeps the run's files (CSV,
+    summary.json); else they go to a temporary folder. Raises ScenarioError (a
+    ValueError naming the field) for an invalid scenario.
+    """
+    with tempfile.TemporaryDirectory(prefix="lwrctl-sim-") as tmp:
+        file = _scenario_file(scenario, tmp)
+        run_dir = os.fspath(out_dir) if out_dir is not None else os.path.join(tmp, "run")
+        summary = json.loads(_sim.run_scenario(file, observer, duration, run_dir, transport,
+                                               torque_object, bus_layout))
+        csv = os.path.join(run_dir, "timeseries.csv")
+        series = read_timeseries(csv) if os.path.exists(csv) else {}
+    return RunResult(summary=summary, series=series)
+
+
+@dataclass
+class DemoResult:
+    table: str                   # markdown, as scripts/demo prints it
+    runs: List[Dict[str, Any]]   # the summaries, with and without the observer per case
+
+
+def demo(cases: Sequence[str] = ("case1", "case2", "case3"), duration: Optional[float] = None,
+         out_dir: Optional[Union[str, os.PathLike]] = None,
+         transports: Sequence[str] = ("direct",)) -> DemoResult:
+    """The demo of scripts/demo (sim::run_demo): every case with and without the observer."""
+    with tempfile.TemporaryDirectory(prefix="lwrctl-demo-") as tmp:
+        d = os.fspath(out_dir) if out_dir is not None else tmp
+        table, runs = _sim.run_demo(d, list(cases), duration, list(transports))
+    return DemoResult(table=table, runs=[json.loads(r) for r in runs])
+
+
+@dataclass
+class StudyResult:
+    table: str             # markdown (docs/collisions.md)
+    data: Dict[str, Any]   # every impact and the aggregates (study.json)
+
+
+def collision_study(count: int = 200, pushes: int = 60, seed: int = 1, window: float = 0.8,
+                    false_alarms: bool = True, case_duration: float = 15.0,
+                    out_dir: Optional[Union[str, os.PathLike]] = None) -> StudyResult:
+    """The randomized collision study (sim::run_collision_study, docs/collisions.md)."""
+    table, data = _sim.run_collision_study(count, pushes, seed, window, false_alarms, case_duration,
+                                           os.fspath(out_dir) if out_dir is not None else "")
+    return StudyResult(table=table, data=json.loads(data))

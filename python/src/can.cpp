@@ -1,0 +1,292 @@
+// lwrctl.can: a candump log read line by line with the hal's parser (parse_candump) and
+// every frame decoded with the hal's own decoders: NMT, SYNC, heartbeat, EMCY (code name,
+// class), SDO (abort names from sdo_abort_name), PDOs by the JointDrives mapping (or one
+// given), CiA 402 states of the statuswords and commands of the controlwords.
+#include <array>
+#include <cstdint>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "lwrctl/hal/can/candump.hpp"
+#include "lwrctl/hal/cia301/cob_id.hpp"
+#include "lwrctl/hal/cia301/emcy.hpp"
+#include "lwrctl/hal/cia301/nmt.hpp"
+#include "lwrctl/hal/cia301/pdo.hpp"
+#include "lwrctl/hal/cia301/sdo.hpp"
+#include "lwrctl/hal/cia301/sdo_abort.hpp"
+#include "lwrctl/hal/cia301/sync.hpp"
+#include "lwrctl/hal/cia402/objects.hpp"
+#include "lwrctl/hal/cia402/state_machine.hpp"
+
+namespace lwrctl::python {
+namespace {
+
+namespace can = hal::can;
+namespace c301 = hal::cia301;
+namespace c402 = hal::cia402;
+namespace obj = hal::cia402::object;
+
+const char* nmt_command_name(c301::NmtCommand c) {
+  switch (c) {
+    case c301::NmtCommand::kStart: return "start";
+    case c301::NmtCommand::kStop: return "stop";
+    case c301::NmtCommand::kEnterPreOperational: return "enter pre-operational";
+    case c301::NmtCommand::kResetNode: return "reset node";
+    case c301::NmtCommand::kResetCommunication: return "reset communication";
+  }
+  return "unknown";
+}
+
+struct Mapping {
+  c301::PdoMapping map{};
+  bool known = false;
+};
+
+// The PDO mappings of JointDrives::init (hal/src/joint_drives.cpp) for drives on nodes
+// `drives` and the force sensor on `sensor`, keyed by COB-ID.
+std::map<std::uint32_t, c301::PdoMapping> joint_drives_mapping(const std::vector<int>& drives, int sensor,
+                                                                bool fine) {
+  using c301::PdoEntry;
+  c301::PdoMapping rpdo1{}, tpdo1{}, tpdo2{}, s1{}, s2{};
+  rpdo1.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
+  tpdo1.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
+  tpdo1.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
+  tpdo2.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
+  if (fine) {
+    rpdo1.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
+    tpdo2.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
+    tpdo1.count = 2;
+    tpdo2.count = 2;
+  } else {
+    rpdo1.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
+    tpdo1.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
+    tpdo1.count = 3;
+    tpdo2.count = 1;
+  }
+  rpdo1.count = 2;
+  s1.entries[0] = PdoEntry{0x2100, 1, obj::kBits32};
+  s1.entries[1] = PdoEntry{0x2100, 2, obj::kBits32};
+  s1.count = 2;
+  s2.entries[0] = PdoEntry{0x2100, 3, obj::kBits32};
+  s2.entries[1] = PdoEntry{0x2101, 0, obj::kBits8};
+  s2.count = 2;
+  std::map<std::uint32_t, c301::PdoMapping> m;
+  for (int n : drives) {
+    const auto node = static_cast<std::uint32_t>(n);
+    m[c301::cob::kRpdo1Base + node] = rpdo1;
+    m[c301::cob::kTpdo1Base + node] = tpdo1;
+    m[c301::cob::kTpdo1Base + c301::cob::kPdoStep + node] = tpdo2;
+  }
+  if (sensor > 0) {
+    const auto node = static_cast<std::uint32_t>(sensor);
+    m[c301::cob::kTpdo1Base + node] = s1;
+    m[c301::cob::kTpdo1Base + c301::cob::kPdoStep + node] = s2;
+  }
+  return m;
+}
+
+// Signed objects of the mapping (the rest are unsigned).
+bool is_signed(std::uint16_t index) {
+  return index == obj::kPositionActual || index == obj::kVelocityActual || index == obj::kTargetTorque ||
+         index == obj::kTorqueActual || index == obj::kTargetTorqueFine || index == obj::kTorqueActualFine ||
+         index == 0x2100;
+}
+
+std::string hex_index(std::uint16_t index, std::uint8_t sub) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "0x%04X.%u", index, sub);
+  return buf;
+}
+
+std::uint32_t le32(const can::Frame& f, std::size_t at) {
+  std::uint32_t v = 0;
+  for (std::size_t i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(f.data[at + i]) << (8 * i);
+  return v;
+}
+
+// SDO frame (request 0x600 + node or response 0x580 + node): command, index, sub, data;
+// aborts named by the hal's table.
+void decode_sdo(const can::Frame& f, bool request, py::dict& r) {
+  r["kind"] = request ? "SDO request" : "SDO response";
+  if (f.len < c301::sdo::kFrameLength) {
+    r["error"] = hal::to_string(hal::Status::kTooShort);
+    return;
+  }
+  const std::uint8_t cmd = f.data[0];
+  const auto index = static_cast<std::uint16_t>(f.data[1] | (f.data[2] << 8));
+  r["index"] = index;
+  r["sub"] = f.data[3];
+  r["object"] = hex_index(index, f.data[3]);
+  if (cmd == c301::sdo::kAbort) {
+    const std::uint32_t code = le32(f, 4);
+    r["command"] = "abort";
+    r["abort_code"] = code;
+    r["abort_name"] = c301::sdo_abort_name(code);
+    return;
+  }
+  const int cs = (cmd & c301::sdo::kCsMask) >> c301::sdo::kCsShift;
+  const bool expedited = (cmd & c301::sdo::kExpedited) != 0 && (cmd & c301::sdo::kSizeIndicated) != 0;
+  const int size = expedited ? 4 - ((cmd & c301::sdo::kSizeNMask) >> c301::sdo::kSizeNShift) : 0;
+  if (request) {
+    if (cs == c301::sdo::kCcsInitiateDownload) {
+      r["command"] = "download";
+      r["size"] = size;
+      r["value"] = le32(f, 4) & (size >= 4 ? 0xFFFFFFFFu : ((1u << (8 * size)) - 1u));
+    } else if (cs == c301::sdo::kCcsInitiateUpload) {
+      r["command"] = "upload";
+    } else {
+      r["command"] = "unsupported";
+    }
+  } else {
+    if (cs == c301::sdo::kScsInitiateDownload) {
+      r["command"] = "download response";
+    } else if (cs == c301::sdo::kScsInitiateUpload) {
+      r["command"] = "upload response";
+      r["size"] = size;
+      r["value"] = le32(f, 4) & (size >= 4 || size == 0 ? 0xFFFFFFFFu : ((1u << (8 * size)) - 1u));
+    } else {
+      r["command"] = "unsupported";
+    }
+  }
+}
+
+py::list read_candump(const std::string& path, const std::vector<int>& drives, int sensor,
+                      const std::string& torque_object) {
+  if (torque_object != "fine" && torque_object != "per-mille")
+    throw py::value_error("torque_object: \"fine\" or \"per-mille\", got \"" + torque_object + "\"");
+  const auto mapping = joint_drives_mapping(drives, sensor, torque_object == "fine");
+  std::ifstream in(path);
+  if (!in) throw py::value_error(path + ": cannot open");
+  std::map<int, std::uint16_t> last_cw;  // per node, for the fault-reset edge
+  py::list out;
+  std::string line;
+  int line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty()) continue;
+    can::Frame f{};
+    std::string_view iface;
+    const hal::Status ps = can::parse_candump(line, f, iface);
+    if (ps != hal::Status::kOk)
+      throw py::value_error(path + ":" + std::to_string(line_no) + ": " + hal::to_string(ps) + ": " + line);
+    py::dict r;
+    r["time"] = static_cast<double>(f.timestamp_ns) * 1e-9;
+    r["iface"] = std::string(iface);
+    r["id"] = f.id;
+    r["fd"] = f.fd();
+    r["data"] = py::bytes(reinterpret_cast<const char*>(f.data.data()), f.payload().size());
+    r["node"] = py::none();
+    const std::uint32_t id = f.id;
+    const auto node = static_cast<int>(id & c301::kNodeIdMask);
+    const std::uint32_t fn = id & ~static_cast<std::uint32_t>(c301::kNodeIdMask);
+    const c301::PdoFormat fmt = f.fd() ? c301::PdoFormat::kFdBrs : c301::PdoFormat::kClassic;
+    if (f.extended()) {
+      r["kind"] = "unknown";
+    } else if (id == c301::cob::kNmt) {
+      c301::NmtCommand cmd{};
+      std::uint8_t target = 0;
+      const hal::Status s = c301::decode_nmt(f, cmd, target);
+      r["kind"] = "NMT";
+      if (s == hal::Status::kOk) {
+        r["command"] = nmt_command_name(cmd);
+        r["node"] = target;
+      } else {
+        r["error"] = hal::to_string(s);
+      }
+    } else if (id == c301::cob::kSync) {
+      std::uint8_t counter = 0;
+      const hal::Status s = c301::decode_sync(f, counter, fmt);
+      r["kind"] = "SYNC";
+      r["counter"] = counter;
+      if (s != hal::Status::kOk) r["error"] = hal::to_string(s);
+    } else if (fn == c301::cob::kEmcyBase && node != 0) {
+      c301::Emcy e{};
+      const hal::Status s = c301::decode_emcy(f, e);
+      r["kind"] = "EMCY";
+      r["node"] = node;
+      if (s == hal::Status::kOk) {
+        r["code"] = e.code;
+        r["code_name"] = c301::emcy_code_name(e.code);
+        r["class"] = c301::to_string(c301::emcy_class(e.code));
+        r["error_register"] = e.error_register;
+      } else {
+        r["error"] = hal::to_string(s);
+      }
+    } else if (fn == c301::cob::kHeartbeatBase) {
+      std::uint8_t n = 0;
+      c301::NmtState st{};
+      const hal::Status s = c301::decode_heartbeat(f, n, st);
+      r["kind"] = "heartbeat";
+      r["node"] = node;
+      if (s == hal::Status::kOk)
+        r["state"] = c301::to_string(st);
+      else
+        r["error"] = hal::to_string(s);
+    } else if (fn == c301::cob::kSdoRxBase || fn == c301::cob::kSdoTxBase) {
+      r["node"] = node;
+      decode_sdo(f, fn == c301::cob::kSdoRxBase, r);
+    } else if (auto it = mapping.find(id); it != mapping.end()) {
+      std::array<std::uint64_t, c301::kMaxPdoEntries> raw{};
+      const hal::Status s = c301::decode_pdo(it->second, id, f, raw, fmt);
+      const bool rx = fn >= c301::cob::kRpdo1Base && ((fn - c301::cob::kRpdo1Base) % c301::cob::kPdoStep) == 0;
+      r["kind"] = rx ? "RPDO" : "TPDO";
+      r["pdo"] = 1 + (fn - (rx ? c301::cob::kRpdo1Base : c301::cob::kTpdo1Base)) / c301::cob::kPdoStep;
+      r["node"] = node;
+      if (s != hal::Status::kOk) {
+        r["error"] = hal::to_string(s);
+      } else {
+        py::dict values;
+        for (std::size_t i = 0; i < it->second.count; ++i) {
+          const auto& e = it->second.entries[i];
+          const std::string key = hex_index(e.index, e.sub);
+          if (is_signed(e.index))
+            values[key.c_str()] = c301::sign_extend(raw[i], e.bits);
+          else
+            values[key.c_str()] = raw[i];
+          if (e.index == obj::kStatusword && e.sub == 0) {
+            const auto sw = static_cast<std::uint16_t>(raw[i]);
+            r["statusword"] = sw;
+            r["cia402_state"] = c402::to_string(c402::decode_statusword(sw));
+          }
+          if (e.index == obj::kControlword && e.sub == 0) {
+            const auto cw = static_cast<std::uint16_t>(raw[i]);
+            const auto prev = last_cw.count(node) ? last_cw[node] : std::uint16_t{0};
+            r["controlword"] = cw;
+            r["cia402_command"] = c402::to_string(c402::decode_controlword(cw, prev));
+            last_cw[node] = cw;
+          }
+          if (e.index == obj::kTargetTorqueFine || e.index == obj::kTorqueActualFine)
+            values[(key + " N m").c_str()] =
+                c402::fine_to_torque(static_cast<std::int32_t>(c301::sign_extend(raw[i], e.bits)));
+        }
+        r["values"] = values;
+      }
+    } else {
+      r["kind"] = "unknown";
+      r["node"] = node;
+    }
+    out.append(r);
+  }
+  return out;
+}
+
+}  // namespace
+
+void bind_can(py::module_& m) {
+  m.def("read_candump", &read_candump, py::arg("path"), py::arg("drives") = std::vector<int>{1, 2, 3, 4, 5, 6, 7},
+        py::arg("sensor") = 8, py::arg("torque_object") = "fine",
+        "Reads a candump -L log (hal parse_candump) into one dict per frame, decoded by the hal: kind "
+        "(NMT, SYNC, heartbeat, EMCY, SDO request/response, RPDO, TPDO, unknown), node, and per kind "
+        "command / counter / state / code, code_name, class / index, sub, value, abort_code, abort_name / "
+        "values by object, statusword and cia402_state, controlword and cia402_command. PDOs by the "
+        "JointDrives mapping (drives' nodes, sensor node, torque object \"fine\" 0x2071 or \"per-mille\" 0x6071).");
+  py::list states;
+  for (std::size_t i = 0; i < c402::kDriveStateCount; ++i)
+    states.append(c402::to_string(static_cast<c402::DriveState>(i)));
+  m.attr("CIA402_STATES") = states;
+}
+
+}  // namespace lwrctl::python

@@ -1,0 +1,558 @@
+// lwrctl.controller: the paper's three stacks (firmware/paper_cases.hpp) with their
+// configuration as Python objects of the C++ names. configure(), start(), set_targets()
+// and set_null_space_target() run the C++ checks; a refused call raises StatusError with
+// the status' C++ name and the configuration fields that cause it (found by the C++
+// checks themselves: each field changed from default_config() is put back in turn, and
+// the fields whose reset changes the status are named).
+#include <array>
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "lwrctl/firmware/controller.hpp"
+#include "lwrctl/firmware/paper_cases.hpp"
+
+namespace lwrctl::python {
+
+model::Params params_from_file(const std::string& path);  // model.cpp
+
+namespace {
+
+namespace fw = lwrctl::firmware;
+using fw::Status;
+using model::Mat3;
+using model::Vec3;
+using model::Vec7;
+
+const char* status_cpp_name(Status s) {
+  switch (s) {
+    case Status::kOk: return "kOk";
+    case Status::kNotConfigured: return "kNotConfigured";
+    case Status::kInvalidGain: return "kInvalidGain";
+    case Status::kInvalidTarget: return "kInvalidTarget";
+    case Status::kInvalidPartition: return "kInvalidPartition";
+    case Status::kInvalidInput: return "kInvalidInput";
+    case Status::kSingularStart: return "kSingularStart";
+    case Status::kGainOutOfRange: return "kGainOutOfRange";
+    case Status::kTargetOutOfRange: return "kTargetOutOfRange";
+    case Status::kObserverUnstable: return "kObserverUnstable";
+    case Status::kInvalidSafetyLimit: return "kInvalidSafetyLimit";
+  }
+  return "unknown";
+}
+
+const char* mode_name(fw::Mode m) {
+  switch (m) {
+    case fw::Mode::kNotStarted: return "kNotStarted";
+    case fw::Mode::kTasks: return "kTasks";
+    case fw::Mode::kToImpedance: return "kToImpedance";
+    case fw::Mode::kImpedance: return "kImpedance";
+    case fw::Mode::kToTasks: return "kToTasks";
+    case fw::Mode::kSafeHold: return "kSafeHold";
+    case fw::Mode::kHoldTorque: return "kHoldTorque";
+    case fw::Mode::kFault: return "kFault";
+    case fw::Mode::kCollisionReaction: return "kCollisionReaction";
+  }
+  return "unknown";
+}
+
+struct FlagName {
+  fw::Flag flag;
+  const char* name;
+};
+constexpr std::array<FlagName, 18> kFlagNames = {{
+    {fw::Flag::kNotStarted, "kNotStarted"},
+    {fw::Flag::kInputNonFinite, "kInputNonFinite"},
+    {fw::Flag::kInputOutOfRange, "kInputOutOfRange"},
+    {fw::Flag::kTorqueSaturated, "kTorqueSaturated"},
+    {fw::Flag::kJointLimit, "kJointLimit"},
+    {fw::Flag::kVelocityLimit, "kVelocityLimit"},
+    {fw::Flag::kSingular, "kSingular"},
+    {fw::Flag::kBasisSvd, "kBasisSvd"},
+    {fw::Flag::kExternalTorqueHigh, "kExternalTorqueHigh"},
+    {fw::Flag::kFallback, "kFallback"},
+    {fw::Flag::kForceIntegralClamped, "kForceIntegralClamped"},
+    {fw::Flag::kObserverCompensationOff, "kObserverCompensationOff"},
+    {fw::Flag::kVelocityGlitch, "kVelocityGlitch"},
+    {fw::Flag::kVelocityInconsistent, "kVelocityInconsistent"},
+    {fw::Flag::kStaleData, "kStaleData"},
+    {fw::Flag::kFaultLatched, "kFaultLatched"},
+    {fw::Flag::kContact, "kContact"},
+    {fw::Flag::kCollision, "kCollision"},
+}};
+
+const char* contact_class_name(fw::ContactClass c) {
+  switch (c) {
+    case fw::ContactClass::kNone: return "kNone";
+    case fw::ContactClass::kContact: return "kContact";
+    case fw::ContactClass::kCollision: return "kCollision";
+  }
+  return "unknown";
+}
+
+py::object g_status_error;  // lwrctl.controller.StatusError (a ValueError)
+
+[[noreturn]] void raise_status(const char* call, Status s, const std::vector<std::string>& fields) {
+  std::string msg = std::string(call) + ": " + status_cpp_name(s) + " (" + fw::status_name(s) + ")";
+  if (!fields.empty()) {
+    msg += " in ";
+    for (std::size_t i = 0; i < fields.size(); ++i) msg += (i ? ", " : "") + fields[i];
+  }
+  py::object e = g_status_error(msg);
+  e.attr("status") = status_cpp_name(s);
+  e.attr("description") = fw::status_name(s);
+  e.attr("call") = call;
+  e.attr("fields") = py::cast(fields);
+  PyErr_SetObject(g_status_error.ptr(), e.ptr());
+  throw py::error_already_set();
+}
+
+// Every leaf field of a Config with its C++ path: f(path, field of a, same field of b).
+template <class Stack, class F>
+void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
+  for (std::size_t i = 0; i < a.tasks.size(); ++i) {
+    const std::string p = "tasks[" + std::to_string(i) + "].";
+    auto& ta = a.tasks[i];
+    const auto& tb = b.tasks[i];
+    f(p + "gains.kp", ta.gains.kp, tb.gains.kp);
+    f(p + "gains.kd", ta.gains.kd, tb.gains.kd);
+    f(p + "gains.kf_p", ta.gains.kf_p, tb.gains.kf_p);
+    f(p + "gains.kf_i", ta.gains.kf_i, tb.gains.kf_i);
+    f(p + "gains.kf_d", ta.gains.kf_d, tb.gains.kf_d);
+    f(p + "gains.force_integral_limit", ta.gains.force_integral_limit, tb.gains.force_integral_limit);
+    f(p + "target.x_d", ta.target.x_d, tb.target.x_d);
+    f(p + "target.xd_d", ta.target.xd_d, tb.target.xd_d);
+    f(p + "target.xdd_d", ta.target.xdd_d, tb.target.xdd_d);
+    f(p + "target.R_d", ta.target.R_d, tb.target.R_d);
+    f(p + "target.f_d", ta.target.f_d, tb.target.f_d);
+  }
+  f("null_space.q_d", a.null_space.q_d, b.null_space.q_d);
+  f("null_space.stiffness", a.null_space.stiffness, b.null_space.stiffness);
+  f("null_space.damping", a.null_space.damping, b.null_space.damping);
+  f("observer.gain", a.observer.gain, b.observer.gain);
+  f("observer.discretization", a.observer.discretization, b.observer.discretization);
+  f("observer.torque_timing", a.observer.torque_timing, b.observer.torque_timing);
+  f("observer.compensation", a.observer.compensation, b.observer.compensation);
+  f("basis.ott_columns", a.basis.ott_columns, b.basis.ott_columns);
+  f("basis.svd_rcond", a.basis.svd_rcond, b.basis.svd_rcond);
+  f("dls.threshold", a.dls.threshold, b.dls.threshold);
+  f("dls.max_damping", a.dls.max_damping, b.dls.max_damping);
+  f("fallback.enabled", a.fallback.enabled, b.fallback.enabled);
+  f("fallback.tau_ext_limit", a.fallback.tau_ext_limit, b.fallback.tau_ext_limit);
+  f("fallback.exit_fraction", a.fallback.exit_fraction, b.fallback.exit_fraction);
+  f("fallback.hold_time", a.fallback.hold_time, b.fallback.hold_time);
+  f("fallback.blend_in_time", a.fallback.blend_in_time, b.fallback.blend_in_time);
+  f("fallback.blend_out_time", a.fallback.blend_out_time, b.fallback.blend_out_time);
+  f("fallback.stiffness", a.fallback.stiffness, b.fallback.stiffness);
+  f("fallback.damping", a.fallback.damping, b.fallback.damping);
+  f("safety.torque_scale", a.safety.torque_scale, b.safety.torque_scale);
+  f("safety.joint_limit_margin", a.safety.joint_limit_margin, b.safety.joint_limit_margin);
+  f("safety.q_invalid_margin", a.safety.q_invalid_margin, b.safety.q_invalid_margin);
+  f("safety.qd_invalid_factor", a.safety.qd_invalid_factor, b.safety.qd_invalid_factor);
+  f("safety.f_max", a.safety.f_max, b.safety.f_max);
+  f("safety.dt_max", a.safety.dt_max, b.safety.dt_max);
+  f("safety.velocity_plausibility", a.safety.velocity_plausibility, b.safety.velocity_plausibility);
+  f("safety.qdd_plausible", a.safety.qdd_plausible, b.safety.qdd_plausible);
+  f("safety.qd_tolerance", a.safety.qd_tolerance, b.safety.qd_tolerance);
+  f("safety.glitch_max_cycles", a.safety.glitch_max_cycles, b.safety.glitch_max_cycles);
+  f("safety.stale_hold_cycles", a.safety.stale_hold_cycles, b.safety.stale_hold_cycles);
+  f("safety.stale_fault_cycles", a.safety.stale_fault_cycles, b.safety.stale_fault_cycles);
+  auto& ca = a.collision;
+  const auto& cb = b.collision;
+  f("collision.enabled", ca.enabled, cb.enabled);
+  f("collision.lower", ca.lower, cb.lower);
+  f("collision.upper", ca.upper, cb.upper);
+  f("collision.impact", ca.impact, cb.impact);
+  f("collision.speed_margin", ca.speed_margin, cb.speed_margin);
+  f("collision.inertia_error", ca.inertia_error, cb.inertia_error);
+  f("collision.startup_blanking", ca.startup_blanking, cb.startup_blanking);
+  f("collision.release_fraction", ca.release_fraction, cb.release_fraction);
+  f("collision.isolation_level", ca.isolation_level, cb.isolation_level);
+  f("collision.isolation_fraction", ca.isolation_fraction, cb.isolation_fraction);
+  f("collision.detection_gain", ca.detection_gain, cb.detection_gain);
+  f("collision.impact_corner", ca.impact_corner, cb.impact_corner);
+  f("collision.reaction", ca.reaction, cb.reaction);
+  f("collision.reflex_gain", ca.reflex_gain, cb.reflex_gain);
+  f("collision.reflex_time", ca.reflex_time, cb.reflex_time);
+  f("collision.stop_deceleration", ca.stop_deceleration, cb.stop_deceleration);
+  f("collision.hold_stiffness", ca.hold_stiffness, cb.hold_stiffness);
+  f("collision.hold_damping", ca.hold_damping, cb.hold_damping);
+  f("collision.isolation_tie_fraction", ca.isolation_tie_fraction, cb.isolation_tie_fraction);
+  f("collision.isolation_tie_level", ca.isolation_tie_level, cb.isolation_tie_level);
+  f("collision.isolation_stations_per_cycle", ca.isolation_stations_per_cycle, cb.isolation_stations_per_cycle);
+  f("collision.friction_coefficient", ca.friction_coefficient, cb.friction_coefficient);
+  f("collision.shapes", ca.shapes, cb.shapes);
+  f("contact_force", a.contact_force, b.contact_force);
+  f("nominal_dt", a.nominal_dt, b.nominal_dt);
+}
+
+// The fields whose reset to default_config() changes the refused status `s` (the C++
+// checks decide; a scratch controller runs them).
+template <class Stack>
+std::vector<std::string> culprit_fields(const model::Params& params, const fw::Config<Stack>& cfg, Status s) {
+  fw::Controller<Stack> scratch(params);
+  const fw::Config<Stack> def = fw::default_config<Stack>();
+  fw::Config<Stack> probe = cfg;
+  std::vector<std::string> fields;
+  visit_fields(probe, def, [&](const std::string& name, auto& field, const auto& default_value) {
+    const auto saved = field;
+    field = default_value;
+    if (scratch.configure(probe) != s) fields.push_back(name);
+    field = saved;
+  });
+  return fields;
+}
+
+// numpy-valued property of a fixed-size Eigen member.
+template <class Cls, int R, int C>
+void vec_property(Cls& cls, const char* name, Eigen::Matrix<double, R, C> Cls::type::*member, const char* doc) {
+  using T = typename Cls::type;
+  cls.def_property(
+      name, [member](const T& s) { return to_numpy(s.*member); },
+      [member, name](T& s, py::handle v) { s.*member = to_eigen<R, C>(v, name); }, doc);
+}
+
+void bind_config_parts(py::module_& m) {
+  py::enum_<fw::ObserverDiscretization>(m, "ObserverDiscretization")
+      .value("kEuler", fw::ObserverDiscretization::kEuler)
+      .value("kTrapezoid", fw::ObserverDiscretization::kTrapezoid);
+  py::enum_<fw::ObserverTorqueTiming>(m, "ObserverTorqueTiming")
+      .value("kHeld", fw::ObserverTorqueTiming::kHeld)
+      .value("kAlgorithm1", fw::ObserverTorqueTiming::kAlgorithm1);
+  py::enum_<fw::ContactForce>(m, "ContactForce")
+      .value("kOff", fw::ContactForce::kOff)
+      .value("kForceTaskAxes", fw::ContactForce::kForceTaskAxes)
+      .value("kFullVector", fw::ContactForce::kFullVector);
+  py::enum_<fw::CollisionReaction>(m, "CollisionReaction")
+      .value("kContinue", fw::CollisionReaction::kContinue)
+      .value("kReflex", fw::CollisionReaction::kReflex)
+      .value("kStop", fw::CollisionReaction::kStop);
+
+  py::class_<fw::TaskGains> gains(m, "TaskGains",
+                                  "Gains of one task: position eq. 24 / orientation eq. 25 (kp, kd per base axis), "
+                                  "force eq. 23 (kf_p, kf_i, kf_d, force_integral_limit).");
+  gains.def(py::init<>());
+  vec_property(gains, "kp", &fw::TaskGains::kp, "[1/s^2] per base axis (eq. 24, 25)");
+  vec_property(gains, "kd", &fw::TaskGains::kd, "[1/s] per base axis (eq. 24, 25)");
+  gains.def_readwrite("kf_p", &fw::TaskGains::kf_p, "[(m/s^2)/N] eq. 23")
+      .def_readwrite("kf_i", &fw::TaskGains::kf_i, "[(m/s^2)/(N s)] eq. 23")
+      .def_readwrite("kf_d", &fw::TaskGains::kf_d, "[1/s] eq. 23")
+      .def_readwrite("force_integral_limit", &fw::TaskGains::force_integral_limit, "[N s] anti-windup");
+
+  py::class_<fw::TaskTarget> target(m, "TaskTarget", "Set point of one task (regulation).");
+  target.def(py::init<>());
+  vec_property(target, "x_d", &fw::TaskTarget::x_d, "position task: desired point position [m]");
+  vec_property(target, "xd_d", &fw::TaskTarget::xd_d, "position task: desired velocity [m/s]");
+  vec_property(target, "xdd_d", &fw::TaskTarget::xdd_d, "position task: desired acceleration [m/s^2]");
+  vec_property(target, "R_d", &fw::TaskTarget::R_d, "orientation task: desired tool rotation (3, 3), base frame");
+  target.def_readwrite("f_d", &fw::TaskTarget::f_d, "force task: desired force the robot applies [N]");
+
+  py::class_<fw::TaskConfig>(m, "TaskConfig")
+      .def(py::init<>())
+      .def_readwrite("gains", &fw::TaskConfig::gains)
+      .def_readwrite("target", &fw::TaskConfig::target);
+
+  py::class_<fw::NullSpaceConfig> ns(m, "NullSpaceConfig", "Null-space compliance, eq. 26 (joint-space gains).");
+  ns.def(py::init<>());
+  vec_property(ns, "q_d", &fw::NullSpaceConfig::q_d, "desired joint configuration [rad]");
+  vec_property(ns, "stiffness", &fw::NullSpaceConfig::stiffness, "K_r,p diagonal [N m/rad]");
+  vec_property(ns, "damping", &fw::NullSpaceConfig::damping, "D diagonal [N m s/rad]");
+
+  py::class_<fw::ObserverConfig> obs(m, "ObserverConfig", "Generalized-momentum observer, eq. 21.");
+  obs.def(py::init<>());
+  vec_property(obs, "gain", &fw::ObserverConfig::gain, "K_obs diagonal [1/s]");
+  obs.def_readwrite("discretization", &fw::ObserverConfig::discretization)
+      .def_readwrite("torque_timing", &fw::ObserverConfig::torque_timing)
+      .def_readwrite("compensation", &fw::ObserverConfig::compensation,
+                     "observer compensation in eq. 23-25 (False: the paper's runs without observer)");
+
+  using Basis = fw::BasisConfig<2>;
+  py::class_<Basis>(m, "BasisConfig", "Null-space basis, eq. 8 (Ott's column sets, bit j = joint j+1).")
+      .def(py::init<>())
+      .def_property(
+          "ott_columns", [](const Basis& b) { return std::vector<int>(b.ott_columns.begin(), b.ott_columns.end()); },
+          [](Basis& b, const std::vector<int>& v) {
+            if (v.size() != b.ott_columns.size()) throw py::value_error("ott_columns: expected 2 entries");
+            for (std::size_t i = 0; i < v.size(); ++i) {
+              if (v[i] < 0 || v[i] > 255) throw py::value_error("ott_columns: entries are 8-bit masks");
+              b.ott_columns[i] = static_cast<std::uint8_t>(v[i]);
+            }
+          })
+      .def_readwrite("svd_rcond", &Basis::svd_rcond);
+
+  py::class_<fw::DlsConfig>(m, "DlsConfig", "Damped least squares (Remark 4).")
+      .def(py::init<>())
+      .def_readwrite("threshold", &fw::DlsConfig::threshold)
+      .def_readwrite("max_damping", &fw::DlsConfig::max_damping);
+
+  py::class_<fw::FallbackConfig> fb(m, "FallbackConfig", "Section 5.4 fallback to joint impedance.");
+  fb.def(py::init<>())
+      .def_readwrite("enabled", &fw::FallbackConfig::enabled)
+      .def_readwrite("exit_fraction", &fw::FallbackConfig::exit_fraction)
+      .def_readwrite("hold_time", &fw::FallbackConfig::hold_time)
+      .def_readwrite("blend_in_time", &fw::FallbackConfig::blend_in_time)
+      .def_readwrite("blend_out_time", &fw::FallbackConfig::blend_out_time);
+  vec_property(fb, "tau_ext_limit", &fw::FallbackConfig::tau_ext_limit, "[N m]");
+  vec_property(fb, "stiffness", &fw::FallbackConfig::stiffness, "[N m/rad]");
+  vec_property(fb, "damping", &fw::FallbackConfig::damping, "[N m s/rad]");
+
+  py::class_<fw::SafetyConfig>(m, "SafetyConfig", "Input guard and monitoring limits.")
+      .def(py::init<>())
+      .def_readwrite("torque_scale", &fw::SafetyConfig::torque_scale)
+      .def_readwrite("joint_limit_margin", &fw::SafetyConfig::joint_limit_margin)
+      .def_readwrite("q_invalid_margin", &fw::SafetyConfig::q_invalid_margin)
+      .def_readwrite("qd_invalid_factor", &fw::SafetyConfig::qd_invalid_factor)
+      .def_readwrite("f_max", &fw::SafetyConfig::f_max)
+      .def_readwrite("dt_max", &fw::SafetyConfig::dt_max)
+      .def_readwrite("velocity_plausibility", &fw::SafetyConfig::velocity_plausibility)
+      .def_readwrite("qdd_plausible", &fw::SafetyConfig::qdd_plausible)
+      .def_readwrite("qd_tolerance", &fw::SafetyConfig::qd_tolerance)
+      .def_readwrite("glitch_max_cycles", &fw::SafetyConfig::glitch_max_cycles)
+      .def_readwrite("stale_hold_cycles", &fw::SafetyConfig::stale_hold_cycles)
+      .def_readwrite("stale_fault_cycles", &fw::SafetyConfig::stale_fault_cycles);
+
+  py::class_<fw::CollisionConfig> col(m, "CollisionConfig", "Collision pipeline (firmware/collision.hpp, docs/collisions.md).");
+  col.def(py::init<>())
+      .def_readwrite("enabled", &fw::CollisionConfig::enabled)
+      .def_readwrite("inertia_error", &fw::CollisionConfig::inertia_error)
+      .def_readwrite("startup_blanking", &fw::CollisionConfig::startup_blanking)
+      .def_readwrite("release_fraction", &fw::CollisionConfig::release_fraction)
+      .def_readwrite("isolation_fraction", &fw::CollisionConfig::isolation_fraction)
+      .def_readwrite("detection_gain", &fw::CollisionConfig::detection_gain)
+      .def_readwrite("impact_corner", &fw::CollisionConfig::impact_corner)
+      .def_readwrite("reaction", &fw::CollisionConfig::reaction)
+      .def_readwrite("reflex_time", &fw::CollisionConfig::reflex_time)
+      .def_readwrite("stop_deceleration", &fw::CollisionConfig::stop_deceleration)
+      .def_readwrite("isolation_tie_fraction", &fw::CollisionConfig::isolation_tie_fraction)
+      .def_readwrite("isolation_tie_level", &fw::CollisionConfig::isolation_tie_level)
+      .def_readwrite("isolation_stations_per_cycle", &fw::CollisionConfig::isolation_stations_per_cycle)
+      .def_readwrite("friction_coefficient", &fw::CollisionConfig::friction_coefficient);
+  vec_property(col, "lower", &fw::CollisionConfig::lower, "contact level on |r_det| [N m]");
+  vec_property(col, "upper", &fw::CollisionConfig::upper, "collision level on |r_det| [N m]");
+  vec_property(col, "impact", &fw::CollisionConfig::impact, "impact level on |r_hp| [N m]");
+  vec_property(col, "speed_margin", &fw::CollisionConfig::speed_margin, "[N m s/rad]");
+  vec_property(col, "isolation_level", &fw::CollisionConfig::isolation_level, "[N m]");
+  vec_property(col, "reflex_gain", &fw::CollisionConfig::reflex_gain, "K_R");
+  vec_property(col, "hold_stiffness", &fw::CollisionConfig::hold_stiffness, "[N m/rad]");
+  vec_property(col, "hold_damping", &fw::CollisionConfig::hold_damping, "[N m s/rad]");
+
+  py::class_<fw::CollisionReport> rep(m, "CollisionReport", "Output.collision (firmware/collision.hpp).");
+  rep.def_property_readonly("contact_class", [](const fw::CollisionReport& r) { return contact_class_name(r.contact_class); })
+      .def_readonly("impact", &fw::CollisionReport::impact)
+      .def_readonly("reacting", &fw::CollisionReport::reacting)
+      .def_readonly("link", &fw::CollisionReport::link)
+      .def_readonly("ambiguous_link", &fw::CollisionReport::ambiguous_link)
+      .def_readonly("fitted", &fw::CollisionReport::fitted)
+      .def_readonly("fit_age", &fw::CollisionReport::fit_age)
+      .def_readonly("fit_residual", &fw::CollisionReport::fit_residual)
+      .def_readonly("time_since_detection", &fw::CollisionReport::time_since_detection)
+      .def_property_readonly("force", [](const fw::CollisionReport& r) { return to_numpy(r.force); })
+      .def_property_readonly("point", [](const fw::CollisionReport& r) { return to_numpy(r.point); })
+      .def_property_readonly("torque", [](const fw::CollisionReport& r) { return to_numpy(r.torque); })
+      .def_property_readonly("residual", [](const fw::CollisionReport& r) { return to_numpy(r.residual); })
+      .def_property_readonly("impact_residual", [](const fw::CollisionReport& r) { return to_numpy(r.impact_residual); })
+      .def_property_readonly("lower_level", [](const fw::CollisionReport& r) { return to_numpy(r.lower_level); })
+      .def_property_readonly("upper_level", [](const fw::CollisionReport& r) { return to_numpy(r.upper_level); })
+      .def_property_readonly("impact_level", [](const fw::CollisionReport& r) { return to_numpy(r.impact_level); });
+}
+
+template <std::size_t N>
+py::array_t<double> stack3(const std::array<Vec3, N>& v) {
+  py::array_t<double> a(std::vector<py::ssize_t>{static_cast<py::ssize_t>(N), 3});
+  for (std::size_t i = 0; i < N; ++i) store(v[i], a.mutable_data() + 3 * i);
+  return a;
+}
+
+const char* kind_name(fw::TaskKind k) {
+  switch (k) {
+    case fw::TaskKind::kPosition: return "position";
+    case fw::TaskKind::kForce: return "force";
+    case fw::TaskKind::kOrientation: return "orientation";
+  }
+  return "unknown";
+}
+
+template <class Stack>
+void bind_stack(py::module_& m, const char* name, const char* doc) {
+  using Ctrl = fw::Controller<Stack>;
+  using Cfg = fw::Config<Stack>;
+  using Out = fw::Output<Stack>;
+  constexpr std::size_t kTasks = static_cast<std::size_t>(Stack::kNumTasks);
+
+  py::class_<Ctrl> cls(m, name, doc);
+
+  py::class_<Cfg>(cls, "Config", "Config<Stack> of firmware/config.hpp (C++ field names).")
+      .def(py::init([] { return fw::default_config<Stack>(); }), "default_config<Stack>()")
+      .def_property_readonly(
+          "tasks",
+          [](py::object self) {
+            Cfg& c = self.cast<Cfg&>();
+            py::list l;
+            for (auto& t : c.tasks) l.append(py::cast(&t, py::return_value_policy::reference_internal, self));
+            return l;
+          },
+          "per flat task index (the stack's task order, see the class' `tasks`)")
+      .def_readwrite("null_space", &Cfg::null_space)
+      .def_readwrite("observer", &Cfg::observer)
+      .def_readwrite("basis", &Cfg::basis)
+      .def_readwrite("dls", &Cfg::dls)
+      .def_readwrite("fallback", &Cfg::fallback)
+      .def_readwrite("safety", &Cfg::safety)
+      .def_readwrite("collision", &Cfg::collision)
+      .def_readwrite("contact_force", &Cfg::contact_force)
+      .def_readwrite("nominal_dt", &Cfg::nominal_dt)
+      .def("copy", [](const Cfg& c) { return Cfg(c); });
+
+  py::class_<Out>(cls, "Output", "Output<Stack> of one step() (firmware/controller.hpp), copied.")
+      .def_property_readonly("tau", [](const Out& o) { return to_numpy(o.tau); }, "saturated torque [N m] (eq. 19)")
+      .def_property_readonly("tau_command", [](const Out& o) { return to_numpy(o.tau_command); })
+      .def_property_readonly("residual", [](const Out& o) { return to_numpy(o.residual); }, "observer residual r_k (eq. 21)")
+      .def_property_readonly("tau_ext_estimate", [](const Out& o) { return to_numpy(o.tau_ext_estimate); })
+      .def_property_readonly("task_error", [](const Out& o) { return stack3(o.task_error); },
+                             "(num_tasks, 3): position x_d - x, orientation eps_de, force [0] = f_d - f_f")
+      .def_property_readonly("task_velocity", [](const Out& o) { return stack3(o.task_velocity); })
+      .def_readonly("force_error", &Out::force_error)
+      .def_readonly("force_integral", &Out::force_integral)
+      .def_property_readonly("null_space_error", [](const Out& o) { return to_numpy(o.null_space_error); }, "q_d - q (eq. 26)")
+      .def_property_readonly("singularity_measure", [](const Out& o) {
+        return std::vector<double>(o.singularity_measure.begin(), o.singularity_measure.end());
+      })
+      .def_property_readonly("basis", [](const Out& o) {
+        std::vector<std::string> b;
+        for (auto x : o.basis) b.emplace_back(x == fw::BasisMethod::kOtt ? "kOtt" : "kSvd");
+        return b;
+      })
+      .def_readonly("fallback_blend", &Out::fallback_blend)
+      .def_readonly("null_space_gain_scale", &Out::null_space_gain_scale)
+      .def_property_readonly("joint_gain_scale", [](const Out& o) { return to_numpy(o.joint_gain_scale); })
+      .def_readonly("collision", &Out::collision)
+      .def_property_readonly("mode", [](const Out& o) { return mode_name(o.mode); }, "Mode, C++ name")
+      .def_property_readonly("status_bits", [](const Out& o) { return o.status.bits; })
+      .def_property_readonly("status_flags", [](const Out& o) {
+        std::vector<std::string> names;
+        for (const auto& f : kFlagNames)
+          if (o.status.has(f.flag)) names.emplace_back(f.name);
+        return names;
+      }, "names of the Flag bits set this cycle")
+      .def_property_readonly("saturated_joints", [](const Out& o) { return o.status.saturated_joints; })
+      .def_property_readonly("limit_joints", [](const Out& o) { return o.status.limit_joints; })
+      .def_property_readonly("velocity_joints", [](const Out& o) { return o.status.velocity_joints; })
+      .def_property_readonly("stale_joints", [](const Out& o) { return o.status.stale_joints; });
+
+  py::list tasks;
+  for (const auto& t : Stack::kTables.tasks) {
+    py::dict d;
+    d["kind"] = kind_name(t.kind);
+    d["point"] = t.point == fw::TaskPoint::kToolTip ? "tool_tip" : "wrist";
+    d["axes"] = std::string(t.axes & 1 ? "x" : "") + (t.axes & 2 ? "y" : "") + (t.axes & 4 ? "z" : "");
+    d["level"] = t.level + 1;
+    tasks.append(d);
+  }
+  cls.attr("tasks") = tasks;
+  cls.attr("num_tasks") = Stack::kNumTasks;
+  cls.attr("main_levels") = Stack::kMainLevels;
+
+  cls.def(py::init([](py::object params_file) {
+            return new Ctrl(params_file.is_none() ? model::nominal_params()
+                                                  : params_from_file(params_file.cast<std::string>()));
+          }),
+          py::arg("params_file") = py::none(),
+          "A controller with the nominal model parameters (or limits, tool tip and gravity from a parameter file).")
+      .def_static("default_config", [] { return fw::default_config<Stack>(); })
+      .def(
+          "configure",
+          [](Ctrl& c, const Cfg& cfg) {
+            const Status s = c.configure(cfg);
+            if (s != Status::kOk) raise_status("configure", s, culprit_fields<Stack>(c.params(), cfg, s));
+          },
+          py::arg("config"), "Validates (the C++ ranges, config.hpp limits) and stores the configuration.")
+      .def(
+          "start",
+          [](Ctrl& c, py::handle q0, py::handle qd0, py::handle f0) {
+            const Vec7 q = to_eigen<7, 1>(q0, "q0");
+            const Vec7 qd = qd0.is_none() ? Vec7::Zero() : to_eigen<7, 1>(qd0, "qd0");
+            const Vec3 f = f0.is_none() ? Vec3::Zero() : to_eigen<3, 1>(f0, "f0");
+            const Status s = c.start(q, qd, f);
+            if (s != Status::kOk) raise_status("start", s, {});
+          },
+          py::arg("q0"), py::arg("qd0") = py::none(), py::arg("f0") = py::none(),
+          "Arms the controller: observer p(0) = M(q0) qd0, r(0) = 0 (eq. 21).")
+      .def(
+          "step",
+          [](Ctrl& c, py::handle q, py::handle qd, py::handle f_tip, double dt, int joints_fresh,
+             bool force_fresh) {
+            fw::Input in;
+            in.q = to_eigen<7, 1>(q, "q");
+            in.qd = to_eigen<7, 1>(qd, "qd");
+            in.f_tip = f_tip.is_none() ? Vec3::Zero() : to_eigen<3, 1>(f_tip, "f_tip");
+            in.dt = dt;
+            if (joints_fresh < 0 || joints_fresh > 0x7F) throw py::value_error("joints_fresh: a 7-bit mask");
+            in.joints_fresh = static_cast<std::uint8_t>(joints_fresh);
+            in.force_fresh = force_fresh;
+            return Out(c.step(in));
+          },
+          py::arg("q"), py::arg("qd"), py::arg("f_tip") = py::none(), py::arg("dt") = 1e-3,
+          py::arg("joints_fresh") = 0x7F, py::arg("force_fresh") = true,
+          "One control cycle (torque law eq. 19, observer eq. 21); returns a copy of the Output.")
+      .def(
+          "set_targets",
+          [](Ctrl& c, const std::vector<fw::TaskTarget>& targets) {
+            if (targets.size() != kTasks)
+              throw py::value_error("targets: expected " + std::to_string(kTasks) + " TaskTarget");
+            std::array<fw::TaskTarget, kTasks> t{};
+            for (std::size_t i = 0; i < kTasks; ++i) t[i] = targets[i];
+            const Status s = c.set_targets(t);
+            if (s != Status::kOk) {
+              std::vector<std::string> fields;
+              for (std::size_t i = 0; i < kTasks; ++i) {
+                Cfg probe = c.config();
+                probe.tasks[i].target = targets[i];
+                fw::Controller<Stack> scratch(c.params());
+                if (scratch.configure(probe) != Status::kOk) fields.push_back("targets[" + std::to_string(i) + "]");
+              }
+              raise_status("set_targets", s, fields);
+            }
+          },
+          py::arg("targets"))
+      .def(
+          "set_null_space_target",
+          [](Ctrl& c, py::handle q_d) {
+            const Status s = c.set_null_space_target(to_eigen<7, 1>(q_d, "q_d"));
+            if (s != Status::kOk) raise_status("set_null_space_target", s, {"null_space.q_d"});
+          },
+          py::arg("q_d"))
+      .def("clear_fault", &Ctrl::clear_fault)
+      .def("clear_collision", &Ctrl::clear_collision)
+      .def_property_readonly("fault_latched", &Ctrl::fault_latched)
+      .def_property_readonly("started", &Ctrl::started)
+      .def_property_readonly("config", [](const Ctrl& c) { return Cfg(c.config()); }, "a copy of the stored configuration");
+}
+
+}  // namespace
+
+void bind_controller(py::module_& m) {
+  g_status_error = py::exception<std::runtime_error>(m, "StatusError", PyExc_ValueError);
+  m.attr("StatusError").attr("__doc__") =
+      "A call refused by the C++ checks: .status (C++ Status name), .description, .call, .fields";
+  bind_config_parts(m);
+  bind_stack<fw::CaseI>(m, "CaseI",
+                        "Case I (section 5): level 1 force z + position x, y of the tool tip; level 2 wrist x, y; "
+                        "level 3 null-space compliance (eq. 26).");
+  bind_stack<fw::CaseII>(m, "CaseII",
+                         "Case II: level 1 tool orientation (eq. 25) + wrist x, y; level 2 tool tip z; level 3 "
+                         "compliance.");
+  bind_stack<fw::CaseIII>(m, "CaseIII",
+                          "Case III: level 1 tool tip x, y, z; level 2 wrist x, y; level 3 compliance.");
+  py::dict limits;
+  limits["kMaxPoleTimesDt"] = fw::limits::kMaxPoleTimesDt;
+  limits["kMaxDampingTimesDt"] = fw::limits::kMaxDampingTimesDt;
+  limits["kMaxTargetDistance"] = fw::limits::kMaxTargetDistance;
+  limits["kMaxEulerGainTimesDt"] = fw::limits::kMaxEulerGainTimesDt;
+  limits["kMaxTrapezoidGainTimesDt"] = fw::limits::kMaxTrapezoidGainTimesDt;
+  limits["kMaxDt"] = fw::limits::kMaxDt;
+  limits["kMaxForce"] = fw::limits::kMaxForce;
+  limits["kMinDampingPerStiffness"] = fw::limits::kMinDampingPerStiffness;
+  m.attr("limits") = limits;
+}
+
+}  // namespace lwrctl::python

@@ -1,0 +1,104 @@
+// lwrctl.sim: the Bullet simulation runner of sim_host (public headers
+// sim_host/include/lwrctl/sim/*.hpp as they are). Runs release the GIL; results come back
+// as the runner's own JSON text (python/lwrctl/sim.py turns it and the CSV into numpy).
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "lwrctl/sim/collision_study.hpp"
+#include "lwrctl/sim/runner.hpp"
+#include "lwrctl/sim/scenario.hpp"
+
+namespace lwrctl::python {
+
+void bind_sim(py::module_& m) {
+  static py::exception<sim::ScenarioError> scenario_error(m, "ScenarioError", PyExc_ValueError);
+  static py::exception<sim::OutputError> output_error(m, "OutputError", PyExc_OSError);
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const sim::ScenarioError& e) {
+      scenario_error(e.what());
+    } catch (const sim::OutputError& e) {
+      output_error(e.what());
+    }
+  });
+
+  m.def("scenario_path", [](const std::string& name) { return sim::scenario_path(name).string(); },
+        py::arg("name_or_path"), "\"case1\" -> <source>/sim_host/scenarios/case1.json; a path is used as is.");
+
+  m.def(
+      "run_scenario",
+      [](const std::string& file, bool observer, std::optional<double> duration, const std::string& out_dir,
+         const std::string& transport, const std::string& torque_object, const std::string& bus_layout) {
+        std::string summary;
+        {
+          py::gil_scoped_release release;
+          const sim::Scenario sc = sim::load_scenario(sim::scenario_path(file));
+          sim::RunOptions ro;
+          ro.observer = observer;
+          ro.duration = duration;
+          ro.out_dir = out_dir;
+          ro.plots = false;
+          ro.progress = false;
+          ro.transport = transport;
+          ro.torque_object = torque_object;
+          ro.bus_layout = bus_layout;
+          summary = sim::run_scenario(sc, ro).dump();
+        }
+        return summary;
+      },
+      py::arg("file"), py::arg("observer") = true, py::arg("duration") = py::none(), py::arg("out_dir") = "",
+      py::arg("transport") = "direct", py::arg("torque_object") = "fine", py::arg("bus_layout") = "two-fd",
+      "sim::run_scenario: the summary as JSON text; with out_dir also timeseries.csv and summary.json there.");
+
+  m.def(
+      "run_demo",
+      [](const std::string& out_dir, const std::vector<std::string>& cases, std::optional<double> duration,
+         const std::vector<std::string>& transports) {
+        sim::DemoResult r;
+        {
+          py::gil_scoped_release release;
+          sim::DemoOptions d;
+          d.out_dir = out_dir;
+          d.cases = cases;
+          d.plots = false;
+          d.duration = duration;
+          d.transports = transports;
+          r = sim::run_demo(d);
+        }
+        std::vector<std::string> runs;
+        for (const auto& j : r.runs) runs.push_back(j.dump());
+        return py::make_tuple(r.table, runs);
+      },
+      py::arg("out_dir"), py::arg("cases"), py::arg("duration") = py::none(),
+      py::arg("transports") = std::vector<std::string>{"direct"},
+      "sim::run_demo: (markdown table, summaries as JSON texts).");
+
+  m.def(
+      "run_collision_study",
+      [](int count, int pushes, std::uint64_t seed, double window, bool false_alarms, double case_duration,
+         const std::string& out_dir) {
+        sim::StudyResult r;
+        {
+          py::gil_scoped_release release;
+          sim::StudyOptions o;
+          o.count = count;
+          o.pushes = pushes;
+          o.seed = seed;
+          o.window = window;
+          o.false_alarms = false_alarms;
+          o.case_duration = case_duration;
+          o.out_dir = out_dir;
+          o.progress = false;
+          r = sim::run_collision_study(o);
+        }
+        return py::make_tuple(r.table, r.json.dump());
+      },
+      py::arg("count") = 200, py::arg("pushes") = 60, py::arg("seed") = 1, py::arg("window") = 0.8,
+      py::arg("false_alarms") = true, py::arg("case_duration") = 15.0, py::arg("out_dir") = "",
+      "sim::run_collision_study: (markdown table, study JSON text).");
+}
+
+}  // namespace lwrctl::python
