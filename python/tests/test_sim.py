@@ -3,6 +3,7 @@ and that a run releases the GIL."""
 import json
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -19,8 +20,7 @@ def test_run_by_name_and_by_dict_are_the_same_run():
     assert all(len(v) == len(t) for v in a.series.values())
     with open(os.path.join(SOURCE_DIR, "sim_host", "scenarios", "case2.json")) as f:
         scenario = json.load(f)
-    scenario["duration"] = 0.3
-    b = sim.run(scenario)
+    b = sim.run(scenario, duration=0.3)
     assert a.series.keys() == b.series.keys()
     for k in a.series:
         assert np.array_equal(a.series[k], b.series[k]), k
@@ -45,22 +45,26 @@ def test_invalid_scenario_names_the_field():
 
 
 def test_run_releases_the_gil():
-    done = threading.Event()
-    result = {}
+    """The main thread runs while the worker is inside the C++ run (it could not if the GIL were held)."""
+    from lwrctl._lwrctl import sim as _sim
+    span = {}
+    ticks = []
 
     def worker():
-        result["r"] = sim.run("case1", duration=0.5)
-        done.set()
+        span["t0"] = time.perf_counter()
+        span["summary"] = json.loads(_sim.run_scenario(sim.scenario_path("case1"), True, 3.0))
+        span["t1"] = time.perf_counter()
 
     th = threading.Thread(target=worker)
     th.start()
-    ticks = 0
-    while not done.is_set():
-        ticks += 1
-        done.wait(0.001)
+    while th.is_alive():
+        ticks.append(time.perf_counter())
+        time.sleep(0.0005)
     th.join()
-    assert result["r"].summary["result"]["status"] == "ok"
-    assert ticks > 20  # the main thread kept running during the run
+    assert span["summary"]["result"]["status"] == "ok"
+    inside = [t for t in ticks if span["t0"] < t < span["t1"]]
+    assert span["t1"] - span["t0"] > 0.02
+    assert len(inside) >= 10, (len(inside), span["t1"] - span["t0"])
 
 
 def test_demo_table():
