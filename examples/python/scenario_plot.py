@@ -15,7 +15,8 @@ from lwrctl import sim  # noqa: E402
 name = sys.argv[1] if len(sys.argv) > 1 else "case1"
 png = sys.argv[2] if len(sys.argv) > 2 else f"{name}_errors.png"
 runs = {"with observer": sim.run(name), "without observer": sim.run(name, observer=False)}
-columns = [c for c in runs["with observer"].series if c.startswith("err_")]
+# task<i>_<axis>: Output::task_error of task i (x_d - x [m]; force: f_d - f_f [N])
+columns = [c for c in runs["with observer"].series if c.startswith("task")]
 fig, axes = plt.subplots(len(columns), 1, sharex=True, figsize=(8, 1.8 * len(columns)))
 for ax, col in zip(axes if len(columns) > 1 else [axes], columns):
     for label, r in runs.items():
