@@ -80,8 +80,8 @@ single = best_per_call(loop, 1, reps) / n_batch
 
 print("| call | per call | vs C++ |")
 print("|---|---|---|")
-c_step = cpp_ns["BM_CaseII_step_median"] * 1e-9
-c_dyn = cpp_ns["BM_update_dynamics_median"] * 1e-9
+c_step = cpp_ns["BM_CaseII_step"] * 1e-9
+c_dyn = cpp_ns["BM_update_dynamics"] * 1e-9
 print(f"| CaseII step() in C++ (Google Benchmark) | {c_step * 1e6:.2f} us | 1.00 |")
 print(f"| CaseII.step(q, qd) from Python (Output object returned) | {py_step * 1e6:.2f} us | {py_step / c_step:.2f} |")
 print(f"| CaseII.step(q, qd).tau from Python (and the torque read) | {py_step_tau * 1e6:.2f} us | {py_step_tau / c_step:.2f} |")
