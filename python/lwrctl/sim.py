@@ -20,7 +20,7 @@ from ._lwrctl import sim as _sim
 from ._lwrctl.sim import OutputError, ScenarioError, scenario_path
 
 __all__ = ["run", "RunResult", "demo", "DemoResult", "collision_study", "StudyResult",
-           "read_timeseries", "scenario_path", "ScenarioError", "OutputError"]
+           "read_timeseries", "markdown_tables", "scenario_path", "ScenarioError", "OutputError"]
 
 
 @dataclass
@@ -32,6 +32,27 @@ class RunResult:
     @property
     def time(self) -> np.ndarray:
         return self.series["t"]
+
+
+def markdown_tables(text: str) -> List[List[Dict[str, str]]]:
+    """The markdown tables of a text (the demo's or the study's table) as rows: one dict per
+    row, header cell -> cell text."""
+    tables: List[List[Dict[str, str]]] = []
+    header: Optional[List[str]] = None
+    for line in text.splitlines() + [""]:
+        line = line.strip()
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if header is None:
+            header = cells
+            tables.append([])
+        elif all(set(c) <= set("-: ") for c in cells):
+            continue
+        else:
+            tables[-1].append(dict(zip(header, cells)))
+    return tables
 
 
 def read_timeseries(path: Union[str, os.PathLike]) -> Dict[str, np.ndarray]:
@@ -77,6 +98,12 @@ class DemoResult:
     table: str                   # markdown, as scripts/demo prints it
     runs: List[Dict[str, Any]]   # the summaries, with and without the observer per case
 
+    @property
+    def rows(self) -> List[Dict[str, str]]:
+        """The table's rows (case, task, interval, RMS errors, ratio) as dicts."""
+        tables = markdown_tables(self.table)
+        return tables[0] if tables else []
+
 
 def demo(cases: Sequence[str] = ("case1", "case2", "case3"), duration: Optional[float] = None,
          out_dir: Optional[Union[str, os.PathLike]] = None,
@@ -92,6 +119,11 @@ def demo(cases: Sequence[str] = ("case1", "case2", "case3"), duration: Optional[
 class StudyResult:
     table: str             # markdown (docs/collisions.md)
     data: Dict[str, Any]   # every impact and the aggregates (study.json)
+
+    @property
+    def tables(self) -> List[List[Dict[str, str]]]:
+        """The study's tables (impacts, pushing bodies, false alarms) as rows of dicts."""
+        return markdown_tables(self.table)
 
 
 def collision_study(count: int = 200, pushes: int = 60, seed: int = 1, window: float = 0.8,

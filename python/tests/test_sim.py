@@ -71,9 +71,12 @@ def test_demo_table():
     d = sim.demo(cases=["case3"], duration=0.3)
     assert "case3" in d.table.lower() or "case iii" in d.table.lower()
     assert len(d.runs) == 2
+    assert {r["case"] for r in d.rows} == {"case3"}
+    assert {"task", "interval", "ratio (without/with)"} <= set(d.rows[0])
 
 
 def test_collision_study_small():
     s = sim.collision_study(count=2, pushes=0, seed=3, window=0.4, false_alarms=False)
-    assert isinstance(s.table, str) and len(s.table) > 0
-    assert isinstance(s.data, dict)
+    assert s.data["count"] == 2 and len(s.data["impacts"]) == 2
+    first = s.tables[0]
+    assert first[0] == {"figure": "impacts run (reflex and no reaction each)", "value": "2"}
