@@ -107,19 +107,22 @@ def test_set_targets_errors():
 
 
 @pytest.mark.parametrize("bad", [np.zeros(6), np.zeros((7, 1)), np.zeros(7, dtype=np.int64),
-                                 np.zeros(7, dtype=np.float32), np.zeros(7, dtype=complex), "abc", None])
+                                 np.zeros(7, dtype=np.float32), np.zeros(7, dtype=complex), "abc", None,
+                                 [1, 2, 3, 4, 5, 6, 7]])
 def test_wrong_shapes_and_dtypes_raise_value_error(bad):
     m = Model()
-    with pytest.raises((ValueError, TypeError)) as e:
+    with pytest.raises(ValueError, match="q: expected"):
         m.fk(bad)
-    if bad is not None and not isinstance(bad, str):
-        assert e.type is ValueError
+    with pytest.raises(ValueError, match="qd: expected"):
+        m.dynamics(np.zeros(7), bad)
     ctrl = CaseII()
     ctrl.configure(CaseII.Config())
-    with pytest.raises((ValueError, TypeError)):
+    with pytest.raises(ValueError, match="q0: expected"):
         ctrl.start(bad)
-    with pytest.raises((ValueError, TypeError)):
+    with pytest.raises(ValueError, match="q: expected"):
         ctrl.step(bad, np.zeros(7))
+    with pytest.raises(ValueError, match="f_tip: expected"):
+        ctrl.step(np.zeros(7), np.zeros(7), bad if bad is not None else np.zeros(2))
 
 
 def test_batch_shape_errors():
