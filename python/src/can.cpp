@@ -31,11 +31,16 @@ namespace obj = hal::cia402::object;
 
 const char* nmt_command_name(c301::NmtCommand c) {
   switch (c) {
-    case c301::NmtCommand::kStart: return "start";
-    case c301::NmtCommand::kStop: return "stop";
-    case c301::NmtCommand::kEnterPreOperational: return "enter pre-operational";
-    case c301::NmtCommand::kResetNode: return "reset node";
-    case c301::NmtCommand::kResetCommunication: return "reset communication";
+    case c301::NmtCommand::kStart:
+      return "start";
+    case c301::NmtCommand::kStop:
+      return "stop";
+    case c301::NmtCommand::kEnterPreOperational:
+      return "enter pre-operational";
+    case c301::NmtCommand::kResetNode:
+      return "reset node";
+    case c301::NmtCommand::kResetCommunication:
+      return "reset communication";
   }
   return "unknown";
 }
@@ -47,8 +52,8 @@ struct Mapping {
 
 // The PDO mappings of JointDrives::init (hal/src/joint_drives.cpp) for drives on nodes
 // `drives` and the force sensor on `sensor`, keyed by COB-ID.
-std::map<std::uint32_t, c301::PdoMapping> joint_drives_mapping(const std::vector<int>& drives, int sensor,
-                                                                bool fine) {
+std::map<std::uint32_t, c301::PdoMapping> joint_drives_mapping(const std::vector<int>& drives,
+                                                               int sensor, bool fine) {
   using c301::PdoEntry;
   c301::PdoMapping rpdo1{}, tpdo1{}, tpdo2{}, s1{}, s2{};
   rpdo1.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
@@ -90,9 +95,9 @@ std::map<std::uint32_t, c301::PdoMapping> joint_drives_mapping(const std::vector
 
 // Signed objects of the mapping (the rest are unsigned).
 bool is_signed(std::uint16_t index) {
-  return index == obj::kPositionActual || index == obj::kVelocityActual || index == obj::kTargetTorque ||
-         index == obj::kTorqueActual || index == obj::kTargetTorqueFine || index == obj::kTorqueActualFine ||
-         index == 0x2100;
+  return index == obj::kPositionActual || index == obj::kVelocityActual ||
+         index == obj::kTargetTorque || index == obj::kTorqueActual ||
+         index == obj::kTargetTorqueFine || index == obj::kTorqueActualFine || index == 0x2100;
 }
 
 std::string hex_index(std::uint16_t index, std::uint8_t sub) {
@@ -128,7 +133,8 @@ void decode_sdo(const can::Frame& f, bool request, py::dict& r) {
     return;
   }
   const int cs = (cmd & c301::sdo::kCsMask) >> c301::sdo::kCsShift;
-  const bool expedited = (cmd & c301::sdo::kExpedited) != 0 && (cmd & c301::sdo::kSizeIndicated) != 0;
+  const bool expedited =
+      (cmd & c301::sdo::kExpedited) != 0 && (cmd & c301::sdo::kSizeIndicated) != 0;
   const int size = expedited ? 4 - ((cmd & c301::sdo::kSizeNMask) >> c301::sdo::kSizeNShift) : 0;
   if (request) {
     if (cs == c301::sdo::kCcsInitiateDownload) {
@@ -156,7 +162,8 @@ void decode_sdo(const can::Frame& f, bool request, py::dict& r) {
 py::list read_candump(const std::string& path, const std::vector<int>& drives, int sensor,
                       const std::string& torque_object) {
   if (torque_object != "fine" && torque_object != "per-mille")
-    throw py::value_error("torque_object: \"fine\" or \"per-mille\", got \"" + torque_object + "\"");
+    throw py::value_error("torque_object: \"fine\" or \"per-mille\", got \"" + torque_object +
+                          "\"");
   const auto mapping = joint_drives_mapping(drives, sensor, torque_object == "fine");
   std::ifstream in(path);
   if (!in) throw py::value_error(path + ": cannot open");
@@ -171,7 +178,8 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
     std::string_view iface;
     const hal::Status ps = can::parse_candump(line, f, iface);
     if (ps != hal::Status::kOk)
-      throw py::value_error(path + ":" + std::to_string(line_no) + ": " + hal::to_string(ps) + ": " + line);
+      throw py::value_error(path + ":" + std::to_string(line_no) + ": " + hal::to_string(ps) +
+                            ": " + line);
     py::dict r;
     r["time"] = static_cast<double>(f.timestamp_ns) * 1e-9;
     r["iface"] = std::string(iface);
@@ -231,9 +239,11 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
     } else if (auto it = mapping.find(id); it != mapping.end()) {
       std::array<std::uint64_t, c301::kMaxPdoEntries> raw{};
       const hal::Status s = c301::decode_pdo(it->second, id, f, raw, fmt);
-      const bool rx = fn >= c301::cob::kRpdo1Base && ((fn - c301::cob::kRpdo1Base) % c301::cob::kPdoStep) == 0;
+      const bool rx =
+          fn >= c301::cob::kRpdo1Base && ((fn - c301::cob::kRpdo1Base) % c301::cob::kPdoStep) == 0;
       r["kind"] = rx ? "RPDO" : "TPDO";
-      r["pdo"] = 1 + (fn - (rx ? c301::cob::kRpdo1Base : c301::cob::kTpdo1Base)) / c301::cob::kPdoStep;
+      r["pdo"] =
+          1 + (fn - (rx ? c301::cob::kRpdo1Base : c301::cob::kTpdo1Base)) / c301::cob::kPdoStep;
       r["node"] = node;
       if (s != hal::Status::kOk) {
         r["error"] = hal::to_string(s);
@@ -276,13 +286,18 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
 }  // namespace
 
 void bind_can(py::module_& m) {
-  m.def("read_candump", &read_candump, py::arg("path"), py::arg("drives") = std::vector<int>{1, 2, 3, 4, 5, 6, 7},
-        py::arg("sensor") = 8, py::arg("torque_object") = "fine",
-        "Reads a candump -L log (hal parse_candump) into one dict per frame, decoded by the hal: kind "
-        "(NMT, SYNC, heartbeat, EMCY, SDO request/response, RPDO, TPDO, unknown), node, and per kind "
-        "command / counter / state / code, code_name, class / index, sub, value, abort_code, abort_name / "
-        "values by object, statusword and cia402_state, controlword and cia402_command. PDOs by the "
-        "JointDrives mapping (drives' nodes, sensor node, torque object \"fine\" 0x2071 or \"per-mille\" 0x6071).");
+  m.def(
+      "read_candump", &read_candump, py::arg("path"),
+      py::arg("drives") = std::vector<int>{1, 2, 3, 4, 5, 6, 7}, py::arg("sensor") = 8,
+      py::arg("torque_object") = "fine",
+      "Reads a candump -L log (hal parse_candump) into one dict per frame, decoded by the hal: "
+      "kind "
+      "(NMT, SYNC, heartbeat, EMCY, SDO request/response, RPDO, TPDO, unknown), node, and per kind "
+      "command / counter / state / code, code_name, class / index, sub, value, abort_code, "
+      "abort_name / "
+      "values by object, statusword and cia402_state, controlword and cia402_command. PDOs by the "
+      "JointDrives mapping (drives' nodes, sensor node, torque object \"fine\" 0x2071 or "
+      "\"per-mille\" 0x6071).");
   py::list states;
   for (std::size_t i = 0; i < c402::kDriveStateCount; ++i)
     states.append(c402::to_string(static_cast<c402::DriveState>(i)));

@@ -48,8 +48,8 @@ inline py::array_t<double, py::array::c_style> as_float64(py::handle obj, const 
   for (std::size_t i = 0; ok && i < shape.size(); ++i)
     ok = shape[i] < 0 || a.shape(static_cast<py::ssize_t>(i)) == shape[i];
   if (!ok)
-    throw py::value_error(std::string(name) + ": expected shape " + expected_text(shape) + ", got " +
-                          shape_text(a));
+    throw py::value_error(std::string(name) + ": expected shape " + expected_text(shape) +
+                          ", got " + shape_text(a));
   return py::array_t<double, py::array::c_style>::ensure(a);
 }
 

@@ -4,12 +4,13 @@
 // the status' C++ name and the configuration fields that cause it (found by the C++
 // checks themselves: each field changed from default_config() is put back in turn, and
 // the fields whose reset changes the status are named).
+#include "lwrctl/firmware/controller.hpp"
+
 #include <array>
 #include <string>
 #include <vector>
 
 #include "common.hpp"
-#include "lwrctl/firmware/controller.hpp"
 #include "lwrctl/firmware/paper_cases.hpp"
 
 namespace lwrctl::python {
@@ -26,32 +27,52 @@ using model::Vec7;
 
 const char* status_cpp_name(Status s) {
   switch (s) {
-    case Status::kOk: return "kOk";
-    case Status::kNotConfigured: return "kNotConfigured";
-    case Status::kInvalidGain: return "kInvalidGain";
-    case Status::kInvalidTarget: return "kInvalidTarget";
-    case Status::kInvalidPartition: return "kInvalidPartition";
-    case Status::kInvalidInput: return "kInvalidInput";
-    case Status::kSingularStart: return "kSingularStart";
-    case Status::kGainOutOfRange: return "kGainOutOfRange";
-    case Status::kTargetOutOfRange: return "kTargetOutOfRange";
-    case Status::kObserverUnstable: return "kObserverUnstable";
-    case Status::kInvalidSafetyLimit: return "kInvalidSafetyLimit";
+    case Status::kOk:
+      return "kOk";
+    case Status::kNotConfigured:
+      return "kNotConfigured";
+    case Status::kInvalidGain:
+      return "kInvalidGain";
+    case Status::kInvalidTarget:
+      return "kInvalidTarget";
+    case Status::kInvalidPartition:
+      return "kInvalidPartition";
+    case Status::kInvalidInput:
+      return "kInvalidInput";
+    case Status::kSingularStart:
+      return "kSingularStart";
+    case Status::kGainOutOfRange:
+      return "kGainOutOfRange";
+    case Status::kTargetOutOfRange:
+      return "kTargetOutOfRange";
+    case Status::kObserverUnstable:
+      return "kObserverUnstable";
+    case Status::kInvalidSafetyLimit:
+      return "kInvalidSafetyLimit";
   }
   return "unknown";
 }
 
 const char* mode_name(fw::Mode m) {
   switch (m) {
-    case fw::Mode::kNotStarted: return "kNotStarted";
-    case fw::Mode::kTasks: return "kTasks";
-    case fw::Mode::kToImpedance: return "kToImpedance";
-    case fw::Mode::kImpedance: return "kImpedance";
-    case fw::Mode::kToTasks: return "kToTasks";
-    case fw::Mode::kSafeHold: return "kSafeHold";
-    case fw::Mode::kHoldTorque: return "kHoldTorque";
-    case fw::Mode::kFault: return "kFault";
-    case fw::Mode::kCollisionReaction: return "kCollisionReaction";
+    case fw::Mode::kNotStarted:
+      return "kNotStarted";
+    case fw::Mode::kTasks:
+      return "kTasks";
+    case fw::Mode::kToImpedance:
+      return "kToImpedance";
+    case fw::Mode::kImpedance:
+      return "kImpedance";
+    case fw::Mode::kToTasks:
+      return "kToTasks";
+    case fw::Mode::kSafeHold:
+      return "kSafeHold";
+    case fw::Mode::kHoldTorque:
+      return "kHoldTorque";
+    case fw::Mode::kFault:
+      return "kFault";
+    case fw::Mode::kCollisionReaction:
+      return "kCollisionReaction";
   }
   return "unknown";
 }
@@ -83,9 +104,12 @@ constexpr std::array<FlagName, 18> kFlagNames = {{
 
 const char* contact_class_name(fw::ContactClass c) {
   switch (c) {
-    case fw::ContactClass::kNone: return "kNone";
-    case fw::ContactClass::kContact: return "kContact";
-    case fw::ContactClass::kCollision: return "kCollision";
+    case fw::ContactClass::kNone:
+      return "kNone";
+    case fw::ContactClass::kContact:
+      return "kContact";
+    case fw::ContactClass::kCollision:
+      return "kCollision";
   }
   return "unknown";
 }
@@ -119,7 +143,8 @@ void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
     f(p + "gains.kf_p", ta.gains.kf_p, tb.gains.kf_p);
     f(p + "gains.kf_i", ta.gains.kf_i, tb.gains.kf_i);
     f(p + "gains.kf_d", ta.gains.kf_d, tb.gains.kf_d);
-    f(p + "gains.force_integral_limit", ta.gains.force_integral_limit, tb.gains.force_integral_limit);
+    f(p + "gains.force_integral_limit", ta.gains.force_integral_limit,
+      tb.gains.force_integral_limit);
     f(p + "target.x_d", ta.target.x_d, tb.target.x_d);
     f(p + "target.xd_d", ta.target.xd_d, tb.target.xd_d);
     f(p + "target.xdd_d", ta.target.xdd_d, tb.target.xdd_d);
@@ -179,7 +204,8 @@ void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
   f("collision.hold_damping", ca.hold_damping, cb.hold_damping);
   f("collision.isolation_tie_fraction", ca.isolation_tie_fraction, cb.isolation_tie_fraction);
   f("collision.isolation_tie_level", ca.isolation_tie_level, cb.isolation_tie_level);
-  f("collision.isolation_stations_per_cycle", ca.isolation_stations_per_cycle, cb.isolation_stations_per_cycle);
+  f("collision.isolation_stations_per_cycle", ca.isolation_stations_per_cycle,
+    cb.isolation_stations_per_cycle);
   f("collision.friction_coefficient", ca.friction_coefficient, cb.friction_coefficient);
   f("collision.shapes", ca.shapes, cb.shapes);
   f("contact_force", a.contact_force, b.contact_force);
@@ -189,7 +215,8 @@ void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
 // The fields whose reset to default_config() changes the refused status `s` (the C++
 // checks decide; a scratch controller runs them).
 template <class Stack>
-std::vector<std::string> culprit_fields(const model::Params& params, const fw::Config<Stack>& cfg, Status s) {
+std::vector<std::string> culprit_fields(const model::Params& params, const fw::Config<Stack>& cfg,
+                                        Status s) {
   fw::Controller<Stack> scratch(params);
   const fw::Config<Stack> def = fw::default_config<Stack>();
   fw::Config<Stack> probe = cfg;
@@ -205,7 +232,8 @@ std::vector<std::string> culprit_fields(const model::Params& params, const fw::C
 
 // numpy-valued property of a fixed-size Eigen member.
 template <class Cls, int R, int C>
-void vec_property(Cls& cls, const char* name, Eigen::Matrix<double, R, C> Cls::type::*member, const char* doc) {
+void vec_property(Cls& cls, const char* name, Eigen::Matrix<double, R, C> Cls::type::*member,
+                  const char* doc) {
   using T = typename Cls::type;
   cls.def_property(
       name, [member](const T& s) { return to_numpy(s.*member); },
@@ -228,31 +256,37 @@ void bind_config_parts(py::module_& m) {
       .value("kReflex", fw::CollisionReaction::kReflex)
       .value("kStop", fw::CollisionReaction::kStop);
 
-  py::class_<fw::TaskGains> gains(m, "TaskGains",
-                                  "Gains of one task: position eq. 24 / orientation eq. 25 (kp, kd per base axis), "
-                                  "force eq. 23 (kf_p, kf_i, kf_d, force_integral_limit).");
+  py::class_<fw::TaskGains> gains(
+      m, "TaskGains",
+      "Gains of one task: position eq. 24 / orientation eq. 25 (kp, kd per base axis), "
+      "force eq. 23 (kf_p, kf_i, kf_d, force_integral_limit).");
   gains.def(py::init<>());
   vec_property(gains, "kp", &fw::TaskGains::kp, "[1/s^2] per base axis (eq. 24, 25)");
   vec_property(gains, "kd", &fw::TaskGains::kd, "[1/s] per base axis (eq. 24, 25)");
   gains.def_readwrite("kf_p", &fw::TaskGains::kf_p, "[(m/s^2)/N] eq. 23")
       .def_readwrite("kf_i", &fw::TaskGains::kf_i, "[(m/s^2)/(N s)] eq. 23")
       .def_readwrite("kf_d", &fw::TaskGains::kf_d, "[1/s] eq. 23")
-      .def_readwrite("force_integral_limit", &fw::TaskGains::force_integral_limit, "[N s] anti-windup");
+      .def_readwrite("force_integral_limit", &fw::TaskGains::force_integral_limit,
+                     "[N s] anti-windup");
 
   py::class_<fw::TaskTarget> target(m, "TaskTarget", "Set point of one task (regulation).");
   target.def(py::init<>());
   vec_property(target, "x_d", &fw::TaskTarget::x_d, "position task: desired point position [m]");
   vec_property(target, "xd_d", &fw::TaskTarget::xd_d, "position task: desired velocity [m/s]");
-  vec_property(target, "xdd_d", &fw::TaskTarget::xdd_d, "position task: desired acceleration [m/s^2]");
-  vec_property(target, "R_d", &fw::TaskTarget::R_d, "orientation task: desired tool rotation (3, 3), base frame");
-  target.def_readwrite("f_d", &fw::TaskTarget::f_d, "force task: desired force the robot applies [N]");
+  vec_property(target, "xdd_d", &fw::TaskTarget::xdd_d,
+               "position task: desired acceleration [m/s^2]");
+  vec_property(target, "R_d", &fw::TaskTarget::R_d,
+               "orientation task: desired tool rotation (3, 3), base frame");
+  target.def_readwrite("f_d", &fw::TaskTarget::f_d,
+                       "force task: desired force the robot applies [N]");
 
   py::class_<fw::TaskConfig>(m, "TaskConfig")
       .def(py::init<>())
       .def_readwrite("gains", &fw::TaskConfig::gains)
       .def_readwrite("target", &fw::TaskConfig::target);
 
-  py::class_<fw::NullSpaceConfig> ns(m, "NullSpaceConfig", "Null-space compliance, eq. 26 (joint-space gains).");
+  py::class_<fw::NullSpaceConfig> ns(m, "NullSpaceConfig",
+                                     "Null-space compliance, eq. 26 (joint-space gains).");
   ns.def(py::init<>());
   vec_property(ns, "q_d", &fw::NullSpaceConfig::q_d, "desired joint configuration [rad]");
   vec_property(ns, "stiffness", &fw::NullSpaceConfig::stiffness, "K_r,p diagonal [N m/rad]");
@@ -263,18 +297,25 @@ void bind_config_parts(py::module_& m) {
   vec_property(obs, "gain", &fw::ObserverConfig::gain, "K_obs diagonal [1/s]");
   obs.def_readwrite("discretization", &fw::ObserverConfig::discretization)
       .def_readwrite("torque_timing", &fw::ObserverConfig::torque_timing)
-      .def_readwrite("compensation", &fw::ObserverConfig::compensation,
-                     "observer compensation in eq. 23-25 (False: the paper's runs without observer)");
+      .def_readwrite(
+          "compensation", &fw::ObserverConfig::compensation,
+          "observer compensation in eq. 23-25 (False: the paper's runs without observer)");
 
   using Basis = fw::BasisConfig<2>;
-  py::class_<Basis>(m, "BasisConfig", "Null-space basis, eq. 8 (Ott's column sets, bit j = joint j+1).")
+  py::class_<Basis>(m, "BasisConfig",
+                    "Null-space basis, eq. 8 (Ott's column sets, bit j = joint j+1).")
       .def(py::init<>())
       .def_property(
-          "ott_columns", [](const Basis& b) { return std::vector<int>(b.ott_columns.begin(), b.ott_columns.end()); },
+          "ott_columns",
+          [](const Basis& b) {
+            return std::vector<int>(b.ott_columns.begin(), b.ott_columns.end());
+          },
           [](Basis& b, const std::vector<int>& v) {
-            if (v.size() != b.ott_columns.size()) throw py::value_error("ott_columns: expected 2 entries");
+            if (v.size() != b.ott_columns.size())
+              throw py::value_error("ott_columns: expected 2 entries");
             for (std::size_t i = 0; i < v.size(); ++i) {
-              if (v[i] < 0 || v[i] > 255) throw py::value_error("ott_columns: entries are 8-bit masks");
+              if (v[i] < 0 || v[i] > 255)
+                throw py::value_error("ott_columns: entries are 8-bit masks");
               b.ott_columns[i] = static_cast<std::uint8_t>(v[i]);
             }
           })
@@ -285,7 +326,8 @@ void bind_config_parts(py::module_& m) {
       .def_readwrite("threshold", &fw::DlsConfig::threshold)
       .def_readwrite("max_damping", &fw::DlsConfig::max_damping);
 
-  py::class_<fw::FallbackConfig> fb(m, "FallbackConfig", "Section 5.4 fallback to joint impedance.");
+  py::class_<fw::FallbackConfig> fb(m, "FallbackConfig",
+                                    "Section 5.4 fallback to joint impedance.");
   fb.def(py::init<>())
       .def_readwrite("enabled", &fw::FallbackConfig::enabled)
       .def_readwrite("exit_fraction", &fw::FallbackConfig::exit_fraction)
@@ -311,7 +353,8 @@ void bind_config_parts(py::module_& m) {
       .def_readwrite("stale_hold_cycles", &fw::SafetyConfig::stale_hold_cycles)
       .def_readwrite("stale_fault_cycles", &fw::SafetyConfig::stale_fault_cycles);
 
-  py::class_<fw::CollisionConfig> col(m, "CollisionConfig", "Collision pipeline (firmware/collision.hpp, docs/collisions.md).");
+  py::class_<fw::CollisionConfig> col(
+      m, "CollisionConfig", "Collision pipeline (firmware/collision.hpp, docs/collisions.md).");
   col.def(py::init<>())
       .def_readwrite("enabled", &fw::CollisionConfig::enabled)
       .def_readwrite("inertia_error", &fw::CollisionConfig::inertia_error)
@@ -325,7 +368,8 @@ void bind_config_parts(py::module_& m) {
       .def_readwrite("stop_deceleration", &fw::CollisionConfig::stop_deceleration)
       .def_readwrite("isolation_tie_fraction", &fw::CollisionConfig::isolation_tie_fraction)
       .def_readwrite("isolation_tie_level", &fw::CollisionConfig::isolation_tie_level)
-      .def_readwrite("isolation_stations_per_cycle", &fw::CollisionConfig::isolation_stations_per_cycle)
+      .def_readwrite("isolation_stations_per_cycle",
+                     &fw::CollisionConfig::isolation_stations_per_cycle)
       .def_readwrite("friction_coefficient", &fw::CollisionConfig::friction_coefficient);
   vec_property(col, "lower", &fw::CollisionConfig::lower, "contact level on |r_det| [N m]");
   vec_property(col, "upper", &fw::CollisionConfig::upper, "collision level on |r_det| [N m]");
@@ -336,8 +380,11 @@ void bind_config_parts(py::module_& m) {
   vec_property(col, "hold_stiffness", &fw::CollisionConfig::hold_stiffness, "[N m/rad]");
   vec_property(col, "hold_damping", &fw::CollisionConfig::hold_damping, "[N m s/rad]");
 
-  py::class_<fw::CollisionReport> rep(m, "CollisionReport", "Output.collision (firmware/collision.hpp).");
-  rep.def_property_readonly("contact_class", [](const fw::CollisionReport& r) { return contact_class_name(r.contact_class); })
+  py::class_<fw::CollisionReport> rep(m, "CollisionReport",
+                                      "Output.collision (firmware/collision.hpp).");
+  rep.def_property_readonly(
+         "contact_class",
+         [](const fw::CollisionReport& r) { return contact_class_name(r.contact_class); })
       .def_readonly("impact", &fw::CollisionReport::impact)
       .def_readonly("reacting", &fw::CollisionReport::reacting)
       .def_readonly("link", &fw::CollisionReport::link)
@@ -346,14 +393,23 @@ void bind_config_parts(py::module_& m) {
       .def_readonly("fit_age", &fw::CollisionReport::fit_age)
       .def_readonly("fit_residual", &fw::CollisionReport::fit_residual)
       .def_readonly("time_since_detection", &fw::CollisionReport::time_since_detection)
-      .def_property_readonly("force", [](const fw::CollisionReport& r) { return to_numpy(r.force); })
-      .def_property_readonly("point", [](const fw::CollisionReport& r) { return to_numpy(r.point); })
-      .def_property_readonly("torque", [](const fw::CollisionReport& r) { return to_numpy(r.torque); })
-      .def_property_readonly("residual", [](const fw::CollisionReport& r) { return to_numpy(r.residual); })
-      .def_property_readonly("impact_residual", [](const fw::CollisionReport& r) { return to_numpy(r.impact_residual); })
-      .def_property_readonly("lower_level", [](const fw::CollisionReport& r) { return to_numpy(r.lower_level); })
-      .def_property_readonly("upper_level", [](const fw::CollisionReport& r) { return to_numpy(r.upper_level); })
-      .def_property_readonly("impact_level", [](const fw::CollisionReport& r) { return to_numpy(r.impact_level); });
+      .def_property_readonly("force",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.force); })
+      .def_property_readonly("point",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.point); })
+      .def_property_readonly("torque",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.torque); })
+      .def_property_readonly("residual",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.residual); })
+      .def_property_readonly(
+          "impact_residual",
+          [](const fw::CollisionReport& r) { return to_numpy(r.impact_residual); })
+      .def_property_readonly("lower_level",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.lower_level); })
+      .def_property_readonly("upper_level",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.upper_level); })
+      .def_property_readonly("impact_level",
+                             [](const fw::CollisionReport& r) { return to_numpy(r.impact_level); });
 }
 
 template <std::size_t N>
@@ -365,9 +421,12 @@ py::array_t<double> stack3(const std::array<Vec3, N>& v) {
 
 const char* kind_name(fw::TaskKind k) {
   switch (k) {
-    case fw::TaskKind::kPosition: return "position";
-    case fw::TaskKind::kForce: return "force";
-    case fw::TaskKind::kOrientation: return "orientation";
+    case fw::TaskKind::kPosition:
+      return "position";
+    case fw::TaskKind::kForce:
+      return "force";
+    case fw::TaskKind::kOrientation:
+      return "orientation";
   }
   return "unknown";
 }
@@ -388,7 +447,8 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
           [](py::object self) {
             Cfg& c = self.cast<Cfg&>();
             py::list l;
-            for (auto& t : c.tasks) l.append(py::cast(&t, py::return_value_policy::reference_internal, self));
+            for (auto& t : c.tasks)
+              l.append(py::cast(&t, py::return_value_policy::reference_internal, self));
             return l;
           },
           "per flat task index (the stack's task order, see the class' `tasks`)")
@@ -404,39 +464,57 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
       .def("copy", [](const Cfg& c) { return Cfg(c); });
 
   py::class_<Out>(cls, "Output", "Output<Stack> of one step() (firmware/controller.hpp), copied.")
-      .def_property_readonly("tau", [](const Out& o) { return to_numpy(o.tau); }, "saturated torque [N m] (eq. 19)")
+      .def_property_readonly(
+          "tau", [](const Out& o) { return to_numpy(o.tau); }, "saturated torque [N m] (eq. 19)")
       .def_property_readonly("tau_command", [](const Out& o) { return to_numpy(o.tau_command); })
-      .def_property_readonly("residual", [](const Out& o) { return to_numpy(o.residual); }, "observer residual r_k (eq. 21)")
-      .def_property_readonly("tau_ext_estimate", [](const Out& o) { return to_numpy(o.tau_ext_estimate); })
-      .def_property_readonly("task_error", [](const Out& o) { return stack3(o.task_error); },
-                             "(num_tasks, 3): position x_d - x, orientation eps_de, force [0] = f_d - f_f")
+      .def_property_readonly(
+          "residual", [](const Out& o) { return to_numpy(o.residual); },
+          "observer residual r_k (eq. 21)")
+      .def_property_readonly("tau_ext_estimate",
+                             [](const Out& o) { return to_numpy(o.tau_ext_estimate); })
+      .def_property_readonly(
+          "task_error", [](const Out& o) { return stack3(o.task_error); },
+          "(num_tasks, 3): position x_d - x, orientation eps_de, force [0] = f_d - f_f")
       .def_property_readonly("task_velocity", [](const Out& o) { return stack3(o.task_velocity); })
       .def_readonly("force_error", &Out::force_error)
       .def_readonly("force_integral", &Out::force_integral)
-      .def_property_readonly("null_space_error", [](const Out& o) { return to_numpy(o.null_space_error); }, "q_d - q (eq. 26)")
-      .def_property_readonly("singularity_measure", [](const Out& o) {
-        return std::vector<double>(o.singularity_measure.begin(), o.singularity_measure.end());
-      })
-      .def_property_readonly("basis", [](const Out& o) {
-        std::vector<std::string> b;
-        for (auto x : o.basis) b.emplace_back(x == fw::BasisMethod::kOtt ? "kOtt" : "kSvd");
-        return b;
-      })
+      .def_property_readonly(
+          "null_space_error", [](const Out& o) { return to_numpy(o.null_space_error); },
+          "q_d - q (eq. 26)")
+      .def_property_readonly("singularity_measure",
+                             [](const Out& o) {
+                               return std::vector<double>(o.singularity_measure.begin(),
+                                                          o.singularity_measure.end());
+                             })
+      .def_property_readonly("basis",
+                             [](const Out& o) {
+                               std::vector<std::string> b;
+                               for (auto x : o.basis)
+                                 b.emplace_back(x == fw::BasisMethod::kOtt ? "kOtt" : "kSvd");
+                               return b;
+                             })
       .def_readonly("fallback_blend", &Out::fallback_blend)
       .def_readonly("null_space_gain_scale", &Out::null_space_gain_scale)
-      .def_property_readonly("joint_gain_scale", [](const Out& o) { return to_numpy(o.joint_gain_scale); })
+      .def_property_readonly("joint_gain_scale",
+                             [](const Out& o) { return to_numpy(o.joint_gain_scale); })
       .def_readonly("collision", &Out::collision)
-      .def_property_readonly("mode", [](const Out& o) { return mode_name(o.mode); }, "Mode, C++ name")
+      .def_property_readonly(
+          "mode", [](const Out& o) { return mode_name(o.mode); }, "Mode, C++ name")
       .def_property_readonly("status_bits", [](const Out& o) { return o.status.bits; })
-      .def_property_readonly("status_flags", [](const Out& o) {
-        std::vector<std::string> names;
-        for (const auto& f : kFlagNames)
-          if (o.status.has(f.flag)) names.emplace_back(f.name);
-        return names;
-      }, "names of the Flag bits set this cycle")
-      .def_property_readonly("saturated_joints", [](const Out& o) { return o.status.saturated_joints; })
+      .def_property_readonly(
+          "status_flags",
+          [](const Out& o) {
+            std::vector<std::string> names;
+            for (const auto& f : kFlagNames)
+              if (o.status.has(f.flag)) names.emplace_back(f.name);
+            return names;
+          },
+          "names of the Flag bits set this cycle")
+      .def_property_readonly("saturated_joints",
+                             [](const Out& o) { return o.status.saturated_joints; })
       .def_property_readonly("limit_joints", [](const Out& o) { return o.status.limit_joints; })
-      .def_property_readonly("velocity_joints", [](const Out& o) { return o.status.velocity_joints; })
+      .def_property_readonly("velocity_joints",
+                             [](const Out& o) { return o.status.velocity_joints; })
       .def_property_readonly("stale_joints", [](const Out& o) { return o.status.stale_joints; });
 
   py::list tasks;
@@ -444,7 +522,8 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
     py::dict d;
     d["kind"] = kind_name(t.kind);
     d["point"] = t.point == fw::TaskPoint::kToolTip ? "tool_tip" : "wrist";
-    d["axes"] = std::string(t.axes & 1 ? "x" : "") + (t.axes & 2 ? "y" : "") + (t.axes & 4 ? "z" : "");
+    d["axes"] =
+        std::string(t.axes & 1 ? "x" : "") + (t.axes & 2 ? "y" : "") + (t.axes & 4 ? "z" : "");
     d["level"] = t.level + 1;
     tasks.append(d);
   }
@@ -453,19 +532,23 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
   cls.attr("main_levels") = Stack::kMainLevels;
 
   cls.def(py::init([](py::object params_file) {
-            return new Ctrl(params_file.is_none() ? model::nominal_params()
-                                                  : params_from_file(params_file.cast<std::string>()));
+            return new Ctrl(params_file.is_none()
+                                ? model::nominal_params()
+                                : params_from_file(params_file.cast<std::string>()));
           }),
           py::arg("params_file") = py::none(),
-          "A controller with the nominal model parameters (or limits, tool tip and gravity from a parameter file).")
+          "A controller with the nominal model parameters (or limits, tool tip and gravity from a "
+          "parameter file).")
       .def_static("default_config", [] { return fw::default_config<Stack>(); })
       .def(
           "configure",
           [](Ctrl& c, const Cfg& cfg) {
             const Status s = c.configure(cfg);
-            if (s != Status::kOk) raise_status("configure", s, culprit_fields<Stack>(c.params(), cfg, s));
+            if (s != Status::kOk)
+              raise_status("configure", s, culprit_fields<Stack>(c.params(), cfg, s));
           },
-          py::arg("config"), "Validates (the C++ ranges, config.hpp limits) and stores the configuration.")
+          py::arg("config"),
+          "Validates (the C++ ranges, config.hpp limits) and stores the configuration.")
       .def(
           "start",
           [](Ctrl& c, py::handle q0, py::handle qd0, py::handle f0) {
@@ -486,7 +569,8 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
             in.qd = to_eigen<7, 1>(qd, "qd");
             in.f_tip = f_tip.is_none() ? Vec3::Zero() : to_eigen<3, 1>(f_tip, "f_tip");
             in.dt = dt;
-            if (joints_fresh < 0 || joints_fresh > 0x7F) throw py::value_error("joints_fresh: a 7-bit mask");
+            if (joints_fresh < 0 || joints_fresh > 0x7F)
+              throw py::value_error("joints_fresh: a 7-bit mask");
             in.joints_fresh = static_cast<std::uint8_t>(joints_fresh);
             in.force_fresh = force_fresh;
             return Out(c.step(in));
@@ -508,7 +592,8 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
                 Cfg probe = c.config();
                 probe.tasks[i].target = targets[i];
                 fw::Controller<Stack> scratch(c.params());
-                if (scratch.configure(probe) != Status::kOk) fields.push_back("targets[" + std::to_string(i) + "]");
+                if (scratch.configure(probe) != Status::kOk)
+                  fields.push_back("targets[" + std::to_string(i) + "]");
               }
               raise_status("set_targets", s, fields);
             }
@@ -525,7 +610,9 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
       .def("clear_collision", &Ctrl::clear_collision)
       .def_property_readonly("fault_latched", &Ctrl::fault_latched)
       .def_property_readonly("started", &Ctrl::started)
-      .def_property_readonly("config", [](const Ctrl& c) { return Cfg(c.config()); }, "a copy of the stored configuration");
+      .def_property_readonly(
+          "config", [](const Ctrl& c) { return Cfg(c.config()); },
+          "a copy of the stored configuration");
 }
 
 }  // namespace
@@ -535,14 +622,16 @@ void bind_controller(py::module_& m) {
   m.attr("StatusError").attr("__doc__") =
       "A call refused by the C++ checks: .status (C++ Status name), .description, .call, .fields";
   bind_config_parts(m);
-  bind_stack<fw::CaseI>(m, "CaseI",
-                        "Case I (section 5): level 1 force z + position x, y of the tool tip; level 2 wrist x, y; "
-                        "level 3 null-space compliance (eq. 26).");
-  bind_stack<fw::CaseII>(m, "CaseII",
-                         "Case II: level 1 tool orientation (eq. 25) + wrist x, y; level 2 tool tip z; level 3 "
-                         "compliance.");
-  bind_stack<fw::CaseIII>(m, "CaseIII",
-                          "Case III: level 1 tool tip x, y, z; level 2 wrist x, y; level 3 compliance.");
+  bind_stack<fw::CaseI>(
+      m, "CaseI",
+      "Case I (section 5): level 1 force z + position x, y of the tool tip; level 2 wrist x, y; "
+      "level 3 null-space compliance (eq. 26).");
+  bind_stack<fw::CaseII>(
+      m, "CaseII",
+      "Case II: level 1 tool orientation (eq. 25) + wrist x, y; level 2 tool tip z; level 3 "
+      "compliance.");
+  bind_stack<fw::CaseIII>(
+      m, "CaseIII", "Case III: level 1 tool tip x, y, z; level 2 wrist x, y; level 3 compliance.");
   py::dict limits;
   limits["kMaxPoleTimesDt"] = fw::limits::kMaxPoleTimesDt;
   limits["kMaxDampingTimesDt"] = fw::limits::kMaxDampingTimesDt;

@@ -61,7 +61,8 @@ Model model_from_file(const std::string& path) {
 }
 
 py::dict params_file_dict(const std::string& path) {
-  const model_file::ParamsFile f = model_file::read_params_file(path.empty() ? model_file::default_params_path().string() : path);
+  const model_file::ParamsFile f = model_file::read_params_file(
+      path.empty() ? model_file::default_params_path().string() : path);
   py::dict d;
   d["name"] = f.name;
   py::list dh, links;
@@ -79,9 +80,9 @@ py::dict params_file_dict(const std::string& path) {
     link["mass"] = l.mass;
     link["com"] = to_numpy(from_array(l.com));
     Mat3 I;
-    I << l.inertia_about_com.xx, l.inertia_about_com.xy, l.inertia_about_com.xz, l.inertia_about_com.xy,
-        l.inertia_about_com.yy, l.inertia_about_com.yz, l.inertia_about_com.xz, l.inertia_about_com.yz,
-        l.inertia_about_com.zz;
+    I << l.inertia_about_com.xx, l.inertia_about_com.xy, l.inertia_about_com.xz,
+        l.inertia_about_com.xy, l.inertia_about_com.yy, l.inertia_about_com.yz,
+        l.inertia_about_com.xz, l.inertia_about_com.yz, l.inertia_about_com.zz;
     link["inertia_about_com"] = to_numpy(I);
     links.append(link);
   }
@@ -126,10 +127,12 @@ py::array_t<double> out_array(const States& s, std::vector<py::ssize_t> shape) {
 
 Frame frame_arg(py::handle obj) {
   if (py::isinstance<Frame>(obj)) return obj.cast<Frame>();
-  if (!py::isinstance<py::int_>(obj)) throw py::value_error("frame: expected a Frame or an int 0..7");
+  if (!py::isinstance<py::int_>(obj))
+    throw py::value_error("frame: expected a Frame or an int 0..7");
   const int f = obj.cast<int>();
   if (f < 0 || f >= static_cast<int>(model::kNumFrames))
-    throw py::value_error("frame: expected 0..7 (Frame.LINK1..LINK7, TOOL), got " + std::to_string(f));
+    throw py::value_error("frame: expected 0..7 (Frame.LINK1..LINK7, TOOL), got " +
+                          std::to_string(f));
   return static_cast<Frame>(f);
 }
 
@@ -166,10 +169,11 @@ void bind_model(py::module_& m) {
   m.attr("NUM_JOINTS") = model::kNumJoints;
   m.attr("NUM_FRAMES") = model::kNumFrames;
 
-  m.def("read_params_file", &params_file_dict, py::arg("path") = std::string(),
-        "The parameter file (default model/lwr4.json of the source tree) as read by the C++ reader "
-        "(model/file): DH rows, links (mass, com and inertia about the com in DH frame i), tool tip, "
-        "gravity, limits in SI.");
+  m.def(
+      "read_params_file", &params_file_dict, py::arg("path") = std::string(),
+      "The parameter file (default model/lwr4.json of the source tree) as read by the C++ reader "
+      "(model/file): DH rows, links (mass, com and inertia about the com in DH frame i), tool tip, "
+      "gravity, limits in SI.");
   m.def("default_params_path", [] { return model_file::default_params_path().string(); });
 
   py::class_<Model>(m, "Model", R"doc(The analytic LWR4 model of model/ (docs/model.md).
@@ -190,7 +194,8 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
       .def_property_readonly("tau_max", [](const Model& s) { return to_numpy(s.params.tau_max); })
       .def_property_readonly("tool_tip_in_flange",
                              [](const Model& s) { return to_numpy(s.params.tool_tip_in_flange); })
-      .def_property_readonly("gravity_vector", [](const Model& s) { return to_numpy(s.params.gravity); })
+      .def_property_readonly("gravity_vector",
+                             [](const Model& s) { return to_numpy(s.params.gravity); })
       .def(
           "fk",
           [](Model& s, py::handle q_obj) {
@@ -217,7 +222,8 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
           [](Model& s, py::handle q_obj, py::handle frame, py::handle offset_obj) {
             const States q = states(q_obj, "q");
             const Frame f = frame_arg(frame);
-            const Vec3 offset = offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
+            const Vec3 offset =
+                offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
             auto out = out_array(q, {3});
             const double* qd = q.a.data();
             double* o = out.mutable_data();
@@ -239,7 +245,8 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
           [](Model& s, py::handle q_obj, py::handle frame, py::handle offset_obj) {
             const States q = states(q_obj, "q");
             const Frame f = frame_arg(frame);
-            const Vec3 offset = offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
+            const Vec3 offset =
+                offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
             auto out = out_array(q, {6, 7});
             const double* qd = q.a.data();
             double* o = out.mutable_data();
@@ -257,15 +264,18 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             return out;
           },
           py::arg("q"), py::arg("frame"), py::arg("offset") = py::none(),
-          "Geometric point Jacobian (6, 7), base frame, rows 0-2 linear, 3-5 angular (paper eq. 2).")
+          "Geometric point Jacobian (6, 7), base frame, rows 0-2 linear, 3-5 angular (paper eq. "
+          "2).")
       .def(
           "jacobian_dot",
-          [](Model& s, py::handle q_obj, py::handle qd_obj, py::handle frame, py::handle offset_obj) {
+          [](Model& s, py::handle q_obj, py::handle qd_obj, py::handle frame,
+             py::handle offset_obj) {
             const States q = states(q_obj, "q");
             const States qd = states(qd_obj, "qd");
             same_rows(q, qd, "qd");
             const Frame f = frame_arg(frame);
-            const Vec3 offset = offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
+            const Vec3 offset =
+                offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
             auto out = out_array(q, {6, 7});
             double* o = out.mutable_data();
             {
@@ -286,12 +296,14 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
           "Time derivative (6, 7) of the point Jacobian along qd.")
       .def(
           "jacobian_dot_qd",
-          [](Model& s, py::handle q_obj, py::handle qd_obj, py::handle frame, py::handle offset_obj) {
+          [](Model& s, py::handle q_obj, py::handle qd_obj, py::handle frame,
+             py::handle offset_obj) {
             const States q = states(q_obj, "q");
             const States qd = states(qd_obj, "qd");
             same_rows(q, qd, "qd");
             const Frame f = frame_arg(frame);
-            const Vec3 offset = offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
+            const Vec3 offset =
+                offset_obj.is_none() ? Vec3::Zero() : to_eigen<3, 1>(offset_obj, "offset");
             auto out = out_array(q, {6});
             double* o = out.mutable_data();
             {
@@ -361,7 +373,8 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             return tau;
           },
           py::arg("q"), py::arg("qd"), py::arg("qdd"),
-          "Recursive Newton-Euler: tau = M(q) qdd + C(q, qd) qd + g(q) (eq. 1 without external forces).");
+          "Recursive Newton-Euler: tau = M(q) qdd + C(q, qd) qd + g(q) (eq. 1 without external "
+          "forces).");
 }
 
 }  // namespace lwrctl::python

@@ -5,7 +5,8 @@
 PYBIND11_MODULE(_lwrctl, m) {
   m.doc() = "lwrctl C++ core (Karami et al. 2019 controller-observer), see the lwrctl package";
   auto model = m.def_submodule("model", "LWR4 rigid-body model (model/, docs/model.md)");
-  auto controller = m.def_submodule("controller", "Controller-observer stacks Case I-III (firmware/)");
+  auto controller =
+      m.def_submodule("controller", "Controller-observer stacks Case I-III (firmware/)");
   auto sim = m.def_submodule("sim", "Bullet simulation runner (sim_host/)");
   auto can = m.def_submodule("can", "candump logs decoded by the hal (hal/)");
   lwrctl::python::bind_model(model);

@@ -25,13 +25,16 @@ void bind_sim(py::module_& m) {
     }
   });
 
-  m.def("scenario_path", [](const std::string& name) { return sim::scenario_path(name).string(); },
-        py::arg("name_or_path"), "\"case1\" -> <source>/sim_host/scenarios/case1.json; a path is used as is.");
+  m.def(
+      "scenario_path", [](const std::string& name) { return sim::scenario_path(name).string(); },
+      py::arg("name_or_path"),
+      "\"case1\" -> <source>/sim_host/scenarios/case1.json; a path is used as is.");
 
   m.def(
       "run_scenario",
-      [](const std::string& file, bool observer, std::optional<double> duration, const std::string& out_dir,
-         const std::string& transport, const std::string& torque_object, const std::string& bus_layout) {
+      [](const std::string& file, bool observer, std::optional<double> duration,
+         const std::string& out_dir, const std::string& transport, const std::string& torque_object,
+         const std::string& bus_layout) {
         std::string summary;
         {
           py::gil_scoped_release release;
@@ -49,14 +52,16 @@ void bind_sim(py::module_& m) {
         }
         return summary;
       },
-      py::arg("file"), py::arg("observer") = true, py::arg("duration") = py::none(), py::arg("out_dir") = "",
-      py::arg("transport") = "direct", py::arg("torque_object") = "fine", py::arg("bus_layout") = "two-fd",
-      "sim::run_scenario: the summary as JSON text; with out_dir also timeseries.csv and summary.json there.");
+      py::arg("file"), py::arg("observer") = true, py::arg("duration") = py::none(),
+      py::arg("out_dir") = "", py::arg("transport") = "direct", py::arg("torque_object") = "fine",
+      py::arg("bus_layout") = "two-fd",
+      "sim::run_scenario: the summary as JSON text; with out_dir also timeseries.csv and "
+      "summary.json there.");
 
   m.def(
       "run_demo",
-      [](const std::string& out_dir, const std::vector<std::string>& cases, std::optional<double> duration,
-         const std::vector<std::string>& transports) {
+      [](const std::string& out_dir, const std::vector<std::string>& cases,
+         std::optional<double> duration, const std::vector<std::string>& transports) {
         sim::DemoResult r;
         {
           py::gil_scoped_release release;
@@ -78,8 +83,8 @@ void bind_sim(py::module_& m) {
 
   m.def(
       "run_collision_study",
-      [](int count, int pushes, std::uint64_t seed, double window, bool false_alarms, double case_duration,
-         const std::string& out_dir) {
+      [](int count, int pushes, std::uint64_t seed, double window, bool false_alarms,
+         double case_duration, const std::string& out_dir) {
         sim::StudyResult r;
         {
           py::gil_scoped_release release;

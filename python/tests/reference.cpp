@@ -54,7 +54,8 @@ int model_states() {
     double fk[8 * 12];
     for (std::size_t k = 0; k < 8; ++k)
       for (int i = 0; i < 3; ++i) {
-        for (int j = 0; j < 3; ++j) fk[12 * k + static_cast<std::size_t>(4 * i + j)] = ws.frame[k].R(i, j);
+        for (int j = 0; j < 3; ++j)
+          fk[12 * k + static_cast<std::size_t>(4 * i + j)] = ws.frame[k].R(i, j);
         fk[12 * k + static_cast<std::size_t>(4 * i + 3)] = ws.frame[k].p(i);
       }
     print_values(fk, 96);
