@@ -46,10 +46,10 @@ Eigen::Matrix<double, static_cast<int>(N), 1> from_array(const std::array<double
   return v;
 }
 
-// The model with its parameters and its own workspace (not thread-safe: one per thread).
+// The model's parameters; every call works in a workspace of its own (so one Model can be
+// used from several threads, the batches run without the GIL).
 struct Model {
   model::Params params = model::nominal_params();
-  model::Workspace ws{};
   std::string source = "nominal (model/gen/, compiled from model/lwr4.json)";
 };
 
@@ -184,7 +184,7 @@ numbers are compiled into model/gen/ (regenerate with model/generator/generate.p
 them). Methods take one state q of shape (7,) or a batch of shape (N, 7) (float64) and
 return arrays with a leading N for a batch. Equations of motion (paper eq. 1):
 M(q) qdd + C(q, qd) qd + g(q) = tau - tau_ext - J_f^T f_f, with dM/dt = C + C^T.
-Batches run without the GIL. One Model is not thread-safe (it owns its workspace).)doc")
+Batches run without the GIL; every call has its own workspace, so threads may share a Model.)doc")
       .def(py::init<>())
       .def(py::init(&model_from_file), py::arg("params_file"))
       .def_property_readonly("source", [](const Model& s) { return s.source; })
@@ -205,11 +205,12 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double* o = out.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(qd + 7 * n, qi);
-                model::update_kinematics(s.params, s.ws, qi);
-                store_frames(s.ws, o + 16 * static_cast<py::ssize_t>(model::kNumFrames) * n);
+                model::update_kinematics(s.params, ws, qi);
+                store_frames(ws, o + 16 * static_cast<py::ssize_t>(model::kNumFrames) * n);
               }
             }
             return out;
@@ -229,11 +230,12 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double* o = out.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(qd + 7 * n, qi);
-                model::update_kinematics(s.params, s.ws, qi);
-                store(model::point_position(s.ws, f, offset), o + 3 * n);
+                model::update_kinematics(s.params, ws, qi);
+                store(model::point_position(ws, f, offset), o + 3 * n);
               }
             }
             return out;
@@ -252,12 +254,13 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double* o = out.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi;
               Mat67 J;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(qd + 7 * n, qi);
-                model::update_kinematics(s.params, s.ws, qi);
-                model::point_jacobian(s.ws, f, offset, J);
+                model::update_kinematics(s.params, ws, qi);
+                model::point_jacobian(ws, f, offset, J);
                 store(J, o + 42 * n);
               }
             }
@@ -280,13 +283,14 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double* o = out.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi, qdi;
               Mat67 Jd;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(q.a.data() + 7 * n, qi);
                 load(qd.a.data() + 7 * n, qdi);
-                model::update_dynamics(s.params, s.ws, qi, qdi);
-                model::point_jacobian_dot(s.ws, f, offset, Jd);
+                model::update_dynamics(s.params, ws, qi, qdi);
+                model::point_jacobian_dot(ws, f, offset, Jd);
                 store(Jd, o + 42 * n);
               }
             }
@@ -308,13 +312,14 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double* o = out.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi, qdi;
               Vec6 b;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(q.a.data() + 7 * n, qi);
                 load(qd.a.data() + 7 * n, qdi);
-                model::update_dynamics(s.params, s.ws, qi, qdi);
-                model::point_jacobian_dot_qd(s.ws, f, offset, b);
+                model::update_dynamics(s.params, ws, qi, qdi);
+                model::point_jacobian_dot_qd(ws, f, offset, b);
                 store(b, o + 6 * n);
               }
             }
@@ -334,14 +339,15 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double *Mo = M.mutable_data(), *Co = C.mutable_data(), *go = g.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi, qdi;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(q.a.data() + 7 * n, qi);
                 load(qd.a.data() + 7 * n, qdi);
-                model::update_dynamics(s.params, s.ws, qi, qdi);
-                store(s.ws.M, Mo + 49 * n);
-                store(s.ws.C, Co + 49 * n);
-                store(s.ws.g, go + 7 * n);
+                model::update_dynamics(s.params, ws, qi, qdi);
+                store(ws.M, Mo + 49 * n);
+                store(ws.C, Co + 49 * n);
+                store(ws.g, go + 7 * n);
               }
             }
             return py::make_tuple(M, C, g);
@@ -361,12 +367,13 @@ Batches run without the GIL. One Model is not thread-safe (it owns its workspace
             double* o = tau.mutable_data();
             {
               py::gil_scoped_release release;
+              model::Workspace ws{};
               Vec7 qi, qdi, qddi, t;
               for (py::ssize_t n = 0; n < q.n; ++n) {
                 load(q.a.data() + 7 * n, qi);
                 load(qd.a.data() + 7 * n, qdi);
                 load(qdd.a.data() + 7 * n, qddi);
-                model::inverse_dynamics(s.params, s.ws, qi, qdi, qddi, t);
+                model::inverse_dynamics(s.params, ws, qi, qdi, qddi, t);
                 store(t, o + 7 * n);
               }
             }

@@ -98,3 +98,25 @@ def test_params_and_file():
     assert len(d["dh"]) == 7 and len(d["links"]) == 7
     assert d["links"][0]["inertia_about_com"].shape == (3, 3)
     assert np.allclose(d["gravity"], [0, 0, -9.81])
+
+
+def test_threads_share_a_model(rng):
+    """Batches release the GIL and every call has its own workspace: concurrent batches on
+    one Model give the serial results."""
+    import threading
+    m = Model()
+    q, qd, _ = random_states(rng, 2000, m)
+    serial = m.dynamics(q, qd)
+    results = [None] * 4
+
+    def work(i):
+        results[i] = m.dynamics(q, qd)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for r in results:
+        for a, b in zip(r, serial):
+            assert np.array_equal(a, b)
