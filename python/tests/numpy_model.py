@@ -92,3 +92,37 @@ class NumpyModel:
             J[:3, j] = np.cross(z[j], p - o[j])
             J[3:, j] = z[j]
         return J
+
+    def rnea(self, q, qd, qdd):
+        """Recursive Newton-Euler in the base frame (a textbook formulation, not the
+        generator's local-frame one): tau = M qdd + C qd + g."""
+        F = self.frames(q)
+        z = [np.array([0.0, 0.0, 1.0])] + [F[i][:3, 2] for i in range(7)]
+        o = [np.zeros(3)] + [F[i][:3, 3] for i in range(7)]
+        w = np.zeros(3)
+        wd = np.zeros(3)
+        a = -self.gravity  # origin acceleration of frame 0, gravity as a base acceleration
+        forces, moments = [], []
+        for i in range(7):
+            w_new = w + qd[i] * z[i]
+            wd = wd + qdd[i] * z[i] + np.cross(w, qd[i] * z[i])
+            w = w_new
+            r = o[i + 1] - o[i]
+            a = a + np.cross(wd, r) + np.cross(w, np.cross(w, r))
+            R = F[i][:3, :3]
+            c = R @ self.com[i]
+            ac = a + np.cross(wd, c) + np.cross(w, np.cross(w, c))
+            I = R @ self.inertia[i] @ R.T
+            forces.append(self.mass[i] * ac)
+            moments.append(I @ wd + np.cross(w, I @ w))
+        tau = np.zeros(7)
+        f = np.zeros(3)
+        n = np.zeros(3)
+        for i in range(6, -1, -1):
+            c = F[i][:3, :3] @ self.com[i]
+            r_next = o[i + 2] - o[i + 1] if i < 6 else np.zeros(3)
+            n = moments[i] + n + np.cross(c, forces[i]) + np.cross(r_next, f)
+            f = forces[i] + f
+            # n is about the origin of frame i+1 (joint i+1 turns about z_i through o_i)
+            tau[i] = z[i] @ (n + np.cross(o[i + 1] - o[i], f))
+        return tau

@@ -75,6 +75,16 @@ def test_against_independent_numpy_model(rng):
         assert v < 1e-12, (k, v)
 
 
+def test_inverse_dynamics_against_numpy_rnea(rng):
+    """RNEA (the C++ generator's, in local frames) against a base-frame numpy RNEA from lwr4.json."""
+    ref = NumpyModel(os.path.join(SOURCE_DIR, "model", "lwr4.json"))
+    m = Model()
+    q, qd, qdd = random_states(rng, 200, m)
+    tau = m.inverse_dynamics(q, qd, qdd)
+    worst = max(np.abs(tau[n] - ref.rnea(q[n], qd[n], qdd[n])).max() for n in range(200))
+    assert worst < 1e-12, worst
+
+
 def test_model_identities(rng):
     """dM/dt = C + C^T (eq. 21 relies on it) and RNEA = M qdd + C qd + g, on the bindings' values."""
     m = Model()
