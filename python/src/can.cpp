@@ -1,7 +1,9 @@
 // lwrctl.can: a candump log read line by line with the hal's parser (parse_candump) and
 // every frame decoded with the hal's own decoders: NMT, SYNC, heartbeat, EMCY (code name,
-// class), SDO (abort names from sdo_abort_name), PDOs by the JointDrives mapping (or one
-// given), CiA 402 states of the statuswords and commands of the controlwords.
+// class), SDO through the hal's SdoClient (abort names from sdo_abort_name), PDOs by the
+// mapping the log's SDO writes configure (else the JointDrives default), CiA 402 states of
+// the statuswords and commands of the controlwords.
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <fstream>
@@ -159,6 +161,127 @@ void decode_sdo(const can::Frame& f, bool request, py::dict& r) {
   }
 }
 
+// What the log's SDO traffic configures: per node, the PDO mappings (0x1600 + k / 0x1A00 + k)
+// and COB-IDs (0x1400 + k / 0x1800 + k sub 1) of the downloads the server confirmed.
+struct LoggedPdo {
+  c301::PdoMapping map{};
+  bool mapped = false;       // sub 0 was written
+  std::uint32_t cob_id = 0;  // 0: the default 0x180/0x200 + k * 0x100 + node
+};
+struct NodeSdo {
+  c301::SdoClient client{};  // the hal's client, started with each logged request
+  bool download = false;
+  std::uint16_t index = 0;
+  std::uint8_t sub = 0;
+  std::uint32_t value = 0;
+  std::map<std::pair<int, int>, LoggedPdo> pdos;  // (0 = RPDO / 1 = TPDO, number 0..)
+};
+
+void apply_download(NodeSdo& n) {
+  const std::uint16_t idx = n.index;
+  auto in_range = [idx](std::uint16_t base) { return idx >= base && idx < base + 0x200; };
+  if (in_range(c301::pdo::kRpdoMapBase) || in_range(c301::pdo::kTpdoMapBase)) {
+    const bool tx = in_range(c301::pdo::kTpdoMapBase);
+    LoggedPdo& p =
+        n.pdos[{tx ? 1 : 0, idx - (tx ? c301::pdo::kTpdoMapBase : c301::pdo::kRpdoMapBase)}];
+    if (n.sub == 0) {
+      p.map.count =
+          static_cast<std::uint8_t>(std::min<std::uint32_t>(n.value, c301::kMaxPdoEntries));
+      p.mapped = true;
+    } else if (n.sub <= c301::kMaxPdoEntries) {
+      p.map.entries[n.sub - 1u] = c301::mapping_entry(n.value);
+    }
+  } else if ((in_range(c301::pdo::kRpdoCommBase) || in_range(c301::pdo::kTpdoCommBase)) &&
+             n.sub == c301::pdo::kSubCobId) {
+    const bool tx = in_range(c301::pdo::kTpdoCommBase);
+    n.pdos[{tx ? 1 : 0, idx - (tx ? c301::pdo::kTpdoCommBase : c301::pdo::kRpdoCommBase)}].cob_id =
+        n.value;
+  }
+}
+
+// A logged SDO request started on the node's hal client (which also encodes it: the
+// logged frame must be what the hal would send) or a client abort.
+void sdo_request(const can::Frame& f, int node, NodeSdo& n, py::dict& r) {
+  decode_sdo(f, true, r);
+  if (!r.contains("command") || r.contains("error")) return;
+  const std::string cmd = r["command"].cast<std::string>();
+  n.client = c301::SdoClient{};
+  if (cmd != "download" && cmd != "upload") return;
+  n.download = cmd == "download";
+  n.index = r["index"].cast<std::uint16_t>();
+  n.sub = r["sub"].cast<std::uint8_t>();
+  n.value = n.download ? r["value"].cast<std::uint32_t>() : 0;
+  can::Frame request{};
+  constexpr std::uint64_t kNoTimeout = std::uint64_t{1} << 62;
+  const auto id = static_cast<std::uint8_t>(node);
+  const hal::Status s =
+      n.download ? n.client.start_download(id, n.index, n.sub, n.value,
+                                           static_cast<std::uint8_t>(r["size"].cast<int>()),
+                                           f.timestamp_ns, kNoTimeout, request)
+                 : n.client.start_upload(id, n.index, n.sub, f.timestamp_ns, kNoTimeout, request);
+  request.timestamp_ns = f.timestamp_ns;
+  if (s != hal::Status::kOk || !can::same_content(request, f)) {
+    r["error"] = "not a request the hal's SDO client sends";
+    n.client = c301::SdoClient{};
+  }
+}
+
+// A logged SDO response, decoded by the node's hal client if it has the request.
+void sdo_response(const can::Frame& f, NodeSdo& n, py::dict& r) {
+  decode_sdo(f, false, r);
+  if (!n.client.busy()) return;  // the log started after the request: the frame's fields only
+  can::Frame abort_out{};
+  const c301::SdoRx rx = n.client.on_frame(f, abort_out);
+  switch (rx) {
+    case c301::SdoRx::kCompleted:
+      if (n.download) {
+        apply_download(n);
+      } else {
+        r["value"] = n.client.value();
+        r["size"] = n.client.size();
+      }
+      break;
+    case c301::SdoRx::kServerAborted:
+      r["abort_code"] = n.client.abort_code();
+      r["abort_name"] = c301::sdo_abort_name(n.client.abort_code());
+      break;
+    case c301::SdoRx::kProtocolError:
+      r["error"] = std::string("protocol error: the client aborts with ") +
+                   c301::sdo_abort_name(n.client.abort_code());
+      break;
+    case c301::SdoRx::kIgnored:
+      break;
+  }
+}
+
+// The mapping of a PDO frame: the one the log's SDO downloads configured for this COB-ID,
+// else the JointDrives default.
+const c301::PdoMapping* find_mapping(std::uint32_t id, std::map<int, NodeSdo>& nodes,
+                                     const std::map<std::uint32_t, c301::PdoMapping>& defaults,
+                                     bool& from_log) {
+  const std::uint32_t fn = id & ~static_cast<std::uint32_t>(c301::kNodeIdMask);
+  const bool tx = fn >= c301::cob::kTpdo1Base &&
+                  fn < c301::cob::kTpdo1Base + 4 * c301::cob::kPdoStep &&
+                  ((fn - c301::cob::kTpdo1Base) % c301::cob::kPdoStep) == 0;
+  for (auto& [node, n] : nodes) {
+    for (const auto& [key, p] : n.pdos) {
+      if (!p.mapped) continue;
+      const std::uint32_t base = key.first == 1 ? c301::cob::kTpdo1Base : c301::cob::kRpdo1Base;
+      const std::uint32_t def = base +
+                                static_cast<std::uint32_t>(key.second) * c301::cob::kPdoStep +
+                                static_cast<std::uint32_t>(node);
+      const std::uint32_t cob = p.cob_id != 0 ? (p.cob_id & can::kMaxStandardId) : def;
+      if (cob == id && (key.first == 1) == tx && c301::validate(p.map) == hal::Status::kOk) {
+        from_log = true;
+        return &p.map;
+      }
+    }
+  }
+  from_log = false;
+  const auto it = defaults.find(id);
+  return it == defaults.end() ? nullptr : &it->second;
+}
+
 py::list read_candump(const std::string& path, const std::vector<int>& drives, int sensor,
                       const std::string& torque_object) {
   if (torque_object != "fine" && torque_object != "per-mille")
@@ -168,6 +291,7 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
   std::ifstream in(path);
   if (!in) throw py::value_error(path + ": cannot open");
   std::map<int, std::uint16_t> last_cw;  // per node, for the fault-reset edge
+  std::map<int, NodeSdo> nodes;
   py::list out;
   std::string line;
   int line_no = 0;
@@ -235,10 +359,16 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
         r["error"] = hal::to_string(s);
     } else if (fn == c301::cob::kSdoRxBase || fn == c301::cob::kSdoTxBase) {
       r["node"] = node;
-      decode_sdo(f, fn == c301::cob::kSdoRxBase, r);
-    } else if (auto it = mapping.find(id); it != mapping.end()) {
+      if (fn == c301::cob::kSdoRxBase)
+        sdo_request(f, node, nodes[node], r);
+      else
+        sdo_response(f, nodes[node], r);
+    } else if (bool from_log = false;
+               const c301::PdoMapping* pm = find_mapping(id, nodes, mapping, from_log)) {
+      const c301::PdoMapping& pdo_map = *pm;
       std::array<std::uint64_t, c301::kMaxPdoEntries> raw{};
-      const hal::Status s = c301::decode_pdo(it->second, id, f, raw, fmt);
+      const hal::Status s = c301::decode_pdo(pdo_map, id, f, raw, fmt);
+      r["mapping"] = from_log ? "log" : "default";
       const bool rx =
           fn >= c301::cob::kRpdo1Base && ((fn - c301::cob::kRpdo1Base) % c301::cob::kPdoStep) == 0;
       r["kind"] = rx ? "RPDO" : "TPDO";
@@ -249,8 +379,8 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
         r["error"] = hal::to_string(s);
       } else {
         py::dict values;
-        for (std::size_t i = 0; i < it->second.count; ++i) {
-          const auto& e = it->second.entries[i];
+        for (std::size_t i = 0; i < pdo_map.count; ++i) {
+          const auto& e = pdo_map.entries[i];
           const std::string key = hex_index(e.index, e.sub);
           if (is_signed(e.index))
             values[key.c_str()] = c301::sign_extend(raw[i], e.bits);
@@ -291,13 +421,12 @@ void bind_can(py::module_& m) {
       py::arg("drives") = std::vector<int>{1, 2, 3, 4, 5, 6, 7}, py::arg("sensor") = 8,
       py::arg("torque_object") = "fine",
       "Reads a candump -L log (hal parse_candump) into one dict per frame, decoded by the hal: "
-      "kind "
-      "(NMT, SYNC, heartbeat, EMCY, SDO request/response, RPDO, TPDO, unknown), node, and per kind "
-      "command / counter / state / code, code_name, class / index, sub, value, abort_code, "
-      "abort_name / "
-      "values by object, statusword and cia402_state, controlword and cia402_command. PDOs by the "
-      "JointDrives mapping (drives' nodes, sensor node, torque object \"fine\" 0x2071 or "
-      "\"per-mille\" 0x6071).");
+      "kind (NMT, SYNC, heartbeat, EMCY, SDO request/response, RPDO, TPDO, unknown), node, and per "
+      "kind command / counter / state / code, code_name, class / index, sub, value, abort_code, "
+      "abort_name (SDO through the hal's SdoClient) / values by object, statusword and "
+      "cia402_state, controlword and cia402_command. PDOs by the mapping the log's SDO writes "
+      "configure, else the JointDrives default for the drives' nodes, the sensor node and the "
+      "torque object (\"fine\" 0x2071 or \"per-mille\" 0x6071).");
   py::list states;
   for (std::size_t i = 0; i < c402::kDriveStateCount; ++i)
     states.append(c402::to_string(static_cast<c402::DriveState>(i)));

@@ -56,3 +56,38 @@ def test_bad_lines_raise(tmp_path):
         can.read_candump(str(tmp_path / "missing.log"))
     with pytest.raises(ValueError):
         can.read_candump(str(log), torque_object="other")
+
+
+def test_pdo_mapping_from_the_logged_sdo_writes(bus_log, tmp_path):
+    """The canopen run configures its PDOs by SDO: every PDO is decoded by that mapping, and
+    the same frames without the configuration part (default JointDrives mapping) agree."""
+    recs = can.read_candump(str(bus_log))
+    pdos = [r for r in recs if r["kind"] in ("RPDO", "TPDO")]
+    assert pdos and all(r["mapping"] == "log" for r in pdos)
+    lines = [l for l in bus_log.read_text().splitlines() if not (" 58" in l[:30] or " 60" in l[:30])]
+    trimmed = tmp_path / "pdo_only.log"
+    trimmed.write_text("\n".join(lines) + "\n")
+    again = [r for r in can.read_candump(str(trimmed)) if r["kind"] in ("RPDO", "TPDO")]
+    assert len(again) == len(pdos) and all(r["mapping"] == "default" for r in again)
+    assert [r["values"] for r in again] == [r["values"] for r in pdos]
+
+
+def test_custom_mapping_and_sdo_through_the_hal_client(tmp_path):
+    log = tmp_path / "custom.log"
+    log.write_text("\n".join([
+        "(2.000000) can0 609#2F001A0000000000", "(2.000100) can0 589#60001A0000000000",  # 0x1A00.0 = 0
+        "(2.000200) can0 609#23001A0110004160", "(2.000300) can0 589#60001A0100000000",  # .1 = 0x60410010
+        "(2.000400) can0 609#23001A0208006160", "(2.000500) can0 589#60001A0200000000",  # .2 = 0x60610008
+        "(2.000600) can0 609#2F001A0002000000", "(2.000700) can0 589#60001A0000000000",  # .0 = 2
+        "(2.001000) can0 189#27060A",                                                    # TPDO1 of node 9
+        "(2.002000) can0 609#4000200100000000", "(2.002100) can0 589#8000200100000206",  # upload, abort
+        "(2.003000) can0 609#2200200100000000",                                          # not the hal's
+    ]) + "\n")
+    recs = can.read_candump(str(log), drives=[], sensor=0)
+    pdo = recs[8]
+    assert pdo["kind"] == "TPDO" and pdo["mapping"] == "log" and pdo["node"] == 9
+    assert pdo["values"] == {"0x6041.0": 0x0627, "0x6061.0": 10}
+    assert pdo["cia402_state"] == "operation enabled"
+    assert recs[10]["command"] == "abort" and recs[10]["abort_code"] == 0x06020000
+    assert "error" in recs[11]
+    assert not any("error" in r for r in recs[:11])
