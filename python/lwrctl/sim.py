@@ -74,20 +74,28 @@ def _scenario_file(scenario, tmp: str) -> str:
 
 def run(scenario: Union[str, os.PathLike, Dict[str, Any]], observer: bool = True,
         duration: Optional[float] = None, out_dir: Optional[Union[str, os.PathLike]] = None,
-        transport: str = "direct", torque_object: str = "fine", bus_layout: str = "two-fd") -> RunResult:
+        transport: str = "direct", torque_object: str = "fine", bus_layout: str = "two-fd",
+        drive_fault_at: Optional[float] = None, feedback_loss_at: Optional[float] = None,
+        feedback_loss_cycles: int = 0, max_steps: int = 1_000_000) -> RunResult:
     """Runs one scenario (sim::run_scenario; the GIL is released during the run).
 
     scenario: "case1" / "case2" / "case3" / "impact_link4", a path, or a dict in the same
     JSON format. observer=False is the paper's run without the observer compensation
     (eq. 23-25 without -Lambda^-1 Jbar^#T r). out_dir keeps the run's files (CSV,
-    summary.json); else they go to a temporary folder. Raises ScenarioError (a
-    ValueError naming the field) for an invalid scenario.
+    summary.json); else they go to a temporary folder. transport="canopen" runs through the
+    in-process CANopen bus (bus.log in out_dir) with torque_object "fine" / "per-mille" and
+    bus_layout "two-fd" / "one-fd" / "one-classic"; there drive_fault_at (joint 4's drive
+    faults from then on) and feedback_loss_at / feedback_loss_cycles (joint 4's feedback
+    PDO lost) inject bus faults (RunOptions of sim_host/include/lwrctl/sim/runner.hpp).
+    max_steps bounds the run (RunLimits). Raises ScenarioError (a ValueError naming the
+    field) for an invalid scenario.
     """
     with tempfile.TemporaryDirectory(prefix="lwrctl-sim-") as tmp:
         file = _scenario_file(scenario, tmp)
         run_dir = os.fspath(out_dir) if out_dir is not None else os.path.join(tmp, "run")
         summary = json.loads(_sim.run_scenario(file, observer, duration, run_dir, transport,
-                                               torque_object, bus_layout))
+                                               torque_object, bus_layout, drive_fault_at,
+                                               feedback_loss_at, feedback_loss_cycles, max_steps))
         csv = os.path.join(run_dir, "timeseries.csv")
         series = read_timeseries(csv) if os.path.exists(csv) else {}
     return RunResult(summary=summary, series=series)

@@ -34,7 +34,8 @@ void bind_sim(py::module_& m) {
       "run_scenario",
       [](const std::string& file, bool observer, std::optional<double> duration,
          const std::string& out_dir, const std::string& transport, const std::string& torque_object,
-         const std::string& bus_layout) {
+         const std::string& bus_layout, std::optional<double> drive_fault_at,
+         std::optional<double> feedback_loss_at, int feedback_loss_cycles, long long max_steps) {
         std::string summary;
         {
           py::gil_scoped_release release;
@@ -48,13 +49,19 @@ void bind_sim(py::module_& m) {
           ro.transport = transport;
           ro.torque_object = torque_object;
           ro.bus_layout = bus_layout;
+          ro.drive_fault_at = drive_fault_at;
+          ro.feedback_loss_at = feedback_loss_at;
+          ro.feedback_loss_cycles = feedback_loss_cycles;
+          ro.limits.max_steps = max_steps;
           summary = sim::run_scenario(sc, ro).dump();
         }
         return summary;
       },
       py::arg("file"), py::arg("observer") = true, py::arg("duration") = py::none(),
       py::arg("out_dir") = "", py::arg("transport") = "direct", py::arg("torque_object") = "fine",
-      py::arg("bus_layout") = "two-fd",
+      py::arg("bus_layout") = "two-fd", py::arg("drive_fault_at") = py::none(),
+      py::arg("feedback_loss_at") = py::none(), py::arg("feedback_loss_cycles") = 0,
+      py::arg("max_steps") = sim::RunLimits{}.max_steps,
       "sim::run_scenario: the summary as JSON text; with out_dir also timeseries.csv and "
       "summary.json there.");
 

@@ -91,3 +91,14 @@ def test_custom_mapping_and_sdo_through_the_hal_client(tmp_path):
     assert recs[10]["command"] == "abort" and recs[10]["abort_code"] == 0x06020000
     assert "error" in recs[11]
     assert not any("error" in r for r in recs[:11])
+
+
+def test_drive_fault_run_shows_emcy_and_fault_states(tmp_path):
+    r = sim.run("case3", duration=0.4, transport="canopen", drive_fault_at=0.3, out_dir=tmp_path)
+    assert r.summary["result"]["status"] == "bus_fault"
+    recs = can.read_candump(str(tmp_path / "bus.log"))
+    emcy = [x for x in recs if x["kind"] == "EMCY"]
+    assert emcy and emcy[0]["node"] == 4 and emcy[0]["code"] == 0x4310 and emcy[0]["class"] == "temperature"
+    states = [s for _, s in can.cia402_states(recs)[4]]
+    assert states[-1] in ("fault reaction active", "fault") and "operation enabled" in states
+    assert [s for _, s in can.cia402_states(recs)[3]][-1] != "fault"
