@@ -9,5 +9,6 @@ fixed shape; every computation is the C++ one.
 - lwrctl.can         candump logs decoded by the hal (NMT, SYNC, SDO, PDO, EMCY, CiA 402)
 """
 from . import can, controller, model, sim
+from ._version import __version__
 
-__all__ = ["model", "controller", "sim", "can"]
+__all__ = ["model", "controller", "sim", "can", "__version__"]

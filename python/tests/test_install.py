@@ -1,6 +1,7 @@
 """`cmake --install` into a temporary prefix: `import lwrctl` works from there (outside the
 build and source trees, without the build tree on PYTHONPATH)."""
 import os
+import re
 import subprocess
 import sys
 
@@ -17,10 +18,13 @@ def test_import_from_installed_prefix(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     env["PYTHONPATH"] = str(site)
     code = ("import lwrctl, numpy as np; from lwrctl.controller import CaseII; "
-            "m = lwrctl.model.Model(); print(lwrctl.__file__); "
+            "m = lwrctl.model.Model(); print(lwrctl.__file__, lwrctl.__version__); "
             "c = CaseII(); c.configure(CaseII.Config()); q = CaseII.Config().null_space.q_d; c.start(q); "
             "print(c.step(q, np.zeros(7)).mode)")
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=str(tmp_path), capture_output=True, text=True,
                          check=True).stdout.split()
     assert out[0].startswith(str(site))
-    assert out[1] == "kTasks"
+    with open(os.path.join(os.environ["LWRCTL_SOURCE_DIR"], "CMakeLists.txt")) as f:
+        version = re.search(r"project\(lwrctl VERSION ([0-9.]+)", f.read()).group(1)
+    assert out[1] == version
+    assert out[2] == "kTasks"
