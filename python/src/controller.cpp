@@ -114,7 +114,9 @@ const char* contact_class_name(fw::ContactClass c) {
   return "unknown";
 }
 
-py::object g_status_error;  // lwrctl.controller.StatusError (a ValueError)
+// lwrctl.controller.StatusError (a ValueError); a leaked reference, so that nothing is
+// released after the interpreter has finalized.
+PyObject* g_status_error = nullptr;
 
 [[noreturn]] void raise_status(const char* call, Status s, const std::vector<std::string>& fields) {
   std::string msg = std::string(call) + ": " + status_cpp_name(s) + " (" + fw::status_name(s) + ")";
@@ -122,12 +124,12 @@ py::object g_status_error;  // lwrctl.controller.StatusError (a ValueError)
     msg += " in ";
     for (std::size_t i = 0; i < fields.size(); ++i) msg += (i ? ", " : "") + fields[i];
   }
-  py::object e = g_status_error(msg);
+  py::object e = py::handle(g_status_error)(msg);
   e.attr("status") = status_cpp_name(s);
   e.attr("description") = fw::status_name(s);
   e.attr("call") = call;
   e.attr("fields") = py::cast(fields);
-  PyErr_SetObject(g_status_error.ptr(), e.ptr());
+  PyErr_SetObject(g_status_error, e.ptr());
   throw py::error_already_set();
 }
 
@@ -618,7 +620,8 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
 }  // namespace
 
 void bind_controller(py::module_& m) {
-  g_status_error = py::exception<std::runtime_error>(m, "StatusError", PyExc_ValueError);
+  g_status_error =
+      py::exception<std::runtime_error>(m, "StatusError", PyExc_ValueError).release().ptr();
   m.attr("StatusError").attr("__doc__") =
       "A call refused by the C++ checks: .status (C++ Status name), .description, .call, .fields";
   bind_config_parts(m);

@@ -13,15 +13,18 @@
 namespace lwrctl::python {
 
 void bind_sim(py::module_& m) {
-  static py::exception<sim::ScenarioError> scenario_error(m, "ScenarioError", PyExc_ValueError);
-  static py::exception<sim::OutputError> output_error(m, "OutputError", PyExc_OSError);
+  // Leaked references (never released after the interpreter has finalized).
+  static PyObject* const scenario_error =
+      py::exception<sim::ScenarioError>(m, "ScenarioError", PyExc_ValueError).release().ptr();
+  static PyObject* const output_error =
+      py::exception<sim::OutputError>(m, "OutputError", PyExc_OSError).release().ptr();
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const sim::ScenarioError& e) {
-      scenario_error(e.what());
+      PyErr_SetString(scenario_error, e.what());
     } catch (const sim::OutputError& e) {
-      output_error(e.what());
+      PyErr_SetString(output_error, e.what());
     }
   });
 
