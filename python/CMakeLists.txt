@@ -3,6 +3,12 @@
 # layer: values are copied in and out as numpy arrays; every computation is the C++ one.
 # The package is assembled in ${CMAKE_BINARY_DIR}/python (PYTHONPATH for the build tree)
 # and installed into <prefix>/lib/python3/dist-packages by `cmake --install`.
+# A sanitized module cannot be loaded into Debian's (unsanitized) interpreter (the ASan
+# runtime must come first), so the host-asan preset builds no bindings.
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize")
+  message(STATUS "lwrctl: sanitizer build, Python bindings skipped")
+  return()
+endif()
 if(NOT EXISTS /usr/bin/python3)
   message(STATUS "lwrctl: no /usr/bin/python3, Python bindings skipped")
   return()
