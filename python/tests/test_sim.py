@@ -52,7 +52,7 @@ def test_run_releases_the_gil():
 
     def worker():
         span["t0"] = time.perf_counter()
-        span["summary"] = json.loads(_sim.run_scenario(sim.scenario_path("case1"), True, 3.0))
+        span["summary"] = json.loads(_sim.run_scenario(sim.scenario_path("case1"), True, 10.0))
         span["t1"] = time.perf_counter()
 
     th = threading.Thread(target=worker)
