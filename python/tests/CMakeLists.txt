@@ -17,6 +17,6 @@ foreach(suite model controller sim can errors install examples)
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_${suite}.py)
   set_tests_properties(python.${suite} PROPERTIES
     LABELS python
-    ENVIRONMENT "PYTHONPATH=${LWRCTL_PY_DIR};LWRCTL_PY_REFERENCE=$<TARGET_FILE:lwrctl_py_reference>;LWRCTL_SOURCE_DIR=${PROJECT_SOURCE_DIR};LWRCTL_BUILD_DIR=${CMAKE_BINARY_DIR};PYTHONDONTWRITEBYTECODE=1")
+    ENVIRONMENT "PYTHONPATH=${LWRCTL_PY_DIR};LWRCTL_PY_REFERENCE=$<TARGET_FILE:lwrctl_py_reference>;LWRCTL_SIM=$<TARGET_FILE:lwrctl-sim>;LWRCTL_SOURCE_DIR=${PROJECT_SOURCE_DIR};LWRCTL_BUILD_DIR=${CMAKE_BINARY_DIR};PYTHONDONTWRITEBYTECODE=1")
 endforeach()
 set_tests_properties(python.install PROPERTIES RESOURCE_LOCK python_install)

@@ -80,3 +80,22 @@ def test_collision_study_small():
     assert s.data["count"] == 2 and len(s.data["impacts"]) == 2
     first = s.tables[0]
     assert first[0] == {"figure": "impacts run (reflex and no reaction each)", "value": "2"}
+
+
+@pytest.mark.parametrize("args", [[], ["--no-observer"], ["--transport", "canopen"]])
+def test_same_run_as_the_cli(tmp_path, args):
+    """lwrctl.sim.run and `lwrctl-sim run` write the same timeseries.csv, byte for byte."""
+    import subprocess
+    cli_dir = tmp_path / "cli"
+    subprocess.run([os.environ["LWRCTL_SIM"], "run", "case1", "--duration", "0.4", "--no-plots", "--out",
+                    str(cli_dir), *args], check=True, capture_output=True)
+    py_dir = tmp_path / "py"
+    r = sim.run("case1", duration=0.4, out_dir=py_dir, observer="--no-observer" not in args,
+                transport="canopen" if "canopen" in args else "direct")
+    assert r.summary["result"]["status"] == "ok"
+    assert (py_dir / "timeseries.csv").read_bytes() == (cli_dir / "timeseries.csv").read_bytes()
+    with open(cli_dir / "summary.json") as f:
+        cli_summary = json.load(f)
+    strip = lambda s: {k: v for k, v in s.items() if k not in ("wall_time_s",)}
+    assert strip(cli_summary)["result"] == strip(r.summary)["result"]
+    assert strip(cli_summary)["windows"] == strip(r.summary)["windows"]
