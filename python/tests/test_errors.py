@@ -149,3 +149,20 @@ def test_model_file_errors(tmp_path):
     bad.write_text("{\"name\": 1}")
     with pytest.raises(RuntimeError, match="bad.json"):
         Model(str(bad))
+
+
+def test_layouts_empty_batches_and_non_finite_inputs():
+    m = Model()
+    rng = np.random.default_rng(2)
+    q = np.asfortranarray(rng.uniform(-1, 1, (5, 7)))
+    assert np.array_equal(m.fk(q), m.fk(np.ascontiguousarray(q)))
+    strided = rng.uniform(-1, 1, (5, 14))[:, ::2]
+    assert np.array_equal(m.dynamics(strided, strided)[0], m.dynamics(strided.copy(), strided.copy())[0])
+    assert m.fk(np.zeros((0, 7))).shape == (0, 8, 4, 4)
+    ctrl = CaseI()
+    cfg = CaseI.Config()
+    ctrl.configure(cfg)
+    ctrl.start(cfg.null_space.q_d)
+    out = ctrl.step(np.full(7, np.nan), np.zeros(7), dt=-1.0)  # the firmware's input guard
+    assert out.mode == "kSafeHold" and "kInputNonFinite" in out.status_flags
+    assert np.isfinite(out.tau).all()
