@@ -11,8 +11,10 @@ EXAMPLES = os.path.join(SOURCE_DIR, "examples", "python")
 
 
 def run(name, *args, cwd):
-    return subprocess.run([sys.executable, os.path.join(EXAMPLES, name), *args], cwd=cwd, capture_output=True,
-                          text=True, check=True).stdout
+    env = dict(os.environ)  # the scripts run elsewhere: PYTHONPATH as absolute paths
+    env["PYTHONPATH"] = os.pathsep.join(os.path.abspath(p) for p in env.get("PYTHONPATH", "").split(os.pathsep) if p)
+    return subprocess.run([sys.executable, os.path.join(EXAMPLES, name), *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, check=True).stdout
 
 
 def test_model_numbers(tmp_path):
