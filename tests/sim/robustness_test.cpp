@@ -297,6 +297,47 @@ TEST(Robust, ViscousFrictionOverItsWholeRangeIsStable) {
   EXPECT_TRUE(s["loop_design"]["shaping"].get<bool>());
 }
 
+// Issue 18, the small ones: messages name the option given, ordinary errors are not
+// "internal errors", and options that would silently do nothing are refused.
+TEST(Robust, OptionErrorsNameTheOptionAndAreNoInternalErrors) {
+  const auto d = test_dir("option_errors");
+  const auto f = write_file(d / "s.json", kBase);
+  auto r = run_cli(args(f, d / "o", "--transport canopen --drive-fault-at 0"));
+  EXPECT_EQ(r.code, kExitUsage) << r.output;
+  EXPECT_NE(r.output.find("--drive-fault-at"), std::string::npos) << r.output;
+  r = run_cli(args(f, d / "o", "--transport canopen --drive-fault-at 5"));  // the run is 0.4 s
+  EXPECT_EQ(r.code, kExitUsage) << r.output;
+  EXPECT_NE(r.output.find("not before the end of the run"), std::string::npos) << r.output;
+  r = run_cli("collisions --window 0 --count 1");
+  EXPECT_EQ(r.code, kExitUsage) << r.output;
+  EXPECT_NE(r.output.find("--window"), std::string::npos) << r.output;
+  r = run_cli("collisions --count 2 --trace-index 5 --no-false-alarms --out '" + (d / "c").string() + "'");
+  EXPECT_EQ(r.code, kExitUsage) << r.output;
+  EXPECT_NE(r.output.find("--trace-index"), std::string::npos) << r.output;
+  r = run_cli("collisions --count 1 --pushes 0 --no-false-alarms --out /dev/full/x");
+  EXPECT_EQ(r.code, kExitOutput) << r.output;
+  r = run_cli("robustness --count 0");
+  EXPECT_EQ(r.code, kExitUsage) << r.output;
+  EXPECT_NE(r.output.find("--count"), std::string::npos) << r.output;
+  // An impact direction that normalizes to nothing, and a point off the link's surface.
+  const std::string impact = R"("impacts": [{"link": 4, "point": [0.06, 0, 0.12], "direction": [1e300, 0, 0],
+      "speed": 1, "mass": 2, "radius": 0.04, "time": 0.2}],)";
+  const auto g = write_file(d / "i.json", replace(kBase, R"("dt": 0.001,)", R"("dt": 0.001, )" + impact));
+  r = run_cli(args(g, d / "o"));
+  EXPECT_EQ(r.code, kExitScenario) << r.output;
+  EXPECT_NE(r.output.find("impacts[0].direction"), std::string::npos) << r.output;
+  const auto h = write_file(
+      d / "p.json",
+      replace(replace(kBase, R"("dt": 0.001,)", R"("dt": 0.001, )" + impact), "[1e300, 0, 0]",
+              "[0.5, 0, -0.866]"));
+  const auto h2 = write_file(d / "p2.json", replace(read_file(h), "[0.06, 0, 0.12]", "[0.3, 0, 0.12]"));
+  r = run_cli(args(h2, d / "o"));
+  EXPECT_EQ(r.code, kExitScenario) << r.output;
+  EXPECT_NE(r.output.find("from the surface of link 4"), std::string::npos) << r.output;
+  r = run_cli(args(h, d / "o"));  // the point on the forearm's surface (impact_link4.json)
+  EXPECT_EQ(r.code, kExitOk) << r.output;
+}
+
 TEST(Robust, RunLimitsAreStatedAndOverridable) {
   const auto d = test_dir("limits");
   const auto f = write_file(d / "s.json", kBase);  // 400 steps
