@@ -73,8 +73,8 @@ SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q
     if (s.have_accel) {
       accel = s.accel(j) + s.bias(j);
       for (int h = 0; h < s.history_size; ++h)
-        accel_change =
-            std::max(accel_change, std::abs(s.accel(j) - s.accel_history[static_cast<std::size_t>(h)](j)));
+        accel_change = std::max(
+            accel_change, std::abs(s.accel(j) - s.accel_history[static_cast<std::size_t>(h)](j)));
     }
     const double v_pred = v_prev + accel * dt;
     const double gate_v = gate_v_noise + dt * (s.unmodelled_acceleration(j) + accel_change);
@@ -147,7 +147,8 @@ SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q
 void sensing_predict(const SensorModel& m, SensingState& s, const Eigen::LLT<Mat7>& M_llt,
                      const Vec7& tau, const Vec7& r, const Vec7& bias_torque) noexcept {
   if (s.have_accel) {
-    const int slots = std::clamp(m.prediction_delay_cycles, 0, static_cast<int>(s.accel_history.size()));
+    const int slots =
+        std::clamp(m.prediction_delay_cycles, 0, static_cast<int>(s.accel_history.size()));
     if (slots > 0) {
       s.accel_history[static_cast<std::size_t>(s.history_next)] = s.accel;
       s.history_next = (s.history_next + 1) % slots;

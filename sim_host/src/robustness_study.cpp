@@ -91,11 +91,11 @@ struct Sample {
   int index = 0;
   int case_index = 0;
   bool observer = true;
-  json doc;          // the run's scenario
-  json nominal_doc;  // its nominal twin: nominal plant, exact sensors, the same pushes
-  double push_torque = 0;  // largest joint torque of a push at q0 [N m]
-  bool push_inside = true; // push torque within the design region (kDesignPushShare)
-  json conditions;         // the drawn conditions, for the table and robustness.json
+  json doc;                 // the run's scenario
+  json nominal_doc;         // its nominal twin: nominal plant, exact sensors, the same pushes
+  double push_torque = 0;   // largest joint torque of a push at q0 [N m]
+  bool push_inside = true;  // push torque within the design region (kDesignPushShare)
+  json conditions;          // the drawn conditions, for the table and robustness.json
 };
 
 // Draws run i's conditions (docs/results.md lists the ranges).
@@ -111,9 +111,10 @@ Sample draw(const RobustnessOptions& o, int i, const CaseBase& base) {
   s.observer = (i / 3) % 2 == 0;
   json d = base.doc;
   d["name"] = "robust_s" + std::to_string(o.seed) + "_" + std::to_string(i);
-  d["description"] = std::string("robustness study run ") + std::to_string(i) + " (seed " +
-                     std::to_string(o.seed) + ") on " + kCaseNames[s.case_index] +
-                     (s.observer ? ", with the observer" : ", without the observer (--no-observer)");
+  d["description"] =
+      std::string("robustness study run ") + std::to_string(i) + " (seed " +
+      std::to_string(o.seed) + ") on " + kCaseNames[s.case_index] +
+      (s.observer ? ", with the observer" : ", without the observer (--no-observer)");
   d["duration"] = o.duration;
   d.erase("csv_every");
   // The plant: link masses and inertias, friction.
@@ -199,16 +200,16 @@ Sample draw(const RobustnessOptions& o, int i, const CaseBase& base) {
 struct Outcome {
   std::string status, nominal_status;
   std::set<std::string> events, nominal_events;
-  double ratio = 0;            // worst task: RMS over the pushes' constant parts / nominal's
-  std::string ratio_task;      // which task
-  double peak_velocity = 0;    // max_j |qd_j| / qd_max_j (truth)
-  std::string error;           // a run that could not be made (scenario error)
+  double ratio = 0;          // worst task: RMS over the pushes' constant parts / nominal's
+  std::string ratio_task;    // which task
+  double peak_velocity = 0;  // max_j |qd_j| / qd_max_j (truth)
+  std::string error;         // a run that could not be made (scenario error)
 };
 
 // Events that mean the loop did not hold (issue 18's done-when).
 constexpr const char* kBadEvents[] = {"fallback_joint_impedance", "velocity_limit",
-                                      "velocity_inconsistent", "input_out_of_range",
-                                      "input_non_finite", "fault_latched"};
+                                      "velocity_inconsistent",    "input_out_of_range",
+                                      "input_non_finite",         "fault_latched"};
 
 double hold_rms(const json& task) {
   const json& w = task["windows"]["all.hold"];
@@ -286,7 +287,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   if (o.count < 1 || o.count > 100000) throw std::invalid_argument("--count: expected 1 to 100000");
   if (o.jobs < 1 || o.jobs > 64) throw std::invalid_argument("--jobs: expected 1 to 64");
   if (!(o.duration >= kPushStart[1] + kPushLength + 0.2 && o.duration <= 60))
-    throw std::invalid_argument("--duration: expected " + num_text(kPushStart[1] + kPushLength + 0.2) +
+    throw std::invalid_argument("--duration: expected " +
+                                num_text(kPushStart[1] + kPushLength + 0.2) +
                                 " to 60 s (both pushes and their recovery)");
   if (o.worst < 0 || o.worst > 1000) throw std::invalid_argument("--worst: expected 0 to 1000");
   const auto t0 = std::chrono::steady_clock::now();
@@ -304,7 +306,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   }
   std::vector<Sample> samples;
   samples.reserve(static_cast<std::size_t>(o.count));
-  for (int i = 0; i < o.count; ++i) samples.push_back(draw(o, i, bases[static_cast<std::size_t>(i % 3)]));
+  for (int i = 0; i < o.count; ++i)
+    samples.push_back(draw(o, i, bases[static_cast<std::size_t>(i % 3)]));
 
   std::vector<Outcome> outcomes(samples.size());
   std::atomic<int> next{0}, done{0};
@@ -312,7 +315,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   auto worker = [&] {
     for (int i = next++; i < o.count; i = next++) {
       const auto k = static_cast<std::size_t>(i);
-      outcomes[k] = run_sample(samples[k], bases[static_cast<std::size_t>(samples[k].case_index)].file);
+      outcomes[k] =
+          run_sample(samples[k], bases[static_cast<std::size_t>(samples[k].case_index)].file);
       const int n = ++done;
       if (o.progress) {
         const std::lock_guard<std::mutex> lock(progress_mutex);
@@ -338,7 +342,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   for (std::size_t k = 0; k < samples.size(); ++k) {
     const Sample& s = samples[k];
     const Outcome& r = outcomes[k];
-    const std::string key = std::string(kCaseNames[s.case_index]) + (s.observer ? " obs" : " no-obs");
+    const std::string key =
+        std::string(kCaseNames[s.case_index]) + (s.observer ? " obs" : " no-obs");
     const bool in = inside(s, r);
     for (Group* g : {&groups[key], &all}) {
       ++g->runs;
@@ -357,7 +362,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   }
   std::ostringstream t;
   t << "Robustness study: " << o.count << " runs, seed " << o.seed << " (Cases I-III with and "
-    << "without the observer, " << num_text(o.duration) << " s each, pushes A at 2 s and B at 4 s)\n\n";
+    << "without the observer, " << num_text(o.duration)
+    << " s each, pushes A at 2 s and B at 4 s)\n\n";
   t << "Inside the design region (push torque <= " << num_text(kDesignPushShare * 100)
     << " % of the fallback limit at q0, and the nominal twin held): " << all.inside << " of "
     << all.runs << " runs. "
@@ -366,8 +372,9 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
        "parts against the run's nominal twin (nominal plant, exact sensors, same pushes).\n\n";
   t << "| runs | inside | held | error ratio median | p95 | max |\n|---|---|---|---|---|---|\n";
   auto row = [&](const std::string& name, const Group& g) {
-    t << "| " << name << " | " << g.inside << " | " << g.held << " (" << fmt(100.0 * g.held / std::max(1, g.inside), "%.1f")
-      << " %) | " << fmt(quantile(g.ratios, 0.5)) << " | " << fmt(quantile(g.ratios, 0.95)) << " | "
+    t << "| " << name << " | " << g.inside << " | " << g.held << " ("
+      << fmt(100.0 * g.held / std::max(1, g.inside), "%.1f") << " %) | "
+      << fmt(quantile(g.ratios, 0.5)) << " | " << fmt(quantile(g.ratios, 0.95)) << " | "
       << fmt(g.ratios.empty() ? std::nan("") : *std::max_element(g.ratios.begin(), g.ratios.end()))
       << " |\n";
   };
@@ -377,7 +384,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   for (const auto& [st, n] : all.status) t << " " << st << " " << n << ";";
   t << "\nEvents (inside; runs with at least one cycle of):";
   for (const auto& [e, n] : all.events) t << " " << e << " " << n << ";";
-  t << "\nOutside the design region: " << outside.runs << " runs, held " << outside.held << " (end status ";
+  t << "\nOutside the design region: " << outside.runs << " runs, held " << outside.held
+    << " (end status ";
   for (const auto& [st, n] : outside.status) t << st << " " << n << "; ";
   t << ")\n";
 
@@ -394,7 +402,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   const int worst = std::min<int>(o.worst, o.count);
   if (worst > 0) {
     t << "\nWorst runs (inside the design region and not held first, then by error ratio):\n\n"
-      << "| run | case | observer | status | events | error ratio (task) | push torque | reproduce |\n"
+      << "| run | case | observer | status | events | error ratio (task) | push torque | reproduce "
+         "|\n"
       << "|---|---|---|---|---|---|---|---|\n";
   }
   json worst_json = json::array();
@@ -410,14 +419,15 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
       write_text_file(f, s.doc.dump(1) + "\n");
       reproduce = "`lwrctl-sim run " + f.string() + (s.observer ? "" : " --no-observer") + "`";
     }
-    t << "| " << s.index << " | " << kCaseNames[s.case_index] << " | " << (s.observer ? "on" : "off")
-      << " | " << r.status << (inside(s, r) ? "" : " (outside)") << " | " << (events.empty() ? "-" : events)
-      << " | " << fmt(r.ratio) << " (" << r.ratio_task << ") | " << fmt(s.push_torque, "%.1f")
-      << " N m | " << reproduce << " |\n";
+    t << "| " << s.index << " | " << kCaseNames[s.case_index] << " | "
+      << (s.observer ? "on" : "off") << " | " << r.status << (inside(s, r) ? "" : " (outside)")
+      << " | " << (events.empty() ? "-" : events) << " | " << fmt(r.ratio) << " (" << r.ratio_task
+      << ") | " << fmt(s.push_torque, "%.1f") << " N m | " << reproduce << " |\n";
     worst_json.push_back(s.index);
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  t << "\n" << 2 * o.count << " simulations (each run and its nominal twin) in " << fmt(wall, "%.0f")
+  t << "\n"
+    << 2 * o.count << " simulations (each run and its nominal twin) in " << fmt(wall, "%.0f")
     << " s with " << o.jobs << " job(s)\n";
 
   RobustnessResult res;
@@ -432,7 +442,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
     e["events"] = std::vector<std::string>(r.events.begin(), r.events.end());
     e["held"] = held(r);
     e["inside_design_region"] = inside(samples[k], r);
-    e["nominal_events"] = std::vector<std::string>(r.nominal_events.begin(), r.nominal_events.end());
+    e["nominal_events"] =
+        std::vector<std::string>(r.nominal_events.begin(), r.nominal_events.end());
     e["error_ratio"] = r.ratio;
     e["error_ratio_task"] = r.ratio_task;
     e["peak_velocity_ratio"] = r.peak_velocity;
@@ -447,13 +458,20 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
                 {"events", g.events},
                 {"error_ratio_median", quantile(g.ratios, 0.5)},
                 {"error_ratio_p95", quantile(g.ratios, 0.95)},
-                {"error_ratio_max", g.ratios.empty() ? 0.0 : *std::max_element(g.ratios.begin(), g.ratios.end())}};
+                {"error_ratio_max",
+                 g.ratios.empty() ? 0.0 : *std::max_element(g.ratios.begin(), g.ratios.end())}};
   };
   json gj;
   for (const auto& [name, g] : groups) gj[name] = group_json(g);
-  res.json = {{"seed", o.seed},       {"count", o.count},    {"duration", o.duration},
-              {"jobs", o.jobs},       {"all", group_json(all)}, {"groups", gj},
-              {"outside", group_json(outside)}, {"worst", worst_json}, {"runs", runs},
+  res.json = {{"seed", o.seed},
+              {"count", o.count},
+              {"duration", o.duration},
+              {"jobs", o.jobs},
+              {"all", group_json(all)},
+              {"groups", gj},
+              {"outside", group_json(outside)},
+              {"worst", worst_json},
+              {"runs", runs},
               {"wall_time_s", wall}};
   if (!o.out_dir.empty()) {
     write_text_file(o.out_dir / "robustness.json", res.json.dump(1) + "\n");

@@ -87,8 +87,8 @@ TYPED_TEST(Sensing, NoSingleGlitchReachesTheTorqueOrTheObserver) {
       flagged += g.flagged ? 1 : 0;
       ++runs;
       if (g.residual >= 2.0 || g.task_error >= 1e-3 || g.not_tasks)
-        std::printf("  q%d + %g: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n", j + 1,
-                    size, 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
+        std::printf("  q%d + %g: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n",
+                    j + 1, size, 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
     }
     for (const double factor : {0.05, 0.3, 1.0, 3.0, -3.0}) {
       const GlitchEffect g = glitch_run<Stack>(j, 1, factor * qd_max(j));
@@ -100,21 +100,24 @@ TYPED_TEST(Sensing, NoSingleGlitchReachesTheTorqueOrTheObserver) {
       flagged += g.flagged ? 1 : 0;
       ++runs;
       if (g.residual >= 2.0 || g.task_error >= 1e-3 || g.not_tasks)
-        std::printf("  qd%d + %g qd_max: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n",
-                    j + 1, factor, 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
+        std::printf(
+            "  qd%d + %g qd_max: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n",
+            j + 1, factor, 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
     }
   }
   {
     Rig<Stack> rig;
     rig.start();
     (void)rig.cycle();
-    std::printf("velocity gate's unmodelled acceleration w_j at the start pose: %s rad/s^2, M_jj %s\n",
-                ::testing::PrintToString(rig.ctrl.sensing().unmodelled_acceleration.transpose()).c_str(),
-                ::testing::PrintToString(rig.ctrl.model_workspace().M.diagonal().transpose()).c_str());
+    std::printf(
+        "velocity gate's unmodelled acceleration w_j at the start pose: %s rad/s^2, M_jj %s\n",
+        ::testing::PrintToString(rig.ctrl.sensing().unmodelled_acceleration.transpose()).c_str(),
+        ::testing::PrintToString(rig.ctrl.model_workspace().M.diagonal().transpose()).c_str());
   }
-  std::printf("%d single-sample glitches (q up to 0.2 rad, qd up to 3 qd_max): %d flagged, "
-              "largest task error change %.3g mm, largest |r| %.3g N m\n",
-              runs, flagged, 1e3 * worst_error, worst_r);
+  std::printf(
+      "%d single-sample glitches (q up to 0.2 rad, qd up to 3 qd_max): %d flagged, "
+      "largest task error change %.3g mm, largest |r| %.3g N m\n",
+      runs, flagged, 1e3 * worst_error, worst_r);
   EXPECT_LT(worst_error, 1e-3);
   EXPECT_LT(worst_r, 2.0);
   EXPECT_GT(flagged, runs / 2);  // the large ones are caught, not merely harmless
@@ -149,9 +152,10 @@ TYPED_TEST(Sensing, NoiseInsideTheStatedModelIsNoGlitch) {
     if (out.status.has(Flag::kVelocityGlitch) || out.status.has(Flag::kPositionGlitch)) ++glitches;
     r_max = std::max(r_max, out.residual.cwiseAbs().maxCoeff());
   }
-  std::printf("2000 cycles of noise at the stated model's bounds with a 30 N push: %d cycles "
-              "with a replaced channel, |r| <= %.3g N m\n",
-              glitches, r_max);
+  std::printf(
+      "2000 cycles of noise at the stated model's bounds with a 30 N push: %d cycles "
+      "with a replaced channel, |r| <= %.3g N m\n",
+      glitches, r_max);
   // At 5 sigma, 14 channels x 2000 cycles: a false replacement about once in 3.5e6.
   EXPECT_LE(glitches, 2);
 }
@@ -269,15 +273,17 @@ TYPED_TEST(Sensing, SafeHoldStopsAFastArmAlsoOutsideTheRange) {
       }
       if (cycles % 50 == 0 && std::getenv("LWRCTL_TEST_VERBOSE") != nullptr)
         std::printf("  %4d ms mode %d qd/qd_max %s tau %s\n", cycles, static_cast<int>(out.mode),
-                    ::testing::PrintToString(Vec7(rig.plant.qd.cwiseQuotient(p.qd_max)).transpose()).c_str(),
+                    ::testing::PrintToString(Vec7(rig.plant.qd.cwiseQuotient(p.qd_max)).transpose())
+                        .c_str(),
                     ::testing::PrintToString(out.tau.transpose()).c_str());
       if (rig.plant.qd.cwiseAbs().maxCoeff() < 1e-2) break;
     }
-    std::printf("safe hold from 10 qd_max%s: at rest (|qd| < 0.01 rad/s) after %d ms, peak %.3g "
-                "qd_max (the wrist takes energy from the shoulder), kinetic energy rose by at "
-                "most %.2g per cycle, left the position range: %s\n",
-                towards_limit ? " towards the limits" : "", cycles, peak_ratio, worst_rise,
-                left_range ? "yes" : "no");
+    std::printf(
+        "safe hold from 10 qd_max%s: at rest (|qd| < 0.01 rad/s) after %d ms, peak %.3g "
+        "qd_max (the wrist takes energy from the shoulder), kinetic energy rose by at "
+        "most %.2g per cycle, left the position range: %s\n",
+        towards_limit ? " towards the limits" : "", cycles, peak_ratio, worst_rise,
+        left_range ? "yes" : "no");
     EXPECT_LT(rig.plant.qd.cwiseAbs().maxCoeff(), 1e-2);
     EXPECT_LT(cycles, 2000);
     EXPECT_LT(worst_rise, 1e-3);  // dissipative (the model plant's RK4 leaves ~1e-6)

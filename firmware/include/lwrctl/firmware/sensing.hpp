@@ -87,17 +87,17 @@ struct SensingState {
   // Runs of replaced samples per joint.
   std::array<int, 7> velocity_run{};
   std::array<int, 7> position_run{};
-  Vec7 bias = Vec7::Zero();        // d [rad/s^2]
-  Vec7 path_start = Vec7::Zero();  // q^ before a joint's first replaced velocity
-  Vec7 path_length = Vec7::Zero(); // sum of the replaced run's displacements
+  Vec7 bias = Vec7::Zero();         // d [rad/s^2]
+  Vec7 path_start = Vec7::Zero();   // q^ before a joint's first replaced velocity
+  Vec7 path_length = Vec7::Zero();  // sum of the replaced run's displacements
 };
 
 // What the check found in one cycle (bit j = joint j+1).
 struct SensingResult {
   std::uint8_t q_replaced = 0;
   std::uint8_t qd_replaced = 0;
-  std::uint8_t broken = 0;     // a channel replaced for max_replaced_cycles
-  std::uint8_t unmodelled = 0; // both channels moved together away from the prediction
+  std::uint8_t broken = 0;      // a channel replaced for max_replaced_cycles
+  std::uint8_t unmodelled = 0;  // both channels moved together away from the prediction
 };
 
 // g_q above: the largest disagreement of a position with the displacement band that noise
@@ -109,7 +109,8 @@ struct SensingResult {
 void sensing_reset(SensingState& s) noexcept;
 
 // Sets |M^-1| completely (start()) from the factor of M.
-void sensing_set_inertia(const SensorModel& m, SensingState& s, const Eigen::LLT<Mat7>& M_llt) noexcept;
+void sensing_set_inertia(const SensorModel& m, SensingState& s,
+                         const Eigen::LLT<Mat7>& M_llt) noexcept;
 
 // One cycle's check: writes the values to use into s.q_used / s.qd_used.
 [[nodiscard]] SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q,

@@ -15,13 +15,13 @@
 namespace lwrctl::sim {
 
 struct RobustnessOptions {
-  int count = 60;              // sampled runs (cycling through the cases and observer on/off)
+  int count = 60;  // sampled runs (cycling through the cases and observer on/off)
   std::uint64_t seed = 1;
-  int jobs = 1;                // runs in parallel
-  double duration = 6.0;       // s per run: contact/settling 0-2 s, push A at 2 s, B at 4 s
+  int jobs = 1;                   // runs in parallel
+  double duration = 6.0;          // s per run: contact/settling 0-2 s, push A at 2 s, B at 4 s
   std::filesystem::path out_dir;  // empty: write nothing; else robustness.json, table.md,
                                   // the worst runs' scenario files
-  int worst = 5;               // how many of the worst runs are listed (and written out)
+  int worst = 5;                  // how many of the worst runs are listed (and written out)
   bool progress = true;
 };
 
