@@ -20,15 +20,7 @@ template <class Stack>
 using Loop = test::Rig<Stack>;
 constexpr double kDt = Loop<CaseI>::kDt;
 
-template <class Stack>
-double max_task_error(const Output<Stack>& out) {
-  double e = 0.0;
-  for (int t = 0; t < Stack::kNumTasks; ++t) {
-    if (Stack::kTables.tasks[static_cast<std::size_t>(t)].kind == TaskKind::kForce) continue;
-    e = std::max(e, out.task_error[static_cast<std::size_t>(t)].cwiseAbs().maxCoeff());
-  }
-  return e;
-}
+using test::max_task_error;
 
 // Z_{r-1} (K_r,p q~ - tau_ext) at the current state (eq. 50).
 template <class Stack>

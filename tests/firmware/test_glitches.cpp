@@ -12,21 +12,13 @@
 namespace lwrctl::firmware {
 namespace {
 
+using test::max_task_error;
 using test::Rig;
 
 template <class T>
 class Glitches : public ::testing::Test {};
 using Stacks = ::testing::Types<CaseI, CaseII, CaseIII>;
 TYPED_TEST_SUITE(Glitches, Stacks, test::StackNames);
-
-template <class Stack>
-double max_task_error(const Output<Stack>& out) {
-  double e = 0.0;
-  for (std::size_t t = 0; t < out.task_error.size(); ++t)
-    if (Stack::kTables.tasks[t].kind != TaskKind::kForce)
-      e = std::max(e, out.task_error[t].cwiseAbs().maxCoeff());
-  return e;
-}
 
 // Issue 8's finding: one cycle with qd1 = 2.9 qd_max (inside the guard's 3x) made |r|
 // about 300 N m, the fallback ran for 1.5 s and the tip error reached about 100 mm.

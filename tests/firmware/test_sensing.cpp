@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <limits>
 #include <random>
+#include <string>
 
 #include "controller_rig.hpp"
 #include "stack_names.hpp"
@@ -17,20 +18,12 @@
 namespace lwrctl::firmware {
 namespace {
 
+using test::max_task_error;
 using test::Rig;
 
 template <class T>
 class Sensing : public ::testing::Test {};
 TYPED_TEST_SUITE(Sensing, test::PaperCases, test::StackNames);
-
-template <class Stack>
-double max_task_error(const Output<Stack>& out) {
-  double e = 0.0;
-  for (std::size_t t = 0; t < out.task_error.size(); ++t)
-    if (Stack::kTables.tasks[t].kind != TaskKind::kForce)
-      e = std::max(e, out.task_error[t].cwiseAbs().maxCoeff());
-  return e;
-}
 
 struct GlitchEffect {
   double task_error = 0.0;  // largest task error after the glitch [m or rad]
@@ -76,34 +69,25 @@ TYPED_TEST(Sensing, NoSingleGlitchReachesTheTorqueOrTheObserver) {
   const Vec7 qd_max = model::nominal_params().qd_max;
   double worst_error = 0.0, worst_r = 0.0;
   int runs = 0, flagged = 0;
+  const auto record = [&](const GlitchEffect& g, const std::string& what) {
+    SCOPED_TRACE(what);
+    EXPECT_FALSE(g.fallback);
+    EXPECT_FALSE(g.not_tasks);
+    worst_error = std::max(worst_error, g.task_error);
+    worst_r = std::max(worst_r, g.residual);
+    flagged += g.flagged ? 1 : 0;
+    ++runs;
+    if (g.residual >= 2.0 || g.task_error >= 1e-3 || g.not_tasks)
+      std::printf("  %s: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n",
+                  what.c_str(), 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
+  };
   for (int j = 0; j < 7; ++j) {
-    for (const double size : {2e-4, 2e-3, 0.02, 0.2, -0.2}) {
-      const GlitchEffect g = glitch_run<Stack>(j, 0, size);
-      SCOPED_TRACE(::testing::Message() << "q" << j + 1 << " + " << size);
-      EXPECT_FALSE(g.fallback);
-      EXPECT_FALSE(g.not_tasks);
-      worst_error = std::max(worst_error, g.task_error);
-      worst_r = std::max(worst_r, g.residual);
-      flagged += g.flagged ? 1 : 0;
-      ++runs;
-      if (g.residual >= 2.0 || g.task_error >= 1e-3 || g.not_tasks)
-        std::printf("  q%d + %g: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n",
-                    j + 1, size, 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
-    }
-    for (const double factor : {0.05, 0.3, 1.0, 3.0, -3.0}) {
-      const GlitchEffect g = glitch_run<Stack>(j, 1, factor * qd_max(j));
-      SCOPED_TRACE(::testing::Message() << "qd" << j + 1 << " + " << factor << " qd_max");
-      EXPECT_FALSE(g.fallback);
-      EXPECT_FALSE(g.not_tasks);
-      worst_error = std::max(worst_error, g.task_error);
-      worst_r = std::max(worst_r, g.residual);
-      flagged += g.flagged ? 1 : 0;
-      ++runs;
-      if (g.residual >= 2.0 || g.task_error >= 1e-3 || g.not_tasks)
-        std::printf(
-            "  qd%d + %g qd_max: error %.3g mm, |r| %.3g N m, flagged %d, left the tasks %d\n",
-            j + 1, factor, 1e3 * g.task_error, g.residual, g.flagged, g.not_tasks);
-    }
+    const std::string joint = std::to_string(j + 1);
+    for (const double size : {2e-4, 2e-3, 0.02, 0.2, -0.2})
+      record(glitch_run<Stack>(j, 0, size), "q" + joint + " + " + std::to_string(size));
+    for (const double factor : {0.05, 0.3, 1.0, 3.0, -3.0})
+      record(glitch_run<Stack>(j, 1, factor * qd_max(j)),
+             "qd" + joint + " + " + std::to_string(factor) + " qd_max");
   }
   {
     Rig<Stack> rig;

@@ -6,6 +6,8 @@
 // GoogleTest assertions: call start() from a test body (ASSERT_* returns from start()).
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "lwrctl/firmware/controller.hpp"
 #include "model_plant.hpp"
 
@@ -26,6 +28,16 @@ firmware::Config<Stack> exact_sensor_config() {
   firmware::Config<Stack> c = firmware::default_config<Stack>();
   c.sensing = exact_sensors();
   return c;
+}
+
+// The largest error of the motion tasks (position [m], orientation |eps|) of one output.
+template <class Stack>
+double max_task_error(const firmware::Output<Stack>& out) {
+  double e = 0.0;
+  for (std::size_t t = 0; t < out.task_error.size(); ++t)
+    if (Stack::kTables.tasks[t].kind != firmware::TaskKind::kForce)
+      e = std::max(e, out.task_error[t].cwiseAbs().maxCoeff());
+  return e;
 }
 
 template <class Stack>
