@@ -28,6 +28,7 @@ constexpr FlagInfo kFlags[] = {
     {fw::Flag::kFallback, "fallback_joint_impedance"},
     {fw::Flag::kForceIntegralClamped, "force_integral_clamped"},
     {fw::Flag::kVelocityGlitch, "velocity_glitch"},
+    {fw::Flag::kPositionGlitch, "position_glitch"},
     {fw::Flag::kVelocityInconsistent, "velocity_inconsistent"},
     {fw::Flag::kStaleData, "stale_data"},
     {fw::Flag::kFaultLatched, "fault_latched"},

@@ -158,6 +158,32 @@ TEST(StaleDataBrake, StaleJointIsNotBraked) {
   EXPECT_LT(fresh_qd.dot(brake), 0.0);
 }
 
+// A dropout during a motion: the first fresh sample after it is several cycles from the
+// last one, which the plausibility check (sensing.hpp) must not take for a glitch.
+TYPED_TEST(StaleData, NoGlitchAfterADropoutInMotion) {
+  using Stack = TypeParam;
+  StaleRig<Stack> rig;
+  rig.plant.push.frame = model::Frame::kLink4;
+  rig.plant.push.force = model::Vec3(0.0, 40.0, 0.0);
+  rig.plant.push.begin = 0.05;
+  rig.plant.push.end = 1.0;
+  rig.cfg.observer.compensation = false;  // the push moves the arm
+  rig.start();
+  for (int k = 0; k < 100; ++k) rig.plant.step(rig.ctrl.step(rig.measure(0x7F)).tau, 1e-3);
+  ASSERT_GT(rig.plant.qd.cwiseAbs().maxCoeff(), 1e-3);  // moving
+  for (const int dropout : {1, 2, 5}) {
+    for (int k = 0; k < dropout; ++k)
+      rig.plant.step(rig.ctrl.step(rig.measure(0x7F & ~(1u << 3))).tau, 1e-3);
+    for (int k = 0; k < 50; ++k) {
+      const auto& out = rig.ctrl.step(rig.measure(0x7F));
+      EXPECT_FALSE(out.status.has(Flag::kPositionGlitch)) << dropout << " " << k;
+      EXPECT_FALSE(out.status.has(Flag::kVelocityGlitch)) << dropout << " " << k;
+      EXPECT_EQ(out.mode, Mode::kTasks) << dropout << " " << k;
+      rig.plant.step(out.tau, 1e-3);
+    }
+  }
+}
+
 TEST(StaleDataConfig, RangesAreChecked) {
   Controller<CaseIII> c(model::nominal_params());
   auto cfg = default_config<CaseIII>();

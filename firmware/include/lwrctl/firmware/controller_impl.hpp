@@ -543,6 +543,7 @@ void Controller<Stack>::clear_fault() noexcept {
   fault_latched_ = false;
   stale_cycles_ = 0;
   q_prev_ok_ = false;  // no position difference across the fault
+  sensing_reset(sensing_);
   resync_observer_ = true;
 }
 
@@ -576,6 +577,7 @@ bool Controller<Stack>::handle_stale(const Input& in) noexcept {
     out_.mode = Mode::kHoldTorque;
     resync_observer_ = true;
     q_prev_ok_ = false;
+    sensing_reset(sensing_);  // the next fresh sample is several cycles after the last one
     return true;
   }
   safe_hold(static_cast<std::uint32_t>(Flag::kStaleData), in, true, fresh);
