@@ -23,6 +23,12 @@ namespace {
 
 [[nodiscard]] std::uint8_t bit(int j) noexcept { return static_cast<std::uint8_t>(1u << j); }
 
+// Column c of |M^-1| from the factor of M.
+void refresh_inverse_inertia_column(SensingState& s, const Eigen::LLT<Mat7>& M_llt,
+                                    int c) noexcept {
+  s.inverse_inertia_abs.col(c) = M_llt.solve(Vec7::Unit(c)).cwiseAbs();
+}
+
 }  // namespace
 
 double position_gate(const SensorModel& m) noexcept {
@@ -45,7 +51,7 @@ void sensing_reset(SensingState& s) noexcept {
 
 void sensing_set_inertia(const SensorModel& m, SensingState& s,
                          const Eigen::LLT<Mat7>& M_llt) noexcept {
-  for (int c = 0; c < 7; ++c) s.inverse_inertia_abs.col(c) = M_llt.solve(Vec7::Unit(c)).cwiseAbs();
+  for (int c = 0; c < 7; ++c) refresh_inverse_inertia_column(s, M_llt, c);
   s.unmodelled_acceleration.noalias() = s.inverse_inertia_abs * m.unmodelled_torque;
   s.next_column = 0;
 }
@@ -106,9 +112,7 @@ SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q
         const double on_path = s.path_start(j) + s.path_length(j) + 0.5 * (v_prev + v_pred) * dt;
         if (std::abs(q(j) - on_path) > gate_q + gate_q_motion) replace_qd = false;
       }
-    } else if (q_fits_measured) {
-      res.unmodelled = static_cast<std::uint8_t>(res.unmodelled | bit(j));  // both moved together
-    } else {
+    } else if (!q_fits_measured) {  // else both moved together: a real unmodelled motion
       replace_q = true;
       replace_qd = true;
     }
@@ -159,7 +163,7 @@ void sensing_predict(const SensorModel& m, SensingState& s, const Eigen::LLT<Mat
   s.have_accel = true;
   // One column of |M^-1| per cycle: the gate follows the pose within 7 cycles.
   const int c = s.next_column;
-  s.inverse_inertia_abs.col(c) = M_llt.solve(Vec7::Unit(c)).cwiseAbs();
+  refresh_inverse_inertia_column(s, M_llt, c);
   s.next_column = (c + 1) % 7;
   s.unmodelled_acceleration.noalias() = s.inverse_inertia_abs * m.unmodelled_torque;
 }

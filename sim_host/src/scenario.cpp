@@ -670,8 +670,8 @@ Scenario scenario_from_json(const json& j, const std::filesystem::path& file) {
     const json& c = j.at("loop_design");
     r.only(c, "loop_design", {"shaping", "inertia_margin", "delay_cycles", "comment"});
     s.loop.shaping = r.boolean(c, "shaping", "loop_design", true);
-    s.loop.inertia_margin = r.ranged(c, "inertia_margin", "loop_design", 0.6, 0.1, 1, "");
-    s.loop.delay_cycles = static_cast<int>(r.integer(c, "delay_cycles", "loop_design", 2, 0, 3));
+    s.loop.inertia_margin = r.ranged(c, "inertia_margin", "loop_design", s.loop.inertia_margin, 0.1, 1, "");
+    s.loop.delay_cycles = static_cast<int>(r.integer(c, "delay_cycles", "loop_design", s.loop.delay_cycles, 0, 3));
   }
   if (j.contains("collision")) {
     const json& c = j.at("collision");

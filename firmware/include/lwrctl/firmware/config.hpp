@@ -122,9 +122,9 @@ struct SafetyConfig {
   double qd_invalid_factor = 3.0;    // |qd| > factor * qd_max = sensor fault -> safe hold
   double f_max = 500.0;              // [N] |f_tip| above = sensor fault -> safe hold
   double dt_max = 0.05;              // [s] dt outside (0, dt_max] -> safe hold
-  // Safe-hold brake: the torque M v / brake_time (M of the last valid cycle) on the best
-  // velocity v there is (docs/controller.md, "Safe hold"), never clipped to qd_max; scaled
-  // as a whole to the torque limits. brake_time is the time constant of the deceleration
+  // Safe-hold brake: the torque M v / brake_time (M at the best configuration there is) on
+  // the best velocity v there is (docs/controller.md, "Safe hold"), never clipped to qd_max;
+  // scaled as a whole or clipped per joint to the torque limits. brake_time is the time constant of the deceleration
   // while the torque suffices; the sampled loop needs brake_time >= dt / kLoopDampingBound
   // (limits below), which configure() checks at nominal_dt.
   double brake_time = 0.02;  // [s]

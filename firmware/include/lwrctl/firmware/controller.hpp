@@ -152,7 +152,8 @@ class Controller {
   // Per-joint factors of the joint-space loops from the last valid M (config.hpp, limits).
   [[nodiscard]] Vec7 joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                       double dt) const noexcept;
-  [[nodiscard]] Vec7 inverse_inertia_row_sums() const noexcept;
+  // The input guard failed only on joint readings a glitch could explain (cycle()).
+  [[nodiscard]] bool glitch_may_explain(std::uint32_t bad, const Input& in) const noexcept;
 
   model::Params params_;
   model::Workspace mws_{};
@@ -193,6 +194,7 @@ class Controller {
   double reaction_time_ = 0.0;      // [s] since the reaction was latched
   Vec7 hold_anchor_ = Vec7::Zero();
   Vec7 g_last_valid_ = Vec7::Zero();
+  Vec7 coriolis_ = Vec7::Zero();  // C qd of the cycle (process())
   bool configured_ = false;
   bool started_ = false;
 };

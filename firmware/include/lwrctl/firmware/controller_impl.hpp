@@ -363,23 +363,19 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in, bool qd
     tau = mws_.g;
     M = &mws_.M;
   }
-  // The brake M v / brake_time: a damping matrix proportional to the inertia, so every mode decelerates alike
-  // (qdd = -v / brake_time on the model, a loop gain dt / brake_time whatever the mode's
-  // inertia) and the power -v^T M v / brake_time is negative for any SPD M. Scaled down as
-  // a whole (its direction kept, so it stays dissipative) until no joint's torque exceeds
-  // its limit.
-  // Two ways to meet the torque limits; the one that dissipates more power v^T brake is
-  // taken: the brake scaled as a whole (direction kept, always dissipative), or clipped per
-  // joint (each joint's full torque; taken only when it dissipates more, so never
-  // negative).
-  // A joint without fresh data gets no brake torque (its row is zero; its velocity, unknown,
-  // counts as zero), so the power stays that of the fresh joints' block of M.
+  // The brake M v / brake_time: a damping matrix proportional to the inertia, so every mode
+  // decelerates alike (qdd = -v / brake_time on the model, a loop gain dt / brake_time
+  // whatever the mode's inertia) and the power -v^T M v / brake_time is negative for any SPD
+  // M. A joint without fresh data gets no brake torque (its row is zero; its velocity,
+  // unknown, counts as zero), so the power is that of the fresh joints' block of M. Of two
+  // ways to meet the torque limits the one that dissipates more power v^T brake is taken:
+  // the brake scaled as a whole (direction kept, always dissipative), or clipped per joint
+  // (each joint's full torque; taken only when it dissipates more, so never negative).
   Vec7 brake = *M * brake_velocity / s.brake_time;
-  for (int j = 0; j < 7; ++j)
-    if (((brake_joints >> j) & 1u) == 0) brake(j) = 0.0;
   double share = 1.0;
   Vec7 clipped = brake;
   for (int j = 0; j < 7; ++j) {
+    if (((brake_joints >> j) & 1u) == 0) brake(j) = 0.0;
     const double lim = s.torque_scale * params_.tau_max(j);
     const double room = brake(j) > 0.0 ? tau(j) + lim : lim - tau(j);
     if (std::abs(brake(j)) > 0.0 && room >= 0.0) share = std::min(share, room / std::abs(brake(j)));
@@ -439,7 +435,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   contact_class_ = k.contact_class;
   // This cycle's commanded acceleration, for the next cycle's margin.
   // (proj_.M_llt: this cycle's factor of M, from the projections.)
-  const Vec7 qdd_cmd = proj_.M_llt.solve(Vec7(out_.tau - mws_.g - mws_.C * in.qd));
+  const Vec7 qdd_cmd = proj_.M_llt.solve(Vec7(out_.tau - mws_.g - coriolis_));
   inertia_torque_.noalias() = mws_.M.cwiseAbs() * qdd_cmd.cwiseAbs();
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
@@ -523,7 +519,7 @@ void Controller<Stack>::collision_reaction_torque(const Input& in, const Vec7& t
         const double a_max = cc.stop_deceleration;
         const Vec7 a = (-in.qd / (10.0 * in.dt)).cwiseMax(-a_max).cwiseMin(a_max);
         tau = gc;
-        tau.noalias() += mws_.C * in.qd;
+        tau += coriolis_;
         tau.noalias() += mws_.M * a;
       }
     }
@@ -601,18 +597,12 @@ template <class Stack>
 Vec7 Controller<Stack>::joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                          double dt) const noexcept {
   if (!config_.loop.shaping) return Vec7::Ones();
-  const Vec7 g = (dt / config_.loop.damping_bound) * damping +
-                 (dt * dt / config_.loop.stiffness_bound) * stiffness;
-  return (inverse_inertia_row_sums().cwiseProduct(g).array().max(1.0)).inverse().matrix();
-}
-
-// w_j = sum_i |(M^-1)_ji| of the last valid cycle's M (the factor in proj_, which the safe
-// hold leaves untouched).
-template <class Stack>
-Vec7 Controller<Stack>::inverse_inertia_row_sums() const noexcept {
   Mat7 Minv;
   solve_columns(proj_.M_llt, Mat7::Identity(), Minv);
-  return Minv.cwiseAbs().rowwise().sum();
+  const Vec7 w = Minv.cwiseAbs().rowwise().sum();
+  const Vec7 g = (dt / config_.loop.damping_bound) * damping +
+                 (dt * dt / config_.loop.stiffness_bound) * stiffness;
+  return (w.cwiseProduct(g).array().max(1.0)).inverse().matrix();
 }
 
 // eq. 24 (position) and eq. 25 (orientation): the commanded acceleration of the task's
@@ -715,7 +705,7 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
 
   // eq. 19: + J_f^T f_f + C qd + g
   tau += tau_contact;
-  tau.noalias() += mws_.C * qd;
+  tau += coriolis_;
   tau += mws_.g;
 }
 
@@ -736,6 +726,22 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
   return out_;
 }
 
+// A finite joint reading beyond the guard (with dt and the force in range) may be a single
+// glitch: the plausibility check decides first, and the guard judges the values it keeps.
+// Up to twice the guard's reach only: beyond, a reading is a sensor fault whatever it is.
+template <class Stack>
+bool Controller<Stack>::glitch_may_explain(std::uint32_t bad, const Input& in) const noexcept {
+  if (bad != static_cast<std::uint32_t>(Flag::kInputOutOfRange) ||
+      !config_.sensing.plausibility || !sensing_.valid || fault_latched_)
+    return false;
+  SafetyConfig wide = config_.safety;
+  wide.q_invalid_margin *= 2.0;
+  wide.qd_invalid_factor *= 2.0;
+  return in.dt > 0.0 && in.dt <= config_.safety.dt_max &&
+         in.f_tip.norm() <= config_.safety.f_max && position_in_guard(params_, wide, in.q) &&
+         velocity_in_guard(params_, wide, in.qd);
+}
+
 template <class Stack>
 void Controller<Stack>::cycle(const Input& in) noexcept {
   out_.status = StatusFlags{};
@@ -748,19 +754,7 @@ void Controller<Stack>::cycle(const Input& in) noexcept {
   }
   if (!config_.observer.compensation) out_.status.set(Flag::kObserverCompensationOff);
   const std::uint32_t bad = check_input(params_, config_.safety, in.q, in.qd, in.f_tip, in.dt);
-  // A finite joint reading beyond the guard (with dt and the force in range) may be a single
-  // glitch: the plausibility check decides first, and the guard judges the values it keeps.
-  // Up to twice the guard's reach only: beyond, a reading is a sensor fault whatever it is.
-  SafetyConfig wide = config_.safety;
-  wide.q_invalid_margin *= 2.0;
-  wide.qd_invalid_factor *= 2.0;
-  const bool joints_only = bad == static_cast<std::uint32_t>(Flag::kInputOutOfRange) &&
-                           in.dt > 0.0 && in.dt <= config_.safety.dt_max &&
-                           in.f_tip.norm() <= config_.safety.f_max &&
-                           position_in_guard(params_, wide, in.q) &&
-                           velocity_in_guard(params_, wide, in.qd);
-  const bool deferred = joints_only && config_.sensing.plausibility && sensing_.valid &&
-                        !fault_latched_;
+  const bool deferred = bad != 0u && glitch_may_explain(bad, in);
   if (bad != 0u && !deferred) {
     safe_hold(bad, in, true);
     if (fault_latched_) out_.mode = Mode::kFault;
@@ -799,6 +793,7 @@ void Controller<Stack>::cycle(const Input& in) noexcept {
 template <class Stack>
 void Controller<Stack>::process(const Input& in) noexcept {
   model::update_dynamics(params_, mws_, in.q, in.qd);
+  coriolis_.noalias() = mws_.C * in.qd;  // C qd, for eq. 19, the prediction and the margin
   fill_jacobians();
   project<Stack>(config_.basis, config_.dls, proj_);
   out_.joint_gain_scale.setOnes();  // set by the joint impedance when it acts
@@ -871,9 +866,8 @@ void Controller<Stack>::process(const Input& in) noexcept {
 
   // The model acceleration of the coming interval for the next cycle's plausibility check.
   if (config_.sensing.plausibility) {
-    Vec7 bias_torque = -mws_.g - tau_contact;
-    bias_torque.noalias() -= mws_.C * in.qd;
-    sensing_predict(config_.sensing, sensing_, proj_.M_llt, out_.tau, observer_.r, bias_torque);
+    sensing_predict(config_.sensing, sensing_, proj_.M_llt, out_.tau, observer_.r,
+                    Vec7(-mws_.g - tau_contact - coriolis_));
   }
 
   q_last_valid_ = in.q;

@@ -96,8 +96,7 @@ struct SensingState {
 struct SensingResult {
   std::uint8_t q_replaced = 0;
   std::uint8_t qd_replaced = 0;
-  std::uint8_t broken = 0;      // a channel replaced for max_replaced_cycles
-  std::uint8_t unmodelled = 0;  // both channels moved together away from the prediction
+  std::uint8_t broken = 0;  // a channel replaced for max_replaced_cycles
 };
 
 // g_q above: the largest disagreement of a position with the displacement band that noise

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "lwrctl/firmware/config.hpp"
 #include "lwrctl/sim/description.hpp"
 #include "lwrctl/sim/plant.hpp"
 
@@ -51,17 +52,19 @@ struct CollisionScenario {
 // controller is told about its sensors, not what the plant's sensors do (plant.sensor).
 // The defaults are the firmware's (the robustness study's design region).
 struct SensingScenario {
-  bool plausibility = true;
-  double encoder_counts_per_rev = 65536, q_noise = 2e-4, qd_noise = 2e-2;
-  bool tare_force_at_start = false;
+  bool plausibility = firmware::SensorModel{}.plausibility;
+  double encoder_counts_per_rev = firmware::SensorModel{}.encoder_counts_per_rev;
+  double q_noise = firmware::SensorModel{}.q_noise;
+  double qd_noise = firmware::SensorModel{}.qd_noise;
+  bool tare_force_at_start = firmware::SensorModel{}.tare_force_at_start;
 };
 
 // The joint-space loops' design (firmware config.hpp, LoopDesign::for_margin_and_delay);
 // shaping false: the paper's eq. 26 as printed.
 struct LoopScenario {
   bool shaping = true;
-  double inertia_margin = 0.6;
-  int delay_cycles = 2;
+  double inertia_margin = firmware::limits::kInertiaMargin;
+  int delay_cycles = firmware::limits::kDesignDelayCycles;
 };
 
 struct Scenario {
