@@ -44,3 +44,8 @@ add_executable(lwrctl_step_callgrind step_callgrind.cpp)
 target_link_libraries(lwrctl_step_callgrind PRIVATE lwrctl_step_cases)
 lwrctl_warnings(lwrctl_step_callgrind)
 lwrctl_step_no_avx512(lwrctl_step_callgrind)
+
+# Outputs of step() on fixed states, to compare two builds (scripts/bench, issue 23).
+add_executable(lwrctl_step_outputs step_outputs.cpp)
+target_link_libraries(lwrctl_step_outputs PRIVATE lwrctl_step_cases)
+lwrctl_warnings(lwrctl_step_outputs)

@@ -4,6 +4,7 @@
 // large sizes) are never instantiated for the embedded build.
 #include "lwrctl/firmware/linalg.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <utility>
@@ -82,8 +83,71 @@ void svd_null_space_basis(const Rows& J, const Rows& Jdot, Rows& Z, Rows& Zdot) 
   Zdot = ZdotT.transpose();
 }
 
+namespace {
+
+// loop_gain_shaping() for n <= 2 (the null spaces of the paper's cases) in closed form:
+// the same arithmetic as the general path below (one Jacobi rotation diagonalizes a
+// symmetric 2 x 2 matrix exactly), without its loops over dynamic sizes.
+double loop_gain_shaping_small(const SquareView& L, const SquareView& G, SquareOut S) noexcept {
+  const auto floor_of = [](double gamma) {
+    return gamma > 1.0 ? 1.0 / gamma : (std::isfinite(gamma) ? 1.0 : 0.0);
+  };
+  if (L.rows() == 1) {
+    const double linv = 1.0 / L(0, 0);
+    const double sigma = floor_of(linv * G(0, 0) * linv);
+    S(0, 0) = sigma < 1.0 ? L(0, 0) * sigma * linv : 1.0;
+    return sigma;
+  }
+  // Linv = L^-1 (lower), A = Linv G Linv^T.
+  const double i00 = 1.0 / L(0, 0);
+  const double i11 = 1.0 / L(1, 1);
+  const double i10 = -(L(1, 0) * i00) * i11;
+  const double t00 = i00 * G(0, 0);
+  const double t10 = i10 * G(0, 0) + i11 * G(1, 0), t11 = i10 * G(0, 1) + i11 * G(1, 1);
+  double a00 = t00 * i00;
+  double a10 = t10 * i00;
+  double a11 = t10 * i10 + t11 * i11;
+  double u00 = 1.0, u01 = 0.0, u10 = 0.0, u11 = 1.0;
+  const double off = a10 * a10;
+  if (off > 1e-30 * (a00 * a00 + a11 * a11) && a10 != 0.0) {
+    const double theta = (a11 - a00) / (2.0 * a10);
+    const double t = (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+    const double c = 1.0 / std::sqrt(t * t + 1.0);
+    const double s = t * c;
+    // A <- G^T A G with the rotation G = [c s; -s c] (the general path's two sweeps).
+    const double b00 = c * a00 - s * a10, b01 = s * a00 + c * a10;
+    const double b10 = c * a10 - s * a11, b11 = s * a10 + c * a11;
+    a00 = c * b00 - s * b10;
+    a11 = s * b01 + c * b11;
+    u00 = c;
+    u01 = s;
+    u10 = -s;
+    u11 = c;
+  }
+  const double s0 = floor_of(a00);
+  const double s1 = floor_of(a11);
+  if (!(s0 < 1.0 || s1 < 1.0)) {
+    S.setIdentity();
+    return 1.0;
+  }
+  // S = L (U diag(sigma) U^T) Linv.
+  const double w00 = u00 * s0 * u00 + u01 * s1 * u01;
+  const double w01 = u00 * s0 * u10 + u01 * s1 * u11;
+  const double w11 = u10 * s0 * u10 + u11 * s1 * u11;
+  const double lw00 = L(0, 0) * w00, lw01 = L(0, 0) * w01;
+  const double lw10 = L(1, 0) * w00 + L(1, 1) * w01, lw11 = L(1, 0) * w01 + L(1, 1) * w11;
+  S(0, 0) = lw00 * i00 + lw01 * i10;
+  S(0, 1) = lw01 * i11;
+  S(1, 0) = lw10 * i00 + lw11 * i10;
+  S(1, 1) = lw11 * i11;
+  return std::min(s0, s1);
+}
+
+}  // namespace
+
 double loop_gain_shaping(const SquareView& L, const SquareView& G, SquareOut S) noexcept {
   const Index n = L.rows();
+  if (n <= 2) return loop_gain_shaping_small(L, G, S);
   using Square = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxSquare,
                                kMaxSquare>;
   // Linv = L^-1 (forward substitution, column by column).

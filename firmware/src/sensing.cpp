@@ -24,9 +24,9 @@ namespace {
 [[nodiscard]] std::uint8_t bit(int j) noexcept { return static_cast<std::uint8_t>(1u << j); }
 
 // Column c of |M^-1| from the factor of M.
-void refresh_inverse_inertia_column(SensingState& s, const Eigen::LLT<Mat7>& M_llt,
+void refresh_inverse_inertia_column(SensingState& s, const Cholesky<7>& M_factor,
                                     int c) noexcept {
-  s.inverse_inertia_abs.col(c) = M_llt.solve(Vec7::Unit(c)).cwiseAbs();
+  s.inverse_inertia_abs.col(c) = M_factor.solve(Vec7::Unit(c)).cwiseAbs();
 }
 
 }  // namespace
@@ -50,8 +50,8 @@ void sensing_reset(SensingState& s) noexcept {
 }
 
 void sensing_set_inertia(const SensorModel& m, SensingState& s,
-                         const Eigen::LLT<Mat7>& M_llt) noexcept {
-  for (int c = 0; c < 7; ++c) refresh_inverse_inertia_column(s, M_llt, c);
+                         const Cholesky<7>& M_factor) noexcept {
+  for (int c = 0; c < 7; ++c) refresh_inverse_inertia_column(s, M_factor, c);
   s.unmodelled_acceleration.noalias() = s.inverse_inertia_abs * m.unmodelled_torque;
   s.next_column = 0;
 }
@@ -148,7 +148,7 @@ SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q
   return res;
 }
 
-void sensing_predict(const SensorModel& m, SensingState& s, const Eigen::LLT<Mat7>& M_llt,
+void sensing_predict(const SensorModel& m, SensingState& s, const Cholesky<7>& M_factor,
                      const Vec7& tau, const Vec7& r, const Vec7& bias_torque) noexcept {
   if (s.have_accel) {
     const int slots =
@@ -159,11 +159,11 @@ void sensing_predict(const SensorModel& m, SensingState& s, const Eigen::LLT<Mat
       s.history_size = std::min(s.history_size + 1, slots);
     }
   }
-  s.accel = M_llt.solve(Vec7(tau + r + bias_torque));
+  s.accel = M_factor.solve(Vec7(tau + r + bias_torque));
   s.have_accel = true;
   // One column of |M^-1| per cycle: the gate follows the pose within 7 cycles.
   const int c = s.next_column;
-  refresh_inverse_inertia_column(s, M_llt, c);
+  refresh_inverse_inertia_column(s, M_factor, c);
   s.next_column = (c + 1) % 7;
   s.unmodelled_acceleration.noalias() = s.inverse_inertia_abs * m.unmodelled_torque;
 }

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <random>
 
+#include "projection_checks.hpp"
 #include "controller_rig.hpp"
 #include "lwrctl/firmware/controller.hpp"
 #include "stack_names.hpp"
@@ -189,14 +190,16 @@ TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
       constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
       const auto& L = pr.template level<static_cast<int>(I)>();
       constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
-      EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-8);
+      const Mat7 T = test::projector_matrix<static_cast<int>(I)>(pr);
+      EXPECT_LT((T * T - T).cwiseAbs().maxCoeff(), 1e-8);
+      const auto Jbar_pinv = test::jbar_pinv<static_cast<int>(I)>(pr);
       if constexpr (I > 0) {
         const auto& U = pr.template level<static_cast<int>(I) - 1>();
-        EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-8);  // eq. 13
+        EXPECT_LT((U.Jaug * Jbar_pinv).cwiseAbs().maxCoeff(), 1e-8);  // eq. 13
       }
       EXPECT_LT((pr.null.Jbar * Minv * L.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
       Jaug.template middleRows<N>(row) = L.Jbar;
-      Jinv.template middleCols<N>(row) = L.Jbar_pinv;
+      Jinv.template middleCols<N>(row) = Jbar_pinv;
       row += N;
     });
     // eq. 14 between the two main levels
@@ -232,9 +235,11 @@ TEST(ClosedLoopCaseII, ProjectedJacobianDerivativeOnModel) {
   const auto cp = jbar_at(q + h * qd, qd);
   const auto cm = jbar_at(q - h * qd, qd);
   const auto fd2 = ((cp.projection().level<1>().Jbar - cm.projection().level<1>().Jbar) / (2 * h)).eval();
-  EXPECT_LT((c0.projection().level<1>().Jbar_dot - fd2).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LT((test::jbar_dot<1>(c0.projection()) - fd2).cwiseAbs().maxCoeff(), 1e-6);
+  // the bias of eq. 19 is dJbar/dt qd (the chain forms only this product in the cycle)
+  EXPECT_LT((c0.projection().level<1>().bias - fd2 * qd).cwiseAbs().maxCoeff(), 1e-6);
   const auto fdr = ((cp.projection().null.Jbar - cm.projection().null.Jbar) / (2 * h)).eval();
-  EXPECT_LT((c0.projection().null.Jbar_dot - fdr).cwiseAbs().maxCoeff() /
+  EXPECT_LT((test::null_jbar_dot(c0.projection()) - fdr).cwiseAbs().maxCoeff() /
                 (1.0 + fdr.cwiseAbs().maxCoeff()),
             1e-6);
   (void)c;

@@ -10,6 +10,7 @@
 #include "lwrctl/firmware/paper_cases.hpp"
 #include "lwrctl/firmware/projection.hpp"
 #include "lwrctl/firmware/task_law.hpp"
+#include "projection_checks.hpp"
 #include "stack_names.hpp"
 
 namespace lwrctl::firmware {
@@ -81,7 +82,7 @@ void stack_all(const Projection<Stack>& p, Mat7& Jaug, Mat7& Jinv) {
     const auto& L = p.template level<static_cast<int>(I)>();
     constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
     Jaug.template middleRows<N>(row) = L.Jbar;
-    Jinv.template middleCols<N>(row) = L.Jbar_pinv;
+    Jinv.template middleCols<N>(row) = test::jbar_pinv<static_cast<int>(I)>(p);
     row += N;
   });
   Jaug.template bottomRows<Stack::kNullDim>() = p.null.Jbar;
@@ -119,20 +120,29 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
         EXPECT_LT((L.Jaug * L.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
         EXPECT_GT((L.Z * L.Z.transpose()).determinant(), 1e-9);
         // consistent basis derivative: J Zdot^T + Jdot Z^T = 0
-        EXPECT_LT((L.Jaug * L.Z_dot.transpose() + L.Jaug_dot * L.Z.transpose())
+        EXPECT_LT((L.Jaug * L.Z_dot.transpose() +
+                   test::jaug_dot<static_cast<int>(I)>(p) * L.Z.transpose())
                       .cwiseAbs()
                       .maxCoeff(),
                   1e-8);
-        // T_{i-1} idempotent (i > 1) and T Z^T = Z^T of the level above
-        EXPECT_LT((L.T * L.T - L.T).cwiseAbs().maxCoeff(), 1e-9);
+        // ... and the chain's product for the rows of Z (in the range of Z_{i-1}^T) agrees
+        EXPECT_LT((jaug_dot_times<static_cast<int>(I)>(p, Mat<7, LW::kNull>(L.Z.transpose()), true) -
+                   test::jaug_dot<static_cast<int>(I)>(p) * L.Z.transpose())
+                      .cwiseAbs()
+                      .maxCoeff(),
+                  1e-9);
+        // T_{i-1} idempotent (i > 1) and T Z^T = Z^T of the level above; Jbar_i = J_i T_{i-1}
+        const Mat7 T = test::projector_matrix<static_cast<int>(I)>(p);
+        EXPECT_LT((T * T - T).cwiseAbs().maxCoeff(), 1e-9);
+        EXPECT_LT((L.Jbar - L.J * T).cwiseAbs().maxCoeff(), 1e-9);
         if constexpr (I > 0) {
           const auto& U = p.template level<static_cast<int>(I) - 1>();
-          EXPECT_LT((L.T * U.Z.transpose() - U.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+          EXPECT_LT((T * U.Z.transpose() - U.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
           // eq. 13: J_aug,i-1 Jbar_i^# = 0
-          EXPECT_LT((U.Jaug * L.Jbar_pinv).cwiseAbs().maxCoeff(), 1e-9);
+          EXPECT_LT((U.Jaug * test::jbar_pinv<static_cast<int>(I)>(p)).cwiseAbs().maxCoeff(), 1e-9);
         }
         // Lambda_i = (Jbar M^-1 Jbar^T)^-1 without damping
-        EXPECT_LT((L.Lambda * (L.Jbar * Minv * L.Jbar.transpose()) - Mat<N, N>::Identity())
+        EXPECT_LT((task_inertia(L) * (L.Jbar * Minv * L.Jbar.transpose()) - Mat<N, N>::Identity())
                       .cwiseAbs()
                       .maxCoeff(),
                   1e-8);
@@ -160,8 +170,9 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
       EXPECT_LT((Jaug * Jinv - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-8);
       EXPECT_LT((Jinv * Jaug - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-8);
       // Lambda_r = Z M Z^T and Jbar_r = Lambda_r^-1 Z M (eq. 6, i = r)
-      EXPECT_LT((p.null.Lambda - p.null.Z * p.M * p.null.Z.transpose()).cwiseAbs().maxCoeff(),
+      EXPECT_LT((p.null.proj.Lz - p.null.Z * p.M * p.null.Z.transpose()).cwiseAbs().maxCoeff(),
                 1e-9);
+      EXPECT_LT((p.null.proj.Lz * p.null.Jbar - p.null.Z * p.M).cwiseAbs().maxCoeff(), 1e-9);
     }
   }
 }
@@ -193,24 +204,29 @@ TYPED_TEST(ProjectionTest, DerivativesMatchFiniteDifference) {
       constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
       constexpr int i = static_cast<int>(I);
       const auto& L = p0.template level<i>();
+      const Projection<Stack>& L_owner = p0;
       const auto fd = d4([](const Projection<Stack>& p) { return p.template level<i>().Jbar; });
       const double scale = 1.0 + fd.cwiseAbs().maxCoeff();
-      EXPECT_LT((L.Jbar_dot - fd).cwiseAbs().maxCoeff() / scale, 1e-6) << "level " << i;
+      EXPECT_LT((test::jbar_dot<i>(L_owner) - fd).cwiseAbs().maxCoeff() / scale, 1e-6)
+          << "level " << i;
+      // the bias of eq. 19 is dJbar/dt qd
+      EXPECT_LT((L.bias - test::jbar_dot<i>(L_owner) * p0.qd).cwiseAbs().maxCoeff() / scale, 1e-9);
       const auto fdz = d4([](const Projection<Stack>& p) { return p.template level<i>().Z; });
       EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()),
                 1e-6);
     });
     const auto fdr = d4([](const Projection<Stack>& p) { return p.null.Jbar; });
-    EXPECT_LT((p0.null.Jbar_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()),
-              1e-6);
-    const auto fdl = d4([](const Projection<Stack>& p) { return p.null.Lambda; });
-    EXPECT_LT((p0.null.Lambda_dot - fdl).cwiseAbs().maxCoeff() / (1.0 + fdl.cwiseAbs().maxCoeff()),
+    const auto Jbar_r_dot = test::null_jbar_dot(p0);
+    const auto Lambda_r_dot = test::null_lambda_dot(p0);
+    EXPECT_LT((Jbar_r_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()), 1e-6);
+    const auto fdl = d4([](const Projection<Stack>& p) { return p.null.proj.Lz; });
+    EXPECT_LT((Lambda_r_dot - fdl).cwiseAbs().maxCoeff() / (1.0 + fdl.cwiseAbs().maxCoeff()),
               1e-6);
     // mu_r = Z C Z^T - Lambda_r dJbar_r/dt Z^T as a matrix: dLambda_r/dt = mu_r + mu_r^T
     const auto& n = p0.null;
-    const auto mu = (n.Z * curve.C * n.Z.transpose() - n.Lambda * n.Jbar_dot * n.Z.transpose()).eval();
-    EXPECT_LT((n.Lambda_dot - mu - mu.transpose()).cwiseAbs().maxCoeff() /
-                  (1.0 + n.Lambda_dot.cwiseAbs().maxCoeff()),
+    const auto mu = (n.Z * curve.C * n.Z.transpose() - n.proj.Lz * Jbar_r_dot * n.Z.transpose()).eval();
+    EXPECT_LT((Lambda_r_dot - mu - mu.transpose()).cwiseAbs().maxCoeff() /
+                  (1.0 + Lambda_r_dot.cwiseAbs().maxCoeff()),
               1e-9);
   }
 }
@@ -232,16 +248,20 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     Projection<Stack> po, ps;
     curve.set(po, 0.0);
     curve.set(ps, 0.0);
-    project<Stack>(ott_basis<Stack>(), dls, po);
-    project<Stack>(svd_basis<Stack>(), dls, ps);
-    ASSERT_EQ(po.template level<0>().basis, BasisMethod::kOtt);
-    ASSERT_EQ(ps.template level<0>().basis, BasisMethod::kSvd);
     Vec7 qd, qerr, r;
     for (int j = 0; j < 7; ++j) {
       qd(j) = n01(rng);
       qerr(j) = n01(rng);
       r(j) = n01(rng);
     }
+    po.qd = qd;
+    ps.qd = qd;
+    project<Stack>(ott_basis<Stack>(), dls, po);
+    project<Stack>(svd_basis<Stack>(), dls, ps);
+    ASSERT_EQ(po.template level<0>().basis, BasisMethod::kOtt);
+    ASSERT_EQ(ps.template level<0>().basis, BasisMethod::kSvd);
+    const Vec7 mdot_qd = po.M_dot * qd;
+    const Vec7 minv_r = po.M.inverse() * r;
     // As configured (S = I) and with the gain shaping of the sampled loop, which is
     // active at this long cycle time: the same torque in both bases.
     constexpr int Nr = Stack::kNullDim;
@@ -254,9 +274,22 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     for (const auto& [So_, Ss_] : {std::pair<MatR, MatR>{MatR::Identity(), MatR::Identity()},
                                    std::pair<MatR, MatR>{So, Ss}}) {
       Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
-      add_null_space_torque(po.null, curve.C, qd, qerr, ns, So_, to);
-      add_null_space_torque(ps.null, curve.C, qd, qerr, ns, Ss_, ts);
+      add_null_space_torque(po.null, curve.C, po.M_dot, po.momentum, mdot_qd, qerr, ns, So_, to);
+      add_null_space_torque(ps.null, curve.C, ps.M_dot, ps.momentum, mdot_qd, qerr, ns, Ss_, ts);
       EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
+      // ... and equal to eq. 26 in eq. 19 written out with the matrices (the firmware
+      // evaluates it with products of vectors only, task_law.hpp):
+      //   Jbar_r^T [ -mu_r nu + S (-B_r nu + Z K q~) - Lambda_r dJbar_r/dt qd ]
+      const auto& n = po.null;
+      const auto Jd = test::null_jbar_dot(po);
+      const Mat<Nr, 1> nu = n.Jbar * qd;
+      const MatR mu = n.Z * curve.C * n.Z.transpose() - n.proj.Lz * Jd * n.Z.transpose();
+      const MatR B = n.Z * ns.damping.asDiagonal() * n.Z.transpose();
+      const Mat<Nr, 1> f = -mu * nu + So_ * (-B * nu + n.Z * ns.stiffness.cwiseProduct(qerr)) -
+                           n.proj.Lz * (Jd * qd);
+      const Vec7 expected = n.Jbar.transpose() * f;
+      EXPECT_LT((to - expected).cwiseAbs().maxCoeff() / (1.0 + expected.cwiseAbs().maxCoeff()),
+                1e-9);
     }
     for_each_level<Stack>([&](auto level) {
       constexpr auto I = static_cast<std::size_t>(decltype(level)::value);
@@ -267,9 +300,17 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
       Mat<N, 1> acc;
       for (int k = 0; k < N; ++k) acc(k) = n01(rng);
       Vec7 a = Vec7::Zero(), b = Vec7::Zero();
-      add_level_torque(Lo, Mat<N, 1>(acc + observer_compensation(Lo, r)), qd, a);
-      add_level_torque(Ls, Mat<N, 1>(acc + observer_compensation(Ls, r)), qd, b);
+      add_level_torque(Lo, Mat<N, 1>(acc + observer_compensation(Lo, minv_r)), a);
+      add_level_torque(Ls, Mat<N, 1>(acc + observer_compensation(Ls, minv_r)), b);
       EXPECT_LT((a - b).cwiseAbs().maxCoeff() / (1.0 + a.cwiseAbs().maxCoeff()), 1e-9);
+      // eq. 19 with the compensation of eq. 23-25 written out: Jbar^T Lambda (acc -
+      // Lambda^-1 Jbar^#T r - dJbar/dt qd)
+      const auto Lambda = task_inertia(Lo);
+      const Vec7 expected =
+          Lo.Jbar.transpose() * (Lambda * (acc - test::jbar_dot<i>(po) * qd) -
+                                 test::jbar_pinv<i>(po).transpose() * r);
+      EXPECT_LT((a - expected).cwiseAbs().maxCoeff() / (1.0 + expected.cwiseAbs().maxCoeff()),
+                1e-9);
     });
   }
   EXPECT_GT(shaped, 0);  // the shaped case was exercised
@@ -290,10 +331,10 @@ TYPED_TEST(ProjectionTest, CompensationLeavesNullSpaceUntouched) {
   Vec7 r;
   for (int j = 0; j < 7; ++j) r(j) = n01(rng);
   Vec7 tau = Vec7::Zero();
-  const Vec7 qd = Vec7::Zero();
+  const Vec7 minv_r = p.M.inverse() * r;
   for_each_level<Stack>([&](auto level) {
     const auto& L = p.template level<decltype(level)::value>();
-    add_level_torque(L, observer_compensation(L, r), qd, tau);
+    add_level_torque(L, observer_compensation(L, minv_r), tau);
   });
   // qd = 0, so the dJbar/dt qd terms vanish and only the compensation remains.
   const Vec7 expected = -(Mat7::Identity() - p.null.Jbar.transpose() * p.null.Z) * r;
@@ -306,19 +347,25 @@ TEST(DampedLeastSquares, ContinuousAndBounded) {
   DlsConfig cfg{};
   cfg.threshold = 1e-2;
   cfg.max_damping = 1e-2;
-  DlsWork<2> w;
+  Cholesky<2> w;
   Mat<2, 2> Lambda;
   bool damped = false;
+  // Lambda = (A + delta^2 I)^-1 from the factor the cycle solves with.
+  const auto damped_task_inertia = [&](const Mat<2, 2>& A_, Mat<2, 2>& Lambda_, bool& d) {
+    const double s_ = damped_task_factor<2>(A_, cfg, w, d);
+    Lambda_ = w.inverse();
+    return s_;
+  };
   // Well conditioned: exact inverse.
   Mat<2, 2> A;
   A << 2.0, 0.3, 0.3, 1.0;
-  const double s = damped_task_inertia<2>(A, cfg, w, Lambda, damped);
+  const double s = damped_task_inertia(A, Lambda, damped);
   EXPECT_FALSE(damped);
   EXPECT_NEAR(s, 1.0 - 0.09 / 2.0, 1e-12);  // second Cholesky pivot
   EXPECT_LT((Lambda * A - Mat<2, 2>::Identity()).cwiseAbs().maxCoeff(), 1e-12);
   // Exactly singular: finite and bounded by 1 / max_damping.
   A << 1.0, 1.0, 1.0, 1.0;
-  (void)damped_task_inertia<2>(A, cfg, w, Lambda, damped);
+  (void)damped_task_inertia(A, Lambda, damped);
   EXPECT_TRUE(damped);
   EXPECT_TRUE(Lambda.allFinite());
   Eigen::SelfAdjointEigenSolver<Mat<2, 2>> es(Lambda);
@@ -329,7 +376,7 @@ TEST(DampedLeastSquares, ContinuousAndBounded) {
     B << 1.0, 0.0, 0.0, pivot;
     Mat<2, 2> Lb;
     bool d = false;
-    (void)damped_task_inertia<2>(B, cfg, w, Lb, d);
+    (void)damped_task_inertia(B, Lb, d);
     return Lb;
   };
   EXPECT_LT((at(cfg.threshold * (1 + 1e-9)) - at(cfg.threshold * (1 - 1e-9))).norm(), 1e-4);

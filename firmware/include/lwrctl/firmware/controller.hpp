@@ -194,7 +194,8 @@ class Controller {
   double reaction_time_ = 0.0;      // [s] since the reaction was latched
   Vec7 hold_anchor_ = Vec7::Zero();
   Vec7 g_last_valid_ = Vec7::Zero();
-  Vec7 coriolis_ = Vec7::Zero();  // C qd of the cycle (process())
+  Vec7 coriolis_ = Vec7::Zero();             // C qd of the cycle (process())
+  Vec7 coriolis_transposed_ = Vec7::Zero();  // C^T qd of the cycle
   bool configured_ = false;
   bool started_ = false;
 };

@@ -266,6 +266,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   force_bias_ = config_.sensing.tare_force_at_start ? f0 : Vec3(Vec3::Zero());
   model::update_dynamics(params_, mws_, q0, qd0);
   fill_jacobians();
+  proj_.qd = qd0;
   project<Stack>(config_.basis, config_.dls, proj_);
   bool singular = false;
   for_each_level<Stack>([&](auto level) {
@@ -296,7 +297,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   q_prev_ = q0;
   q_prev_ok_ = true;
   sensing_reset(sensing_);
-  sensing_set_inertia(config_.sensing, sensing_, proj_.M_llt);
+  sensing_set_inertia(config_.sensing, sensing_, proj_.M_factor);
   sensing_.q_used = q0;  // the first cycle is checked against the start state
   sensing_.qd_used = qd0;
   sensing_.valid = true;
@@ -434,8 +435,8 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   }
   contact_class_ = k.contact_class;
   // This cycle's commanded acceleration, for the next cycle's margin.
-  // (proj_.M_llt: this cycle's factor of M, from the projections.)
-  const Vec7 qdd_cmd = proj_.M_llt.solve(Vec7(out_.tau - mws_.g - coriolis_));
+  // (proj_.M_factor: this cycle's factor of M, from the projections.)
+  const Vec7 qdd_cmd = proj_.M_factor.solve(Vec7(out_.tau - mws_.g - coriolis_));
   inertia_torque_.noalias() = mws_.M.cwiseAbs() * qdd_cmd.cwiseAbs();
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
@@ -597,9 +598,7 @@ template <class Stack>
 Vec7 Controller<Stack>::joint_loop_scale(const Vec7& damping, const Vec7& stiffness,
                                          double dt) const noexcept {
   if (!config_.loop.shaping) return Vec7::Ones();
-  Mat7 Minv;
-  solve_columns(proj_.M_llt, Mat7::Identity(), Minv);
-  const Vec7 w = Minv.cwiseAbs().rowwise().sum();
+  const Vec7 w = proj_.M_factor.inverse().cwiseAbs().rowwise().sum();
   const Vec7 g = (dt / config_.loop.damping_bound) * damping +
                  (dt * dt / config_.loop.stiffness_bound) * stiffness;
   return (w.cwiseProduct(g).array().max(1.0)).inverse().matrix();
@@ -644,9 +643,9 @@ void motion_task_command(const TaskSpec& spec, const TaskConfig& tc, const Vec3&
 template <class Stack>
 void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_contact,
                                             Vec7& tau) noexcept {
-  const Vec7& qd = in.qd;
-  const Vec7& r = observer_.r;  // r_{k-1} (Algorithm 1)
   const bool comp = config_.observer.compensation;
+  // M^-1 r_{k-1} (Algorithm 1), once for the compensation of every level (task_law.hpp).
+  const Vec7 minv_r = comp ? proj_.M_factor.solve(observer_.r) : Vec7(Vec7::Zero());
   // Anti-windup of eq. 23: the force integrals stand still while the fallback blends in
   // and while the previous cycle's torque was clipped (that torque did not act in full).
   const bool integrate = fallback_.blend <= 0.0 && prev_saturated_ == 0;
@@ -661,7 +660,7 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
     constexpr int i = decltype(level)::value;
     auto& L = proj_.template level<i>();
     constexpr int N = std::remove_reference_t<decltype(L)>::kDim;
-    const Mat<N, 1> xd_bar = L.Jbar * qd;  // measured task velocity, decoupled coords
+    const Mat<N, 1>& xd_bar = L.velocity;  // measured task velocity Jbar_i qd, decoupled coords
     Mat<N, 1> acc;
     for (std::size_t t = 0; t < Stack::kTables.tasks.size(); ++t) {
       const TaskSpec& spec = Stack::kTables.tasks[t];
@@ -686,8 +685,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
         motion_task_command<N>(spec, tc, e, xd_bar, spec.first_row, acc);
       }
     }
-    if (comp) acc += observer_compensation(L, r);
-    add_level_torque(L, acc, qd, tau);
+    if (comp) acc += observer_compensation(L, minv_r);
+    add_level_torque(L, acc, tau);
     out_.singularity_measure[static_cast<std::size_t>(i)] = L.singularity;
     out_.basis[static_cast<std::size_t>(i)] = L.basis;
     if (L.damped) out_.status.set(Flag::kSingular);
@@ -701,7 +700,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   Mat<Stack::kNullDim, Stack::kNullDim> S;
   out_.null_space_gain_scale =
       null_space_gain_shaping(proj_.null, config_.null_space, config_.loop, in.dt, S);
-  add_null_space_torque(proj_.null, mws_.C, qd, q_err, config_.null_space, S, tau);
+  add_null_space_torque(proj_.null, mws_.C, proj_.M_dot, proj_.momentum,
+                        Vec7(coriolis_ + coriolis_transposed_), q_err, config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
   tau += tau_contact;
@@ -794,7 +794,9 @@ template <class Stack>
 void Controller<Stack>::process(const Input& in) noexcept {
   model::update_dynamics(params_, mws_, in.q, in.qd);
   coriolis_.noalias() = mws_.C * in.qd;  // C qd, for eq. 19, the prediction and the margin
+  coriolis_transposed_.noalias() = mws_.C.transpose() * in.qd;  // C^T qd, for eq. 21 and eq. 26
   fill_jacobians();
+  proj_.qd = in.qd;
   project<Stack>(config_.basis, config_.dls, proj_);
   out_.joint_gain_scale.setOnes();  // set by the joint impedance when it acts
 
@@ -839,10 +841,8 @@ void Controller<Stack>::process(const Input& in) noexcept {
   if (out_.status.saturated_joints != 0) out_.status.set(Flag::kTorqueSaturated);
 
   // Observer (eq. 21), see observer.hpp for the torque timing.
-  Vec7 b = mws_.C.transpose() * in.qd;
-  b -= mws_.g;
-  b -= tau_contact;
-  const Vec7 p = mws_.M * in.qd;
+  const Vec7 b = coriolis_transposed_ - mws_.g - tau_contact;
+  const Vec7& p = proj_.momentum;  // M qd
   Vec7 tau_int = out_.tau;  // first cycle after start(): nothing held before
   if (have_tau_prev_) {
     if (config_.observer.torque_timing == ObserverTorqueTiming::kHeld) {
@@ -866,7 +866,7 @@ void Controller<Stack>::process(const Input& in) noexcept {
 
   // The model acceleration of the coming interval for the next cycle's plausibility check.
   if (config_.sensing.plausibility) {
-    sensing_predict(config_.sensing, sensing_, proj_.M_llt, out_.tau, observer_.r,
+    sensing_predict(config_.sensing, sensing_, proj_.M_factor, out_.tau, observer_.r,
                     Vec7(-mws_.g - tau_contact - coriolis_));
   }
 

@@ -5,24 +5,35 @@
 //   augmented Jacobians (eq. 7), dynamically consistent inverses Jbar_i^# (eq. 11),
 //   decoupled task inertias Lambda_i (eq. 4 with bars) with damped least squares.
 //
-// Inputs are M, dM/dt (= C + C^T) and the stacked task Jacobians J_i with dJ_i/dt;
+// Inputs are M, dM/dt (= C + C^T), qd and the stacked task Jacobians J_i with dJ_i/dt;
 // the derivatives are propagated analytically (forward mode) through every product
 // and inverse of the chain, d(A^-1) = -A^-1 (dA/dt) A^-1, so dJbar_i/dt is exact for
 // the current configuration and velocity (no differencing over the cycle).
 //
+// What the cycle forms (issue 23, docs/performance.md "The floor"): only what the torque
+// law needs. The projector T_{i-1} = Z^T (Z M Z^T)^-1 Z M and its derivative are never
+// formed as 7 x 7 matrices; with W = J_i Z^T and Lz = Z M Z^T,
+//   Jbar_i = (W Lz^-1) (Z M)              (eq. 6)
+//   Jbar_i M^-1 Jbar_i^T = W Lz^-1 W^T    (T M^-1 T^T = Z^T Lz^-1 Z: no solve with M)
+// and dJbar_i/dt enters only as a product with a vector: dJbar_i/dt qd (the bias of
+// eq. 19) and dJ_aug,i/dt Z_i^T (the basis derivative of the next level), by
+// jbar_dot_times(). Every solve with M, Lz or Lambda_i uses one Cholesky factor per
+// matrix and cycle, with its pivots' reciprocals (cholesky.hpp).
+//
 // Free functions on a preallocated, fixed-size workspace; no heap.
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include <Eigen/LU>
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <tuple>
 #include <type_traits>
 #include <utility>
 
+#include "lwrctl/firmware/cholesky.hpp"
 #include "lwrctl/firmware/config.hpp"
 #include "lwrctl/firmware/linalg.hpp"
+#include "lwrctl/firmware/pivoted_lu.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 
 namespace lwrctl::firmware {
@@ -31,16 +42,6 @@ enum class BasisMethod : std::uint8_t { kOtt, kSvd };
 
 template <int R, int C>
 using Mat = Eigen::Matrix<double, R, C>;
-
-// X = A^-1 B for a factorization `dec` of A, one right-hand-side column at a time.
-// Eigen's solve() with a matrix right-hand side goes through the blocked
-// triangular_solve_matrix kernel, which references malloc/free for large sizes (never
-// taken for these fixed sizes, but the symbol ends up in the embedded library); the
-// vector kernel does not. Checked by scripts/check-embedded-symbols.sh.
-template <class Dec, class Rhs, class Out>
-void solve_columns(const Dec& dec, const Rhs& B, Out& X) noexcept {
-  for (Eigen::Index j = 0; j < B.cols(); ++j) X.col(j) = dec.solve(B.col(j));
-}
 
 // ---------------------------------------------------------------------------
 // Null-space basis of an m x 7 matrix J (eq. 8): Z (7-m x 7, full row rank) with
@@ -57,15 +58,22 @@ void solve_columns(const Dec& dec, const Rhs& B, Out& X) noexcept {
 template <int M>
 struct BasisWork {
   Mat<M, M> Ja;
+  Mat<M, M> Ja_inverse;
   Mat<M, 7 - M> Jb;
   Mat<M, 7 - M> X;        // J_a^-1 J_b
   Mat<M, 7 - M> JdotZt;   // Jdot Z^T
-  Eigen::PartialPivLU<Mat<M, M>> lu;
-  double rcond = 0.0;
+  PivotedLu<M> lu;
+  double rcond = 0.0;     // exact 1-norm reciprocal condition number of J_a
+  // Ott's basis: Z(k, b[k]) = 1 and zero on the other b columns, so Z^T c restricted to the
+  // b columns is c (projected_velocity_in_range()). Valid when the last call chose kOtt.
+  std::array<int, 7> b_cols{};
 };
 
-template <int M>
-[[nodiscard]] BasisMethod null_space_basis(const Mat<M, 7>& J, const Mat<M, 7>& Jdot,
+// `jdot_times(V)` returns Jdot V for a 7 x c matrix V: the chain never forms the
+// derivative of an augmented Jacobian below the first level (jbar_dot_times()), so the
+// basis asks for the one product it needs, Jdot Z^T (and, on the cold SVD path, Jdot).
+template <int M, class JdotTimes>
+[[nodiscard]] BasisMethod null_space_basis(const Mat<M, 7>& J, const JdotTimes& jdot_times,
                                            std::uint8_t columns, double svd_rcond,
                                            BasisWork<M>& w, Mat<7 - M, 7>& Z,
                                            Mat<7 - M, 7>& Zdot) noexcept {
@@ -89,28 +97,31 @@ template <int M>
     for (int c = 0; c < M; ++c) w.Ja.col(c) = J.col(a[static_cast<std::size_t>(c)]);
     for (int c = 0; c < K; ++c) w.Jb.col(c) = J.col(b[static_cast<std::size_t>(c)]);
     w.lu.compute(w.Ja);
-    // Eigen's PartialPivLU::rcond() estimator, without its expression templates.
-    w.rcond = linalg::lu_rcond<M>(w.lu.matrixLU(), w.lu.permutationP().indices().data(),
-                               w.Ja.cwiseAbs().colwise().sum().maxCoeff());
+    w.rcond = 0.0;
+    if (!w.lu.singular) {
+      w.lu.inverse(w.Ja_inverse);
+      w.rcond = reciprocal_condition<M>(w.Ja, w.Ja_inverse);
+    }
   } else {
     w.rcond = 0.0;
   }
   if (w.rcond >= svd_rcond && std::isfinite(w.rcond)) {
-    solve_columns(w.lu, w.Jb, w.X);
+    w.b_cols = b;
+    w.X.noalias() = w.Ja_inverse * w.Jb;
     Z.setZero();
     for (int k = 0; k < K; ++k) {
       for (int c = 0; c < M; ++c) Z(k, a[static_cast<std::size_t>(c)]) = -w.X(c, k);
       Z(k, b[static_cast<std::size_t>(k)]) = 1.0;
     }
-    w.JdotZt.noalias() = Jdot * Z.transpose();
-    Mat<M, K> dXa;  // rows of Zdot^T on the a columns
-    solve_columns(w.lu, w.JdotZt, dXa);
+    w.JdotZt = jdot_times(Mat<7, K>(Z.transpose()));
+    const Mat<M, K> dXa = w.Ja_inverse * w.JdotZt;  // rows of Zdot^T on the a columns
     Zdot.setZero();
     for (int k = 0; k < K; ++k)
       for (int c = 0; c < M; ++c) Zdot(k, a[static_cast<std::size_t>(c)]) = -dXa(c, k);
     return BasisMethod::kOtt;
   }
   // Cold path: J_a ill-conditioned (or the partition does not fit), SVD basis.
+  const Mat<M, 7> Jdot = jdot_times(Mat7(Mat7::Identity()));
   const linalg::Rows J_rows = J;
   const linalg::Rows Jdot_rows = Jdot;
   linalg::Rows Z_rows, Zdot_rows;
@@ -121,35 +132,15 @@ template <int M>
 }
 
 // ---------------------------------------------------------------------------
-// Damped inverse of the SPD task matrix A = Jbar M^-1 Jbar^T (Remark 4). Returns the
+// Damped factor of the SPD task matrix A = Jbar M^-1 Jbar^T (Remark 4). Returns the
 // singularity measure s (smallest pivot of the unpivoted Cholesky factor, >= lambda_min(A))
-// and writes Lambda = (A + delta^2 I)^-1 with delta^2 = max_damping (1 - (s/threshold)^2)
-// for s < threshold, 0 otherwise.
+// and factors Lambda^-1 = A + delta^2 I with delta^2 = max_damping (1 - (s/threshold)^2)
+// for s < threshold, 0 otherwise (undamped, the factor of A itself is kept).
 template <int N>
-struct DlsWork {
-  Eigen::LLT<Mat<N, N>> llt;
-  Mat<N, N> Ad;
-};
-
-template <int N>
-double damped_task_inertia(const Mat<N, N>& A, const DlsConfig& cfg, DlsWork<N>& w,
-                           Mat<N, N>& Lambda, bool& damped) noexcept {
-  // Unpivoted Cholesky pivots: d_k = A_kk - sum_j L_kj^2 (computed explicitly so a
-  // non-positive pivot is measured instead of aborting the factorization).
-  Mat<N, N> L = Mat<N, N>::Zero();
-  double s = A(0, 0);
-  for (int k = 0; k < N; ++k) {
-    double d = A(k, k);
-    for (int j = 0; j < k; ++j) d -= L(k, j) * L(k, j);
-    s = (k == 0 || d < s) ? d : s;
-    const double lkk = std::sqrt(d > 1e-300 ? d : 1e-300);
-    L(k, k) = lkk;
-    for (int i = k + 1; i < N; ++i) {
-      double v = A(i, k);
-      for (int j = 0; j < k; ++j) v -= L(i, j) * L(k, j);
-      L(i, k) = v / lkk;
-    }
-  }
+double damped_task_factor(const Mat<N, N>& A, const DlsConfig& cfg, Cholesky<N>& factor,
+                          bool& damped) noexcept {
+  factor.compute(A);
+  double s = factor.min_pivot;
   if (!(s >= 0.0)) s = 0.0;  // also catches NaN
   double delta2 = 0.0;
   if (s < cfg.threshold) {
@@ -157,32 +148,102 @@ double damped_task_inertia(const Mat<N, N>& A, const DlsConfig& cfg, DlsWork<N>&
     delta2 = cfg.max_damping * (1.0 - ratio * ratio);
   }
   damped = delta2 > 0.0;
-  w.Ad = A;
-  w.Ad.diagonal().array() += delta2;
-  w.llt.compute(w.Ad);
-  solve_columns(w.llt, Mat<N, N>::Identity(), Lambda);
-  Lambda = 0.5 * (Lambda + Lambda.transpose()).eval();
+  if (damped) {
+    Mat<N, N> Ad = A;
+    Ad.diagonal().array() += delta2;
+    factor.compute(Ad);
+  }
   return s;
 }
 
 // ---------------------------------------------------------------------------
-// Per-level workspace. N = n_i, Maug = rows of J_aug,i (levels 1..i).
-template <int N, int Maug>
+// The projector of a basis Z (K x 7) onto the level below it: Z M and Lz = Z M Z^T with
+// its factor. T = Z^T Lz^-1 Z M itself is never formed (see the file comment).
+template <int K>
+struct ProjectorWork {
+  Mat<K, 7> ZM = Mat<K, 7>::Zero();  // Z M; its transpose is M Z^T (M is symmetric)
+  Mat<K, K> Lz = Mat<K, K>::Identity();  // Z M Z^T
+  Cholesky<K> Lz_factor;
+};
+
+template <int K>
+void projector(const Mat<K, 7>& Z, const Mat7& M, ProjectorWork<K>& w) noexcept {
+  w.ZM.noalias() = Z * M;
+  for (int r = 0; r < K; ++r)  // symmetric: the lower triangle, mirrored
+    for (int c = 0; c <= r; ++c) {
+      const double v = w.ZM.row(r).dot(Z.row(c));
+      w.Lz(r, c) = v;
+      w.Lz(c, r) = v;
+    }
+  w.Lz_factor.compute(w.Lz);
+}
+
+// T v and dT/dt v for the projector T = Z^T Lz^-1 Z M of (Z, Zdot), with m = M v given:
+//   y = Lz^-1 Z m,  T v = Z^T y,  and with w = v - T v and s = Zdot^T y,
+//   dT/dt v = s + Z^T Lz^-1 (Zdot M w + Z Mdot w - Z M s),
+// from dT/dt = Zdot^T Lz^-1 Z M + Z^T Lz^-1 (Zdot M + Z Mdot - Lz_dot Lz^-1 Z M) with
+// Lz_dot = Zdot M Z^T + Z Mdot Z^T + Z M Zdot^T. M T v = (Z M)^T y, so the product with
+// Mdot is the only 7 x 7 one.
+template <int K>
+void projected_velocity(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot, const ProjectorWork<K>& w,
+                        const Mat7& Mdot, const Vec7& v, const Vec7& m, Vec7& Tv,
+                        Vec7& Tdot_v) noexcept {
+  Mat<K, 1> y = Z * m;
+  w.Lz_factor.solve_lower_in_place(y);
+  w.Lz_factor.solve_upper_in_place(y);
+  Tv.noalias() = Z.transpose() * y;
+  const Vec7 w_v = v - Tv;
+  const Vec7 Mw = m - w.ZM.transpose() * y;
+  const Vec7 s = Zdot.transpose() * y;
+  Mat<K, 1> rhs = Zdot * Mw;
+  rhs.noalias() += Z * (Mdot * w_v);
+  rhs.noalias() -= w.ZM * s;
+  w.Lz_factor.solve_lower_in_place(rhs);
+  w.Lz_factor.solve_upper_in_place(rhs);
+  Tdot_v = s;
+  Tdot_v.noalias() += Z.transpose() * rhs;
+}
+
+// dT/dt z for z in the range of Z^T (the rows of every lower level's basis): then T z = z,
+// the w = z - T z of projected_velocity() vanishes and dT/dt z = (I - T) Zdot^T c with
+// z = Z^T c. For Ott's basis c is z on the b columns (ott non-null); otherwise
+// c = Lz^-1 Z M z.
+template <int K, class Ott>
+[[nodiscard]] Vec7 projected_velocity_in_range(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot,
+                                               const ProjectorWork<K>& w, const Ott* ott,
+                                               const Mat7& M, const Vec7& z) noexcept {
+  Mat<K, 1> c;
+  if (ott != nullptr) {
+    for (int k = 0; k < K; ++k) c(k) = z(ott->b_cols[static_cast<std::size_t>(k)]);
+  } else {
+    c = w.Lz_factor.solve(Mat<K, 1>(Z * (M * z)));
+  }
+  const Vec7 s = Zdot.transpose() * c;
+  const Mat<K, 1> t = w.Lz_factor.solve(Mat<K, 1>(w.ZM * s));
+  Vec7 out = s;
+  out.noalias() -= Z.transpose() * t;
+  return out;
+}
+
+// ---------------------------------------------------------------------------
+// Per-level workspace. N = n_i, Maug = rows of J_aug,i (levels 1..i), Kabove = rows of
+// the basis Z_{i-1} of the level above (1, unused, for the first level).
+template <int N, int Maug, int Kabove>
 struct LevelWork {
   static constexpr int kDim = N;
   static constexpr int kAug = Maug;
   static constexpr int kNull = 7 - Maug;
-  Mat<N, 7> J, Jdot;          // task Jacobian rows (unprojected) and dJ/dt
-  Mat<N, 7> Jbar, Jbar_dot;   // eq. 6 and d/dt
-  Mat<7, 7> T, T_dot;         // T_{i-1} = Z^T (Z M Z^T)^-1 Z M of the level above (I for i = 1)
-  Mat<Maug, 7> Jaug, Jaug_dot;  // eq. 7
-  Mat<kNull, 7> Z, Z_dot;       // eq. 8: J_aug,i Z_i^T = 0
-  Mat<7, N> Minv_JbarT;         // M^-1 Jbar^T
-  Mat<N, N> A;                  // Jbar M^-1 Jbar^T
-  Mat<N, N> Lambda;             // Lambda_i (DLS), eq. 4 with bars
-  Mat<7, N> Jbar_pinv;          // Jbar_i^# = M^-1 Jbar^T Lambda, eq. 11
+  static constexpr int kAbove = Kabove;
+  Mat<N, 7> J = Mat<N, 7>::Zero(), Jdot = Mat<N, 7>::Zero();  // task rows and dJ/dt
+  Mat<N, 7> Jbar = Mat<N, 7>::Zero();   // eq. 6: J_i T_{i-1}
+  Mat<N, 1> bias = Mat<N, 1>::Zero();   // dJbar_i/dt qd (eq. 19)
+  Mat<N, 1> velocity = Mat<N, 1>::Zero();  // Jbar_i qd: the task velocity, decoupled coords
+  Mat<Maug, 7> Jaug = Mat<Maug, 7>::Zero();  // eq. 7
+  Mat<kNull, 7> Z = Mat<kNull, 7>::Zero(), Z_dot = Mat<kNull, 7>::Zero();  // eq. 8
+  ProjectorWork<Kabove> above;          // projector of Z_{i-1} (levels i > 1)
+  Mat<N, N> A = Mat<N, N>::Identity();  // Jbar M^-1 Jbar^T
+  Cholesky<N> inertia_factor;           // of Lambda_i^-1 = A + delta^2 I (DLS)
   BasisWork<Maug> basis_work;
-  DlsWork<N> dls_work;
   double singularity = 0.0;
   bool damped = false;
   BasisMethod basis = BasisMethod::kOtt;
@@ -192,11 +253,9 @@ struct LevelWork {
 // Jbar_r^# = Z^T (eq. 11).
 template <int Nr>
 struct NullLevelWork {
-  Mat<Nr, 7> Z, Z_dot;          // Z_{r-1} (copy of the last main level's basis)
-  Mat<Nr, Nr> Lambda, Lambda_dot;
-  Eigen::LLT<Mat<Nr, Nr>> Lambda_llt;
-  Mat<Nr, 7> ZM;                // Z M
-  Mat<Nr, 7> Jbar, Jbar_dot;    // eq. 6 (i = r) and d/dt
+  Mat<Nr, 7> Z = Mat<Nr, 7>::Zero(), Z_dot = Mat<Nr, 7>::Zero();  // Z_{r-1} (a copy)
+  ProjectorWork<Nr> proj;            // Z M and Lambda_r = Z M Z^T with its factor
+  Mat<Nr, 7> Jbar = Mat<Nr, 7>::Zero();  // eq. 6 (i = r)
 };
 
 namespace detail {
@@ -204,7 +263,8 @@ template <class Stack, class Seq>
 struct LevelTupleImpl;
 template <class Stack, std::size_t... I>
 struct LevelTupleImpl<Stack, std::index_sequence<I...>> {
-  using type = std::tuple<LevelWork<Stack::kDims[I], Stack::aug_dim(static_cast<int>(I))>...>;
+  using type = std::tuple<LevelWork<Stack::kDims[I], Stack::aug_dim(static_cast<int>(I)),
+                                    (I == 0 ? 1 : 7 - Stack::aug_dim(static_cast<int>(I) - 1))>...>;
 };
 }  // namespace detail
 
@@ -214,9 +274,11 @@ struct Projection {
       Stack, std::make_index_sequence<static_cast<std::size_t>(Stack::kMainLevels)>>::type;
   Levels levels;
   NullLevelWork<Stack::kNullDim> null;
-  Eigen::LLT<Mat7> M_llt;
+  Cholesky<7> M_factor;  // the one factor of M per cycle: every solve with M uses it
   Mat7 M = Mat7::Identity();
   Mat7 M_dot = Mat7::Zero();
+  Vec7 qd = Vec7::Zero();
+  Vec7 momentum = Vec7::Zero();  // M qd (also the observer's p, eq. 21)
 
   template <int I>
   auto& level() noexcept {
@@ -228,33 +290,74 @@ struct Projection {
   }
 };
 
-// Projection T = Z^T (Z M Z^T)^-1 Z M and its derivative, for the level below the
-// basis (Z, Zdot). Also returns Y = (Z M Z^T)^-1 Z M (= Jbar_r for the last basis).
-template <int K>
-void projector(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot, const Mat7& M, const Mat7& Mdot,
-               Mat<K, K>& Lz, Mat<K, K>& Lz_dot, Eigen::LLT<Mat<K, K>>& llt, Mat<K, 7>& ZM,
-               Mat<K, 7>& Y, Mat<K, 7>& Y_dot) noexcept {
-  ZM.noalias() = Z * M;
-  Lz.noalias() = ZM * Z.transpose();
-  const Mat<K, 7> ZdotM = Zdot * M;
-  const Mat<K, K> a = ZdotM * Z.transpose();
-  Lz_dot.noalias() = Z * Mdot * Z.transpose();
-  Lz_dot += a + a.transpose();
-  llt.compute(Lz);
-  solve_columns(llt, ZM, Y);
-  // d/dt (Lz^-1 Z M) = Lz^-1 (Zdot M + Z Mdot - Lz_dot Lz^-1 Z M)
-  Mat<K, 7> rhs = ZdotM;
-  rhs.noalias() += Z * Mdot;
-  rhs.noalias() -= Lz_dot * Y;
-  solve_columns(llt, rhs, Y_dot);
+// dJbar_i/dt v for level i of a projected chain (after project(); m = M v): the bias of
+// eq. 19 for v = qd, and the columns of dJ_aug/dt Z^T for the basis of the next level.
+// dJbar_i/dt = dJ_i/dt T_{i-1} + J_i dT_{i-1}/dt (T_0 = I).
+template <int I, class Stack>
+[[nodiscard]] auto jbar_dot_times(const Projection<Stack>& p, const Vec7& v,
+                                  const Vec7& m) noexcept {
+  const auto& L = p.template level<I>();
+  using LW = std::remove_cvref_t<decltype(L)>;
+  Mat<LW::kDim, 1> out;
+  if constexpr (I == 0) {
+    (void)m;
+    out.noalias() = L.Jdot * v;
+  } else {
+    const auto& U = p.template level<I - 1>();
+    Vec7 Tv, Tdot_v;
+    projected_velocity(U.Z, U.Z_dot, L.above, p.M_dot, v, m, Tv, Tdot_v);
+    out.noalias() = L.Jdot * Tv;
+    out.noalias() += L.J * Tdot_v;
+  }
+  return out;
 }
 
-// Runs the chain for all levels. Before the call, set p.M, p.M_dot and each level's J
-// and Jdot. Each level records whether it was regular (LevelWork::damped, ::basis).
+// dJbar_i/dt z for z in the range of Z_{i-1}^T (projected_velocity_in_range()).
+template <int I, class Stack>
+[[nodiscard]] auto jbar_dot_times_in_range(const Projection<Stack>& p, const Vec7& z) noexcept {
+  const auto& L = p.template level<I>();
+  using LW = std::remove_cvref_t<decltype(L)>;
+  Mat<LW::kDim, 1> out;
+  out.noalias() = L.Jdot * z;  // T_{i-1} z = z
+  if constexpr (I > 0) {
+    const auto& U = p.template level<I - 1>();
+    const auto* ott = U.basis == BasisMethod::kOtt ? &U.basis_work : nullptr;
+    out.noalias() += L.J * projected_velocity_in_range(U.Z, U.Z_dot, L.above, ott, p.M, z);
+  }
+  return out;
+}
+
+// dJ_aug,i/dt V (eq. 7 differentiated) for a 7 x c matrix V, column by column. in_range:
+// every column of V lies in the range of Z_{i-1}^T (true for the rows of Z_i, hence for
+// every level above it too), which skips the parts of dT/dt that vanish there.
+template <int I, class Stack, int C>
+[[nodiscard]] auto jaug_dot_times(const Projection<Stack>& p, const Mat<7, C>& V,
+                                  bool in_range) noexcept {
+  const auto& L = p.template level<I>();
+  using LW = std::remove_cvref_t<decltype(L)>;
+  constexpr int Maug = LW::kAug;
+  constexpr int N = LW::kDim;
+  Mat<Maug, C> out;
+  if constexpr (I == 0) {
+    out.noalias() = L.Jdot * V;
+  } else {
+    out.template topRows<Maug - N>() = jaug_dot_times<I - 1>(p, V, in_range);
+    for (int c = 0; c < C; ++c) {
+      const Vec7 v = V.col(c);
+      out.col(c).template bottomRows<N>() =
+          in_range ? jbar_dot_times_in_range<I>(p, v) : jbar_dot_times<I>(p, v, Vec7(p.M * v));
+    }
+  }
+  return out;
+}
+
+// Runs the chain for all levels. Before the call, set p.M, p.M_dot, p.qd and each level's
+// J and Jdot. Each level records whether it was regular (LevelWork::damped, ::basis).
 template <class Stack>
 void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& dls_cfg,
              Projection<Stack>& p) noexcept {
-  p.M_llt.compute(p.M);
+  p.M_factor.compute(p.M);
+  p.momentum.noalias() = p.M * p.qd;
   for_each_level<Stack>([&](auto level) {
     constexpr int i = decltype(level)::value;
     auto& L = p.template level<i>();
@@ -262,43 +365,62 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
     constexpr int N = LW::kDim;
     constexpr int Maug = LW::kAug;
     if constexpr (i == 0) {
-      // eq. 6, i = 1: Jbar_1 = J_1
-      L.T.setIdentity();
-      L.T_dot.setZero();
+      // eq. 6, i = 1: Jbar_1 = J_1; A = J M^-1 J^T = X^T X with X = L_M^-1 J^T.
       L.Jbar = L.J;
-      L.Jbar_dot = L.Jdot;
       L.Jaug = L.Jbar;
-      L.Jaug_dot = L.Jbar_dot;
+      L.velocity.noalias() = L.J * p.qd;
+      L.bias.noalias() = L.Jdot * p.qd;
+      Mat<7, N> X = L.J.transpose();
+      for (int c = 0; c < N; ++c) {
+        auto col = X.col(c);
+        p.M_factor.solve_lower_in_place(col);
+      }
+      for (int r = 0; r < N; ++r)
+        for (int c = 0; c <= r; ++c) {
+          const double v = X.col(r).dot(X.col(c));
+          L.A(r, c) = v;
+          L.A(c, r) = v;
+        }
     } else {
       auto& U = p.template level<i - 1>();
-      constexpr int K = std::remove_reference_t<decltype(U)>::kNull;
-      // eq. 6, 1 < i < r: Jbar_i = J_i T_{i-1}
-      Mat<K, K> Lz, Lz_dot;
-      Eigen::LLT<Mat<K, K>> llt;
-      Mat<K, 7> ZM, Y, Y_dot;
-      projector<K>(U.Z, U.Z_dot, p.M, p.M_dot, Lz, Lz_dot, llt, ZM, Y, Y_dot);
-      L.T.noalias() = U.Z.transpose() * Y;
-      L.T_dot.noalias() = U.Z_dot.transpose() * Y;
-      L.T_dot.noalias() += U.Z.transpose() * Y_dot;
-      L.Jbar.noalias() = L.J * L.T;
-      L.Jbar_dot.noalias() = L.Jdot * L.T;
-      L.Jbar_dot.noalias() += L.J * L.T_dot;
+      constexpr int K = LW::kAbove;
+      // eq. 6, 1 < i < r: Jbar_i = J_i T_{i-1} = (W Lz^-1) Z M with W = J_i Z^T.
+      projector<K>(U.Z, p.M, L.above);
+      const Mat<N, K> W = L.J * U.Z.transpose();
+      Mat<K, N> VT = W.transpose();  // (W Lz^-1)^T = Lz^-1 W^T
+      for (int c = 0; c < N; ++c) {
+        auto col = VT.col(c);
+        L.above.Lz_factor.solve_lower_in_place(col);
+        L.above.Lz_factor.solve_upper_in_place(col);
+      }
+      L.Jbar.noalias() = VT.transpose() * L.above.ZM;
+      // Jbar M^-1 Jbar^T = W Lz^-1 W^T (T M^-1 T^T = Z^T Lz^-1 Z).
+      for (int r = 0; r < N; ++r)
+        for (int c = 0; c <= r; ++c) {
+          const double v = W.row(r).dot(VT.col(c));
+          L.A(r, c) = v;
+          L.A(c, r) = v;
+        }
+      // Jbar qd and dJbar/dt qd from T qd and dT/dt qd (M qd is the momentum).
+      Vec7 Tqd, Tdot_qd;
+      projected_velocity(U.Z, U.Z_dot, L.above, p.M_dot, p.qd, p.momentum, Tqd, Tdot_qd);
+      L.velocity.noalias() = L.J * Tqd;
+      L.bias.noalias() = L.Jdot * Tqd;
+      L.bias.noalias() += L.J * Tdot_qd;
       // eq. 7
       L.Jaug.template topRows<Maug - N>() = U.Jaug;
       L.Jaug.template bottomRows<N>() = L.Jbar;
-      L.Jaug_dot.template topRows<Maug - N>() = U.Jaug_dot;
-      L.Jaug_dot.template bottomRows<N>() = L.Jbar_dot;
     }
-    // eq. 8
-    L.basis = null_space_basis<Maug>(L.Jaug, L.Jaug_dot,
+    // eq. 8, with dJ_aug/dt Z^T from the chain
+    // The rows of Z_i lie in the range of Z_{i-1}^T; the identity of the SVD path does not.
+    const auto jdot_times = [&](const auto& V) {
+      return jaug_dot_times<i>(p, V, std::remove_cvref_t<decltype(V)>::ColsAtCompileTime != 7);
+    };
+    L.basis = null_space_basis<Maug>(L.Jaug, jdot_times,
                                      basis_cfg.ott_columns[static_cast<std::size_t>(i)],
                                      basis_cfg.svd_rcond, L.basis_work, L.Z, L.Z_dot);
-    // eq. 4 (bars) and eq. 11
-    solve_columns(p.M_llt, L.Jbar.transpose(), L.Minv_JbarT);
-    L.A.noalias() = L.Jbar * L.Minv_JbarT;
-    L.A = 0.5 * (L.A + L.A.transpose()).eval();
-    L.singularity = damped_task_inertia<N>(L.A, dls_cfg, L.dls_work, L.Lambda, L.damped);
-    L.Jbar_pinv.noalias() = L.Minv_JbarT * L.Lambda;
+    // eq. 4 (bars), damped (Remark 4)
+    L.singularity = damped_task_factor<N>(L.A, dls_cfg, L.inertia_factor, L.damped);
   });
 
   // Level r: eq. 6 (i = r) with Z_{r-1}; Lambda_r = Z M Z^T.
@@ -306,8 +428,15 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
   auto& n = p.null;
   n.Z = last.Z;
   n.Z_dot = last.Z_dot;
-  projector<Stack::kNullDim>(n.Z, n.Z_dot, p.M, p.M_dot, n.Lambda, n.Lambda_dot, n.Lambda_llt,
-                             n.ZM, n.Jbar, n.Jbar_dot);
+  projector<Stack::kNullDim>(n.Z, p.M, n.proj);
+  n.Jbar = n.proj.Lz_factor.solve(n.proj.ZM);
+}
+
+// Lambda_i of a projected level (eq. 4 with bars, damped): for logs and tests; the cycle
+// solves with its factor instead.
+template <int N, int Maug, int K>
+[[nodiscard]] Mat<N, N> task_inertia(const LevelWork<N, Maug, K>& L) noexcept {
+  return L.inertia_factor.inverse();
 }
 
 }  // namespace lwrctl::firmware

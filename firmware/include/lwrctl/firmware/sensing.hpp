@@ -37,7 +37,7 @@
 //   neither                                          -> both replaced by the prediction
 // A joint whose channel is replaced for max_replaced_cycles consecutive cycles has a broken
 // sensor: the controller goes to the safe hold.
-#include <Eigen/Cholesky>
+#include "lwrctl/firmware/cholesky.hpp"
 #include <array>
 #include <cstdint>
 
@@ -109,7 +109,7 @@ void sensing_reset(SensingState& s) noexcept;
 
 // Sets |M^-1| completely (start()) from the factor of M.
 void sensing_set_inertia(const SensorModel& m, SensingState& s,
-                         const Eigen::LLT<Mat7>& M_llt) noexcept;
+                         const Cholesky<7>& M_factor) noexcept;
 
 // One cycle's check: writes the values to use into s.q_used / s.qd_used.
 [[nodiscard]] SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q,
@@ -118,7 +118,7 @@ void sensing_set_inertia(const SensorModel& m, SensingState& s,
 // After the cycle's torque: the model acceleration of the coming interval,
 // a = M^-1 (tau + r - C qd - g - J_f^T f_f) = M^-1 (tau + r + bias_torque) with
 // bias_torque = -(C qd + g + J_f^T f_f); refreshes one column of |M^-1|.
-void sensing_predict(const SensorModel& m, SensingState& s, const Eigen::LLT<Mat7>& M_llt,
+void sensing_predict(const SensorModel& m, SensingState& s, const Cholesky<7>& M_factor,
                      const Vec7& tau, const Vec7& r, const Vec7& bias_torque) noexcept;
 
 }  // namespace lwrctl::firmware

@@ -77,23 +77,23 @@ struct TaskState {
   return e;
 }
 
-// eq. 19, one main level: Jbar_i^T Lambda_i (xdd_c,i - dJbar_i/dt qd).
-template <int N, int Maug>
-void add_level_torque(const LevelWork<N, Maug>& L, const Mat<N, 1>& xdd_c, const Vec7& qd,
+// eq. 19, one main level: Jbar_i^T Lambda_i (xdd_c,i - dJbar_i/dt qd), with Lambda_i
+// applied by its factor (projection.hpp) and dJbar_i/dt qd from the chain (LevelWork::bias).
+template <int N, int Maug, int K>
+void add_level_torque(const LevelWork<N, Maug, K>& L, const Mat<N, 1>& xdd_c,
                       Vec7& tau) noexcept {
-  Mat<N, 1> a = xdd_c;
-  a.noalias() -= L.Jbar_dot * qd;
-  const Mat<N, 1> f = L.Lambda * a;
+  const Mat<N, 1> f = L.inertia_factor.solve(Mat<N, 1>(xdd_c - L.bias));
   tau.noalias() += L.Jbar.transpose() * f;
 }
 
-// Observer compensation of eq. 23-25: -Lambda_i^-1 Jbar_i^#T r, with Lambda_i^-1 =
-// A_i + delta^2 I (exactly the matrix that was inverted, also under DLS).
-template <int N, int Maug>
-[[nodiscard]] Mat<N, 1> observer_compensation(const LevelWork<N, Maug>& L,
-                                              const Vec7& r) noexcept {
-  const Mat<N, 1> jr = L.Jbar_pinv.transpose() * r;
-  return -(L.dls_work.Ad * jr);
+// Observer compensation of eq. 23-25: -Lambda_i^-1 Jbar_i^#T r. With Jbar_i^# =
+// M^-1 Jbar_i^T Lambda_i (eq. 11) and Lambda_i^-1 = A_i + delta^2 I exactly the matrix
+// whose inverse Lambda_i is (also under DLS), this is -Jbar_i M^-1 r: `minv_r` = M^-1 r,
+// formed once per cycle for all levels.
+template <int N, int Maug, int K>
+[[nodiscard]] Mat<N, 1> observer_compensation(const LevelWork<N, Maug, K>& L,
+                                              const Vec7& minv_r) noexcept {
+  return -(L.Jbar * minv_r);
 }
 
 // Level r: eq. 26 substituted in eq. 19,
@@ -104,37 +104,54 @@ template <int N, int Maug>
 // Lambda_d^-1 is the gain shaping of the sampled loop (null_space_gain_shaping(); S = I
 // is eq. 26 as written). Written with the joint-space D and K_r,p, the result is the
 // same for every basis Z.
+// How it is evaluated (issue 23): the two dJbar_r/dt terms combine into
+// Lambda_r dJbar_r/dt v with v = Z^T nu - qd, and Jbar_r v = nu - nu = 0, so with
+// Lambda_r dJbar_r/dt = Zdot M + Z Mdot - Lz_dot Jbar_r only (Zdot M + Z Mdot) v remains;
+// M v = (Z M)^T nu - M qd. Jbar_r^T x = (Z M)^T Lambda_r^-1 x. qd enters through
+// `momentum` = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd.
 template <int Nr>
-void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Vec7& qd,
+void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Mat7& M_dot,
+                           const Vec7& momentum, const Vec7& Mdot_qd,
                            const Vec7& q_err, const NullSpaceConfig& cfg, const Mat<Nr, Nr>& S,
                            Vec7& tau) noexcept {
-  const Mat<Nr, 1> nu = n.Jbar * qd;
+  const Cholesky<Nr>& Lr = n.proj.Lz_factor;
+  const Mat<Nr, 1> nu = Lr.solve(Mat<Nr, 1>(n.Z * momentum));
   const Vec7 Ztnu = n.Z.transpose() * nu;
-  Mat<Nr, 1> f = n.Z * (C * Ztnu);                                 // Z C Z^T nu
-  f.noalias() -= n.Lambda * (n.Jbar_dot * Ztnu);                   // - Lambda_r dJbar_r/dt Z^T nu
-  Mat<Nr, 1> impedance = n.Z * cfg.stiffness.cwiseProduct(q_err);  // Z K_r,p q~
-  impedance.noalias() -= n.Z * cfg.damping.cwiseProduct(Ztnu);     // - B_r nu
-  Mat<Nr, 1> fn = -f;
-  fn.noalias() += S * impedance;
-  fn.noalias() -= n.Lambda * (n.Jbar_dot * qd);  // - Lambda_r dJbar_r/dt qd
-  tau.noalias() += n.Jbar.transpose() * fn;
+  const Vec7 Mv = n.proj.ZM.transpose() * nu - momentum;
+  const Vec7 Mdot_v = M_dot * Ztnu - Mdot_qd;
+  Mat<Nr, 1> impedance = n.Z * (cfg.stiffness.cwiseProduct(q_err) -
+                                cfg.damping.cwiseProduct(Ztnu));  // Z K_r,p q~ - B_r nu
+  Mat<Nr, 1> fn = S * impedance;
+  fn.noalias() -= n.Z * (C * Ztnu);  // - Z C Z^T nu
+  fn.noalias() += n.Z_dot * Mv;      // + Lambda_r dJbar_r/dt (Z^T nu - qd)
+  fn.noalias() += n.Z * Mdot_v;
+  tau.noalias() += n.proj.ZM.transpose() * Lr.solve(fn);
 }
 
 // The gain shaping S of the null-space loop at cycle time dt (config.hpp, LoopDesign):
 // G = (dt / damping_bound) B_r + (dt^2 / stiffness_bound) K_r on the inertia Lambda_r.
 // Returns the smallest factor (1: S = I). design.shaping = false: S = I, eq. 26 as printed.
+// The generalized eigenvalues gamma_i of (G, Lambda_r) are >= 0 (G is semi-definite) and
+// sum to trace(Lambda_r^-1 G) = sum_j g_j |L^-1 Z e_j|^2, so when that trace is <= 1 no
+// mode is light and S = I without the eigen-decomposition.
 template <int Nr>
 [[nodiscard]] double null_space_gain_shaping(const NullLevelWork<Nr>& n, const NullSpaceConfig& cfg,
                                              const LoopDesign& design, double dt,
                                              Mat<Nr, Nr>& S) noexcept {
-  if (!design.shaping) {
-    S.setIdentity();
-    return 1.0;
-  }
+  S.setIdentity();
+  if (!design.shaping) return 1.0;
   const Vec7 g = (dt / design.damping_bound) * cfg.damping +
                  (dt * dt / design.stiffness_bound) * cfg.stiffness;
+  const Cholesky<Nr>& Lr = n.proj.Lz_factor;
+  double trace = 0.0;
+  for (int j = 0; j < 7; ++j) {
+    Mat<Nr, 1> z = n.Z.col(j);
+    Lr.solve_lower_in_place(z);
+    trace += g(j) * z.squaredNorm();
+  }
+  if (trace <= 1.0) return 1.0;
   const Mat<Nr, Nr> G = n.Z * g.asDiagonal() * n.Z.transpose();
-  const Mat<Nr, Nr> L = n.Lambda_llt.matrixL();
+  const Mat<Nr, Nr> L = Lr.matrixL();
   return linalg::loop_gain_shaping(linalg::view(L), linalg::view(G), linalg::view_out(S));
 }
 
