@@ -1,12 +1,16 @@
 #pragma once
-// Fixed-size Cholesky factor A = L L^T of a symmetric positive definite N x N matrix, with
-// the reciprocal of every pivot formed once (issue 23): a solve then costs multiplies
-// only, which matters on the control boards, where a double division takes about 29
-// cycles (docs/boards.md) and Eigen's LLT::solve divides by the diagonal in both
-// triangular sweeps of every right-hand side.
-//
-// Plain scalar loops over compile-time bounds (fully unrolled for the small sizes of the
-// projection chain); no heap, no exceptions. Only the lower triangle of A is read.
+// Fixed-size, root-free Cholesky factor A = U P U^T of a symmetric positive definite N x N
+// matrix (U unit lower triangular, P = diag(pivots): the LDL^T form of A = L L^T with
+// L = U P^1/2), with the reciprocal of every pivot formed once (issue 23). Why:
+//  - a solve is then two unit-triangular substitutions and one scaling, multiplies only;
+//    on the control boards a double division or square root takes about 29 extra cycles
+//    (docs/boards.md), and Eigen's LLT divides by the diagonal in both sweeps of every
+//    right-hand side and takes N square roots per factorization;
+//  - the substitutions are Eigen's own (vectorized, unrolled for fixed sizes), on the
+//    vector kernel only: a matrix right-hand side is solved column by column, because
+//    the blocked matrix kernel references malloc (scripts/check-embedded-symbols.sh);
+//  - the pivots are the damped least squares' singularity measure (projection.hpp).
+// No heap, no exceptions. Only the lower triangle of A is read.
 #include <Eigen/Core>
 #include <cmath>
 
@@ -17,76 +21,75 @@ struct Cholesky {
   using Square = Eigen::Matrix<double, N, N>;
   using Vector = Eigen::Matrix<double, N, 1>;
 
-  Square L = Square::Identity();      // lower triangle; the strict upper part is not used
-  Vector inv_diag = Vector::Ones();   // 1 / L(k, k)
-  double min_pivot = 1.0;             // smallest d_k = L(k, k)^2 before the floor (see compute)
+  Square U = Square::Identity();       // unit lower triangle (the strict upper part is unused)
+  Vector inv_pivot = Vector::Ones();   // 1 / p_k
+  double min_pivot = 1.0;              // smallest p_k before the floor (<= lambda_min(A))
 
-  // Factors A. A pivot d_k <= floor (or NaN) is replaced by `floor` so that the factor stays
-  // finite; min_pivot records the smallest unfloored pivot (<= lambda_min(A)), which the
-  // damped least squares uses as its singularity measure (projection.hpp).
+  // Factors A. A pivot p_k <= floor (or NaN) is replaced by `floor`, so that the factor
+  // stays finite; min_pivot records the smallest unfloored pivot (NaN if one was NaN).
   void compute(const Square& A, double floor = 1e-300) noexcept {
-    min_pivot = A(0, 0);
+    Vector pivot;
     for (int k = 0; k < N; ++k) {
-      double d = A(k, k);
-      for (int j = 0; j < k; ++j) d -= L(k, j) * L(k, j);
-      if (k == 0 || d < min_pivot || std::isnan(d)) min_pivot = d;
-      const double lkk = std::sqrt(d > floor ? d : floor);
-      L(k, k) = lkk;
-      const double inv = 1.0 / lkk;
-      inv_diag(k) = inv;
+      // w_j = U_kj p_j for j < k: the row of U P used by the column below and the pivot.
+      Vector w;
+      double p = A(k, k);
+      for (int j = 0; j < k; ++j) {
+        w(j) = U(k, j) * pivot(j);
+        p -= U(k, j) * w(j);
+      }
+      if (k == 0 || p < min_pivot || std::isnan(p)) min_pivot = p;
+      if (!(p > floor)) p = floor;
+      pivot(k) = p;
+      const double inv = 1.0 / p;
+      inv_pivot(k) = inv;
       for (int i = k + 1; i < N; ++i) {
         double v = A(i, k);
-        for (int j = 0; j < k; ++j) v -= L(i, j) * L(k, j);
-        L(i, k) = v * inv;
+        for (int j = 0; j < k; ++j) v -= U(i, j) * w(j);
+        U(i, k) = v * inv;
       }
     }
   }
 
-  // L^-1 b (forward substitution).
+  // U^-1 b (unit lower substitution).
   template <class Rhs>
-  void solve_lower_in_place(Rhs& b) const noexcept {
-    for (int i = 0; i < N; ++i) {
-      double v = b(i);
-      for (int j = 0; j < i; ++j) v -= L(i, j) * b(j);
-      b(i) = v * inv_diag(i);
-    }
+  void solve_unit_lower_in_place(Rhs&& b) const noexcept {
+    U.template triangularView<Eigen::UnitLower>().solveInPlace(b);
   }
-  // L^-T b (back substitution).
-  template <class Rhs>
-  void solve_upper_in_place(Rhs& b) const noexcept {
-    for (int i = N - 1; i >= 0; --i) {
-      double v = b(i);
-      for (int j = i + 1; j < N; ++j) v -= L(j, i) * b(j);
-      b(i) = v * inv_diag(i);
-    }
-  }
-  // A^-1 b.
+  // A^-1 b = U^-T P^-1 U^-1 b.
   [[nodiscard]] Vector solve(const Vector& b) const noexcept {
     Vector x = b;
-    solve_lower_in_place(x);
-    solve_upper_in_place(x);
+    U.template triangularView<Eigen::UnitLower>().solveInPlace(x);
+    x.array() *= inv_pivot.array();
+    U.transpose().template triangularView<Eigen::UnitUpper>().solveInPlace(x);
     return x;
   }
-  // X = A^-1 B for a matrix right-hand side, one column at a time.
+  // X = A^-1 B for a matrix right-hand side, one column at a time (see above).
   template <int C>
   [[nodiscard]] Eigen::Matrix<double, N, C> solve(const Eigen::Matrix<double, N, C>& B) const noexcept
     requires(C != 1)
   {
-    Eigen::Matrix<double, N, C> X = B;
-    for (int c = 0; c < C; ++c) {
-      auto col = X.col(c);
-      solve_lower_in_place(col);
-      solve_upper_in_place(col);
-    }
+    Eigen::Matrix<double, N, C> X;
+    for (int c = 0; c < C; ++c) X.col(c) = solve(Vector(B.col(c)));
     return X;
+  }
+  // b^T A^-1 b = sum_k (U^-1 b)_k^2 / p_k.
+  [[nodiscard]] double inverse_quadratic_form(const Vector& b) const noexcept {
+    Vector y = b;
+    solve_unit_lower_in_place(y);
+    return y.cwiseAbs2().dot(inv_pivot);
   }
   // A^-1, symmetric (diagnostics and the cold paths only).
   [[nodiscard]] Square inverse() const noexcept {
-    Square X = solve(Square(Square::Identity()));
+    Square X;
+    for (int c = 0; c < N; ++c) X.col(c) = solve(Vector(Vector::Unit(c)));
     return 0.5 * (X + X.transpose());
   }
-  // The lower factor as a full matrix (zero above the diagonal).
-  [[nodiscard]] Square matrixL() const noexcept { return L.template triangularView<Eigen::Lower>(); }
+  // The lower Cholesky factor L = U P^1/2 of A = L L^T (zero above the diagonal).
+  [[nodiscard]] Square matrixL() const noexcept {
+    Square L = U.template triangularView<Eigen::UnitLower>();
+    for (int k = 0; k < N; ++k) L.col(k) *= std::sqrt(1.0 / inv_pivot(k));
+    return L;
+  }
 };
 
 }  // namespace lwrctl::firmware

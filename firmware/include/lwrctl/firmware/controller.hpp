@@ -182,6 +182,7 @@ class Controller {
   bool fault_latched_ = false;
   // Collision pipeline (collision.hpp).
   MomentumObserver det_observer_{};
+  ObserverConfig det_observer_config_{};  // config_.observer with K = detection_gain
   Vec7 r_det_low_ = Vec7::Zero();       // low pass of r_det at impact_corner
   Vec7 inertia_torque_ = Vec7::Zero();  // |M| |qdd_cmd| of the last cycle, per joint
   double since_start_ = 0.0;            // [s], for startup_blanking

@@ -204,6 +204,8 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
     if (!detail::task_gains_in_range(Stack::kTables.tasks[i].kind, c.tasks[i].gains, dt, s.f_max))
       return Status::kGainOutOfRange;
   config_ = c;
+  det_observer_config_ = c.observer;
+  det_observer_config_.gain.setConstant(c.collision.detection_gain);
   configured_ = true;
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
@@ -411,8 +413,7 @@ template <class Stack>
 void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const Vec7& tau_int,
                                          const Vec7& b, bool anchor) noexcept {
   const CollisionConfig& cc = config_.collision;
-  ObserverConfig dc = config_.observer;
-  dc.gain.setConstant(cc.detection_gain);
+  const ObserverConfig& dc = det_observer_config_;  // K_det on every joint (configure())
   if (anchor) {
     // No interval to integrate: the first cycle after start() (no torque held before it)
     // or after a hold; r_det continues from its last value, no jump.
@@ -453,7 +454,16 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     since_detection_ += in.dt;
   }
   CollisionReport& rep = out_.collision;
-  rep = CollisionReport{};
+  // Every field is written below; those of a fit only during an event.
+  rep.reacting = false;
+  rep.link = 0;
+  rep.ambiguous_link = 0;
+  rep.fitted = false;
+  rep.fit_age = 0.0;
+  rep.fit_residual = 0.0;
+  rep.force.setZero();
+  rep.point.setZero();
+  rep.torque.setZero();
   rep.contact_class = contact_class_;
   rep.impact = k.impact;
   rep.residual = r;

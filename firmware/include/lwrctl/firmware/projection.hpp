@@ -188,9 +188,7 @@ template <int K>
 void projected_velocity(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot, const ProjectorWork<K>& w,
                         const Mat7& Mdot, const Vec7& v, const Vec7& m, Vec7& Tv,
                         Vec7& Tdot_v) noexcept {
-  Mat<K, 1> y = Z * m;
-  w.Lz_factor.solve_lower_in_place(y);
-  w.Lz_factor.solve_upper_in_place(y);
+  const Mat<K, 1> y = w.Lz_factor.solve(Mat<K, 1>(Z * m));
   Tv.noalias() = Z.transpose() * y;
   const Vec7 w_v = v - Tv;
   const Vec7 Mw = m - w.ZM.transpose() * y;
@@ -198,10 +196,8 @@ void projected_velocity(const Mat<K, 7>& Z, const Mat<K, 7>& Zdot, const Project
   Mat<K, 1> rhs = Zdot * Mw;
   rhs.noalias() += Z * (Mdot * w_v);
   rhs.noalias() -= w.ZM * s;
-  w.Lz_factor.solve_lower_in_place(rhs);
-  w.Lz_factor.solve_upper_in_place(rhs);
   Tdot_v = s;
-  Tdot_v.noalias() += Z.transpose() * rhs;
+  Tdot_v.noalias() += Z.transpose() * w.Lz_factor.solve(rhs);
 }
 
 // dT/dt z for z in the range of Z^T (the rows of every lower level's basis): then T z = z,
@@ -365,19 +361,18 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
     constexpr int N = LW::kDim;
     constexpr int Maug = LW::kAug;
     if constexpr (i == 0) {
-      // eq. 6, i = 1: Jbar_1 = J_1; A = J M^-1 J^T = X^T X with X = L_M^-1 J^T.
+      // eq. 6, i = 1: Jbar_1 = J_1; A = J M^-1 J^T = Y^T P^-1 Y with M = U P U^T and
+      // Y = U^-1 J^T.
       L.Jbar = L.J;
       L.Jaug = L.Jbar;
       L.velocity.noalias() = L.J * p.qd;
       L.bias.noalias() = L.Jdot * p.qd;
-      Mat<7, N> X = L.J.transpose();
-      for (int c = 0; c < N; ++c) {
-        auto col = X.col(c);
-        p.M_factor.solve_lower_in_place(col);
-      }
+      Mat<7, N> Y = L.J.transpose();
+      for (int c = 0; c < N; ++c) p.M_factor.solve_unit_lower_in_place(Y.col(c));
+      const Mat<7, N> Ys = p.M_factor.inv_pivot.asDiagonal() * Y;
       for (int r = 0; r < N; ++r)
         for (int c = 0; c <= r; ++c) {
-          const double v = X.col(r).dot(X.col(c));
+          const double v = Y.col(r).dot(Ys.col(c));
           L.A(r, c) = v;
           L.A(c, r) = v;
         }
@@ -387,12 +382,7 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
       // eq. 6, 1 < i < r: Jbar_i = J_i T_{i-1} = (W Lz^-1) Z M with W = J_i Z^T.
       projector<K>(U.Z, p.M, L.above);
       const Mat<N, K> W = L.J * U.Z.transpose();
-      Mat<K, N> VT = W.transpose();  // (W Lz^-1)^T = Lz^-1 W^T
-      for (int c = 0; c < N; ++c) {
-        auto col = VT.col(c);
-        L.above.Lz_factor.solve_lower_in_place(col);
-        L.above.Lz_factor.solve_upper_in_place(col);
-      }
+      const Mat<K, N> VT = L.above.Lz_factor.solve(Mat<K, N>(W.transpose()));  // Lz^-1 W^T
       L.Jbar.noalias() = VT.transpose() * L.above.ZM;
       // Jbar M^-1 Jbar^T = W Lz^-1 W^T (T M^-1 T^T = Z^T Lz^-1 Z).
       for (int r = 0; r < N; ++r)

@@ -144,11 +144,7 @@ template <int Nr>
                  (dt * dt / design.stiffness_bound) * cfg.stiffness;
   const Cholesky<Nr>& Lr = n.proj.Lz_factor;
   double trace = 0.0;
-  for (int j = 0; j < 7; ++j) {
-    Mat<Nr, 1> z = n.Z.col(j);
-    Lr.solve_lower_in_place(z);
-    trace += g(j) * z.squaredNorm();
-  }
+  for (int j = 0; j < 7; ++j) trace += g(j) * Lr.inverse_quadratic_form(n.Z.col(j));
   if (trace <= 1.0) return 1.0;
   const Mat<Nr, Nr> G = n.Z * g.asDiagonal() * n.Z.transpose();
   const Mat<Nr, Nr> L = Lr.matrixL();
