@@ -6,6 +6,7 @@ add_library(lwrctl_emulated STATIC
   src/drive.cpp
   src/ft_sensor.cpp
   src/bus_budget.cpp
+  src/bus_server.cpp
 )
 target_include_directories(lwrctl_emulated PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(lwrctl_emulated PUBLIC cxx_std_20)

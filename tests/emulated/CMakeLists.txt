@@ -8,6 +8,7 @@ endif()
 add_executable(lwrctl_tests_emulated
   test_emulated_drives.cpp
   test_bus_budget.cpp
+  test_conformance.cpp
 )
 target_link_libraries(lwrctl_tests_emulated PRIVATE lwrctl_emulated lwrctl_test_main)
 target_compile_definitions(lwrctl_tests_emulated PRIVATE LWRCTL_HAL_DOC="${PROJECT_SOURCE_DIR}/docs/hal.md")

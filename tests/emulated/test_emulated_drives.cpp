@@ -153,8 +153,16 @@ const SdoCase kSdoCases[] = {
      0x08000020},
     {"device state: mapping of a valid PDO", 3, false, false, 0x1A00, 0, 0, 1, 0x08000022},
     {"device state: entry of a valid PDO", 3, false, false, 0x1A00, 1, 0x60640020, 4, 0x08000022},
-    {"device state: transmission type of a valid PDO", 3, false, false, 0x1800, 2, 2, 1,
-     0x08000022},
+    // CiA 301 §7.5.2.35 / .37: only the COB-ID (bits 0-29) and the inhibit time are
+    // frozen while a PDO is valid; its transmission type may be written.
+    {"transmission type of a valid TPDO", 3, false, false, 0x1800, 2, 2, 1, 0},
+    {"transmission type 0 of a valid TPDO", 3, false, false, 0x1800, 2, 0, 1, 0},
+    {"transmission type of a valid RPDO", 3, false, false, 0x1400, 2, 0, 1, 0},
+    {"invalid value: reserved transmission type of a valid PDO", 3, false, false, 0x1800, 2, 241, 1,
+     0x06090030},
+    {"invalid value: TPDO type 254 (no event source)", 3, false, false, 0x1800, 2, 254, 1, 0x06090030},
+    {"device state: transmission type in operational", 3, true, false, 0x1800, 2, 2, 1, 0x08000022},
+    {"const: highest sub of a PDO communication parameter", 3, false, false, 0x1800, 0, 2, 1, 0x06010002},
     {"invalid value: COB-ID change of a valid PDO", 3, false, false, 0x1800, 1, 0x40000190, 4,
      0x06090030},
     {"invalid value: 29-bit COB-ID", 3, false, false, 0x1801, 1, 0xA0000283, 4, 0x06090030},
@@ -294,7 +302,9 @@ const CwCase kCwCases[] = {
     {"switch on from ready", {0x0006}, 0x0007, DriveState::kSwitchedOn, false},
     {"enable operation from switched on", {0x0006, 0x0007}, 0x000F, DriveState::kOperationEnabled, false},
     {"shutdown from operation enabled", {0x0006, 0x0007, 0x000F}, 0x0006, DriveState::kReadyToSwitchOn, false},
-    {"quick stop from operation enabled", {0x0006, 0x0007, 0x000F}, 0x0002, DriveState::kQuickStopActive, false},
+    // Transition 11, then 12 once the (zero-length, DriveConfig::quick_stop_ramp_ns) ramp
+    // is over, with time, without SYNC (Conformance.QuickStopRampTakesItsTime).
+    {"quick stop from operation enabled", {0x0006, 0x0007, 0x000F}, 0x0002, DriveState::kSwitchOnDisabled, false},
     {"fault reset without a fault", {0x0006}, 0x0080, DriveState::kReadyToSwitchOn, true},
 };
 }  // namespace

@@ -167,6 +167,8 @@ void EmulatedDrive::on_written(Object& o) noexcept {
     const auto cw = static_cast<std::uint16_t>(o.value);
     const DriveState before = dsm_.state();
     const c402::Command cmd = c402::decode_controlword(cw, 0);  // for the refusal count only
+    // Transition 16 (quick stop active -> operation enabled) with option codes 5..8 only.
+    dsm_.set_quick_stop_to_enabled(value(drive_od::kQuickStopOption, 0) >= 5);
     if (before == DriveState::kFault && fault_condition_) {
       // The cause is still present: a fault reset cannot clear it.
     } else {
@@ -217,11 +219,32 @@ void EmulatedDrive::on_sync_sample(std::uint64_t) noexcept {
   update_status();
 }
 
-void EmulatedDrive::on_sync_apply(std::uint64_t) noexcept {
-  if (dsm_.state() == DriveState::kFaultReactionActive) dsm_.on_event(c402::DriveEvent::kFaultReactionDone);
+// CiA 402-2 §6.3: transitions 14 (fault reaction active -> fault) and 12 (quick stop
+// active -> switch on disabled, quick stop option codes 1..4; 0 as well, this drive has
+// no other way to disable) are the drive's own, after its reaction; they need neither a
+// SYNC nor NMT operational. The fault reaction (power stage off) is done when
+// inject_fault() returns, so fault follows at the next tick; quick stop active lasts
+// DriveConfig::quick_stop_ramp_ns from its first tick.
+void EmulatedDrive::on_tick(std::uint64_t now_ns) noexcept {
+  if (dsm_.state() != ticked_state_) {
+    ticked_state_ = dsm_.state();
+    entered_ns_ = now_ns;
+  }
   const std::int64_t qs = value(drive_od::kQuickStopOption, 0);
-  dsm_.set_quick_stop_to_enabled(qs >= 5);
-  if (dsm_.state() == DriveState::kQuickStopActive && qs <= 4) dsm_.on_event(c402::DriveEvent::kQuickStopDone);
+  if (ticked_state_ == DriveState::kFaultReactionActive) {
+    dsm_.on_event(c402::DriveEvent::kFaultReactionDone);
+  } else if (ticked_state_ == DriveState::kQuickStopActive && qs <= 4 &&
+             now_ns - entered_ns_ >= cfg_.quick_stop_ramp_ns) {
+    dsm_.on_event(c402::DriveEvent::kQuickStopDone);
+  } else {
+    return;
+  }
+  ticked_state_ = dsm_.state();
+  entered_ns_ = now_ns;
+  update_status();
+}
+
+void EmulatedDrive::on_sync_apply(std::uint64_t) noexcept {
   internal_limit_ = false;
   double tau = 0.0;
   if (dsm_.state() == DriveState::kOperationEnabled && value(obj::kModesOfOperationDisplay, 0) == kCst) {
@@ -257,10 +280,7 @@ void EmulatedDrive::on_nmt(cia301::NmtState from, cia301::NmtState to) noexcept 
     switch (value(drive_od::kAbortConnection, 0)) {
       case 1: inject_fault(0x8100); fault_condition_ = false; break;  // fault signal (communication)
       case 2: dsm_.on_controlword(c402::controlword::kCmdDisableVoltage); break;
-      case 3:
-        dsm_.on_controlword(c402::controlword::kCmdQuickStop);
-        if (value(drive_od::kQuickStopOption, 0) <= 4) dsm_.on_event(c402::DriveEvent::kQuickStopDone);
-        break;
+      case 3: dsm_.on_controlword(c402::controlword::kCmdQuickStop); break;  // on_tick: 12
       default: break;
     }
   }
@@ -273,6 +293,8 @@ void EmulatedDrive::on_reset_application() noexcept {
   dsm_.on_event(c402::DriveEvent::kSelfTestDone);  // transition 1: self test passes at once
   fault_condition_ = false;
   internal_limit_ = false;
+  ticked_state_ = dsm_.state();
+  entered_ns_ = 0;
   apply(0.0);
   update_status();
 }

@@ -166,6 +166,9 @@ void Node::send(const can::Frame& f) noexcept {
 void Node::set_nmt(NmtState s) noexcept {
   const NmtState from = nmt_;
   nmt_ = s;
+  if (s == NmtState::kOperational && from != s) {
+    for (Pdo& p : pdos_) p.sent = false;  // type 0: the first SYNC in operational sends
+  }
   if (from != s) on_nmt(from, s);
 }
 
@@ -214,12 +217,15 @@ void Node::step(std::uint64_t now_ns) noexcept {
 
 void Node::tick(std::uint64_t now_ns) noexcept {
   if (!powered_) return;
+  // Heartbeat producer (CiA 301 §7.2.8.3.2.2): on time, whatever the bus carries.
   const auto period = static_cast<std::uint64_t>(value(od::kProducerHeartbeat, 0)) * 1'000'000u;
-  if (period == 0 || now_ns < next_heartbeat_ns_) return;
-  can::Frame f{};
-  if (cia301::encode_heartbeat(node_, nmt_, f) == Status::kOk) send(f);
-  next_heartbeat_ns_ += period;
-  if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + period;  // late tick: no burst
+  if (period != 0 && now_ns >= next_heartbeat_ns_) {
+    can::Frame f{};
+    if (cia301::encode_heartbeat(node_, nmt_, f) == Status::kOk) send(f);
+    next_heartbeat_ns_ += period;
+    if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + period;  // late tick: no burst
+  }
+  on_tick(now_ns);
 }
 
 void Node::on_frame(const can::Frame& f, std::uint64_t now_ns) noexcept {
@@ -390,7 +396,8 @@ bool Node::pdo_valid(const Pdo& p) const noexcept {
 }
 
 // CiA 301 §7.5.2.35-38: PDO parameters change only in pre-operational (this device's
-// choice, allowed by Table 76), mapping only while the PDO is invalid and sub 0 is 0.
+// choice, allowed by Table 76); while the PDO is valid the COB-ID's bits 0-29 and the
+// mapping are frozen (the transmission type is not); mapping entries only while sub 0 is 0.
 std::uint32_t Node::check_pdo_write(const Object& o, std::int64_t v) noexcept {
   Pdo* p = pdo_of(o.def.index);
   if (p == nullptr) return code(SdoAbort::kObjectDoesNotExist);
@@ -408,7 +415,8 @@ std::uint32_t Node::check_pdo_write(const Object& o, std::int64_t v) noexcept {
     return 0;
   }
   if (comm && o.def.sub == 2) {
-    if (valid) return code(SdoAbort::kCannotTransferDeviceState);
+    // §7.5.2.35 / .37: the transmission type may change while the PDO is valid (only the
+    // COB-ID and the inhibit time, which these nodes do not have, are frozen then).
     if (u > cia301::pdo::kTransmissionSyncMax && u < 254) return code(SdoAbort::kInvalidValue);  // reserved, RTR
     if (!p->rpdo && u >= 254) return code(SdoAbort::kInvalidValue);  // no event source: TPDOs are SYNC-driven
     return 0;
@@ -458,6 +466,7 @@ void Node::compile(Pdo& p) noexcept {
     bits += e.bits;
   }
   p.bytes = (bits + 7) / 8;
+  p.sent = false;  // new parameters: a type-0 TPDO sends at the next SYNC
 }
 
 void Node::write_mapped(Pdo& p, std::span<const std::uint64_t> raw) noexcept {
@@ -514,6 +523,12 @@ void Node::handle_sync(const can::Frame& f, std::uint64_t now_ns) noexcept {
         out.data[bit / 8] = static_cast<std::uint8_t>(out.data[bit / 8] | (((v[i] >> b) & 1u) << (bit % 8)));
       }
     }
+    // Type 0, synchronous acyclic (§7.2.2.2, Table 71): at a SYNC only after an event,
+    // here a change of the mapped data since the last transmission.
+    const auto end = out.data.begin() + static_cast<std::ptrdiff_t>(p.bytes);
+    if (type == 0 && p.sent && std::equal(out.data.begin(), end, p.last.begin())) continue;
+    std::copy(out.data.begin(), end, p.last.begin());
+    p.sent = true;
     send(out);
   }
   if (sync_count_ >= cia301::pdo::kTransmissionSyncMax) sync_count_ = 0;
@@ -565,6 +580,7 @@ std::uint32_t Node::check_mapping(bool, std::uint16_t, std::span<const cia301::P
 }
 void Node::on_written(Object&) noexcept {}
 void Node::on_nmt(NmtState, NmtState) noexcept {}
+void Node::on_tick(std::uint64_t) noexcept {}
 void Node::on_reset_application() noexcept {}
 void Node::on_power_off() noexcept {}
 

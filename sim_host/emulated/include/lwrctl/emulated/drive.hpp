@@ -8,6 +8,9 @@
 // the statusword, send the TPDOs, then write the RPDO data received since the previous
 // SYNC and apply its target torque until the next SYNC. A torque computed from the
 // feedback of SYNC k therefore acts from SYNC k+1 (the one-cycle delay of CST drives).
+// The automatic transitions of the CiA 402 state machine (fault reaction active -> fault,
+// quick stop active -> switch on disabled) progress with time (tick()), in every NMT
+// state, without SYNC.
 #include <cstdint>
 
 #include "lwrctl/emulated/node.hpp"
@@ -24,6 +27,10 @@ struct DriveConfig {
   std::uint32_t encoder_increments{16384};        // 0x608F sub 1, per motor revolution
   std::uint32_t gear_ratio{160};                  // 0x6091 sub 1 : sub 2 (= 1)
   std::uint16_t max_torque_per_mille{1000};       // 0x6072 default
+  // Quick stop active lasts this long before transition 12 (0x605A = 1..4). The drive
+  // removes its torque at once (a torque drive's quick stop: the brakes hold the arm),
+  // so the default ramp is 0: switch on disabled at the next tick().
+  std::uint64_t quick_stop_ramp_ns{0};
 };
 
 namespace drive_od {
@@ -69,6 +76,7 @@ class EmulatedDrive final : public Node {
   void on_written(Object& o) noexcept override;
   void on_sync_sample(std::uint64_t now_ns) noexcept override;
   void on_sync_apply(std::uint64_t now_ns) noexcept override;
+  void on_tick(std::uint64_t now_ns) noexcept override;
   void on_nmt(cia301::NmtState from, cia301::NmtState to) noexcept override;
   void on_reset_application() noexcept override;
   void on_power_off() noexcept override;
@@ -84,6 +92,8 @@ class EmulatedDrive final : public Node {
   double applied_{0.0};
   std::uint32_t refused_{0};
   Object* controlword_{nullptr};
+  hal::cia402::DriveState ticked_state_{hal::cia402::DriveState::kNotReadyToSwitchOn};
+  std::uint64_t entered_ns_{0};  // first tick() in ticked_state_
 };
 
 }  // namespace lwrctl::emulated

@@ -3,7 +3,8 @@
 // NMT state machine with boot-up, expedited SDO server with the abort codes of Table 22,
 // PDO communication / mapping parameters changeable only in pre-operational and only by
 // the standard sequence (§7.5.2.35-38), synchronous RPDOs applied at the next SYNC,
-// TPDOs sent at SYNC, heartbeat producer (0x1017), EMCY producer.
+// TPDOs sent at SYNC (type 0 only when their data changed), heartbeat producer (0x1017,
+// time-driven by tick()), EMCY producer.
 // Host library: the dictionary is built on the heap at construction, never per cycle.
 // Documented object by object in docs/hal.md (kept equal to dictionary() by a test).
 #include <array>
@@ -71,6 +72,10 @@ class Node {
   void step(std::uint64_t now_ns) noexcept;
   // Shared port (NodeRack): one received frame, then tick() once per step.
   void on_frame(const can::Frame& f, std::uint64_t now_ns) noexcept;
+  // The node's time-driven part: the heartbeat producer (0x1017) and the device's own
+  // progress (on_tick: the CiA 402 automatic transitions). Call it periodically, also
+  // when no frame arrives (a heartbeat is due on a quiet bus too); its resolution is
+  // the period of the calls. Time is the caller's (only programs own clocks).
   void tick(std::uint64_t now_ns) noexcept;
 
   [[nodiscard]] std::uint8_t node_id() const noexcept { return node_; }
@@ -126,6 +131,8 @@ class Node {
   virtual void on_sync_sample(std::uint64_t now_ns) noexcept = 0;
   // ... and act on the RPDO data received since the previous SYNC (after it was written).
   virtual void on_sync_apply(std::uint64_t now_ns) noexcept = 0;
+  // Every tick() while powered, in every NMT state: what the device does with time.
+  virtual void on_tick(std::uint64_t now_ns) noexcept;
   // NMT state change (after the change); resets call on_reset_application first.
   virtual void on_nmt(cia301::NmtState from, cia301::NmtState to) noexcept;
   // Reset node: the application (0x2000-0x9FFF) back to defaults; outputs off.
@@ -146,6 +153,8 @@ class Node {
     std::size_t bytes{0};
     bool pending{false};
     std::array<std::uint64_t, 8> pending_values{};
+    bool sent{false};                    // TPDO: sent since its parameters / NMT operational
+    std::array<std::uint8_t, 8> last{};  // TPDO: the data it sent last (type 0 events)
   };
 
   void send(const can::Frame& f) noexcept;
