@@ -121,6 +121,7 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   fb_ = {};
   counters_ = {};
   error_ = DrivesError::kNone;
+  failure_ = {};
   configured_ = false;
   state_ = DrivesState::kInitialized;
   return Status::kOk;
@@ -130,6 +131,14 @@ void JointDrives::fail(DrivesError e, std::size_t joint) noexcept {
   state_ = DrivesState::kError;
   error_ = e;
   error_joint_ = joint;
+}
+
+void JointDrives::fail_step(DrivesError e, std::uint32_t value) noexcept {
+  const Step& st = steps_[step_];
+  failure_ =
+      ConfigFailure{st.write.index, st.write.sub,  st.upload, st.upload ? value : st.write.value,
+                    st.expect,      st.expect_mask};
+  fail(e, st.slot);
 }
 
 Status JointDrives::send(std::size_t bus, const can::Frame& f) noexcept {
@@ -212,6 +221,7 @@ Status JointDrives::configure(std::uint64_t now_ns) noexcept {
   sdo_ = {};
   error_ = DrivesError::kNone;
   abort_code_ = 0;
+  failure_ = {};
   state_ = DrivesState::kConfiguring;
   // PDO mapping may only change in pre-operational (CiA 301 §7.3.2.2 Table 76).
   if (const Status s = send_nmt(cia301::NmtCommand::kEnterPreOperational); s != Status::kOk)
@@ -276,20 +286,20 @@ void JointDrives::handle_sdo(const can::Frame& f) noexcept {
     case cia301::SdoRx::kCompleted:
       if (st.upload && (sdo_.value() & st.expect_mask) != st.expect) {
         abort_code_ = 0;
-        fail(DrivesError::kWrongDevice, st.slot);
+        fail_step(DrivesError::kWrongDevice, sdo_.value());
         return;
       }
       ++step_;
       return;
     case cia301::SdoRx::kServerAborted:
       abort_code_ = sdo_.abort_code();
-      fail(DrivesError::kSdoAbort, st.slot);
+      fail_step(DrivesError::kSdoAbort, 0);
       return;
     case cia301::SdoRx::kProtocolError:
       abort_code_ = sdo_.abort_code();
       (void)ports_[slot_bus(st.slot)]->send(abort);
       ++counters_.malformed;
-      fail(DrivesError::kSdoProtocol, st.slot);
+      fail_step(DrivesError::kSdoProtocol, 0);
       return;
   }
 }
@@ -428,7 +438,7 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
       if (sdo_.check_timeout(now_ns, abort)) {
         (void)ports_[slot_bus(steps_[step_].slot)]->send(abort);
         abort_code_ = sdo_.abort_code();
-        fail(DrivesError::kSdoTimeout, steps_[step_].slot);
+        fail_step(DrivesError::kSdoTimeout, 0);
         return Status::kOk;
       }
       return state_ == DrivesState::kConfiguring ? advance_configuration(now_ns) : Status::kOk;

@@ -5,6 +5,9 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "lwrctl/hal/cia301/nmt.hpp"
+#include "lwrctl/hal/cia301/sdo_abort.hpp"
+
 namespace lwrctl::sim {
 
 BusLayout parse_bus_layout(const std::string& name) {
@@ -81,23 +84,86 @@ const char* error_name(hal::DrivesError e) {
 }
 }  // namespace
 
-std::string describe_facade_error(const hal::JointDrives& jd) {
-  char b[200];
-  const std::size_t j = jd.error_joint();
+FacadeError facade_error(const hal::JointDrives& jd) {
+  FacadeError e;
+  e.error = jd.error();
+  e.slot = jd.error_joint();
   const hal::JointDrivesConfig layout{};
-  const std::uint8_t node = j < hal::kJointCount ? layout.node[j] : layout.sensor.node;
-  if (j < hal::kJointCount) {
-    std::snprintf(b, sizeof b, "%s, joint %zu (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
-                  error_name(jd.error()), j + 1, static_cast<unsigned>(node),
-                  static_cast<unsigned>(jd.emcy().last(node).code),
-                  static_cast<unsigned>(jd.abort_code()));
+  e.node = e.slot < hal::kJointCount ? layout.node[e.slot] : layout.sensor.node;
+  e.last_emcy = jd.emcy().last(e.node).code;
+  e.abort_code = jd.abort_code();
+  e.step = jd.config_failure();
+  return e;
+}
+
+std::string describe_facade_error(const FacadeError& e) {
+  char who[64];
+  if (e.slot < hal::kJointCount) {
+    std::snprintf(who, sizeof who, "joint %zu (node %u", e.slot + 1, static_cast<unsigned>(e.node));
   } else {
-    std::snprintf(b, sizeof b, "%s, force sensor (node %u, last EMCY 0x%04X, SDO abort 0x%08X)",
-                  error_name(jd.error()), static_cast<unsigned>(node),
-                  static_cast<unsigned>(jd.emcy().last(node).code),
-                  static_cast<unsigned>(jd.abort_code()));
+    std::snprintf(who, sizeof who, "force sensor (node %u", static_cast<unsigned>(e.node));
   }
-  return b;
+  char b[320];
+  const hal::ConfigFailure& s = e.step;
+  switch (e.error) {
+    case hal::DrivesError::kSdoAbort:
+    case hal::DrivesError::kSdoTimeout:
+    case hal::DrivesError::kSdoProtocol: {
+      // The object of the transfer, the abort code and its CiA 301 Table 22 name.
+      char what[64];
+      if (s.upload) {
+        std::snprintf(what, sizeof what, "read of 0x%04X:%02X", static_cast<unsigned>(s.index),
+                      static_cast<unsigned>(s.sub));
+      } else {
+        std::snprintf(what, sizeof what, "write of 0x%04X:%02X = 0x%08X",
+                      static_cast<unsigned>(s.index), static_cast<unsigned>(s.sub),
+                      static_cast<unsigned>(s.value));
+      }
+      const char* how = e.error == hal::DrivesError::kSdoAbort ? "refused with"
+                        : e.error == hal::DrivesError::kSdoTimeout
+                            ? "not answered in time, aborted with"
+                            : "answered out of protocol, aborted with";
+      std::snprintf(b, sizeof b, "%s, %s): %s %s 0x%08X (%s)", error_name(e.error), who, what, how,
+                    static_cast<unsigned>(e.abort_code), hal::cia301::sdo_abort_name(e.abort_code));
+      return b;
+    }
+    case hal::DrivesError::kWrongDevice:
+      std::snprintf(
+          b, sizeof b, "%s, %s): 0x%04X:%02X read 0x%08X, expected 0x%0*X in the bits 0x%08X",
+          error_name(e.error), who, static_cast<unsigned>(s.index), static_cast<unsigned>(s.sub),
+          static_cast<unsigned>(s.value), s.mask <= 0xFFFFu ? 4 : 8,
+          static_cast<unsigned>(s.expected), static_cast<unsigned>(s.mask));
+      return b;
+    default:
+      std::snprintf(b, sizeof b, "%s, %s, last EMCY 0x%04X)", error_name(e.error), who,
+                    static_cast<unsigned>(e.last_emcy));
+      return b;
+  }
+}
+
+std::string describe_facade_error(const hal::JointDrives& jd) {
+  return describe_facade_error(facade_error(jd));
+}
+
+bool end_run_on_bus(hal::JointDrives& jd, std::span<hal::can::Port* const> ports,
+                    std::uint64_t now_ns, const std::function<std::uint64_t()>& next_cycle,
+                    int max_cycles) {
+  const std::array<double, hal::kJointCount> zero{};
+  hal::JointFeedback fb{};
+  if (jd.deactivate(now_ns) == hal::Status::kOk) {
+    for (int i = 0; i < max_cycles && jd.state() == hal::DrivesState::kDeactivating; ++i) {
+      const std::uint64_t now = next_cycle();
+      (void)jd.read(now, fb);
+      (void)jd.write(now, zero);
+    }
+  }
+  const bool disabled = jd.state() == hal::DrivesState::kInactive;
+  for (hal::can::Port* p : ports) {
+    hal::can::Frame f{};
+    if (hal::cia301::encode_nmt(hal::cia301::NmtCommand::kStop, 0, f) == hal::Status::kOk)
+      (void)p->send(f);
+  }
+  return disabled;
 }
 
 }  // namespace lwrctl::sim

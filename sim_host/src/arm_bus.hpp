@@ -4,6 +4,10 @@
 // transport, `lwrctl-sim plant` (the emulated nodes on SocketCAN) and `lwrctl-ctrl` (the
 // facade on SocketCAN) all take it from here, so the two processes agree on scaling and
 // layout without either peeking into the other.
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <span>
 #include <string>
 
 #include "lwrctl/emulated/drive.hpp"
@@ -57,7 +61,39 @@ class MeasurementIo final : public emulated::JointPlantIo, public emulated::TipF
   }
 };
 
-// "drive fault, joint 4 (node 4, last EMCY 0x4310, SDO abort 0x00000000)" for a facade in kError.
+// What a facade in kError reports, as plain data (for the message and its tests).
+struct FacadeError {
+  hal::DrivesError error{hal::DrivesError::kNone};
+  std::size_t slot{0};  // joint index, or hal::kSensorSlot
+  std::uint8_t node{0};
+  std::uint16_t last_emcy{0};
+  std::uint32_t abort_code{0};
+  hal::ConfigFailure step{};  // the configuration step that failed (SDO / wrong device)
+};
+FacadeError facade_error(const hal::JointDrives& jd);
+
+// The message of a facade error, naming the joint (or the sensor) and its node, e.g.
+// "drive fault, joint 4 (node 4, last EMCY 0x4310)";
+// "SDO abort, joint 6 (node 6): write of 0x1A00:02 = 0x60640020 refused with 0x06040041
+//  (Object cannot be mapped to the PDO)";
+// "wrong device type, joint 7 (node 7): 0x1000:00 read 0x00000194, expected 0x0192 in
+//  the bits 0x0000FFFF".
+std::string describe_facade_error(const FacadeError& e);
 std::string describe_facade_error(const hal::JointDrives& jd);
+
+// The end of a run on the bus (lwrctl-ctrl after its last cycle, a signal or an error):
+// JointDrives::deactivate() walks every drive to switch on disabled with these
+// controlwords, one per cycle as the drive's statusword confirms each step (CiA 402-2
+// transitions 5 disable operation, 6 shutdown, 7 disable voltage; the facade's
+// next_controlword), zero torque in every RPDO; then NMT stop (broadcast) on every port.
+// No quick stop: the controller ends its run in a held state, and transition 5 runs the
+// drive's disable operation option (0x605C), its controlled stop (docs/vcan.md).
+inline constexpr std::array<std::uint16_t, 3> kEndOfRunControlwords = {0x0007, 0x0006, 0x0000};
+// Runs that sequence from bus time now_ns: next_cycle() waits for the next period and
+// returns the bus time; at most max_cycles cycles. True when every drive reported switch
+// on disabled.
+bool end_run_on_bus(hal::JointDrives& jd, std::span<hal::can::Port* const> ports,
+                    std::uint64_t now_ns, const std::function<std::uint64_t()>& next_cycle,
+                    int max_cycles = 500);
 
 }  // namespace lwrctl::sim

@@ -33,7 +33,8 @@ usage:
                   [--transport direct|canopen|both] [--torque-object fine|per-mille]
                   [--max-steps N] [--max-csv-bytes N] [--mcap] [--no-replay]
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
-                   [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N] [--mcap] [--no-replay]
+                   [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
+                   [--startup-timeout S] [--mcap] [--no-replay]
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S] [--window S] [--no-false-alarms]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
@@ -51,8 +52,10 @@ plant  the plant side of the two-process loop (issue 10, docs/vcan.md): the Bull
        physics step per SYNC of the controller (lwrctl-ctrl on the same interfaces).
        Writes the run's outputs like run (ground truth, task errors), bus.log of what
        the nodes received and sent; default DIR out/NAME_plant. Exit 7 when the
-       controller stops sending SYNC or disables the drives before the end.
-       --rt-priority N: SCHED_FIFO at N while serving the bus (when permitted).
+       controller stops sending SYNC or disables the drives before the end; exit 10
+       when no controller configured and enabled the drives within --startup-timeout S
+       (default 20). --rt-priority N: SCHED_FIFO at N while serving the bus (when
+       permitted).
 demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
@@ -122,6 +125,9 @@ exit codes:
      there, summary.json result.bus_fault says where and why)
   8  the plant left the physics it models: a joint at Bullet's velocity clamp or beyond
      its limits (stopped there, summary.json result.plant_limit says where and which)
+  10 plant: no controller configured and enabled the drives within --startup-timeout
+     (9 is lwrctl-ctrl's "interrupted"; lwrctl-ctrl exits 10 when the drives do not
+     come up)
 )";
 
 // A duration option's value: a finite number of seconds > 0.
@@ -241,6 +247,7 @@ int cli_main(int argc, char** argv) {
     bool observer = true, plots = true, check = false;
     bool mcap = false, replay = true;  // issue 22
     int rt_priority = 0;
+    std::optional<double> startup_timeout;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
     for (std::size_t i = 1; i < a.size(); ++i) {
@@ -265,6 +272,8 @@ int cli_main(int argc, char** argv) {
                                       torque_object->substr(0, 40) + "'");
       } else if (a[i] == "--can" && cmd == "plant") {
         can_list = value("--can");
+      } else if (a[i] == "--startup-timeout" && cmd == "plant") {
+        startup_timeout = parse_duration("--startup-timeout", value("--startup-timeout"));
       } else if (a[i] == "--rt-priority" && cmd == "plant") {
         rt_priority = static_cast<int>(parse_count("--rt-priority", value("--rt-priority"), 1, 99));
       } else if (a[i] == "--bus-layout" && (cmd == "run" || cmd == "plant")) {
@@ -356,6 +365,7 @@ int cli_main(int argc, char** argv) {
       if (bus_layout) ro.bus_layout = *bus_layout;
       ro.can_ifaces = parse_can_list(*can_list);
       ro.rt_priority = rt_priority;
+      if (startup_timeout) ro.startup_timeout_s = *startup_timeout;
       ro.mcap = mcap;
       ro.replay = replay;
       ro.tag = "plant (controller on the bus)";
@@ -401,6 +411,9 @@ int cli_main(int argc, char** argv) {
   } catch (const OutputError& e) {
     std::cerr << "lwrctl-sim: output error: " << e.what() << "\n";
     return kExitOutput;
+  } catch (const StartTimeout& e) {
+    std::cerr << "lwrctl-sim: start-up timeout: " << e.what() << "\n";
+    return kExitStartTimeout;
   } catch (const BusError& e) {
     std::cerr << "lwrctl-sim: bus error: " << e.what() << "\n";
     return kExitBus;

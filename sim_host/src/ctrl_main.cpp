@@ -1,13 +1,15 @@
 // lwrctl-ctrl: the controller's host program (issue 10), the program a Linux control
 // board runs. The firmware cycle behind the JointDrives facade on SocketCAN interfaces,
 // at the scenario's rate on an absolute-deadline loop (clock_nanosleep TIMER_ABSTIME),
-// memory locked and SCHED_FIFO when permitted. SIGINT / SIGTERM: quick stop and disable
-// the drives, then exit. The plant is another process (lwrctl-sim plant) or real drives.
+// memory locked and SCHED_FIFO when permitted. SIGINT / SIGTERM: disable the drives
+// (controlwords 0x0007, 0x0006, 0x0000), NMT stop, exit. The plant is another process
+// (lwrctl-sim plant) or real drives.
 //
 // Exit codes: 0 run complete; 2 usage; 3 invalid scenario; 4 an output could not be
-// written; 7 the bus failed (drive fault, lost node, interface error) or the drives did
-// not come up; 8 the controller latched a fault (stale data): drives quick-stopped;
-// 9 interrupted (SIGINT / SIGTERM): drives quick-stopped and disabled.
+// written; 7 the bus failed (drive fault, lost node, interface error, a refused
+// configuration); 8 the controller latched a fault (stale data): drives disabled;
+// 9 interrupted (SIGINT / SIGTERM): drives disabled; 10 the drives did not come up
+// within --startup-timeout (lwrctl-sim plant exits 10 when no controller comes up).
 #include <poll.h>
 #include <sched.h>
 #include <sys/mman.h>
@@ -56,7 +58,10 @@ usage:
 Runs the firmware controller of the scenario (case1..3 or a JSON file) through the
 JointDrives facade: configure the 7 drives and the force sensor by SDO, enable them,
 then one cycle per period (read the TPDOs, step, write the RPDOs and the SYNC) for the
-scenario's duration, then quick stop, disable and NMT stop. The default bus layout is
+scenario's duration. At the end (also after a signal or an error) it disables the drives
+with zero torque, controlword 0x0007 (disable operation), 0x0006 (shutdown), 0x0000
+(disable voltage), each once the drive reports the previous step, then sends NMT stop
+(broadcast) on every bus. No quick stop is sent. The default bus layout is
 two CAN FD buses (--can vcan0,vcan2); one-fd / one-classic use one interface.
 Writes DIR/ctrl.csv (per cycle: time, q, tau, mode, fresh bits, wake-up lateness, step
 time) and DIR/ctrl_summary.json (default DIR: out/NAME_ctrl).
@@ -71,7 +76,7 @@ a tenth of real time: software emulation cannot carry the two processes at 1 kHz
 timeouts (a software-emulated VM stalls for tens of ms at times: its tests raise them).
 SCHED_FIFO at --rt-priority (default 80) when permitted, else a message and the normal
 scheduler. Exit codes: 0 complete, 2 usage, 3 scenario, 4 output, 7 bus, 8 controller
-fault, 9 interrupted.
+fault, 9 interrupted, 10 the drives did not come up within --startup-timeout (default 20 s).
 )";
 
 std::atomic<bool> g_stop{false};
@@ -277,10 +282,10 @@ int run(const Args& args) {
     if (jd.state() == hal::DrivesState::kActive) break;
     (void)jd.write(bus_time(), zero);
     if (++startup_cycles > static_cast<long>(args.startup_timeout / period_s)) {
-      std::cerr << "lwrctl-ctrl: the drives did not come up within " << args.startup_timeout
-                << " s (state " << static_cast<int>(jd.state()) << ", " << jd.config_steps_done()
-                << "/" << jd.config_steps_total() << " SDO steps)\n";
-      return sim::kExitBus;
+      std::cerr << "lwrctl-ctrl: start-up timeout: the drives did not come up within "
+                << args.startup_timeout << " s (state " << static_cast<int>(jd.state()) << ", "
+                << jd.config_steps_done() << "/" << jd.config_steps_total() << " SDO steps)\n";
+      return sim::kExitStartTimeout;
     }
   }
   auto measurement = [&] {
@@ -370,21 +375,14 @@ int run(const Args& args) {
       break;
     }
   }
-  // Quick stop, then disable (the facade's deactivate), then NMT stop of every node.
-  if (jd.deactivate(bus_time()) == hal::Status::kOk) {
-    for (int i = 0; i < 500 && jd.state() == hal::DrivesState::kDeactivating; ++i) {
-      deadline += period;
-      sleep_until(deadline);
-      (void)jd.read(bus_time(), fb);
-      (void)jd.write(bus_time(), zero);
-    }
-  }
-  const bool disabled = jd.state() == hal::DrivesState::kInactive;
-  for (auto& p : ports) {
-    hal::can::Frame f{};
-    if (hal::cia301::encode_nmt(hal::cia301::NmtCommand::kStop, 0, f) == hal::Status::kOk)
-      (void)p->send(f);
-  }
+  // Disable (the facade's deactivate: controlwords 0x0007, 0x0006, 0x0000), then NMT
+  // stop of every node (sim::end_run_on_bus, tested on the in-process bus).
+  const bool disabled = sim::end_run_on_bus(
+      jd, std::span<hal::can::Port* const>(port_ptrs.data(), ports.size()), bus_time(), [&] {
+        deadline += period;
+        sleep_until(deadline);
+        return bus_time();
+      });
 
   std::filesystem::create_directories(out_dir);
   {

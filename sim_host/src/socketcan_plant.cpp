@@ -8,11 +8,11 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
-#include <deque>
 #include <fstream>
 #include <limits>
 #include <stdexcept>
 
+#include "lwrctl/emulated/bus_server.hpp"
 #include "lwrctl/emulated/node.hpp"
 #include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia402/state_machine.hpp"
@@ -54,57 +54,53 @@ struct SocketCanPlantTransport::Impl {
         std::make_unique<em::EmulatedForceSensor>(*ports[facade.sensor.bus], io, sensor_config());
     sensor->set_pdo_format(o.layout.pdo_format);
     bus_nodes[facade.sensor.bus].push_back(sensor.get());
-    syncs.assign(ports.size(), 0);
-    queue.resize(ports.size());
+    for (std::size_t b = 0; b < ports.size(); ++b) {
+      server.add_bus(*ports[b]);
+      for (em::Node* n : bus_nodes[b]) server.add(b, *n);
+    }
   }
 
-  // Receives what is pending on every port into its queue, then lets the nodes handle
-  // the queued frames in order, but on each bus only up to its SYNC number `limit`: a
-  // plant that fell behind handles one SYNC per physics step (the frames after it wait
-  // for the next cycle), as the in-process transport does in lock-step.
-  void serve_pending(long limit) {
-    for (std::size_t b = 0; b < ports.size(); ++b) {
-      for (;;) {
-        const std::size_t n = ports[b]->poll(rx);
-        for (std::size_t i = 0; i < n; ++i) queue[b].push_back(rx[i]);
-        if (n > 0) last_rx = Clock::now();
-        if (n < rx.size()) break;
-      }
-      const std::uint64_t now = bus_time_ns();
-      while (!queue[b].empty() && syncs[b] < limit) {
-        const can::Frame f = queue[b].front();
-        queue[b].pop_front();
-        for (em::Node* node : bus_nodes[b]) node->on_frame(f, now);
-        if (f.id == hal::cia301::cob::kSync) ++syncs[b];
-      }
-      for (em::Node* node : bus_nodes[b]) node->tick(bus_time_ns());
+  // The program's clock and wait for the served loop.
+  struct PortClock final : em::BusServer::Clock {
+    explicit PortClock(const std::vector<std::unique_ptr<LoggedSocketCan>>& p) : ports(&p) {}
+    bool wait(std::uint64_t timeout_ns) override {
+      return wait_readable(*ports, std::chrono::nanoseconds(timeout_ns));
     }
+    std::uint64_t now_ns() override { return bus_time_ns(); }
+    const std::vector<std::unique_ptr<LoggedSocketCan>>* ports;
+  };
+  static constexpr std::uint64_t kServeWaitNs = 5'000'000;  // tick resolution on a quiet bus
+
+  // One turn of the served loop: waits up to 5 ms for frames, handles them up to
+  // SYNC number `limit` per bus (a plant that fell behind handles one SYNC per physics
+  // step, as the in-process transport does in lock-step) and ticks every node, also
+  // when nothing arrived (heartbeats, CiA 402 progress: emulated::BusServer).
+  void serve(long limit) {
+    if (server.step(clock, limit, kServeWaitNs)) last_rx = Clock::now();
   }
   // Serves until every bus has seen `target` SYNCs; false on a timeout.
   bool serve_until_syncs(long target, double timeout_s) {
     const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
     for (;;) {
       bool all = true;
-      for (long s : syncs) all = all && s >= target;
+      for (std::size_t b = 0; b < server.buses(); ++b) all = all && server.syncs(b) >= target;
       if (all) return true;
       if (Clock::now() > deadline) return false;
-      // Queued frames first (they arrived while the plant stepped), then wait for more.
-      bool queued = false;
-      for (std::size_t b = 0; b < ports.size(); ++b)
-        queued = queued || (!queue[b].empty() && syncs[b] < target);
-      if (queued || wait_readable(ports, std::chrono::milliseconds(5))) serve_pending(target);
+      serve(target);
     }
+  }
+  std::size_t enabled_count() const {
+    std::size_t n = 0;
+    for (const auto& d : drives)
+      n += d->state() == hal::cia402::DriveState::kOperationEnabled ? 1u : 0u;
+    return n;
   }
   bool all_enabled() const {
     for (const auto& d : drives)
       if (d->state() != hal::cia402::DriveState::kOperationEnabled) return false;
     return true;
   }
-  long min_syncs() const {
-    long m = syncs.empty() ? 0 : syncs[0];
-    for (long s : syncs) m = std::min(m, s);
-    return m;
-  }
+  long min_syncs() const { return server.min_syncs(); }
 
   SocketCanPlantOptions opt;
   MeasurementIo io;
@@ -112,15 +108,14 @@ struct SocketCanPlantTransport::Impl {
   std::vector<std::vector<em::Node*>> bus_nodes;  // the nodes on each port
   std::vector<std::unique_ptr<em::EmulatedDrive>> drives;
   std::unique_ptr<em::EmulatedForceSensor> sensor;
-  std::vector<long> syncs;
-  std::vector<std::deque<can::Frame>> queue;  // received, not yet handled (per port)
+  em::BusServer server;
+  PortClock clock{ports};
   long cycle_syncs = 0;                       // SYNC count the last cycle waited for
   std::vector<double> gaps_ms;                // wall time between the SYNCs of consecutive cycles
   std::vector<double> outside_ms;  // wall time between cycle() calls: physics, ground truth, CSV
   Clock::time_point left_at{};
   Clock::time_point last_sync_at{};
   Clock::time_point last_rx{};
-  std::array<can::Frame, 32> rx{};
 };
 
 SocketCanPlantTransport::SocketCanPlantTransport(const SocketCanPlantOptions& opt)
@@ -156,14 +151,16 @@ firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
   // Until a SYNC finds every drive enabled: the controller's first active read.
   for (;;) {
     const long before = s.min_syncs();
-    bool queued = false;
-    for (const auto& q : s.queue) queued = queued || !q.empty();
-    if (queued || wait_readable(s.ports, std::chrono::milliseconds(5))) s.serve_pending(before + 1);
+    s.serve(before + 1);
     if (s.min_syncs() > before && s.all_enabled()) break;
-    if (Clock::now() > deadline)
-      throw BusError(
-          "plant: the controller did not configure and enable the drives within " +
-          std::to_string(s.opt.start_timeout_s) + " s");
+    if (Clock::now() > deadline) {
+      char b[200];
+      std::snprintf(b, sizeof b,
+                    "plant: no controller configured and enabled the drives within %g s "
+                    "(--startup-timeout; %ld SYNC(s) seen, %zu of 7 drives enabled)",
+                    s.opt.start_timeout_s, s.min_syncs(), s.enabled_count());
+      throw StartTimeout(b);
+    }
   }
   s.cycle_syncs = s.min_syncs();
   s.last_sync_at = Clock::now();
@@ -210,8 +207,7 @@ void SocketCanPlantTransport::finish() {
     for (auto& d : s.drives) stopped = stopped && d->nmt() == hal::cia301::NmtState::kStopped;
     if (stopped) break;
     if (Clock::now() - s.last_rx > std::chrono::duration<double>(s.opt.finish_timeout_s)) break;
-    if (wait_readable(s.ports, std::chrono::milliseconds(20)))
-      s.serve_pending(std::numeric_limits<long>::max());
+    s.serve(std::numeric_limits<long>::max());
   }
   std::printf("lwrctl-sim plant: %s\n", sync_report().c_str());
 }

@@ -20,7 +20,7 @@ struct SocketCanPlantOptions {
   BusLayout layout{};
   ArmDrives arm{};
   double dt = 0.001;
-  double start_timeout_s = 20.0;  // power-on to every drive in operation enabled
+  double start_timeout_s = 20.0;  // power-on to every drive in operation enabled (StartTimeout)
   double sync_timeout_s = 1.0;    // no SYNC for this long: the controller is gone
   double finish_timeout_s = 2.0;  // after the run: silence that ends the service
   int rt_priority = 0;            // SCHED_FIFO priority from start() on (0: unchanged)

@@ -375,6 +375,63 @@ TEST(JointDrives, SdoAbortDuringConfigurationNamesJointAndCode) {
   EXPECT_EQ(r.net.d[5].nmt, c301::NmtState::kPreOperational);  // never started
 }
 
+// Table-driven: a refused configuration write reports its object and the value written
+// (config_failure()), the abort code and its name; a wrong device the value it returned
+// and the one expected under the mask. The error message of the programs is built from these.
+TEST(JointDrives, ConfigurationFailureNamesObjectValueAndAbort) {
+  struct Row {
+    std::size_t joint;
+    std::uint16_t index;
+    std::uint8_t sub;
+    std::uint32_t code;
+    std::uint32_t value;  // what the facade writes there (per mille mapping, 20 ms heartbeat)
+    const char* name;
+  };
+  const Row rows[] = {
+      {0, 0x6060, 0, 0x06090030, 10, "Invalid value for parameter (download only)"},
+      {5, 0x1A00, 2, 0x06040041, 0x60640020, "Object cannot be mapped to the PDO"},
+      {6, 0x1017, 0, 0x06090031, 20, "Value of parameter written too high (download only)"},
+      {3, 0x1400, 1, 0x08000022, 0x80000204,
+       "Data cannot be transferred or stored to the application because of the present device "
+       "state"},
+  };
+  for (const Row& row : rows) {
+    Rig r;
+    r.net.d[row.joint].refuse_key = key(row.index, row.sub);
+    r.net.d[row.joint].refuse_code = row.code;
+    ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
+    ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+    ASSERT_TRUE(r.run_until(DrivesState::kError, 400));
+    EXPECT_EQ(r.drives.error(), DrivesError::kSdoAbort);
+    EXPECT_EQ(r.drives.error_joint(), row.joint);
+    EXPECT_EQ(r.drives.abort_code(), row.code);
+    EXPECT_STREQ(c301::sdo_abort_name(r.drives.abort_code()), row.name);
+    const ConfigFailure& f = r.drives.config_failure();
+    EXPECT_EQ(f.index, row.index);
+    EXPECT_EQ(f.sub, row.sub);
+    EXPECT_FALSE(f.upload);
+    EXPECT_EQ(f.value, row.value) << std::hex << row.index;
+  }
+  Rig r;
+  r.net.d[2].device_type = 0x00000194;  // a CiA 404 device where a drive is expected
+  ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kError, 400));
+  EXPECT_EQ(r.drives.error(), DrivesError::kWrongDevice);
+  EXPECT_EQ(r.drives.error_joint(), 2u);
+  const ConfigFailure& f = r.drives.config_failure();
+  EXPECT_EQ(f.index, 0x1000);
+  EXPECT_EQ(f.sub, 0);
+  EXPECT_TRUE(f.upload);
+  EXPECT_EQ(f.value, 0x00000194u);
+  EXPECT_EQ(f.expected, 402u);
+  EXPECT_EQ(f.mask, 0xFFFFu);
+  // A new configuration clears it.
+  r.net.d[2].device_type = 0x00020192;
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  EXPECT_EQ(r.drives.config_failure().index, 0);
+}
+
 TEST(JointDrives, SilentDriveTimesOutTheSdo) {
   Rig r;
   ASSERT_EQ(r.drives.init(*r.master, Rig::config()), Status::kOk);

@@ -55,3 +55,20 @@ if(TARGET lwrctl-sim)
   lwrctl_warnings(lwrctl_tests_sim_canopen)
   gtest_discover_tests(lwrctl_tests_sim_canopen DISCOVERY_MODE PRE_TEST)
 endif()
+
+# CANopen conformance of the host programs' bus logic (issue 20 item 5): lwrctl-ctrl's
+# end-of-run sequence against its documentation, the facade's error messages; on the
+# in-process bus with the emulated nodes (tests/emulated/emu_rig.hpp).
+if(TARGET lwrctl-sim)
+  add_executable(lwrctl_tests_sim_conformance conformance_test.cpp)
+  target_link_libraries(lwrctl_tests_sim_conformance PRIVATE lwrctl_sim GTest::gtest_main)
+  target_include_directories(lwrctl_tests_sim_conformance PRIVATE ${PROJECT_SOURCE_DIR}/sim_host/src
+                                                                  ${PROJECT_SOURCE_DIR}/tests/emulated)
+  if(TARGET lwrctl-ctrl)
+    target_compile_definitions(lwrctl_tests_sim_conformance PRIVATE LWRCTL_CTRL_EXE="$<TARGET_FILE:lwrctl-ctrl>")
+    add_dependencies(lwrctl_tests_sim_conformance lwrctl-ctrl)
+  endif()
+  target_compile_options(lwrctl_tests_sim_conformance PRIVATE -fno-sanitize=vptr)
+  lwrctl_warnings(lwrctl_tests_sim_conformance)
+  gtest_discover_tests(lwrctl_tests_sim_conformance DISCOVERY_MODE PRE_TEST)
+endif()

@@ -32,7 +32,7 @@ rcs = dict(re.findall(r"^(.*) rc=(\d+)$", open(f"{out}/rc.txt").read(), re.M))
 CASES = ("case1", "case2", "case3")
 for k in ("life ctrl", "life plant") + tuple(f"{c} {p}" for c in CASES for p in ("ctrl", "plant")):
     check(rcs.get(k) == "0", f"{k} exited {rcs.get(k)}")
-# SIGINT: the controller quick-stops and disables the drives and exits 9; the plant
+# SIGINT: the controller disables the drives and exits 9; the plant
 # sees the drives leave operation enabled before its end: a bus fault, exit 7.
 check(rcs.get("int ctrl") == "9", f"interrupted controller exited {rcs.get('int ctrl')}, not 9")
 check(rcs.get("int plant") == "7", f"plant of the interrupted run exited {rcs.get('int plant')}, not 7")
@@ -40,6 +40,11 @@ intr = json.load(open(f"{out}/int_ctrl/ctrl_summary.json"))
 check(intr["result"] == "interrupted" and intr["drives_disabled_at_exit"],
       f"interrupted run: {intr['result']}, drives disabled {intr['drives_disabled_at_exit']}")
 check(0 < intr["cycles"] < intr["cycles_planned"], f"interrupted run: {intr['cycles']} cycles")
+# A plant without a controller: the start-up timeout has its own exit code and says so.
+alone = open(f"{out}/alone_plant.txt").read()
+check(rcs.get("alone plant") == "10", f"plant without a controller exited {rcs.get('alone plant')}, not 10")
+check("start-up timeout" in alone and "no controller configured and enabled the drives" in alone,
+      f"plant without a controller: unclear message: {alone[-300:]}")
 
 # --- 1. the bus record
 BUS = {n: ("vcan0" if n <= 4 else "vcan2") for n in range(1, 9)}
@@ -74,6 +79,19 @@ for n in range(1, 9):
         check(count[(other, cob)] == 0, f"node {n}: 0x{cob:03X} seen on {other}")
 for b in ("vcan0", "vcan2"):
     check(count[(b, 0x080)] >= 50, f"SYNC on {b}: {count[(b, 0x080)]}")
+# The end of the run as docs/vcan.md states it (lwrctl-ctrl step 5): per drive, the
+# controlwords of its RPDO1 after the last enable operation (0x000F) are 0x0007, 0x0006,
+# 0x0000 (repeats removed); the controller's last frame on each bus is NMT stop to all.
+END = [0x0007, 0x0006, 0x0000]
+for n in range(1, 8):
+    cws = [d[0] | (d[1] << 8) for i, c, fd, fl, d in frames if i == BUS[n] and c == 0x200 + n and len(d) >= 2]
+    seq = [cw for k, cw in enumerate(cws) if k == 0 or cws[k - 1] != cw]
+    tail = seq[len(seq) - seq[::-1].index(0x000F):] if 0x000F in seq else seq
+    check(tail == END, f"joint {n}: end-of-run controlwords {[hex(x) for x in tail]}, not {[hex(x) for x in END]}")
+for b in ("vcan0", "vcan2"):
+    master = [(c, d) for i, c, fd, fl, d in frames if i == b and (c in (0x000, 0x080) or (c & 0x780) == 0x200)]
+    check(bool(master) and master[-1] == (0, bytes([0x02, 0x00])),
+          f"{b}: the controller's last frame is not NMT stop to all: {master[-1:] }")
 for iface, cob, fd, flags, data in frames:
     fn = cob & 0x780
     pdo_or_sync = cob == 0x080 or fn in (0x180, 0x200, 0x280)

@@ -6,7 +6,8 @@
 #   1. a short lifecycle run with candump -L recording both buses, cansend injecting a
 #      wrong-length TPDO and an EMCY once the drives run;
 #   2. SIGINT to the controller in the middle of a run;
-#   3. the shortened Cases I, II and III (push A) closed loop.
+#   3. the shortened Cases I, II and III (push A) closed loop;
+#   4. the plant alone: its start-up timeout (exit 10).
 # Then on the host: the bus record against the expected COB-IDs, formats and buses, the
 # controller's reaction to the injected frames, and the task errors of the two-process
 # run against the in-process run (docs/vcan.md states the tolerance and why).
@@ -83,7 +84,7 @@ sleep 0.2
 kill -INT \$cdpid  # candump ends cleanly on SIGINT and flushes its output
 wait \$cdpid
 
-# 2. SIGINT to the controller mid-run: quick stop, disable, exit 9; the plant sees the
+# 2. SIGINT to the controller mid-run: disable, NMT stop, exit 9; the plant sees the
 #    drives leave operation enabled (exit 7).
 "$sim" plant --can vcan0,vcan2 case1 --duration 5 --out int_plant --no-plots --rt-priority 70 >int_plant.txt 2>&1 &
 pl=\$!
@@ -105,7 +106,10 @@ for c in $cases; do
   echo "\$c ctrl rc=\$?" >>rc.txt
   wait \$pl; echo "\$c plant rc=\$?" >>rc.txt
 done
-cat life_ctrl.txt life_plant.txt int_ctrl.txt int_plant.txt *.ctrl.txt *.plant.txt
+# 4. A plant without a controller: the start-up timeout, exit 10.
+"$sim" plant --can vcan0,vcan2 case1 --duration 1 --out alone_plant --no-plots --startup-timeout 2 >alone_plant.txt 2>&1
+echo "alone plant rc=\$?" >>rc.txt
+cat life_ctrl.txt life_plant.txt int_ctrl.txt int_plant.txt *.ctrl.txt *.plant.txt alone_plant.txt
 exit 0
 GUEST
 chmod +x "$out/guest.sh"

@@ -104,14 +104,14 @@ enum class DrivesState : std::uint8_t {
 
 enum class DrivesError : std::uint8_t {
   kNone,
-  kSdoAbort,         // a drive refused a configuration write: abort_code()
+  kSdoAbort,  // a drive refused a configuration write: abort_code(), config_failure()
   kSdoTimeout,
   kSdoProtocol,
   kHeartbeatLost,
-  kDriveFault,       // a drive left operation enabled while active (fault / quick stop)
+  kDriveFault,  // a drive left operation enabled while active (fault / quick stop)
   kActivateTimeout,
-  kPortError,        // send() failed (queue full, bus-off)
-  kWrongDevice,      // 0x1000 device type is not the expected profile (402 / 404)
+  kPortError,    // send() failed (queue full, bus-off)
+  kWrongDevice,  // 0x1000 device type is not the expected profile (402 / 404): config_failure()
   kNodeNotOperational,  // a node's heartbeat reports a state other than operational while running
 };
 
@@ -127,6 +127,19 @@ struct JointFeedback {
   std::array<double, 3> tip_force{};  // N, sensor frame
   std::uint8_t sensor_status{0};      // 0x2101: bit 0 saturated, bit 1 sample not finite
   bool force_fresh{false};            // both sensor TPDOs arrived since the last SYNC
+};
+
+// The configuration step that failed (errors kSdoAbort, kSdoTimeout, kSdoProtocol,
+// kWrongDevice): its object and, for a checked upload (0x1000 device type), the value the
+// node returned against the one expected under the mask. For the error message: a
+// refusal names the object and the abort code, a wrong device what it answered.
+struct ConfigFailure {
+  std::uint16_t index{0};
+  std::uint8_t sub{0};
+  bool upload{false};
+  std::uint32_t value{0};     // download: the value written; checked upload: the value read
+  std::uint32_t expected{0};  // checked upload: (value & mask) had to equal this
+  std::uint32_t mask{0};
 };
 
 // Frames the facade received and did not use, by reason (nothing is dropped silently).
@@ -167,6 +180,8 @@ class JointDrives {
   [[nodiscard]] DrivesError error() const noexcept { return error_; }
   [[nodiscard]] std::size_t error_joint() const noexcept { return error_joint_; }
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
+  // Valid after a configuration error (see ConfigFailure); zero otherwise.
+  [[nodiscard]] const ConfigFailure& config_failure() const noexcept { return failure_; }
   [[nodiscard]] const cia301::EmcyConsumer& emcy() const noexcept { return emcy_; }
   [[nodiscard]] std::size_t config_steps_done() const noexcept { return step_; }
   [[nodiscard]] std::size_t config_steps_total() const noexcept { return step_count_; }
@@ -195,6 +210,7 @@ class JointDrives {
   [[nodiscard]] Status add_pdo_steps(std::uint8_t slot, const cia301::PdoConfig& p) noexcept;
   [[nodiscard]] Status advance_configuration(std::uint64_t now_ns) noexcept;
   void fail(DrivesError e, std::size_t joint) noexcept;
+  void fail_step(DrivesError e, std::uint32_t value) noexcept;  // the current step failed
   void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept;
   void handle_sdo(const can::Frame& f) noexcept;
   [[nodiscard]] bool has_sensor() const noexcept { return cfg_.sensor.node != 0; }
@@ -212,6 +228,7 @@ class JointDrives {
   DrivesError error_{DrivesError::kNone};
   std::size_t error_joint_{0};
   std::uint32_t abort_code_{0};
+  ConfigFailure failure_{};
   bool configured_{false};  // the configuration has completed once
 
   std::array<Step, kMaxSteps> steps_{};

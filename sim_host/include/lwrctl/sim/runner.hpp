@@ -28,6 +28,9 @@ enum ExitCode : int {
   kExitBus = 7,        // --transport canopen: the bus failed (drive fault, lost node), stopped there
   kExitPlantLimit = 8, // the plant reached Bullet's velocity clamp or left the joint limits
                        // (it left the physics it models), stopped there
+  // (9 is lwrctl-ctrl's "interrupted".)
+  kExitStartTimeout = 10,  // lwrctl-sim plant: no controller configured and enabled the drives
+                           // within --startup-timeout (lwrctl-ctrl: the drives did not come up)
 };
 
 // An output (CSV, summary.json, table.md, plots, the output folder) could not be written.
@@ -35,10 +38,14 @@ struct OutputError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// The bus could not be used (an interface that does not open, e.g. no CAN in the kernel;
-// a peer that never came up): exit kExitBus, like a bus that fails during a run.
+// The bus could not be used (an interface that does not open, e.g. no CAN in the kernel):
+// exit kExitBus, like a bus that fails during a run.
 struct BusError : std::runtime_error {
   using std::runtime_error::runtime_error;
+};
+// The other end never came up within the start-up timeout: exit kExitStartTimeout.
+struct StartTimeout : BusError {
+  using BusError::BusError;
 };
 
 // Stated bounds of a run, checked before it starts (overridable, e.g. --max-steps).
@@ -72,6 +79,7 @@ struct RunOptions {
   // transport "socketcan-plant" (lwrctl-sim plant): the interfaces, one per bus.
   std::vector<std::string> can_ifaces;
   int rt_priority = 0;  // socketcan-plant: SCHED_FIFO priority (0: normal scheduler)
+  double startup_timeout_s = 20.0;  // socketcan-plant: power-on to every drive enabled
   RunLimits limits;
   bool replay = true;  // replay.html in out_dir (issue 22; sim_host/src/replay.hpp)
   bool mcap = false;   // run.mcap in out_dir (issue 22)
