@@ -80,7 +80,10 @@ cansend vcan0 181##50102
 cansend vcan0 081#0010010000000000
 wait \$ct; echo "life ctrl rc=\$?" >>rc.txt
 wait \$pl; echo "life plant rc=\$?" >>rc.txt
-sleep 0.2
+# candump (below the two programs' priorities) may still be reading its backlog: wait
+# until it has written the controller's final NMT stop (checked on the host), at most 5 s.
+for i in \$(seq 50); do grep -q " 000#0200" candump.log && break; sleep 0.1; done
+sleep 0.5
 kill -INT \$cdpid  # candump ends cleanly on SIGINT and flushes its output
 wait \$cdpid
 
