@@ -284,4 +284,31 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
   sw.best = sw.fits[static_cast<std::size_t>(pick - 1)];
 }
 
+DetectionNoise detection_noise(const CollisionConfig& cc, bool euler, double qd_noise,
+                               const Vec7& inertia_row_norm, double dt) noexcept {
+  DetectionNoise out;
+  if (!(qd_noise > 0.0) || !(dt > 0.0)) return out;
+  const double K = cc.detection_gain;
+  const double a = euler ? 1.0 - K * dt : (1.0 - 0.5 * K * dt) / (1.0 + 0.5 * K * dt);
+  const double g = euler ? K : K / (1.0 + 0.5 * K * dt);
+  const double alpha = cc.impact_corner * dt / (1.0 + cc.impact_corner * dt);
+  // The impulse response of a unit momentum sample through r_det and r_hp (the recurrences
+  // of observer.hpp and update_collision); both poles are inside the unit circle (|a| < 1
+  // for K dt < 2, checked by configure(); 0 < alpha < 1), so 4000 terms converge for
+  // any dt and gain configure() accepts down to |a| = 0.998.
+  double r = 0.0, low = 0.0, p_prev = 0.0, sr = 0.0, shp = 0.0;
+  for (int k = 0; k < 4000; ++k) {
+    const double p = k == 0 ? 1.0 : 0.0;
+    r = a * r + g * (p - p_prev);
+    p_prev = p;
+    low += alpha * (r - low);
+    const double hp = r - low;
+    sr += r * r;
+    shp += hp * hp;
+  }
+  out.residual = std::sqrt(sr) * qd_noise * inertia_row_norm.cwiseAbs();
+  out.impact = std::sqrt(shp) * qd_noise * inertia_row_norm.cwiseAbs();
+  return out;
+}
+
 }  // namespace lwrctl::firmware

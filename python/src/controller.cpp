@@ -205,6 +205,10 @@ void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
   f("collision.speed_margin", ca.speed_margin, cb.speed_margin);
   f("collision.inertia_error", ca.inertia_error, cb.inertia_error);
   f("collision.startup_blanking", ca.startup_blanking, cb.startup_blanking);
+  f("collision.residual_noise", ca.residual_noise, cb.residual_noise);
+  f("collision.impact_noise", ca.impact_noise, cb.impact_noise);
+  f("collision.noise_sigmas", ca.noise_sigmas, cb.noise_sigmas);
+  f("collision.isolation_noise_sigmas", ca.isolation_noise_sigmas, cb.isolation_noise_sigmas);
   f("collision.release_fraction", ca.release_fraction, cb.release_fraction);
   f("collision.isolation_level", ca.isolation_level, cb.isolation_level);
   f("collision.isolation_fraction", ca.isolation_fraction, cb.isolation_fraction);

@@ -1,11 +1,14 @@
 // The command line of lwrctl-sim.
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
 #include <iostream>
 #include <limits>
 #include <sstream>
+#include <vector>
 
 #include "lwrctl/sim/collision_study.hpp"
 #include "lwrctl/sim/robustness_study.hpp"
@@ -34,7 +37,10 @@ usage:
                   [--max-steps N] [--max-csv-bytes N] [--mcap] [--no-replay]
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
                    [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N] [--mcap] [--no-replay]
-  lwrctl-sim collisions [--count N] [--pushes N] [--seed S] [--window S] [--no-false-alarms]
+  lwrctl-sim collisions [--count N] [--pushes N] [--seed S | --seeds A..B|A,B,..]
+                        [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
+                        [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
+                        [--sensor-delay D] [--mass-error F] [--friction]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
@@ -61,7 +67,15 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        --pushes N pushing bodies (default 60) each with the reflex, the stop and
        without reaction, then the false-alarm runs; prints the table, writes
        DIR/study.json and
-       DIR/table.md (default DIR: out/collisions). --trace FILE.json: one impact
+       DIR/table.md (default DIR: out/collisions). --seeds A..B: the study on each
+       seed, every figure per seed with min / median / max over the seeds not in
+       --tuning-seeds (default 1: the levels were tuned on it; marked, left out),
+       pooled over them, and the issue-19 targets per seed (DIR/seed_S.md each);
+       --jobs J runs in parallel. --sensor-noise: the plant's sensors with q noise
+       1e-4 rad, qd noise 1e-2 rad/s, 2^16 counts per revolution, 1 cycle delay
+       (or --q-noise, --qd-noise, --encoder-counts, --sensor-delay), stated to the
+       controller, whose levels rise by that noise; --mass-error F: the impact and
+       push runs' masses x (1 +- F), --friction: with friction. --trace FILE.json: one impact
        scenario traced every cycle into DIR/trace.csv (sim_host/plot/plot_collision.py).
 robustness  the randomized robustness study of docs/results.md (issue 18): N runs
        (default 60) cycling through Cases I-III with and without the observer, each
@@ -123,6 +137,29 @@ exit codes:
   8  the plant left the physics it models: a joint at Bullet's velocity clamp or beyond
      its limits (stopped there, summary.json result.plant_limit says where and which)
 )";
+
+// Seeds: "A..B" (inclusive) or "A,B,C".
+std::vector<std::uint64_t> parse_seed_list(const char* opt, const std::string& v) {
+  std::vector<std::uint64_t> out;
+  const auto dots = v.find("..");
+  if (dots != std::string::npos) {
+    const auto a = parse_count(opt, v.substr(0, dots), 0, 1ull << 53);
+    const auto b = parse_count(opt, v.substr(dots + 2), a, std::min(1ull << 53, a + 999));
+    for (auto s = a; s <= b; ++s) out.push_back(s);
+    return out;
+  }
+  std::size_t start = 0;
+  while (start <= v.size()) {
+    const auto comma = v.find(',', start);
+    const std::string part =
+        v.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    out.push_back(parse_count(opt, part, 0, 1ull << 53));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (out.size() > 1000) throw std::invalid_argument(std::string(opt) + ": at most 1000 seeds");
+  return out;
+}
 
 // A duration option's value: a finite number of seconds > 0.
 double parse_duration(const char* opt, const std::string& v) {
@@ -191,6 +228,35 @@ int cli_main(int argc, char** argv) {
         };
         if (a[i] == "--count") so.count = static_cast<int>(parse_count("--count", value("--count"), 0, 100000));
         else if (a[i] == "--seed") so.seed = parse_count("--seed", value("--seed"), 0, 1ull << 53);
+        else if (a[i] == "--seeds")
+          so.seeds = parse_seed_list("--seeds", value("--seeds"));
+        else if (a[i] == "--tuning-seeds") {
+          const std::string v = value("--tuning-seeds");
+          so.tuning_seeds =
+              v == "none" ? std::vector<std::uint64_t>{} : parse_seed_list("--tuning-seeds", v);
+        } else if (a[i] == "--jobs")
+          so.jobs = static_cast<int>(parse_count("--jobs", value("--jobs"), 1, 64));
+        else if (a[i] == "--sensor-noise") {
+          // The robustness study's sensors (issue 18): q 1e-4 rad, qd 1e-2 rad/s, 2^16
+          // counts per revolution, one cycle of delay.
+          so.q_noise = 1e-4;
+          so.qd_noise = 1e-2;
+          so.encoder_counts_per_rev = 65536;
+          so.sensor_delay = 1;
+        } else if (a[i] == "--q-noise")
+          so.q_noise = parse_number("--q-noise", value("--q-noise"), 0, 0.01, false, "rad");
+        else if (a[i] == "--qd-noise")
+          so.qd_noise = parse_number("--qd-noise", value("--qd-noise"), 0, 1, false, "rad/s");
+        else if (a[i] == "--encoder-counts")
+          so.encoder_counts_per_rev = static_cast<double>(
+              parse_count("--encoder-counts", value("--encoder-counts"), 0, 1000000000));
+        else if (a[i] == "--sensor-delay")
+          so.sensor_delay =
+              static_cast<int>(parse_count("--sensor-delay", value("--sensor-delay"), 0, 5));
+        else if (a[i] == "--mass-error")
+          so.mass_error = parse_number("--mass-error", value("--mass-error"), 0, 0.5);
+        else if (a[i] == "--friction")
+          so.friction = true;
         else if (a[i] == "--window") so.window = parse_duration("--window", value("--window"));
         else if (a[i] == "--case-duration") so.case_duration = parse_duration("--case-duration", value("--case-duration"));
         else if (a[i] == "--no-false-alarms") so.false_alarms = false;

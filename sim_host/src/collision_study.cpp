@@ -3,9 +3,9 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstring>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <numbers>
@@ -17,6 +17,7 @@
 #include "ground_truth.hpp"
 #include "lwrctl/firmware/collision.hpp"
 #include "output.hpp"
+#include "parallel.hpp"
 #include "replay.hpp"
 #include "setup.hpp"
 
@@ -48,16 +49,16 @@ struct RunFigures {
   double first_contact = -1;  // s
   int true_link = 0;
   int links_touched = 0;
-  double peak_force = 0;      // N
-  double contact_time = 0;    // s in contact (sum of contact steps)
-  double impulse = 0;         // N s
-  double torque_peak = 0;     // N m, largest true |tau_ext,j| of the impact over the joints
-  double over20_time = 0;     // s with a contact force above 20 N
+  double peak_force = 0;    // N
+  double contact_time = 0;  // s in contact (sum of contact steps)
+  double impulse = 0;       // N s
+  double torque_peak = 0;   // N m, largest true |tau_ext,j| of the impact over the joints
+  double over20_time = 0;   // s with a contact force above 20 N
   // the pipeline
   long collision_cycles = 0, contact_cycles = 0;
   long alarms_before_contact = 0;  // collision-class cycles before the first contact
   double detect_time = -1;
-  int detect_link = 0;        // the link reported at the detection (the rule: no fit yet)
+  int detect_link = 0;  // the link reported at the detection (the rule: no fit yet)
   // The fit nearest the force's peak (see on_step): link, stated alternative, the age of
   // the torque it explains and the time from the detection to its report.
   int peak_link = 0;
@@ -70,7 +71,7 @@ struct RunFigures {
   double filtered_peak = 0;
   double t_filtered_peak = -1;
   bool reacted = false;
-  double max_speed = 0;       // rad/s, largest joint speed seen
+  double max_speed = 0;  // rad/s, largest joint speed seen
   // Cycles in which the true accidental torque (GroundTruth: pushes, contacts on the
   // links, the tool's force off the force-task axes), seen through the detection's own
   // filters (K_det, then the high pass at w_c), crosses this cycle's collision levels.
@@ -79,13 +80,33 @@ struct RunFigures {
   // true accidental torque in the 50 ms up to them: false alarms.
   long false_alarm_cycles = 0;
   double link_contact_peak = 0;  // N m, largest |tau| of contacts on links 1-7 (not the tool)
+  // The impact's true torque through the detection's filters (K_det; r_hp's high pass)
+  // against this cycle's levels: the largest ratio to them after the first contact, and
+  // the first time it exceeds kSeenRatio (the impacts the levels are built to see).
+  double level_ratio = 0;
+  double seen_time = -1;  // s
+  // Cycles in the safe hold, held torque or fault: in the first 50 ms (the start, inside
+  // the pipeline's blanking), between then and the first contact (the run's figures then
+  // do not measure the pipeline: the sensor model rejected, the input guard) and after the
+  // contact (the arm struck past its velocity limits: the input guard's answer).
+  bool hold_startup = false, hold_before = false, hold_after = false;
+  double safe_hold_last = -1;  // s, the last such cycle
 };
+
+// An impact whose true torque, through the detection's filters, exceeds the levels by
+// this factor is one the design promises to detect (the factor covers the model error
+// the levels' margins are for).
+constexpr double kSeenRatio = 1.5;
 
 class StudySink final : public StepSink {
  public:
   StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv, GroundTruth& truth)
-      : cc_(cc), filt_(cc.detection_gain, dt), csv_(csv), all_(cc.detection_gain, dt),
-        truth_(truth), low_gain_(cc.impact_corner * dt / (1.0 + cc.impact_corner * dt)) {}
+      : cc_(cc),
+        filt_(cc.detection_gain, dt),
+        csv_(csv),
+        all_(cc.detection_gain, dt),
+        truth_(truth),
+        low_gain_(cc.impact_corner * dt / (1.0 + cc.impact_corner * dt)) {}
   bool on_step(long /*k*/, double t, const Measurement& m, const ControllerReply& out,
                const Plant& plant) override {
     const fw::CollisionReport& c = out.collision;
@@ -98,8 +119,8 @@ class StudySink final : public StepSink {
       const Vec7 hp = all_.tau - all_low_;
       bool over = false;
       for (int j = 0; j < 7; ++j)
-        over = over || std::abs(hp(j)) > c.impact_level(j) ||
-               std::abs(all_.tau(j)) > c.upper_level(j);
+        over =
+            over || std::abs(hp(j)) > c.impact_level(j) || std::abs(all_.tau(j)) > c.upper_level(j);
       if (over && c.impact_level.norm() > 0) {  // (no levels: the pipeline is off)
         ++f_.truth_collision_cycles;
         last_over_ = t;
@@ -119,12 +140,27 @@ class StudySink final : public StepSink {
       ++f_.contact_cycles;
     }
     if (c.reacting) f_.reacted = true;
+    if (out.mode == fw::Mode::kSafeHold || out.mode == fw::Mode::kHoldTorque ||
+        out.mode == fw::Mode::kFault) {
+      (t < 0.05 ? f_.hold_startup : contacted_before ? f_.hold_after : f_.hold_before) = true;
+      f_.safe_hold_last = t;
+    }
     // The controller's report at cycle k is on the measurement at t, i.e. the truth of
     // the steps up to t: filt_ before this step's update.
+    if (contacted_before && c.impact_level.norm() > 0) {
+      const Vec7 hp = filt_.tau - filt_low_;
+      double ratio = 0;
+      for (int j = 0; j < 7; ++j)
+        ratio = std::max({ratio, std::abs(hp(j)) / c.impact_level(j),
+                          std::abs(filt_.tau(j)) / c.upper_level(j)});
+      f_.level_ratio = std::max(f_.level_ratio, ratio);
+      if (ratio > kSeenRatio && f_.seen_time < 0) f_.seen_time = t;
+    }
     if (contacted_before && f_.detect_time < 0 && c.contact_class == fw::ContactClass::kCollision) {
       f_.detect_time = t;
       f_.detect_link = c.link;
-      f_.rule_link_on_truth = fw::isolate_link(filt_.tau, cc_.isolation_level, cc_.isolation_fraction);
+      f_.rule_link_on_truth =
+          fw::isolate_link(filt_.tau, cc_.isolation_level, cc_.isolation_fraction);
     }
     // The truth up to t, for the fits: each explains the collision torque of fit_age
     // ago, so it is compared with the truth of then.
@@ -174,6 +210,7 @@ class StudySink final : public StepSink {
     // This cycle's step (t -> t + dt).
     if (tr) {
       filt_.update(-plant.tau_ext_impacts(), tr->force);
+      filt_low_ += low_gain_ * (filt_.tau - filt_low_);
       f_.torque_peak = std::max(f_.torque_peak, plant.tau_ext_impacts().cwiseAbs().maxCoeff());
       if (tr->contact) {
         last_point_ = tr->point;
@@ -205,6 +242,7 @@ class StudySink final : public StepSink {
   std::vector<Vec3> hist_force_, hist_point_;
   TruthFilter all_;  // the whole accidental torque through K_det
   Vec7 all_low_ = Vec7::Zero();
+  Vec7 filt_low_ = Vec7::Zero();  // the low pass of r_hp on filt_.tau
   GroundTruth& truth_;
   double low_gain_;
 };
@@ -237,7 +275,15 @@ json to_json(const RunFigures& f) {
           {"reacted", f.reacted},
           {"max_speed", f.max_speed},
           {"truth_collision_cycles", f.truth_collision_cycles},
-          {"false_alarm_cycles", f.false_alarm_cycles}};
+          {"false_alarm_cycles", f.false_alarm_cycles},
+          {"level_ratio", f.level_ratio},
+          {"hold_startup", f.hold_startup},
+          {"hold_before_contact", f.hold_before},
+          {"hold_after_contact", f.hold_after},
+          {"safe_hold_last", f.safe_hold_last},
+          {"seen_delay_ms", f.seen_time >= 0 && f.detect_time >= 0
+                                ? json(1e3 * (f.detect_time - f.seen_time))
+                                : json()}};
 }
 
 const char* kCsvHeader =
@@ -267,7 +313,8 @@ class ReplayTee final : public StepSink {
 
 // One closed-loop run of `sc` (its plant options, impactors and collision settings);
 // with replay_file also its replay (a run the study keeps, next to its CSV).
-RunFigures run_one(const Scenario& sc, std::ostream* csv, const std::filesystem::path& replay_file = {}) {
+RunFigures run_one(const Scenario& sc, std::ostream* csv,
+                   const std::filesystem::path& replay_file = {}) {
   RunOptions ro;
   ro.plots = false;
   ro.progress = false;
@@ -289,7 +336,8 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv, const std::filesystem:
     ReplayRecorder rec(sc, truth.layout(), plant, po, plan.duration, plan.dt);
     ReplayTee tee(sink, rec, truth);
     run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, tee);
-    rec.write_html(replay_file.parent_path(), sc.name + " (collision study)", replay_file.filename().string());
+    rec.write_html(replay_file.parent_path(), sc.name + " (collision study)",
+                   replay_file.filename().string());
   }
   return sink.figures();
 }
@@ -315,15 +363,14 @@ void add_motion(Scenario& sc, const RobotDescription& desc, std::mt19937_64& rng
   sc.null_q_d = qd;
 }
 
-// A random impactor of the study: link 2..7 (see docs: link 1), speed in [lo, hi] m/s,
+// A random impactor of the study: link 1..7, speed in [lo, hi] m/s,
 // 0.5-5 kg, at 0.15-0.35 s, on a random point of the link's surface, its direction into
 // the surface (world, at q0) tilted by up to 30 degrees.
 Impactor random_impactor(std::mt19937_64& rng, const std::vector<Plant::LinkShape>& shapes,
                          const RobotDescription& desc, const Vec7& q0, double lo, double hi) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   Impactor im;
-  im.link = 2 + static_cast<int>(u(rng) * 6.0);  // links 2..7 (see docs: link 1)
-  im.link = std::min(im.link, 7);
+  im.link = std::min(1 + static_cast<int>(u(rng) * 7.0), 7);
   im.speed = lo + (hi - lo) * u(rng);
   im.mass = 0.5 + 4.5 * u(rng);
   im.radius = 0.04;
@@ -346,8 +393,10 @@ Impactor random_impactor(std::mt19937_64& rng, const std::vector<Plant::LinkShap
   const Mat3 R = T0[static_cast<std::size_t>(im.link)].block<3, 3>(0, 0);
   const Vec3 inward = -(R * n);
   const Vec3 p1 = inward.unitOrthogonal(), p2 = inward.cross(p1);
-  const double tilt = (std::numbers::pi / 6) * std::sqrt(u(rng)), psi = 2 * std::numbers::pi * u(rng);
-  im.direction = std::cos(tilt) * inward + std::sin(tilt) * (std::cos(psi) * p1 + std::sin(psi) * p2);
+  const double tilt = (std::numbers::pi / 6) * std::sqrt(u(rng)),
+               psi = 2 * std::numbers::pi * u(rng);
+  im.direction =
+      std::cos(tilt) * inward + std::sin(tilt) * (std::cos(psi) * p1 + std::sin(psi) * p2);
   return im;
 }
 
@@ -382,7 +431,8 @@ double maximum(const std::vector<double>& v) {
 std::string pct(long a, long b) {
   if (b == 0) return "n/a";
   char s[64];
-  std::snprintf(s, sizeof s, "%.1f %% (%ld/%ld)", 100.0 * static_cast<double>(a) / static_cast<double>(b), a, b);
+  std::snprintf(s, sizeof s, "%.1f %% (%ld/%ld)",
+                100.0 * static_cast<double>(a) / static_cast<double>(b), a, b);
   return s;
 }
 std::string num(double v, const char* fmt = "%.3g") {
@@ -392,152 +442,93 @@ std::string num(double v, const char* fmt = "%.3g") {
   return s;
 }
 
-}  // namespace
+// One seed's runs (the study's records) and what they yield.
+struct Pair {
+  RunFigures reflex, none;
+  json rec;
+};
+struct PushRuns {
+  RunFigures reflex, stop, none;
+  json rec;
+};
+struct FalseRun {
+  std::string variant, case_name;
+  double duration = 0;
+  bool pushes = false;  // a case with its pushes (the done-when's set), else fast motion
+  RunFigures f;
+};
+struct SeedRuns {
+  std::uint64_t seed = 0;
+  bool tuning = false;
+  std::vector<Pair> pairs;
+  std::vector<PushRuns> pushes;
+  std::vector<FalseRun> fa;
+};
 
-json trace_impact_scenario(const std::filesystem::path& scenario, const std::filesystem::path& csv) {
-  const Scenario sc = load_scenario(scenario);
-  // The bounds of `run` (RunLimits): every cycle is a row here.
-  const RunLimits limits{};
-  const auto steps = static_cast<long long>(std::llround(sc.duration / sc.dt));
-  if (steps > limits.max_steps)
-    throw ScenarioError(scenario.string() + ": field 'duration': " + num_text(sc.duration) +
-                        " s is " + std::to_string(steps) + " cycles, more than the trace's bound of " +
-                        std::to_string(limits.max_steps));
-  const auto columns = static_cast<std::uintmax_t>(std::count(kCsvHeader, kCsvHeader + std::strlen(kCsvHeader), ',') + 1);
-  const std::uintmax_t bytes = static_cast<std::uintmax_t>(steps) * (columns * 18 + 1);
-  if (bytes > limits.max_csv_bytes)
-    throw ScenarioError(scenario.string() + ": field 'duration': the trace would be about " +
-                        std::to_string(bytes >> 20) + " MiB, more than its bound of " +
-                        std::to_string(limits.max_csv_bytes >> 20) + " MiB");
-  std::ofstream o(csv);
-  if (!o) throw OutputError("cannot write " + csv.string());
-  o << kCsvHeader;
-  o.precision(9);
-  const RunFigures f = run_one(sc, &o, csv.parent_path() / "replay.html");
-  o.flush();
-  if (!o) throw OutputError("cannot write " + csv.string());
-  return to_json(f);
+// A figure of the study, per seed and in the summary over seeds.
+struct Figure {
+  std::string key, label;
+  double value = std::nan("");
+  std::string text;  // as printed in the per-seed table
+};
+
+struct Aggregate {
+  std::string table;
+  json agg;
+  json fa;
+  std::vector<Figure> figures;
+};
+
+bool is_tuning(const StudyOptions& o, std::uint64_t seed) {
+  return std::find(o.tuning_seeds.begin(), o.tuning_seeds.end(), seed) != o.tuning_seeds.end();
 }
 
-StudyResult run_collision_study(const StudyOptions& opt) {
-  if (opt.count < 0 || opt.count > 100000) throw std::invalid_argument("--count: 0 to 100000");
-  if (opt.pushes < 0 || opt.pushes > 100000) throw std::invalid_argument("--pushes: 0 to 100000");
-  if (opt.trace_index >= opt.count)
-    throw std::invalid_argument("--trace-index: " + std::to_string(opt.trace_index) +
-                                " is not one of the study's impacts (0 to --count - 1 = " +
-                                std::to_string(opt.count - 1) + ")");
-  if (opt.trace_index >= 0 && opt.out_dir.empty())
-    throw std::invalid_argument("--trace-index needs an output folder");
-  const auto t0 = Clock::now();
-  const std::array<std::string, 3> cases = {"case1", "case2", "case3"};
-  std::array<Scenario, 3> base;
-  for (std::size_t i = 0; i < 3; ++i) {
-    base[i] = load_scenario(scenario_path(cases[i]));
-    // The study's plant has exact sensors, and the controller is told so (sensing.hpp): its
-    // plausibility gates are then as tight as they get.
-    base[i].sensing.encoder_counts_per_rev = 0;
-    base[i].sensing.q_noise = 0;
-    base[i].sensing.qd_noise = 0;
-  }
-  const RobotDescription desc = load_robot(base[0]);
-  std::vector<Plant::LinkShape> shapes;
-  {
-    const Plant probe(desc, PlantOptions{});
-    for (int l = 1; l <= kJoints; ++l) shapes.push_back(probe.link_shape(l));
-  }
-  json impacts = json::array();
-  struct Pair {
-    RunFigures reflex, none;
-    int link;
-    double speed, mass;
-  };
-  std::vector<Pair> pairs;
-  for (int i = 0; i < opt.count; ++i) {
-    Scenario sc = study_run(base, desc, shapes, opt, i, 0, 0.2, 1.5);
-    const Impactor& im = sc.plant.impactors[0];
-    Pair pr{};
-    pr.link = im.link;
-    pr.speed = im.speed;
-    pr.mass = im.mass;
-    sc.collision.reaction = "reflex";
-    pr.reflex = run_one(sc, nullptr);
-    sc.collision.reaction = "continue";
-    if (i == opt.trace_index && !opt.out_dir.empty()) {
-      make_output_dir(opt.out_dir);
-      const std::filesystem::path csv = opt.out_dir / ("impact_" + std::to_string(i) + ".csv");
-      std::ofstream o(csv);
-      o << kCsvHeader;
-      o.precision(9);
-      pr.none = run_one(sc, &o, opt.out_dir / ("impact_" + std::to_string(i) + ".replay.html"));
-      if (!o) throw OutputError("cannot write " + csv.string());
-    } else {
-      pr.none = run_one(sc, nullptr);
-    }
-    json rec = {{"index", i},
-                {"case", cases[static_cast<std::size_t>(i % 3)]},
-                {"aimed_link", im.link},
-                {"speed", im.speed},
-                {"mass", im.mass},
-                {"impact_time", im.time},
-                {"point", {im.point.x(), im.point.y(), im.point.z()}},
-                {"direction", {im.direction.x(), im.direction.y(), im.direction.z()}},
-                {"reflex", to_json(pr.reflex)},
-                {"no_reaction", to_json(pr.none)}};
-    impacts.push_back(rec);
-    pairs.push_back(pr);
-    if (opt.progress && (i + 1) % 10 == 0)
-      std::fprintf(stderr, "\r  collisions: %d / %d impacts", i + 1, opt.count);
-  }
-  if (opt.progress && opt.count >= 10) std::fprintf(stderr, "\n");
+double pct_value(long a, long b) {
+  return b > 0 ? 100.0 * static_cast<double>(a) / static_cast<double>(b) : std::nan("");
+}
 
-  // Pushing bodies (Impactor::push_time): driven on for 0.15 s after the contact, then
-  // held for 0.3 s: where a reaction matters. Each run with the reflex, the stop and no
-  // reaction.
-  struct PushRuns {
-    RunFigures reflex, stop, none;
-  };
-  std::vector<PushRuns> push_runs;
-  for (int i = 0; i < opt.pushes; ++i) {
-    Scenario sc = study_run(base, desc, shapes, opt, i, 500000, 0.05, 0.25);
-    Impactor& im = sc.plant.impactors[0];
-    im.push_time = 0.15;
-    im.hold_time = 0.3;
-    PushRuns pr;
-    sc.collision.reaction = "reflex";
-    pr.reflex = run_one(sc, nullptr);
-    sc.collision.reaction = "stop";
-    pr.stop = run_one(sc, nullptr);
-    sc.collision.reaction = "continue";
-    pr.none = run_one(sc, nullptr);
-    impacts.push_back({{"index", i},
-                       {"kind", "push"},
-                       {"case", cases[static_cast<std::size_t>(i % 3)]},
-                       {"aimed_link", im.link},
-                       {"speed", im.speed},
-                       {"impact_time", im.time},
-                       {"reflex", to_json(pr.reflex)},
-                       {"stop", to_json(pr.stop)},
-                       {"no_reaction", to_json(pr.none)}});
-    push_runs.push_back(pr);
-  }
-
-  // Aggregates. Detection and isolation on the reflex runs (identical to the runs without
-  // reaction until the detection); the 20 N class by the peak force without reaction.
+// The figures and the table of a set of runs: one seed's, or the pooled runs of the
+// reported seeds (fa_rows: the false-alarm runs row by row).
+Aggregate aggregate(const std::vector<const Pair*>& pairs,
+                    const std::vector<const PushRuns*>& push_runs,
+                    const std::vector<const FalseRun*>& fas, bool fa_rows) {
+  Aggregate out;
+  // Detection and isolation on the reflex runs (identical to the runs without reaction
+  // until the detection); the 20 N class by the peak force without reaction.
   long n_contact = 0, n_det = 0, n20 = 0, n20_det = 0, n20_5ms = 0, n_iso = 0, n_iso_rule = 0,
-       n_pre = 0, n_pre_false = 0, n_none_det = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0;
-  std::vector<double> delay, delay20, ferr, ferr4, perr, peak_r, peak_n, dur_r, dur_n, ratio_peak;
+       n_pre = 0, n_pre_false = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0, n_seen = 0,
+       n_seen_5ms = 0, n20_l1 = 0, n20_5ms_l1 = 0;
+  std::vector<double> delay, delay20, ferr, ferr4, perr, perr4, peak_r, peak_n, dur_r, dur_n,
+      ratio_peak, seen_delay;
   double missed20_torque = 0;
   std::vector<double> fit_latency;  // ms from the detection to the fit used
-  json push_agg = json::object();  // the largest true joint torque among the 20 N impacts missed
   std::array<long, 8> link_n{}, link_ok{};
-  for (const Pair& p : pairs) {
+  // Runs with a cycle in the safe hold, held torque or fault (impacts, pushes, false-alarm
+  // runs): at the start, before the first contact, after it.
+  long n_hold = 0, n_hold_start = 0, n_hold_after = 0;
+  auto holds = [&](const RunFigures& f) {
+    n_hold_start += f.hold_startup;
+    n_hold += f.hold_before;
+    n_hold_after += f.hold_after;
+  };
+  for (const Pair* pp : pairs) {
+    holds(pp->reflex);
+    holds(pp->none);
+  }
+  for (const PushRuns* pp : push_runs) {
+    holds(pp->reflex);
+    holds(pp->stop);
+    holds(pp->none);
+  }
+  for (const FalseRun* fr : fas) holds(fr->f);
+  for (const Pair* pp : pairs) {
+    const Pair& p = *pp;
     const RunFigures& r = p.reflex;
     if (r.alarms_before_contact > 0 || p.none.alarms_before_contact > 0) ++n_pre;
     if (r.false_alarm_cycles > 0 || p.none.false_alarm_cycles > 0) ++n_pre_false;
     if (!r.contact) continue;
     ++n_contact;
     const bool det = r.detect_time >= 0;
-    if (p.none.detect_time >= 0) ++n_none_det;
     const double d = det ? 1e3 * (r.detect_time - r.first_contact) : 0;
     if (det) {
       ++n_det;
@@ -557,18 +548,31 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       }
       if (r.force_error >= 0) {
         ferr.push_back(r.force_error);
-        if (r.true_link >= 4) ferr4.push_back(r.force_error);
         perr.push_back(r.point_error);
+        if (r.true_link >= 4) {
+          ferr4.push_back(r.force_error);
+          perr4.push_back(r.point_error);
+        }
       }
+    }
+    if (r.seen_time >= 0) {
+      ++n_seen;
+      if (det) seen_delay.push_back(1e3 * (r.detect_time - r.seen_time));
+      if (det && r.detect_time - r.seen_time <= 5e-3 + 1e-9) ++n_seen_5ms;
     }
     if (p.none.peak_force >= 20.0) {
       ++n20;
+      const bool in5 = det && d <= 5.0 + 1e-9;
+      if (r.true_link >= 2) {
+        ++n20_l1;
+        if (in5) ++n20_5ms_l1;
+      }
       if (det) {
         ++n20_det;
         delay20.push_back(d);
-        if (d <= 5.0 + 1e-9) ++n20_5ms;
+        if (in5) ++n20_5ms;
       }
-      if (!det || d > 5.0 + 1e-9) missed20_torque = std::max(missed20_torque, p.none.torque_peak);
+      if (!in5) missed20_torque = std::max(missed20_torque, p.none.torque_peak);
     }
     if (p.none.contact) {
       peak_r.push_back(r.peak_force);
@@ -578,54 +582,90 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       if (r.peak_force > 0) ratio_peak.push_back(p.none.peak_force / r.peak_force);
     }
   }
-  std::ostringstream t;
-  t << "| figure | value |\n|---|---|\n";
-  t << "| impacts run (reflex and no reaction each) | " << pairs.size() << " |\n";
-  t << "| impacts with a contact | " << n_contact << " |\n";
-  t << "| detected (collision class) | " << pct(n_det, n_contact) << " |\n";
-  t << "| detection delay, median / max | " << num(median(delay)) << " / " << num(maximum(delay))
-    << " ms |\n";
-  t << "| impacts reaching 20 N (no reaction) | " << n20 << " |\n";
-  t << "| ... detected | " << pct(n20_det, n20) << " |\n";
-  t << "| ... detected within 5 ms | " << pct(n20_5ms, n20) << " |\n";
-  t << "| ... delay median / max | " << num(median(delay20)) << " / " << num(maximum(delay20))
-    << " ms |\n";
-  t << "| ... not within 5 ms: their largest true joint torque | " << num(missed20_torque, "%.2f")
-    << " N m |\n";
-  t << "| isolation by the fit (of detected) | " << pct(n_peak, n_det) << " fitted |\n";
-  t << "| ... right link | " << pct(n_peak_ok, n_peak) << " |\n";
-  t << "| ... right link or the stated ambiguous alternative | " << pct(n_peak_amb, n_peak)
-    << " |\n";
-  t << "| ... the fit's report after the detection, median / max | "
-    << num(median(fit_latency)) << " / " << num(maximum(fit_latency)) << " ms |\n";
-  t << "| isolation at the detection (the rule, before the fit): right link | "
-    << pct(n_iso, n_det) << " |\n";
-  t << "| ... right link or the rule's answer on the true torque | " << pct(n_iso_rule, n_det)
-    << " |\n";
-  std::string per_link;
-  for (int l = 1; l <= 7; ++l)
-    if (link_n[static_cast<std::size_t>(l)] > 0)
-      per_link += (per_link.empty() ? "" : ", ") + std::to_string(l) + ": " +
-                  std::to_string(link_ok[static_cast<std::size_t>(l)]) + "/" +
-                  std::to_string(link_n[static_cast<std::size_t>(l)]);
-  t << "| isolation by the fit per true link | " << per_link << " |\n";
-  t << "| force identification error, median (all / links 4-7) | " << num(median(ferr), "%.2f")
-    << " / " << num(median(ferr4), "%.2f") << " |\n";
-  t << "| contact point error, median | " << num(1e3 * median(perr), "%.0f") << " mm |\n";
-  t << "| peak contact force, median: reflex / no reaction | " << num(median(peak_r), "%.1f")
-    << " / " << num(median(peak_n), "%.1f") << " N |\n";
-  t << "| peak force ratio no reaction / reflex, median | " << num(median(ratio_peak), "%.2f")
-    << " |\n";
-  t << "| time in contact, median: reflex / no reaction | " << num(median(dur_r), "%.0f") << " / "
-    << num(median(dur_n), "%.0f") << " ms |\n";
-  t << "| runs with a collision alarm before the first contact | " << n_pre << " |\n";
-  t << "| ... not explained by a true contact (a link on the platform) | " << n_pre_false
-    << " |\n";
+  auto fig = [&](const std::string& key, const std::string& label, double v,
+                 const std::string& text) {
+    out.figures.push_back({key, label, v, text});
+  };
+  const std::string ms = " ms";
+  fig("impacts", "impacts run (reflex and no reaction each)", static_cast<double>(pairs.size()),
+      std::to_string(pairs.size()));
+  fig("safe_hold", "runs in the safe hold, held torque or fault after 50 ms and before a contact",
+      static_cast<double>(n_hold), std::to_string(n_hold));
+  fig("safe_hold_start", "... in the first 50 ms (inside the pipeline's blanking)",
+      static_cast<double>(n_hold_start), std::to_string(n_hold_start));
+  fig("safe_hold_after", "... after the first contact (the arm struck: the input guard)",
+      static_cast<double>(n_hold_after), std::to_string(n_hold_after));
+  fig("with_contact", "impacts with a contact", static_cast<double>(n_contact),
+      std::to_string(n_contact));
+  fig("detected", "detected (collision class) [%]", pct_value(n_det, n_contact),
+      pct(n_det, n_contact));
+  fig("delay_median", "detection delay, median [ms]", median(delay), num(median(delay)) + ms);
+  fig("delay_max", "detection delay, max [ms]", maximum(delay), num(maximum(delay)) + ms);
+  fig("reach20", "impacts reaching 20 N (no reaction)", static_cast<double>(n20),
+      std::to_string(n20));
+  fig("reach20_detected", "... detected [%]", pct_value(n20_det, n20), pct(n20_det, n20));
+  fig("reach20_5ms", "... detected within 5 ms [%]", pct_value(n20_5ms, n20), pct(n20_5ms, n20));
+  fig("reach20_5ms_links2_7", "... of those on links 2-7: within 5 ms [%]",
+      pct_value(n20_5ms_l1, n20_l1), pct(n20_5ms_l1, n20_l1));
+  fig("reach20_delay_median", "... delay median [ms]", median(delay20), num(median(delay20)) + ms);
+  fig("reach20_delay_max", "... delay max [ms]", maximum(delay20), num(maximum(delay20)) + ms);
+  fig("reach20_missed_torque", "... not within 5 ms: their largest true joint torque [N m]",
+      n20 > n20_5ms ? missed20_torque : std::nan(""),
+      n20 > n20_5ms ? num(missed20_torque, "%.2f") + " N m" : "none");
+  fig("seen", "impacts whose true torque through the filters exceeds 1.5 x the levels",
+      static_cast<double>(n_seen), std::to_string(n_seen));
+  fig("seen_5ms", "... detected within 5 ms of that [%]", pct_value(n_seen_5ms, n_seen),
+      pct(n_seen_5ms, n_seen));
+  fig("seen_delay_max", "... detection after that, max [ms]", maximum(seen_delay),
+      num(maximum(seen_delay)) + ms);
+  fig("fitted", "isolation by the fit (of detected) [%]", pct_value(n_peak, n_det),
+      pct(n_peak, n_det) + " fitted");
+  fig("right_link", "... right link [%]", pct_value(n_peak_ok, n_peak), pct(n_peak_ok, n_peak));
+  fig("right_or_alt", "... right link or the stated ambiguous alternative [%]",
+      pct_value(n_peak_amb, n_peak), pct(n_peak_amb, n_peak));
+  fig("fit_latency_median", "... the fit's report after the detection, median [ms]",
+      median(fit_latency), num(median(fit_latency)) + ms);
+  fig("fit_latency_max", "... the fit's report after the detection, max [ms]", maximum(fit_latency),
+      num(maximum(fit_latency)) + ms);
+  fig("rule_right", "isolation at the detection (the rule, before the fit): right link [%]",
+      pct_value(n_iso, n_det), pct(n_iso, n_det));
+  fig("rule_right_or_truth", "... right link or the rule's answer on the true torque [%]",
+      pct_value(n_iso_rule, n_det), pct(n_iso_rule, n_det));
+  for (int l = 1; l <= 7; ++l) {
+    const auto k = static_cast<std::size_t>(l);
+    fig("link" + std::to_string(l), "isolation by the fit, true link " + std::to_string(l) + " [%]",
+        pct_value(link_ok[k], link_n[k]),
+        std::to_string(link_ok[k]) + "/" + std::to_string(link_n[k]));
+  }
+  fig("force_error", "force identification error, median (all)", median(ferr),
+      num(median(ferr), "%.3f"));
+  fig("force_error_4_7", "force identification error, median (links 4-7)", median(ferr4),
+      num(median(ferr4), "%.3f"));
+  fig("point_error", "contact point error, median (all) [mm]", 1e3 * median(perr),
+      num(1e3 * median(perr), "%.1f") + " mm");
+  fig("point_error_4_7", "contact point error, median (links 4-7) [mm]", 1e3 * median(perr4),
+      num(1e3 * median(perr4), "%.1f") + " mm");
+  fig("peak_reflex", "peak contact force, median: reflex [N]", median(peak_r),
+      num(median(peak_r), "%.1f") + " N");
+  fig("peak_none", "peak contact force, median: no reaction [N]", median(peak_n),
+      num(median(peak_n), "%.1f") + " N");
+  fig("peak_ratio", "peak force ratio no reaction / reflex, median", median(ratio_peak),
+      num(median(ratio_peak), "%.2f"));
+  fig("contact_reflex", "time in contact, median: reflex [ms]", median(dur_r),
+      num(median(dur_r), "%.0f") + ms);
+  fig("contact_none", "time in contact, median: no reaction [ms]", median(dur_n),
+      num(median(dur_n), "%.0f") + ms);
+  fig("alarm_before_contact", "runs with a collision alarm before the first contact",
+      static_cast<double>(n_pre), std::to_string(n_pre));
+  fig("alarm_before_contact_false", "... not explained by a true contact (a link on the platform)",
+      static_cast<double>(n_pre_false), std::to_string(n_pre_false));
 
+  json push_agg = json::object();
   if (!push_runs.empty()) {
     std::vector<double> pk_r, pk_s, pk_n, t20_r, t20_s, t20_n, ratio_r, ratio_s;
     long det = 0, contact = 0;
-    for (const PushRuns& p : push_runs) {
+    for (const PushRuns* pp : push_runs) {
+      const PushRuns& p = *pp;
       if (!p.none.contact) continue;
       ++contact;
       det += p.reflex.detect_time >= 0;
@@ -638,15 +678,22 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       if (p.reflex.peak_force > 0) ratio_r.push_back(p.none.peak_force / p.reflex.peak_force);
       if (p.stop.peak_force > 0) ratio_s.push_back(p.none.peak_force / p.stop.peak_force);
     }
-    t << "\n| pushing bodies (0.05-0.25 m/s, driven 0.15 s, held 0.3 s) | value |\n|---|---|\n";
-    t << "| pushes with a contact | " << contact << " |\n";
-    t << "| detected (collision class) | " << pct(det, contact) << " |\n";
-    t << "| peak contact force, median: reflex / stop / no reaction | " << num(median(pk_r), "%.1f")
-      << " / " << num(median(pk_s), "%.1f") << " / " << num(median(pk_n), "%.1f") << " N |\n";
-    t << "| peak force ratio no reaction / reaction, median: reflex / stop | "
-      << num(median(ratio_r), "%.2f") << " / " << num(median(ratio_s), "%.2f") << " |\n";
-    t << "| time above 20 N, median: reflex / stop / no reaction | " << num(median(t20_r), "%.0f")
-      << " / " << num(median(t20_s), "%.0f") << " / " << num(median(t20_n), "%.0f") << " ms |\n";
+    fig("pushes", "pushing bodies with a contact", static_cast<double>(contact),
+        std::to_string(contact));
+    fig("pushes_detected", "... detected (collision class) [%]", pct_value(det, contact),
+        pct(det, contact));
+    fig("push_peak_reflex", "... peak contact force, median: reflex [N]", median(pk_r),
+        num(median(pk_r), "%.1f") + " N");
+    fig("push_peak_stop", "... peak contact force, median: stop [N]", median(pk_s),
+        num(median(pk_s), "%.1f") + " N");
+    fig("push_peak_none", "... peak contact force, median: no reaction [N]", median(pk_n),
+        num(median(pk_n), "%.1f") + " N");
+    fig("push_over20_reflex", "... time above 20 N, median: reflex [ms]", median(t20_r),
+        num(median(t20_r), "%.0f") + ms);
+    fig("push_over20_stop", "... time above 20 N, median: stop [ms]", median(t20_s),
+        num(median(t20_s), "%.0f") + ms);
+    fig("push_over20_none", "... time above 20 N, median: no reaction [ms]", median(t20_n),
+        num(median(t20_n), "%.0f") + ms);
     push_agg = {{"pushes", contact},
                 {"detected", det},
                 {"peak_force_median_reflex", median(pk_r)},
@@ -659,112 +706,535 @@ StudyResult run_collision_study(const StudyOptions& opt) {
                 {"over20_ms_median_no_reaction", median(t20_n)}};
   }
 
-  json agg = {{"impacts", pairs.size()},      {"with_contact", n_contact},
-              {"detected", n_det},            {"delay_ms_median", median(delay)},
-              {"delay_ms_max", maximum(delay)}, {"reaching_20N", n20},
-              {"reaching_20N_detected", n20_det}, {"reaching_20N_within_5ms", n20_5ms},
-              {"reaching_20N_missed_largest_joint_torque", missed20_torque},
-              {"isolated_right_at_detection", n_iso},
-              {"isolated_right_or_rule_at_detection", n_iso_rule},
-              {"isolated_by_fit", n_peak},   {"isolated_right_by_fit", n_peak_ok},
-              {"isolated_right_or_ambiguous_by_fit", n_peak_amb},
-              {"fit_latency_ms_median", median(fit_latency)},
-              {"force_error_median", median(ferr)}, {"force_error_median_links_4_7", median(ferr4)},
-              {"peak_force_median_reflex", median(peak_r)},
-              {"peak_force_median_no_reaction", median(peak_n)},
-              {"contact_ms_median_reflex", median(dur_r)},
-              {"contact_ms_median_no_reaction", median(dur_n)},
-              {"runs_with_alarm_before_contact", n_pre},
-              {"runs_with_false_alarm", n_pre_false}};
-
-  // False alarms: the cases with their pushes, model mismatch, fast free motion.
-  json fa = json::array();
-  long fa_alarms = 0, fa_collision = 0;
-  if (opt.false_alarms) {
-    struct Variant {
-      std::string name;
-      double mass = 1.0;
-      bool friction = false;
-      bool fast = false;
-    };
-    const std::vector<Variant> variants = {{"pushes", 1.0, false, false},
-                                           {"pushes, masses -10 %", 0.9, false, false},
-                                           {"pushes, masses +10 %", 1.1, false, false},
-                                           {"pushes, friction", 1.0, true, false},
-                                           {"fast motion", 1.0, false, true},
-                                           {"fast motion, masses +10 %", 1.1, false, true},
-                                           {"fast motion, masses -10 %, friction", 0.9, true, true}};
-    t << "\n| false-alarm run | case | s | collision-class cycles | ... false (no true crossing) | "
-         "cycles the true accidental torque crosses the levels | contact-class cycles | "
-         "links on the platform: peak torque | largest joint speed |\n"
-         "|---|---|---|---|---|---|---|---|---|\n";
-    for (const Variant& v : variants) {
-      for (std::size_t c = 0; c < 3; ++c) {
-        Scenario sc = base[c];
-        sc.collision.enabled = true;
-        sc.collision.reaction = "continue";
-        sc.plant.mismatch.mass_scale = v.mass;
-        if (v.friction) {
-          sc.plant.mismatch.viscous = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
-          sc.plant.mismatch.coulomb = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
-        }
-        if (v.fast) {
-          std::mt19937_64 rng(opt.seed + 77 * c);
-          add_motion(sc, desc, rng, 0.08, 0.4);
-          sc.pushes.clear();
-          sc.intervals.clear();
-          sc.duration = 2.0;
-        } else {
-          sc.duration = std::min(sc.duration, opt.case_duration);
-          std::vector<Push> keep;
-          for (const Push& p : sc.pushes)
-            if (p.t_end <= sc.duration) keep.push_back(p);
-          sc.pushes = keep;
-          std::vector<Interval> iv;
-          for (const Interval& x : sc.intervals)
-            if (x.end <= sc.duration) iv.push_back(x);
-          sc.intervals = iv;
-        }
-        const RunFigures f = run_one(sc, nullptr);
-        fa_alarms += f.false_alarm_cycles;
-        fa_collision += f.collision_cycles;
-        t << "| " << v.name << " | " << cases[c] << " | " << sc.duration << " | "
-          << f.collision_cycles << " | " << f.false_alarm_cycles << " | "
-          << f.truth_collision_cycles << " | " << f.contact_cycles << " | "
-          << num(f.link_contact_peak, "%.1f") << " N m | "
-          << num(f.max_speed, "%.2f") << " rad/s |\n";
-        fa.push_back({{"variant", v.name},
-                      {"case", cases[c]},
-                      {"duration", sc.duration},
+  // False alarms: the cases with their pushes (nominal, +-10 % masses, friction), fast
+  // free motion.
+  long fa_false = 0, fa_collision = 0, fa_false_pushes = 0, fa_collision_pushes = 0;
+  std::ostringstream rows;
+  for (const FalseRun* fr : fas) {
+    const RunFigures& f = fr->f;
+    fa_false += f.false_alarm_cycles;
+    fa_collision += f.collision_cycles;
+    if (fr->pushes) {
+      fa_false_pushes += f.false_alarm_cycles;
+      fa_collision_pushes += f.collision_cycles;
+    }
+    rows << "| " << fr->variant << " | " << fr->case_name << " | " << fr->duration << " | "
+         << f.collision_cycles << " | " << f.false_alarm_cycles << " | " << f.truth_collision_cycles
+         << " | " << f.contact_cycles << " | " << num(f.link_contact_peak, "%.1f") << " N m | "
+         << num(f.max_speed, "%.2f") << " rad/s |\n";
+    out.fa.push_back({{"variant", fr->variant},
+                      {"case", fr->case_name},
+                      {"duration", fr->duration},
                       {"collision_cycles", f.collision_cycles},
                       {"contact_cycles", f.contact_cycles},
                       {"truth_collision_cycles", f.truth_collision_cycles},
                       {"false_alarm_cycles", f.false_alarm_cycles},
                       {"link_contact_peak", f.link_contact_peak},
-                      {"max_speed", f.max_speed}});
+                      {"max_speed", f.max_speed},
+                      {"hold_before_contact", f.hold_before}});
+  }
+  if (!fas.empty()) {
+    fig("fa_pushes_collision",
+        "false-alarm runs, Cases I-III with their pushes: collision-class cycles",
+        static_cast<double>(fa_collision_pushes), std::to_string(fa_collision_pushes));
+    fig("fa_pushes_false", "... false (no true crossing of the levels)",
+        static_cast<double>(fa_false_pushes), std::to_string(fa_false_pushes));
+    fig("fa_fast_collision", "false-alarm runs, fast free motion: collision-class cycles",
+        static_cast<double>(fa_collision - fa_collision_pushes),
+        std::to_string(fa_collision - fa_collision_pushes));
+    fig("fa_fast_false", "... false (no true crossing of the levels)",
+        static_cast<double>(fa_false - fa_false_pushes),
+        std::to_string(fa_false - fa_false_pushes));
+  }
+
+  std::ostringstream t;
+  t << "| figure | value |\n|---|---|\n";
+  for (const Figure& f : out.figures) {
+    std::string label = f.label;
+    if (const auto b = label.rfind(" ["); b != std::string::npos && label.back() == ']')
+      label.resize(b);
+    t << "| " << label << " | " << f.text << " |\n";
+  }
+  if (fa_rows && !fas.empty()) {
+    t << "\n| false-alarm run | case | s | collision-class cycles | ... false (no true crossing) | "
+         "cycles the true accidental torque crosses the levels | contact-class cycles | "
+         "links on the platform: peak torque | largest joint speed |\n"
+         "|---|---|---|---|---|---|---|---|---|\n"
+      << rows.str();
+    t << "\ncollision-class cycles over all false-alarm runs: " << fa_collision
+      << ", false (no true crossing of the levels within 50 ms): " << fa_false << "\n";
+  }
+  out.table = t.str();
+  out.agg = {{"impacts", pairs.size()},
+             {"with_contact", n_contact},
+             {"detected", n_det},
+             {"delay_ms_median", median(delay)},
+             {"delay_ms_max", maximum(delay)},
+             {"reaching_20N", n20},
+             {"reaching_20N_detected", n20_det},
+             {"reaching_20N_within_5ms", n20_5ms},
+             {"reaching_20N_links_2_7", n20_l1},
+             {"reaching_20N_links_2_7_within_5ms", n20_5ms_l1},
+             {"reaching_20N_delay_ms_max", maximum(delay20)},
+             {"reaching_20N_missed_largest_joint_torque", missed20_torque},
+             {"seen", n_seen},
+             {"seen_within_5ms", n_seen_5ms},
+             {"seen_delay_ms_max", maximum(seen_delay)},
+             {"isolated_right_at_detection", n_iso},
+             {"isolated_right_or_rule_at_detection", n_iso_rule},
+             {"isolated_by_fit", n_peak},
+             {"isolated_right_by_fit", n_peak_ok},
+             {"isolated_right_or_ambiguous_by_fit", n_peak_amb},
+             {"fit_latency_ms_median", median(fit_latency)},
+             {"force_error_median", median(ferr)},
+             {"force_error_median_links_4_7", median(ferr4)},
+             {"point_error_median", median(perr)},
+             {"point_error_median_links_4_7", median(perr4)},
+             {"peak_force_median_reflex", median(peak_r)},
+             {"peak_force_median_no_reaction", median(peak_n)},
+             {"contact_ms_median_reflex", median(dur_r)},
+             {"contact_ms_median_no_reaction", median(dur_n)},
+             {"runs_with_alarm_before_contact", n_pre},
+             {"runs_with_false_alarm", n_pre_false},
+             {"runs_in_safe_hold_before_contact", n_hold},
+             {"runs_in_safe_hold_at_start", n_hold_start},
+             {"runs_in_safe_hold_after_contact", n_hold_after},
+             {"pushes", push_agg},
+             {"false_alarm_cycles", fa_false},
+             {"false_alarm_cycles_pushes", fa_false_pushes},
+             {"false_alarm_runs_collision_cycles", fa_collision},
+             {"false_alarm_runs_collision_cycles_pushes", fa_collision_pushes}};
+  return out;
+}
+
+// The done-when targets of issue 19, on every reported seed (docs/collisions.md).
+struct Target {
+  const char* key;
+  const char* label;
+  const char* goal;
+  bool at_least;
+  double level;
+};
+constexpr Target kTargets[] = {
+    {"reach20_5ms", "impacts reaching 20 N detected within 5 ms [%]", ">= 99 %", true, 99.0},
+    {"reach20_delay_max", "... their largest detection delay [ms]", "<= 10 ms", false, 10.0},
+    {"right_link", "right link by the fit [%]", ">= 90 %", true, 90.0},
+    {"right_or_alt", "right link or the stated alternative [%]", ">= 98 %", true, 98.0},
+    {"pushes_detected", "pushing bodies detected [%]", ">= 98 %", true, 98.0},
+    {"force_error_4_7", "force error, median, links 4-7", "<= 0.05", false, 0.05},
+    {"point_error_4_7", "contact point error, median, links 4-7 [mm]", "<= 15 mm", false, 15.0},
+    {"fa_pushes_collision", "collision-class cycles in Cases I-III with their pushes", "0", false,
+     0.0},
+    {"safe_hold", "(validity) runs in the safe hold after 50 ms, before a contact", "0", false,
+     0.0}};
+}  // namespace
+
+json trace_impact_scenario(const std::filesystem::path& scenario,
+                           const std::filesystem::path& csv) {
+  const Scenario sc = load_scenario(scenario);
+  // The bounds of `run` (RunLimits): every cycle is a row here.
+  const RunLimits limits{};
+  const auto steps = static_cast<long long>(std::llround(sc.duration / sc.dt));
+  if (steps > limits.max_steps)
+    throw ScenarioError(scenario.string() + ": field 'duration': " + num_text(sc.duration) +
+                        " s is " + std::to_string(steps) +
+                        " cycles, more than the trace's bound of " +
+                        std::to_string(limits.max_steps));
+  const auto columns = static_cast<std::uintmax_t>(
+      std::count(kCsvHeader, kCsvHeader + std::strlen(kCsvHeader), ',') + 1);
+  const std::uintmax_t bytes = static_cast<std::uintmax_t>(steps) * (columns * 18 + 1);
+  if (bytes > limits.max_csv_bytes)
+    throw ScenarioError(scenario.string() + ": field 'duration': the trace would be about " +
+                        std::to_string(bytes >> 20) + " MiB, more than its bound of " +
+                        std::to_string(limits.max_csv_bytes >> 20) + " MiB");
+  std::ofstream o(csv);
+  if (!o) throw OutputError("cannot write " + csv.string());
+  o << kCsvHeader;
+  o.precision(9);
+  const RunFigures f = run_one(sc, &o, csv.parent_path() / "replay.html");
+  o.flush();
+  if (!o) throw OutputError("cannot write " + csv.string());
+  return to_json(f);
+}
+
+StudyResult run_collision_study(const StudyOptions& opt) {
+  if (opt.count < 0 || opt.count > 100000) throw std::invalid_argument("--count: 0 to 100000");
+  if (opt.pushes < 0 || opt.pushes > 100000) throw std::invalid_argument("--pushes: 0 to 100000");
+  if (opt.jobs < 1 || opt.jobs > 64) throw std::invalid_argument("--jobs: expected 1 to 64");
+  if (opt.seeds.size() > 1000) throw std::invalid_argument("--seeds: at most 1000 seeds");
+  if (!(opt.q_noise >= 0 && opt.q_noise <= 0.01) || !(opt.qd_noise >= 0 && opt.qd_noise <= 1) ||
+      !(opt.encoder_counts_per_rev >= 0 && opt.encoder_counts_per_rev <= 1e9) ||
+      opt.sensor_delay < 0 || opt.sensor_delay > kMaxSensorDelay)
+    throw std::invalid_argument(
+        "sensor: q noise 0-0.01 rad, qd noise 0-1 rad/s, counts 0-1e9, delay 0-" +
+        std::to_string(kMaxSensorDelay) + " cycles");
+  if (!(opt.mass_error >= 0 && opt.mass_error <= 0.5))
+    throw std::invalid_argument("--mass-error: 0 to 0.5");
+  if (opt.trace_index >= opt.count)
+    throw std::invalid_argument("--trace-index: " + std::to_string(opt.trace_index) +
+                                " is not one of the study's impacts (0 to --count - 1 = " +
+                                std::to_string(opt.count - 1) + ")");
+  if (opt.trace_index >= 0 && opt.out_dir.empty())
+    throw std::invalid_argument("--trace-index needs an output folder");
+  const auto t0 = Clock::now();
+  const std::vector<std::uint64_t> seeds =
+      opt.seeds.empty() ? std::vector<std::uint64_t>{opt.seed} : opt.seeds;
+  const std::array<std::string, 3> cases = {"case1", "case2", "case3"};
+  std::array<Scenario, 3> base;
+  for (std::size_t i = 0; i < 3; ++i) {
+    base[i] = load_scenario(scenario_path(cases[i]));
+    // The study's plant sensors (exact by default), stated to the controller as they are
+    // (sensing.hpp): its plausibility gates and the collision levels follow them.
+    base[i].sensing.encoder_counts_per_rev = opt.encoder_counts_per_rev;
+    base[i].sensing.q_noise = opt.q_noise;
+    base[i].sensing.qd_noise = opt.qd_noise;
+    base[i].collision.noise_levels = true;
+    SensorOptions& so = base[i].plant.sensor;
+    so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
+    so.q_noise = opt.q_noise;
+    so.qd_noise = opt.qd_noise;
+    so.delay_cycles = opt.sensor_delay;
+  }
+  const RobotDescription desc = load_robot(base[0]);
+  std::vector<Plant::LinkShape> shapes;
+  {
+    const Plant probe(desc, PlantOptions{});
+    for (int l = 1; l <= kJoints; ++l) shapes.push_back(probe.link_shape(l));
+  }
+  const Vec7 friction = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
+  // A run's own sensor noise stream and model error (the sign of the mass error drawn
+  // from the run's seed; the reflex and no-reaction runs of one impact share both, so
+  // that they are the same run until the detection).
+  auto conditions = [&](Scenario& sc, std::uint64_t seed, std::uint64_t stream, bool model_error) {
+    sc.plant.sensor.seed = seed * std::uint64_t{1000003} + stream + 1;
+    if (model_error && opt.mass_error > 0) {
+      std::mt19937_64 rng(seed * std::uint64_t{7919} + stream);
+      sc.plant.mismatch.mass_scale = 1.0 + (rng() % 2 ? opt.mass_error : -opt.mass_error);
+    }
+    if (model_error && opt.friction) {
+      sc.plant.mismatch.viscous = friction;
+      sc.plant.mismatch.coulomb = friction;
+    }
+  };
+
+  // Every seed's runs, then one parallel pass over all of them.
+  std::vector<SeedRuns> runs(seeds.size());
+  struct Job {
+    Scenario sc;
+    RunFigures* out = nullptr;
+    std::filesystem::path csv, replay;  // the traced impact
+  };
+  std::vector<Job> jobs;
+  for (std::size_t s = 0; s < seeds.size(); ++s) {
+    SeedRuns& sr = runs[s];
+    StudyOptions o = opt;
+    o.seed = seeds[s];
+    sr.seed = o.seed;
+    sr.tuning = is_tuning(opt, o.seed);
+    sr.pairs.resize(static_cast<std::size_t>(opt.count));
+    for (int i = 0; i < opt.count; ++i) {
+      Scenario sc = study_run(base, desc, shapes, o, i, 0, 0.2, 1.5);
+      conditions(sc, o.seed, static_cast<std::uint64_t>(i), true);
+      const Impactor& im = sc.plant.impactors[0];
+      Pair& pr = sr.pairs[static_cast<std::size_t>(i)];
+      pr.rec = {{"index", i},
+                {"case", cases[static_cast<std::size_t>(i % 3)]},
+                {"aimed_link", im.link},
+                {"speed", im.speed},
+                {"mass", im.mass},
+                {"impact_time", im.time},
+                {"point", {im.point.x(), im.point.y(), im.point.z()}},
+                {"direction", {im.direction.x(), im.direction.y(), im.direction.z()}},
+                {"mass_scale", sc.plant.mismatch.mass_scale}};
+      sc.collision.reaction = "reflex";
+      jobs.push_back({sc, &pr.reflex, {}, {}});
+      sc.collision.reaction = "continue";
+      Job none{sc, &pr.none, {}, {}};
+      if (s == 0 && i == opt.trace_index) {
+        none.csv = opt.out_dir / ("impact_" + std::to_string(i) + ".csv");
+        none.replay = opt.out_dir / ("impact_" + std::to_string(i) + ".replay.html");
+      }
+      jobs.push_back(none);
+    }
+    // Pushing bodies (Impactor::push_time): driven on for 0.15 s after the contact, then
+    // held for 0.3 s: where a reaction matters. Each run with the reflex, the stop and no
+    // reaction.
+    sr.pushes.resize(static_cast<std::size_t>(opt.pushes));
+    for (int i = 0; i < opt.pushes; ++i) {
+      Scenario sc = study_run(base, desc, shapes, o, i, 500000, 0.05, 0.25);
+      conditions(sc, o.seed, 500000 + static_cast<std::uint64_t>(i), true);
+      Impactor& im = sc.plant.impactors[0];
+      im.push_time = 0.15;
+      im.hold_time = 0.3;
+      PushRuns& pr = sr.pushes[static_cast<std::size_t>(i)];
+      pr.rec = {{"index", i},
+                {"kind", "push"},
+                {"case", cases[static_cast<std::size_t>(i % 3)]},
+                {"aimed_link", im.link},
+                {"speed", im.speed},
+                {"impact_time", im.time},
+                {"mass_scale", sc.plant.mismatch.mass_scale}};
+      sc.collision.reaction = "reflex";
+      jobs.push_back({sc, &pr.reflex, {}, {}});
+      sc.collision.reaction = "stop";
+      jobs.push_back({sc, &pr.stop, {}, {}});
+      sc.collision.reaction = "continue";
+      jobs.push_back({sc, &pr.none, {}, {}});
+    }
+    // False alarms: the cases with their pushes, model mismatch, fast free motion.
+    if (opt.false_alarms) {
+      struct Variant {
+        std::string name;
+        double mass = 1.0;
+        bool friction = false;
+        bool fast = false;
+      };
+      const std::vector<Variant> variants = {
+          {"pushes", 1.0, false, false},
+          {"pushes, masses -10 %", 0.9, false, false},
+          {"pushes, masses +10 %", 1.1, false, false},
+          {"pushes, friction", 1.0, true, false},
+          {"pushes, masses -10 %, friction", 0.9, true, false},
+          {"pushes, masses +10 %, friction", 1.1, true, false},
+          {"fast motion", 1.0, false, true},
+          {"fast motion, masses +10 %", 1.1, false, true},
+          {"fast motion, masses -10 %, friction", 0.9, true, true}};
+      sr.fa.resize(variants.size() * 3);
+      for (std::size_t v = 0; v < variants.size(); ++v) {
+        for (std::size_t c = 0; c < 3; ++c) {
+          const Variant& var = variants[v];
+          Scenario sc = base[c];
+          sc.collision.enabled = true;
+          sc.collision.reaction = "continue";
+          conditions(sc, o.seed, 900000 + 3 * v + c, false);
+          sc.plant.mismatch.mass_scale = var.mass;
+          if (var.friction) {
+            sc.plant.mismatch.viscous = friction;
+            sc.plant.mismatch.coulomb = friction;
+          }
+          if (var.fast) {
+            std::mt19937_64 rng(o.seed + 77 * c);
+            add_motion(sc, desc, rng, 0.08, 0.4);
+            sc.pushes.clear();
+            sc.intervals.clear();
+            sc.duration = 2.0;
+          } else {
+            sc.duration = std::min(sc.duration, opt.case_duration);
+            std::vector<Push> keep;
+            for (const Push& p : sc.pushes)
+              if (p.t_end <= sc.duration) keep.push_back(p);
+            sc.pushes = keep;
+            std::vector<Interval> iv;
+            for (const Interval& x : sc.intervals)
+              if (x.end <= sc.duration) iv.push_back(x);
+            sc.intervals = iv;
+          }
+          FalseRun& fr = sr.fa[3 * v + c];
+          fr.variant = var.name;
+          fr.case_name = cases[c];
+          fr.duration = sc.duration;
+          fr.pushes = !var.fast;
+          jobs.push_back({sc, &fr.f, {}, {}});
+        }
       }
     }
-    t << "\ncollision-class cycles over all false-alarm runs: " << fa_collision
-      << ", false (no true crossing of the levels within 50 ms): " << fa_alarms << "\n";
   }
+  if (opt.trace_index >= 0) make_output_dir(opt.out_dir);
+  parallel_runs(
+      static_cast<int>(jobs.size()), opt.jobs,
+      [&](int i) {
+        Job& j = jobs[static_cast<std::size_t>(i)];
+        if (j.csv.empty()) {
+          *j.out = run_one(j.sc, nullptr);
+          return;
+        }
+        std::ofstream o(j.csv);
+        o << kCsvHeader;
+        o.precision(9);
+        *j.out = run_one(j.sc, &o, j.replay);
+        if (!o) throw OutputError("cannot write " + j.csv.string());
+      },
+      "collisions", opt.progress);
+
+  // Per seed, and pooled over the reported seeds (all seeds if every one is a tuning seed).
+  std::vector<Aggregate> per_seed;
+  std::vector<const Pair*> pool_pairs;
+  std::vector<const PushRuns*> pool_pushes;
+  std::vector<const FalseRun*> pool_fa;
+  std::vector<std::size_t> reported;
+  for (std::size_t s = 0; s < runs.size(); ++s)
+    if (!runs[s].tuning) reported.push_back(s);
+  const bool none_reported = reported.empty();
+  if (none_reported)
+    for (std::size_t s = 0; s < runs.size(); ++s) reported.push_back(s);
+  for (std::size_t s = 0; s < runs.size(); ++s) {
+    std::vector<const Pair*> pp;
+    std::vector<const PushRuns*> pu;
+    std::vector<const FalseRun*> fa;
+    for (const Pair& p : runs[s].pairs) pp.push_back(&p);
+    for (const PushRuns& p : runs[s].pushes) pu.push_back(&p);
+    for (const FalseRun& f : runs[s].fa) fa.push_back(&f);
+    per_seed.push_back(aggregate(pp, pu, fa, true));
+    if (std::find(reported.begin(), reported.end(), s) != reported.end()) {
+      pool_pairs.insert(pool_pairs.end(), pp.begin(), pp.end());
+      pool_pushes.insert(pool_pushes.end(), pu.begin(), pu.end());
+      pool_fa.insert(pool_fa.end(), fa.begin(), fa.end());
+    }
+  }
+  const Aggregate pooled = aggregate(pool_pairs, pool_pushes, pool_fa, false);
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-  t << "\nstudy: seed " << opt.seed << ", " << opt.count << " impacts, " << num(wall, "%.1f")
-    << " s wall\n";
-  agg["false_alarm_cycles"] = fa_alarms;
-  agg["pushes"] = push_agg;
-  agg["false_alarm_runs_collision_cycles"] = fa_collision;
+
+  auto seed_name = [&](std::size_t s) {
+    return std::to_string(runs[s].seed) + (runs[s].tuning ? " (tuning)" : "");
+  };
+  std::string conditions_text = "sensors ";
+  if (opt.q_noise > 0 || opt.qd_noise > 0 || opt.encoder_counts_per_rev > 0 ||
+      opt.sensor_delay > 0) {
+    conditions_text += "q noise " + num(opt.q_noise) + " rad, qd noise " + num(opt.qd_noise) +
+                       " rad/s, " +
+                       (opt.encoder_counts_per_rev > 0 ? num(opt.encoder_counts_per_rev, "%.0f")
+                                                       : std::string("no")) +
+                       " counts/rev, delay " + std::to_string(opt.sensor_delay) + " cycles";
+  } else {
+    conditions_text += "exact";
+  }
+  if (opt.qd_noise > 0) {
+    // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
+    const fw::CollisionConfig cc{};
+    const fw::DetectionNoise n = fw::detection_noise(cc, base[0].discretization == "euler",
+                                                     opt.qd_noise, inertia_row_bound(), base[0].dt);
+    auto v7 = [](const Vec7& v) {
+      std::string s;
+      for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], "%.2f");
+      return s;
+    };
+    conditions_text += " (the levels raised by " + num(cc.noise_sigmas) +
+                       " sigma of r_det: sigma [" + v7(n.residual) + "] N m, of r_hp: [" +
+                       v7(n.impact) + "] N m)";
+  }
+  conditions_text += "; impact and push runs: " +
+                     (opt.mass_error > 0 ? "masses x (1 +- " + num(opt.mass_error) + ")"
+                                         : std::string("nominal masses")) +
+                     (opt.friction ? ", friction" : "");
+  std::string tuning_text;
+  for (std::uint64_t t : opt.tuning_seeds)
+    tuning_text += (tuning_text.empty() ? "" : ", ") + std::to_string(t);
+  std::ostringstream t;
+  if (seeds.size() == 1) {
+    t << per_seed[0].table;
+  } else {
+    // The spread over the reported seeds: one column per seed, then min / median / max.
+    t << "| figure |";
+    for (std::size_t s = 0; s < runs.size(); ++s) t << " seed " << seed_name(s) << " |";
+    t << " min / median / max over reported seeds | pooled (reported seeds) |\n|---|";
+    for (std::size_t s = 0; s <= runs.size(); ++s) t << "---|";
+    t << "---|\n";
+    for (std::size_t k = 0; k < pooled.figures.size(); ++k) {
+      const Figure& pf = pooled.figures[k];
+      t << "| " << pf.label << " |";
+      std::vector<double> v;
+      for (std::size_t s = 0; s < runs.size(); ++s) {
+        const Figure& f = per_seed[s].figures[k];
+        t << " " << num(f.value) << " |";
+        if (std::find(reported.begin(), reported.end(), s) != reported.end() &&
+            std::isfinite(f.value))
+          v.push_back(f.value);
+      }
+      std::sort(v.begin(), v.end());
+      t << " "
+        << (v.empty() ? std::string("n/a")
+                      : num(v.front()) + " / " + num(median(v)) + " / " + num(v.back()))
+        << " | " << pf.text << " |\n";
+    }
+  }
+  // The issue's done-when targets, on every reported seed.
+  t << "\n| done-when target (issue 19) | goal | per reported seed | met on every reported seed |\n"
+       "|---|---|---|---|\n";
+  json targets = json::array();
+  for (const Target& g : kTargets) {
+    std::size_t k = 0;
+    while (k < pooled.figures.size() && pooled.figures[k].key != g.key) ++k;
+    if (k == pooled.figures.size()) continue;
+    bool met = true;
+    std::string vals;
+    for (std::size_t s : reported) {
+      const double v = per_seed[s].figures[k].value;
+      const bool ok = std::isfinite(v) && (g.at_least ? v >= g.level - 1e-9 : v <= g.level + 1e-9);
+      met = met && ok;
+      vals += (vals.empty() ? "" : ", ") + num(v) + (ok ? "" : " (no)");
+    }
+    t << "| " << g.label << " | " << g.goal << " | " << vals << " | " << (met ? "yes" : "no")
+      << " |\n";
+    targets.push_back({{"key", g.key}, {"goal", g.goal}, {"met", met}});
+  }
+  t << "\nstudy: seeds ";
+  for (std::size_t s = 0; s < runs.size(); ++s) t << (s ? ", " : "") << seed_name(s);
+  t << "; tuning seeds (levels tuned on them, left out of the spread and the pooled figures): "
+    << (tuning_text.empty() ? "none" : tuning_text)
+    << (none_reported ? " (every seed is one: the figures are over all)" : "") << "; " << opt.count
+    << " impacts and " << opt.pushes << " pushing bodies per seed; " << conditions_text << "; "
+    << jobs.size() << " runs in " << num(wall, "%.1f") << " s wall with " << opt.jobs
+    << " job(s)\n";
+
   StudyResult res;
   res.table = t.str();
-  res.json = {{"seed", opt.seed}, {"count", opt.count}, {"window", opt.window},
-              {"aggregate", agg}, {"impacts", impacts}, {"false_alarm_runs", fa},
+  json seeds_json = json::array(), impacts = json::array(), fa_runs = json::array();
+  for (std::size_t s = 0; s < runs.size(); ++s) {
+    for (const Pair& p : runs[s].pairs) {
+      json r = p.rec;
+      r["seed"] = runs[s].seed;
+      r["reflex"] = to_json(p.reflex);
+      r["no_reaction"] = to_json(p.none);
+      impacts.push_back(r);
+    }
+    for (const PushRuns& p : runs[s].pushes) {
+      json r = p.rec;
+      r["seed"] = runs[s].seed;
+      r["reflex"] = to_json(p.reflex);
+      r["stop"] = to_json(p.stop);
+      r["no_reaction"] = to_json(p.none);
+      impacts.push_back(r);
+    }
+    json figs = json::object();
+    for (const Figure& f : per_seed[s].figures)
+      figs[f.key] = std::isfinite(f.value) ? json(f.value) : json();
+    seeds_json.push_back({{"seed", runs[s].seed},
+                          {"tuning", runs[s].tuning},
+                          {"aggregate", per_seed[s].agg},
+                          {"figures", figs},
+                          {"table", per_seed[s].table}});
+    for (json r : per_seed[s].fa) {
+      r["seed"] = runs[s].seed;
+      fa_runs.push_back(r);
+    }
+  }
+  res.json = {{"seeds", seeds},
+              {"tuning_seeds", opt.tuning_seeds},
+              {"count", opt.count},
+              {"pushes", opt.pushes},
+              {"window", opt.window},
+              {"conditions", conditions_text},
+              {"sensor",
+               {{"q_noise", opt.q_noise},
+                {"qd_noise", opt.qd_noise},
+                {"encoder_counts_per_rev", opt.encoder_counts_per_rev},
+                {"delay_cycles", opt.sensor_delay}}},
+              {"mass_error", opt.mass_error},
+              {"friction", opt.friction},
+              {"aggregate", pooled.agg},
+              {"targets", targets},
+              {"per_seed", seeds_json},
+              {"impacts", impacts},  // every seed's impacts and pushing bodies ("seed")
+              {"false_alarm_runs", fa_runs},
               {"wall_time_s", wall}};
   if (!opt.out_dir.empty()) {
     make_output_dir(opt.out_dir);
-    std::ofstream j(opt.out_dir / "study.json");
-    j << res.json.dump(1) << '\n';
-    std::ofstream m(opt.out_dir / "table.md");
-    m << res.table;
-    if (!j || !m) throw OutputError("cannot write the study's outputs in " + opt.out_dir.string());
+    write_text_file(opt.out_dir / "study.json", res.json.dump(1) + "\n");
+    write_text_file(opt.out_dir / "table.md", res.table);
+    if (seeds.size() > 1)
+      for (std::size_t s = 0; s < runs.size(); ++s)
+        write_text_file(opt.out_dir / ("seed_" + std::to_string(runs[s].seed) + ".md"),
+                        per_seed[s].table);
   }
   return res;
 }

@@ -2,25 +2,23 @@
 #include "lwrctl/sim/robustness_study.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
-#include <mutex>
 #include <numbers>
 #include <random>
 #include <set>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "lwrctl/sim/plant.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
 #include "output.hpp"
+#include "parallel.hpp"
 #include "setup.hpp"
 
 namespace lwrctl::sim {
@@ -310,26 +308,14 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
     samples.push_back(draw(o, i, bases[static_cast<std::size_t>(i % 3)]));
 
   std::vector<Outcome> outcomes(samples.size());
-  std::atomic<int> next{0}, done{0};
-  std::mutex progress_mutex;
-  auto worker = [&] {
-    for (int i = next++; i < o.count; i = next++) {
-      const auto k = static_cast<std::size_t>(i);
-      outcomes[k] =
-          run_sample(samples[k], bases[static_cast<std::size_t>(samples[k].case_index)].file);
-      const int n = ++done;
-      if (o.progress) {
-        const std::lock_guard<std::mutex> lock(progress_mutex);
-        std::fprintf(stderr, "\r  robustness: %d / %d runs", n, o.count);
-        std::fflush(stderr);
-      }
-    }
-  };
-  std::vector<std::thread> threads;
-  for (int j = 1; j < o.jobs; ++j) threads.emplace_back(worker);
-  worker();
-  for (std::thread& t : threads) t.join();
-  if (o.progress) std::fprintf(stderr, "\r%60s\r", "");
+  parallel_runs(
+      o.count, o.jobs,
+      [&](int i) {
+        const auto k = static_cast<std::size_t>(i);
+        outcomes[k] =
+            run_sample(samples[k], bases[static_cast<std::size_t>(samples[k].case_index)].file);
+      },
+      "robustness", o.progress);
 
   // Aggregates per case and observer setting, over the runs inside the design region.
   struct Group {

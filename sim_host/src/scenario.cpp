@@ -675,8 +675,9 @@ Scenario scenario_from_json(const json& j, const std::filesystem::path& file) {
   }
   if (j.contains("collision")) {
     const json& c = j.at("collision");
-    r.only(c, "collision", {"enabled", "reaction", "comment"});
+    r.only(c, "collision", {"enabled", "reaction", "noise_levels", "comment"});
     s.collision.enabled = r.boolean(c, "enabled", "collision", true);
+    s.collision.noise_levels = r.boolean(c, "noise_levels", "collision", false);
     s.collision.reaction = r.text(c, "reaction", "collision", "reflex");
     if (s.collision.reaction != "continue" && s.collision.reaction != "reflex" &&
         s.collision.reaction != "stop")

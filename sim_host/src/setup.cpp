@@ -5,6 +5,7 @@
 #include "socketcan_plant.hpp"
 #endif
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -16,6 +17,31 @@
 namespace lwrctl::sim {
 
 namespace fw = lwrctl::firmware;
+
+// max over configurations of |M_j,:| (2-norm of row j of the model's M): a grid over the
+// joint range of joints 2-6 (M does not depend on q1; q7 moves only the tool's symmetric
+// inertia), 7 values each. Computed once (the nominal model is the same for every run).
+Vec7 inertia_row_bound() {
+  const model::Params mp = model::nominal_params();
+  static const Vec7 bound = [&mp] {
+    Vec7 b = Vec7::Zero();
+    model::Workspace w{};
+    Vec7 q = Vec7::Zero();
+    constexpr int kSteps = 7;
+    for (int i = 0; i < kSteps * kSteps * kSteps * kSteps * kSteps; ++i) {
+      int k = i;
+      for (int j = 1; j <= 5; ++j) {
+        const double f = static_cast<double>(k % kSteps) / (kSteps - 1);
+        q[j] = mp.q_min[j] + f * (mp.q_max[j] - mp.q_min[j]);
+        k /= kSteps;
+      }
+      model::update_dynamics(mp, w, q, Vec7::Zero());
+      for (int j = 0; j < 7; ++j) b[j] = std::max(b[j], w.M.row(j).norm());
+    }
+    return b;
+  }();
+  return bound;
+}
 
 namespace {
 
@@ -168,6 +194,16 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
                            : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop
                                                                : fw::CollisionReaction::kReflex;
+  if (sc.collision.noise_levels) {
+    // The levels raised by the stated qd noise through K_det (collision.hpp,
+    // detection_noise), with |M_j,:| bounded over the joint range.
+    const fw::DetectionNoise n = fw::detection_noise(
+        cfg.collision, cfg.observer.discretization == fw::ObserverDiscretization::kEuler,
+        sc.sensing.qd_noise, inertia_row_bound(), dt);
+    cfg.collision.residual_noise = n.residual;
+    cfg.collision.impact_noise = n.impact;
+    cfg.collision.isolation_level += cfg.collision.isolation_noise_sigmas * n.residual;
+  }
   // What the checks above and the scenario file validation leave to configure(): its
   // verdict, blamed on the fields that feed it.
   if (const fw::Status st = ctrl->configure(cfg); st != fw::Status::kOk)

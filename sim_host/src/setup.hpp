@@ -31,6 +31,10 @@ RobotDescription load_robot(const Scenario& sc);
 // tip at q0 (platform.gap_below_tip).
 PlantOptions plant_options(const Scenario& sc, const RobotDescription& desc, double dt);
 
+// max over the joint range of |M_j,:| (2-norm of row j of the nominal model's M) [kg m^2]:
+// the inertia bound of the levels' noise margin (collision noise_levels).
+Vec7 inertia_row_bound();
+
 struct ControllerSetup {
   std::unique_ptr<Transport> transport;  // configured, not started
   TaskLayout layout;                     // tasks, targets and contact-force split as configured

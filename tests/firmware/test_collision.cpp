@@ -110,6 +110,73 @@ Vec3 surface_point(const CollisionConfig& c, int link, double t, double angle,
 // joint L (along J's column of joint L) is isolated at L; a force in a random direction
 // is never isolated distally, and at L whenever its torque on joint L is clearly above
 // the isolation threshold (twice; below, the rule's stated ambiguity: proximal).
+// Issue 19: the levels' noise margin. detection_noise() against the firmware's own
+// observer (observer_update, both discretizations) and the r_hp recurrence of
+// update_collision fed with M n, n white qd noise: the standard deviations agree within
+// the sampling error (2e5 correlated samples: 2 %), and the trapezoid's r_det is the
+// closed form g sqrt(2 / (1 + a)) sigma_qd |M_j,:|. classify() adds noise_sigmas of them.
+TEST(CollisionClassify, NoiseMarginIsTheObserversNoise) {
+  CollisionConfig cc{};
+  const double dt = 1e-3, sigma = 1e-2;
+  Mat7 M = Mat7::Identity() * 0.02;
+  M.topLeftCorner<4, 4>() << 2.5, 0.4, 0.3, 0.1, 0.4, 2.0, 0.2, 0.3, 0.3, 0.2, 0.6, 0.1, 0.1, 0.3,
+      0.1, 0.5;
+  M(6, 6) = 0.004;
+  Vec7 row;
+  for (int j = 0; j < 7; ++j) row(j) = M.row(j).norm();
+  for (const bool euler : {false, true}) {
+    const DetectionNoise n = detection_noise(cc, euler, sigma, row, dt);
+    ObserverConfig oc{};
+    oc.gain.setConstant(cc.detection_gain);
+    oc.discretization = euler ? ObserverDiscretization::kEuler : ObserverDiscretization::kTrapezoid;
+    MomentumObserver o{};
+    observer_start(o, M, Vec7::Zero());
+    std::mt19937_64 rng(19);
+    std::normal_distribution<double> g(0.0, sigma);
+    const double a = cc.impact_corner * dt / (1.0 + cc.impact_corner * dt);
+    Vec7 low = Vec7::Zero(), sr = Vec7::Zero(), shp = Vec7::Zero();
+    const int kSamples = 200000;
+    for (int k = 0; k < kSamples + 100; ++k) {
+      Vec7 qd;
+      for (int j = 0; j < 7; ++j) qd(j) = g(rng);
+      observer_update(oc, o, M * qd, Vec7::Zero(), Vec7::Zero(), dt);
+      low += a * (o.r - low);
+      if (k < 100) continue;  // the start's transient
+      sr += o.r.cwiseAbs2();
+      shp += (o.r - low).cwiseAbs2();
+    }
+    for (int j = 0; j < 7; ++j) {
+      const double er = std::sqrt(sr(j) / kSamples), ehp = std::sqrt(shp(j) / kSamples);
+      EXPECT_NEAR(er / n.residual(j), 1.0, 0.02) << j << (euler ? " euler" : " trapezoid");
+      EXPECT_NEAR(ehp / n.impact(j), 1.0, 0.02) << j << (euler ? " euler" : " trapezoid");
+    }
+    if (!euler) {
+      const double K = cc.detection_gain, ap = (1 - 0.5 * K * dt) / (1 + 0.5 * K * dt),
+                   gp = K / (1 + 0.5 * K * dt);
+      EXPECT_NEAR(n.residual(0), gp * std::sqrt(2 / (1 + ap)) * sigma * row(0), 1e-9);
+    }
+  }
+  EXPECT_EQ(detection_noise(cc, false, 0.0, row, dt).residual, Vec7::Zero());
+  // classify(): the levels rise by noise_sigmas x the noise.
+  const DetectionNoise n = detection_noise(cc, false, sigma, row, dt);
+  const Vec7 zero = Vec7::Zero();
+  const Classification base = classify(cc, zero, zero, zero, ContactClass::kNone);
+  cc.residual_noise = n.residual;
+  cc.impact_noise = n.impact;
+  const Classification noisy = classify(cc, zero, zero, zero, ContactClass::kNone);
+  EXPECT_LT((noisy.lower_level - base.lower_level - cc.noise_sigmas * n.residual).norm(), 1e-12);
+  EXPECT_LT((noisy.upper_level - base.upper_level - cc.noise_sigmas * n.residual).norm(), 1e-12);
+  EXPECT_LT((noisy.impact_level - base.impact_level - cc.noise_sigmas * n.impact).norm(), 1e-12);
+  // A residual of 4 sigma above the contact level on joint 1 is below the raised levels
+  // (no class); 7 sigma above the collision level is a collision.
+  Vec7 r = Vec7::Zero();
+  r(0) = cc.lower(0) + 4.0 * n.residual(0);
+  EXPECT_EQ(classify(cc, r, zero, zero, ContactClass::kNone).contact_class, ContactClass::kNone);
+  r(0) = cc.upper(0) + 7.0 * n.residual(0);
+  EXPECT_EQ(classify(cc, r, zero, zero, ContactClass::kNone).contact_class,
+            ContactClass::kCollision);
+}
+
 TEST(CollisionIsolation, SyntheticContactOnEveryLinkAndPose) {
   const model::Params p = model::nominal_params();
   model::Workspace ws{};

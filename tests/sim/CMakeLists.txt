@@ -48,6 +48,15 @@ if(TARGET lwrctl-sim)
   set_tests_properties(sim.robustness_study PROPERTIES LABELS sim PROCESSORS 2 TIMEOUT 900)
 endif()
 
+# The collision study (issue 19) on a seed derived from the commit: the design's guarantees
+# with exact sensors and with sensor noise.
+if(TARGET lwrctl-sim)
+  add_test(NAME sim.collision_study
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/collision_study.sh $<TARGET_FILE:lwrctl-sim>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/collision_study 24)
+  set_tests_properties(sim.collision_study PROPERTIES LABELS sim PROCESSORS 2 TIMEOUT 900)
+endif()
+
 # The cases through the CANopen transport (issue 9 section 4).
 if(TARGET lwrctl-sim)
   add_executable(lwrctl_tests_sim_canopen canopen_test.cpp)

@@ -1,6 +1,8 @@
 // Real impacts (issue 12): the impactor's ground truth from Bullet's contact manifolds,
 // the firmware's detection residual against it, and a small seeded run of the collision
 // study (sim_host/src/collision_study.cpp) with its false-alarm runs.
+#include "lwrctl/firmware/collision.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,7 +13,6 @@
 #include <string>
 #include <vector>
 
-#include "lwrctl/firmware/collision.hpp"
 #include "lwrctl/sim/collision_study.hpp"
 #include "lwrctl/sim/description.hpp"
 #include "lwrctl/sim/plant.hpp"
@@ -104,7 +105,8 @@ TEST(Impactor, PushingBodyIsDrivenThenHeld) {
   EXPECT_GT(force_in_push, 20.0);  // the arm (no torque) is pushed, not merely touched
 }
 
-std::vector<std::vector<double>> read_csv(const std::filesystem::path& f, std::vector<std::string>& head) {
+std::vector<std::vector<double>> read_csv(const std::filesystem::path& f,
+                                          std::vector<std::string>& head) {
   std::ifstream in(f);
   std::string line;
   std::getline(in, line);
@@ -126,7 +128,8 @@ std::vector<std::vector<double>> read_csv(const std::filesystem::path& f, std::v
 // follows the true -tau_ext (seen through the same first-order filter); the collision is
 // detected within 5 ms and isolated on link 4; the slow push afterwards is no collision.
 TEST(Impactor, GroundTruthAndDetectionOnImpactLink4) {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_collision_test";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / "lwrctl_collision_test";
   std::filesystem::create_directories(dir);
   const nlohmann::json f = trace_impact_scenario(scenario_path("impact_link4"), dir / "trace.csv");
   std::printf("%s\n", f.dump().c_str());
@@ -196,11 +199,15 @@ TEST(Impactor, FirmwareContactShapesAreThePlants) {
   }
 }
 
-// A small seeded study: every impact with a contact detected, within 10 ms; the link
+// A small seeded study: every impact with a first contact on links 2-7 detected, within
+// 10 ms (link 1, in the study since issue 19, is a column about joint 1's axis: a radial
+// force on it puts no torque on any joint, and only its tangential part is seen), and
+// every impact whose true torque through the detection's filters exceeds 1.5 x the levels
+// within 5 ms of that; the link
 // right or the isolation rule's answer on the true torque in at least 80 % at the
 // detection, right or the stated ambiguous alternative in 80 % at the peak; no alarm
 // before a contact; and no collision-class alarm in any false-alarm run (the cases with
-// their pushes, +-10 % masses, friction, fast motion); pushing bodies detected, their
+// their pushes, +-10 % masses, friction, fast motion); pushing bodies on links 2-7 detected, their
 // peak force lowered and their time above 20 N cut to under a third by either reaction.
 TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
   StudyOptions o;
@@ -213,8 +220,22 @@ TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
   const auto& a = r.json["aggregate"];
   const long n = a["with_contact"].get<long>();
   EXPECT_GE(n, 10);
-  EXPECT_EQ(a["detected"].get<long>(), n);
-  EXPECT_LE(a["delay_ms_max"].get<double>(), 10.0);
+  long distal = 0, distal_pushes = 0, distal_pushes_detected = 0;
+  for (const auto& im : r.json["impacts"]) {
+    const auto& f = im["reflex"];
+    if (!f["contact"].get<bool>() || f["true_link"].get<int>() < 2) continue;
+    if (im.value("kind", "") == "push") {
+      ++distal_pushes;
+      distal_pushes_detected += f["detected"].get<bool>();
+      continue;
+    }
+    ++distal;
+    ASSERT_TRUE(f["detected"].get<bool>()) << im.dump();
+    EXPECT_LE(f["delay_ms"].get<double>(), 10.0) << im.dump();
+  }
+  EXPECT_GE(distal, 8);
+  EXPECT_GT(a["seen"].get<long>(), 0);
+  EXPECT_EQ(a["seen_within_5ms"].get<long>(), a["seen"].get<long>());
   EXPECT_GE(static_cast<double>(a["isolated_right_or_rule_at_detection"].get<long>()),
             0.8 * static_cast<double>(n));
   // At the force's peak (the fit): right, or the stated ambiguous alternative.
@@ -225,7 +246,8 @@ TEST(CollisionStudy, SmallSeededStudyAndFalseAlarms) {
   // Pushing bodies: detected; a reaction lowers the peak force (the first contact's peak
   // comes before any reaction can act) and cuts the time above 20 N to under a third.
   const auto& pu = a["pushes"];
-  EXPECT_EQ(pu["detected"].get<long>(), pu["pushes"].get<long>());
+  EXPECT_GE(distal_pushes, 4);
+  EXPECT_EQ(distal_pushes_detected, distal_pushes);
   EXPECT_GT(pu["peak_ratio_median_reflex"].get<double>(), 1.0);
   EXPECT_GT(pu["peak_ratio_median_stop"].get<double>(), 1.0);
   const double t_none = pu["over20_ms_median_no_reaction"].get<double>();

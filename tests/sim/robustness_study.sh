@@ -6,13 +6,9 @@
 #   robustness_study.sh LWRCTL_SIM SOURCE_DIR OUT_DIR [COUNT]
 set -euo pipefail
 sim=$1 src=$2 out=$3 count=${4:-12}
-if sha=$(git -C "$src" rev-parse HEAD 2>/dev/null); then
-  seed=$((16#${sha:0:12}))
-  from="commit ${sha:0:12}"
-else
-  seed=$(date +%s)
-  from="the clock (no git checkout)"
-fi
+# shellcheck source=commit_seed.sh
+. "$(dirname "$0")/commit_seed.sh"
+commit_seed "$src"
 echo "robustness study: seed $seed (from $from), $count runs"
 rm -rf "$out"
 "$sim" robustness --count "$count" --seed "$seed" --jobs 2 --out "$out" --worst 3

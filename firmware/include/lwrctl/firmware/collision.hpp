@@ -109,6 +109,16 @@ struct CollisionConfig {
   // No class for this long after start() [s]: the static model error appears as a step
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
+  // Sensor noise (issue 19): the standard deviations of r_det and r_hp per joint that the
+  // stated white qd noise of the sensor model gives through the detection observer and
+  // the high pass (detection_noise() below) [N m]; noise_sigmas of them are added to the
+  // levels (the contact and collision levels get residual_noise, the impact level
+  // impact_noise; the isolation rule's level isolation_noise_sigmas x residual_noise).
+  // Zero: exact sensors.
+  Vec7 residual_noise = Vec7::Zero();
+  Vec7 impact_noise = Vec7::Zero();
+  double noise_sigmas = 5.5;
+  double isolation_noise_sigmas = 3.0;
   double release_fraction = 0.5;  // hysteresis of the classes, in (0, 1)
   // The rule of isolate_link, until the first fit: joint j is significant when |e_j| >
   // isolation_level_j + isolation_fraction x max_k |e_k| (the relative part covers the
@@ -194,9 +204,10 @@ struct Classification {
                                              const Vec7& inertia_torque = Vec7::Zero()) noexcept {
   Classification out;
   const Vec7 m = c.speed_margin.cwiseProduct(qd.cwiseAbs()) + c.inertia_error * inertia_torque;
-  out.lower_level = c.lower + m;
-  out.upper_level = c.upper + m;
-  out.impact_level = c.impact + m;
+  const Vec7 noise = c.noise_sigmas * c.residual_noise;
+  out.lower_level = c.lower + m + noise;
+  out.upper_level = c.upper + m + noise;
+  out.impact_level = c.impact + m + c.noise_sigmas * c.impact_noise;
   bool contact = false, collision = false, impact = false, holding = false;
   for (int j = 0; j < 7; ++j) {
     const double a = std::abs(r_det(j)), h = std::abs(r_hp(j));
@@ -214,6 +225,28 @@ struct Classification {
   }
   return out;
 }
+
+// The noise of the detection signals from the stated sensor model (issue 19;
+// docs/collisions.md, "Sensor noise"). White qd noise of standard deviation sigma_qd on
+// every joint puts M sigma_qd into the momentum p = M qd, and p enters r_det through
+// K_det: the discrete observer (observer.hpp) is r_k = a r_(k-1) + g (p_k - p_(k-1)) +
+// (terms of tau and b) with a = (1 - K dt/2)/(1 + K dt/2), g = K/(1 + K dt/2) for the
+// trapezoid (a = 1 - K dt, g = K for Euler), so r_det's noise on joint j is
+// G_r sigma_qd |M_j,:| with G_r^2 the sum of the squared impulse response of
+// g (1 - z^-1)/(1 - a z^-1) (= g^2 2/(1 + a)), and r_hp's G_hp the same through the
+// high pass of r_hp as well (summed here over the impulse response). q noise and
+// quantization enter only through M(q), C and g(q): below 1e-2 N m for q noise of
+// 1e-4 rad (|dg/dq| < 50 N m/rad, integrated with gain g dt), neglected.
+// euler_observer: the observer's discretization is Euler (ObserverDiscretization::kEuler),
+// else the trapezoid. `inertia_row_norm`: a bound of |M_j,:| (2-norm of row j of M) over the motion
+// [kg m^2].
+struct DetectionNoise {
+  Vec7 residual = Vec7::Zero();  // sigma of r_det per joint [N m]
+  Vec7 impact = Vec7::Zero();    // sigma of r_hp per joint [N m]
+};
+[[nodiscard]] DetectionNoise detection_noise(const CollisionConfig& cc, bool euler_observer,
+                                             double qd_noise, const Vec7& inertia_row_norm,
+                                             double dt) noexcept;
 
 // Isolation: the most distal joint j (1..7) with |e_j| > level_j + fraction x max|e|;
 // 0 if none.

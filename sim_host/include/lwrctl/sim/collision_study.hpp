@@ -8,20 +8,37 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 namespace lwrctl::sim {
 
 struct StudyOptions {
-  int count = 200;             // randomized impacts
-  int pushes = 60;             // randomized pushing bodies (Impactor::push_time)
-  std::uint64_t seed = 1;
-  double window = 0.8;         // s simulated per impact run (impact at 0.15-0.35 s)
-  bool false_alarms = true;    // also the false-alarm runs
-  double case_duration = 15;   // s of each Case I-III false-alarm run (their pushes)
+  int count = 200;         // randomized impacts per seed
+  int pushes = 60;         // randomized pushing bodies (Impactor::push_time) per seed
+  std::uint64_t seed = 1;  // the seed when `seeds` is empty
+  // Several seeds (--seeds A..B): the study once per seed, every figure per seed and its
+  // spread (min / median / max) over the seeds not in tuning_seeds, and pooled over them.
+  std::vector<std::uint64_t> seeds;
+  // The seeds the levels were tuned on (docs/collisions.md): listed and marked in the
+  // output, left out of the spread and the pooled figures.
+  std::vector<std::uint64_t> tuning_seeds = {1};
+  int jobs = 1;               // runs in parallel
+  double window = 0.8;        // s simulated per impact run (impact at 0.15-0.35 s)
+  bool false_alarms = true;   // also the false-alarm runs
+  double case_duration = 15;  // s of each Case I-III false-alarm run (their pushes)
+  // The plant's sensors in every run (plant.sensor), stated to the controller as its
+  // sensor model (sensing) with the levels raised by that noise (collision noise_levels):
+  // q and qd noise (standard deviations), encoder counts per revolution (0: exact), delay.
+  double q_noise = 0, qd_noise = 0, encoder_counts_per_rev = 0;
+  int sensor_delay = 0;  // cycles
+  // Impact and push runs: every link's mass and inertia x (1 +- mass_error), the sign
+  // drawn per run; with friction also the false-alarm runs' viscous and Coulomb friction.
+  double mass_error = 0;
+  bool friction = false;
   std::filesystem::path out_dir;  // empty: write nothing; else study.json, table.md, traces
   bool progress = true;
   // >= 0: also trace impact `trace_index`'s run without reaction every cycle into
-  // out_dir/impact_<index>.csv (the columns of trace_impact_scenario).
+  // out_dir/impact_<index>.csv (the columns of trace_impact_scenario); the first seed.
   int trace_index = -1;
 };
 

@@ -46,6 +46,10 @@ struct Interval {
 struct CollisionScenario {
   bool enabled = false;
   std::string reaction = "reflex";  // "continue", "reflex", "stop"
+  // The levels raised by the noise of the stated sensor model ("sensing": qd_noise;
+  // firmware detection_noise(), docs/collisions.md "Sensor noise"). Off: the levels of
+  // exact sensors, whatever the stated noise.
+  bool noise_levels = false;
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The collision study of issue 19 (docs/collisions.md, "The study over seeds") on a seed no
+# one can tune: derived from the commit under test (commit_seed.sh), printed. Asserts what
+# the design guarantees on any seed, not figures of one seed:
+#   - no collision-class cycle in Cases I-III with their pushes (nominal masses, +-10 %,
+#     friction, both), with exact sensors and with the sensor noise of --sensor-noise
+#     (the levels raised by that noise, collision.hpp detection_noise);
+#   - with exact sensors, no alarm before an impact's first contact that no true crossing
+#     of the levels explains (with the noise, reported: a link striking the platform in
+#     the study's fast motion can leave a few cycles);
+#   - every impact whose true torque, through the detection's filters, exceeds 1.5 x the
+#     levels is detected within 5 ms of that (exact sensors and with the noise);
+# The issue's done-when figures (99 % within 5 ms, 90 % right link, ...) are printed
+# per seed, not asserted: docs/collisions.md reports which are not met.
+#   collision_study.sh LWRCTL_SIM SOURCE_DIR OUT_DIR [COUNT]
+set -euo pipefail
+sim=$1 src=$2 out=$3 count=${4:-24}
+# shellcheck source=commit_seed.sh
+. "$(dirname "$0")/commit_seed.sh"
+commit_seed "$src"
+echo "collision study: seed $seed (from $from), $count impacts, exact sensors and --sensor-noise"
+rm -rf "$out"
+"$sim" collisions --count "$count" --pushes 6 --seed "$seed" --tuning-seeds none --jobs 2 \
+  --out "$out/exact" > /dev/null
+"$sim" collisions --count "$count" --pushes 0 --seed "$seed" --tuning-seeds none --jobs 2 \
+  --sensor-noise --out "$out/noise" > /dev/null
+/usr/bin/python3 - "$out/exact/study.json" "$out/noise/study.json" <<'PY'
+import json, sys
+ok = True
+for path, name in ((sys.argv[1], "exact sensors"), (sys.argv[2], "sensor noise")):
+    s = json.load(open(path))["per_seed"][0]
+    f = s["figures"]
+    g = lambda k: "n/a" if f.get(k) is None else f"{f[k]:.3g}"
+    print(f"{name}: seed {s['seed']}: impacts reaching 20 N {g('reach20')}, within 5 ms "
+          f"{g('reach20_5ms')} %, max delay {g('reach20_delay_max')} ms; right link "
+          f"{g('right_link')} %, or the alternative {g('right_or_alt')} %; force error "
+          f"(links 4-7) {g('force_error_4_7')}, point {g('point_error_4_7')} mm; pushing "
+          f"bodies detected {g('pushes_detected')} %; runs in the safe hold before a contact "
+          f"{g('safe_hold')}, after {g('safe_hold_after')}")
+    def check(cond, what):
+        global ok
+        if not cond:
+            print(f"FAILED ({name}): {what}")
+            ok = False
+    check(f["fa_pushes_collision"] == 0,
+          f"{f['fa_pushes_collision']} collision-class cycles in Cases I-III with their pushes")
+    if name == "exact sensors":
+        check(f["alarm_before_contact_false"] == 0,
+              f"{f['alarm_before_contact_false']} runs with an unexplained alarm before the contact")
+    else:  # with noise: a link striking the platform in fast motion can leave a few (reported)
+        print(f"{name}: {f['alarm_before_contact_false']} impact runs with an alarm before the "
+              "contact that no true crossing of the levels within 50 ms explains")
+    if name == "exact sensors":
+        check(f["seen"] > 0, "no impact exceeded 1.5 x the levels: the study tests nothing")
+    else:
+        print(f"{name}: {f['seen']} impacts exceeded 1.5 x the (raised) levels")
+    check(f["seen"] == 0 or f["seen_5ms"] == 100.0,
+          f"of the impacts exceeding 1.5 x the levels only {f['seen_5ms']} % detected within 5 ms")
+sys.exit(0 if ok else 1)
+PY
