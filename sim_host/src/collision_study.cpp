@@ -90,7 +90,8 @@ struct RunFigures {
   // do not measure the pipeline: the sensor model rejected, the input guard) and after the
   // contact (the arm struck past its velocity limits: the input guard's answer).
   bool hold_startup = false, hold_before = false, hold_after = false;
-  double safe_hold_last = -1;  // s, the last such cycle
+  double safe_hold_last = -1;    // s, the last such cycle
+  double first_hold_after = -1;  // s, the first such cycle after the contact
 };
 
 // An impact whose true torque, through the detection's filters, exceeds the levels by
@@ -143,6 +144,7 @@ class StudySink final : public StepSink {
     if (out.mode == fw::Mode::kSafeHold || out.mode == fw::Mode::kHoldTorque ||
         out.mode == fw::Mode::kFault) {
       (t < 0.05 ? f_.hold_startup : contacted_before ? f_.hold_after : f_.hold_before) = true;
+      if (contacted_before && t >= 0.05 && f_.first_hold_after < 0) f_.first_hold_after = t;
       f_.safe_hold_last = t;
     }
     // The controller's report at cycle k is on the measurement at t, i.e. the truth of
@@ -497,7 +499,7 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
   // until the detection); the 20 N class by the peak force without reaction.
   long n_contact = 0, n_det = 0, n20 = 0, n20_det = 0, n20_5ms = 0, n_iso = 0, n_iso_rule = 0,
        n_pre = 0, n_pre_false = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0, n_seen = 0,
-       n_seen_5ms = 0, n20_l1 = 0, n20_5ms_l1 = 0;
+       n_seen_5ms = 0, n20_l1 = 0, n20_5ms_l1 = 0, n_seen_hold = 0;
   std::vector<double> delay, delay20, ferr, ferr4, perr, perr4, peak_r, peak_n, dur_r, dur_n,
       ratio_peak, seen_delay;
   double missed20_torque = 0;
@@ -555,7 +557,14 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
         }
       }
     }
-    if (r.seen_time >= 0) {
+    // The impacts the levels see, while the pipeline runs: not those whose controller
+    // entered the safe hold within 5 ms of the crossing before a detection (the arm struck
+    // past its limits: the input guard answers, not the pipeline).
+    if (r.seen_time >= 0 && r.first_hold_after >= 0 &&
+        r.first_hold_after <= r.seen_time + 5e-3 + 1e-9 &&
+        !(det && r.detect_time <= r.first_hold_after))
+      ++n_seen_hold;
+    else if (r.seen_time >= 0) {
       ++n_seen;
       if (det) seen_delay.push_back(1e3 * (r.detect_time - r.seen_time));
       if (det && r.detect_time - r.seen_time <= 5e-3 + 1e-9) ++n_seen_5ms;
@@ -612,10 +621,13 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
   fig("reach20_missed_torque", "... not within 5 ms: their largest true joint torque [N m]",
       n20 > n20_5ms ? missed20_torque : std::nan(""),
       n20 > n20_5ms ? num(missed20_torque, "%.2f") + " N m" : "none");
-  fig("seen", "impacts whose true torque through the filters exceeds 1.5 x the levels",
+  fig("seen",
+      "impacts whose true torque through the filters exceeds 1.5 x the levels (no safe hold)",
       static_cast<double>(n_seen), std::to_string(n_seen));
   fig("seen_5ms", "... detected within 5 ms of that [%]", pct_value(n_seen_5ms, n_seen),
       pct(n_seen_5ms, n_seen));
+  fig("seen_hold", "... left out: the controller in the safe hold within 5 ms, undetected",
+      static_cast<double>(n_seen_hold), std::to_string(n_seen_hold));
   fig("seen_delay_max", "... detection after that, max [ms]", maximum(seen_delay),
       num(maximum(seen_delay)) + ms);
   fig("fitted", "isolation by the fit (of detected) [%]", pct_value(n_peak, n_det),
@@ -779,6 +791,7 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
              {"reaching_20N_missed_largest_joint_torque", missed20_torque},
              {"seen", n_seen},
              {"seen_within_5ms", n_seen_5ms},
+             {"seen_in_safe_hold", n_seen_hold},
              {"seen_delay_ms_max", maximum(seen_delay)},
              {"isolated_right_at_detection", n_iso},
              {"isolated_right_or_rule_at_detection", n_iso_rule},

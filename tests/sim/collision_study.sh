@@ -9,7 +9,9 @@
 #     of the levels explains (with the noise, reported: a link striking the platform in
 #     the study's fast motion can leave a few cycles);
 #   - every impact whose true torque, through the detection's filters, exceeds 1.5 x the
-#     levels is detected within 5 ms of that (exact sensors and with the noise);
+#     levels is detected within 5 ms of that (exact sensors and with the noise; an impact
+#     that throws the controller into the safe hold within those 5 ms is left out: the
+#     input guard, not the pipeline, answers it);
 # The done-when figures (99 % within 5 ms, 90 % right link, ...) are printed
 # per seed, not asserted: docs/collisions.md reports which are not met.
 #   collision_study.sh LWRCTL_SIM SOURCE_DIR OUT_DIR [COUNT]

@@ -203,7 +203,7 @@ TEST(Impactor, FirmwareContactShapesAreThePlants) {
 // 10 ms (link 1, in the study since issue 19, is a column about joint 1's axis: a radial
 // force on it puts no torque on any joint, and only its tangential part is seen), and
 // every impact whose true torque through the detection's filters exceeds 1.5 x the levels
-// within 5 ms of that; the link
+// within 5 ms of that (unless the controller is in the safe hold by then); the link
 // right or the isolation rule's answer on the true torque in at least 80 % at the
 // detection, right or the stated ambiguous alternative in 80 % at the peak; no alarm
 // before a contact; and no collision-class alarm in any false-alarm run (the cases with
