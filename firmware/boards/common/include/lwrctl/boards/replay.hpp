@@ -106,10 +106,16 @@ ReplaySummary replay(firmware::Controller<Stack>& ctrl, const RecordedInput* in,
   firmware::Input first;
   for (int j = 0; j < 7; ++j) { first.q(j) = in[0].q[j]; first.qd(j) = in[0].qd[j]; }
   for (int a = 0; a < 3; ++a) first.f_tip(a) = in[0].f[a];
-  if (ctrl.configure(replay_config<Stack>()) != firmware::Status::kOk ||
-      ctrl.start(first.q, first.qd, first.f_tip) != firmware::Status::kOk) {
-    sink("error configure/start");
-    return s;
+  {
+    const auto a = ctrl.configure(replay_config<Stack>());
+    const auto b = a == firmware::Status::kOk ? ctrl.start(first.q, first.qd, first.f_tip) : a;
+    if (b != firmware::Status::kOk) {
+      Line l2;  // which call refused, and why
+      l2.text(a == firmware::Status::kOk ? "error start " : "error configure ");
+      l2.text(firmware::status_name(b));
+      sink(l2.c_str());
+      return s;
+    }
   }
   for (int k = 0; k < n; ++k) {
     firmware::Input x;
