@@ -23,10 +23,15 @@ if(TARGET lwrctl_firmware)
                                     src/canopen_bus.cpp src/arm_bus.cpp)
   # The canopen transport: the hal facade and the emulated nodes on an in-process bus.
   target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model lwrctl_emulated)
+  # The arm's bus data, the facade's configuration and messages, the end of a run, the
+  # cycle loop of lwrctl-ctrl: the board library (firmware/boards/linux), shared with the
+  # board program lwrctl-board.
+  target_link_libraries(lwrctl_sim PUBLIC lwrctl_board_linux)
   # lwrctl_hal has no RTTI (see sim_host/emulated/CMakeLists.txt).
   set_source_files_properties(src/canopen_bus.cpp src/arm_bus.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=vptr)
   # The two-process loop over SocketCAN (issue 10): the plant side (lwrctl-sim plant) and
-  # the controller's host program (lwrctl-ctrl).
+  # lwrctl-ctrl, the board program's loop (lwrctl_board_linux) with the controller of a
+  # simulation scenario.
   if(TARGET lwrctl_hal_socketcan)
     target_sources(lwrctl_sim PRIVATE src/socketcan_nodes.cpp src/socketcan_plant.cpp)
     target_link_libraries(lwrctl_sim PUBLIC lwrctl_hal_socketcan)

@@ -11,24 +11,14 @@
 
 namespace lwrctl::sim {
 
-std::vector<std::string> parse_can_list(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream ss(list);
-  for (std::string s; std::getline(ss, s, ',');)
-    if (!s.empty()) out.push_back(s);
-  if (out.empty() || out.size() > hal::kMaxBuses)
-    throw std::invalid_argument("--can: expected one or two interfaces, like vcan0 or vcan0,vcan2");
-  return out;
-}
-
 void LoggedSocketCan::open() {
   hal::can::SocketCanOptions o{};
   o.fd = true;
   o.error_frames = true;
   const hal::Status s = port_.open(iface_.c_str(), o);
   if (s != hal::Status::kOk)
-    throw BusError("cannot open CAN interface '" + iface_ + "': " + hal::to_string(s) +
-                             " (errno " + std::to_string(port_.last_errno()) + ")");
+    throw BusError("cannot open CAN interface '" + iface_ + "': " + hal::to_string(s) + " (errno " +
+                   std::to_string(port_.last_errno()) + ")");
 }
 
 void LoggedSocketCan::record(const hal::can::Frame& f) noexcept {

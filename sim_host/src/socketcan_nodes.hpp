@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "arm_bus.hpp"
+#include "lwrctl/board/program.hpp"
 #include "lwrctl/emulated/drive.hpp"
 #include "lwrctl/emulated/ft_sensor.hpp"
 #include "lwrctl/emulated/plant_io.hpp"
@@ -17,8 +18,8 @@
 namespace lwrctl::sim {
 
 // "vcan0" or "vcan0,vcan2" -> the names; std::invalid_argument for an empty list or
-// more than hal::kMaxBuses.
-std::vector<std::string> parse_can_list(const std::string& list);
+// more than hal::kMaxBuses (the board library's, lwrctl/board/program.hpp).
+using board::parse_can_list;
 
 // A SocketCAN port that records every frame it sends and receives in candump -l lines
 // (time: CLOCK_REALTIME at the call, as candump -l stamps). Host code: the log grows on

@@ -58,3 +58,25 @@ add_test(NAME boards.aarch64_qemu_user_unit_tests_and_replay
                  ${CMAKE_CURRENT_BINARY_DIR}/aarch64)
 set_tests_properties(boards.aarch64_qemu_user_unit_tests_and_replay PROPERTIES
                      TIMEOUT 1800 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
+
+# The Linux board program (issue 20, firmware/boards/linux): its loop on the in-process
+# bus with the emulated drives, time as an input (communication test, verdicts, end of
+# run, the board's controller); its configuration files; and its binary: no Bullet,
+# nothing of sim_host.
+if(TARGET lwrctl-board)
+  add_executable(lwrctl_tests_board_linux linux_loop_test.cpp config_file_test.cpp)
+  target_compile_definitions(lwrctl_tests_board_linux PRIVATE LWRCTL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_include_directories(lwrctl_tests_board_linux PRIVATE ${PROJECT_SOURCE_DIR}/tests/emulated
+                                                              ${PROJECT_SOURCE_DIR}/firmware/boards/linux/src)
+  target_link_libraries(lwrctl_tests_board_linux PRIVATE lwrctl_board_linux lwrctl_firmware lwrctl_emulated
+                                                         GTest::gtest_main)
+  target_compile_options(lwrctl_tests_board_linux PRIVATE -fno-sanitize=vptr)
+  lwrctl_warnings(lwrctl_tests_board_linux)
+  gtest_discover_tests(lwrctl_tests_board_linux DISCOVERY_MODE PRE_TEST)
+
+  add_test(NAME boards.linux_program_links_no_simulation
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_board_links.sh $<TARGET_FILE:lwrctl-board>
+                   ${CMAKE_READELF} ${CMAKE_NM})
+  add_test(NAME boards.linux_program_help COMMAND lwrctl-board --help)
+  set_tests_properties(boards.linux_program_help PROPERTIES PASS_REGULAR_EXPRESSION "communication-test")
+endif()

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The aarch64 Linux board test (issue 11): cross-builds model, firmware, hal (with the
-# SocketCAN port), their unit tests and the fixed-input run with the aarch64-linux toolchain
+# SocketCAN port), the board program lwrctl-board (issue 20; its link check runs in the
+# cross ctest), their unit tests and the fixed-input run with the aarch64-linux toolchain
 # (LWRCTL_CROSS_TESTS=ON, as the preset aarch64-linux) into its own build dir, runs the
 # unit tests under qemu-user (ctest, CMAKE_CROSSCOMPILING_EMULATOR) and compares the
 # fixed-input run with the host's (compare_runs.py, 1e-12 relative; docs/boards.md).
@@ -30,6 +31,8 @@ fi
 cmake --build "$bdir" -j "$jobs"
 aarch64-linux-gnu-readelf -h "$bdir/tests/boards/cross/lwrctl_board_replay" 2>/dev/null | grep -q 'AArch64' ||
   { echo "run-aarch64: the replay program is not an aarch64 executable"; exit 1; }
+aarch64-linux-gnu-readelf -h "$bdir/firmware/boards/linux/lwrctl-board" 2>/dev/null | grep -q 'AArch64' ||
+  { echo "run-aarch64: the board program lwrctl-board is not an aarch64 executable"; exit 1; }
 
 status=0
 # The unit tests under qemu-user. Left out: the Cortex-M7 symbol check and the Python

@@ -38,3 +38,14 @@ if(LWRCTL_BOARD_INPUTS_DIR)
   target_link_libraries(lwrctl_board_replay PRIVATE lwrctl_firmware)
   lwrctl_warnings(lwrctl_board_replay)
 endif()
+
+# The board program (issue 20, firmware/boards/linux) as cross-built: no Bullet, nothing
+# of sim_host in it (the host suite's check, with the cross binutils), and it runs under
+# qemu-user (--help).
+if(TARGET lwrctl-board)
+  add_test(NAME boards.linux_program_links_no_simulation
+           COMMAND ${PROJECT_SOURCE_DIR}/tests/boards/check_board_links.sh $<TARGET_FILE:lwrctl-board>
+                   ${CMAKE_READELF} ${CMAKE_NM})
+  add_test(NAME boards.linux_program_help COMMAND lwrctl-board --help)
+  set_tests_properties(boards.linux_program_help PROPERTIES PASS_REGULAR_EXPRESSION "communication-test")
+endif()

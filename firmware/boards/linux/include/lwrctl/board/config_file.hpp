@@ -1,0 +1,74 @@
+#pragma once
+// Configuration files of the board program (issue 20 item 2), JSON (nlohmann-json; no YAML
+// library is installed, and the cross build would need one for aarch64 too): the bus
+// file, in the manner of ros2_canopen's bus.yml (interfaces, bit rates, classic or FD,
+// SYNC period; per node: node-ID, encoder counts, gear ratio, rated torque; the facade's
+// heartbeat and SDO timeouts, the torque object), and the helpers the controller file
+// (src/controller_file.hpp) reads with. A bad file throws ConfigError naming the file and
+// the key (exit 3); the program reads its files before it opens a bus, so nothing is sent.
+#include <Eigen/Core>
+#include <cmath>
+#include <filesystem>
+#include <initializer_list>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "lwrctl/hal/joint_drives.hpp"
+
+namespace lwrctl::board {
+
+struct ConfigError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// "<file>: key '<key>': <what>".
+[[noreturn]] void config_fail(const std::string& file, const std::string& key,
+                              const std::string& what);
+
+// A JSON object from a file; ConfigError when unreadable, not JSON or not an object.
+nlohmann::json load_json_object(const std::filesystem::path& file);
+
+// Readers of one value at `key` (for the messages).
+struct JsonAt {
+  const std::string& file;
+  // Only these keys in `obj` (a typo is an error, not a silent default).
+  void only_keys(const nlohmann::json& obj, const std::string& prefix,
+                 std::initializer_list<const char*> keys) const;
+  const nlohmann::json& object(const nlohmann::json& v, const std::string& key) const;
+  double number(const nlohmann::json& v, const std::string& key) const;  // finite
+  double number_in(const nlohmann::json& v, const std::string& key, double lo, double hi,
+                   const char* unit) const;
+  long integer_in(const nlohmann::json& v, const std::string& key, long lo, long hi) const;
+  bool boolean(const nlohmann::json& v, const std::string& key) const;
+  std::string text(const nlohmann::json& v, const std::string& key) const;
+  std::string one_of(const nlohmann::json& v, const std::string& key,
+                     std::initializer_list<const char*> names) const;
+  // N numbers; with scalar_ok, one number stands for all N.
+  template <int N>
+  Eigen::Matrix<double, N, 1> vec(const nlohmann::json& v, const std::string& key,
+                                  bool scalar_ok) const {
+    Eigen::Matrix<double, N, 1> out;
+    if (scalar_ok && v.is_number()) return Eigen::Matrix<double, N, 1>::Constant(number(v, key));
+    if (!v.is_array() || v.size() != static_cast<std::size_t>(N))
+      config_fail(file, key,
+                  "expected an array of " + std::to_string(N) + " numbers" +
+                      (scalar_ok ? " or one number" : ""));
+    for (int i = 0; i < N; ++i)
+      out[i] = number(v[static_cast<std::size_t>(i)], key + "[" + std::to_string(i) + "]");
+    return out;
+  }
+};
+
+// The bus file: what the facade is configured with, and the interfaces.
+struct BusFile {
+  std::vector<std::string> ifaces;
+  std::vector<long> bitrate, data_bitrate;  // as the file says (set up with ip link; recorded)
+  hal::JointDrivesConfig facade{};          // cycle_ns = the SYNC period
+  nlohmann::json as_read;                   // for ctrl_summary.json
+};
+// Reads and range-checks a bus file (docs/boards.md "Bus file"); ConfigError on a bad one.
+BusFile load_bus_file(const std::filesystem::path& file);
+
+}  // namespace lwrctl::board

@@ -1,0 +1,173 @@
+// The board program's configuration files (issue 20 item 2; docs/boards.md): the
+// examples load and say what the compiled-in defaults say; a bad value is named by file
+// and key; the ranges are the firmware's configure().
+#include "lwrctl/board/config_file.hpp"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "controller_file.hpp"
+#include "lwrctl/board/arm_bus.hpp"
+#include "lwrctl/firmware/paper_cases.hpp"
+
+namespace board = lwrctl::board;
+namespace fw = lwrctl::firmware;
+namespace hal = lwrctl::hal;
+using nlohmann::json;
+
+namespace {
+
+const std::string kDir = std::string(LWRCTL_SOURCE_DIR) + "/firmware/boards/linux/config/";
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const board::ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// The example with one change.
+json bus_with(const std::function<void(json&)>& change) {
+  json j = board::load_json_object(kDir + "bus_two_fd.json");
+  change(j);
+  return j;
+}
+std::string bus_error(const json& j) {
+  const std::string path = testing::TempDir() + "/bus_test.json";
+  std::ofstream(path) << j.dump();
+  return error_of([&] { (void)board::load_bus_file(path); });
+}
+std::string controller_error(const json& j) {
+  return error_of([&] { (void)board::load_controller_file<fw::CaseI>("c.json", j); });
+}
+
+}  // namespace
+
+// The example bus file is the arm's compiled-in network (two FD buses, the drive data,
+// the model's torque limits as rated torques): the same facade configuration.
+TEST(BoardConfig, ExampleBusFileIsTheDefaultNetwork) {
+  const board::BusFile b = board::load_bus_file(kDir + "bus_two_fd.json");
+  board::ArmDrives arm;
+  arm.rated_torque = lwrctl::model::nominal_params().tau_max;
+  const hal::JointDrivesConfig d = board::facade_config(arm, board::parse_bus_layout("two-fd"),
+                                                        1e-3, hal::TorqueObject::kTargetTorqueFine);
+  EXPECT_EQ(b.ifaces, (std::vector<std::string>{"can0", "can1"}));
+  EXPECT_EQ(b.facade.node, d.node);
+  EXPECT_EQ(b.facade.bus, d.bus);
+  EXPECT_EQ(b.facade.pdo_format, d.pdo_format);
+  EXPECT_EQ(b.facade.sensor.node, d.sensor.node);
+  EXPECT_EQ(b.facade.sensor.bus, d.sensor.bus);
+  EXPECT_EQ(b.facade.rated_torque_mnm, d.rated_torque_mnm);
+  for (std::size_t j = 0; j < 7; ++j) {
+    EXPECT_DOUBLE_EQ(b.facade.increments_per_rad[j], d.increments_per_rad[j]);
+    EXPECT_DOUBLE_EQ(b.facade.velocity_units_per_rad_s[j], d.velocity_units_per_rad_s[j]);
+  }
+  EXPECT_EQ(b.facade.torque_object, d.torque_object);
+  EXPECT_EQ(b.facade.cycle_ns, d.cycle_ns);
+  EXPECT_EQ(b.facade.heartbeat_timeout_ns, d.heartbeat_timeout_ns);
+  EXPECT_EQ(b.facade.sdo_timeout_ns, d.sdo_timeout_ns);
+}
+
+TEST(BoardConfig, BadBusFilesNameTheKey) {
+  struct Case {
+    std::function<void(json&)> change;
+    const char* key;
+  };
+  const Case cases[] = {
+      {[](json& j) { j["joints"][5]["node_id"] = 5; }, "key 'joints[5].node_id': node-ID 5 twice"},
+      {[](json& j) { j["joints"][2]["bus"] = 2; }, "key 'joints[2].bus'"},
+      {[](json& j) { j["joints"][0].erase("gear_ratio"); }, "key 'joints[0].gear_ratio': missing"},
+      {[](json& j) { j["joints"][0]["gear_ratio"] = "160"; },
+       "key 'joints[0].gear_ratio': expected a number"},
+      {[](json& j) { j["joints"][6]["rated_torque_nm"] = 0; }, "key 'joints[6].rated_torque_nm'"},
+      {[](json& j) { j["buses"][1].erase("data_bitrate"); }, "key 'buses[1].data_bitrate'"},
+      {[](json& j) { j["fd"] = false; }, "key 'buses[0].data_bitrate': a classic bus"},
+      {[](json& j) { j["sync_period_ms"] = 0; }, "key 'sync_period_ms'"},
+      {[](json& j) { j["torque_object"] = "nm"; }, "key 'torque_object'"},
+      {[](json& j) { j["joints"].erase(6); }, "key 'joints': expected an array of 7"},
+      {[](json& j) { j["sdo_timout_ms"] = 50; }, "key 'sdo_timout_ms': unknown key"},
+      {[](json& j) { j["buses"][1]["interface"] = "can0"; }, "key 'buses[1].interface'"},
+  };
+  for (const Case& c : cases) {
+    const std::string e = bus_error(bus_with(c.change));
+    EXPECT_NE(e.find("bus_test.json: "), std::string::npos) << e;
+    EXPECT_NE(e.find(c.key), std::string::npos) << "got: " << e;
+  }
+}
+
+// The example controller file loads; its values reach the Config.
+TEST(BoardConfig, ExampleControllerFileLoads) {
+  const json j = board::load_json_object(kDir + "controller_case1.json");
+  EXPECT_EQ(board::controller_file_stack("x", j), "case1");
+  const board::ControllerFile<fw::CaseI> f = board::load_controller_file<fw::CaseI>("x", j);
+  const fw::Config<fw::CaseI> c = f.base();
+  EXPECT_EQ(f.dt, 1e-3);
+  EXPECT_EQ(c.tasks[0].gains.kf_p, 0.08);
+  EXPECT_EQ(c.tasks[1].gains.kp[1], 625.0);
+  EXPECT_EQ(c.tasks[2].gains.kd[0], 50.0);
+  EXPECT_EQ(c.safety.torque_scale, 0.5);
+  EXPECT_EQ(c.collision.reaction, fw::CollisionReaction::kStop);
+  EXPECT_TRUE(c.collision.enabled);
+  EXPECT_EQ(c.sensing.encoder_counts_per_rev, 2621440.0);
+  EXPECT_EQ(f.targets.size(), 1u);  // tasks[0].f_d
+}
+
+// Out of range: the firmware's configure() refuses, and the key that alone makes it
+// refuse is named; types and names are the reader's.
+TEST(BoardConfig, BadControllerValuesNameTheKey) {
+  const json ok = board::load_json_object(kDir + "controller_case1.json");
+  struct Case {
+    std::function<void(json&)> change;
+    const char* key;
+    const char* why;
+  };
+  const Case cases[] = {
+      {[](json& j) {
+         j["tasks"][1]["kp"] = {625, 1e9, 0};
+       },
+       "tasks[1].kp", "configure()"},
+      {[](json& j) { j["observer"]["gain"] = 5000; }, "observer.gain", "configure()"},
+      {[](json& j) { j["safety"]["torque_scale"] = -1; }, "safety.torque_scale", "configure()"},
+      {[](json& j) { j["tasks"][0]["kf_d"] = 1e6; }, "tasks[0].kf_d", "configure()"},
+      {[](json& j) { j["null_space"]["damping"] = -2; }, "null_space.damping", "configure()"},
+      {[](json& j) { j["loop"]["delay_cycles"] = 7; }, "loop.delay_cycles", "configure()"},
+      {[](json& j) { j["dt"] = 0.05; }, "dt", "configure()"},
+      {[](json& j) { j["safety"]["torque_scael"] = 0.5; }, "safety.torque_scael", "unknown key"},
+      {[](json& j) { j["tasks"].erase(2); }, "tasks", "3 tasks"},
+      {[](json& j) { j["observer"]["discretization"] = "rk4"; }, "observer.discretization",
+       "expected one of"},
+      {[](json& j) {
+         j["null_space"]["q_d"] = {0, 1};
+       },
+       "null_space.q_d", "7 numbers"},
+      {[](json& j) { j["collision"]["enabled"] = 1; }, "collision.enabled", "true or false"},
+  };
+  EXPECT_EQ(controller_error(ok), "");
+  for (const Case& c : cases) {
+    json j = ok;
+    c.change(j);
+    const std::string e = controller_error(j);
+    EXPECT_EQ(e.rfind("c.json: key '", 0), 0u) << "got: " << e;
+    EXPECT_NE(e.find(std::string("'") + c.key + "'"), std::string::npos) << "got: " << e;
+    EXPECT_NE(e.find(c.why), std::string::npos) << "got: " << e;
+  }
+}
+
+// A fixed target from the file replaces the hold target at the start.
+TEST(BoardConfig, FixedTargetsOverTheHoldTargets) {
+  json j = board::load_json_object(kDir + "controller_case1.json");
+  j["stack"] = "case3";
+  j["tasks"] = json::array(
+      {json{{"kp", 100}, {"kd", 20}, {"x_d", {-0.5, 0.1, 0.4}}}, json{{"kp", 100}, {"kd", 20}}});
+  const auto f = board::load_controller_file<fw::CaseIII>("x", j);
+  fw::Config<fw::CaseIII> c = f.base();
+  board::hold_targets<fw::CaseIII>(lwrctl::model::nominal_params(), fw::ready_pose(), c);
+  const lwrctl::model::Vec3 held = c.tasks[1].target.x_d;
+  for (const auto& t : f.targets) t.second(c);
+  EXPECT_EQ(c.tasks[0].target.x_d, lwrctl::model::Vec3(-0.5, 0.1, 0.4));
+  EXPECT_EQ(c.tasks[1].target.x_d, held);  // not in the file: held
+  EXPECT_GT(held.norm(), 0.1);
+}

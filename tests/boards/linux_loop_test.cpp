@@ -1,0 +1,279 @@
+// The board program's loop (firmware/boards/linux: board::run_loop) on the in-process bus
+// with the emulated drives and a clock whose time is an input (issue 20 items 1, 4):
+// the communication test's share of cycles in time, its verdict levels, lateness and
+// feedback arrival; the end of every run on the bus; the kernel check; the firmware
+// controller of the board program holding the arm.
+#include <gtest/gtest.h>
+
+#include <functional>
+
+#include "emu_rig.hpp"
+#include "firmware_controller.hpp"
+#include "lwrctl/board/arm_bus.hpp"
+#include "lwrctl/board/loop.hpp"
+#include "lwrctl/firmware/paper_cases.hpp"
+
+using namespace emu_test;
+namespace board = lwrctl::board;
+
+namespace {
+
+// Time as an input: sleep_until lets the master's frames reach the nodes a quarter
+// period later (the nodes answer the SYNC there), then wakes `lateness(k)` ns after the
+// deadline and delivers what the nodes sent. wait_frames advances 50 us and delivers.
+struct RigClock final : board::LoopClock {
+  TwoBusRig& r;
+  std::function<std::uint64_t(long)> lateness = [](long) { return std::uint64_t{0}; };
+  std::function<bool(long)> stop_at = [](long) { return false; };
+  long wakes = 0;
+  explicit RigClock(TwoBusRig& rig) : r(rig) {}
+  std::uint64_t now_ns() override { return r.now; }
+  void sleep_until(std::uint64_t t) override {
+    if (t < r.now) t = r.now;
+    const std::uint64_t mid = r.now + (t - r.now) / 4;
+    r.deliver(mid);
+    for (auto& b : r.buses) b.rack.step(mid);
+    r.now = t + lateness(wakes++);
+    r.deliver(r.now);
+  }
+  bool wait_frames(std::uint64_t until) override {
+    r.now = std::min(until, r.now + 50'000);
+    r.deliver(r.now);
+    return true;
+  }
+  bool stop_requested() override { return stop_at(wakes); }
+};
+
+// Zero torque; at the start (bring-up done) installs the test's bus faults, so their
+// frame counts start with the run's first cycle.
+struct FaultsAtStart final : board::CycleController {
+  std::function<void()> install;
+  board::ZeroTorque zero;
+  bool start(const hal::JointFeedback& fb, double dt, std::string& why) override {
+    if (install) install();
+    return zero.start(fb, dt, why);
+  }
+  const board::CycleReply& cycle(const hal::JointFeedback& fb, double dt) override {
+    return zero.cycle(fb, dt);
+  }
+};
+
+struct LoopRun {
+  TwoBusRig rig;
+  RigClock clock{rig};
+  board::LoopResult go(board::CycleController& ctl, long steps, std::uint64_t window_ns = 0) {
+    can::Port* const ports[] = {rig.buses[0].master, rig.buses[1].master};
+    EXPECT_EQ(rig.jd.init(std::span<can::Port* const>(ports), rig.config()), hal::Status::kOk);
+    board::LoopOptions o;
+    o.steps = steps;
+    o.period_ns = kMs;
+    o.feedback_window_ns = window_ns;
+    o.startup_timeout_s = 2.0;
+    return board::run_loop(rig.jd, std::span<can::Port* const>(ports), clock, ctl, o);
+  }
+  void drop_tpdo1(std::size_t bus, std::uint8_t node, std::uint32_t nth) {
+    can::FaultRule f{};
+    f.kind = can::FaultKind::kDrop;
+    f.id = 0x180u + node;
+    f.nth = nth;
+    ASSERT_EQ(rig.buses[bus].bus.add_fault(f), hal::Status::kOk);
+  }
+  // Every drive ends switch on disabled, every node NMT stopped.
+  void expect_ended() {
+    for (std::size_t j = 0; j < hal::kJointCount; ++j) {
+      EXPECT_EQ(rig.drives[j]->state(), c402::DriveState::kSwitchOnDisabled) << "joint " << j + 1;
+      EXPECT_EQ(rig.drives[j]->nmt(), c301::NmtState::kStopped) << "joint " << j + 1;
+    }
+    EXPECT_EQ(rig.sensor->nmt(), c301::NmtState::kStopped);
+  }
+};
+
+}  // namespace
+
+TEST(BoardLoop, CleanBusEveryCycleInTimeAndTheDrivesEndDisabled) {
+  LoopRun t;
+  board::ZeroTorque zero;
+  const board::LoopResult r = t.go(zero, 200);
+  ASSERT_EQ(r.rc, board::kExitOk) << r.why;
+  EXPECT_EQ(r.cycles, 200);
+  EXPECT_GT(r.startup_cycles, 0);
+  EXPECT_EQ(r.rows.size(), 200u);
+  EXPECT_TRUE(r.drives_disabled);
+  (void)t.clock.sleep_until(t.rig.now + kMs);  // the NMT stop reaches the nodes
+  t.expect_ended();
+  const board::CommReport c = board::communication_report(r);
+  EXPECT_EQ(c.cycles, 199);  // the first cycle runs on the bring-up's feedback
+  EXPECT_EQ(c.in_time, 199);
+  EXPECT_EQ(c.lost_feedback, 0);
+  EXPECT_EQ(c.verdict, board::CommVerdict::kOk);
+  EXPECT_EQ(c.late_max_us, 0.0);
+}
+
+// 8 lost TPDOs of joint 2 in 99 counted cycles: 91/99 = 91.9 % in time, a warning.
+TEST(BoardLoop, LostFeedbackBelow95PercentIsAWarning) {
+  LoopRun t;
+  FaultsAtStart ctl;
+  ctl.install = [&] {
+    for (std::uint32_t k = 1; k <= 8; ++k) t.drop_tpdo1(0, 2, 10 * k);
+  };
+  const board::LoopResult r = t.go(ctl, 100);
+  ASSERT_EQ(r.rc, board::kExitOk) << r.why;
+  const board::CommReport c = board::communication_report(r);
+  EXPECT_EQ(c.cycles, 99);
+  EXPECT_EQ(c.lost_feedback, 8);
+  EXPECT_EQ(c.in_time, 91);
+  EXPECT_NEAR(c.share, 91.0 / 99.0, 1e-12);
+  EXPECT_EQ(c.verdict, board::CommVerdict::kWarning);
+  EXPECT_EQ(r.late_frames, 8);
+  EXPECT_TRUE(r.drives_disabled);
+}
+
+// 16 lost TPDOs on both buses, in different cycles: 83/99 in time, insufficient.
+TEST(BoardLoop, LostFeedbackBelow90PercentIsInsufficient) {
+  LoopRun t;
+  FaultsAtStart ctl;
+  ctl.install = [&] {
+    for (std::uint32_t k = 1; k <= 8; ++k) {
+      t.drop_tpdo1(0, 2, 10 * k);
+      t.drop_tpdo1(1, 6, 10 * k + 5);
+    }
+  };
+  const board::LoopResult r = t.go(ctl, 100);
+  ASSERT_EQ(r.rc, board::kExitOk) << r.why;
+  const board::CommReport c = board::communication_report(r);
+  EXPECT_EQ(c.lost_feedback, 16);
+  EXPECT_EQ(c.in_time, 83);
+  EXPECT_EQ(c.verdict, board::CommVerdict::kInsufficient);
+}
+
+// The verdict levels at their boundaries (libfranka's: 95 % and 90 %).
+TEST(BoardLoop, VerdictLevels) {
+  struct Case {
+    long in_time;
+    board::CommVerdict v;
+  };
+  for (const Case& k :
+       {Case{1000, board::CommVerdict::kOk}, Case{950, board::CommVerdict::kOk},
+        Case{949, board::CommVerdict::kWarning}, Case{900, board::CommVerdict::kWarning},
+        Case{899, board::CommVerdict::kInsufficient}, Case{0, board::CommVerdict::kInsufficient}}) {
+    board::LoopResult r;
+    r.late_us.assign(1001, 0.0);
+    r.feedback_us.assign(1001, 0.0);
+    for (long i = 1 + k.in_time; i <= 1000; ++i) r.feedback_us[static_cast<std::size_t>(i)] = -1.0;
+    const board::CommReport c = board::communication_report(r);
+    EXPECT_EQ(c.cycles, 1000);
+    EXPECT_EQ(c.in_time, k.in_time);
+    EXPECT_EQ(c.verdict, k.v) << k.in_time;
+  }
+}
+
+// Wake-up lateness: every 10th wake 300 us late, one 700 us (more than half a period: a
+// late cycle); the percentiles report it.
+TEST(BoardLoop, WakeUpLatenessPercentiles) {
+  LoopRun t;
+  long run_start = -1;
+  FaultsAtStart ctl;
+  ctl.install = [&] { run_start = t.clock.wakes; };
+  t.clock.lateness = [&](long w) -> std::uint64_t {
+    if (run_start < 0) return 0;
+    const long k = w - run_start + 1;  // the k-th cycle of the run
+    if (k == 55) return 700'000;
+    return k % 10 == 0 ? 300'000 : 0;
+  };
+  const board::LoopResult r = t.go(ctl, 201);
+  ASSERT_EQ(r.rc, board::kExitOk) << r.why;
+  const board::CommReport c = board::communication_report(r);
+  EXPECT_EQ(c.cycles, 200);
+  EXPECT_EQ(c.late_p50_us, 0.0);
+  EXPECT_EQ(c.late_p99_us, 300.0);
+  EXPECT_EQ(c.late_max_us, 700.0);
+  EXPECT_EQ(r.late_cycles, 1);
+  EXPECT_EQ(c.in_time, 200);
+}
+
+// TPDO1 of joint 3 held back for one delivery arrives with the first poll after the
+// wake-up (50 us later on this clock): within a 500 us feedback window every cycle is in
+// time, and the arrival is measured.
+TEST(BoardLoop, FeedbackWindowWaitsForLateTpdos) {
+  LoopRun t;
+  FaultsAtStart ctl;
+  ctl.install = [&] {
+    can::FaultRule f{};
+    f.kind = can::FaultKind::kDelayDeliveries;
+    f.id = 0x183;
+    f.deliveries = 1;
+    ASSERT_EQ(t.rig.buses[0].bus.add_fault(f), hal::Status::kOk);
+  };
+  const board::LoopResult r = t.go(ctl, 100, 500'000);
+  ASSERT_EQ(r.rc, board::kExitOk) << r.why;
+  const board::CommReport c = board::communication_report(r);
+  EXPECT_EQ(c.in_time, c.cycles);
+  EXPECT_EQ(c.feedback_p50_us, 50.0);
+  EXPECT_EQ(c.feedback_max_us, 50.0);
+}
+
+// A stop request (SIGINT) ends the run with exit 9, the drives disabled.
+TEST(BoardLoop, StopRequestEndsTheRunOnTheBus) {
+  LoopRun t;
+  long run_start = -1;
+  FaultsAtStart ctl;
+  ctl.install = [&] { run_start = t.clock.wakes; };
+  t.clock.stop_at = [&](long w) { return run_start >= 0 && w - run_start >= 20; };
+  const board::LoopResult r = t.go(ctl, 1000);
+  EXPECT_EQ(r.rc, board::kExitInterrupted);
+  EXPECT_EQ(r.cycles, 20);
+  EXPECT_TRUE(r.drives_disabled);
+}
+
+// The board program's controller (Case I, the firmware's default gains) starts at the
+// measured q and holds the arm at the ready pose: no fault, finite torque.
+TEST(BoardLoop, FirmwareControllerHoldsWhereTheArmIs) {
+  LoopRun t;
+  const lwrctl::model::Vec7 q = lwrctl::firmware::ready_pose();
+  for (std::size_t j = 0; j < 7; ++j) t.rig.plant.q[j] = q[static_cast<Eigen::Index>(j)];
+  board::FirmwareController<lwrctl::firmware::CaseI> ctl(
+      lwrctl::model::nominal_params(), lwrctl::firmware::default_config<lwrctl::firmware::CaseI>());
+  const board::LoopResult r = t.go(ctl, 100);
+  ASSERT_EQ(r.rc, board::kExitOk) << r.why;
+  ASSERT_EQ(r.rows.size(), 100u);
+  for (const auto& row : r.rows) {
+    EXPECT_EQ(row.mode, static_cast<int>(lwrctl::firmware::Mode::kTasks));
+    for (std::size_t j = 0; j < 7; ++j)
+      EXPECT_NEAR(row.q[j], q[static_cast<Eigen::Index>(j)], 1e-3);
+  }
+  // Holding still: the torque is the gravity torque the drives received (not zero).
+  double norm = 0;
+  for (double v : r.rows.back().tau) norm += v * v;
+  EXPECT_GT(norm, 1.0);
+}
+
+// The controller refusing its start (a singular q: the arm stretched out) ends the run
+// with exit 3, nothing but zero torque sent, the drives disabled.
+TEST(BoardLoop, RefusedStartEndsTheRunOnTheBus) {
+  LoopRun t;  // HoldPlant q = 0: the arm upright, singular
+  board::FirmwareController<lwrctl::firmware::CaseI> ctl(
+      lwrctl::model::nominal_params(), lwrctl::firmware::default_config<lwrctl::firmware::CaseI>());
+  const board::LoopResult r = t.go(ctl, 100);
+  EXPECT_EQ(r.rc, board::kExitConfig);
+  EXPECT_NE(r.why.find("refuses"), std::string::npos) << r.why;
+  EXPECT_EQ(r.cycles, 0);
+  EXPECT_TRUE(r.drives_disabled);
+}
+
+TEST(BoardKernel, RealTimeCheck) {
+  struct Case {
+    const char* sys;
+    const char* uname_v;
+    board::KernelRt want;
+  };
+  for (const Case& c : {
+           Case{"1", "#1 SMP PREEMPT_RT Debian 6.1.0-rt", board::KernelRt::kPreemptRt},
+           Case{"", "#1 SMP PREEMPT_RT Tue Jan 1", board::KernelRt::kPreemptRt},
+           Case{"1", "#1 SMP", board::KernelRt::kPreemptRt},
+           Case{"0", "#1 SMP PREEMPT_DYNAMIC Debian 6.1.0", board::KernelRt::kPreempt},
+           Case{"", "#1 SMP PREEMPT Tue", board::KernelRt::kPreempt},
+           Case{"", "#1 SMP Debian 6.1.0", board::KernelRt::kNone},
+       }) {
+    EXPECT_EQ(board::classify_kernel(c.sys, c.uname_v), c.want) << c.sys << " / " << c.uname_v;
+  }
+}
