@@ -61,6 +61,7 @@ struct FaultsAtStart final : board::CycleController {
 struct LoopRun {
   TwoBusRig rig;
   RigClock clock{rig};
+  std::vector<long> running;  // on_running's calls
   board::LoopResult go(board::CycleController& ctl, long steps, std::uint64_t window_ns = 0) {
     can::Port* const ports[] = {rig.buses[0].master, rig.buses[1].master};
     EXPECT_EQ(rig.jd.init(std::span<can::Port* const>(ports), rig.config()), hal::Status::kOk);
@@ -69,6 +70,7 @@ struct LoopRun {
     o.period_ns = kMs;
     o.feedback_window_ns = window_ns;
     o.startup_timeout_s = 2.0;
+    o.on_running = [this](long cycles) { running.push_back(cycles); };
     return board::run_loop(rig.jd, std::span<can::Port* const>(ports), clock, ctl, o);
   }
   void drop_tpdo1(std::size_t bus, std::uint8_t node, std::uint32_t nth) {
@@ -97,6 +99,7 @@ TEST(BoardLoop, CleanBusEveryCycleInTimeAndTheDrivesEndDisabled) {
   ASSERT_EQ(r.rc, board::kExitOk) << r.why;
   EXPECT_EQ(r.cycles, 200);
   EXPECT_GT(r.startup_cycles, 0);
+  EXPECT_EQ(t.running, std::vector<long>{r.startup_cycles});  // "running", once
   EXPECT_EQ(r.rows.size(), 200u);
   EXPECT_TRUE(r.drives_disabled);
   (void)t.clock.sleep_until(t.rig.now + kMs);  // the NMT stop reaches the nodes

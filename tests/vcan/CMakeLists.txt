@@ -52,7 +52,7 @@ set_tests_properties(vcan.harness_skips_without_qemu PROPERTIES LABELS vcan
 # vcan2 in one VM boot (a lifecycle run under candump with injected frames, a SIGINT, the
 # shortened Cases I-III), checked against the in-process canopen run
 # (tests/vcan/two-process.sh, check_two_process.py; docs/vcan.md). About 3 minutes.
-if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim)
+if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim AND TARGET lwrctl-board)
   add_test(NAME vcan.two_process
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/two-process.sh ${CMAKE_BINARY_DIR} ${vm_out}/two_process)
   # Not serial: it waits for each cycle's feedback, so a busy host slows it but does not

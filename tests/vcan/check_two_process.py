@@ -46,6 +46,24 @@ check(rcs.get("alone plant") == "10", f"plant without a controller exited {rcs.g
 check("start-up timeout" in alone and "no controller configured and enabled the drives" in alone,
       f"plant without a controller: unclear message: {alone[-300:]}")
 
+# --- the board program (issue 20): the communication test over vcan with the feedback
+# window (every cycle's feedback waited for: all in time, verdict ok), the hold run (the
+# firmware's default Case I gains hold the simulated arm at the scenario's q0)
+for m in ("comm", "hold"):
+    check(rcs.get(f"board {m}") == "0", f"lwrctl-board {m} exited {rcs.get(f'board {m}')}")
+    b = json.load(open(f"{out}/board_{m}/ctrl_summary.json"))
+    check(b["result"] == "ok" and b["cycles"] == b["cycles_planned"] and b["drives_disabled_at_exit"],
+          f"lwrctl-board {m}: {b['result']}, {b['cycles']}/{b['cycles_planned']} cycles, "
+          f"drives disabled {b['drives_disabled_at_exit']}")
+comm = json.load(open(f"{out}/board_comm/ctrl_summary.json")).get("communication_test", {})
+check(comm.get("verdict") == "ok" and comm.get("cycles", 0) > 0, f"communication test over vcan: {comm}")
+hold = list(csv.DictReader(open(f"{out}/board_hold/ctrl.csv")))
+drift = max(abs(float(r[f"q{j}"]) - float(hold[0][f"q{j}"])) for r in hold for j in range(1, 8)) if hold else 1
+check(drift < 0.02, f"lwrctl-board hold: q moved {drift:.4g} rad from where it started")
+check(all(r["mode"] == "1" for r in hold), "lwrctl-board hold: a cycle not in mode kTasks")
+print(f"lwrctl-board over vcan: communication test {comm.get('share_in_time')} in time, "
+      f"verdict {comm.get('verdict')}; hold run: q within {drift:.3g} rad")
+
 # --- 1. the bus record
 BUS = {n: ("vcan0" if n <= 4 else "vcan2") for n in range(1, 9)}
 line_re = re.compile(r"^\((\d+\.\d+)\) (\S+) ([0-9A-F]{3})(##?)([0-9A-F]*)$")

@@ -7,7 +7,8 @@
 #      wrong-length TPDO and an EMCY once the drives run;
 #   2. SIGINT to the controller in the middle of a run;
 #   3. the shortened Cases I, II and III (push A) closed loop;
-#   4. the plant alone: its start-up timeout (exit 10).
+#   4. the plant alone: its start-up timeout (exit 10);
+#   5. the board program lwrctl-board: its communication test and its hold run.
 # Then on the host: the bus record against the expected COB-IDs, formats and buses, the
 # controller's reaction to the injected frames, and the task errors of the two-process
 # run against the in-process run (docs/vcan.md states the tolerance and why).
@@ -21,6 +22,7 @@ mkdir -p "$out"
 out=$(cd "$out" && pwd)
 sim=$build/sim_host/lwrctl-sim
 ctrl=$build/sim_host/lwrctl-ctrl
+board=$build/firmware/boards/linux/lwrctl-board
 py=/usr/bin/python3
 [[ -x $py ]] || py=python3
 
@@ -109,10 +111,21 @@ for c in $cases; do
   echo "\$c ctrl rc=\$?" >>rc.txt
   wait \$pl; echo "\$c plant rc=\$?" >>rc.txt
 done
+# 5. The board program (issue 20, firmware/boards/linux): its communication test (zero
+#    torque: the simulated arm sags, the plant's exit is not checked) and its hold run.
+for m in comm hold; do
+  [[ \$m == comm ]] && mode=--communication-test || mode="--stack case1"
+  "$sim" plant --can vcan0,vcan2 case1 --duration 0.3 --out board_\${m}_plant --no-plots --rt-priority 70 >board_\${m}_plant.txt 2>&1 &
+  pl=\$!
+  wait_for "powered on" board_\${m}_plant.txt || echo "guest: the plant did not start"
+  "$board" --can vcan0,vcan2 \$mode --duration 0.3 \$common --out board_\$m >board_\$m.txt 2>&1
+  echo "board \$m rc=\$?" >>rc.txt
+  wait \$pl; echo "board \$m plant rc=\$?" >>rc.txt
+done
 # 4. A plant without a controller: the start-up timeout, exit 10.
 "$sim" plant --can vcan0,vcan2 case1 --duration 1 --out alone_plant --no-plots --startup-timeout 2 >alone_plant.txt 2>&1
 echo "alone plant rc=\$?" >>rc.txt
-cat life_ctrl.txt life_plant.txt int_ctrl.txt int_plant.txt *.ctrl.txt *.plant.txt alone_plant.txt
+cat life_ctrl.txt life_plant.txt int_ctrl.txt int_plant.txt *.ctrl.txt *.plant.txt board_*.txt alone_plant.txt
 exit 0
 GUEST
 chmod +x "$out/guest.sh"

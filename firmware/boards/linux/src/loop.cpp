@@ -84,6 +84,7 @@ LoopResult run_loop(hal::JointDrives& jd, std::span<hal::can::Port* const> ports
       return res;
     }
   }
+  if (o.on_running) o.on_running(res.startup_cycles);
   // The controller starts on the feedback of the first SYNC with every drive enabled.
   if (std::string why; !ctl.start(fb, o.dt, why)) {
     res.rc = kExitConfig;

@@ -269,6 +269,9 @@ CanRun run_on_can(const char* prog, const BusOptions& o, const ArmDrives& arm, d
   lo.feedback_window_ns = static_cast<std::uint64_t>(o.feedback_window_us * 1e3);
   lo.startup_timeout_s = o.startup_timeout;
   lo.record = record;
+  lo.on_running = [prog](long cycles) {
+    std::cout << prog << ": drives enabled after " << cycles << " cycles, running" << std::endl;
+  };
   LinuxClock clock(ports);
   run.started = true;
   run.loop = run_loop(jd, span, clock, ctl, lo);

@@ -7,6 +7,7 @@
 // emulated drives and a clock whose time is an input, so a run is deterministic.
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -79,6 +80,9 @@ struct LoopOptions {
   std::uint64_t feedback_window_ns = 0;  // after the wake-up, wait this long for missing TPDOs
   double startup_timeout_s = 20.0;
   bool record = true;  // keep one CycleRecord per cycle (preallocated for `steps`)
+  // Called once every drive is enabled, before the controller starts (the programs print
+  // "running": the VM test waits for it).
+  std::function<void(long startup_cycles)> on_running;
 };
 
 struct CycleRecord {
