@@ -79,4 +79,7 @@ if(TARGET lwrctl-board)
                    ${CMAKE_READELF} ${CMAKE_NM})
   add_test(NAME boards.linux_program_help COMMAND lwrctl-board --help)
   set_tests_properties(boards.linux_program_help PROPERTIES PASS_REGULAR_EXPRESSION "communication-test")
+  add_test(NAME boards.linux_program_bad_files_exit_3
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_board_bad_files.sh $<TARGET_FILE:lwrctl-board>
+                   ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/bad_files)
 endif()
