@@ -69,11 +69,12 @@ out/board_comm for the communication test).
 
 constexpr const char* kExitHelp = R"(
 exit codes: 0 run complete (communication test: ok or warning), 2 usage, 3 a bad
-configuration file, or the controller refused its configuration or start, 4 an output could not be written, 7 the bus failed
-(drive fault, lost node, interface error, a refused configuration), 8 the controller
-latched a fault (stale data): drives disabled, 9 interrupted (SIGINT / SIGTERM): drives
-disabled, 10 the drives did not come up within --startup-timeout, 11 communication test
-insufficient, 12 --require-rt and the kernel is not PREEMPT_RT.
+configuration file, or the controller refused its configuration or start, 4 an output
+could not be written, 7 the bus failed (drive fault, lost node, interface error, a
+refused configuration), 8 the controller latched a fault (stale data): drives disabled,
+9 interrupted (SIGINT / SIGTERM): drives disabled, 10 the drives did not come up within
+--startup-timeout, 11 communication test insufficient, 12 --require-rt and the kernel
+is not PREEMPT_RT.
 )";
 
 struct Args {

@@ -111,7 +111,7 @@ const char* const kBusOptionsHelp = R"(bus and loop options:
   --can IFACE[,IFACE2]      the SocketCAN interface(s) (required; two for two-fd)
   --bus-layout L            two-fd (default: joints 1-4 on the first bus, 5-7 and the
                             sensor on the second, CAN FD + BRS), one-fd, one-classic
-  --torque-object T         fine (0x2071, 1 mN m; default) or per-mille (0x6071)
+  --torque-object T         fine (0x2071, 0.1 mN m; default) or per-mille (0x6071)
   --period-ms P             the loop's wall-clock period (and the SYNC period) when it
                             must differ from dt: the controller still advances dt per cycle
   --feedback-window-us W    after the wake-up, wait up to W us for TPDOs not yet received

@@ -36,7 +36,7 @@ struct BusLayout {
 };
 BusLayout parse_bus_layout(const std::string& name);
 
-// "fine" (0x2071, 1 mN m) or "per-mille" (0x6071); std::invalid_argument otherwise.
+// "fine" (0x2071, 0.1 mN m) or "per-mille" (0x6071); std::invalid_argument otherwise.
 hal::TorqueObject parse_torque_object(const std::string& name);
 
 // Position (0x6064) and velocity (0x606C, increments/s) units per rad of the joint.
