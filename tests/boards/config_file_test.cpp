@@ -156,6 +156,53 @@ TEST(BoardConfig, BadControllerValuesNameTheKey) {
   }
 }
 
+// The example EDS files: the emulated nodes' identity (CiA 306 [DeviceInfo], [1000]).
+TEST(BoardConfig, EdsIdentity) {
+  const board::EdsIdentity d = board::load_eds_identity(kDir + "lwrctl_drive.eds", "bus.json", "k");
+  EXPECT_EQ(d.device_type, 0x00020192u);
+  EXPECT_EQ(d.vendor, 0x4C575243u);
+  EXPECT_EQ(d.product, 0x0192u);
+  EXPECT_EQ(d.revision, 0x00010000u);
+  const board::EdsIdentity s =
+      board::load_eds_identity(kDir + "lwrctl_ft_sensor.eds", "bus.json", "k");
+  EXPECT_EQ(s.device_type, 0x00000194u);
+  EXPECT_EQ(s.product, 0x0194u);
+  // A bus file's `eds` keys, relative to its folder, give the start-up checks.
+  json j = board::load_json_object(kDir + "bus_two_fd.json");
+  j["joints"][2]["eds"] = kDir + "lwrctl_drive.eds";
+  j["force_sensor"]["eds"] = kDir + "lwrctl_ft_sensor.eds";
+  const std::string path = testing::TempDir() + "/bus_eds.json";
+  std::ofstream(path) << j.dump();
+  const board::BusFile b = board::load_bus_file(path);
+  ASSERT_EQ(b.identity.size(), 2u);
+  EXPECT_EQ(b.identity[0].node, 3);
+  EXPECT_EQ(b.identity[0].who, "joint 3");
+  EXPECT_EQ(b.identity[0].revision, 0x00010000u);
+  EXPECT_EQ(b.identity[1].node, 8);
+  EXPECT_EQ(b.identity[1].bus, 1);
+  EXPECT_EQ(b.identity[1].device_type, 0x00000194u);
+  // Decimal and octal as CiA 306 allows; a $NODEID expression or a missing key is named.
+  const std::string eds = testing::TempDir() + "/x.eds";
+  std::ofstream(eds) << "[DeviceInfo]\nVendorNumber=1280\nProductNumber=0402\nRevisionNumber=0x10\n"
+                        "[1000]\nDefaultValue=$NODEID+0x180\n";
+  EXPECT_NE(
+      error_of([&] {
+        (void)board::load_eds_identity(eds, "bus.json", "joints[1].eds");
+      }).find("bus.json: key 'joints[1].eds': " + eds + ": [1000] DefaultValue = '$NODEID+0x180'"),
+      std::string::npos);
+  std::ofstream(eds) << "[DeviceInfo]\nVendorNumber=1280\nProductNumber=0402\nRevisionNumber=0x10\n"
+                        "[1000]\nDefaultValue=0x20192\n";
+  const board::EdsIdentity o = board::load_eds_identity(eds, "bus.json", "k");
+  EXPECT_EQ(o.vendor, 1280u);
+  EXPECT_EQ(o.product, 0402u);
+  EXPECT_EQ(o.revision, 0x10u);
+  std::ofstream(eds) << "[DeviceInfo]\nVendorNumber=1\n[1000]\nDefaultValue=1\n";
+  EXPECT_NE(error_of([&] {
+              (void)board::load_eds_identity(eds, "bus.json", "k");
+            }).find("[DeviceInfo] ProductNumber missing"),
+            std::string::npos);
+}
+
 // A fixed target from the file replaces the hold target at the start.
 TEST(BoardConfig, FixedTargetsOverTheHoldTargets) {
   json j = board::load_json_object(kDir + "controller_case1.json");

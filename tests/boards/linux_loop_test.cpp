@@ -61,7 +61,8 @@ struct FaultsAtStart final : board::CycleController {
 struct LoopRun {
   TwoBusRig rig;
   RigClock clock{rig};
-  std::vector<long> running;  // on_running's calls
+  std::vector<long> running;                  // on_running's calls
+  std::vector<board::NodeIdentity> identity;  // LoopOptions::identity
   board::LoopResult go(board::CycleController& ctl, long steps, std::uint64_t window_ns = 0) {
     can::Port* const ports[] = {rig.buses[0].master, rig.buses[1].master};
     EXPECT_EQ(rig.jd.init(std::span<can::Port* const>(ports), rig.config()), hal::Status::kOk);
@@ -71,6 +72,7 @@ struct LoopRun {
     o.feedback_window_ns = window_ns;
     o.startup_timeout_s = 2.0;
     o.on_running = [this](long cycles) { running.push_back(cycles); };
+    o.identity = identity;
     return board::run_loop(rig.jd, std::span<can::Port* const>(ports), clock, ctl, o);
   }
   void drop_tpdo1(std::size_t bus, std::uint8_t node, std::uint32_t nth) {
@@ -261,6 +263,72 @@ TEST(BoardLoop, RefusedStartEndsTheRunOnTheBus) {
   EXPECT_NE(r.why.find("refuses"), std::string::npos) << r.why;
   EXPECT_EQ(r.cycles, 0);
   EXPECT_TRUE(r.drives_disabled);
+}
+
+namespace {
+// The emulated nodes' identities as the example EDS files give them
+// (firmware/boards/linux/config/lwrctl_drive.eds, lwrctl_ft_sensor.eds).
+std::vector<board::NodeIdentity> arm_identities(const hal::JointDrivesConfig& layout) {
+  std::vector<board::NodeIdentity> ids;
+  for (std::size_t j = 0; j < hal::kJointCount; ++j)
+    ids.push_back({layout.node[j], layout.bus[j], "joint " + std::to_string(j + 1), "drive.eds",
+                   0x00020192, 0x4C575243, 0x0192, 0x00010000});
+  ids.push_back({layout.sensor.node, layout.sensor.bus, "force sensor", "sensor.eds", 0x00000194,
+                 0x4C575243, 0x0194, 0x00010000});
+  return ids;
+}
+// SDO requests (0x600 + node) the master sent on each bus: the command specifiers.
+std::vector<std::uint8_t> sdo_commands(const TwoBusRig& rig, std::size_t bus) {
+  std::vector<std::uint8_t> cs;
+  for (const can::Frame& f : rig.buses[bus].log.frames)
+    if ((f.id & 0x780u) == 0x600u) cs.push_back(f.data[0]);
+  return cs;
+}
+std::vector<std::uint8_t> sdo_commands(const TwoBusRig& rig) {
+  std::vector<std::uint8_t> cs = sdo_commands(rig, 0), c1 = sdo_commands(rig, 1);
+  cs.insert(cs.end(), c1.begin(), c1.end());
+  return cs;
+}
+}  // namespace
+
+// 0x1000 and 0x1018:01-03 of every node against its EDS identity, before the facade
+// configures: all match, the run goes on.
+TEST(BoardIdentity, MatchingNodesRunOn) {
+  LoopRun t;
+  board::ZeroTorque zero;
+  t.identity = arm_identities(t.rig.layout);
+  const board::LoopResult r = t.go(zero, 20);
+  EXPECT_EQ(r.rc, board::kExitOk) << r.why;
+  EXPECT_EQ(r.cycles, 20);
+  // On each bus the first 16 SDO requests are the 4 uploads of each of its 4 nodes; the
+  // facade's configuration (downloads among them) follows.
+  for (std::size_t b = 0; b < 2; ++b) {
+    const std::vector<std::uint8_t> cs = sdo_commands(t.rig, b);
+    ASSERT_GT(cs.size(), 16u);
+    for (std::size_t i = 0; i < 16; ++i) EXPECT_EQ(cs[i], 0x40) << "bus " << b << " request " << i;
+    EXPECT_NE(std::find(cs.begin() + 16, cs.end(), 0x23), cs.end());  // 4-byte downloads
+  }
+}
+
+// A revision the EDS does not name: the run ends before the facade writes anything, and
+// the message names the node, the object, both values and the EDS file.
+TEST(BoardIdentity, WrongRevisionEndsTheRunBeforeAnyWrite) {
+  LoopRun t;
+  board::ZeroTorque zero;
+  std::vector<board::NodeIdentity> ids = arm_identities(t.rig.layout);
+  ids[2].revision = 0x00020000;
+  t.identity = ids;
+  const board::LoopResult r = t.go(zero, 20);
+  EXPECT_EQ(r.rc, board::kExitBus);
+  EXPECT_EQ(
+      r.why,
+      "wrong device: joint 3 (node 3): 0x1018:03 (revision number) read 0x00010000, drive.eds "
+      "says 0x00020000");
+  EXPECT_EQ(r.cycles, 0);
+  EXPECT_EQ(r.startup_cycles, 0);
+  for (const std::uint8_t c : sdo_commands(t.rig)) EXPECT_EQ(c, 0x40) << "an SDO download was sent";
+  // Joints 1 and 2 checked in full, joint 3 up to its revision: 4 + 4 + 4 uploads.
+  EXPECT_EQ(sdo_commands(t.rig).size(), 12u);
 }
 
 TEST(BoardKernel, RealTimeCheck) {

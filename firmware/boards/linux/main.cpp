@@ -49,7 +49,8 @@ firmware's defaults (gains, fixed targets, null space, observer, fallback, safet
 loop design, collision; docs/boards.md "Controller file"); every value is checked by the
 firmware's own configure() before any bus is opened. --bus FILE: the interfaces, bit
 rates, classic or FD, SYNC period, timeouts, torque object and per node its node-ID, bus,
-encoder counts, gear ratio, rated torque (docs/boards.md "Bus file"), instead of --can,
+encoder counts, gear ratio, rated torque, optionally an EDS file whose identity is
+checked against 0x1000 / 0x1018 at start-up (docs/boards.md "Bus file"), instead of --can,
 --bus-layout, --torque-object, --period-ms, --sdo-timeout-ms, --heartbeat-timeout-ms.
 A bad file: exit 3 naming the file and the key; nothing is sent on the bus.
 Before anything is sent it checks the kernel: PREEMPT_RT (/sys/kernel/realtime, uname -v)
@@ -127,6 +128,7 @@ Args parse(const std::vector<std::string>& a) {
     const board::BusFile b = board::load_bus_file(r.bus.bus_file);
     r.bus.facade = b.facade;
     r.bus.ifaces = b.ifaces;
+    r.bus.identity = b.identity;
   }
   board::check_bus_options(r.bus);
   return r;

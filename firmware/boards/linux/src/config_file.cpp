@@ -1,6 +1,8 @@
 #include "lwrctl/board/config_file.hpp"
 
+#include <cctype>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <set>
 #include <sstream>
@@ -93,6 +95,62 @@ std::string JsonAt::one_of(const json& v, const std::string& key,
   config_fail(file, key, "expected one of " + list + ", got '" + s.substr(0, 40) + "'");
 }
 
+namespace {
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r");
+  if (a == std::string::npos) return "";
+  return s.substr(a, s.find_last_not_of(" \t\r") - a + 1);
+}
+
+}  // namespace
+
+EdsIdentity load_eds_identity(const std::filesystem::path& eds, const std::string& file,
+                              const std::string& key) {
+  std::ifstream f(eds);
+  if (!f) config_fail(file, key, eds.string() + ": cannot be read");
+  // INI: [section] lines, key=value lines, ';' comments; names case-insensitive.
+  std::map<std::string, std::string> kv;  // "section.key" -> value
+  std::string section, line;
+  while (std::getline(f, line)) {
+    line = trim(line);
+    if (line.empty() || line[0] == ';') continue;
+    if (line.front() == '[' && line.back() == ']') {
+      section = lower(trim(line.substr(1, line.size() - 2)));
+      continue;
+    }
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    kv[section + "." + lower(trim(line.substr(0, eq)))] = trim(line.substr(eq + 1));
+  }
+  auto number = [&](const char* sec, const char* name) -> std::uint32_t {
+    const auto it = kv.find(lower(sec) + "." + lower(name));
+    const std::string where = eds.string() + ": [" + sec + "] " + name;
+    if (it == kv.end()) config_fail(file, key, where + " missing");
+    const std::string& v = it->second;
+    std::size_t used = 0;
+    unsigned long long x = 0;
+    try {
+      x = std::stoull(v, &used, 0);  // base 0: 0x hex, leading 0 octal, else decimal
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (v.empty() || used != v.size() || x > 0xFFFFFFFFull)
+      config_fail(file, key, where + " = '" + v.substr(0, 40) + "': expected an UNSIGNED32 number");
+    return static_cast<std::uint32_t>(x);
+  };
+  EdsIdentity id;
+  id.device_type = number("1000", "DefaultValue");
+  id.vendor = number("DeviceInfo", "VendorNumber");
+  id.product = number("DeviceInfo", "ProductNumber");
+  id.revision = number("DeviceInfo", "RevisionNumber");
+  return id;
+}
+
 BusFile load_bus_file(const std::filesystem::path& path) {
   const std::string file = path.string();
   const json j = load_json_object(path);
@@ -169,8 +227,9 @@ BusFile load_bus_file(const std::filesystem::path& path) {
   for (std::size_t i = 0; i < hal::kJointCount; ++i) {
     const std::string k = "joints[" + std::to_string(i) + "]";
     const json& n = at.object(j["joints"][i], k);
-    at.only_keys(n, k + ".",
-                 {"node_id", "bus", "encoder_counts_per_rev", "gear_ratio", "rated_torque_nm"});
+    at.only_keys(
+        n, k + ".",
+        {"node_id", "bus", "encoder_counts_per_rev", "gear_ratio", "rated_torque_nm", "eds"});
     c.node[i] = node_id(n, k);
     c.bus[i] = bus_of(n, k);
     for (const char* req : {"encoder_counts_per_rev", "gear_ratio", "rated_torque_nm"})
@@ -187,9 +246,32 @@ BusFile load_bus_file(const std::filesystem::path& path) {
   }
   if (!j.contains("force_sensor")) config_fail(file, "force_sensor", "missing");
   const json& s = at.object(j["force_sensor"], "force_sensor");
-  at.only_keys(s, "force_sensor.", {"node_id", "bus"});
+  at.only_keys(s, "force_sensor.", {"node_id", "bus", "eds"});
   c.sensor.node = node_id(s, "force_sensor");
   c.sensor.bus = bus_of(s, "force_sensor");
+  // EDS files (relative to the bus file's folder): the identity checked at start-up.
+  auto eds = [&](const json& n, const std::string& k, std::uint8_t node, std::uint8_t bus,
+                 const std::string& who) {
+    if (!n.contains("eds")) return;
+    std::filesystem::path e = at.text(n["eds"], k + ".eds");
+    if (e.is_relative()) e = path.parent_path() / e;
+    const EdsIdentity x = load_eds_identity(e, file, k + ".eds");
+    NodeIdentity id;
+    id.node = node;
+    id.bus = bus;
+    id.who = who;
+    id.source = e.string();
+    id.device_type = x.device_type;
+    id.vendor = x.vendor;
+    id.product = x.product;
+    id.revision = x.revision;
+    b.identity.push_back(id);
+  };
+  for (std::size_t i = 0; i < hal::kJointCount; ++i)
+    eds(j["joints"][i], "joints[" + std::to_string(i) + "]", c.node[i], c.bus[i],
+        "joint " + std::to_string(i + 1));
+  eds(s, "force_sensor", c.sensor.node, c.sensor.bus, "force sensor");
+
   for (long bus = 0; bus < buses; ++bus) {
     bool used = c.sensor.bus == bus;
     for (std::uint8_t x : c.bus) used = used || x == bus;

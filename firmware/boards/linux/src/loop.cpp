@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <bit>
+#include <cstdio>
 
 #include "lwrctl/board/arm_bus.hpp"
+#include "lwrctl/hal/cia301/sdo.hpp"
+#include "lwrctl/hal/cia301/sdo_abort.hpp"
 
 namespace lwrctl::board {
 
@@ -21,6 +24,84 @@ double quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   const auto i = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
   return v[std::min(i, v.size() - 1)];
+}
+
+bool check_identity(std::span<hal::can::Port* const> ports, LoopClock& clock,
+                    const NodeIdentity& id, std::uint64_t timeout_ns, std::string& why) {
+  namespace c301 = hal::cia301;
+  struct Object {
+    std::uint16_t index;
+    std::uint8_t sub;
+    std::uint32_t expected;
+    const char* name;
+  };
+  const Object objects[] = {{0x1000, 0, id.device_type, "device type"},
+                            {0x1018, 1, id.vendor, "vendor-ID"},
+                            {0x1018, 2, id.product, "product code"},
+                            {0x1018, 3, id.revision, "revision number"}};
+  if (id.bus >= ports.size()) {
+    why = id.who + ": no bus " + std::to_string(id.bus);
+    return false;
+  }
+  hal::can::Port& port = *ports[id.bus];
+  char b[320];
+  for (const Object& o : objects) {
+    c301::SdoClient sdo;
+    hal::can::Frame req{}, abort{};
+    const std::uint64_t t0 = clock.now_ns();
+    if (sdo.start_upload(id.node, o.index, o.sub, t0, timeout_ns, req) != hal::Status::kOk ||
+        port.send(req) != hal::Status::kOk) {
+      why = id.who + ": cannot send the SDO request";
+      return false;
+    }
+    std::uint64_t t = t0;
+    for (;;) {
+      std::array<hal::can::Frame, 16> rx{};
+      const std::size_t n = port.poll(rx);
+      bool done = false;
+      for (std::size_t i = 0; i < n && !done; ++i) {
+        switch (sdo.on_frame(rx[i], abort)) {
+          case c301::SdoRx::kIgnored:
+            break;
+          case c301::SdoRx::kCompleted:
+            done = true;
+            break;
+          case c301::SdoRx::kServerAborted:
+            std::snprintf(
+                b, sizeof b, "%s (node %u): read of 0x%04X:%02X (%s) refused with 0x%08X (%s)",
+                id.who.c_str(), static_cast<unsigned>(id.node), static_cast<unsigned>(o.index),
+                static_cast<unsigned>(o.sub), o.name, static_cast<unsigned>(sdo.abort_code()),
+                c301::sdo_abort_name(sdo.abort_code()));
+            why = b;
+            return false;
+          case c301::SdoRx::kProtocolError:
+            (void)port.send(abort);
+            why = id.who + ": SDO protocol error reading " + o.name;
+            return false;
+        }
+      }
+      if (done) break;
+      if (sdo.check_timeout(clock.now_ns(), abort)) {
+        (void)port.send(abort);
+        std::snprintf(b, sizeof b, "%s (node %u): read of 0x%04X:%02X (%s) not answered in time",
+                      id.who.c_str(), static_cast<unsigned>(id.node),
+                      static_cast<unsigned>(o.index), static_cast<unsigned>(o.sub), o.name);
+        why = b;
+        return false;
+      }
+      t += 1'000'000;
+      clock.sleep_until(t);
+    }
+    if (sdo.value() != o.expected) {
+      std::snprintf(b, sizeof b, "%s (node %u): 0x%04X:%02X (%s) read 0x%08X, %s says 0x%08X",
+                    id.who.c_str(), static_cast<unsigned>(id.node), static_cast<unsigned>(o.index),
+                    static_cast<unsigned>(o.sub), o.name, static_cast<unsigned>(sdo.value()),
+                    id.source.c_str(), static_cast<unsigned>(o.expected));
+      why = b;
+      return false;
+    }
+  }
+  return true;
 }
 
 LoopResult run_loop(hal::JointDrives& jd, std::span<hal::can::Port* const> ports, LoopClock& clock,
@@ -43,6 +124,18 @@ LoopResult run_loop(hal::JointDrives& jd, std::span<hal::can::Port* const> ports
     }
   };
 
+  // The nodes' identities against their EDS files first: a node that is not the device
+  // the bus file names gets no writes (the facade then checks 0x1000's profile again).
+  for (const NodeIdentity& id : o.identity) {
+    if (std::string why; !check_identity(ports, clock, id, o.sdo_timeout_ns, why)) {
+      res.rc = kExitBus;
+      res.why = "wrong device: " + why;
+      deadline = clock.now_ns();
+      end_run();
+      return res;
+    }
+  }
+  deadline = clock.now_ns();
   // Bring-up: configure, activate; zero torque until every drive is enabled.
   if (jd.configure(clock.now_ns()) != hal::Status::kOk) {
     res.rc = kExitBus;

@@ -269,6 +269,8 @@ CanRun run_on_can(const char* prog, const BusOptions& o, const ArmDrives& arm, d
   lo.feedback_window_ns = static_cast<std::uint64_t>(o.feedback_window_us * 1e3);
   lo.startup_timeout_s = o.startup_timeout;
   lo.record = record;
+  lo.identity = o.identity;
+  lo.sdo_timeout_ns = cfg.sdo_timeout_ns;
   lo.on_running = [prog](long cycles) {
     std::cout << prog << ": drives enabled after " << cycles << " cycles, running" << std::endl;
   };

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "lwrctl/board/loop.hpp"
 #include "lwrctl/hal/joint_drives.hpp"
 
 namespace lwrctl::board {
@@ -61,12 +62,23 @@ struct JsonAt {
   }
 };
 
+// The identity a CiA 306 EDS file gives a device: [1000] DefaultValue (device type),
+// [DeviceInfo] VendorNumber, ProductNumber, RevisionNumber (CiA 306-1 §4.5.2, §4.6).
+// Numbers as the EDS writes them: 0x hex, leading-0 octal or decimal ($NODEID
+// expressions are refused). ConfigError "<bus file>: key '<key>': <eds>: ..." otherwise.
+struct EdsIdentity {
+  std::uint32_t device_type = 0, vendor = 0, product = 0, revision = 0;
+};
+EdsIdentity load_eds_identity(const std::filesystem::path& eds, const std::string& file,
+                              const std::string& key);
+
 // The bus file: what the facade is configured with, and the interfaces.
 struct BusFile {
   std::vector<std::string> ifaces;
   std::vector<long> bitrate, data_bitrate;  // as the file says (set up with ip link; recorded)
   hal::JointDrivesConfig facade{};          // cycle_ns = the SYNC period
   nlohmann::json as_read;                   // for ctrl_summary.json
+  std::vector<NodeIdentity> identity;       // the nodes with an `eds` key
 };
 // Reads and range-checks a bus file (docs/boards.md "Bus file"); ConfigError on a bad one.
 BusFile load_bus_file(const std::filesystem::path& file);

@@ -73,6 +73,22 @@ class ZeroTorque final : public CycleController {
   CycleReply r_{};
 };
 
+// What a node must report before the facade configures it (from its CiA 306 EDS file,
+// config_file.hpp): 0x1000 device type, 0x1018:01 vendor-ID, :02 product code, :03
+// revision number (CiA 301 §7.5.2.1, §7.5.2.29), read by SDO.
+struct NodeIdentity {
+  std::uint8_t node = 0, bus = 0;
+  std::string who;     // "joint 3", "force sensor"
+  std::string source;  // the EDS file, for the message
+  std::uint32_t device_type = 0, vendor = 0, product = 0, revision = 0;
+};
+
+// Reads the four objects of `id` on ports[id.bus] (one SDO upload after another, polling
+// every millisecond of `clock`, each within timeout_ns). False with `why` naming the
+// object, the value read and the value the EDS says, or the abort / timeout.
+bool check_identity(std::span<hal::can::Port* const> ports, LoopClock& clock,
+                    const NodeIdentity& id, std::uint64_t timeout_ns, std::string& why);
+
 struct LoopOptions {
   long steps = 0;                        // cycles after bring-up
   double dt = 1e-3;                      // the controller's time step [s]
@@ -83,6 +99,10 @@ struct LoopOptions {
   // Called once every drive is enabled, before the controller starts (the programs print
   // "running": the VM test waits for it).
   std::function<void(long startup_cycles)> on_running;
+  // Checked before the facade's configuration (bus file `eds` keys); a mismatch ends the
+  // run with kExitBus before anything is written to a node.
+  std::vector<NodeIdentity> identity;
+  std::uint64_t sdo_timeout_ns = 50'000'000;
 };
 
 struct CycleRecord {

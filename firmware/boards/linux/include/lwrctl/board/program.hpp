@@ -32,6 +32,7 @@ struct BusOptions {
   // SYNC period and the timeouts instead of the options above.
   std::optional<hal::JointDrivesConfig> facade;
   std::string bus_file;
+  std::vector<NodeIdentity> identity;  // the bus file's EDS identities, checked at start-up
   // Options given on the command line, so a bus file can refuse to be mixed with them.
   std::vector<std::string> given;
 };
