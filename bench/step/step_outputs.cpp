@@ -102,7 +102,8 @@ int compare(const char* a_file, const char* b_file) {
       scale = std::max(scale, std::abs(vb[i]));
       diff = std::max(diff, std::abs(va[i] - vb[i]));
     }
-    if (na.rfind("task_error", 0) == 0 || na.rfind("task_velocity", 0) == 0) na = na.substr(0, na.find_first_of("0123456789"));
+    if (na.rfind("task_error", 0) == 0 || na.rfind("task_velocity", 0) == 0)
+      na = na.substr(0, na.find_first_of("0123456789"));
     worst[na] = std::max(worst[na], diff / scale);
     ++lines;
   }
@@ -120,10 +121,14 @@ int compare(const char* a_file, const char* b_file) {
 template <class F>
 int by_case(int c, F&& f) {
   switch (c) {
-    case 1: return f(fw::CaseI{});
-    case 2: return f(fw::CaseII{});
-    case 3: return f(fw::CaseIII{});
-    default: return 1;
+    case 1:
+      return f(fw::CaseI{});
+    case 2:
+      return f(fw::CaseII{});
+    case 3:
+      return f(fw::CaseIII{});
+    default:
+      return 1;
   }
 }
 
@@ -131,13 +136,14 @@ int by_case(int c, F&& f) {
 
 int main(int argc, char** argv) {
   if (argc == 5 && std::strcmp(argv[1], "states") == 0)
-    return by_case(std::atoi(argv[2]), [&](auto s) {
-      return write_states<decltype(s)>(std::atoi(argv[3]), argv[4]);
-    });
+    return by_case(std::atoi(argv[2]),
+                   [&](auto s) { return write_states<decltype(s)>(std::atoi(argv[3]), argv[4]); });
   if (argc == 5 && std::strcmp(argv[1], "replay") == 0)
-    return by_case(std::atoi(argv[2]), [&](auto s) { return replay<decltype(s)>(argv[3], argv[4]); });
+    return by_case(std::atoi(argv[2]),
+                   [&](auto s) { return replay<decltype(s)>(argv[3], argv[4]); });
   if (argc == 4 && std::strcmp(argv[1], "compare") == 0) return compare(argv[2], argv[3]);
-  std::fprintf(stderr,
-               "usage: lwrctl_step_outputs states CASE N FILE | replay CASE FILE OUT | compare A B\n");
+  std::fprintf(
+      stderr,
+      "usage: lwrctl_step_outputs states CASE N FILE | replay CASE FILE OUT | compare A B\n");
   return 1;
 }

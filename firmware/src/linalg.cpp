@@ -111,7 +111,8 @@ double loop_gain_shaping_small(const SquareView& L, const SquareView& G, SquareO
   const double off = a10 * a10;
   if (off > 1e-30 * (a00 * a00 + a11 * a11) && a10 != 0.0) {
     const double theta = (a11 - a00) / (2.0 * a10);
-    const double t = (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+    const double t =
+        (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
     const double c = 1.0 / std::sqrt(t * t + 1.0);
     const double s = t * c;
     // A <- G^T A G with the rotation G = [c s; -s c] (the general path's two sweeps).
@@ -184,8 +185,8 @@ double loop_gain_shaping(const SquareView& L, const SquareView& G, SquareOut S) 
       for (Index q = p + 1; q < n; ++q) {
         if (A(p, q) == 0.0) continue;
         const double theta = (A(q, q) - A(p, p)) / (2.0 * A(p, q));
-        const double t = (theta >= 0.0 ? 1.0 : -1.0) /
-                         (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+        const double t =
+            (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
         const double c = 1.0 / std::sqrt(t * t + 1.0);
         const double s = t * c;
         for (Index r = 0; r < n; ++r) {  // A <- A G, U <- U G (columns p, q)

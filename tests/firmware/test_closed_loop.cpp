@@ -8,9 +8,9 @@
 #include <cstdio>
 #include <random>
 
-#include "projection_checks.hpp"
 #include "controller_rig.hpp"
 #include "lwrctl/firmware/controller.hpp"
+#include "projection_checks.hpp"
 #include "stack_names.hpp"
 
 namespace lwrctl::firmware {
@@ -42,7 +42,7 @@ struct PushRun {
   double max_error = 0.0;            // max task error over the push [m]
   double final_error = 0.0;
   double final_observer_error = 0.0;  // |r + tau_ext| / |tau_ext| at the end
-  double final_eq50 = 0.0;  // eq. 50 residual at the end of the push
+  double final_eq50 = 0.0;            // eq. 50 residual at the end of the push
   double final_speed = 0.0;
 };
 
@@ -124,10 +124,11 @@ TEST(ClosedLoopCaseIII, CompensationRatio) {
   const PushRun with = push_run<CaseIII>(true, 2.0, 2.6);
   const PushRun without = push_run<CaseIII>(false, 2.0, 2.6);
   const double ratio = without.rms_after_transient / with.rms_after_transient;
-  std::printf("20 N push on link 3 for 2 s: max tip/wrist error %.3g mm with observer, %.3g mm "
-              "without; RMS after 0.2 s ratio %.1f; final %.3g vs %.3g mm\n",
-              1e3 * with.max_error, 1e3 * without.max_error, ratio, 1e3 * with.final_error,
-              1e3 * without.final_error);
+  std::printf(
+      "20 N push on link 3 for 2 s: max tip/wrist error %.3g mm with observer, %.3g mm "
+      "without; RMS after 0.2 s ratio %.1f; final %.3g vs %.3g mm\n",
+      1e3 * with.max_error, 1e3 * without.max_error, ratio, 1e3 * with.final_error,
+      1e3 * without.final_error);
   std::printf("eq. 50 residual at the end of the push: %.3g with, %.3g without observer\n",
               with.final_eq50, without.final_eq50);
   EXPECT_GT(without.max_error, 3.0 * with.max_error);
@@ -209,7 +210,7 @@ TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
     Jaug.template bottomRows<Stack::kNullDim>() = pr.null.Jbar;
     Jinv.template rightCols<Stack::kNullDim>() = pr.null.Z.transpose();
     EXPECT_LT((Jaug * Jinv - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-7);  // eq. 15
-    EXPECT_EQ(pr.null.Z.rows(), 7 - Stack::kMainDim);                        // n_r
+    EXPECT_EQ(pr.null.Z.rows(), 7 - Stack::kMainDim);                         // n_r
   }
   std::printf("checked %d of 100 random states\n", checked);
   EXPECT_GT(checked, 80);
@@ -234,7 +235,8 @@ TEST(ClosedLoopCaseII, ProjectedJacobianDerivativeOnModel) {
   const auto c0 = jbar_at(q, qd);
   const auto cp = jbar_at(q + h * qd, qd);
   const auto cm = jbar_at(q - h * qd, qd);
-  const auto fd2 = ((cp.projection().level<1>().Jbar - cm.projection().level<1>().Jbar) / (2 * h)).eval();
+  const auto fd2 =
+      ((cp.projection().level<1>().Jbar - cm.projection().level<1>().Jbar) / (2 * h)).eval();
   EXPECT_LT((test::jbar_dot<1>(c0.projection()) - fd2).cwiseAbs().maxCoeff(), 1e-6);
   // the bias of eq. 19 is dJbar/dt qd (the chain forms only this product in the cycle)
   EXPECT_LT((c0.projection().level<1>().bias - fd2 * qd).cwiseAbs().maxCoeff(), 1e-6);

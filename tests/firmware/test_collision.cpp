@@ -27,8 +27,7 @@ TEST(CollisionClassify, LevelsSpeedMarginImpactAndHysteresis) {
   for (int j = 0; j < 7; ++j) {
     r.setZero();
     r(j) = c.lower(j) * 1.01;  // between the levels, no fast part: a contact
-    EXPECT_EQ(classify(c, r, zero, zero, ContactClass::kNone).contact_class,
-              ContactClass::kContact)
+    EXPECT_EQ(classify(c, r, zero, zero, ContactClass::kNone).contact_class, ContactClass::kContact)
         << j;
     r(j) = -c.lower(j) * 0.99;  // just below (either sign): nothing
     EXPECT_EQ(classify(c, r, zero, zero, ContactClass::kNone).contact_class, ContactClass::kNone)
@@ -38,8 +37,7 @@ TEST(CollisionClassify, LevelsSpeedMarginImpactAndHysteresis) {
               ContactClass::kCollision)
         << j;
     r(j) = c.upper(j) * 0.99;
-    EXPECT_EQ(classify(c, r, zero, zero, ContactClass::kNone).contact_class,
-              ContactClass::kContact)
+    EXPECT_EQ(classify(c, r, zero, zero, ContactClass::kNone).contact_class, ContactClass::kContact)
         << j;
     // The band-passed residual over its level: an impact, a collision even with a small
     // r_det; just below it, nothing.
@@ -62,8 +60,7 @@ TEST(CollisionClassify, LevelsSpeedMarginImpactAndHysteresis) {
   hp(1) = c.impact(1) + 0.9 * c.speed_margin(1);
   EXPECT_EQ(classify(c, zero, hp, qd, ContactClass::kNone).contact_class, ContactClass::kNone);
   qd(1) = 0.0;
-  EXPECT_EQ(classify(c, zero, hp, qd, ContactClass::kNone).contact_class,
-            ContactClass::kCollision);
+  EXPECT_EQ(classify(c, zero, hp, qd, ContactClass::kNone).contact_class, ContactClass::kCollision);
   // Hysteresis: below the level but above release_fraction x level stays a contact if a
   // class was set, and is nothing if not; below release_fraction it ends.
   r.setZero();
@@ -202,12 +199,11 @@ TEST(CollisionIsolation, SyntheticContactOnEveryLinkAndPose) {
           const Vec7 e = J.topRows<3>().transpose() * F;
           for (int j = link; j < 7; ++j) ASSERT_NEAR(e(j), 0.0, 1e-12);  // the structure
           const std::uint8_t found = isolate_link(e, c.isolation_level, c.isolation_fraction);
-          const double threshold = c.isolation_level(link - 1) +
-                                   c.isolation_fraction * e.cwiseAbs().maxCoeff();
+          const double threshold =
+              c.isolation_level(link - 1) + c.isolation_fraction * e.cwiseAbs().maxCoeff();
           EXPECT_LE(found, link) << "never distal";
           if (!random) {
-            EXPECT_EQ(found, link) << "pose " << pose << " link " << link << " e "
-                                   << e.transpose();
+            EXPECT_EQ(found, link) << "pose " << pose << " link " << link << " e " << e.transpose();
             exact += found == link;
           } else {
             ++random_total;
@@ -220,9 +216,10 @@ TEST(CollisionIsolation, SyntheticContactOnEveryLinkAndPose) {
       }
     }
   }
-  std::printf("isolated exactly: %d / %d (largest torque on joint L); random directions with "
-              "a clear torque on joint L: %d / %d\n",
-              exact, levered, random_clear, random_total);
+  std::printf(
+      "isolated exactly: %d / %d (largest torque on joint L); random directions with "
+      "a clear torque on joint L: %d / %d\n",
+      exact, levered, random_clear, random_total);
   EXPECT_GT(levered, 5 * 7 * 8 * 3 / 4);
   EXPECT_EQ(exact, levered);
   EXPECT_GT(random_clear, random_total / 3);  // the check above is not vacuous
@@ -265,8 +262,8 @@ TEST(CollisionIdentification, ConeLeastSquaresIsTheConstrainedMinimum) {
     const Vec3 n = Vec3(u(rng), u(rng), u(rng)).normalized();
     if (trial % 2 == 0) e = A * (n + 0.3 * Vec3(u(rng), u(rng), u(rng)).cross(n));  // inside
     Vec3 F;
-    const double v = cone_least_squares(A.transpose() * A, A.transpose() * e, e.squaredNorm(),
-                                        n, mu, F);
+    const double v =
+        cone_least_squares(A.transpose() * A, A.transpose() * e, e.squaredNorm(), n, mu, F);
     EXPECT_NEAR(v, (A * F - e).squaredNorm(), 1e-9) << trial;
     // F in the cone: its tangential part within mu times its normal part.
     const double fn = F.dot(n);
@@ -366,9 +363,9 @@ TEST(CollisionIsolation, FitSweepFindsTheLinkOnTheSurface) {
         const Vec3 n_in = -(ws.frame[i].R * n);
         const double tilt = n_try % 2 == 0 ? 0.0 : 0.4;  // radial, or tilted in the cone
         const Vec3 t = n_in.unitOrthogonal();
-        const Vec3 dir = (n_in + tilt * (std::cos(u(rng) * 3.2) * t +
-                                         std::sin(u(rng) * 3.2) * n_in.cross(t)))
-                             .normalized();
+        const Vec3 dir =
+            (n_in + tilt * (std::cos(u(rng) * 3.2) * t + std::sin(u(rng) * 3.2) * n_in.cross(t)))
+                .normalized();
         Mat67 J;
         model::point_jacobian(ws, static_cast<model::Frame>(link - 1), s, J);
         const Vec7 e = J.topRows<3>().transpose() * (50.0 * dir);
@@ -400,7 +397,8 @@ TEST(CollisionIsolation, FitSweepFindsTheLinkOnTheSurface) {
   EXPECT_EQ(right[1], total[1]);
   for (int l = 3; l <= 7; ++l) EXPECT_GE(right[static_cast<std::size_t>(l)], 21) << l;
   for (int l = 1; l <= 7; ++l)
-    EXPECT_GE(right_or_ambiguous[static_cast<std::size_t>(l)], total[static_cast<std::size_t>(l)] - 1)
+    EXPECT_GE(right_or_ambiguous[static_cast<std::size_t>(l)],
+              total[static_cast<std::size_t>(l)] - 1)
         << l;
 }
 
@@ -508,12 +506,12 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
   EXPECT_TRUE(rig.out.collision.link == 4 || rig.out.collision.ambiguous_link == 4);
   EXPECT_TRUE(rig.out.status.has(Flag::kContact));
   std::printf("impact: identified force %.3g %.3g %.3g N, fit residual %.3g\n",
-              rig.out.collision.force.x(), rig.out.collision.force.y(),
-              rig.out.collision.force.z(), rig.out.collision.fit_residual);
+              rig.out.collision.force.x(), rig.out.collision.force.y(), rig.out.collision.force.z(),
+              rig.out.collision.fit_residual);
   // After 30 ms the fast residual has converged and its low pass latched at the onset
   // (2 ms in) is still small: the collision torque e is the push's (r -> -tau_ext),
-  // and the identified force reproduces it. (At this pose the force is in the arm's plane: joints 2 and 4 only
-  // see it, and the force's two components and the point are not all identifiable;
+  // and the identified force reproduces it. (At this pose the force is in the arm's plane: joints 2
+  // and 4 only see it, and the force's two components and the point are not all identifiable;
   // CollisionIdentification covers the well-posed case.)
   const Vec7 r_true = -rig.plant.tau_ext;
   EXPECT_LT((rig.out.collision.torque - r_true).norm(), 0.05 * r_true.norm());
@@ -593,18 +591,18 @@ TEST(CollisionReaction, ReflexTorqueThenHoldUntilCleared) {
       continue;
     }
     if (hold_cycles == 0) anchor = q;  // the first holding cycle anchors the hold
-    const Vec7 hold =
-        ws.g + s.cwiseProduct(cc.hold_stiffness.cwiseProduct(anchor - q) -
-                              cc.hold_damping.cwiseProduct(qd));
+    const Vec7 hold = ws.g + s.cwiseProduct(cc.hold_stiffness.cwiseProduct(anchor - q) -
+                                            cc.hold_damping.cwiseProduct(qd));
     EXPECT_LT((rig.out.tau_command - hold).norm(), 1e-9) << k;
     ++hold_cycles;
   }
   Eigen::Index jm = 0;
   r_push.cwiseAbs().maxCoeff(&jm);
-  std::printf("reflex: %d cycles, then %d holding; moved %.3g rad (joint %d: %.3g, push "
-              "torque on it %.3g N m)\n",
-              reflex_cycles, hold_cycles, (anchor - q_struck).norm(), static_cast<int>(jm + 1),
-              anchor(jm) - q_struck(jm), r_push(jm));
+  std::printf(
+      "reflex: %d cycles, then %d holding; moved %.3g rad (joint %d: %.3g, push "
+      "torque on it %.3g N m)\n",
+      reflex_cycles, hold_cycles, (anchor - q_struck).norm(), static_cast<int>(jm + 1),
+      anchor(jm) - q_struck(jm), r_push(jm));
   // reflex_time = 0.1 s at 1 ms (one more cycle if the accumulated time rounds below).
   EXPECT_GE(reflex_cycles, 100);
   EXPECT_LE(reflex_cycles, 101);
@@ -659,10 +657,11 @@ TEST(CollisionReaction, StopTorqueAndBoundedDeceleration) {
     worst = std::max(worst, ((rig.plant.qd - qd_prev) / 1e-3).cwiseAbs().maxCoeff());
     qd_prev = rig.plant.qd;
   }
-  std::printf("stop: %d braking cycles, largest joint deceleration %.3g rad/s^2 (bound 2), "
-              "final |qd| %.3g\n",
-              stopping, worst, rig.plant.qd.cwiseAbs().maxCoeff());
-  EXPECT_GT(stopping, 50);  // 0.4 rad/s at 2 rad/s^2: about 200 ms
+  std::printf(
+      "stop: %d braking cycles, largest joint deceleration %.3g rad/s^2 (bound 2), "
+      "final |qd| %.3g\n",
+      stopping, worst, rig.plant.qd.cwiseAbs().maxCoeff());
+  EXPECT_GT(stopping, 50);       // 0.4 rad/s at 2 rad/s^2: about 200 ms
   EXPECT_LT(worst, 2.0 * 1.05);  // the model plant is the controller's model
   EXPECT_LT(rig.plant.qd.cwiseAbs().maxCoeff(), 1e-2);
 }
@@ -699,6 +698,23 @@ TEST(CollisionConfigRanges, AreChecked) {
   bad = cfg;
   bad.collision.friction_coefficient = 0.0;
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  // The noise margin (issue 19): finite, non-negative, bounded.
+  bad = cfg;
+  bad.collision.residual_noise(1) = -1.0;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.impact_noise(4) = std::nan("");
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.noise_sigmas = 1e300;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.isolation_noise_sigmas = -0.5;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.residual_noise.setConstant(2.0);  // a stated noise is accepted
+  bad.collision.impact_noise.setConstant(1.0);
+  EXPECT_EQ(c.configure(bad), Status::kOk);
 }
 
 }  // namespace

@@ -126,11 +126,12 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
                       .maxCoeff(),
                   1e-8);
         // ... and the chain's product for the rows of Z (in the range of Z_{i-1}^T) agrees
-        EXPECT_LT((jaug_dot_times<static_cast<int>(I)>(p, Mat<7, LW::kNull>(L.Z.transpose()), true) -
-                   test::jaug_dot<static_cast<int>(I)>(p) * L.Z.transpose())
-                      .cwiseAbs()
-                      .maxCoeff(),
-                  1e-9);
+        EXPECT_LT(
+            (jaug_dot_times<static_cast<int>(I)>(p, Mat<7, LW::kNull>(L.Z.transpose()), true) -
+             test::jaug_dot<static_cast<int>(I)>(p) * L.Z.transpose())
+                .cwiseAbs()
+                .maxCoeff(),
+            1e-9);
         // T_{i-1} idempotent (i > 1) and T Z^T = Z^T of the level above; Jbar_i = J_i T_{i-1}
         const Mat7 T = test::projector_matrix<static_cast<int>(I)>(p);
         EXPECT_LT((T * T - T).cwiseAbs().maxCoeff(), 1e-9);
@@ -155,7 +156,8 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
       EXPECT_LT((last.Jaug * p.null.Z.transpose()).cwiseAbs().maxCoeff(), 1e-9);
       // eq. 14: Jbar_j M^-1 Jbar_i^T = 0 for i != j (main levels and level r)
       for (int i = 0; i < Stack::kMainLevels; ++i) {
-        const auto Ji = Jbars[static_cast<std::size_t>(i)].topRows(dims[static_cast<std::size_t>(i)]);
+        const auto Ji =
+            Jbars[static_cast<std::size_t>(i)].topRows(dims[static_cast<std::size_t>(i)]);
         for (int j = 0; j < Stack::kMainLevels; ++j) {
           if (i == j) continue;
           const auto Jj =
@@ -212,19 +214,18 @@ TYPED_TEST(ProjectionTest, DerivativesMatchFiniteDifference) {
       // the bias of eq. 19 is dJbar/dt qd
       EXPECT_LT((L.bias - test::jbar_dot<i>(L_owner) * p0.qd).cwiseAbs().maxCoeff() / scale, 1e-9);
       const auto fdz = d4([](const Projection<Stack>& p) { return p.template level<i>().Z; });
-      EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()),
-                1e-6);
+      EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()), 1e-6);
     });
     const auto fdr = d4([](const Projection<Stack>& p) { return p.null.Jbar; });
     const auto Jbar_r_dot = test::null_jbar_dot(p0);
     const auto Lambda_r_dot = test::null_lambda_dot(p0);
     EXPECT_LT((Jbar_r_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()), 1e-6);
     const auto fdl = d4([](const Projection<Stack>& p) { return p.null.proj.Lz; });
-    EXPECT_LT((Lambda_r_dot - fdl).cwiseAbs().maxCoeff() / (1.0 + fdl.cwiseAbs().maxCoeff()),
-              1e-6);
+    EXPECT_LT((Lambda_r_dot - fdl).cwiseAbs().maxCoeff() / (1.0 + fdl.cwiseAbs().maxCoeff()), 1e-6);
     // mu_r = Z C Z^T - Lambda_r dJbar_r/dt Z^T as a matrix: dLambda_r/dt = mu_r + mu_r^T
     const auto& n = p0.null;
-    const auto mu = (n.Z * curve.C * n.Z.transpose() - n.proj.Lz * Jbar_r_dot * n.Z.transpose()).eval();
+    const auto mu =
+        (n.Z * curve.C * n.Z.transpose() - n.proj.Lz * Jbar_r_dot * n.Z.transpose()).eval();
     EXPECT_LT((Lambda_r_dot - mu - mu.transpose()).cwiseAbs().maxCoeff() /
                   (1.0 + Lambda_r_dot.cwiseAbs().maxCoeff()),
               1e-9);
@@ -306,9 +307,8 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
       // eq. 19 with the compensation of eq. 23-25 written out: Jbar^T Lambda (acc -
       // Lambda^-1 Jbar^#T r - dJbar/dt qd)
       const auto Lambda = task_inertia(Lo);
-      const Vec7 expected =
-          Lo.Jbar.transpose() * (Lambda * (acc - test::jbar_dot<i>(po) * qd) -
-                                 test::jbar_pinv<i>(po).transpose() * r);
+      const Vec7 expected = Lo.Jbar.transpose() * (Lambda * (acc - test::jbar_dot<i>(po) * qd) -
+                                                   test::jbar_pinv<i>(po).transpose() * r);
       EXPECT_LT((a - expected).cwiseAbs().maxCoeff() / (1.0 + expected.cwiseAbs().maxCoeff()),
                 1e-9);
     });

@@ -21,9 +21,9 @@ struct Cholesky {
   using Square = Eigen::Matrix<double, N, N>;
   using Vector = Eigen::Matrix<double, N, 1>;
 
-  Square U = Square::Identity();       // unit lower triangle (the strict upper part is unused)
-  Vector inv_pivot = Vector::Ones();   // 1 / p_k
-  double min_pivot = 1.0;              // smallest p_k before the floor (<= lambda_min(A))
+  Square U = Square::Identity();      // unit lower triangle (the strict upper part is unused)
+  Vector inv_pivot = Vector::Ones();  // 1 / p_k
+  double min_pivot = 1.0;             // smallest p_k before the floor (<= lambda_min(A))
 
   // Factors A. A pivot p_k <= floor (or NaN) is replaced by `floor`, so that the factor
   // stays finite; min_pivot records the smallest unfloored pivot (NaN if one was NaN).
@@ -65,9 +65,8 @@ struct Cholesky {
   }
   // X = A^-1 B for a matrix right-hand side, one column at a time (see above).
   template <int C>
-  [[nodiscard]] Eigen::Matrix<double, N, C> solve(const Eigen::Matrix<double, N, C>& B) const noexcept
-    requires(C != 1)
-  {
+  [[nodiscard]] Eigen::Matrix<double, N, C> solve(
+      const Eigen::Matrix<double, N, C>& B) const noexcept requires(C != 1) {
     Eigen::Matrix<double, N, C> X;
     for (int c = 0; c < C; ++c) X.col(c) = solve(Vector(B.col(c)));
     return X;

@@ -195,6 +195,13 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         !(cc.inertia_error >= 0.0 && cc.inertia_error <= 1.0) ||
         !(cc.startup_blanking >= 0.0 && cc.startup_blanking <= 10.0))
       return Status::kInvalidGain;
+    // The noise margin of the levels (collision.hpp, detection_noise()).
+    if (!finite_nonneg(cc.residual_noise) || !finite_nonneg(cc.impact_noise) ||
+        (cc.residual_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
+        (cc.impact_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
+        !(cc.noise_sigmas >= 0.0 && cc.noise_sigmas <= 20.0) ||
+        !(cc.isolation_noise_sigmas >= 0.0 && cc.isolation_noise_sigmas <= 20.0))
+      return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
         st != Status::kOk)
       return st;
@@ -336,8 +343,7 @@ void Controller<Stack>::safe_hold(std::uint32_t reason, const Input& in, bool qd
   const bool q_finite = in.q.allFinite();
   // At most 0.5 rad per cycle (500 rad/s at 1 kHz, beyond any arm's mechanics, far below
   // what a corrupted reading jumps): the position of an arm that moved there.
-  const bool q_continuous =
-      q_finite && q_prev_ok_ && (in.q - q_prev_).cwiseAbs().maxCoeff() <= 0.5;
+  const bool q_continuous = q_finite && q_prev_ok_ && (in.q - q_prev_).cwiseAbs().maxCoeff() <= 0.5;
   const bool q_plausible = q_finite && (position_in_guard(params_, s, in.q) || q_continuous);
   const bool have_difference = q_continuous && dt_ok;
   Vec7 difference = Vec7::Zero();
@@ -680,8 +686,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
       out_.task_error[t] = e;
       int k = spec.first_row;
       for (int c = 0; c < 3; ++c)
-        if ((spec.axes >> c) & 1u) out_.task_velocity[t](spec.kind == TaskKind::kForce ? 0 : c) =
-                                       xd_bar(k++);
+        if ((spec.axes >> c) & 1u)
+          out_.task_velocity[t](spec.kind == TaskKind::kForce ? 0 : c) = xd_bar(k++);
       if (spec.kind == TaskKind::kForce) {
         clamped = force_task_command(tc, e(0), xd_bar(spec.first_row), integrate, in.dt,
                                      force_integral_[t], acc(spec.first_row)) ||
@@ -741,15 +747,14 @@ const Output<Stack>& Controller<Stack>::step(const Input& in) noexcept {
 // Up to twice the guard's reach only: beyond, a reading is a sensor fault whatever it is.
 template <class Stack>
 bool Controller<Stack>::glitch_may_explain(std::uint32_t bad, const Input& in) const noexcept {
-  if (bad != static_cast<std::uint32_t>(Flag::kInputOutOfRange) ||
-      !config_.sensing.plausibility || !sensing_.valid || fault_latched_)
+  if (bad != static_cast<std::uint32_t>(Flag::kInputOutOfRange) || !config_.sensing.plausibility ||
+      !sensing_.valid || fault_latched_)
     return false;
   SafetyConfig wide = config_.safety;
   wide.q_invalid_margin *= 2.0;
   wide.qd_invalid_factor *= 2.0;
-  return in.dt > 0.0 && in.dt <= config_.safety.dt_max &&
-         in.f_tip.norm() <= config_.safety.f_max && position_in_guard(params_, wide, in.q) &&
-         velocity_in_guard(params_, wide, in.qd);
+  return in.dt > 0.0 && in.dt <= config_.safety.dt_max && in.f_tip.norm() <= config_.safety.f_max &&
+         position_in_guard(params_, wide, in.q) && velocity_in_guard(params_, wide, in.qd);
 }
 
 template <class Stack>
@@ -828,8 +833,8 @@ void Controller<Stack>::process(const Input& in) noexcept {
     compute_impedance_torque(in, tau_contact, tau_imp);
     tau = (1.0 - beta) * tau_tasks + beta * tau_imp;
     out_.status.set(Flag::kFallback);
-    out_.mode = beta >= 1.0 ? Mode::kImpedance
-                            : (fallback_.engaged ? Mode::kToImpedance : Mode::kToTasks);
+    out_.mode =
+        beta >= 1.0 ? Mode::kImpedance : (fallback_.engaged ? Mode::kToImpedance : Mode::kToTasks);
   } else {
     tau = tau_tasks;
     out_.mode = Mode::kTasks;
@@ -853,7 +858,7 @@ void Controller<Stack>::process(const Input& in) noexcept {
   // Observer (eq. 21), see observer.hpp for the torque timing.
   const Vec7 b = coriolis_transposed_ - mws_.g - tau_contact;
   const Vec7& p = proj_.momentum;  // M qd
-  Vec7 tau_int = out_.tau;  // first cycle after start(): nothing held before
+  Vec7 tau_int = out_.tau;         // first cycle after start(): nothing held before
   if (have_tau_prev_) {
     if (config_.observer.torque_timing == ObserverTorqueTiming::kHeld) {
       tau_int = tau_prev_;

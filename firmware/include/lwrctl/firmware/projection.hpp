@@ -60,10 +60,10 @@ struct BasisWork {
   Mat<M, M> Ja;
   Mat<M, M> Ja_inverse;
   Mat<M, 7 - M> Jb;
-  Mat<M, 7 - M> X;        // J_a^-1 J_b
-  Mat<M, 7 - M> JdotZt;   // Jdot Z^T
+  Mat<M, 7 - M> X;       // J_a^-1 J_b
+  Mat<M, 7 - M> JdotZt;  // Jdot Z^T
   PivotedLu<M> lu;
-  double rcond = 0.0;     // exact 1-norm reciprocal condition number of J_a
+  double rcond = 0.0;  // exact 1-norm reciprocal condition number of J_a
   // Ott's basis: Z(k, b[k]) = 1 and zero on the other b columns, so Z^T c restricted to the
   // b columns is c (projected_velocity_in_range()). Valid when the last call chose kOtt.
   std::array<int, 7> b_cols{};
@@ -74,9 +74,8 @@ struct BasisWork {
 // basis asks for the one product it needs, Jdot Z^T (and, on the cold SVD path, Jdot).
 template <int M, class JdotTimes>
 [[nodiscard]] BasisMethod null_space_basis(const Mat<M, 7>& J, const JdotTimes& jdot_times,
-                                           std::uint8_t columns, double svd_rcond,
-                                           BasisWork<M>& w, Mat<7 - M, 7>& Z,
-                                           Mat<7 - M, 7>& Zdot) noexcept {
+                                           std::uint8_t columns, double svd_rcond, BasisWork<M>& w,
+                                           Mat<7 - M, 7>& Z, Mat<7 - M, 7>& Zdot) noexcept {
   static_assert(M >= 1 && M < 7, "null space must be non-trivial");
   constexpr int K = 7 - M;
   // Column split (fixed order: a columns ascending, then b columns ascending).
@@ -161,7 +160,7 @@ double damped_task_factor(const Mat<N, N>& A, const DlsConfig& cfg, Cholesky<N>&
 // its factor. T = Z^T Lz^-1 Z M itself is never formed (see the file comment).
 template <int K>
 struct ProjectorWork {
-  Mat<K, 7> ZM = Mat<K, 7>::Zero();  // Z M; its transpose is M Z^T (M is symmetric)
+  Mat<K, 7> ZM = Mat<K, 7>::Zero();      // Z M; its transpose is M Z^T (M is symmetric)
   Mat<K, K> Lz = Mat<K, K>::Identity();  // Z M Z^T
   Cholesky<K> Lz_factor;
 };
@@ -231,9 +230,9 @@ struct LevelWork {
   static constexpr int kNull = 7 - Maug;
   static constexpr int kAbove = Kabove;
   Mat<N, 7> J = Mat<N, 7>::Zero(), Jdot = Mat<N, 7>::Zero();  // task rows and dJ/dt
-  Mat<N, 7> Jbar = Mat<N, 7>::Zero();   // eq. 6: J_i T_{i-1}
-  Mat<N, 1> bias = Mat<N, 1>::Zero();   // dJbar_i/dt qd (eq. 19)
-  Mat<N, 1> velocity = Mat<N, 1>::Zero();  // Jbar_i qd: the task velocity, decoupled coords
+  Mat<N, 7> Jbar = Mat<N, 7>::Zero();                         // eq. 6: J_i T_{i-1}
+  Mat<N, 1> bias = Mat<N, 1>::Zero();                         // dJbar_i/dt qd (eq. 19)
+  Mat<N, 1> velocity = Mat<N, 1>::Zero();    // Jbar_i qd: the task velocity, decoupled coords
   Mat<Maug, 7> Jaug = Mat<Maug, 7>::Zero();  // eq. 7
   Mat<kNull, 7> Z = Mat<kNull, 7>::Zero(), Z_dot = Mat<kNull, 7>::Zero();  // eq. 8
   ProjectorWork<Kabove> above;          // projector of Z_{i-1} (levels i > 1)
@@ -250,7 +249,7 @@ struct LevelWork {
 template <int Nr>
 struct NullLevelWork {
   Mat<Nr, 7> Z = Mat<Nr, 7>::Zero(), Z_dot = Mat<Nr, 7>::Zero();  // Z_{r-1} (a copy)
-  ProjectorWork<Nr> proj;            // Z M and Lambda_r = Z M Z^T with its factor
+  ProjectorWork<Nr> proj;                // Z M and Lambda_r = Z M Z^T with its factor
   Mat<Nr, 7> Jbar = Mat<Nr, 7>::Zero();  // eq. 6 (i = r)
 };
 

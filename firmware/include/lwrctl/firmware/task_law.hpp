@@ -80,8 +80,7 @@ struct TaskState {
 // eq. 19, one main level: Jbar_i^T Lambda_i (xdd_c,i - dJbar_i/dt qd), with Lambda_i
 // applied by its factor (projection.hpp) and dJbar_i/dt qd from the chain (LevelWork::bias).
 template <int N, int Maug, int K>
-void add_level_torque(const LevelWork<N, Maug, K>& L, const Mat<N, 1>& xdd_c,
-                      Vec7& tau) noexcept {
+void add_level_torque(const LevelWork<N, Maug, K>& L, const Mat<N, 1>& xdd_c, Vec7& tau) noexcept {
   const Mat<N, 1> f = L.inertia_factor.solve(Mat<N, 1>(xdd_c - L.bias));
   tau.noalias() += L.Jbar.transpose() * f;
 }
@@ -111,9 +110,8 @@ template <int N, int Maug, int K>
 // `momentum` = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd.
 template <int Nr>
 void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Mat7& M_dot,
-                           const Vec7& momentum, const Vec7& Mdot_qd,
-                           const Vec7& q_err, const NullSpaceConfig& cfg, const Mat<Nr, Nr>& S,
-                           Vec7& tau) noexcept {
+                           const Vec7& momentum, const Vec7& Mdot_qd, const Vec7& q_err,
+                           const NullSpaceConfig& cfg, const Mat<Nr, Nr>& S, Vec7& tau) noexcept {
   const Cholesky<Nr>& Lr = n.proj.Lz_factor;
   const Mat<Nr, 1> nu = Lr.solve(Mat<Nr, 1>(n.Z * momentum));
   const Vec7 Ztnu = n.Z.transpose() * nu;
