@@ -13,9 +13,6 @@
 // Compiled here: the SVD fallback of the null-space basis (cold) and the gain shaping of
 // the null-space loop (every cycle; closed form for n <= 2).
 #include <Eigen/Core>
-#include <array>
-#include <cstddef>
-#include <cstdint>
 
 namespace lwrctl::firmware::linalg {
 

@@ -364,8 +364,6 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
       // Y = U^-1 J^T.
       L.Jbar = L.J;
       L.Jaug = L.Jbar;
-      L.velocity.noalias() = L.J * p.qd;
-      L.bias.noalias() = L.Jdot * p.qd;
       Mat<7, N> Y = L.J.transpose();
       for (int c = 0; c < N; ++c) p.M_factor.solve_unit_lower_in_place(Y.col(c));
       const Mat<7, N> Ys = p.M_factor.inv_pivot.asDiagonal() * Y;
@@ -390,16 +388,13 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
           L.A(r, c) = v;
           L.A(c, r) = v;
         }
-      // Jbar qd and dJbar/dt qd from T qd and dT/dt qd (M qd is the momentum).
-      Vec7 Tqd, Tdot_qd;
-      projected_velocity(U.Z, U.Z_dot, L.above, p.M_dot, p.qd, p.momentum, Tqd, Tdot_qd);
-      L.velocity.noalias() = L.J * Tqd;
-      L.bias.noalias() = L.Jdot * Tqd;
-      L.bias.noalias() += L.J * Tdot_qd;
       // eq. 7
       L.Jaug.template topRows<Maug - N>() = U.Jaug;
       L.Jaug.template bottomRows<N>() = L.Jbar;
     }
+    // The task velocity Jbar_i qd and the bias dJbar_i/dt qd of eq. 19 (M qd: the momentum).
+    L.velocity.noalias() = L.Jbar * p.qd;
+    L.bias = jbar_dot_times<i>(p, p.qd, p.momentum);
     // eq. 8, with dJ_aug/dt Z^T from the chain
     // The rows of Z_i lie in the range of Z_{i-1}^T; the identity of the SVD path does not.
     const auto jdot_times = [&](const auto& V) {
