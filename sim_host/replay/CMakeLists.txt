@@ -3,7 +3,7 @@
 # with the run's data into replay.html.in. The npm packages come from the lock file
 # (scripts/deps: npm ci in this folder). Without them lwrctl-sim writes no replay.html
 # and says why.
-target_sources(lwrctl_sim PRIVATE ../src/replay.cpp ../src/replay_mcap.cpp ../src/mcap_writer.cpp)
+target_sources(lwrctl_sim PRIVATE ../src/record/replay.cpp ../src/record/replay_mcap.cpp ../src/record/mcap_writer.cpp)
 
 set(LWRCTL_REPLAY_ESBUILD ${CMAKE_CURRENT_SOURCE_DIR}/node_modules/.bin/esbuild)
 set(LWRCTL_REPLAY_BUNDLE ${CMAKE_CURRENT_BINARY_DIR}/viewer.bundle.js)

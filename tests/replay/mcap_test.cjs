@@ -1,5 +1,5 @@
 // Reads a run's run.mcap back with @mcap/core (issue 22), an implementation independent
-// of the project's writer (sim_host/src/mcap_writer.cpp):
+// of the project's writer (sim_host/src/record/mcap_writer.cpp):
 //  - the stream reader parses every record with CRC validation (chunks, data section,
 //    summary) up to the trailing magic;
 //  - the indexed reader finds the summary: statistics, 7 channels with JSON schemas,

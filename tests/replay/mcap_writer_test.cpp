@@ -1,6 +1,6 @@
 // The MCAP writer's pieces against the specification's fixed points (mcap.dev/spec); the
 // whole file is read back by an independent reader in mcap_test.cjs (@mcap/core).
-#include "mcap_writer.hpp"
+#include "record/mcap_writer.hpp"
 
 #include <gtest/gtest.h>
 

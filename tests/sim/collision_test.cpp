@@ -1,6 +1,6 @@
 // Real impacts (issue 12): the impactor's ground truth from Bullet's contact manifolds,
 // the firmware's detection residual against it, and a small seeded run of the collision
-// study (sim_host/src/collision_study.cpp) with its false-alarm runs.
+// study (sim_host/src/studies/collision_study.cpp) with its false-alarm runs.
 #include "lwrctl/firmware/collision.hpp"
 
 #include <gtest/gtest.h>

@@ -9,7 +9,7 @@
 #include <sstream>
 #include <string>
 
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 #include "emu_rig.hpp"
 #include "lwrctl/hal/cia301/sdo_abort.hpp"
 

@@ -1,16 +1,16 @@
 // The runner's pieces (sim_host/src): ground truth = the firmware's task_law.hpp
 // functions on the plant's true state, for any force axis and any number of force
 // tasks; the transport seam of the closed loop.
-#include "ground_truth.hpp"
+#include "plant/ground_truth.hpp"
 
 #include <gtest/gtest.h>
 
-#include "closed_loop.hpp"
+#include "runs/closed_loop.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 #include "lwrctl/sim/runner.hpp"
-#include "output.hpp"
-#include "setup.hpp"
-#include "statistics.hpp"
+#include "report/output.hpp"
+#include "runs/setup.hpp"
+#include "report/statistics.hpp"
 
 namespace lwrctl::sim {
 namespace {

@@ -2,7 +2,7 @@
 // The arm's CANopen network as the controller sees it: the drives' data (encoder, gear,
 // rated torque), the bus layout and the facade's configuration built from them, the
 // messages of a facade error and the end of a run on the bus. The board program
-// (lwrctl-board), lwrctl-ctrl and the simulation's plant side (sim_host/src/arm_bus.hpp:
+// (lwrctl-board), lwrctl-ctrl and the simulation's plant side (sim_host/src/bus/arm_bus.hpp:
 // the emulated nodes built from the same data) all take it from here, so both ends of a
 // two-process run agree on scaling and layout without either peeking into the other.
 // Linux program code (not embedded): the parse functions throw std::invalid_argument.

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 #include "lwrctl/sim/transport.hpp"
 
 namespace lwrctl::sim {

@@ -13,13 +13,13 @@
 #include <sstream>
 #include <vector>
 
-#include "closed_loop.hpp"
-#include "ground_truth.hpp"
+#include "runs/closed_loop.hpp"
+#include "plant/ground_truth.hpp"
 #include "lwrctl/firmware/collision.hpp"
-#include "output.hpp"
-#include "parallel.hpp"
-#include "replay.hpp"
-#include "setup.hpp"
+#include "report/output.hpp"
+#include "runs/parallel.hpp"
+#include "record/replay.hpp"
+#include "runs/setup.hpp"
 
 namespace lwrctl::sim {
 namespace {

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "ground_truth.hpp"
+#include "plant/ground_truth.hpp"
 #include "lwrctl/sim/plant.hpp"
 #include "lwrctl/sim/scenario.hpp"
 #include "lwrctl/sim/transport.hpp"

@@ -1,4 +1,4 @@
-#include "socketcan_nodes.hpp"
+#include "bus/socketcan_nodes.hpp"
 
 #include <poll.h>
 

@@ -17,12 +17,12 @@
 #include <string>
 #include <vector>
 
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 #include "lwrctl/board/program.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
-#include "output.hpp"
-#include "setup.hpp"
+#include "report/output.hpp"
+#include "runs/setup.hpp"
 
 namespace {
 

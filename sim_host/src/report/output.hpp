@@ -8,9 +8,9 @@
 #include <optional>
 #include <string>
 
-#include "ground_truth.hpp"
+#include "plant/ground_truth.hpp"
 #include "lwrctl/sim/runner.hpp"
-#include "statistics.hpp"
+#include "report/statistics.hpp"
 
 namespace lwrctl::sim {
 

@@ -1,4 +1,4 @@
-#include "ground_truth.hpp"
+#include "plant/ground_truth.hpp"
 
 #include <cmath>
 

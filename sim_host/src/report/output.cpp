@@ -1,4 +1,4 @@
-#include "output.hpp"
+#include "report/output.hpp"
 
 #include <cerrno>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "closed_loop.hpp"
+#include "runs/closed_loop.hpp"
 
 namespace lwrctl::sim {
 

@@ -14,7 +14,7 @@
 #include "lwrctl/hal/joint_drives.hpp"
 #include "lwrctl/sim/canopen_transport.hpp"
 #include "lwrctl/sim/runner.hpp"
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 
 namespace lwrctl::sim {
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 #include "lwrctl/board/program.hpp"
 #include "lwrctl/emulated/drive.hpp"
 #include "lwrctl/emulated/ft_sensor.hpp"

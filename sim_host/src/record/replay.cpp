@@ -1,4 +1,4 @@
-#include "replay.hpp"
+#include "record/replay.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -15,7 +15,7 @@
 #include <stdexcept>
 
 #include "lwrctl/sim/runner.hpp"
-#include "output.hpp"
+#include "report/output.hpp"
 
 #ifndef LWRCTL_REPLAY_BUNDLE
 #define LWRCTL_REPLAY_BUNDLE ""

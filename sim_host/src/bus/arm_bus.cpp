@@ -1,4 +1,4 @@
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 
 namespace lwrctl::sim {
 

@@ -10,12 +10,12 @@
 #include <memory>
 #include <sstream>
 
-#include "closed_loop.hpp"
-#include "ground_truth.hpp"
-#include "output.hpp"
-#include "replay.hpp"
-#include "setup.hpp"
-#include "statistics.hpp"
+#include "runs/closed_loop.hpp"
+#include "plant/ground_truth.hpp"
+#include "report/output.hpp"
+#include "record/replay.hpp"
+#include "runs/setup.hpp"
+#include "report/statistics.hpp"
 
 namespace lwrctl::sim {
 namespace {

@@ -1,8 +1,8 @@
-#include "setup.hpp"
+#include "runs/setup.hpp"
 
 #include "lwrctl/sim/canopen_transport.hpp"
 #ifdef LWRCTL_HAVE_SOCKETCAN
-#include "socketcan_plant.hpp"
+#include "bus/socketcan_plant.hpp"
 #endif
 
 #include <algorithm>
@@ -10,9 +10,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "arm_bus.hpp"
+#include "bus/arm_bus.hpp"
 #include "lwrctl/model/lwr4.hpp"
-#include "output.hpp"
+#include "report/output.hpp"
 
 namespace lwrctl::sim {
 

@@ -1,4 +1,4 @@
-#include "socketcan_plant.hpp"
+#include "bus/socketcan_plant.hpp"
 
 #include <sched.h>
 #include <sys/mman.h>
@@ -17,7 +17,7 @@
 #include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia402/state_machine.hpp"
 #include "lwrctl/sim/runner.hpp"
-#include "socketcan_nodes.hpp"
+#include "bus/socketcan_nodes.hpp"
 
 namespace lwrctl::sim {
 

@@ -4,8 +4,8 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include "mcap_writer.hpp"
-#include "replay.hpp"
+#include "record/mcap_writer.hpp"
+#include "record/replay.hpp"
 
 namespace lwrctl::sim {
 

@@ -17,9 +17,9 @@
 #include "lwrctl/sim/plant.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
-#include "output.hpp"
-#include "parallel.hpp"
-#include "setup.hpp"
+#include "report/output.hpp"
+#include "runs/parallel.hpp"
+#include "runs/setup.hpp"
 
 namespace lwrctl::sim {
 namespace {

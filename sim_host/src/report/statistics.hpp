@@ -10,7 +10,7 @@
 #include <utility>
 #include <vector>
 
-#include "ground_truth.hpp"
+#include "plant/ground_truth.hpp"
 #include "lwrctl/sim/scenario.hpp"
 #include "lwrctl/sim/transport.hpp"
 

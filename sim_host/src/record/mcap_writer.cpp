@@ -1,4 +1,4 @@
-#include "mcap_writer.hpp"
+#include "record/mcap_writer.hpp"
 
 #include <array>
 #include <cerrno>

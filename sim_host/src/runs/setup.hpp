@@ -3,7 +3,7 @@
 // controller (scenario -> firmware Config), wrapped in a Transport.
 #include <memory>
 
-#include "ground_truth.hpp"
+#include "plant/ground_truth.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/transport.hpp"
 
