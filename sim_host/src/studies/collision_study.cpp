@@ -13,12 +13,12 @@
 #include <sstream>
 #include <vector>
 
-#include "runs/closed_loop.hpp"
-#include "plant/ground_truth.hpp"
 #include "lwrctl/firmware/collision.hpp"
-#include "report/output.hpp"
-#include "runs/parallel.hpp"
+#include "plant/ground_truth.hpp"
 #include "record/replay.hpp"
+#include "report/output.hpp"
+#include "runs/closed_loop.hpp"
+#include "runs/parallel.hpp"
 #include "runs/setup.hpp"
 
 namespace lwrctl::sim {
@@ -870,7 +870,10 @@ json trace_impact_scenario(const std::filesystem::path& scenario,
   return to_json(f);
 }
 
-StudyResult run_collision_study(const StudyOptions& opt) {
+namespace {
+
+// The options' ranges (the command line checks them too; a library caller may not).
+void check_study_options(const StudyOptions& opt) {
   if (opt.count < 0 || opt.count > 100000) throw std::invalid_argument("--count: 0 to 100000");
   if (opt.pushes < 0 || opt.pushes > 100000) throw std::invalid_argument("--pushes: 0 to 100000");
   if (opt.jobs < 1 || opt.jobs > 64) throw std::invalid_argument("--jobs: expected 1 to 64");
@@ -889,69 +892,278 @@ StudyResult run_collision_study(const StudyOptions& opt) {
                                 std::to_string(opt.count - 1) + ")");
   if (opt.trace_index >= 0 && opt.out_dir.empty())
     throw std::invalid_argument("--trace-index needs an output folder");
-  const auto t0 = Clock::now();
-  const std::vector<std::uint64_t> seeds =
-      opt.seeds.empty() ? std::vector<std::uint64_t>{opt.seed} : opt.seeds;
-  const std::array<std::string, 3> cases = {"case1", "case2", "case3"};
-  std::array<Scenario, 3> base;
-  for (std::size_t i = 0; i < 3; ++i) {
-    base[i] = load_scenario(scenario_path(cases[i]));
-    // The study's plant sensors (exact by default), stated to the controller as they are
-    // (sensing.hpp): its plausibility gates and the collision levels follow them.
-    base[i].sensing.encoder_counts_per_rev = opt.encoder_counts_per_rev;
-    base[i].sensing.q_noise = opt.q_noise;
-    base[i].sensing.qd_noise = opt.qd_noise;
-    base[i].collision.noise_levels = true;
-    SensorOptions& so = base[i].plant.sensor;
-    so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
-    so.q_noise = opt.q_noise;
-    so.qd_noise = opt.qd_noise;
-    so.delay_cycles = opt.sensor_delay;
-  }
-  const RobotDescription desc = load_robot(base[0]);
-  std::vector<Plant::LinkShape> shapes;
-  {
-    const Plant probe(desc, PlantOptions{});
-    for (int l = 1; l <= kJoints; ++l) shapes.push_back(probe.link_shape(l));
-  }
-  const Vec7 friction = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
-  // A run's own sensor noise stream and model error (the sign of the mass error drawn
-  // from the run's seed; the reflex and no-reaction runs of one impact share both, so
-  // that they are the same run until the detection).
-  auto conditions = [&](Scenario& sc, std::uint64_t seed, std::uint64_t stream, bool model_error) {
-    sc.plant.sensor.seed = seed * std::uint64_t{1000003} + stream + 1;
-    if (model_error && opt.mass_error > 0) {
-      std::mt19937_64 rng(seed * std::uint64_t{7919} + stream);
-      sc.plant.mismatch.mass_scale = 1.0 + (rng() % 2 ? opt.mass_error : -opt.mass_error);
+}
+
+// The figures of every seed and pooled over the reported ones.
+struct StudyFigures {
+  std::vector<Aggregate> per_seed;
+  Aggregate pooled;
+  std::vector<std::size_t> reported;  // seeds (indices) in the spread and the pool
+  bool none_reported = false;         // every seed a tuning seed: all are reported
+};
+
+// One study: its runs are set up seed by seed (impact pairs, pushing bodies, false-alarm
+// runs), run in one parallel pass, then aggregated per seed and pooled.
+class CollisionStudy {
+ public:
+  explicit CollisionStudy(const StudyOptions& opt)
+      : opt_(opt),
+        seeds_(opt.seeds.empty() ? std::vector<std::uint64_t>{opt.seed} : opt.seeds),
+        runs_(seeds_.size()) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      base_[i] = load_scenario(scenario_path(kCases[i]));
+      // The study's plant sensors (exact by default), stated to the controller as they
+      // are (sensing.hpp): its plausibility gates and the collision levels follow them.
+      base_[i].sensing.encoder_counts_per_rev = opt.encoder_counts_per_rev;
+      base_[i].sensing.q_noise = opt.q_noise;
+      base_[i].sensing.qd_noise = opt.qd_noise;
+      base_[i].collision.noise_levels = true;
+      SensorOptions& so = base_[i].plant.sensor;
+      so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
+      so.q_noise = opt.q_noise;
+      so.qd_noise = opt.qd_noise;
+      so.delay_cycles = opt.sensor_delay;
     }
-    if (model_error && opt.friction) {
-      sc.plant.mismatch.viscous = friction;
-      sc.plant.mismatch.coulomb = friction;
-    }
-  };
+    desc_ = load_robot(base_[0]);
+    const Plant probe(desc_, PlantOptions{});
+    for (int l = 1; l <= kJoints; ++l) shapes_.push_back(probe.link_shape(l));
+  }
 
   // Every seed's runs, then one parallel pass over all of them.
-  std::vector<SeedRuns> runs(seeds.size());
+  void run() {
+    for (std::size_t s = 0; s < seeds_.size(); ++s) {
+      SeedRuns& sr = runs_[s];
+      StudyOptions o = opt_;
+      o.seed = seeds_[s];
+      sr.seed = o.seed;
+      sr.tuning = is_tuning(opt_, o.seed);
+      add_impacts(sr, o, s == 0);
+      add_pushes(sr, o);
+      if (opt_.false_alarms) add_false_alarms(sr, o);
+    }
+    if (opt_.trace_index >= 0) make_output_dir(opt_.out_dir);
+    parallel_runs(
+        static_cast<int>(jobs_.size()), opt_.jobs,
+        [&](int i) {
+          Job& j = jobs_[static_cast<std::size_t>(i)];
+          if (j.csv.empty()) {
+            *j.out = run_one(j.sc, nullptr);
+            return;
+          }
+          std::ofstream o(j.csv);
+          o << kCsvHeader;
+          o.precision(9);
+          *j.out = run_one(j.sc, &o, j.replay);
+          if (!o) throw OutputError("cannot write " + j.csv.string());
+        },
+        "collisions", opt_.progress);
+  }
+
+  // Per seed, and pooled over the reported seeds (all seeds if every one is a tuning seed).
+  StudyFigures figures() const {
+    StudyFigures f;
+    std::vector<const Pair*> pool_pairs;
+    std::vector<const PushRuns*> pool_pushes;
+    std::vector<const FalseRun*> pool_fa;
+    for (std::size_t s = 0; s < runs_.size(); ++s)
+      if (!runs_[s].tuning) f.reported.push_back(s);
+    f.none_reported = f.reported.empty();
+    if (f.none_reported)
+      for (std::size_t s = 0; s < runs_.size(); ++s) f.reported.push_back(s);
+    for (std::size_t s = 0; s < runs_.size(); ++s) {
+      std::vector<const Pair*> pp;
+      std::vector<const PushRuns*> pu;
+      std::vector<const FalseRun*> fa;
+      for (const Pair& p : runs_[s].pairs) pp.push_back(&p);
+      for (const PushRuns& p : runs_[s].pushes) pu.push_back(&p);
+      for (const FalseRun& r : runs_[s].fa) fa.push_back(&r);
+      f.per_seed.push_back(aggregate(pp, pu, fa, true));
+      if (reported(f, s)) {
+        pool_pairs.insert(pool_pairs.end(), pp.begin(), pp.end());
+        pool_pushes.insert(pool_pushes.end(), pu.begin(), pu.end());
+        pool_fa.insert(pool_fa.end(), fa.begin(), fa.end());
+      }
+    }
+    f.pooled = aggregate(pool_pairs, pool_pushes, pool_fa, false);
+    return f;
+  }
+
+  // The study's conditions in words (the table's last line, study.json "conditions").
+  std::string conditions_text() const {
+    std::string text = "sensors ";
+    if (opt_.q_noise > 0 || opt_.qd_noise > 0 || opt_.encoder_counts_per_rev > 0 ||
+        opt_.sensor_delay > 0) {
+      text += "q noise " + num(opt_.q_noise) + " rad, qd noise " + num(opt_.qd_noise) + " rad/s, " +
+              (opt_.encoder_counts_per_rev > 0 ? num(opt_.encoder_counts_per_rev, "%.0f")
+                                               : std::string("no")) +
+              " counts/rev, delay " + std::to_string(opt_.sensor_delay) + " cycles";
+    } else {
+      text += "exact";
+    }
+    if (opt_.qd_noise > 0) {
+      // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
+      const fw::CollisionConfig cc{};
+      const fw::DetectionNoise n = fw::detection_noise(
+          cc, base_[0].discretization == "euler", opt_.qd_noise, inertia_row_bound(), base_[0].dt);
+      auto v7 = [](const Vec7& v) {
+        std::string s;
+        for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], "%.2f");
+        return s;
+      };
+      text += " (the levels raised by " + num(cc.noise_sigmas) + " sigma of r_det: sigma [" +
+              v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m)";
+    }
+    text += "; impact and push runs: " +
+            (opt_.mass_error > 0 ? "masses x (1 +- " + num(opt_.mass_error) + ")"
+                                 : std::string("nominal masses")) +
+            (opt_.friction ? ", friction" : "");
+    return text;
+  }
+
+  // The table: one seed's, or every figure per seed with its spread and the pool; then
+  // the done-when targets on every reported seed (their rows go into `targets`).
+  std::string table(const StudyFigures& f, const std::string& conditions, double wall,
+                    json& targets) const {
+    std::ostringstream t;
+    if (seeds_.size() == 1)
+      t << f.per_seed[0].table;
+    else
+      spread_table(t, f);
+    // The issue's done-when targets, on every reported seed.
+    t << "\n| done-when target (issue 19) | goal | per reported seed | met on every reported seed "
+         "|\n|---|---|---|---|\n";
+    targets = json::array();
+    for (const Target& g : kTargets) {
+      std::size_t k = 0;
+      while (k < f.pooled.figures.size() && f.pooled.figures[k].key != g.key) ++k;
+      if (k == f.pooled.figures.size()) continue;
+      bool met = true;
+      std::string vals;
+      for (std::size_t s : f.reported) {
+        const double v = f.per_seed[s].figures[k].value;
+        const bool ok =
+            std::isfinite(v) && (g.at_least ? v >= g.level - 1e-9 : v <= g.level + 1e-9);
+        met = met && ok;
+        vals += (vals.empty() ? "" : ", ") + num(v) + (ok ? "" : " (no)");
+      }
+      t << "| " << g.label << " | " << g.goal << " | " << vals << " | " << (met ? "yes" : "no")
+        << " |\n";
+      targets.push_back({{"key", g.key}, {"goal", g.goal}, {"met", met}});
+    }
+    std::string tuning_text;
+    for (std::uint64_t s : opt_.tuning_seeds)
+      tuning_text += (tuning_text.empty() ? "" : ", ") + std::to_string(s);
+    t << "\nstudy: seeds ";
+    for (std::size_t s = 0; s < runs_.size(); ++s) t << (s ? ", " : "") << seed_name(s);
+    t << "; tuning seeds (levels tuned on them, left out of the spread and the pooled figures): "
+      << (tuning_text.empty() ? "none" : tuning_text)
+      << (f.none_reported ? " (every seed is one: the figures are over all)" : "") << "; "
+      << opt_.count << " impacts and " << opt_.pushes << " pushing bodies per seed; " << conditions
+      << "; " << jobs_.size() << " runs in " << num(wall, "%.1f") << " s wall with " << opt_.jobs
+      << " job(s)\n";
+    return t.str();
+  }
+
+  // study.json: the options, the pooled aggregate, the targets, every seed's figures and
+  // every run.
+  json to_study_json(const StudyFigures& f, const std::string& conditions, const json& targets,
+                     double wall) const {
+    json seeds_json = json::array(), impacts = json::array(), fa_runs = json::array();
+    for (std::size_t s = 0; s < runs_.size(); ++s) {
+      for (const Pair& p : runs_[s].pairs) {
+        json r = p.rec;
+        r["seed"] = runs_[s].seed;
+        r["reflex"] = to_json(p.reflex);
+        r["no_reaction"] = to_json(p.none);
+        impacts.push_back(r);
+      }
+      for (const PushRuns& p : runs_[s].pushes) {
+        json r = p.rec;
+        r["seed"] = runs_[s].seed;
+        r["reflex"] = to_json(p.reflex);
+        r["stop"] = to_json(p.stop);
+        r["no_reaction"] = to_json(p.none);
+        impacts.push_back(r);
+      }
+      json figs = json::object();
+      for (const Figure& fig : f.per_seed[s].figures)
+        figs[fig.key] = std::isfinite(fig.value) ? json(fig.value) : json();
+      seeds_json.push_back({{"seed", runs_[s].seed},
+                            {"tuning", runs_[s].tuning},
+                            {"aggregate", f.per_seed[s].agg},
+                            {"figures", figs},
+                            {"table", f.per_seed[s].table}});
+      for (json r : f.per_seed[s].fa) {
+        r["seed"] = runs_[s].seed;
+        fa_runs.push_back(r);
+      }
+    }
+    return {{"seeds", seeds_},
+            {"tuning_seeds", opt_.tuning_seeds},
+            {"count", opt_.count},
+            {"pushes", opt_.pushes},
+            {"window", opt_.window},
+            {"conditions", conditions},
+            {"sensor",
+             {{"q_noise", opt_.q_noise},
+              {"qd_noise", opt_.qd_noise},
+              {"encoder_counts_per_rev", opt_.encoder_counts_per_rev},
+              {"delay_cycles", opt_.sensor_delay}}},
+            {"mass_error", opt_.mass_error},
+            {"friction", opt_.friction},
+            {"aggregate", f.pooled.agg},
+            {"targets", targets},
+            {"per_seed", seeds_json},
+            {"impacts", impacts},  // every seed's impacts and pushing bodies ("seed")
+            {"false_alarm_runs", fa_runs},
+            {"wall_time_s", wall}};
+  }
+
+  void write(const StudyResult& res, const StudyFigures& f) const {
+    if (opt_.out_dir.empty()) return;
+    make_output_dir(opt_.out_dir);
+    write_text_file(opt_.out_dir / "study.json", res.json.dump(1) + "\n");
+    write_text_file(opt_.out_dir / "table.md", res.table);
+    if (seeds_.size() > 1)
+      for (std::size_t s = 0; s < runs_.size(); ++s)
+        write_text_file(opt_.out_dir / ("seed_" + std::to_string(runs_[s].seed) + ".md"),
+                        f.per_seed[s].table);
+  }
+
+ private:
   struct Job {
     Scenario sc;
     RunFigures* out = nullptr;
     std::filesystem::path csv, replay;  // the traced impact
   };
-  std::vector<Job> jobs;
-  for (std::size_t s = 0; s < seeds.size(); ++s) {
-    SeedRuns& sr = runs[s];
-    StudyOptions o = opt;
-    o.seed = seeds[s];
-    sr.seed = o.seed;
-    sr.tuning = is_tuning(opt, o.seed);
-    sr.pairs.resize(static_cast<std::size_t>(opt.count));
-    for (int i = 0; i < opt.count; ++i) {
-      Scenario sc = study_run(base, desc, shapes, o, i, 0, 0.2, 1.5);
+  static constexpr std::array<const char*, 3> kCases = {"case1", "case2", "case3"};
+
+  // A run's own sensor noise stream and model error (the sign of the mass error drawn
+  // from the run's seed; the reflex and no-reaction runs of one impact share both, so
+  // that they are the same run until the detection).
+  void conditions(Scenario& sc, std::uint64_t seed, std::uint64_t stream, bool model_error) const {
+    sc.plant.sensor.seed = seed * std::uint64_t{1000003} + stream + 1;
+    if (model_error && opt_.mass_error > 0) {
+      std::mt19937_64 rng(seed * std::uint64_t{7919} + stream);
+      sc.plant.mismatch.mass_scale = 1.0 + (rng() % 2 ? opt_.mass_error : -opt_.mass_error);
+    }
+    if (model_error && opt_.friction) {
+      sc.plant.mismatch.viscous = kFriction;
+      sc.plant.mismatch.coulomb = kFriction;
+    }
+  }
+
+  // The impacts, each run with the reflex and without reaction (the first seed's
+  // --trace-index run traced).
+  void add_impacts(SeedRuns& sr, const StudyOptions& o, bool first_seed) {
+    sr.pairs.resize(static_cast<std::size_t>(opt_.count));
+    for (int i = 0; i < opt_.count; ++i) {
+      Scenario sc = study_run(base_, desc_, shapes_, o, i, 0, 0.2, 1.5);
       conditions(sc, o.seed, static_cast<std::uint64_t>(i), true);
       const Impactor& im = sc.plant.impactors[0];
       Pair& pr = sr.pairs[static_cast<std::size_t>(i)];
       pr.rec = {{"index", i},
-                {"case", cases[static_cast<std::size_t>(i % 3)]},
+                {"case", kCases[static_cast<std::size_t>(i % 3)]},
                 {"aimed_link", im.link},
                 {"speed", im.speed},
                 {"mass", im.mass},
@@ -960,21 +1172,24 @@ StudyResult run_collision_study(const StudyOptions& opt) {
                 {"direction", {im.direction.x(), im.direction.y(), im.direction.z()}},
                 {"mass_scale", sc.plant.mismatch.mass_scale}};
       sc.collision.reaction = "reflex";
-      jobs.push_back({sc, &pr.reflex, {}, {}});
+      jobs_.push_back({sc, &pr.reflex, {}, {}});
       sc.collision.reaction = "continue";
       Job none{sc, &pr.none, {}, {}};
-      if (s == 0 && i == opt.trace_index) {
-        none.csv = opt.out_dir / ("impact_" + std::to_string(i) + ".csv");
-        none.replay = opt.out_dir / ("impact_" + std::to_string(i) + ".replay.html");
+      if (first_seed && i == opt_.trace_index) {
+        none.csv = opt_.out_dir / ("impact_" + std::to_string(i) + ".csv");
+        none.replay = opt_.out_dir / ("impact_" + std::to_string(i) + ".replay.html");
       }
-      jobs.push_back(none);
+      jobs_.push_back(none);
     }
-    // Pushing bodies (Impactor::push_time): driven on for 0.15 s after the contact, then
-    // held for 0.3 s: where a reaction matters. Each run with the reflex, the stop and no
-    // reaction.
-    sr.pushes.resize(static_cast<std::size_t>(opt.pushes));
-    for (int i = 0; i < opt.pushes; ++i) {
-      Scenario sc = study_run(base, desc, shapes, o, i, 500000, 0.05, 0.25);
+  }
+
+  // Pushing bodies (Impactor::push_time): driven on for 0.15 s after the contact, then
+  // held for 0.3 s: where a reaction matters. Each run with the reflex, the stop and no
+  // reaction.
+  void add_pushes(SeedRuns& sr, const StudyOptions& o) {
+    sr.pushes.resize(static_cast<std::size_t>(opt_.pushes));
+    for (int i = 0; i < opt_.pushes; ++i) {
+      Scenario sc = study_run(base_, desc_, shapes_, o, i, 500000, 0.05, 0.25);
       conditions(sc, o.seed, 500000 + static_cast<std::uint64_t>(i), true);
       Impactor& im = sc.plant.impactors[0];
       im.push_time = 0.15;
@@ -982,176 +1197,93 @@ StudyResult run_collision_study(const StudyOptions& opt) {
       PushRuns& pr = sr.pushes[static_cast<std::size_t>(i)];
       pr.rec = {{"index", i},
                 {"kind", "push"},
-                {"case", cases[static_cast<std::size_t>(i % 3)]},
+                {"case", kCases[static_cast<std::size_t>(i % 3)]},
                 {"aimed_link", im.link},
                 {"speed", im.speed},
                 {"impact_time", im.time},
                 {"mass_scale", sc.plant.mismatch.mass_scale}};
       sc.collision.reaction = "reflex";
-      jobs.push_back({sc, &pr.reflex, {}, {}});
+      jobs_.push_back({sc, &pr.reflex, {}, {}});
       sc.collision.reaction = "stop";
-      jobs.push_back({sc, &pr.stop, {}, {}});
+      jobs_.push_back({sc, &pr.stop, {}, {}});
       sc.collision.reaction = "continue";
-      jobs.push_back({sc, &pr.none, {}, {}});
+      jobs_.push_back({sc, &pr.none, {}, {}});
     }
-    // False alarms: the cases with their pushes, model mismatch, fast free motion.
-    if (opt.false_alarms) {
-      struct Variant {
-        std::string name;
-        double mass = 1.0;
-        bool friction = false;
-        bool fast = false;
-      };
-      const std::vector<Variant> variants = {
-          {"pushes", 1.0, false, false},
-          {"pushes, masses -10 %", 0.9, false, false},
-          {"pushes, masses +10 %", 1.1, false, false},
-          {"pushes, friction", 1.0, true, false},
-          {"pushes, masses -10 %, friction", 0.9, true, false},
-          {"pushes, masses +10 %, friction", 1.1, true, false},
-          {"fast motion", 1.0, false, true},
-          {"fast motion, masses +10 %", 1.1, false, true},
-          {"fast motion, masses -10 %, friction", 0.9, true, true}};
-      sr.fa.resize(variants.size() * 3);
-      for (std::size_t v = 0; v < variants.size(); ++v) {
-        for (std::size_t c = 0; c < 3; ++c) {
-          const Variant& var = variants[v];
-          Scenario sc = base[c];
-          sc.collision.enabled = true;
-          sc.collision.reaction = "continue";
-          conditions(sc, o.seed, 900000 + 3 * v + c, false);
-          sc.plant.mismatch.mass_scale = var.mass;
-          if (var.friction) {
-            sc.plant.mismatch.viscous = friction;
-            sc.plant.mismatch.coulomb = friction;
-          }
-          if (var.fast) {
-            std::mt19937_64 rng(o.seed + 77 * c);
-            add_motion(sc, desc, rng, 0.08, 0.4);
-            sc.pushes.clear();
-            sc.intervals.clear();
-            sc.duration = 2.0;
-          } else {
-            sc.duration = std::min(sc.duration, opt.case_duration);
-            std::vector<Push> keep;
-            for (const Push& p : sc.pushes)
-              if (p.t_end <= sc.duration) keep.push_back(p);
-            sc.pushes = keep;
-            std::vector<Interval> iv;
-            for (const Interval& x : sc.intervals)
-              if (x.end <= sc.duration) iv.push_back(x);
-            sc.intervals = iv;
-          }
-          FalseRun& fr = sr.fa[3 * v + c];
-          fr.variant = var.name;
-          fr.case_name = cases[c];
-          fr.duration = sc.duration;
-          fr.pushes = !var.fast;
-          jobs.push_back({sc, &fr.f, {}, {}});
+  }
+
+  // False alarms: the cases with their pushes, model mismatch, fast free motion.
+  void add_false_alarms(SeedRuns& sr, const StudyOptions& o) {
+    struct Variant {
+      std::string name;
+      double mass = 1.0;
+      bool friction = false;
+      bool fast = false;
+    };
+    const std::vector<Variant> variants = {
+        {"pushes", 1.0, false, false},
+        {"pushes, masses -10 %", 0.9, false, false},
+        {"pushes, masses +10 %", 1.1, false, false},
+        {"pushes, friction", 1.0, true, false},
+        {"pushes, masses -10 %, friction", 0.9, true, false},
+        {"pushes, masses +10 %, friction", 1.1, true, false},
+        {"fast motion", 1.0, false, true},
+        {"fast motion, masses +10 %", 1.1, false, true},
+        {"fast motion, masses -10 %, friction", 0.9, true, true}};
+    sr.fa.resize(variants.size() * 3);
+    for (std::size_t v = 0; v < variants.size(); ++v) {
+      for (std::size_t c = 0; c < 3; ++c) {
+        const Variant& var = variants[v];
+        Scenario sc = base_[c];
+        sc.collision.enabled = true;
+        sc.collision.reaction = "continue";
+        conditions(sc, o.seed, 900000 + 3 * v + c, false);
+        sc.plant.mismatch.mass_scale = var.mass;
+        if (var.friction) {
+          sc.plant.mismatch.viscous = kFriction;
+          sc.plant.mismatch.coulomb = kFriction;
         }
+        if (var.fast) {
+          std::mt19937_64 rng(o.seed + 77 * c);
+          add_motion(sc, desc_, rng, 0.08, 0.4);
+          sc.pushes.clear();
+          sc.intervals.clear();
+          sc.duration = 2.0;
+        } else {
+          sc.duration = std::min(sc.duration, opt_.case_duration);
+          std::vector<Push> keep;
+          for (const Push& p : sc.pushes)
+            if (p.t_end <= sc.duration) keep.push_back(p);
+          sc.pushes = keep;
+          std::vector<Interval> iv;
+          for (const Interval& x : sc.intervals)
+            if (x.end <= sc.duration) iv.push_back(x);
+          sc.intervals = iv;
+        }
+        FalseRun& fr = sr.fa[3 * v + c];
+        fr.variant = var.name;
+        fr.case_name = kCases[c];
+        fr.duration = sc.duration;
+        fr.pushes = !var.fast;
+        jobs_.push_back({sc, &fr.f, {}, {}});
       }
     }
   }
-  if (opt.trace_index >= 0) make_output_dir(opt.out_dir);
-  parallel_runs(
-      static_cast<int>(jobs.size()), opt.jobs,
-      [&](int i) {
-        Job& j = jobs[static_cast<std::size_t>(i)];
-        if (j.csv.empty()) {
-          *j.out = run_one(j.sc, nullptr);
-          return;
-        }
-        std::ofstream o(j.csv);
-        o << kCsvHeader;
-        o.precision(9);
-        *j.out = run_one(j.sc, &o, j.replay);
-        if (!o) throw OutputError("cannot write " + j.csv.string());
-      },
-      "collisions", opt.progress);
 
-  // Per seed, and pooled over the reported seeds (all seeds if every one is a tuning seed).
-  std::vector<Aggregate> per_seed;
-  std::vector<const Pair*> pool_pairs;
-  std::vector<const PushRuns*> pool_pushes;
-  std::vector<const FalseRun*> pool_fa;
-  std::vector<std::size_t> reported;
-  for (std::size_t s = 0; s < runs.size(); ++s)
-    if (!runs[s].tuning) reported.push_back(s);
-  const bool none_reported = reported.empty();
-  if (none_reported)
-    for (std::size_t s = 0; s < runs.size(); ++s) reported.push_back(s);
-  for (std::size_t s = 0; s < runs.size(); ++s) {
-    std::vector<const Pair*> pp;
-    std::vector<const PushRuns*> pu;
-    std::vector<const FalseRun*> fa;
-    for (const Pair& p : runs[s].pairs) pp.push_back(&p);
-    for (const PushRuns& p : runs[s].pushes) pu.push_back(&p);
-    for (const FalseRun& f : runs[s].fa) fa.push_back(&f);
-    per_seed.push_back(aggregate(pp, pu, fa, true));
-    if (std::find(reported.begin(), reported.end(), s) != reported.end()) {
-      pool_pairs.insert(pool_pairs.end(), pp.begin(), pp.end());
-      pool_pushes.insert(pool_pushes.end(), pu.begin(), pu.end());
-      pool_fa.insert(pool_fa.end(), fa.begin(), fa.end());
-    }
-  }
-  const Aggregate pooled = aggregate(pool_pairs, pool_pushes, pool_fa, false);
-  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-
-  auto seed_name = [&](std::size_t s) {
-    return std::to_string(runs[s].seed) + (runs[s].tuning ? " (tuning)" : "");
-  };
-  std::string conditions_text = "sensors ";
-  if (opt.q_noise > 0 || opt.qd_noise > 0 || opt.encoder_counts_per_rev > 0 ||
-      opt.sensor_delay > 0) {
-    conditions_text += "q noise " + num(opt.q_noise) + " rad, qd noise " + num(opt.qd_noise) +
-                       " rad/s, " +
-                       (opt.encoder_counts_per_rev > 0 ? num(opt.encoder_counts_per_rev, "%.0f")
-                                                       : std::string("no")) +
-                       " counts/rev, delay " + std::to_string(opt.sensor_delay) + " cycles";
-  } else {
-    conditions_text += "exact";
-  }
-  if (opt.qd_noise > 0) {
-    // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
-    const fw::CollisionConfig cc{};
-    const fw::DetectionNoise n = fw::detection_noise(cc, base[0].discretization == "euler",
-                                                     opt.qd_noise, inertia_row_bound(), base[0].dt);
-    auto v7 = [](const Vec7& v) {
-      std::string s;
-      for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], "%.2f");
-      return s;
-    };
-    conditions_text += " (the levels raised by " + num(cc.noise_sigmas) +
-                       " sigma of r_det: sigma [" + v7(n.residual) + "] N m, of r_hp: [" +
-                       v7(n.impact) + "] N m)";
-  }
-  conditions_text += "; impact and push runs: " +
-                     (opt.mass_error > 0 ? "masses x (1 +- " + num(opt.mass_error) + ")"
-                                         : std::string("nominal masses")) +
-                     (opt.friction ? ", friction" : "");
-  std::string tuning_text;
-  for (std::uint64_t t : opt.tuning_seeds)
-    tuning_text += (tuning_text.empty() ? "" : ", ") + std::to_string(t);
-  std::ostringstream t;
-  if (seeds.size() == 1) {
-    t << per_seed[0].table;
-  } else {
-    // The spread over the reported seeds: one column per seed, then min / median / max.
+  // The spread over the reported seeds: one column per seed, then min / median / max.
+  void spread_table(std::ostringstream& t, const StudyFigures& f) const {
     t << "| figure |";
-    for (std::size_t s = 0; s < runs.size(); ++s) t << " seed " << seed_name(s) << " |";
+    for (std::size_t s = 0; s < runs_.size(); ++s) t << " seed " << seed_name(s) << " |";
     t << " min / median / max over reported seeds | pooled (reported seeds) |\n|---|";
-    for (std::size_t s = 0; s <= runs.size(); ++s) t << "---|";
+    for (std::size_t s = 0; s <= runs_.size(); ++s) t << "---|";
     t << "---|\n";
-    for (std::size_t k = 0; k < pooled.figures.size(); ++k) {
-      const Figure& pf = pooled.figures[k];
+    for (std::size_t k = 0; k < f.pooled.figures.size(); ++k) {
+      const Figure& pf = f.pooled.figures[k];
       t << "| " << pf.label << " |";
       std::vector<double> v;
-      for (std::size_t s = 0; s < runs.size(); ++s) {
-        const Figure& f = per_seed[s].figures[k];
-        t << " " << num(f.value) << " |";
-        if (std::find(reported.begin(), reported.end(), s) != reported.end() &&
-            std::isfinite(f.value))
-          v.push_back(f.value);
+      for (std::size_t s = 0; s < runs_.size(); ++s) {
+        const Figure& fig = f.per_seed[s].figures[k];
+        t << " " << num(fig.value) << " |";
+        if (reported(f, s) && std::isfinite(fig.value)) v.push_back(fig.value);
       }
       std::sort(v.begin(), v.end());
       t << " "
@@ -1160,95 +1292,42 @@ StudyResult run_collision_study(const StudyOptions& opt) {
         << " | " << pf.text << " |\n";
     }
   }
-  // The issue's done-when targets, on every reported seed.
-  t << "\n| done-when target (issue 19) | goal | per reported seed | met on every reported seed |\n"
-       "|---|---|---|---|\n";
-  json targets = json::array();
-  for (const Target& g : kTargets) {
-    std::size_t k = 0;
-    while (k < pooled.figures.size() && pooled.figures[k].key != g.key) ++k;
-    if (k == pooled.figures.size()) continue;
-    bool met = true;
-    std::string vals;
-    for (std::size_t s : reported) {
-      const double v = per_seed[s].figures[k].value;
-      const bool ok = std::isfinite(v) && (g.at_least ? v >= g.level - 1e-9 : v <= g.level + 1e-9);
-      met = met && ok;
-      vals += (vals.empty() ? "" : ", ") + num(v) + (ok ? "" : " (no)");
-    }
-    t << "| " << g.label << " | " << g.goal << " | " << vals << " | " << (met ? "yes" : "no")
-      << " |\n";
-    targets.push_back({{"key", g.key}, {"goal", g.goal}, {"met", met}});
-  }
-  t << "\nstudy: seeds ";
-  for (std::size_t s = 0; s < runs.size(); ++s) t << (s ? ", " : "") << seed_name(s);
-  t << "; tuning seeds (levels tuned on them, left out of the spread and the pooled figures): "
-    << (tuning_text.empty() ? "none" : tuning_text)
-    << (none_reported ? " (every seed is one: the figures are over all)" : "") << "; " << opt.count
-    << " impacts and " << opt.pushes << " pushing bodies per seed; " << conditions_text << "; "
-    << jobs.size() << " runs in " << num(wall, "%.1f") << " s wall with " << opt.jobs
-    << " job(s)\n";
 
+  static bool reported(const StudyFigures& f, std::size_t s) {
+    return std::find(f.reported.begin(), f.reported.end(), s) != f.reported.end();
+  }
+
+  std::string seed_name(std::size_t s) const {
+    return std::to_string(runs_[s].seed) + (runs_[s].tuning ? " (tuning)" : "");
+  }
+
+  // The friction of the runs with friction (viscous N m s/rad and Coulomb N m per joint).
+  inline static const Vec7 kFriction = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
+
+  const StudyOptions& opt_;
+  std::vector<std::uint64_t> seeds_;
+  std::array<Scenario, 3> base_;
+  RobotDescription desc_;
+  std::vector<Plant::LinkShape> shapes_;
+  std::vector<SeedRuns> runs_;
+  std::vector<Job> jobs_;
+};
+
+}  // namespace
+
+StudyResult run_collision_study(const StudyOptions& opt) {
+  check_study_options(opt);
+  const auto t0 = Clock::now();
+  CollisionStudy study(opt);
+  study.run();
+  const StudyFigures f = study.figures();
+  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  const std::string conditions = study.conditions_text();
   StudyResult res;
-  res.table = t.str();
-  json seeds_json = json::array(), impacts = json::array(), fa_runs = json::array();
-  for (std::size_t s = 0; s < runs.size(); ++s) {
-    for (const Pair& p : runs[s].pairs) {
-      json r = p.rec;
-      r["seed"] = runs[s].seed;
-      r["reflex"] = to_json(p.reflex);
-      r["no_reaction"] = to_json(p.none);
-      impacts.push_back(r);
-    }
-    for (const PushRuns& p : runs[s].pushes) {
-      json r = p.rec;
-      r["seed"] = runs[s].seed;
-      r["reflex"] = to_json(p.reflex);
-      r["stop"] = to_json(p.stop);
-      r["no_reaction"] = to_json(p.none);
-      impacts.push_back(r);
-    }
-    json figs = json::object();
-    for (const Figure& f : per_seed[s].figures)
-      figs[f.key] = std::isfinite(f.value) ? json(f.value) : json();
-    seeds_json.push_back({{"seed", runs[s].seed},
-                          {"tuning", runs[s].tuning},
-                          {"aggregate", per_seed[s].agg},
-                          {"figures", figs},
-                          {"table", per_seed[s].table}});
-    for (json r : per_seed[s].fa) {
-      r["seed"] = runs[s].seed;
-      fa_runs.push_back(r);
-    }
-  }
-  res.json = {{"seeds", seeds},
-              {"tuning_seeds", opt.tuning_seeds},
-              {"count", opt.count},
-              {"pushes", opt.pushes},
-              {"window", opt.window},
-              {"conditions", conditions_text},
-              {"sensor",
-               {{"q_noise", opt.q_noise},
-                {"qd_noise", opt.qd_noise},
-                {"encoder_counts_per_rev", opt.encoder_counts_per_rev},
-                {"delay_cycles", opt.sensor_delay}}},
-              {"mass_error", opt.mass_error},
-              {"friction", opt.friction},
-              {"aggregate", pooled.agg},
-              {"targets", targets},
-              {"per_seed", seeds_json},
-              {"impacts", impacts},  // every seed's impacts and pushing bodies ("seed")
-              {"false_alarm_runs", fa_runs},
-              {"wall_time_s", wall}};
-  if (!opt.out_dir.empty()) {
-    make_output_dir(opt.out_dir);
-    write_text_file(opt.out_dir / "study.json", res.json.dump(1) + "\n");
-    write_text_file(opt.out_dir / "table.md", res.table);
-    if (seeds.size() > 1)
-      for (std::size_t s = 0; s < runs.size(); ++s)
-        write_text_file(opt.out_dir / ("seed_" + std::to_string(runs[s].seed) + ".md"),
-                        per_seed[s].table);
-  }
+  json targets;
+  res.table = study.table(f, conditions, wall, targets);
+  res.json = study.to_study_json(f, conditions, targets, wall);
+  study.write(res, f);
   return res;
 }
 
