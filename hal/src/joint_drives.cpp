@@ -109,13 +109,23 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   sensor_tpdo2_.entries[0] = PdoEntry{kSensorForce, 3, obj::kBits32};
   sensor_tpdo2_.entries[1] = PdoEntry{kSensorStatus, 0, obj::kBits8};
   sensor_tpdo2_.count = 2;
+  if (cia301::make_layout(rpdo1_, rpdo1_layout_) != Status::kOk ||
+      cia301::make_layout(tpdo1_, tpdo1_layout_) != Status::kOk ||
+      cia301::make_layout(tpdo2_, tpdo2_layout_) != Status::kOk ||
+      cia301::make_layout(sensor_tpdo1_, sensor_tpdo1_layout_) != Status::kOk ||
+      cia301::make_layout(sensor_tpdo2_, sensor_tpdo2_layout_) != Status::kOk) {
+    return Status::kInvalidArgument;
+  }
   heartbeat_ = {};
+  heartbeat_index_.fill(cia301::kMaxHeartbeatNodes);
   for (std::size_t s = 0; s < kSlots; ++s) {
     if (s == kSensorSlot && !sensor) continue;
     if (heartbeat_.configure(slot_node(s), cfg.heartbeat_timeout_ns) != Status::kOk)
       return Status::kInvalidArgument;
   }
+  for (std::size_t s = 0; s < kSlots; ++s) heartbeat_index_[s] = heartbeat_.index_of(slot_node(s));
   statusword_ = {};
+  drive_state_.fill(cia402::decode_statusword(0));
   controlword_ = {};
   tpdo_seen_ = {};
   fb_ = {};
@@ -346,7 +356,7 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
   const std::uint8_t bit = first ? 1u : 2u;
   std::array<std::uint64_t, 3> v{};
   if (slot == kSensorSlot) {
-    const cia301::PdoMapping& m = first ? sensor_tpdo1_ : sensor_tpdo2_;
+    const cia301::PdoLayout& m = first ? sensor_tpdo1_layout_ : sensor_tpdo2_layout_;
     if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
       ++counters_.malformed;
       return;
@@ -361,13 +371,17 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
     }
   } else {
     const std::size_t j = slot;
-    const cia301::PdoMapping& m = first ? tpdo1_ : tpdo2_;
+    const cia301::PdoLayout& m = first ? tpdo1_layout_ : tpdo2_layout_;
     if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
       ++counters_.malformed;
       return;
     }
     if (first) {
-      statusword_[j] = static_cast<std::uint16_t>(v[0]);
+      const auto sw = static_cast<std::uint16_t>(v[0]);
+      if (sw != statusword_[j]) {
+        statusword_[j] = sw;
+        drive_state_[j] = cia402::decode_statusword(sw);
+      }
       out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
       if (!torque_fine_) {
         out.tau[j] = cia402::per_mille_to_torque(
@@ -396,7 +410,7 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   }
   fb_.fresh = 0;
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    fb_.drive[j] = cia402::decode_statusword(statusword_[j]);
+    fb_.drive[j] = drive_state_[j];
     if (tpdo_seen_[j] == 3u) fb_.fresh = static_cast<std::uint8_t>(fb_.fresh | (1u << j));
   }
   fb_.force_fresh = has_sensor() && tpdo_seen_[kSensorSlot] == 3u;
@@ -415,7 +429,7 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
                        state_ == DrivesState::kActive || state_ == DrivesState::kDeactivating;
   for (std::size_t s = 0; running && s < kSlots; ++s) {
     if (s == kSensorSlot && !has_sensor()) continue;
-    const cia301::HeartbeatEntry* e = heartbeat_.find(slot_node(s));
+    const cia301::HeartbeatEntry* e = heartbeat_.at(heartbeat_index_[s]);  // find(slot_node(s))
     if (e == nullptr) continue;
     if (e->status == cia301::HeartbeatStatus::kTimedOut) {
       fail(DrivesError::kHeartbeatLost, s);
@@ -476,7 +490,7 @@ Status JointDrives::write(std::uint64_t now_ns,
     return Status::kOk;  // nothing to drive yet
   Status result = Status::kOk;
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    const cia402::DriveState ds = cia402::decode_statusword(statusword_[j]);
+    const cia402::DriveState ds = drive_state_[j];  // decode_statusword(statusword_[j])
     switch (state_) {
       case DrivesState::kActivating:
       case DrivesState::kActive:
@@ -508,7 +522,7 @@ Status JointDrives::write(std::uint64_t now_ns,
     }
     const std::array<std::uint64_t, 2> v = {controlword_[j], target};
     can::Frame f{};
-    if (cia301::encode_pdo(rpdo1_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) !=
+    if (cia301::encode_pdo(rpdo1_layout_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) !=
         Status::kOk) {
       return Status::kInvalidArgument;
     }

@@ -26,12 +26,16 @@ Status InprocPort::send(const Frame& frame) noexcept {
 }
 
 std::size_t InprocPort::poll(std::span<Frame> out) noexcept {
-  std::size_t n = 0;
-  while (n < out.size() && rx_count_ > 0) {
-    out[n++] = rx_[rx_head_];
-    rx_head_ = (rx_head_ + 1) % kInprocRxDepth;
-    --rx_count_;
+  // Head and count in locals: `out` may alias nothing of ours, but the compiler cannot
+  // know that and would reload them after every frame copied.
+  const std::size_t n = out.size() < rx_count_ ? out.size() : rx_count_;
+  std::size_t head = rx_head_;
+  for (std::size_t i = 0; i < n; ++i) {
+    out[i] = rx_[head];
+    head = (head + 1) % kInprocRxDepth;
   }
+  rx_head_ = head;
+  rx_count_ -= n;
   return n;
 }
 
@@ -88,6 +92,19 @@ bool InprocBus::push_pending(const Pending& p) noexcept {
 }
 
 Status InprocBus::enqueue(std::size_t sender, const Frame& frame) noexcept {
+  if (rule_count_ == 0) {
+    // No fault injection: the frame goes straight into the queue (what the general path
+    // below does with no rule, without its two copies of the pending record).
+    if (pending_count_ == kInprocPendingDepth) return Status::kQueueFull;
+    Pending& q = pending_[pending_count_++];
+    q.frame = frame;
+    q.frame.timestamp_ns = 0;
+    q.sender = sender;
+    q.deliveries_left = 0;
+    q.due_ns = 0;
+    q.hold_for_next = false;
+    return Status::kOk;
+  }
   Pending p{};
   p.frame = frame;
   p.frame.timestamp_ns = 0;

@@ -154,10 +154,14 @@ std::size_t HeartbeatConsumer::check(std::uint64_t now_ns) noexcept {
 }
 
 const HeartbeatEntry* HeartbeatConsumer::find(std::uint8_t node) const noexcept {
+  return at(index_of(node));
+}
+
+std::size_t HeartbeatConsumer::index_of(std::uint8_t node) const noexcept {
   for (std::size_t i = 0; i < count_; ++i) {
-    if (entries_[i].node == node) return &entries_[i];
+    if (entries_[i].node == node) return i;
   }
-  return nullptr;
+  return kMaxHeartbeatNodes;
 }
 
 }  // namespace lwrctl::hal::cia301

@@ -12,6 +12,20 @@ constexpr double kMin = -32768.0;
 constexpr double kMaxI32 = 2147483647.0;
 constexpr double kMinI32 = -2147483648.0;
 constexpr double kFinePerNm = kMnmPerNm * kFineTorqueUnitsPerMnm;  // 0x2071 / 0x2077 units per N m
+// (per_mille_to_torque and fine_to_torque, inline in objects.hpp, use the same constants.)
+static_assert(kMnmPerNm * kPerMillePerUnit == 1000.0 * 1000.0 && kFinePerNm == 10000.0);
+
+// std::lround's result (nearest, halves away from zero) for -2^31 - 1/2 < x < 2^31 - 1/2
+// (what the callers' saturation leaves), inline rather than a library call per joint and
+// cycle: the truncation t fits INTEGER32 there and x - t is exact (|x - t| < 1, no bits
+// lost), so the comparisons with 1/2 decide exactly as lround does.
+std::int32_t round_half_away(double x) noexcept {
+  const auto t = static_cast<std::int32_t>(x);
+  const double f = x - static_cast<double>(t);
+  if (f >= 0.5) return t + 1;
+  if (f <= -0.5) return t - 1;
+  return t;
+}
 }  // namespace
 
 Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept {
@@ -29,20 +43,17 @@ Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16
     out = INT16_MIN;
     return Status::kClamped;
   }
-  out = static_cast<std::int16_t>(std::lround(pm));
+  out = static_cast<std::int16_t>(round_half_away(pm));
   return Status::kOk;
 }
 
-double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept {
-  return static_cast<double>(per_mille) * static_cast<double>(rated_mnm) / (kMnmPerNm * kPerMillePerUnit);
-}
 
 Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept {
   out = 0;
   if (!std::isfinite(torque_nm)) return Status::kNonFinite;  // no torque: the defined safe value
   const double units = torque_nm * kFinePerNm;
   // As above: saturate only what would not round into INTEGER32. Both bounds are exact
-  // in a double, and inside them lround's result fits the 32-bit long of the Cortex-M7.
+  // in a double, and inside them the rounded value fits INTEGER32.
   if (units >= kMaxI32 + 0.5) {
     out = INT32_MAX;
     return Status::kClamped;
@@ -51,10 +62,9 @@ Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept {
     out = INT32_MIN;
     return Status::kClamped;
   }
-  out = static_cast<std::int32_t>(std::lround(units));
+  out = round_half_away(units);
   return Status::kOk;
 }
 
-double fine_to_torque(std::int32_t fine) noexcept { return static_cast<double>(fine) / kFinePerNm; }
 
 }  // namespace lwrctl::hal::cia402

@@ -240,8 +240,15 @@ class JointDrives {
   cia301::EmcyConsumer emcy_{};
   std::array<cia301::SyncProducer, kMaxBuses> sync_{};
   cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{}, sensor_tpdo1_{}, sensor_tpdo2_{};
+  // The same mappings as the cyclic path encodes and decodes them (set by init()).
+  cia301::PdoLayout rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{}, sensor_tpdo1_layout_{},
+      sensor_tpdo2_layout_{};
   bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
   std::array<std::uint16_t, kJointCount> statusword_{};
+  // decode_statusword(statusword_[j]), kept with statusword_ (decoded when it changes).
+  std::array<cia402::DriveState, kJointCount> drive_state_{};
+  // Per slot, its entry in heartbeat_ (HeartbeatConsumer::index_of, set by init()).
+  std::array<std::size_t, kSlots> heartbeat_index_{};
   std::array<std::uint16_t, kJointCount> controlword_{};
   // Per slot, bits of the TPDOs received since the last SYNC on its bus: bit 0 TPDO1, bit 1 TPDO2.
   std::array<std::uint8_t, kSlots> tpdo_seen_{};

@@ -76,6 +76,12 @@ class HeartbeatConsumer {
   std::size_t check(std::uint64_t now_ns) noexcept;
   // The slot of a node, or nullptr.
   [[nodiscard]] const HeartbeatEntry* find(std::uint8_t node) const noexcept;
+  // The index of a node's slot (stable until the consumer is reset; configure() only
+  // appends), or kMaxHeartbeatNodes; at(index_of(node)) == find(node).
+  [[nodiscard]] std::size_t index_of(std::uint8_t node) const noexcept;
+  [[nodiscard]] const HeartbeatEntry* at(std::size_t index) const noexcept {
+    return index < count_ ? &entries_[index] : nullptr;
+  }
   [[nodiscard]] std::uint32_t rejected() const noexcept { return rejected_; }
 
  private:

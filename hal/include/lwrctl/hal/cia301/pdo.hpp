@@ -9,8 +9,10 @@
 //    valid (0 = PDO exists / is valid), bit 30 RTR (TPDO: 1 = no RTR allowed), bit 29
 //    frame (1 = 29-bit CAN-ID).
 #include <array>
+#include <bit>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <span>
 
 #include "lwrctl/hal/can/frame.hpp"
@@ -84,7 +86,83 @@ enum class PdoFormat : std::uint8_t { kClassic, kFdBrs };
 // values[i] = raw bit pattern, zero-extended; see sign_extend().
 [[nodiscard]] Status decode_pdo(const PdoMapping& m, std::uint32_t cob_id, const can::Frame& f,
                                 std::span<std::uint64_t> values, PdoFormat format = PdoFormat::kClassic) noexcept;
-[[nodiscard]] std::int64_t sign_extend(std::uint64_t raw, std::uint8_t bits) noexcept;
+// Two's complement value of the low `bits` bits of `raw` (0 bits: 0).
+[[nodiscard]] constexpr std::int64_t sign_extend(std::uint64_t raw, std::uint8_t bits) noexcept {
+  if (bits == 0) return 0;
+  if (bits >= 64) return static_cast<std::int64_t>(raw);
+  const std::uint64_t v = raw & ((std::uint64_t{1} << bits) - 1u);
+  const std::uint64_t sign = std::uint64_t{1} << (bits - 1u);
+  return static_cast<std::int64_t>(v ^ sign) - static_cast<std::int64_t>(sign);
+}
+
+// A validated mapping as the cyclic path uses it. The mapped objects form one
+// little-endian bit string of at most 64 bits, entry 0 in the least significant bits
+// (§7.2.2.1, §7.1.2), so bit k of the string is bit k of the frame's first 8 data bytes
+// read as a little-endian UNSIGNED64, and entry i is (word >> shift[i]) & mask[i]. The
+// offsets, masks and the frame length are fixed by the mapping: make_layout() computes
+// them once when the mapping is set, instead of validating and summing the mapping in
+// every frame (encode_pdo / decode_pdo on a PdoMapping do exactly that, through this).
+struct PdoLayout {
+  std::array<std::uint64_t, kMaxPdoEntries> mask{};
+  std::array<std::uint8_t, kMaxPdoEntries> shift{};
+  std::uint8_t count{0};
+  std::uint8_t length{0};  // bytes: ceil(mapped bits / 8)
+};
+// kInvalidArgument (and an empty layout) when validate(m) fails.
+[[nodiscard]] Status make_layout(const PdoMapping& m, PdoLayout& out) noexcept;
+
+namespace detail {
+// The first 8 data bytes as a little-endian UNSIGNED64 (CAN data is LSB first, §7.1.2):
+// one 8-byte copy on a little-endian target (the host, the Cortex-M7, aarch64), byte by
+// byte elsewhere.
+[[nodiscard]] inline std::uint64_t load_le64(const can::Frame& f) noexcept {
+  std::uint64_t w = 0;
+  if constexpr (std::endian::native == std::endian::little) {
+    std::memcpy(&w, f.data.data(), sizeof w);
+  } else {
+    for (std::size_t k = 0; k < 8; ++k) w |= static_cast<std::uint64_t>(f.data[k]) << (8 * k);
+  }
+  return w;
+}
+inline void store_le64(std::uint64_t w, can::Frame& f) noexcept {
+  if constexpr (std::endian::native == std::endian::little) {
+    std::memcpy(f.data.data(), &w, sizeof w);
+  } else {
+    for (std::size_t k = 0; k < 8; ++k) f.data[k] = static_cast<std::uint8_t>(w >> (8 * k));
+  }
+}
+inline constexpr std::uint32_t kMaxStdCanId = 0x7FF;
+}  // namespace detail
+
+// encode_pdo / decode_pdo on a layout from make_layout(): the same frames, values and
+// statuses as on its mapping (kInvalidArgument for fewer values than entries or a COB-ID
+// beyond 11 bits; decode: kWrongCobId, kTooShort, kTooLong as above).
+[[nodiscard]] inline Status encode_pdo(const PdoLayout& l, std::uint32_t cob_id,
+                                       std::span<const std::uint64_t> values, can::Frame& out,
+                                       PdoFormat format = PdoFormat::kClassic) noexcept {
+  out = can::Frame{};
+  if (values.size() < l.count || cob_id > detail::kMaxStdCanId) return Status::kInvalidArgument;
+  out.id = cob_id;
+  out.len = l.length;  // 0..8: a valid length in both formats
+  if (format == PdoFormat::kFdBrs) out.flags = can::flag::kFd | can::flag::kBrs;
+  std::uint64_t w = 0;
+  for (std::size_t i = 0; i < l.count; ++i) w |= (values[i] & l.mask[i]) << l.shift[i];
+  detail::store_le64(w, out);  // the bytes past the mapped bits stay 0
+  return Status::kOk;
+}
+[[nodiscard]] inline Status decode_pdo(const PdoLayout& l, std::uint32_t cob_id, const can::Frame& f,
+                                       std::span<std::uint64_t> values,
+                                       PdoFormat format = PdoFormat::kClassic) noexcept {
+  if (values.size() < l.count) return Status::kInvalidArgument;
+  if (f.id != cob_id || f.extended() || f.rtr() || f.fd() != (format == PdoFormat::kFdBrs))
+    return Status::kWrongCobId;
+  if (f.len < l.length) return Status::kTooShort;  // §7.2.2.2: not processed, EMCY 0x8210
+  if (f.len > l.length) return Status::kTooLong;   // EMCY 0x8220 (length exceeded)
+  // Bytes len..7 may hold anything; every entry lies below len x 8 bits and is masked.
+  const std::uint64_t w = detail::load_le64(f);
+  for (std::size_t i = 0; i < l.count; ++i) values[i] = (w >> l.shift[i]) & l.mask[i];
+  return Status::kOk;
+}
 
 // One SDO write (expedited download) of the configuration sequence.
 struct SdoWrite {

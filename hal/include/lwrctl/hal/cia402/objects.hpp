@@ -56,8 +56,11 @@ enum class Mode : std::int8_t {
 // Rounded to nearest. Non-finite torque -> 0 (no torque) and kNonFinite; beyond the
 // INTEGER16 range -> saturated and kClamped; rated 0 -> 0 and kInvalidArgument.
 [[nodiscard]] Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept;
-// 0x6077 torque actual (per mille) -> N m. Rated 0 gives 0.
-[[nodiscard]] double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept;
+// 0x6077 torque actual (per mille) -> N m. Rated 0 gives 0. Inline: decoded for every
+// joint in every cycle.
+[[nodiscard]] inline double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept {
+  return static_cast<double>(per_mille) * static_cast<double>(rated_mnm) / (1000.0 * 1000.0);
+}
 
 // 0x2071 / 0x2077 count this many units per mN m (0.1 mN m each).
 inline constexpr std::uint32_t kFineTorqueUnitsPerMnm = 10;
@@ -65,7 +68,9 @@ inline constexpr std::uint32_t kFineTorqueUnitsPerMnm = 10;
 // to nearest, halves away from zero. Non-finite -> 0 and kNonFinite; beyond the
 // INTEGER32 range (+-214 748 N m) -> saturated and kClamped.
 [[nodiscard]] Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept;
-// 0x2077 torque actual (0.1 mN m) -> N m.
-[[nodiscard]] double fine_to_torque(std::int32_t fine) noexcept;
+// 0x2077 torque actual (0.1 mN m) -> N m (inline, as per_mille_to_torque).
+[[nodiscard]] inline double fine_to_torque(std::int32_t fine) noexcept {
+  return static_cast<double>(fine) / (1000.0 * static_cast<double>(kFineTorqueUnitsPerMnm));
+}
 
 }  // namespace lwrctl::hal::cia402
