@@ -16,8 +16,13 @@ lwrctl_warnings(lwrctl_board_gen_inputs)
 # rebuilt generator does not rebuild the board images.
 set(recorded)
 set(stamps)
-foreach(c 1 2 3)
-  set(out ${LWRCTL_BOARD_INPUTS_DIR}/recorded_case${c}.hpp)
+# recorded_collision.hpp: the collision run of the Cortex-M7 image (gen_inputs.cpp).
+foreach(c 1 2 3 collision)
+  if(c STREQUAL "collision")
+    set(out ${LWRCTL_BOARD_INPUTS_DIR}/recorded_collision.hpp)
+  else()
+    set(out ${LWRCTL_BOARD_INPUTS_DIR}/recorded_case${c}.hpp)
+  endif()
   add_custom_command(OUTPUT ${out}.stamp
                      BYPRODUCTS ${out}
                      COMMAND ${CMAKE_COMMAND} -E make_directory ${LWRCTL_BOARD_INPUTS_DIR}
@@ -48,6 +53,17 @@ add_test(NAME boards.cortex_m7_mps2_an500_matches_host
                  ${CMAKE_CURRENT_BINARY_DIR}/cortex-m7)
 set_tests_properties(boards.cortex_m7_mps2_an500_matches_host PROPERTIES
                      TIMEOUT 1200 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
+
+# Cortex-M7 with the collision pipeline on (issues 19 and 23): the collision image
+# (lwrctl_board_an500_collision.elf, same cross build dir) on the collision run's inputs,
+# compared with the host, and its cost per cycle by docs/boards.md's model: no cycle, free
+# or event, above 30 % of 1 ms at 600 MHz (run-cortex-m7-collision.sh, collision_cost.py).
+add_test(NAME boards.cortex_m7_collision_pipeline_within_budget
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run-cortex-m7-collision.sh ${CMAKE_BINARY_DIR}/cortex-m7-check
+                 ${LWRCTL_BOARD_INPUTS_DIR} $<TARGET_FILE:lwrctl_board_replay>
+                 ${CMAKE_CURRENT_BINARY_DIR}/cortex-m7-collision)
+set_tests_properties(boards.cortex_m7_collision_pipeline_within_budget PROPERTIES
+                     TIMEOUT 1800 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
 
 # aarch64 Linux board: cross build of model, firmware, hal (+ SocketCAN) and their unit
 # tests, run under qemu-user; the fixed-input run compared with the host's. Skipped (77)

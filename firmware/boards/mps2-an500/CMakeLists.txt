@@ -13,8 +13,14 @@ endif()
 # The static stack figures come from the toolchain's -fstack-usage -fcallgraph-info=su
 # (cmake/toolchains/cortex-m7.cmake; tests/boards/stack_usage.py reads them).
 set(ld ${CMAKE_CURRENT_SOURCE_DIR}/an500.ld)
-foreach(c 1 2 3)
-  set(t lwrctl_board_an500_case${c})
+# Case 4 is the collision run (lwrctl_board_an500_collision.elf: Case III with the collision
+# pipeline on, recorded_collision.hpp; tests/boards/run-cortex-m7-collision.sh).
+foreach(c 1 2 3 4)
+  if(c EQUAL 4)
+    set(t lwrctl_board_an500_collision)
+  else()
+    set(t lwrctl_board_an500_case${c})
+  endif()
   add_executable(${t} main.cpp)
   set_target_properties(${t} PROPERTIES SUFFIX .elf LINK_DEPENDS ${ld})
   target_compile_definitions(${t} PRIVATE LWRCTL_BOARD_CASE=${c})

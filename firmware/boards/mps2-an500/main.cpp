@@ -20,8 +20,10 @@
 #include "recorded_case2.hpp"
 #elif LWRCTL_BOARD_CASE == 3
 #include "recorded_case3.hpp"
+#elif LWRCTL_BOARD_CASE == 4
+#include "recorded_collision.hpp"
 #else
-#error "LWRCTL_BOARD_CASE must be 1, 2 or 3"
+#error "LWRCTL_BOARD_CASE must be 1, 2, 3 or 4 (the collision run)"
 #endif
 
 namespace fw = lwrctl::firmware;
@@ -95,10 +97,16 @@ constexpr const char* kName = "I";
 using Case = fw::CaseII;
 constexpr const rb::RecordedInput* kInputs = rb::recorded::kCase2;
 constexpr const char* kName = "II";
-#else
+#elif LWRCTL_BOARD_CASE == 3
 using Case = fw::CaseIII;
 constexpr const rb::RecordedInput* kInputs = rb::recorded::kCase3;
 constexpr const char* kName = "III";
+#else
+// The collision run (issues 19 and 23): Case III with the collision pipeline on, on the
+// inputs recorded with it on (tests/boards/gen_inputs.cpp "collision").
+using Case = fw::CaseIII;
+constexpr const rb::RecordedInput* kInputs = rb::recorded::kCollision;
+constexpr const char* kName = "C";
 #endif
 fw::Controller<Case> g_controller{lwrctl::model::nominal_params()};
 
@@ -111,6 +119,23 @@ void spin(std::uint32_t n) {
       :
       : "cc");
 }
+
+#if LWRCTL_BOARD_CASE == 4
+// Called once after every cycle, outside the counted region: its address marks the cycle
+// boundaries in the division / square-root log of tests/boards/collision_cost.py.
+extern "C" [[gnu::noinline, gnu::used]] void lwrctl_cycle_mark() { asm volatile("" ::: "memory"); }
+
+// The collision run's per-cycle line ("x", replay.hpp), then the mark.
+struct CollisionHook {
+  rb::CollisionLines<SemihostingSink> lines;
+  void started() const noexcept { lwrctl_cycle_mark(); }  // configure() and start() apart
+  template <class Out>
+  void operator()(int k, const Out& out) const noexcept {
+    lines(k, out);
+    lwrctl_cycle_mark();
+  }
+};
+#endif
 
 std::uint32_t stack_used_bytes() {
   const std::uint32_t* p = &_stack_bottom;
@@ -211,8 +236,14 @@ extern "C" void lwrctl_board_main() {
   line.dec(counter.elapsed(t0, t1));
   sink(line.c_str());
 
+#if LWRCTL_BOARD_CASE == 4
+  const rb::ReplaySummary s =
+      rb::replay(g_controller, kInputs, rb::kReplayCycles, kName, sink, counter,
+                 rb::collision_replay_config<Case>(), CollisionHook{{sink}});
+#else
   const rb::ReplaySummary s =
       rb::replay(g_controller, kInputs, rb::kReplayCycles, kName, sink, counter);
+#endif
 
   line.clear();
   line.text("stack used ");

@@ -50,6 +50,16 @@ firmware::Config<Stack> replay_config() noexcept {
   return c;
 }
 
+// The collision run of the Cortex-M7 image (issues 19 and 23): the same configuration
+// with the collision pipeline on (collision.hpp defaults: detection, isolation by the
+// fit, reflex reaction), on inputs recorded with it on (gen_inputs.cpp "collision").
+template <class Stack>
+firmware::Config<Stack> collision_replay_config() noexcept {
+  firmware::Config<Stack> c = replay_config<Stack>();
+  c.collision.enabled = true;
+  return c;
+}
+
 // A fixed-size text line.
 class Line {
  public:
@@ -90,11 +100,42 @@ struct ReplaySummary {
   bool ok = false;
 };
 
+// After each cycle's line, outside the counted region: nothing (the paper cases' runs).
+struct NoCycleHook {
+  template <class Out>
+  void operator()(int, const Out&) const noexcept {}
+};
+
+// The collision run's extra line per cycle (after the cycle's "c" line):
+//   x <k> <class> <fitted> <link> <reacting>
+// class 0 none, 1 contact, 2 collision (CollisionReport); in a cycle of class 1 or 2 the
+// isolation fit ran (its stations of the cycle), so these are the event cycles.
+template <class Sink>
+struct CollisionLines {
+  Sink& sink;
+  template <class Out>
+  void operator()(int k, const Out& out) const noexcept {
+    Line line;
+    line.text("x ");
+    line.dec(static_cast<std::uint64_t>(k));
+    line.put(' ');
+    line.dec(static_cast<std::uint64_t>(out.collision.contact_class));
+    line.text(out.collision.fitted ? " 1 " : " 0 ");
+    line.dec(out.collision.link);
+    line.text(out.collision.reacting ? " 1" : " 0");
+    sink(line.c_str());
+  }
+};
+
 // Replays `n` recorded inputs through `ctrl`. Sink: `void operator()(const char* line)`
 // (one line, no newline). Counter: `std::uint32_t now()`, `std::uint32_t elapsed(a, b)`.
-template <class Stack, class Sink, class Counter>
+// `cfg`: the configuration (replay_config() by default); `hook(k, output)` runs after
+// cycle k's line, and `hook.started()` (if the hook has it) after configure() and start().
+template <class Stack, class Sink, class Counter, class Hook = NoCycleHook>
 ReplaySummary replay(firmware::Controller<Stack>& ctrl, const RecordedInput* in, int n,
-                     const char* name, Sink& sink, Counter& counter) noexcept {
+                     const char* name, Sink& sink, Counter& counter,
+                     const firmware::Config<Stack>& cfg = replay_config<Stack>(),
+                     Hook hook = {}) noexcept {
   ReplaySummary s;
   Line line;
   line.text("case ");
@@ -107,7 +148,7 @@ ReplaySummary replay(firmware::Controller<Stack>& ctrl, const RecordedInput* in,
   for (int j = 0; j < 7; ++j) { first.q(j) = in[0].q[j]; first.qd(j) = in[0].qd[j]; }
   for (int a = 0; a < 3; ++a) first.f_tip(a) = in[0].f[a];
   {
-    const auto a = ctrl.configure(replay_config<Stack>());
+    const auto a = ctrl.configure(cfg);
     const auto b = a == firmware::Status::kOk ? ctrl.start(first.q, first.qd, first.f_tip) : a;
     if (b != firmware::Status::kOk) {
       Line l2;  // which call refused, and why
@@ -117,6 +158,7 @@ ReplaySummary replay(firmware::Controller<Stack>& ctrl, const RecordedInput* in,
       return s;
     }
   }
+  if constexpr (requires { hook.started(); }) hook.started();  // configure() and start() done
   for (int k = 0; k < n; ++k) {
     firmware::Input x;
     for (int j = 0; j < 7; ++j) { x.q(j) = in[k].q[j]; x.qd(j) = in[k].qd[j]; }
@@ -141,6 +183,7 @@ ReplaySummary replay(firmware::Controller<Stack>& ctrl, const RecordedInput* in,
     line.put(' ');
     line.hex(out.status.bits, 8);
     sink(line.c_str());
+    hook(k, out);
   }
   s.cycles = n;
   s.ok = true;
