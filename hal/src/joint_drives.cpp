@@ -124,6 +124,7 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
       return Status::kInvalidArgument;
   }
   for (std::size_t s = 0; s < kSlots; ++s) heartbeat_index_[s] = heartbeat_.index_of(slot_node(s));
+  heartbeat_settled_ = false;
   statusword_ = {};
   drive_state_.fill(cia402::decode_statusword(0));
   controlword_ = {};
@@ -149,12 +150,6 @@ void JointDrives::fail_step(DrivesError e, std::uint32_t value) noexcept {
       ConfigFailure{st.write.index, st.write.sub,  st.upload, st.upload ? value : st.write.value,
                     st.expect,      st.expect_mask};
   fail(e, st.slot);
-}
-
-Status JointDrives::send(std::size_t bus, const can::Frame& f) noexcept {
-  const Status s = ports_[bus]->send(f);
-  if (s != Status::kOk) fail(DrivesError::kPortError, 0);
-  return s;
 }
 
 Status JointDrives::send_nmt(cia301::NmtCommand c) noexcept {
@@ -253,6 +248,7 @@ Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
     }
     started_ns_ = now_ns;
     started_ = {};
+    heartbeat_settled_ = false;
     configured_ = true;
     state_ = DrivesState::kInactive;
     return Status::kOk;
@@ -333,6 +329,7 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
   }
   switch (function) {
     case cob::kHeartbeatBase:
+      heartbeat_settled_ = false;
       if (heartbeat_.on_frame(f, now_ns) != Status::kOk) ++counters_.malformed;
       return;
     case cob::kEmcyBase:
@@ -415,7 +412,7 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   }
   fb_.force_fresh = has_sensor() && tpdo_seen_[kSensorSlot] == 3u;
   out = fb_;
-  (void)heartbeat_.check(now_ns);
+  if (heartbeat_.check(now_ns) != 0) heartbeat_settled_ = false;
   // A node silent for longer than its timeout is lost once the drives are running
   // (during configuration the SDO timeout covers a silent drive). Scanning the status
   // rather than check()'s count also catches a timeout that happened while configuring.
@@ -427,12 +424,14 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   // heartbeat timeout, did not start.
   const bool running = state_ == DrivesState::kInactive || state_ == DrivesState::kActivating ||
                        state_ == DrivesState::kActive || state_ == DrivesState::kDeactivating;
-  for (std::size_t s = 0; running && s < kSlots; ++s) {
+  bool all_started = true, clean = true;
+  for (std::size_t s = 0; running && !heartbeat_settled_ && s < kSlots; ++s) {
     if (s == kSensorSlot && !has_sensor()) continue;
     const cia301::HeartbeatEntry* e = heartbeat_.at(heartbeat_index_[s]);  // find(slot_node(s))
     if (e == nullptr) continue;
     if (e->status == cia301::HeartbeatStatus::kTimedOut) {
       fail(DrivesError::kHeartbeatLost, s);
+      clean = false;
       break;
     }
     const bool heard_since_start =
@@ -443,9 +442,12 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
                                         now_ns > started_ns_ + cfg_.heartbeat_timeout_ns;
     if (lost) {
       fail(DrivesError::kNodeNotOperational, s);
+      clean = false;
       break;
     }
+    all_started = all_started && started_[s];
   }
+  if (running && !heartbeat_settled_) heartbeat_settled_ = clean && all_started;
   switch (state_) {
     case DrivesState::kConfiguring: {
       can::Frame abort{};

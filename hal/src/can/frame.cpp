@@ -36,19 +36,6 @@ std::size_t dlc_to_length(std::uint8_t dlc, bool fd) noexcept {
   return kFdDlcLength[dlc];
 }
 
-Status validate(const Frame& f) noexcept {
-  if ((f.flags & static_cast<std::uint8_t>(~flag::kAll)) != 0) return Status::kInvalidFrame;
-  if (f.id > (f.extended() ? kMaxExtendedId : kMaxStandardId)) return Status::kInvalidFrame;
-  if (f.fd()) {
-    if (f.rtr()) return Status::kInvalidFrame;  // FD frames have no remote form (RRS always 0)
-    if (!is_valid_fd_length(f.len)) return Status::kInvalidFrame;
-  } else {
-    if ((f.flags & (flag::kBrs | flag::kEsi)) != 0) return Status::kInvalidFrame;  // FD-only bits
-    if (f.len > kMaxClassicLength) return Status::kInvalidFrame;
-  }
-  return Status::kOk;
-}
-
 namespace {
 Status build(std::uint32_t id, std::span<const std::uint8_t> bytes, std::uint8_t flags, Frame& out) noexcept {
   out = Frame{};

@@ -204,7 +204,12 @@ class JointDrives {
   static constexpr std::size_t kMaxSteps = (kJointCount + 1) * kStepsPerDrive;
   static constexpr std::size_t kSlots = kJointCount + 1;
 
-  [[nodiscard]] Status send(std::size_t bus, const can::Frame& f) noexcept;
+  // Inline: 8 frames per cycle go through it.
+  [[nodiscard]] Status send(std::size_t bus, const can::Frame& f) noexcept {
+    const Status s = ports_[bus]->send(f);
+    if (s != Status::kOk) fail(DrivesError::kPortError, 0);
+    return s;
+  }
   [[nodiscard]] Status send_nmt(cia301::NmtCommand c) noexcept;
   [[nodiscard]] Status build_steps() noexcept;
   [[nodiscard]] Status add_pdo_steps(std::uint8_t slot, const cia301::PdoConfig& p) noexcept;
@@ -256,6 +261,11 @@ class JointDrives {
   JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
   std::uint64_t started_ns_{0};  // NMT start sent
   std::array<bool, kSlots> started_{};  // a heartbeat after the start said operational
+  // The last heartbeat scan of read() (running) found every slot started and none lost,
+  // and nothing it reads has changed since: no heartbeat frame reached the consumer, its
+  // check() timed nobody out, no new NMT start. The scan would give the same answer, so
+  // read() skips it (started nodes make it independent of the time).
+  bool heartbeat_settled_{false};
   std::uint64_t phase_deadline_ns_{0};
   FacadeCounters counters_{};
   std::array<can::Frame, 16> rx_{};

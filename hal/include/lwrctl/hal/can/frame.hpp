@@ -59,7 +59,19 @@ struct Frame {
 
 // kOk, or kInvalidFrame: id beyond 11/29 bits, unknown flag bits, classic length > 8,
 // FD length not in the FD set, RTR on an FD frame, BRS/ESI on a classic frame.
-[[nodiscard]] Status validate(const Frame& f) noexcept;
+// Inline: every frame sent through a port is validated.
+[[nodiscard]] inline Status validate(const Frame& f) noexcept {
+  if ((f.flags & static_cast<std::uint8_t>(~flag::kAll)) != 0) return Status::kInvalidFrame;
+  if (f.id > (f.extended() ? kMaxExtendedId : kMaxStandardId)) return Status::kInvalidFrame;
+  if (f.fd()) {
+    if (f.rtr()) return Status::kInvalidFrame;  // FD frames have no remote form (RRS always 0)
+    if (!is_valid_fd_length(f.len)) return Status::kInvalidFrame;
+  } else {
+    if ((f.flags & (flag::kBrs | flag::kEsi)) != 0) return Status::kInvalidFrame;  // FD-only bits
+    if (f.len > kMaxClassicLength) return Status::kInvalidFrame;
+  }
+  return Status::kOk;
+}
 
 // Builders; they return kInvalidFrame (and leave `out` a zero-length frame with the id)
 // when the result would not validate.

@@ -2,6 +2,7 @@
 // CiA 402-2 (drives and motion control, CANopen profile) objects used by the master,
 // with their data types and units, and the torque scaling of 0x6071/0x6077; plus the
 // two manufacturer-specific torque objects of the arm's drives (0x2071/0x2077).
+#include <cmath>
 #include <cstdint>
 
 #include "lwrctl/hal/status.hpp"
@@ -55,7 +56,8 @@ enum class Mode : std::int8_t {
 //   per_mille = torque_nm * 1e6 / rated_mnm   (1 N m = 1000 mN m, 1 = 1000 per mille)
 // Rounded to nearest. Non-finite torque -> 0 (no torque) and kNonFinite; beyond the
 // INTEGER16 range -> saturated and kClamped; rated 0 -> 0 and kInvalidArgument.
-[[nodiscard]] Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept;
+[[nodiscard]] inline Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm,
+                                                std::int16_t& out) noexcept;
 // 0x6077 torque actual (per mille) -> N m. Rated 0 gives 0. Inline: decoded for every
 // joint in every cycle.
 [[nodiscard]] inline double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept {
@@ -67,10 +69,66 @@ inline constexpr std::uint32_t kFineTorqueUnitsPerMnm = 10;
 // Torque (N m) -> 0x2071 target torque, 0.1 mN m (INTEGER32): torque_nm * 10^4 rounded
 // to nearest, halves away from zero. Non-finite -> 0 and kNonFinite; beyond the
 // INTEGER32 range (+-214 748 N m) -> saturated and kClamped.
-[[nodiscard]] Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept;
+[[nodiscard]] inline Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept;
 // 0x2077 torque actual (0.1 mN m) -> N m (inline, as per_mille_to_torque).
 [[nodiscard]] inline double fine_to_torque(std::int32_t fine) noexcept {
   return static_cast<double>(fine) / (1000.0 * static_cast<double>(kFineTorqueUnitsPerMnm));
+}
+
+// ---- Definitions (inline: every joint's torque is encoded in every cycle) ----
+namespace detail {
+inline constexpr double kPerMillePerUnit = 1000.0;  // 1.0 of rated torque = 1000 per mille
+inline constexpr double kMnmPerNm = 1000.0;
+inline constexpr double kFinePerNm = kMnmPerNm * kFineTorqueUnitsPerMnm;  // 0x2071 / 0x2077 units per N m
+// std::lround's result (nearest, halves away from zero) for -2^31 - 1/2 < x < 2^31 - 1/2
+// (what the callers' saturation leaves), without a library call: the truncation t fits
+// INTEGER32 there and x - t is exact (|x - t| < 1, no bits lost), so the comparisons
+// with 1/2 decide exactly as lround does.
+[[nodiscard]] inline std::int32_t round_half_away(double x) noexcept {
+  const auto t = static_cast<std::int32_t>(x);
+  const double f = x - static_cast<double>(t);
+  if (f >= 0.5) return t + 1;
+  if (f <= -0.5) return t - 1;
+  return t;
+}
+}  // namespace detail
+
+inline Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept {
+  out = 0;
+  if (rated_mnm == 0) return Status::kInvalidArgument;
+  if (!std::isfinite(torque_nm)) return Status::kNonFinite;  // no torque: the defined safe value
+  const double pm =
+      torque_nm * detail::kMnmPerNm * detail::kPerMillePerUnit / static_cast<double>(rated_mnm);
+  // Saturate only what would not round into INTEGER16 (so -32768.0000001 from the
+  // floating-point round trip is not reported as clamped).
+  if (pm >= 32767.0 + 0.5) {
+    out = INT16_MAX;
+    return Status::kClamped;
+  }
+  if (pm <= -32768.0 - 0.5) {
+    out = INT16_MIN;
+    return Status::kClamped;
+  }
+  out = static_cast<std::int16_t>(detail::round_half_away(pm));
+  return Status::kOk;
+}
+
+inline Status torque_to_fine(double torque_nm, std::int32_t& out) noexcept {
+  out = 0;
+  if (!std::isfinite(torque_nm)) return Status::kNonFinite;  // no torque: the defined safe value
+  const double units = torque_nm * detail::kFinePerNm;
+  // As above: saturate only what would not round into INTEGER32. Both bounds are exact
+  // in a double, and inside them the rounded value fits INTEGER32.
+  if (units >= 2147483647.0 + 0.5) {
+    out = INT32_MAX;
+    return Status::kClamped;
+  }
+  if (units <= -2147483648.0 - 0.5) {
+    out = INT32_MIN;
+    return Status::kClamped;
+  }
+  out = detail::round_half_away(units);
+  return Status::kOk;
 }
 
 }  // namespace lwrctl::hal::cia402
