@@ -24,6 +24,18 @@ constexpr std::uint8_t kSyncCounterOff = 0;               // no SYNC counter (0x
 constexpr std::uint16_t kSensorForce = 0x2100;   // sub 1..3, INTEGER32 force units
 constexpr std::uint16_t kSensorStatus = 0x2101;  // UNSIGNED8
 constexpr std::uint8_t kNoSlot = 0xFF;
+// The kinds of function code of route_ (joint_drives.hpp), CiA 301 §7.3.3 Table 70.
+enum RouteKind : std::uint8_t {
+  kRouteHeartbeat,  // 0x700 NMT error control
+  kRouteEmcy,       // 0x080 EMCY
+  kRouteSdoTx,      // 0x580 SDO server -> client
+  kRouteTpdo1,      // 0x180
+  kRouteTpdo2,      // 0x280
+  kRouteOther,      // any other function code of one of our nodes: not used
+};
+constexpr std::uint8_t kRouteSlotMask = 0x0F;
+constexpr unsigned kRouteKindShift = 4;
+static_assert(kSensorSlot <= kRouteSlotMask);
 
 bool positive_finite(double v) noexcept { return std::isfinite(v) && v != 0.0; }
 }  // namespace
@@ -79,6 +91,7 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   for (std::size_t s = 0; s < kSlots; ++s) {
     if (s < kJointCount || sensor) slot_of_node_[slot_node(s)] = static_cast<std::uint8_t>(s);
   }
+  build_routes();
   torque_fine_ = cfg.torque_object == TorqueObject::kTargetTorqueFine;
   rpdo1_ = {};
   rpdo1_.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
@@ -310,54 +323,78 @@ void JointDrives::handle_sdo(const can::Frame& f) noexcept {
   }
 }
 
+void JointDrives::build_routes() noexcept {
+  route_.fill(kNoSlot);
+  for (std::uint32_t id = 0; id <= can::kMaxStandardId; ++id) {
+    const std::uint32_t node = id & cia301::kNodeIdMask;
+    const std::uint32_t function = id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
+    const std::uint8_t slot = node == 0 ? kNoSlot : slot_of_node_[node];
+    if (slot == kNoSlot) continue;
+    RouteKind kind = kRouteOther;
+    switch (function) {
+      case cob::kHeartbeatBase: kind = kRouteHeartbeat; break;
+      case cob::kEmcyBase: kind = kRouteEmcy; break;
+      case cob::kSdoTxBase: kind = kRouteSdoTx; break;
+      case cob::kTpdo1Base: kind = kRouteTpdo1; break;
+      case cob::kTpdo1Base + cob::kPdoStep: kind = kRouteTpdo2; break;
+      default: break;
+    }
+    route_[id] = static_cast<std::uint8_t>(slot | (kind << kRouteKindShift));
+  }
+  for (std::size_t s = 0; s < kSlots; ++s) bus_of_slot_[s] = static_cast<std::uint8_t>(slot_bus(s));
+}
+
 // Dispatch by COB-ID (CiA 301 §7.3.3 pre-defined connection set): function code and
-// node-ID pick the one decoder that can apply, so a cycle's 16 TPDOs cost one table
-// lookup each rather than a scan over every joint's mappings.
+// node-ID pick the one decoder that can apply (route_, one table load), so a cycle's 16
+// TPDOs cost one lookup each rather than a scan over every joint's mappings.
 void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
                          JointFeedback& out) noexcept {
-  const std::uint32_t node = f.id & cia301::kNodeIdMask;
-  const std::uint32_t function = f.id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
-  const std::uint8_t slot =
-      f.extended() || f.id > can::kMaxStandardId || node == 0 ? kNoSlot : slot_of_node_[node];
-  if (slot == kNoSlot) {
+  const std::uint8_t route =
+      f.extended() || f.id > can::kMaxStandardId ? kNoSlot : route_[f.id];
+  if (route == kNoSlot) {
     ++counters_.unknown_id;
     return;
   }
-  if (bus != slot_bus(slot)) {
+  const std::uint8_t slot = route & kRouteSlotMask;
+  if (bus != bus_of_slot_[slot]) {
     ++counters_.wrong_bus;
     return;
   }
-  switch (function) {
-    case cob::kHeartbeatBase:
+  switch (static_cast<RouteKind>(route >> kRouteKindShift)) {
+    case kRouteHeartbeat:
       heartbeat_settled_ = false;
       if (heartbeat_.on_frame(f, now_ns) != Status::kOk) ++counters_.malformed;
       return;
-    case cob::kEmcyBase:
+    case kRouteEmcy:
       if (emcy_.on_frame(f) != Status::kOk) ++counters_.malformed;
       return;
-    case cob::kSdoTxBase:
+    case kRouteSdoTx:
       if (state_ == DrivesState::kConfiguring) {
         handle_sdo(f);
       } else {
         ++counters_.unknown_id;
       }
       return;
-    case cob::kTpdo1Base:
-    case cob::kTpdo1Base + cob::kPdoStep:
+    case kRouteTpdo1:
+    case kRouteTpdo2:
       break;
-    default:
+    case kRouteOther:
       ++counters_.unknown_id;
       return;
   }
-  const bool first = function == cob::kTpdo1Base;
+  const bool first = (route >> kRouteKindShift) == kRouteTpdo1;
   const std::uint8_t bit = first ? 1u : 2u;
-  std::array<std::uint64_t, 3> v{};
+  // The payload word, then each mapped entry by its offset and mask (pdo_entry: 0 past
+  // the mapping's entries; the mappings are this facade's own, init() set their layouts).
+  std::uint64_t w = 0;
+  std::array<std::uint64_t, 3> v;
   if (slot == kSensorSlot) {
     const cia301::PdoLayout& m = first ? sensor_tpdo1_layout_ : sensor_tpdo2_layout_;
-    if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
+    if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
       ++counters_.malformed;
       return;
     }
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = cia301::pdo_entry(m, w, i);
     const double k = cfg_.sensor.newton_per_unit;
     if (first) {
       out.tip_force[0] = k * static_cast<double>(cia301::sign_extend(v[0], 32));
@@ -369,10 +406,11 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
   } else {
     const std::size_t j = slot;
     const cia301::PdoLayout& m = first ? tpdo1_layout_ : tpdo2_layout_;
-    if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
+    if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
       ++counters_.malformed;
       return;
     }
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = cia301::pdo_entry(m, w, i);
     if (first) {
       const auto sw = static_cast<std::uint16_t>(v[0]);
       if (sw != statusword_[j]) {

@@ -16,7 +16,7 @@ Status InprocPort::send(const Frame& frame) noexcept {
     ++counters_.tx_dropped;
     return Status::kInvalidFrame;
   }
-  const Status s = bus_->enqueue(index_, frame);
+  const Status s = bus_->rule_count_ == 0 ? bus_->enqueue_plain(index_, frame) : bus_->enqueue(index_, frame);
   if (s == Status::kOk) {
     ++counters_.tx_frames;
   } else {
@@ -92,19 +92,9 @@ bool InprocBus::push_pending(const Pending& p) noexcept {
 }
 
 Status InprocBus::enqueue(std::size_t sender, const Frame& frame) noexcept {
-  if (rule_count_ == 0) {
-    // No fault injection: the frame goes straight into the queue (what the general path
-    // below does with no rule, without its two copies of the pending record).
-    if (pending_count_ == kInprocPendingDepth) return Status::kQueueFull;
-    Pending& q = pending_[pending_count_++];
-    q.frame = frame;
-    q.frame.timestamp_ns = 0;
-    q.sender = sender;
-    q.deliveries_left = 0;
-    q.due_ns = 0;
-    q.hold_for_next = false;
-    return Status::kOk;
-  }
+  // No fault injection: the frame goes straight into the queue (what the general path
+  // below does with no rule, without its two copies of the pending record).
+  if (rule_count_ == 0) return enqueue_plain(sender, frame);
   Pending p{};
   p.frame = frame;
   p.frame.timestamp_ns = 0;

@@ -102,6 +102,7 @@ Status HeartbeatConsumer::configure(std::uint8_t node, std::uint64_t timeout_ns)
     if (count_ == kMaxHeartbeatNodes) return Status::kNoSpace;
     slot = &entries_[count_++];
   }
+  deadline_valid_ = false;
   *slot = HeartbeatEntry{};
   slot->node = node;
   slot->timeout_ns = timeout_ns;
@@ -124,6 +125,7 @@ Status HeartbeatConsumer::on_frame(const can::Frame& f, std::uint64_t now_ns) no
   for (std::size_t i = 0; i < count_; ++i) {
     HeartbeatEntry& e = entries_[i];
     if (e.node != node || e.timeout_ns == 0) continue;
+    deadline_valid_ = false;
     e.last_ns = now_ns;
     e.state = state;
     if (state == NmtState::kBootUp) {
@@ -140,7 +142,11 @@ Status HeartbeatConsumer::on_frame(const can::Frame& f, std::uint64_t now_ns) no
 }
 
 std::size_t HeartbeatConsumer::check(std::uint64_t now_ns) noexcept {
+  // now <= every alive entry's last + timeout: nobody times out (the scan's condition
+  // below is now > last + timeout).
+  if (deadline_valid_ && now_ns <= next_deadline_) return 0;
   std::size_t n = 0;
+  std::uint64_t next = UINT64_MAX;
   for (std::size_t i = 0; i < count_; ++i) {
     HeartbeatEntry& e = entries_[i];
     // now < last (time given out of order) counts as elapsed 0, never as a huge wrap.
@@ -149,7 +155,13 @@ std::size_t HeartbeatConsumer::check(std::uint64_t now_ns) noexcept {
       ++e.timeouts;
       ++n;
     }
+    if (e.status == HeartbeatStatus::kAlive) {
+      const std::uint64_t due = e.timeout_ns > UINT64_MAX - e.last_ns ? UINT64_MAX : e.last_ns + e.timeout_ns;
+      if (due < next) next = due;
+    }
   }
+  next_deadline_ = next;
+  deadline_valid_ = true;
   return n;
 }
 

@@ -225,6 +225,7 @@ class JointDrives {
   [[nodiscard]] std::size_t slot_bus(std::size_t slot) const noexcept {
     return slot < kJointCount ? cfg_.bus[slot] : cfg_.sensor.bus;
   }
+  void build_routes() noexcept;
 
   std::array<can::Port*, kMaxBuses> ports_{};
   std::size_t port_count_{0};
@@ -258,6 +259,13 @@ class JointDrives {
   // Per slot, bits of the TPDOs received since the last SYNC on its bus: bit 0 TPDO1, bit 1 TPDO2.
   std::array<std::uint8_t, kSlots> tpdo_seen_{};
   std::array<std::uint8_t, cia301::kMaxNodeId + 1> slot_of_node_{};  // node-ID -> slot (0xFF none)
+  // Per 11-bit COB-ID (CiA 301 §7.3.3 pre-defined connection set: function code | node-ID),
+  // what handle() does with it: the slot of its node (low 4 bits) and the kind of its
+  // function code (high 4 bits, RouteKind in joint_drives.cpp); 0xFF: no node of ours.
+  // Set by init() from slot_of_node_: one load per frame instead of the split, the node
+  // lookup and the function's comparisons.
+  std::array<std::uint8_t, can::kMaxStandardId + 1> route_{};
+  std::array<std::uint8_t, kSlots> bus_of_slot_{};  // slot_bus(), set by init()
   JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
   std::uint64_t started_ns_{0};  // NMT start sent
   std::array<bool, kSlots> started_{};  // a heartbeat after the start said operational

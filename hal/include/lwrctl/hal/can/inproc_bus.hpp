@@ -126,6 +126,18 @@ class InprocBus {
   };
 
   [[nodiscard]] Status enqueue(std::size_t sender, const Frame& frame) noexcept;
+  // enqueue() without fault rules (rule_count_ == 0): straight into the queue.
+  [[nodiscard]] Status enqueue_plain(std::size_t sender, const Frame& frame) noexcept {
+    if (pending_count_ == kInprocPendingDepth) return Status::kQueueFull;
+    Pending& q = pending_[pending_count_++];
+    q.frame = frame;
+    q.frame.timestamp_ns = 0;
+    q.sender = sender;
+    q.deliveries_left = 0;
+    q.due_ns = 0;
+    q.hold_for_next = false;
+    return Status::kOk;
+  }
   [[nodiscard]] bool push_pending(const Pending& p) noexcept;
   void broadcast(const Pending& p) noexcept;
 

@@ -87,6 +87,12 @@ class HeartbeatConsumer {
  private:
   std::array<HeartbeatEntry, kMaxHeartbeatNodes> entries_{};
   std::size_t count_{0};
+  // The earliest last_ns + timeout_ns of the alive entries (saturated; UINT64_MAX when
+  // none is alive), valid while no heartbeat and no configure() came since check()
+  // computed it: until then no entry can time out at or before it, so check() returns 0
+  // without the scan (it runs in every control cycle, a heartbeat comes every 20th).
+  std::uint64_t next_deadline_{0};
+  bool deadline_valid_{false};
   std::uint32_t rejected_{0};  // heartbeat-COB frames that did not decode
 };
 

@@ -150,17 +150,31 @@ inline constexpr std::uint32_t kMaxStdCanId = 0x7FF;
   detail::store_le64(w, out);  // the bytes past the mapped bits stay 0
   return Status::kOk;
 }
-[[nodiscard]] inline Status decode_pdo(const PdoLayout& l, std::uint32_t cob_id, const can::Frame& f,
-                                       std::span<std::uint64_t> values,
-                                       PdoFormat format = PdoFormat::kClassic) noexcept {
-  if (values.size() < l.count) return Status::kInvalidArgument;
+// decode_pdo's checks of the frame (kWrongCobId, kTooShort, kTooLong) and, when they
+// pass, its payload as the bit string `w`: entry i is pdo_entry(l, w, i).
+[[nodiscard]] inline Status pdo_payload(const PdoLayout& l, std::uint32_t cob_id,
+                                        const can::Frame& f, PdoFormat format,
+                                        std::uint64_t& w) noexcept {
   if (f.id != cob_id || f.extended() || f.rtr() || f.fd() != (format == PdoFormat::kFdBrs))
     return Status::kWrongCobId;
   if (f.len < l.length) return Status::kTooShort;  // §7.2.2.2: not processed, EMCY 0x8210
   if (f.len > l.length) return Status::kTooLong;   // EMCY 0x8220 (length exceeded)
   // Bytes len..7 may hold anything; every entry lies below len x 8 bits and is masked.
-  const std::uint64_t w = detail::load_le64(f);
-  for (std::size_t i = 0; i < l.count; ++i) values[i] = (w >> l.shift[i]) & l.mask[i];
+  w = detail::load_le64(f);
+  return Status::kOk;
+}
+// Entry i's raw bit pattern (zero-extended); 0 for i >= l.count (the mask is 0 there).
+[[nodiscard]] constexpr std::uint64_t pdo_entry(const PdoLayout& l, std::uint64_t w,
+                                                std::size_t i) noexcept {
+  return (w >> l.shift[i]) & l.mask[i];
+}
+[[nodiscard]] inline Status decode_pdo(const PdoLayout& l, std::uint32_t cob_id,
+                                       const can::Frame& f, std::span<std::uint64_t> values,
+                                       PdoFormat format = PdoFormat::kClassic) noexcept {
+  if (values.size() < l.count) return Status::kInvalidArgument;
+  std::uint64_t w = 0;
+  if (const Status s = pdo_payload(l, cob_id, f, format, w); s != Status::kOk) return s;
+  for (std::size_t i = 0; i < l.count; ++i) values[i] = pdo_entry(l, w, i);
   return Status::kOk;
 }
 
