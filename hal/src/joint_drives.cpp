@@ -578,7 +578,7 @@ Status JointDrives::write(std::uint64_t now_ns,
       if (const Status s = send(b, sync); s != Status::kOk) return s;
       // A new cycle's feedback starts: the TPDOs of this SYNC make a node fresh again.
       for (std::size_t s = 0; s < kSlots; ++s) {
-        if (slot_bus(s) == b) tpdo_seen_[s] = 0;
+        if (bus_of_slot_[s] == b) tpdo_seen_[s] = 0;
       }
     }
   }

@@ -1,5 +1,7 @@
 #include "lwrctl/hal/can/inproc_bus.hpp"
 
+#include <algorithm>
+
 namespace lwrctl::hal::can {
 
 // ------------------------------------------------------------------ port
@@ -26,15 +28,13 @@ Status InprocPort::send(const Frame& frame) noexcept {
 }
 
 std::size_t InprocPort::poll(std::span<Frame> out) noexcept {
-  // Head and count in locals: `out` may alias nothing of ours, but the compiler cannot
-  // know that and would reload them after every frame copied.
-  const std::size_t n = out.size() < rx_count_ ? out.size() : rx_count_;
-  std::size_t head = rx_head_;
-  for (std::size_t i = 0; i < n; ++i) {
-    out[i] = rx_[head];
-    head = (head + 1) % kInprocRxDepth;
-  }
-  rx_head_ = head;
+  // The oldest n frames in order: the ring's part from the head to its end, then its
+  // start (two block copies rather than one frame at a time).
+  const std::size_t n = std::min(out.size(), rx_count_);
+  const std::size_t first = std::min(n, kInprocRxDepth - rx_head_);
+  std::copy_n(rx_.begin() + static_cast<std::ptrdiff_t>(rx_head_), first, out.begin());
+  std::copy_n(rx_.begin(), n - first, out.begin() + static_cast<std::ptrdiff_t>(first));
+  rx_head_ = (rx_head_ + n) % kInprocRxDepth;
   rx_count_ -= n;
   return n;
 }

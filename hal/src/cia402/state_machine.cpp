@@ -80,31 +80,6 @@ constexpr std::array<std::array<S, kCommandCount>, kDriveStateCount> kNext = {{
     {S::kUnknown, S::kUnknown, S::kUnknown, S::kUnknown, S::kUnknown, S::kUnknown, S::kUnknown},
 }};
 
-// Master: next controlword per state, towards operation enabled / switch on disabled.
-// 0xFFFF marks "fault reset edge" (computed from the previous controlword).
-constexpr std::uint16_t kEdge = 0xFFFF;
-constexpr std::array<std::uint16_t, kDriveStateCount> kTowardsEnabled = {
-    controlword::kCmdDisableVoltage,    // not ready: wait for the drive's self test
-    controlword::kCmdShutdown,          // switch on disabled -> 2
-    controlword::kCmdSwitchOn,          // ready to switch on -> 3
-    controlword::kCmdEnableOperation,   // switched on -> 4
-    controlword::kCmdEnableOperation,   // operation enabled: hold
-    controlword::kCmdDisableVoltage,    // quick stop active -> 12, then up again
-    controlword::kCmdDisableVoltage,    // fault reaction active: wait
-    kEdge,                              // fault -> 15
-    controlword::kCmdDisableVoltage,    // unknown: the safe command
-};
-constexpr std::array<std::uint16_t, kDriveStateCount> kTowardsDisabled = {
-    controlword::kCmdDisableVoltage,    // not ready
-    controlword::kCmdDisableVoltage,    // switch on disabled: hold
-    controlword::kCmdDisableVoltage,    // ready to switch on -> 7
-    controlword::kCmdShutdown,          // switched on -> 6
-    controlword::kCmdDisableOperation,  // operation enabled -> 5 (controlled stop)
-    controlword::kCmdDisableVoltage,    // quick stop active -> 12
-    controlword::kCmdDisableVoltage,    // fault reaction active: wait
-    kEdge,                              // fault -> 15
-    controlword::kCmdDisableVoltage,    // unknown
-};
 }  // namespace
 
 const char* to_string(DriveState s) noexcept {
@@ -159,14 +134,6 @@ Command decode_controlword(std::uint16_t cw, std::uint16_t previous_cw) noexcept
     if ((cw & row.mask) == row.value) return row.command;
   }
   return C::kNone;  // unreachable: the rows cover every controlword with bit 7 = 0
-}
-
-std::uint16_t next_controlword(DriveState current, Target target, std::uint16_t previous_cw) noexcept {
-  const std::size_t i = idx(current) < kDriveStateCount ? idx(current) : idx(S::kUnknown);
-  const std::uint16_t cw = target == Target::kOperationEnabled ? kTowardsEnabled[i] : kTowardsDisabled[i];
-  if (cw != kEdge) return cw;
-  // Fault reset acts on the rising edge of bit 7: bit 7 low first, then high.
-  return (previous_cw & controlword::kFaultReset) != 0 ? controlword::kCmdDisableVoltage : controlword::kCmdFaultReset;
 }
 
 DriveState drive_on_command(DriveState s, Command c, bool quick_stop_to_enabled) noexcept {

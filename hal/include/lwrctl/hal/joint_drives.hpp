@@ -276,7 +276,9 @@ class JointDrives {
   bool heartbeat_settled_{false};
   std::uint64_t phase_deadline_ns_{0};
   FacadeCounters counters_{};
-  std::array<can::Frame, 16> rx_{};
+  // One cycle's frames of a bus in one poll (single bus: 16 TPDOs, 2 of the sensor and
+  // every 20th cycle 8 heartbeats).
+  std::array<can::Frame, 32> rx_{};
 };
 
 }  // namespace lwrctl::hal

@@ -8,6 +8,7 @@
 // disabled, 7 warning, 9 remote, 10 target reached, 11 internal limit active.
 // Controlword bits: 0 switch on, 1 enable voltage, 2 quick stop (active LOW),
 // 3 enable operation, 7 fault reset (0 -> 1 edge), 8 halt.
+#include <array>
 #include <cstddef>
 #include <cstdint>
 
@@ -102,7 +103,45 @@ inline constexpr std::size_t kCommandCount = 7;
 //    transition 9's immediate power removal), switched on -> 0x06, ready -> 0x00; a
 //    fault is reset to switch on disabled.
 enum class Target : std::uint8_t { kOperationEnabled, kSwitchOnDisabled };
-[[nodiscard]] std::uint16_t next_controlword(DriveState current, Target target, std::uint16_t previous_cw) noexcept;
+// Inline with its tables: every joint's controlword is formed in every cycle.
+namespace detail {
+// Master: next controlword per state, towards operation enabled / switch on disabled.
+// 0xFFFF marks "fault reset edge" (computed from the previous controlword).
+inline constexpr std::uint16_t kEdge = 0xFFFF;
+inline constexpr std::array<std::uint16_t, kDriveStateCount> kTowardsEnabled = {
+    controlword::kCmdDisableVoltage,    // not ready: wait for the drive's self test
+    controlword::kCmdShutdown,          // switch on disabled -> 2
+    controlword::kCmdSwitchOn,          // ready to switch on -> 3
+    controlword::kCmdEnableOperation,   // switched on -> 4
+    controlword::kCmdEnableOperation,   // operation enabled: hold
+    controlword::kCmdDisableVoltage,    // quick stop active -> 12, then up again
+    controlword::kCmdDisableVoltage,    // fault reaction active: wait
+    kEdge,                              // fault -> 15
+    controlword::kCmdDisableVoltage,    // unknown: the safe command
+};
+inline constexpr std::array<std::uint16_t, kDriveStateCount> kTowardsDisabled = {
+    controlword::kCmdDisableVoltage,    // not ready
+    controlword::kCmdDisableVoltage,    // switch on disabled: hold
+    controlword::kCmdDisableVoltage,    // ready to switch on -> 7
+    controlword::kCmdShutdown,          // switched on -> 6
+    controlword::kCmdDisableOperation,  // operation enabled -> 5 (controlled stop)
+    controlword::kCmdDisableVoltage,    // quick stop active -> 12
+    controlword::kCmdDisableVoltage,    // fault reaction active: wait
+    kEdge,                              // fault -> 15
+    controlword::kCmdDisableVoltage,    // unknown
+};
+}  // namespace detail
+[[nodiscard]] inline std::uint16_t next_controlword(DriveState current, Target target,
+                                                    std::uint16_t previous_cw) noexcept {
+  const auto c = static_cast<std::size_t>(current);
+  const std::size_t i = c < kDriveStateCount ? c : static_cast<std::size_t>(DriveState::kUnknown);
+  const std::uint16_t cw = target == Target::kOperationEnabled ? detail::kTowardsEnabled[i]
+                                                               : detail::kTowardsDisabled[i];
+  if (cw != detail::kEdge) return cw;
+  // Fault reset acts on the rising edge of bit 7: bit 7 low first, then high.
+  return (previous_cw & controlword::kFaultReset) != 0 ? controlword::kCmdDisableVoltage
+                                                       : controlword::kCmdFaultReset;
+}
 
 // ------------------------------------------------------------------ drive side
 // Internal events of the drive (not controlword commands).
