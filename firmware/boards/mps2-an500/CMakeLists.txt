@@ -6,6 +6,7 @@
 # toolchain when LWRCTL_BOARD_INPUTS_DIR is set; tests/boards/run-cortex-m7.sh configures,
 # builds and runs it under qemu-system-arm.
 set(LWRCTL_BOARD_INPUTS_DIR "" CACHE PATH "Folder with recorded_case{1,2,3}.hpp (host build)")
+set(LWRCTL_BOARD_FIT_STATIONS "" CACHE STRING "Collision image only: isolation_stations_per_cycle (measurement)")
 if(NOT LWRCTL_BOARD_INPUTS_DIR)
   return()
 endif()
@@ -24,6 +25,11 @@ foreach(c 1 2 3 4)
   add_executable(${t} main.cpp)
   set_target_properties(${t} PROPERTIES SUFFIX .elf LINK_DEPENDS ${ld})
   target_compile_definitions(${t} PRIVATE LWRCTL_BOARD_CASE=${c})
+  if(c EQUAL 4 AND LWRCTL_BOARD_FIT_STATIONS)
+    # A measurement only (docs/boards.md): the fit's stations per cycle other than the
+    # configuration's; the host replay does not follow, so the ctest's comparison fails.
+    target_compile_definitions(${t} PRIVATE LWRCTL_BOARD_FIT_STATIONS=${LWRCTL_BOARD_FIT_STATIONS})
+  endif()
   target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../common/include
                                           ${LWRCTL_BOARD_INPUTS_DIR})
   target_link_libraries(${t} PRIVATE lwrctl_firmware)

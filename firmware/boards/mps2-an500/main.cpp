@@ -237,9 +237,12 @@ extern "C" void lwrctl_board_main() {
   sink(line.c_str());
 
 #if LWRCTL_BOARD_CASE == 4
-  const rb::ReplaySummary s =
-      rb::replay(g_controller, kInputs, rb::kReplayCycles, kName, sink, counter,
-                 rb::collision_replay_config<Case>(), CollisionHook{{sink}});
+  fw::Config<Case> cfg = rb::collision_replay_config<Case>();
+#ifdef LWRCTL_BOARD_FIT_STATIONS
+  cfg.collision.isolation_stations_per_cycle = LWRCTL_BOARD_FIT_STATIONS;  // a measurement
+#endif
+  const rb::ReplaySummary s = rb::replay(g_controller, kInputs, rb::kReplayCycles, kName, sink,
+                                         counter, cfg, CollisionHook{{sink}});
 #else
   const rb::ReplaySummary s =
       rb::replay(g_controller, kInputs, rb::kReplayCycles, kName, sink, counter);
