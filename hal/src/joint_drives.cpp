@@ -332,12 +332,23 @@ void JointDrives::build_routes() noexcept {
     if (slot == kNoSlot) continue;
     RouteKind kind = kRouteOther;
     switch (function) {
-      case cob::kHeartbeatBase: kind = kRouteHeartbeat; break;
-      case cob::kEmcyBase: kind = kRouteEmcy; break;
-      case cob::kSdoTxBase: kind = kRouteSdoTx; break;
-      case cob::kTpdo1Base: kind = kRouteTpdo1; break;
-      case cob::kTpdo1Base + cob::kPdoStep: kind = kRouteTpdo2; break;
-      default: break;
+      case cob::kHeartbeatBase:
+        kind = kRouteHeartbeat;
+        break;
+      case cob::kEmcyBase:
+        kind = kRouteEmcy;
+        break;
+      case cob::kSdoTxBase:
+        kind = kRouteSdoTx;
+        break;
+      case cob::kTpdo1Base:
+        kind = kRouteTpdo1;
+        break;
+      case cob::kTpdo1Base + cob::kPdoStep:
+        kind = kRouteTpdo2;
+        break;
+      default:
+        break;
     }
     route_[id] = static_cast<std::uint8_t>(slot | (kind << kRouteKindShift));
   }
@@ -349,8 +360,7 @@ void JointDrives::build_routes() noexcept {
 // TPDOs cost one lookup each rather than a scan over every joint's mappings.
 void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
                          JointFeedback& out) noexcept {
-  const std::uint8_t route =
-      f.extended() || f.id > can::kMaxStandardId ? kNoSlot : route_[f.id];
+  const std::uint8_t route = f.extended() || f.id > can::kMaxStandardId ? kNoSlot : route_[f.id];
   if (route == kNoSlot) {
     ++counters_.unknown_id;
     return;

@@ -40,7 +40,8 @@ bool run_collision() {
   StdoutSink sink;
   NoCounter counter;
   return rb::replay(ctrl, rb::recorded::kCollision, rb::kReplayCycles, "C", sink, counter,
-                    rb::collision_replay_config<fw::CaseIII>(), rb::CollisionLines<StdoutSink>{sink})
+                    rb::collision_replay_config<fw::CaseIII>(),
+                    rb::CollisionLines<StdoutSink>{sink})
       .ok;
 }
 

@@ -18,7 +18,8 @@ Status InprocPort::send(const Frame& frame) noexcept {
     ++counters_.tx_dropped;
     return Status::kInvalidFrame;
   }
-  const Status s = bus_->rule_count_ == 0 ? bus_->enqueue_plain(index_, frame) : bus_->enqueue(index_, frame);
+  const Status s =
+      bus_->rule_count_ == 0 ? bus_->enqueue_plain(index_, frame) : bus_->enqueue(index_, frame);
   if (s == Status::kOk) {
     ++counters_.tx_frames;
   } else {

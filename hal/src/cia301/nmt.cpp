@@ -156,7 +156,8 @@ std::size_t HeartbeatConsumer::check(std::uint64_t now_ns) noexcept {
       ++n;
     }
     if (e.status == HeartbeatStatus::kAlive) {
-      const std::uint64_t due = e.timeout_ns > UINT64_MAX - e.last_ns ? UINT64_MAX : e.last_ns + e.timeout_ns;
+      const std::uint64_t due =
+          e.timeout_ns > UINT64_MAX - e.last_ns ? UINT64_MAX : e.last_ns + e.timeout_ns;
       if (due < next) next = due;
     }
   }

@@ -60,7 +60,8 @@ enum class Mode : std::int8_t {
                                                 std::int16_t& out) noexcept;
 // 0x6077 torque actual (per mille) -> N m. Rated 0 gives 0. Inline: decoded for every
 // joint in every cycle.
-[[nodiscard]] inline double per_mille_to_torque(std::int16_t per_mille, std::uint32_t rated_mnm) noexcept {
+[[nodiscard]] inline double per_mille_to_torque(std::int16_t per_mille,
+                                                std::uint32_t rated_mnm) noexcept {
   return static_cast<double>(per_mille) * static_cast<double>(rated_mnm) / (1000.0 * 1000.0);
 }
 
@@ -79,7 +80,8 @@ inline constexpr std::uint32_t kFineTorqueUnitsPerMnm = 10;
 namespace detail {
 inline constexpr double kPerMillePerUnit = 1000.0;  // 1.0 of rated torque = 1000 per mille
 inline constexpr double kMnmPerNm = 1000.0;
-inline constexpr double kFinePerNm = kMnmPerNm * kFineTorqueUnitsPerMnm;  // 0x2071 / 0x2077 units per N m
+inline constexpr double kFinePerNm =
+    kMnmPerNm * kFineTorqueUnitsPerMnm;  // 0x2071 / 0x2077 units per N m
 // std::lround's result (nearest, halves away from zero) for -2^31 - 1/2 < x < 2^31 - 1/2
 // (what the callers' saturation leaves), without a library call: the truncation t fits
 // INTEGER32 there and x - t is exact (|x - t| < 1, no bits lost), so the comparisons
@@ -93,7 +95,8 @@ inline constexpr double kFinePerNm = kMnmPerNm * kFineTorqueUnitsPerMnm;  // 0x2
 }
 }  // namespace detail
 
-inline Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm, std::int16_t& out) noexcept {
+inline Status torque_to_per_mille(double torque_nm, std::uint32_t rated_mnm,
+                                  std::int16_t& out) noexcept {
   out = 0;
   if (rated_mnm == 0) return Status::kInvalidArgument;
   if (!std::isfinite(torque_nm)) return Status::kNonFinite;  // no torque: the defined safe value

@@ -109,15 +109,15 @@ namespace detail {
 // 0xFFFF marks "fault reset edge" (computed from the previous controlword).
 inline constexpr std::uint16_t kEdge = 0xFFFF;
 inline constexpr std::array<std::uint16_t, kDriveStateCount> kTowardsEnabled = {
-    controlword::kCmdDisableVoltage,    // not ready: wait for the drive's self test
-    controlword::kCmdShutdown,          // switch on disabled -> 2
-    controlword::kCmdSwitchOn,          // ready to switch on -> 3
-    controlword::kCmdEnableOperation,   // switched on -> 4
-    controlword::kCmdEnableOperation,   // operation enabled: hold
-    controlword::kCmdDisableVoltage,    // quick stop active -> 12, then up again
-    controlword::kCmdDisableVoltage,    // fault reaction active: wait
-    kEdge,                              // fault -> 15
-    controlword::kCmdDisableVoltage,    // unknown: the safe command
+    controlword::kCmdDisableVoltage,   // not ready: wait for the drive's self test
+    controlword::kCmdShutdown,         // switch on disabled -> 2
+    controlword::kCmdSwitchOn,         // ready to switch on -> 3
+    controlword::kCmdEnableOperation,  // switched on -> 4
+    controlword::kCmdEnableOperation,  // operation enabled: hold
+    controlword::kCmdDisableVoltage,   // quick stop active -> 12, then up again
+    controlword::kCmdDisableVoltage,   // fault reaction active: wait
+    kEdge,                             // fault -> 15
+    controlword::kCmdDisableVoltage,   // unknown: the safe command
 };
 inline constexpr std::array<std::uint16_t, kDriveStateCount> kTowardsDisabled = {
     controlword::kCmdDisableVoltage,    // not ready
