@@ -24,6 +24,18 @@ constexpr std::uint8_t kSyncCounterOff = 0;               // no SYNC counter (0x
 constexpr std::uint16_t kSensorForce = 0x2100;   // sub 1..3, INTEGER32 force units
 constexpr std::uint16_t kSensorStatus = 0x2101;  // UNSIGNED8
 constexpr std::uint8_t kNoSlot = 0xFF;
+// The kinds of function code of route_ (joint_drives.hpp), CiA 301 §7.3.3 Table 70.
+enum RouteKind : std::uint8_t {
+  kRouteHeartbeat,  // 0x700 NMT error control
+  kRouteEmcy,       // 0x080 EMCY
+  kRouteSdoTx,      // 0x580 SDO server -> client
+  kRouteTpdo1,      // 0x180
+  kRouteTpdo2,      // 0x280
+  kRouteOther,      // any other function code of one of our nodes: not used
+};
+constexpr std::uint8_t kRouteSlotMask = 0x0F;
+constexpr unsigned kRouteKindShift = 4;
+static_assert(kSensorSlot <= kRouteSlotMask);
 
 bool positive_finite(double v) noexcept { return std::isfinite(v) && v != 0.0; }
 }  // namespace
@@ -79,6 +91,7 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   for (std::size_t s = 0; s < kSlots; ++s) {
     if (s < kJointCount || sensor) slot_of_node_[slot_node(s)] = static_cast<std::uint8_t>(s);
   }
+  build_routes();
   torque_fine_ = cfg.torque_object == TorqueObject::kTargetTorqueFine;
   rpdo1_ = {};
   rpdo1_.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
@@ -109,13 +122,24 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   sensor_tpdo2_.entries[0] = PdoEntry{kSensorForce, 3, obj::kBits32};
   sensor_tpdo2_.entries[1] = PdoEntry{kSensorStatus, 0, obj::kBits8};
   sensor_tpdo2_.count = 2;
+  if (cia301::make_layout(rpdo1_, rpdo1_layout_) != Status::kOk ||
+      cia301::make_layout(tpdo1_, tpdo1_layout_) != Status::kOk ||
+      cia301::make_layout(tpdo2_, tpdo2_layout_) != Status::kOk ||
+      cia301::make_layout(sensor_tpdo1_, sensor_tpdo1_layout_) != Status::kOk ||
+      cia301::make_layout(sensor_tpdo2_, sensor_tpdo2_layout_) != Status::kOk) {
+    return Status::kInvalidArgument;
+  }
   heartbeat_ = {};
+  heartbeat_index_.fill(cia301::kMaxHeartbeatNodes);
   for (std::size_t s = 0; s < kSlots; ++s) {
     if (s == kSensorSlot && !sensor) continue;
     if (heartbeat_.configure(slot_node(s), cfg.heartbeat_timeout_ns) != Status::kOk)
       return Status::kInvalidArgument;
   }
+  for (std::size_t s = 0; s < kSlots; ++s) heartbeat_index_[s] = heartbeat_.index_of(slot_node(s));
+  heartbeat_settled_ = false;
   statusword_ = {};
+  drive_state_.fill(cia402::decode_statusword(0));
   controlword_ = {};
   tpdo_seen_ = {};
   fb_ = {};
@@ -139,12 +163,6 @@ void JointDrives::fail_step(DrivesError e, std::uint32_t value) noexcept {
       ConfigFailure{st.write.index, st.write.sub,  st.upload, st.upload ? value : st.write.value,
                     st.expect,      st.expect_mask};
   fail(e, st.slot);
-}
-
-Status JointDrives::send(std::size_t bus, const can::Frame& f) noexcept {
-  const Status s = ports_[bus]->send(f);
-  if (s != Status::kOk) fail(DrivesError::kPortError, 0);
-  return s;
 }
 
 Status JointDrives::send_nmt(cia301::NmtCommand c) noexcept {
@@ -243,6 +261,7 @@ Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
     }
     started_ns_ = now_ns;
     started_ = {};
+    heartbeat_settled_ = false;
     configured_ = true;
     state_ = DrivesState::kInactive;
     return Status::kOk;
@@ -304,53 +323,88 @@ void JointDrives::handle_sdo(const can::Frame& f) noexcept {
   }
 }
 
+void JointDrives::build_routes() noexcept {
+  route_.fill(kNoSlot);
+  for (std::uint32_t id = 0; id <= can::kMaxStandardId; ++id) {
+    const std::uint32_t node = id & cia301::kNodeIdMask;
+    const std::uint32_t function = id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
+    const std::uint8_t slot = node == 0 ? kNoSlot : slot_of_node_[node];
+    if (slot == kNoSlot) continue;
+    RouteKind kind = kRouteOther;
+    switch (function) {
+      case cob::kHeartbeatBase:
+        kind = kRouteHeartbeat;
+        break;
+      case cob::kEmcyBase:
+        kind = kRouteEmcy;
+        break;
+      case cob::kSdoTxBase:
+        kind = kRouteSdoTx;
+        break;
+      case cob::kTpdo1Base:
+        kind = kRouteTpdo1;
+        break;
+      case cob::kTpdo1Base + cob::kPdoStep:
+        kind = kRouteTpdo2;
+        break;
+      default:
+        break;
+    }
+    route_[id] = static_cast<std::uint8_t>(slot | (kind << kRouteKindShift));
+  }
+  for (std::size_t s = 0; s < kSlots; ++s) bus_of_slot_[s] = static_cast<std::uint8_t>(slot_bus(s));
+}
+
 // Dispatch by COB-ID (CiA 301 §7.3.3 pre-defined connection set): function code and
-// node-ID pick the one decoder that can apply, so a cycle's 16 TPDOs cost one table
-// lookup each rather than a scan over every joint's mappings.
+// node-ID pick the one decoder that can apply (route_, one table load), so a cycle's 16
+// TPDOs cost one lookup each rather than a scan over every joint's mappings.
 void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
                          JointFeedback& out) noexcept {
-  const std::uint32_t node = f.id & cia301::kNodeIdMask;
-  const std::uint32_t function = f.id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
-  const std::uint8_t slot =
-      f.extended() || f.id > can::kMaxStandardId || node == 0 ? kNoSlot : slot_of_node_[node];
-  if (slot == kNoSlot) {
+  const std::uint8_t route = f.extended() || f.id > can::kMaxStandardId ? kNoSlot : route_[f.id];
+  if (route == kNoSlot) {
     ++counters_.unknown_id;
     return;
   }
-  if (bus != slot_bus(slot)) {
+  const std::uint8_t slot = route & kRouteSlotMask;
+  if (bus != bus_of_slot_[slot]) {
     ++counters_.wrong_bus;
     return;
   }
-  switch (function) {
-    case cob::kHeartbeatBase:
+  switch (static_cast<RouteKind>(route >> kRouteKindShift)) {
+    case kRouteHeartbeat:
+      heartbeat_settled_ = false;
       if (heartbeat_.on_frame(f, now_ns) != Status::kOk) ++counters_.malformed;
       return;
-    case cob::kEmcyBase:
+    case kRouteEmcy:
       if (emcy_.on_frame(f) != Status::kOk) ++counters_.malformed;
       return;
-    case cob::kSdoTxBase:
+    case kRouteSdoTx:
       if (state_ == DrivesState::kConfiguring) {
         handle_sdo(f);
       } else {
         ++counters_.unknown_id;
       }
       return;
-    case cob::kTpdo1Base:
-    case cob::kTpdo1Base + cob::kPdoStep:
+    case kRouteTpdo1:
+    case kRouteTpdo2:
       break;
-    default:
+    case kRouteOther:
       ++counters_.unknown_id;
       return;
   }
-  const bool first = function == cob::kTpdo1Base;
+  const bool first = (route >> kRouteKindShift) == kRouteTpdo1;
   const std::uint8_t bit = first ? 1u : 2u;
-  std::array<std::uint64_t, 3> v{};
+  // The payload word, then each mapped entry by its offset and mask (pdo_entry: 0 past
+  // the mapping's entries; the mappings are this facade's own, init() set their layouts).
+  std::uint64_t w = 0;
+  std::array<std::uint64_t, 3> v;
   if (slot == kSensorSlot) {
-    const cia301::PdoMapping& m = first ? sensor_tpdo1_ : sensor_tpdo2_;
-    if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
+    const cia301::PdoLayout& m = first ? sensor_tpdo1_layout_ : sensor_tpdo2_layout_;
+    if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
       ++counters_.malformed;
       return;
     }
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = cia301::pdo_entry(m, w, i);
     const double k = cfg_.sensor.newton_per_unit;
     if (first) {
       out.tip_force[0] = k * static_cast<double>(cia301::sign_extend(v[0], 32));
@@ -361,13 +415,18 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
     }
   } else {
     const std::size_t j = slot;
-    const cia301::PdoMapping& m = first ? tpdo1_ : tpdo2_;
-    if (cia301::decode_pdo(m, f.id, f, v, cfg_.pdo_format) != Status::kOk) {
+    const cia301::PdoLayout& m = first ? tpdo1_layout_ : tpdo2_layout_;
+    if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
       ++counters_.malformed;
       return;
     }
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = cia301::pdo_entry(m, w, i);
     if (first) {
-      statusword_[j] = static_cast<std::uint16_t>(v[0]);
+      const auto sw = static_cast<std::uint16_t>(v[0]);
+      if (sw != statusword_[j]) {
+        statusword_[j] = sw;
+        drive_state_[j] = cia402::decode_statusword(sw);
+      }
       out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
       if (!torque_fine_) {
         out.tau[j] = cia402::per_mille_to_torque(
@@ -396,12 +455,12 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   }
   fb_.fresh = 0;
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    fb_.drive[j] = cia402::decode_statusword(statusword_[j]);
+    fb_.drive[j] = drive_state_[j];
     if (tpdo_seen_[j] == 3u) fb_.fresh = static_cast<std::uint8_t>(fb_.fresh | (1u << j));
   }
   fb_.force_fresh = has_sensor() && tpdo_seen_[kSensorSlot] == 3u;
   out = fb_;
-  (void)heartbeat_.check(now_ns);
+  if (heartbeat_.check(now_ns) != 0) heartbeat_settled_ = false;
   // A node silent for longer than its timeout is lost once the drives are running
   // (during configuration the SDO timeout covers a silent drive). Scanning the status
   // rather than check()'s count also catches a timeout that happened while configuring.
@@ -413,12 +472,14 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   // heartbeat timeout, did not start.
   const bool running = state_ == DrivesState::kInactive || state_ == DrivesState::kActivating ||
                        state_ == DrivesState::kActive || state_ == DrivesState::kDeactivating;
-  for (std::size_t s = 0; running && s < kSlots; ++s) {
+  bool all_started = true, clean = true;
+  for (std::size_t s = 0; running && !heartbeat_settled_ && s < kSlots; ++s) {
     if (s == kSensorSlot && !has_sensor()) continue;
-    const cia301::HeartbeatEntry* e = heartbeat_.find(slot_node(s));
+    const cia301::HeartbeatEntry* e = heartbeat_.at(heartbeat_index_[s]);  // find(slot_node(s))
     if (e == nullptr) continue;
     if (e->status == cia301::HeartbeatStatus::kTimedOut) {
       fail(DrivesError::kHeartbeatLost, s);
+      clean = false;
       break;
     }
     const bool heard_since_start =
@@ -429,9 +490,12 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
                                         now_ns > started_ns_ + cfg_.heartbeat_timeout_ns;
     if (lost) {
       fail(DrivesError::kNodeNotOperational, s);
+      clean = false;
       break;
     }
+    all_started = all_started && started_[s];
   }
+  if (running && !heartbeat_settled_) heartbeat_settled_ = clean && all_started;
   switch (state_) {
     case DrivesState::kConfiguring: {
       can::Frame abort{};
@@ -476,7 +540,7 @@ Status JointDrives::write(std::uint64_t now_ns,
     return Status::kOk;  // nothing to drive yet
   Status result = Status::kOk;
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    const cia402::DriveState ds = cia402::decode_statusword(statusword_[j]);
+    const cia402::DriveState ds = drive_state_[j];  // decode_statusword(statusword_[j])
     switch (state_) {
       case DrivesState::kActivating:
       case DrivesState::kActive:
@@ -508,7 +572,7 @@ Status JointDrives::write(std::uint64_t now_ns,
     }
     const std::array<std::uint64_t, 2> v = {controlword_[j], target};
     can::Frame f{};
-    if (cia301::encode_pdo(rpdo1_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) !=
+    if (cia301::encode_pdo(rpdo1_layout_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) !=
         Status::kOk) {
       return Status::kInvalidArgument;
     }
@@ -524,7 +588,7 @@ Status JointDrives::write(std::uint64_t now_ns,
       if (const Status s = send(b, sync); s != Status::kOk) return s;
       // A new cycle's feedback starts: the TPDOs of this SYNC make a node fresh again.
       for (std::size_t s = 0; s < kSlots; ++s) {
-        if (slot_bus(s) == b) tpdo_seen_[s] = 0;
+        if (bus_of_slot_[s] == b) tpdo_seen_[s] = 0;
       }
     }
   }

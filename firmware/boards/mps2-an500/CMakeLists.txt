@@ -6,6 +6,7 @@
 # toolchain when LWRCTL_BOARD_INPUTS_DIR is set; tests/boards/run-cortex-m7.sh configures,
 # builds and runs it under qemu-system-arm.
 set(LWRCTL_BOARD_INPUTS_DIR "" CACHE PATH "Folder with recorded_case{1,2,3}.hpp (host build)")
+set(LWRCTL_BOARD_FIT_STATIONS "" CACHE STRING "Collision image only: isolation_stations_per_cycle (measurement)")
 if(NOT LWRCTL_BOARD_INPUTS_DIR)
   return()
 endif()
@@ -13,11 +14,22 @@ endif()
 # The static stack figures come from the toolchain's -fstack-usage -fcallgraph-info=su
 # (cmake/toolchains/cortex-m7.cmake; tests/boards/stack_usage.py reads them).
 set(ld ${CMAKE_CURRENT_SOURCE_DIR}/an500.ld)
-foreach(c 1 2 3)
-  set(t lwrctl_board_an500_case${c})
+# Case 4 is the collision run (lwrctl_board_an500_collision.elf: Case III with the collision
+# pipeline on, recorded_collision.hpp; tests/boards/run-cortex-m7-collision.sh).
+foreach(c 1 2 3 4)
+  if(c EQUAL 4)
+    set(t lwrctl_board_an500_collision)
+  else()
+    set(t lwrctl_board_an500_case${c})
+  endif()
   add_executable(${t} main.cpp)
   set_target_properties(${t} PROPERTIES SUFFIX .elf LINK_DEPENDS ${ld})
   target_compile_definitions(${t} PRIVATE LWRCTL_BOARD_CASE=${c})
+  if(c EQUAL 4 AND LWRCTL_BOARD_FIT_STATIONS)
+    # A measurement only (docs/boards.md): the fit's stations per cycle other than the
+    # configuration's; the host replay does not follow, so the ctest's comparison fails.
+    target_compile_definitions(${t} PRIVATE LWRCTL_BOARD_FIT_STATIONS=${LWRCTL_BOARD_FIT_STATIONS})
+  endif()
   target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../common/include
                                           ${LWRCTL_BOARD_INPUTS_DIR})
   target_link_libraries(${t} PRIVATE lwrctl_firmware)

@@ -1,5 +1,7 @@
 #include "lwrctl/hal/can/inproc_bus.hpp"
 
+#include <algorithm>
+
 namespace lwrctl::hal::can {
 
 // ------------------------------------------------------------------ port
@@ -16,7 +18,8 @@ Status InprocPort::send(const Frame& frame) noexcept {
     ++counters_.tx_dropped;
     return Status::kInvalidFrame;
   }
-  const Status s = bus_->enqueue(index_, frame);
+  const Status s =
+      bus_->rule_count_ == 0 ? bus_->enqueue_plain(index_, frame) : bus_->enqueue(index_, frame);
   if (s == Status::kOk) {
     ++counters_.tx_frames;
   } else {
@@ -26,12 +29,14 @@ Status InprocPort::send(const Frame& frame) noexcept {
 }
 
 std::size_t InprocPort::poll(std::span<Frame> out) noexcept {
-  std::size_t n = 0;
-  while (n < out.size() && rx_count_ > 0) {
-    out[n++] = rx_[rx_head_];
-    rx_head_ = (rx_head_ + 1) % kInprocRxDepth;
-    --rx_count_;
-  }
+  // The oldest n frames in order: the ring's part from the head to its end, then its
+  // start (two block copies rather than one frame at a time).
+  const std::size_t n = std::min(out.size(), rx_count_);
+  const std::size_t first = std::min(n, kInprocRxDepth - rx_head_);
+  std::copy_n(rx_.begin() + static_cast<std::ptrdiff_t>(rx_head_), first, out.begin());
+  std::copy_n(rx_.begin(), n - first, out.begin() + static_cast<std::ptrdiff_t>(first));
+  rx_head_ = (rx_head_ + n) % kInprocRxDepth;
+  rx_count_ -= n;
   return n;
 }
 
@@ -88,6 +93,9 @@ bool InprocBus::push_pending(const Pending& p) noexcept {
 }
 
 Status InprocBus::enqueue(std::size_t sender, const Frame& frame) noexcept {
+  // No fault injection: the frame goes straight into the queue (what the general path
+  // below does with no rule, without its two copies of the pending record).
+  if (rule_count_ == 0) return enqueue_plain(sender, frame);
   Pending p{};
   p.frame = frame;
   p.frame.timestamp_ns = 0;

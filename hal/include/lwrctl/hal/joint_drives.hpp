@@ -204,7 +204,12 @@ class JointDrives {
   static constexpr std::size_t kMaxSteps = (kJointCount + 1) * kStepsPerDrive;
   static constexpr std::size_t kSlots = kJointCount + 1;
 
-  [[nodiscard]] Status send(std::size_t bus, const can::Frame& f) noexcept;
+  // Inline: 8 frames per cycle go through it.
+  [[nodiscard]] Status send(std::size_t bus, const can::Frame& f) noexcept {
+    const Status s = ports_[bus]->send(f);
+    if (s != Status::kOk) fail(DrivesError::kPortError, 0);
+    return s;
+  }
   [[nodiscard]] Status send_nmt(cia301::NmtCommand c) noexcept;
   [[nodiscard]] Status build_steps() noexcept;
   [[nodiscard]] Status add_pdo_steps(std::uint8_t slot, const cia301::PdoConfig& p) noexcept;
@@ -220,6 +225,7 @@ class JointDrives {
   [[nodiscard]] std::size_t slot_bus(std::size_t slot) const noexcept {
     return slot < kJointCount ? cfg_.bus[slot] : cfg_.sensor.bus;
   }
+  void build_routes() noexcept;
 
   std::array<can::Port*, kMaxBuses> ports_{};
   std::size_t port_count_{0};
@@ -240,18 +246,39 @@ class JointDrives {
   cia301::EmcyConsumer emcy_{};
   std::array<cia301::SyncProducer, kMaxBuses> sync_{};
   cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{}, sensor_tpdo1_{}, sensor_tpdo2_{};
+  // The same mappings as the cyclic path encodes and decodes them (set by init()).
+  cia301::PdoLayout rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{}, sensor_tpdo1_layout_{},
+      sensor_tpdo2_layout_{};
   bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
   std::array<std::uint16_t, kJointCount> statusword_{};
+  // decode_statusword(statusword_[j]), kept with statusword_ (decoded when it changes).
+  std::array<cia402::DriveState, kJointCount> drive_state_{};
+  // Per slot, its entry in heartbeat_ (HeartbeatConsumer::index_of, set by init()).
+  std::array<std::size_t, kSlots> heartbeat_index_{};
   std::array<std::uint16_t, kJointCount> controlword_{};
   // Per slot, bits of the TPDOs received since the last SYNC on its bus: bit 0 TPDO1, bit 1 TPDO2.
   std::array<std::uint8_t, kSlots> tpdo_seen_{};
   std::array<std::uint8_t, cia301::kMaxNodeId + 1> slot_of_node_{};  // node-ID -> slot (0xFF none)
+  // Per 11-bit COB-ID (CiA 301 §7.3.3 pre-defined connection set: function code | node-ID),
+  // what handle() does with it: the slot of its node (low 4 bits) and the kind of its
+  // function code (high 4 bits, RouteKind in joint_drives.cpp); 0xFF: no node of ours.
+  // Set by init() from slot_of_node_: one load per frame instead of the split, the node
+  // lookup and the function's comparisons.
+  std::array<std::uint8_t, can::kMaxStandardId + 1> route_{};
+  std::array<std::uint8_t, kSlots> bus_of_slot_{};  // slot_bus(), set by init()
   JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
   std::uint64_t started_ns_{0};  // NMT start sent
   std::array<bool, kSlots> started_{};  // a heartbeat after the start said operational
+  // The last heartbeat scan of read() (running) found every slot started and none lost,
+  // and nothing it reads has changed since: no heartbeat frame reached the consumer, its
+  // check() timed nobody out, no new NMT start. The scan would give the same answer, so
+  // read() skips it (started nodes make it independent of the time).
+  bool heartbeat_settled_{false};
   std::uint64_t phase_deadline_ns_{0};
   FacadeCounters counters_{};
-  std::array<can::Frame, 16> rx_{};
+  // One cycle's frames of a bus in one poll (single bus: 16 TPDOs, 2 of the sensor and
+  // every 20th cycle 8 heartbeats).
+  std::array<can::Frame, 32> rx_{};
 };
 
 }  // namespace lwrctl::hal

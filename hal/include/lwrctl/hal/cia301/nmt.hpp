@@ -76,11 +76,23 @@ class HeartbeatConsumer {
   std::size_t check(std::uint64_t now_ns) noexcept;
   // The slot of a node, or nullptr.
   [[nodiscard]] const HeartbeatEntry* find(std::uint8_t node) const noexcept;
+  // The index of a node's slot (stable until the consumer is reset; configure() only
+  // appends), or kMaxHeartbeatNodes; at(index_of(node)) == find(node).
+  [[nodiscard]] std::size_t index_of(std::uint8_t node) const noexcept;
+  [[nodiscard]] const HeartbeatEntry* at(std::size_t index) const noexcept {
+    return index < count_ ? &entries_[index] : nullptr;
+  }
   [[nodiscard]] std::uint32_t rejected() const noexcept { return rejected_; }
 
  private:
   std::array<HeartbeatEntry, kMaxHeartbeatNodes> entries_{};
   std::size_t count_{0};
+  // The earliest last_ns + timeout_ns of the alive entries (saturated; UINT64_MAX when
+  // none is alive), valid while no heartbeat and no configure() came since check()
+  // computed it: until then no entry can time out at or before it, so check() returns 0
+  // without the scan (it runs in every control cycle, a heartbeat comes every 20th).
+  std::uint64_t next_deadline_{0};
+  bool deadline_valid_{false};
   std::uint32_t rejected_{0};  // heartbeat-COB frames that did not decode
 };
 
