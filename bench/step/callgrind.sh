@@ -7,7 +7,8 @@
 # and "collision-event": the firmware with the collision pipeline on, idle and with an
 # event (and the isolation fit) in every cycle (step_callgrind.cpp); "coll/fw": their
 # means over the firmware's. Row "sensing": the firmware with the plausibility check of q
-# and qd on (sensing.hpp, issue 18); "sens/fw" its mean over the firmware's.
+# and qd on (sensing.hpp, issue 18); "sens/fw" its mean over the firmware's. Row
+# "estimator": the same with the velocity estimator on; "est/fw" its mean over the firmware's.
 #   bench/step/callgrind.sh BUILD_DIR [N]        (N = number of states, default 1000)
 # LD_BIND_NOW=1 keeps the dynamic linker's lazy binding out of the first cycle. The driver
 # is built with -mno-avx512f (valgrind 3.19 stops with SIGILL on AVX-512); do not use a
@@ -36,7 +37,7 @@ echo "callgrind instructions per control cycle ($(valgrind --version), $n closed
 printf '%-8s %-10s %12s %12s %12s\n' case impl mean min max
 for c in 1 2 3; do
   case $c in 1) name=CaseI ;; 2) name=CaseII ;; 3) name=CaseIII ;; esac
-  for which in firmware reference collision collision-event sensing; do
+  for which in firmware reference collision collision-event sensing estimator; do
     parts "$which" "$c" > "$tmp/$which.$c"
     awk -v c="$name" -v w="$which" -v n="$n" '
       { v = $1 + 0; if (NR == 1 || v < min) min = v; if (NR == 1 || v > max) max = v; sum += v }
@@ -48,6 +49,8 @@ for c in 1 2 3; do
   awk -v c="$name" 'FNR == 1 { f++ } { s[f] += $1; n[f]++ } END {
     printf "%-8s %-10s %12.1f\n", c, "ratio", (s[2] / n[2]) / (s[1] / n[1])
     printf "%-8s %-10s %12.2f %12.2f\n", c, "coll/fw", (s[3] / n[3]) / (s[1] / n[1]), (s[4] / n[4]) / (s[1] / n[1])
-    printf "%-8s %-10s %12.3f\n", c, "sens/fw", (s[5] / n[5]) / (s[1] / n[1]) }' \
-    "$tmp/firmware.$c" "$tmp/reference.$c" "$tmp/collision.$c" "$tmp/collision-event.$c" "$tmp/sensing.$c"
+    printf "%-8s %-10s %12.3f\n", c, "sens/fw", (s[5] / n[5]) / (s[1] / n[1])
+    printf "%-8s %-10s %12.3f\n", c, "est/fw", (s[6] / n[6]) / (s[1] / n[1]) }' \
+    "$tmp/firmware.$c" "$tmp/reference.$c" "$tmp/collision.$c" "$tmp/collision-event.$c" "$tmp/sensing.$c" \
+    "$tmp/estimator.$c"
 done

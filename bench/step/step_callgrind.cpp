@@ -7,10 +7,10 @@
 // collision: the firmware with the collision pipeline on (collision.hpp, its defaults:
 // the states are free motion, so it detects nothing and only the detection observer,
 // the classification and the commanded acceleration run); collision-event: the same
-// with every level at 1e-9 N m and no margins, so that every cycle is a collision-class cycle and the
-// isolation fit runs in each (its worst case per cycle; reaction "continue", so the
-// torque path is the tasks').
-// sensing: the firmware with the plausibility check of q and qd on (sensing.hpp).
+// with every level at 1e-9 N m and no margins, so that every cycle is a collision-class cycle and
+// the isolation fit runs in each (its worst case per cycle; reaction "continue", so the torque path
+// is the tasks'). sensing: the firmware with the plausibility check of q and qd on (sensing.hpp);
+// estimator: the same with the velocity estimator on (SensorModel::estimator).
 // Outside valgrind the client requests are no-ops.
 #include <valgrind/callgrind.h>
 
@@ -24,7 +24,7 @@ namespace {
 
 using namespace lwrctl::bench;
 
-enum class Mode { kFirmware, kReference, kCollision, kCollisionEvent, kSensing };
+enum class Mode { kFirmware, kReference, kCollision, kCollisionEvent, kSensing, kEstimator };
 
 template <class Stack>
 int run(Mode mode, int n, std::uint64_t seed, int case_no) {
@@ -38,7 +38,8 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
     fw::Config<Stack> cfg = case_config<Stack>();
     // sensing: the plausibility check of q and qd on (sensing.hpp, the default of every
     // deployed configuration; the states are successive samples of a closed loop).
-    if (mode == Mode::kSensing) cfg.sensing = fw::SensorModel{};
+    if (mode == Mode::kSensing || mode == Mode::kEstimator) cfg.sensing = fw::SensorModel{};
+    cfg.sensing.estimator = mode == Mode::kEstimator;
     if (mode == Mode::kCollision || mode == Mode::kCollisionEvent) {
       cfg.collision.enabled = true;
       cfg.collision.reaction = fw::CollisionReaction::kContinue;
@@ -88,26 +89,40 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: %s {firmware|reference|collision|collision-event|sensing} {1|2|3} [N]\n",
-                 argv[0]);
+    std::fprintf(
+        stderr,
+        "usage: %s {firmware|reference|collision|collision-event|sensing|estimator} {1|2|3} [N]\n",
+        argv[0]);
     return 2;
   }
   const std::string which = argv[1];
   const int c = std::atoi(argv[2]);
   const int n = argc > 3 ? std::atoi(argv[3]) : 1000;
   Mode mode;
-  if (which == "firmware") mode = Mode::kFirmware;
-  else if (which == "reference") mode = Mode::kReference;
-  else if (which == "collision") mode = Mode::kCollision;
-  else if (which == "collision-event") mode = Mode::kCollisionEvent;
-  else if (which == "sensing") mode = Mode::kSensing;
-  else return 2;
+  if (which == "firmware")
+    mode = Mode::kFirmware;
+  else if (which == "reference")
+    mode = Mode::kReference;
+  else if (which == "collision")
+    mode = Mode::kCollision;
+  else if (which == "collision-event")
+    mode = Mode::kCollisionEvent;
+  else if (which == "sensing")
+    mode = Mode::kSensing;
+  else if (which == "estimator")
+    mode = Mode::kEstimator;
+  else
+    return 2;
   if (n < 1) return 2;
   // Same seeds as lwrctl_bench_step.
   switch (c) {
-    case 1: return run<fw::CaseI>(mode, n, 21, 1);
-    case 2: return run<fw::CaseII>(mode, n, 22, 2);
-    case 3: return run<fw::CaseIII>(mode, n, 23, 3);
-    default: return 2;
+    case 1:
+      return run<fw::CaseI>(mode, n, 21, 1);
+    case 2:
+      return run<fw::CaseII>(mode, n, 22, 2);
+    case 3:
+      return run<fw::CaseIII>(mode, n, 23, 3);
+    default:
+      return 2;
   }
 }

@@ -24,8 +24,7 @@ namespace {
 [[nodiscard]] std::uint8_t bit(int j) noexcept { return static_cast<std::uint8_t>(1u << j); }
 
 // Column c of |M^-1| from the factor of M.
-void refresh_inverse_inertia_column(SensingState& s, const Cholesky<7>& M_factor,
-                                    int c) noexcept {
+void refresh_inverse_inertia_column(SensingState& s, const Cholesky<7>& M_factor, int c) noexcept {
   s.inverse_inertia_abs.col(c) = M_factor.solve(Vec7::Unit(c)).cwiseAbs();
 }
 
@@ -47,6 +46,7 @@ void sensing_reset(SensingState& s) noexcept {
   s.position_run.fill(0);
   s.bias.setZero();
   s.path_length.setZero();
+  s.estimate_valid = false;
 }
 
 void sensing_set_inertia(const SensorModel& m, SensingState& s,
@@ -146,6 +146,104 @@ SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q
       res.broken = static_cast<std::uint8_t>(res.broken | bit(j));
   }
   return res;
+}
+
+JointEstimatorGains estimator_gains(double sigma_q, double sigma_qd, double sigma_a,
+                                    double dt) noexcept {
+  JointEstimatorGains g{};
+  if (sigma_q <= 0.0 && sigma_qd <= 0.0) return g;  // exact measurements: take them
+  // x = (q, qd), F = [1 dt; 0 1], process noise G sigma_a^2 G^T with G = (dt^2/2, dt)
+  // (white acceleration held over the cycle), H = I, R = diag(sigma_q^2, sigma_qd^2).
+  // The prior covariance P- is iterated to its fixed point (the filter's time constant is
+  // at most a few hundred cycles for any accepted model, so 200000 iterations are ample).
+  const double rq = sigma_q * sigma_q, rv = sigma_qd * sigma_qd;
+  const double qa = sigma_a * sigma_a;
+  const double g0 = 0.5 * dt * dt, g1 = dt;
+  double p00 = rq + 1.0, p01 = 0.0, p11 = rv + 1.0;  // P-, a prior wider than any measurement
+  double k00 = 0, k01 = 0, k10 = 0, k11 = 0;
+  for (int it = 0; it < 200000; ++it) {
+    // K = P- (P- + R)^-1 (2x2, symmetric S).
+    const double s00 = p00 + rq, s01 = p01, s11 = p11 + rv;
+    const double det = s00 * s11 - s01 * s01;
+    const double i00 = s11 / det, i01 = -s01 / det, i11 = s00 / det;
+    k00 = p00 * i00 + p01 * i01;
+    k01 = p00 * i01 + p01 * i11;
+    k10 = p01 * i00 + p11 * i01;
+    k11 = p01 * i01 + p11 * i11;
+    // P+ = (I - K) P-.
+    const double a00 = (1.0 - k00) * p00 - k01 * p01;
+    const double a01 = (1.0 - k00) * p01 - k01 * p11;
+    const double a11 = -k10 * p01 + (1.0 - k11) * p11;
+    // P- of the next cycle = F P+ F^T + G qa G^T.
+    const double n00 = a00 + 2.0 * dt * a01 + dt * dt * a11 + qa * g0 * g0;
+    const double n01 = a01 + dt * a11 + qa * g0 * g1;
+    const double n11 = a11 + qa * g1 * g1;
+    const double change = std::abs(n00 - p00) / (n00 + 1e-300) +
+                          std::abs(n01 - p01) / (std::sqrt(n00 * n11) + 1e-300) +
+                          std::abs(n11 - p11) / (n11 + 1e-300);
+    p00 = n00;
+    p01 = n01;
+    p11 = n11;
+    if (change < 1e-13) break;
+  }
+  g.both[0][0] = k00;
+  g.both[0][1] = k01;
+  g.both[1][0] = k10;
+  g.both[1][1] = k11;
+  // One channel missing: the gain of the steady prior for the other one alone.
+  g.q_only[0] = p00 / (p00 + rq);
+  g.q_only[1] = p01 / (p00 + rq);
+  g.qd_only[0] = p01 / (p11 + rv);
+  g.qd_only[1] = p11 / (p11 + rv);
+  return g;
+}
+
+EstimatorGains estimator_gains(const SensorModel& m, const Cholesky<7>& M_factor,
+                               double dt) noexcept {
+  EstimatorGains g{};
+  const double resolution = encoder_resolution(m);
+  const double sigma_q = std::sqrt(m.q_noise * m.q_noise + resolution * resolution / 12.0);
+  g.passthrough = sigma_q <= 0.0 && m.qd_noise <= 0.0;
+  if (g.passthrough) return g;
+  Mat7 inverse_abs;
+  for (int c = 0; c < 7; ++c) inverse_abs.col(c) = M_factor.solve(Vec7::Unit(c)).cwiseAbs();
+  const Vec7 w = inverse_abs * m.unmodelled_torque;
+  for (int j = 0; j < 7; ++j)
+    g.joint[static_cast<std::size_t>(j)] =
+        estimator_gains(sigma_q, m.qd_noise, m.estimator_process_scale * w(j) / m.gate_sigmas, dt);
+  return g;
+}
+
+void estimator_update(const EstimatorGains& g, SensingState& s, const Vec7& q, const Vec7& qd,
+                      const SensingResult& found, double dt) noexcept {
+  if (g.passthrough || !s.estimate_valid) {
+    s.q_estimate = s.q_used;
+    s.qd_estimate = s.qd_used;
+    s.estimate_valid = true;
+    return;
+  }
+  for (int j = 0; j < 7; ++j) {
+    const JointEstimatorGains& k = g.joint[static_cast<std::size_t>(j)];
+    const double a = s.have_accel ? s.accel(j) : 0.0;
+    const double q_prior = s.q_estimate(j) + (s.qd_estimate(j) + 0.5 * a * dt) * dt;
+    const double v_prior = s.qd_estimate(j) + a * dt;
+    const bool q_ok = (found.q_replaced & bit(j)) == 0;
+    const bool v_ok = (found.qd_replaced & bit(j)) == 0;
+    const double eq = q(j) - q_prior, ev = qd(j) - v_prior;
+    double dq = 0.0, dv = 0.0;
+    if (q_ok && v_ok) {
+      dq = k.both[0][0] * eq + k.both[0][1] * ev;
+      dv = k.both[1][0] * eq + k.both[1][1] * ev;
+    } else if (q_ok) {
+      dq = k.q_only[0] * eq;
+      dv = k.q_only[1] * eq;
+    } else if (v_ok) {
+      dq = k.qd_only[0] * ev;
+      dv = k.qd_only[1] * ev;
+    }
+    s.q_estimate(j) = q_prior + dq;
+    s.qd_estimate(j) = v_prior + dv;
+  }
 }
 
 void sensing_predict(const SensorModel& m, SensingState& s, const Cholesky<7>& M_factor,

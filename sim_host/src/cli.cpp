@@ -45,7 +45,7 @@ usage:
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
-                        [--out DIR]
+                        [--estimator on|off] [--estimator-scale X] [--out DIR]
   lwrctl-sim --help
 
 run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a JSON
@@ -88,7 +88,10 @@ robustness  the randomized robustness study of docs/results.md (issue 18): N run
        its nominal twin; --jobs J runs in parallel (default 1); --duration S per run
        (default 6); prints one table, writes DIR/robustness.json, DIR/table.md and the
        --worst K runs (default 5) as scenario files that reproduce them (default DIR:
-       out/robustness). Exit 0 when every run was made, whatever they showed.
+       out/robustness). --estimator on: the controller with its velocity estimator
+       (sensing.estimator, docs/controller.md; default off, as in the firmware) in every
+       run and its twins; --estimator-scale X its process noise scale (default 1).
+       Exit 0 when every run was made, whatever they showed.
 
 --transport T    direct (default of run): the controller's torque goes straight into the
                  plant; canopen: through the CANopen bus (JointDrives facade, emulated
@@ -299,6 +302,15 @@ int cli_main(int argc, char** argv) {
         else if (a[i] == "--worst") ro.worst = static_cast<int>(parse_count("--worst", value("--worst"), 0, 1000));
         else if (a[i] == "--duration") ro.duration = parse_duration("--duration", value("--duration"));
         else if (a[i] == "--out") rout = value("--out");
+        else if (a[i] == "--estimator") {
+          const std::string v = value("--estimator");
+          if (v != "on" && v != "off")
+            throw std::invalid_argument("--estimator: expected on or off, got '" + v + "'");
+          ro.estimator = v == "on";
+        } else if (a[i] == "--estimator-scale") {
+          ro.estimator_process_scale =
+              parse_number("--estimator-scale", value("--estimator-scale"), 0.01, 100);
+        }
         else throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
       }
       ro.out_dir = rout ? *rout : "out/robustness";

@@ -206,7 +206,10 @@ json make_summary(const SummaryInput& in) {
                     {"encoder_counts_per_rev", sc.sensing.encoder_counts_per_rev},
                     {"q_noise", sc.sensing.q_noise},
                     {"qd_noise", sc.sensing.qd_noise},
-                    {"tare_force_at_start", sc.sensing.tare_force_at_start}};
+                    {"tare_force_at_start", sc.sensing.tare_force_at_start},
+                    {"estimator", sc.sensing.estimator},
+                    {"estimator_process_scale", sc.sensing.estimator_process_scale},
+                    {"estimator_position", sc.sensing.estimator_position}};
     s["loop_design"] = {{"shaping", sc.loop.shaping},
                         {"inertia_margin", sc.loop.inertia_margin},
                         {"delay_cycles", sc.loop.delay_cycles}};

@@ -91,6 +91,7 @@ struct Sample {
   bool observer = true;
   json doc;                 // the run's scenario
   json nominal_doc;         // its nominal twin: nominal plant, exact sensors, the same pushes
+  json plant_doc;           // its plant twin: the run's own plant, exact sensors, same pushes
   double push_torque = 0;   // largest joint torque of a push at q0 [N m]
   bool push_inside = true;  // push torque within the design region (kDesignPushShare)
   json conditions;          // the drawn conditions, for the table and robustness.json
@@ -152,7 +153,9 @@ Sample draw(const RobustnessOptions& o, int i, const CaseBase& base) {
   plant["sensor"] = sensor;
   d["plant"] = plant;
   // Case I's tool starts 5 mm above the platform: the force sensor is tared there.
-  if (s.case_index == 0) d["sensing"] = {{"tare_force_at_start", true}};
+  d["sensing"] = {{"estimator", o.estimator},
+                  {"estimator_process_scale", o.estimator_process_scale}};
+  if (s.case_index == 0) d["sensing"]["tare_force_at_start"] = true;
   // The pushes, and the intervals they are reported in.
   json pushes = json::array();
   json intervals = json::array({{{"name", "I"}, {"start", 0.0}, {"end", kPushStart[0]}}});
@@ -184,8 +187,20 @@ Sample draw(const RobustnessOptions& o, int i, const CaseBase& base) {
   n["name"] = d["name"].get<std::string>() + "_nominal";
   json np = base.doc.value("plant", json::object());
   n["plant"] = np;
-  n["sensing"] = {{"encoder_counts_per_rev", 0}, {"q_noise", 0}, {"qd_noise", 0}};
+  n["sensing"] = {{"encoder_counts_per_rev", 0},
+                  {"q_noise", 0},
+                  {"qd_noise", 0},
+                  {"estimator", o.estimator},  // exact sensors: the estimator takes them as they are
+                  {"estimator_process_scale", o.estimator_process_scale}};
   s.nominal_doc = n;
+  // The plant twin: the run's plant (masses, friction) with the nominal twin's exact sensors,
+  // so that run / plant twin is what the sensors cost and plant twin / nominal twin what
+  // the plant's model error costs.
+  json pt = d;
+  pt["name"] = d["name"].get<std::string>() + "_plant";
+  pt["plant"].erase("sensor");
+  pt["sensing"] = n["sensing"];
+  s.plant_doc = pt;
   s.conditions = {{"case", kCaseNames[s.case_index]},
                   {"observer", s.observer},
                   {"link_mass_scale", vec_json(link_scale)},
@@ -200,6 +215,8 @@ struct Outcome {
   std::set<std::string> events, nominal_events;
   double ratio = 0;          // worst task: RMS over the pushes' constant parts / nominal's
   std::string ratio_task;    // which task
+  double sensing_ratio = 0;  // the same against the plant twin (what the sensors cost)
+  double plant_ratio = 0;    // plant twin against nominal twin (what the model error costs)
   double peak_velocity = 0;  // max_j |qd_j| / qd_max_j (truth)
   std::string error;         // a run that could not be made (scenario error)
 };
@@ -223,6 +240,7 @@ Outcome run_sample(const Sample& s, const std::filesystem::path& file) {
   try {
     const json run = run_scenario(scenario_from_json(s.doc, file), ro);
     const json nom = run_scenario(scenario_from_json(s.nominal_doc, file), ro);
+    const json pt = run_scenario(scenario_from_json(s.plant_doc, file), ro);
     out.status = run["result"]["status"].get<std::string>();
     out.nominal_status = nom["result"]["status"].get<std::string>();
     for (const auto& [name, e] : run["safety"]["events"].items()) out.events.insert(name);
@@ -232,6 +250,7 @@ Outcome run_sample(const Sample& s, const std::filesystem::path& file) {
     for (std::size_t t = 0; t < run["tasks"].size(); ++t) {
       const double a = hold_rms(run["tasks"][t]);
       const double b = hold_rms(nom["tasks"][t]);
+      const double c = hold_rms(pt["tasks"][t]);
       // A task the nominal run holds to within 1 um / 1e-6 rad / 1e-3 N: compared with that floor.
       const std::string unit = run["tasks"][t]["unit"].get<std::string>();
       const double floor = unit == "N" ? 1e-3 : 1e-6;
@@ -240,6 +259,8 @@ Outcome run_sample(const Sample& s, const std::filesystem::path& file) {
         out.ratio = r;
         out.ratio_task = run["tasks"][t]["label"].get<std::string>();
       }
+      out.sensing_ratio = std::max(out.sensing_ratio, a / std::max(c, floor));
+      out.plant_ratio = std::max(out.plant_ratio, c / std::max(b, floor));
     }
   } catch (const std::exception& e) {
     out.status = "error";
@@ -321,7 +342,7 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   struct Group {
     int runs = 0, inside = 0, held = 0, not_ok = 0;
     std::map<std::string, int> status, events;
-    std::vector<double> ratios;
+    std::vector<double> ratios, sensing_ratios, plant_ratios;
   };
   std::map<std::string, Group> groups;
   Group all, outside;
@@ -339,6 +360,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
       ++g->status[r.status];
       for (const std::string& e : r.events) ++g->events[e];
       g->ratios.push_back(r.ratio);
+      g->sensing_ratios.push_back(r.sensing_ratio);
+      g->plant_ratios.push_back(r.plant_ratio);
     }
     if (!in) {
       ++outside.runs;
@@ -355,14 +378,20 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
     << all.runs << " runs. "
     << "\"held\": ended ok with no fallback, safe hold, velocity-limit, inconsistent-sensor or "
        "input-guard event. Error ratio: the worst task's RMS error over the pushes' constant "
-       "parts against the run's nominal twin (nominal plant, exact sensors, same pushes).\n\n";
-  t << "| runs | inside | held | error ratio median | p95 | max |\n|---|---|---|---|---|---|\n";
+       "parts against the run's nominal twin (nominal plant, exact sensors, same pushes). "
+       "Second, not the issue's metric: the sensing ratio, the same against the run's plant twin "
+       "(its own plant: masses, friction; exact sensors), what the sensors cost; and the plant "
+       "ratio, the plant twin against the nominal twin, what the model error costs.\n\n";
+  t << "| runs | inside | held | error ratio median | p95 | max | sensing ratio median | p95 | "
+       "plant ratio median | p95 |\n|---|---|---|---|---|---|---|---|---|---|\n";
   auto row = [&](const std::string& name, const Group& g) {
     t << "| " << name << " | " << g.inside << " | " << g.held << " ("
       << fmt(100.0 * g.held / std::max(1, g.inside), "%.1f") << " %) | "
       << fmt(quantile(g.ratios, 0.5)) << " | " << fmt(quantile(g.ratios, 0.95)) << " | "
       << fmt(g.ratios.empty() ? std::nan("") : *std::max_element(g.ratios.begin(), g.ratios.end()))
-      << " |\n";
+      << " | " << fmt(quantile(g.sensing_ratios, 0.5)) << " | "
+      << fmt(quantile(g.sensing_ratios, 0.95)) << " | " << fmt(quantile(g.plant_ratios, 0.5))
+      << " | " << fmt(quantile(g.plant_ratios, 0.95)) << " |\n";
   };
   for (const auto& [name, g] : groups) row(name + " (" + std::to_string(g.runs) + ")", g);
   row("all (" + std::to_string(all.runs) + ")", all);
@@ -413,7 +442,7 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   t << "\n"
-    << 2 * o.count << " simulations (each run and its nominal twin) in " << fmt(wall, "%.0f")
+    << 3 * o.count << " simulations (each run, its nominal twin and its plant twin) in " << fmt(wall, "%.0f")
     << " s with " << o.jobs << " job(s)\n";
 
   RobustnessResult res;
@@ -432,6 +461,8 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
         std::vector<std::string>(r.nominal_events.begin(), r.nominal_events.end());
     e["error_ratio"] = r.ratio;
     e["error_ratio_task"] = r.ratio_task;
+    e["sensing_ratio"] = r.sensing_ratio;
+    e["plant_ratio"] = r.plant_ratio;
     e["peak_velocity_ratio"] = r.peak_velocity;
     if (!r.error.empty()) e["error"] = r.error;
     runs.push_back(e);
@@ -445,7 +476,11 @@ RobustnessResult run_robustness_study(const RobustnessOptions& o) {
                 {"error_ratio_median", quantile(g.ratios, 0.5)},
                 {"error_ratio_p95", quantile(g.ratios, 0.95)},
                 {"error_ratio_max",
-                 g.ratios.empty() ? 0.0 : *std::max_element(g.ratios.begin(), g.ratios.end())}};
+                 g.ratios.empty() ? 0.0 : *std::max_element(g.ratios.begin(), g.ratios.end())},
+                {"sensing_ratio_median", quantile(g.sensing_ratios, 0.5)},
+                {"sensing_ratio_p95", quantile(g.sensing_ratios, 0.95)},
+                {"plant_ratio_median", quantile(g.plant_ratios, 0.5)},
+                {"plant_ratio_p95", quantile(g.plant_ratios, 0.95)}};
   };
   json gj;
   for (const auto& [name, g] : groups) gj[name] = group_json(g);

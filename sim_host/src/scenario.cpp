@@ -657,7 +657,7 @@ Scenario scenario_from_json(const json& j, const std::filesystem::path& file) {
     const json& c = j.at("sensing");
     r.only(c, "sensing",
            {"plausibility", "encoder_counts_per_rev", "q_noise", "qd_noise", "tare_force_at_start",
-            "comment"});
+            "estimator", "estimator_process_scale", "estimator_position", "comment"});
     SensingScenario& m = s.sensing;
     m.plausibility = r.boolean(c, "plausibility", "sensing", m.plausibility);
     m.encoder_counts_per_rev =
@@ -665,6 +665,10 @@ Scenario scenario_from_json(const json& j, const std::filesystem::path& file) {
     m.q_noise = r.ranged(c, "q_noise", "sensing", m.q_noise, 0, 0.01, "rad");
     m.qd_noise = r.ranged(c, "qd_noise", "sensing", m.qd_noise, 0, 1, "rad/s");
     m.tare_force_at_start = r.boolean(c, "tare_force_at_start", "sensing", m.tare_force_at_start);
+    m.estimator = r.boolean(c, "estimator", "sensing", m.estimator);
+    m.estimator_process_scale = r.ranged(c, "estimator_process_scale", "sensing",
+                                         m.estimator_process_scale, 0.01, 100, "");
+    m.estimator_position = r.boolean(c, "estimator_position", "sensing", m.estimator_position);
   }
   if (j.contains("loop_design")) {  // config.hpp LoopDesign
     const json& c = j.at("loop_design");

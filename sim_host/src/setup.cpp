@@ -188,6 +188,9 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.sensing.q_noise = sc.sensing.q_noise;
   cfg.sensing.qd_noise = sc.sensing.qd_noise;
   cfg.sensing.tare_force_at_start = sc.sensing.tare_force_at_start;
+  cfg.sensing.estimator = sc.sensing.estimator;
+  cfg.sensing.estimator_process_scale = sc.sensing.estimator_process_scale;
+  cfg.sensing.estimator_position = sc.sensing.estimator_position;
   cfg.loop = fw::LoopDesign::for_margin_and_delay(sc.loop.inertia_margin, sc.loop.delay_cycles);
   cfg.loop.shaping = sc.loop.shaping;
   cfg.collision.enabled = sc.collision.enabled;  // collision.hpp (issue 12)

@@ -177,6 +177,7 @@ class Controller {
   Vec7 q_prev_ = Vec7::Zero();
   bool q_prev_ok_ = false;
   SensingState sensing_{};          // plausibility of q and qd (sensing.hpp)
+  EstimatorGains estimator_gains_{};  // the estimator's gains (configure(), sensing.hpp)
   Vec3 force_bias_ = Vec3::Zero();  // tared at start() (SensorModel::tare_force_at_start)
   int stale_cycles_ = 0;   // consecutive cycles with stale joint or force data
   bool fault_latched_ = false;

@@ -124,7 +124,11 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         !(m.prediction_delay_cycles >= 0 && m.prediction_delay_cycles <= 3) ||
         !(m.bias_time >= dt && m.bias_time <= 1.0) ||
         !(m.max_replaced_cycles >= 1 && m.max_replaced_cycles <= 1000) ||
-        !(m.force_bias_limit >= 0.0 && m.force_bias_limit <= 100.0))
+        !(m.force_bias_limit >= 0.0 && m.force_bias_limit <= 100.0) ||
+        !(m.estimator_process_scale >= 0.01 && m.estimator_process_scale <= 100.0) ||
+        // The estimator's process noise comes from the unmodelled torque: a joint without
+        // one would have a filter that never follows the measurements.
+        (m.estimator && (m.unmodelled_torque.array() <= 0.0).any()))
       return Status::kInvalidSafetyLimit;
   }
   if (!(c.loop.damping_bound > 0.0 && c.loop.damping_bound <= limits::kMaxLoopDampingBound) ||
@@ -210,6 +214,15 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   for (std::size_t i = 0; i < c.tasks.size(); ++i)
     if (!detail::task_gains_in_range(Stack::kTables.tasks[i].kind, c.tasks[i].gains, dt, s.f_max))
       return Status::kGainOutOfRange;
+  // The estimator's steady-state gains (sensing.hpp) at the inertia of q_d, the
+  // configuration the arm works about.
+  estimator_gains_ = EstimatorGains{};
+  if (c.sensing.estimator) {
+    model::update_dynamics(params_, mws_, c.null_space.q_d, Vec7::Zero());
+    Cholesky<7> M_factor;
+    M_factor.compute(mws_.M);
+    estimator_gains_ = estimator_gains(c.sensing, M_factor, dt);
+  }
   config_ = c;
   det_observer_config_ = c.observer;
   det_observer_config_.gain.setConstant(c.collision.detection_gain);
@@ -310,6 +323,9 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   sensing_.q_used = q0;  // the first cycle is checked against the start state
   sensing_.qd_used = qd0;
   sensing_.valid = true;
+  sensing_.q_estimate = q0;
+  sensing_.qd_estimate = qd0;
+  sensing_.estimate_valid = true;
   stale_cycles_ = 0;
   fault_latched_ = false;  // start() is an explicit reset too
   prev_saturated_ = 0;
@@ -784,6 +800,12 @@ void Controller<Stack>::cycle(const Input& in) noexcept {
   const SensingResult sense = sensing_check(config_.sensing, sensing_, in.q, in.qd, in.dt);
   x.q = sensing_.q_used;
   x.qd = sensing_.qd_used;
+  if (config_.sensing.estimator) {
+    // The filtered state (sensing.hpp, estimator): a replaced channel is left out of it.
+    estimator_update(estimator_gains_, sensing_, in.q, in.qd, sense, in.dt);
+    if (config_.sensing.estimator_position) x.q = sensing_.q_estimate;
+    x.qd = sensing_.qd_estimate;
+  }
   out_.status.q_glitch_joints = sense.q_replaced;
   out_.status.qd_glitch_joints = sense.qd_replaced;
   if (sense.qd_replaced != 0) out_.status.set(Flag::kVelocityGlitch);
@@ -880,7 +902,7 @@ void Controller<Stack>::process(const Input& in) noexcept {
   out_.tau_ext_estimate = -observer_.r;
 
   // The model acceleration of the coming interval for the next cycle's plausibility check.
-  if (config_.sensing.plausibility) {
+  if (config_.sensing.plausibility || config_.sensing.estimator) {
     sensing_predict(config_.sensing, sensing_, proj_.M_factor, out_.tau, observer_.r,
                     Vec7(-mws_.g - tau_contact - coriolis_));
   }

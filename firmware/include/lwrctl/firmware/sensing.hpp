@@ -37,10 +37,22 @@
 //   neither                                          -> both replaced by the prediction
 // A joint whose channel is replaced for max_replaced_cycles consecutive cycles has a broken
 // sensor: the controller goes to the safe hold.
-#include "lwrctl/firmware/cholesky.hpp"
+//
+// The estimator (SensorModel::estimator; off: the values above are what the cycle uses, the
+// paper's law on its sensors): per joint a steady-state Kalman filter of x = (q, qd) on the
+// same one-cycle model, x- = (q^ + v^ dt + a dt^2/2, v^ + a dt), a the model acceleration
+// above (without the bias d), white acceleration process noise sigma_a,j = s w_j / n (w_j
+// of the configuration q_d, s = estimator_process_scale; the unmodelled torque t is read as
+// an n-sigma bound), measurements q (variance sigma_q^2 + resolution^2 / 12) and qd (sigma_qd^2).
+// The gains are the steady state of the Riccati recursion, computed once by configure().
+// A channel the check above replaced is not a measurement: the filter updates with the other
+// channel only (the gain of the steady prior for that channel), or predicts only, so a
+// rejected sample never reaches the torque law or the observer's momentum, as a step or at
+// all. The estimate (q^_kf, v^_kf) is what the cycle uses; the check keeps its own state.
 #include <array>
 #include <cstdint>
 
+#include "lwrctl/firmware/cholesky.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 
 namespace lwrctl::firmware {
@@ -67,7 +79,37 @@ struct SensorModel {
   // larger |f0| than force_bias_limit makes start() refuse (kInvalidInput).
   bool tare_force_at_start = false;
   double force_bias_limit = 2.0;  // [N]
+  // The velocity estimator (above): off (default) uses the checked measurements as they are.
+  bool estimator = false;
+  double estimator_process_scale = 1.0;  // s above (0.01-100)
+  // The filtered q replaces the checked q as well (false: only qd is the filter's).
+  bool estimator_position = true;
 };
+
+// Steady-state gains of one joint's filter (estimator_gains()): column 0 multiplies the
+// position innovation, column 1 the velocity innovation; row 0 updates q, row 1 qd.
+struct JointEstimatorGains {
+  double both[2][2] = {{1, 0}, {0, 1}};  // both channels measured
+  double q_only[2] = {1, 0};             // qd replaced: the q channel alone
+  double qd_only[2] = {0, 1};            // q replaced: the qd channel alone
+};
+struct EstimatorGains {
+  std::array<JointEstimatorGains, 7> joint{};
+  // Exact sensors stated (no noise, negligible resolution): the checked values as they are.
+  bool passthrough = true;
+};
+
+// The steady state of the filter of one joint: sigma_q, sigma_qd the measurement standard
+// deviations, sigma_a the process noise (white acceleration, constant over a cycle), dt the
+// cycle. sigma_q = sigma_qd = 0: the measurements as they are. Requires sigma_a > 0 when a
+// measurement is noisy.
+[[nodiscard]] JointEstimatorGains estimator_gains(double sigma_q, double sigma_qd, double sigma_a,
+                                                  double dt) noexcept;
+
+// The gains of every joint from the sensor model at the inertia M (factor) of the
+// configuration the arm works about.
+[[nodiscard]] EstimatorGains estimator_gains(const SensorModel& m, const Cholesky<7>& M_factor,
+                                             double dt) noexcept;
 
 // Preallocated state of the plausibility check (one per controller).
 struct SensingState {
@@ -90,6 +132,10 @@ struct SensingState {
   Vec7 bias = Vec7::Zero();         // d [rad/s^2]
   Vec7 path_start = Vec7::Zero();   // q^ before a joint's first replaced velocity
   Vec7 path_length = Vec7::Zero();  // sum of the replaced run's displacements
+  // The estimator's state (SensorModel::estimator).
+  bool estimate_valid = false;
+  Vec7 q_estimate = Vec7::Zero();
+  Vec7 qd_estimate = Vec7::Zero();
 };
 
 // What the check found in one cycle (bit j = joint j+1).
@@ -114,6 +160,12 @@ void sensing_set_inertia(const SensorModel& m, SensingState& s,
 // One cycle's check: writes the values to use into s.q_used / s.qd_used.
 [[nodiscard]] SensingResult sensing_check(const SensorModel& m, SensingState& s, const Vec7& q,
                                           const Vec7& qd, double dt) noexcept;
+
+// One cycle of the estimator after sensing_check(): q, qd as measured, `found` what the check
+// replaced (those channels are not used). Writes s.q_estimate / s.qd_estimate. Without a
+// previous estimate (after a reset) it takes the checked values as they are.
+void estimator_update(const EstimatorGains& g, SensingState& s, const Vec7& q, const Vec7& qd,
+                      const SensingResult& found, double dt) noexcept;
 
 // After the cycle's torque: the model acceleration of the coming interval,
 // a = M^-1 (tau + r - C qd - g - J_f^T f_f) = M^-1 (tau + r + bias_torque) with

@@ -12,6 +12,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "lwrctl/firmware/sensing.hpp"
+
 namespace lwrctl::sim {
 
 struct RobustnessOptions {
@@ -23,6 +25,11 @@ struct RobustnessOptions {
                                   // the worst runs' scenario files
   int worst = 5;                  // how many of the worst runs are listed (and written out)
   bool progress = true;
+  // The controller's velocity estimator (firmware sensing.hpp, SensorModel::estimator) in
+  // every run and its twins; off (default, the firmware's default): the checked
+  // measurements as they are.
+  bool estimator = false;
+  double estimator_process_scale = firmware::SensorModel{}.estimator_process_scale;
 };
 
 struct RobustnessResult {

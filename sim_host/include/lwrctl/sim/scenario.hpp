@@ -61,6 +61,9 @@ struct SensingScenario {
   double q_noise = firmware::SensorModel{}.q_noise;
   double qd_noise = firmware::SensorModel{}.qd_noise;
   bool tare_force_at_start = firmware::SensorModel{}.tare_force_at_start;
+  bool estimator = firmware::SensorModel{}.estimator;  // the velocity estimator (sensing.hpp)
+  double estimator_process_scale = firmware::SensorModel{}.estimator_process_scale;
+  bool estimator_position = firmware::SensorModel{}.estimator_position;
 };
 
 // The joint-space loops' design (firmware config.hpp, LoopDesign::for_margin_and_delay);
