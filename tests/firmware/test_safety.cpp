@@ -47,9 +47,14 @@ TYPED_TEST_SUITE(Safety, test::PaperCases, test::StackNames);
 // allocation, no release.
 TYPED_TEST(Safety, StepIsHeapFree) {
   using Stack = TypeParam;
-  for (const bool svd : {false, true}) {
+  for (const int variant : {0, 1, 2}) {
+    const bool svd = variant == 1;
     Rig<Stack> rig;
     if (svd) rig.cfg.basis.svd_rcond = 0.999999999;  // force the SVD branch
+    if (variant == 2) {  // the velocity estimator (sensing.hpp) on the design region's model
+      rig.cfg.sensing = SensorModel{};
+      rig.cfg.sensing.estimator = true;
+    }
     rig.cfg.fallback.tau_ext_limit = Vec7::Constant(15.0);  // the push below engages it
     rig.start();
     const Vec7 push = rig.plant.push_torque(model::Frame::kLink3, Vec3(0.0, 100.0, 0.0));
