@@ -24,9 +24,11 @@ if bad:
     ok = False
 med, p95 = a["error_ratio_median"], a["error_ratio_p95"]
 print(f"inside {a['inside']} of {a['runs']}, held {a['held']}; error ratio median {med}, p95 {p95}")
-# The error ratio against the noiseless twins is reported, not asserted: the noise floor of
-# the law (qd noise through the observer and the task damping) keeps it above issue 18's
-# 2x / 5x goal (docs/results.md, "Robustness", lists it as not reached).
+# The error ratio against the noiseless twins is reported, not asserted: the plant's model
+# error (uncompensated without the observer; friction and masses through the observer's
+# bandwidth with it) and the encoder noise inside the tasks' band keep it above issue 18's
+# 2x / 5x goal (docs/results.md, "Robustness", lists it as not reached, with the split
+# into sensing and plant ratios against the plant twin).
 if a["inside"] < a["runs"] // 2:
     print("fewer than half the runs inside the design region: the study does not test much")
     ok = False
