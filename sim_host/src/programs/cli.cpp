@@ -48,7 +48,7 @@ usage:
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
-                        [--out DIR]
+                        [--estimator on|off] [--estimator-scale X] [--out DIR]
   lwrctl-sim --help
 
 run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a JSON
@@ -91,7 +91,10 @@ robustness  the randomized robustness study of docs/results.md (issue 18): N run
        its nominal twin; --jobs J runs in parallel (default 1); --duration S per run
        (default 6); prints one table, writes DIR/robustness.json, DIR/table.md and the
        --worst K runs (default 5) as scenario files that reproduce them (default DIR:
-       out/robustness). Exit 0 when every run was made, whatever they showed.
+       out/robustness). --estimator on: the controller with its velocity estimator
+       (sensing.estimator, docs/controller.md; default off, as in the firmware) in every
+       run and its twins; --estimator-scale X its process noise scale (default 1).
+       Exit 0 when every run was made, whatever they showed.
 
 --transport T    direct (default of run): the controller's torque goes straight into the
                  plant; canopen: through the CANopen bus (JointDrives facade, emulated
@@ -362,7 +365,7 @@ struct RobustnessArgs {
   std::optional<std::string> out;
 };
 
-const std::array<Option<RobustnessArgs>, 6> kRobustnessOptions{{
+const std::array<Option<RobustnessArgs>, 8> kRobustnessOptions{{
     {"--count", kRobustness, true,
      [](RobustnessArgs& r, const std::string& v) {
        r.ro.count = count_option("--count", v, 1, 100000);
@@ -382,6 +385,16 @@ const std::array<Option<RobustnessArgs>, 6> kRobustnessOptions{{
        r.ro.duration = parse_duration("--duration", v);
      }},
     {"--out", kRobustness, true, [](RobustnessArgs& r, const std::string& v) { r.out = v; }},
+    {"--estimator", kRobustness, true,
+     [](RobustnessArgs& r, const std::string& v) {
+       if (v != "on" && v != "off")
+         throw std::invalid_argument("--estimator: expected on or off, got '" + v + "'");
+       r.ro.estimator = v == "on";
+     }},
+    {"--estimator-scale", kRobustness, true,
+     [](RobustnessArgs& r, const std::string& v) {
+       r.ro.estimator_process_scale = parse_number("--estimator-scale", v, 0.01, 100);
+     }},
 }};
 
 int robustness_main(const std::vector<std::string>& a) {

@@ -425,13 +425,17 @@ const std::array<Key<PlatformOptions>, 3> kPlatformKeys{{
     {"damping", &PlatformOptions::damping, Check::kNonneg},
     {"friction", &PlatformOptions::friction, Check::kNonneg},
 }};
-const std::array<Key<SensingScenario>, 5> kSensingKeys{{
+const std::array<Key<SensingScenario>, 8> kSensingKeys{{
     {"plausibility", &SensingScenario::plausibility, Check::kFlag},
     {"encoder_counts_per_rev", &SensingScenario::encoder_counts_per_rev, Check::kRange, 0,
      kEncoderMax},
     {"q_noise", &SensingScenario::q_noise, Check::kRange, 0, 0.01, "rad"},
     {"qd_noise", &SensingScenario::qd_noise, Check::kRange, 0, 1, "rad/s"},
     {"tare_force_at_start", &SensingScenario::tare_force_at_start, Check::kFlag},
+    {"estimator", &SensingScenario::estimator, Check::kFlag},
+    {"estimator_process_scale", &SensingScenario::estimator_process_scale, Check::kRange, 0.01,
+     100},
+    {"estimator_position", &SensingScenario::estimator_position, Check::kFlag},
 }};
 const std::array<Key<LoopScenario>, 3> kLoopKeys{{
     {"shaping", &LoopScenario::shaping, Check::kFlag},
