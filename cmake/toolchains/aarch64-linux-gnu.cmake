@@ -8,11 +8,15 @@ set(CMAKE_C_COMPILER aarch64-linux-gnu-gcc)
 set(CMAKE_CXX_COMPILER aarch64-linux-gnu-g++)
 # -ffp-contract=off: GCC contracts a*b+c into FMADD by default in C++ on aarch64; off, the
 # board computes the same IEEE operations as the host's default x86-64 build (no FMA),
-# which the fixed-input comparison relies on (docs/boards.md).
+# which the fixed-input comparison and vcan.board_aarch64_matches_x86 rely on
+# (docs/boards.md). aarch64-unfused-neon.h, included first in every C++ file, does the
+# same for the fused NEON intrinsics that Eigen calls by name (the option cannot reach
+# them). An existing build dir keeps its cached flags: configure it afresh (cmake --fresh;
+# the test scripts do when the flags lack the header).
 # The embedded libraries get -fno-exceptions -fno-rtti from lwrctl_embedded(); the unit tests
 # and GoogleTest are compiled as on the host (the allocation counter's operator new throws).
 set(CMAKE_C_FLAGS_INIT "-ffp-contract=off")
-set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=off")
+set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=off -include ${CMAKE_CURRENT_LIST_DIR}/aarch64-unfused-neon.h")
 
 set(CMAKE_FIND_ROOT_PATH /usr/aarch64-linux-gnu)
 set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)

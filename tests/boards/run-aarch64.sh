@@ -21,14 +21,22 @@ qemu=$(command -v qemu-aarch64-static || command -v qemu-aarch64 || true)
 [[ -f /usr/src/googletest/CMakeLists.txt ]] || { echo "SKIPPED: no GoogleTest source in /usr/src/googletest (libgtest-dev)"; exit 77; }
 [[ -d /usr/aarch64-linux-gnu/lib ]] || { echo "SKIPPED: no aarch64 sysroot in /usr/aarch64-linux-gnu (libc6-dev-arm64-cross)"; exit 77; }
 
+# vcan.board_aarch64_matches_x86 builds its lwrctl-board in the same directory: one at a time.
+mkdir -p "$bdir"
+exec {lock}>"$bdir.lock"
+flock "$lock"
+# Configured afresh when the inputs moved or the cached C++ flags predate the toolchain's
+# unfused-NEON header (flags come from the toolchain only at the first configure).
 if [[ ! -f "$bdir/build.ninja" || ! -f "$bdir/CMakeCache.txt" ]] ||
-   ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt"; then
-  mkdir -p "$bdir"
+   ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt" ||
+   ! grep -q "^CMAKE_CXX_FLAGS:.*aarch64-unfused-neon.h" "$bdir/CMakeCache.txt"; then
+  rm -f "$bdir/CMakeCache.txt"
   cmake -S "$src" -B "$bdir" -G Ninja -DCMAKE_TOOLCHAIN_FILE="$src/cmake/toolchains/aarch64-linux-gnu.cmake" \
     -DCMAKE_BUILD_TYPE=Release -DLWRCTL_HOST=OFF -DLWRCTL_CROSS_TESTS=ON -DLWRCTL_BOARD_INPUTS_DIR="$recorded" \
     >"$out/configure.log" 2>&1 || { cat "$out/configure.log"; echo "run-aarch64: configure failed"; exit 1; }
 fi
 cmake --build "$bdir" -j "$jobs"
+flock -u "$lock"
 aarch64-linux-gnu-readelf -h "$bdir/tests/boards/cross/lwrctl_board_replay" 2>/dev/null | grep -q 'AArch64' ||
   { echo "run-aarch64: the replay program is not an aarch64 executable"; exit 1; }
 aarch64-linux-gnu-readelf -h "$bdir/firmware/boards/linux/lwrctl-board" 2>/dev/null | grep -q 'AArch64' ||
