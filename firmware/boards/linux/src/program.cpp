@@ -184,7 +184,10 @@ void check_bus_options(const BusOptions& o) {
 KernelInfo read_kernel_info() {
   KernelInfo k;
   utsname u{};
-  if (uname(&u) == 0) k.version = u.version;
+  if (uname(&u) == 0) {
+    k.version = u.version;
+    k.machine = u.machine;
+  }
   k.rt = classify_kernel(read_first_line("/sys/kernel/realtime"), k.version);
   return k;
 }
@@ -292,7 +295,9 @@ bool write_outputs(const std::filesystem::path& dir, const BusOptions& o, const 
     for (int j = 1; j <= 7; ++j) csv << ",q" << j;
     for (int j = 1; j <= 7; ++j) csv << ",tau" << j;
     csv << ",mode,joints_fresh,force_fresh,late_us,step_us,feedback_us\n";
-    csv.precision(9);
+    // max_digits10: every double reads back as the same bits, so two runs (the x86-64 and
+    // the aarch64 build, vcan.board_aarch64_matches_x86) compare exactly.
+    csv.precision(17);
     for (const CycleRecord& r : L.rows) {
       csv << r.t;
       for (std::size_t j = 0; j < 7; ++j) csv << ',' << r.q[j];
@@ -310,7 +315,9 @@ bool write_outputs(const std::filesystem::path& dir, const BusOptions& o, const 
     s["bus_layout"] = o.layout;
   }
   s["realtime"] = run.realtime;
-  s["kernel"] = {{"rt", kernel_rt_name(run.kernel.rt)}, {"uname_v", run.kernel.version}};
+  s["kernel"] = {{"rt", kernel_rt_name(run.kernel.rt)},
+                 {"uname_v", run.kernel.version},
+                 {"machine", run.kernel.machine}};
   s["feedback_window_us"] = o.feedback_window_us;
   s["period_ms"] = static_cast<double>(run.period_ns) * 1e-6;
   s["dt_ms"] = dt * 1e3;

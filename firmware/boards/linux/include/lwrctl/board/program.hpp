@@ -53,6 +53,7 @@ extern const char* const kBusOptionsHelp;
 struct KernelInfo {
   KernelRt rt = KernelRt::kNone;
   std::string version;  // uname -v
+  std::string machine;  // uname -m: the CPU the program runs on (aarch64 under qemu-user too)
 };
 KernelInfo read_kernel_info();
 
