@@ -37,7 +37,7 @@ usage:
                   [--max-steps N] [--max-csv-bytes N] [--mcap] [--no-replay]
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
                    [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
-                   [--startup-timeout S] [--mcap] [--no-replay]
+                   [--startup-timeout S] [--sync-timeout S] [--mcap] [--no-replay]
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S | --seeds A..B|A,B,..]
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
                         [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
@@ -60,8 +60,9 @@ plant  the plant side of the two-process loop (issue 10, docs/vcan.md): the Bull
        the nodes received and sent; default DIR out/NAME_plant. Exit 7 when the
        controller stops sending SYNC or disables the drives before the end; exit 10
        when no controller configured and enabled the drives within --startup-timeout S
-       (default 20). --rt-priority N: SCHED_FIFO at N while serving the bus (when
-       permitted).
+       (default 20), exit 7 too when no SYNC came for --sync-timeout S (default 1; the
+       aarch64 board program under qemu-user needs more for its first cycle).
+       --rt-priority N: SCHED_FIFO at N while serving the bus (when permitted).
 demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
@@ -313,7 +314,7 @@ int cli_main(int argc, char** argv) {
     bool observer = true, plots = true, check = false;
     bool mcap = false, replay = true;  // issue 22
     int rt_priority = 0;
-    std::optional<double> startup_timeout;
+    std::optional<double> startup_timeout, sync_timeout;
     RunLimits limits;
     std::vector<std::string> cases = {"case1", "case2", "case3"};
     for (std::size_t i = 1; i < a.size(); ++i) {
@@ -340,6 +341,8 @@ int cli_main(int argc, char** argv) {
         can_list = value("--can");
       } else if (a[i] == "--startup-timeout" && cmd == "plant") {
         startup_timeout = parse_duration("--startup-timeout", value("--startup-timeout"));
+      } else if (a[i] == "--sync-timeout" && cmd == "plant") {
+        sync_timeout = parse_duration("--sync-timeout", value("--sync-timeout"));
       } else if (a[i] == "--rt-priority" && cmd == "plant") {
         rt_priority = static_cast<int>(parse_count("--rt-priority", value("--rt-priority"), 1, 99));
       } else if (a[i] == "--bus-layout" && (cmd == "run" || cmd == "plant")) {
@@ -432,6 +435,7 @@ int cli_main(int argc, char** argv) {
       ro.can_ifaces = parse_can_list(*can_list);
       ro.rt_priority = rt_priority;
       if (startup_timeout) ro.startup_timeout_s = *startup_timeout;
+      if (sync_timeout) ro.sync_timeout_s = *sync_timeout;
       ro.mcap = mcap;
       ro.replay = replay;
       ro.tag = "plant (controller on the bus)";

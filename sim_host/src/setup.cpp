@@ -249,6 +249,7 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     po.dt = dt;
     po.rt_priority = ro.rt_priority;
     po.start_timeout_s = ro.startup_timeout_s;
+    po.sync_timeout_s = ro.sync_timeout_s;
     out.transport = std::make_unique<SocketCanPlantTransport>(po);
 #endif
   } else {

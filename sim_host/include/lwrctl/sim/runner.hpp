@@ -80,6 +80,7 @@ struct RunOptions {
   std::vector<std::string> can_ifaces;
   int rt_priority = 0;  // socketcan-plant: SCHED_FIFO priority (0: normal scheduler)
   double startup_timeout_s = 20.0;  // socketcan-plant: power-on to every drive enabled
+  double sync_timeout_s = 1.0;      // socketcan-plant: no SYNC for this long: controller gone
   RunLimits limits;
   bool replay = true;  // replay.html in out_dir (issue 22; sim_host/src/replay.hpp)
   bool mcap = false;   // run.mcap in out_dir (issue 22)
