@@ -60,3 +60,16 @@ if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim AND TARGET lwrctl-board)
   # cross builds of the boards tests.
   set_tests_properties(vcan.two_process PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()
+
+# The cross-built aarch64 board program against the plant (issue 20 item 3): lwrctl-board
+# of the aarch64-linux toolchain under qemu-aarch64-static in the VM (with an LD_PRELOAD
+# library for the CAN socket options qemu-user does not translate: tests/vcan/qemu-user/)
+# and the host's x86-64 lwrctl-board, each against lwrctl-sim plant over the bus file's
+# can0 + can1, from the committed configuration files; the plant's rows of the two runs
+# compared (tests/vcan/board-aarch64.sh, check_board_aarch64.py; docs/vcan.md). Builds the
+# aarch64 program in the cross build dir of the boards tests (shared under a lock).
+if(TARGET lwrctl-sim AND TARGET lwrctl-board)
+  add_test(NAME vcan.board_aarch64_matches_x86
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/board-aarch64.sh ${CMAKE_BINARY_DIR} ${vm_out}/board_aarch64)
+  set_tests_properties(vcan.board_aarch64_matches_x86 PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 2400)
+endif()
