@@ -4,7 +4,7 @@
 # cross ctest), their unit tests and the fixed-input run with the aarch64-linux toolchain
 # (LWRCTL_CROSS_TESTS=ON, as the preset aarch64-linux) into its own build dir, runs the
 # unit tests under qemu-user (ctest, CMAKE_CROSSCOMPILING_EMULATOR) and compares the
-# fixed-input run with the host's (compare_runs.py, 1e-12 relative; docs/boards.md).
+# fixed-input run with the host's (compare_runs.py, bit for bit; docs/boards.md).
 #   run-aarch64.sh CROSS_BUILD_DIR RECORDED_DIR HOST_REPLAY OUT_DIR
 # Exit 77 (ctest: skipped) with the reason where a tool is missing. Incremental.
 set -euo pipefail
@@ -56,7 +56,9 @@ names=(I II III)
 "$qemu" -L /usr/aarch64-linux-gnu "$bdir/tests/boards/cross/lwrctl_board_replay" >"$out/board.txt" || status=1
 "$host_replay" >"$out/host.txt"
 for c in 1 2 3; do
+  # --tol 0: bit for bit. The aarch64 build computes the host's IEEE operations
+  # (-ffp-contract=off, cmake/toolchains/aarch64-unfused-neon.h; docs/boards.md).
   /usr/bin/python3 "$src/tests/boards/compare_runs.py" --host "$out/host.txt" --board "$out/board.txt" \
-    --case "${names[$((c - 1))]}" --json "$out/case$c.json" || status=1
+    --case "${names[$((c - 1))]}" --tol 0 --json "$out/case$c.json" || status=1
 done
 exit $status

@@ -3,16 +3,18 @@
 # program lwrctl-board, run under qemu-user (qemu-aarch64-static) inside the vcan VM,
 # against `lwrctl-sim plant` over two CAN FD buses, with the committed configuration files
 # (firmware/boards/linux/config/: the bus file, the Case I controller file); the same run
-# with the host's x86-64 lwrctl-board; the plant's trajectories of the two runs compared
-# row for row (docs/vcan.md "The aarch64 board program against the plant").
+# with the host's x86-64 lwrctl-board; the two runs' controller rows and plant
+# trajectories compared row for row, exactly (docs/vcan.md "The aarch64 board program
+# against the plant").
 #
 #   board-aarch64.sh BUILD_DIR OUT_DIR
 #
 # The aarch64 binary is built here, incrementally, in BUILD_DIR/aarch64-check (the cross
 # build of boards.aarch64_qemu_user_unit_tests_and_replay, the same configuration; a lock
 # keeps the two tests from building it at once); LWRCTL_BOARD_AARCH64=FILE runs FILE
-# instead (another aarch64 build of it) and builds nothing. Exit 77 (ctest: skipped) with the reason
-# when the cross compiler, qemu-user or the VM's inputs are missing; otherwise it runs.
+# instead (another aarch64 build of it) and builds nothing. Exit 77 (ctest: skipped)
+# with the reason when the cross compiler, qemu-user or the VM's inputs are missing;
+# otherwise it runs.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 src=$(cd "$here/../.." && pwd)
@@ -32,8 +34,8 @@ py=/usr/bin/python3
 command -v aarch64-linux-gnu-g++ >/dev/null ||
   { echo "SKIPPED: aarch64-linux-gnu-g++ not found (scripts/deps test installs g++-aarch64-linux-gnu)"; exit 77; }
 qemu=$(command -v qemu-aarch64-static || true)
-# The static build: the guest runs it from the host's root in a chroot, where no binfmt
-# handler is registered; it is called by its path.
+# Called by its path: the guest runs the host's root in a chroot, with no binfmt handler
+# registered for aarch64 there.
 [[ -n "$qemu" ]] || { echo "SKIPPED: qemu-aarch64-static not found (scripts/deps test installs qemu-user-static)"; exit 77; }
 [[ -f /usr/aarch64-linux-gnu/lib/ld-linux-aarch64.so.1 && -f /usr/aarch64-linux-gnu/lib/libstdc++.so.6 ]] ||
   { echo "SKIPPED: no aarch64 libc / libstdc++ in /usr/aarch64-linux-gnu (g++-aarch64-linux-gnu brings them)"; exit 77; }
