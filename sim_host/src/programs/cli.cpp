@@ -40,7 +40,7 @@ usage:
                   [--max-steps N] [--max-csv-bytes N] [--mcap] [--no-replay]
   lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
                    [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
-                   [--startup-timeout S] [--mcap] [--no-replay]
+                   [--startup-timeout S] [--sync-timeout S] [--mcap] [--no-replay]
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S | --seeds A..B|A,B,..]
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
                         [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
@@ -63,8 +63,9 @@ plant  the plant side of the two-process loop (issue 10, docs/vcan.md): the Bull
        the nodes received and sent; default DIR out/NAME_plant. Exit 7 when the
        controller stops sending SYNC or disables the drives before the end; exit 10
        when no controller configured and enabled the drives within --startup-timeout S
-       (default 20). --rt-priority N: SCHED_FIFO at N while serving the bus (when
-       permitted).
+       (default 20), exit 7 too when no SYNC came for --sync-timeout S (default 1; the
+       aarch64 board program under qemu-user needs more for its first cycle).
+       --rt-priority N: SCHED_FIFO at N while serving the bus (when permitted).
 demo   all cases with and without the observer; prints the comparison table
        (case, task, interval, error with observer, error without, ratio) and
        writes DIR/table.md (default DIR: out/demo).
@@ -416,13 +417,13 @@ struct RunArgs {
   bool observer = true, plots = true, check = false;
   bool mcap = false, replay = true;  // issue 22
   int rt_priority = 0;
-  std::optional<double> startup_timeout;
+  std::optional<double> startup_timeout, sync_timeout;
   RunLimits limits;
   std::vector<std::string> cases = {"case1", "case2", "case3"};
 };
 
 using RunOption = Option<RunArgs>;
-const std::array<RunOption, 18> kRunOptions{{
+const std::array<RunOption, 19> kRunOptions{{
     {"--no-observer", kRun, false, [](RunArgs& r, const std::string&) { r.observer = false; }},
     {"--transport", kRun | kDemo, true,
      [](RunArgs& r, const std::string& v) {
@@ -443,6 +444,10 @@ const std::array<RunOption, 18> kRunOptions{{
     {"--startup-timeout", kPlant, true,
      [](RunArgs& r, const std::string& v) {
        r.startup_timeout = parse_duration("--startup-timeout", v);
+     }},
+    {"--sync-timeout", kPlant, true,
+     [](RunArgs& r, const std::string& v) {
+       r.sync_timeout = parse_duration("--sync-timeout", v);
      }},
     {"--rt-priority", kPlant, true,
      [](RunArgs& r, const std::string& v) {
@@ -556,6 +561,7 @@ int plant_main(const RunArgs& r) {
   ro.can_ifaces = parse_can_list(*r.can_list);
   ro.rt_priority = r.rt_priority;
   if (r.startup_timeout) ro.startup_timeout_s = *r.startup_timeout;
+  if (r.sync_timeout) ro.sync_timeout_s = *r.sync_timeout;
   ro.mcap = r.mcap;
   ro.replay = r.replay;
   ro.tag = "plant (controller on the bus)";
