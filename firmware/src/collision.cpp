@@ -40,6 +40,11 @@ Vec3 solve_sym3(const Mat3& N, const Vec3& b) noexcept {
   return (adj * b) / det;
 }
 
+// A sweep whose best hypothesis leaves more than this share of |e| unexplained decides
+// nothing (isolation_sweep_step): a right fit leaves a few per cent (the force errors of
+// docs/collisions.md); 0.2 and 0.3 gave the same answers on tuning seed 1.
+constexpr double kPoorFit = 0.3;
+
 }  // namespace
 
 double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n, double mu,
@@ -217,8 +222,30 @@ bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& w
   return on_axis && (ws.frame[i].R * sh.axis).cross(joint_axis).norm() < 1e-6;
 }
 
+double distance_to_surface(const CollisionConfig& cc, const model::Workspace& ws, int link,
+                           const Vec3& p) noexcept {
+  if (link < 1 || link > 7) return 0.0;
+  const auto i = static_cast<std::size_t>(link - 1);
+  const ContactShape& sh = cc.shapes[i];
+  const Vec3 local = ws.frame[i].R.transpose() * (p - ws.frame[i].p) - sh.center;
+  if (sh.half_length <= 0.0) return std::abs(local.norm() - sh.radius);
+  const double t = local.dot(sh.axis);
+  const double rho = (local - t * sh.axis).norm();
+  const double beyond = std::abs(t) - sh.half_length;
+  if (beyond <= 0.0) return std::abs(rho - sh.radius);  // beside the mantle (or inside)
+  // Beyond an end: to the rim, or to the end disc when inside its radius.
+  return std::hypot(beyond, std::max(0.0, rho - sh.radius));
+}
+
+double tool_force_residual(const CollisionConfig& cc, const model::Workspace& ws, const Vec7& e,
+                           const Vec3& force) noexcept {
+  Mat67 J;
+  model::point_jacobian(ws, model::Frame::kLink7, cc.shapes[6].center, J);
+  return (J.topRows<3>().transpose() * force - e).norm();
+}
+
 void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws, IsolationSweep& sw,
-                          const Vec7& e) noexcept {
+                          const Vec7& e, const ToolForce& tool) noexcept {
   // A new sweep when none runs, or when the event's torque has grown past twice the
   // latched one (an impact still rising: the sweep would decide on its first
   // milliseconds).
@@ -227,6 +254,7 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
     sw.next = 0;
     sw.age = 0;
     sw.e = e;
+    sw.tool = tool;
     sw.first = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
     if (sw.first == 0) return;  // nothing significant in e yet
     sw.next = sw.first;
@@ -248,15 +276,37 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
   sw.station = 0;
   if (++sw.next <= 7) return;
   sw.next = 0;
+  const double tol = cc.isolation_tie_fraction * sw.e.norm() + cc.isolation_tie_level;
+  const auto residual = [&](int l) { return sw.fits[static_cast<std::size_t>(l - 1)].residual; };
+  const auto sees = [&](int l) { return std::abs(sw.e(l - 1)) > tol; };
+  // The tool's force sensor (issue 19): it sees every contact on the tool and none
+  // elsewhere. The tool is the answer when the sensed accidental force explains e (then
+  // nothing proximal is: a contact on links 1-6 leaves the sensor without force), and no
+  // hypothesis when it does not (the sensor did not see the force the tool's fit needs).
+  const bool sensor = cc.isolation_tool_sensor && sw.tool.available;
+  if (sensor && residual(7) >= 0.0 &&
+      tool_force_residual(cc, ws, sw.e, sw.tool.force) <= cc.tool_sensor_fraction * sw.e.norm()) {
+    sw.done = true;
+    sw.result_age = sw.age;
+    sw.link = 7;
+    sw.ambiguous_link = 0;
+    sw.best = sw.fits[6];
+    return;
+  }
+  const int last_link = sensor ? 6 : 7;
   // The smallest residual, and the band of the hypotheses that fit as well.
   int arg = 0;
-  for (int l = sw.first; l <= 7; ++l) {
-    const double r = sw.fits[static_cast<std::size_t>(l - 1)].residual;
-    if (r >= 0.0 && (arg == 0 || r < sw.fits[static_cast<std::size_t>(arg - 1)].residual)) arg = l;
+  for (int l = sw.first; l <= last_link; ++l) {
+    const double r = residual(l);
+    if (r >= 0.0 && (arg == 0 || r < residual(arg))) arg = l;
   }
   if (arg == 0) return;
-  const double tol = cc.isolation_tie_fraction * sw.e.norm() + cc.isolation_tie_level;
-  const double band = sw.fits[static_cast<std::size_t>(arg - 1)].residual + tol;
+  // No candidate explains e (the rule's link too distal: its joint's torque from the
+  // first milliseconds of an impact, before e had grown): no decision; the next call
+  // starts over on the e of its cycle.
+  if (residual(arg) > kPoorFit * sw.e.norm()) return;
+  const double band = residual(arg) + tol;
+  const auto in_band = [&](int l) { return residual(l) >= 0.0 && residual(l) <= band; };
   // In the band, the most distal link whose hypothesis is not degenerate: every joint
   // between the rule's link and it sees the force (|e_j| above the tolerance), and so
   // does its own joint unless its surface is coaxial with that joint (then a radial
@@ -264,24 +314,56 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
   // only with its force's line through the axes of joints that see nothing is not
   // preferred.
   int proximal = arg;
-  for (int l = sw.first; l <= 7; ++l) {
-    const double r = sw.fits[static_cast<std::size_t>(l - 1)].residual;
-    if (r >= 0.0 && r <= band) proximal = std::min(proximal, l);
-  }
+  for (int l = sw.first; l <= last_link; ++l)
+    if (in_band(l)) proximal = std::min(proximal, l);
   int pick = proximal;
+  int seen_pick = 0;  // the most distal such link whose own joint sees the force
   bool chain = true;  // joints first+1 .. l-1 all see the force
-  for (int l = sw.first; l <= 7; ++l) {
-    const double r = sw.fits[static_cast<std::size_t>(l - 1)].residual;
-    const bool sees = std::abs(sw.e(l - 1)) > tol;
-    if (r >= 0.0 && r <= band && l > pick && chain && (sees || coaxial_with_its_joint(cc, ws, l)))
+  for (int l = sw.first; l <= last_link; ++l) {
+    if (in_band(l) && l >= pick && chain && (sees(l) || coaxial_with_its_joint(cc, ws, l))) {
       pick = l;
-    if (l > sw.first) chain = chain && sees;
+      if (sees(l)) seen_pick = l;
+    }
+    if (l > sw.first) chain = chain && sees(l);
+  }
+  int link = pick, ambiguous = proximal != pick ? proximal : 0;
+  // A coaxial link whose joint sees nothing fits only with a force without a component
+  // around its axis (friction gives one unless the slip is exactly axial); a proximal
+  // link in the band whose own joint sees the force needs no such coincidence. That one
+  // is the answer, the coaxial one the stated alternative (the upper-arm tube: a contact
+  // on link 3 shows on joint 3, one on link 2 cannot). Only where fewer than three joints
+  // see the force: its line is then not fixed and every point of the tube fits; with
+  // three or more the line is, and the residual tells the links apart (the forearm's
+  // links 4 and 5 around joint 5's axis: the coaxial link's fit is the better guide,
+  // tuning seed 1).
+  int seeing = 0;
+  for (int j = 1; j <= 7; ++j) seeing += sees(j) ? 1 : 0;
+  if (cc.isolation_prefer_seen_joint && seeing < 3 && !sees(pick) && seen_pick > 0 &&
+      seen_pick < pick) {
+    link = seen_pick;
+    ambiguous = pick;
+  }
+  // A point at the junction with a neighbouring link's surface (the elbow, the wrist):
+  // that neighbour is the stated alternative. Also a proximal neighbour outside the
+  // candidates: a body across the junction touches both, and the distal contact's torque
+  // on the distal joint is what put the rule's link there.
+  if (ambiguous == 0 && cc.isolation_junction_distance > 0.0) {
+    double nearest = cc.isolation_junction_distance;
+    for (const int l : {link - 1, link + 1}) {
+      if (l < 1 || l > last_link) continue;
+      const double d =
+          distance_to_surface(cc, ws, l, sw.fits[static_cast<std::size_t>(link - 1)].point);
+      if (d < nearest) {
+        nearest = d;
+        ambiguous = l;
+      }
+    }
   }
   sw.done = true;
   sw.result_age = sw.age;
-  sw.link = static_cast<std::uint8_t>(pick);
-  sw.ambiguous_link = proximal != pick ? static_cast<std::uint8_t>(proximal) : std::uint8_t{0};
-  sw.best = sw.fits[static_cast<std::size_t>(pick - 1)];
+  sw.link = static_cast<std::uint8_t>(link);
+  sw.ambiguous_link = static_cast<std::uint8_t>(ambiguous);
+  sw.best = sw.fits[static_cast<std::size_t>(link - 1)];
 }
 
 DetectionNoise detection_noise(const CollisionConfig& cc, bool euler, double qd_noise,

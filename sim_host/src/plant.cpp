@@ -249,6 +249,7 @@ void Plant::reset(const Vec7& q, const Vec7& qd) {
   tau_ext_pushes_.setZero();
   tau_other_contacts_.setZero();
   contact_force_.setZero();
+  impact_force_on_tool_.setZero();
   history_size_ = 0;
   history_next_ = 0;
   next_glitch_ = 0;
@@ -472,6 +473,7 @@ void Plant::read_contacts() {
 // Ground truth of the impactors from the contact manifolds (impulses / dt on the robot).
 void Plant::read_impacts() {
   tau_ext_impacts_.setZero();
+  impact_force_on_tool_.setZero();
   if (bt_->impactors.empty()) return;
   for (ImpactTruth& t : impacts_) {
     t.contact = false;
@@ -519,6 +521,7 @@ void Plant::read_impacts() {
       t.tau_ext += tau;
       per_link[which][static_cast<std::size_t>(link - 1)] += f.norm();
       tau_ext_impacts_ += tau;
+      if (link == kJoints) impact_force_on_tool_ += f;  // behind the tool's force sensor
     }
   }
   for (std::size_t i = 0; i < impacts_.size(); ++i) {
@@ -552,7 +555,9 @@ Measurement Plant::measure() {
   Measurement m;
   m.q = q();
   m.qd = qd();
-  m.tip_force = -contact_force_;  // the robot's force on the environment
+  // The robot's force on the environment, as the tool's force sensor (between the flange
+  // and the tool) sees it: every contact on link 7, the platform's and an impactor's.
+  m.tip_force = -(contact_force_ + impact_force_on_tool_);
   const SensorOptions& s = opt_.sensor;
   m.tip_force += s.force_bias;
   if (s.encoder_counts_per_rev > 0) {

@@ -338,9 +338,10 @@ TEST(CollisionIdentification, FitRecoversForceAndPointOnTheSurface) {
 
 // Isolation by the fit (the sweep from the rule's link to 7) on synthetic tau_ext =
 // -J_c^T F at random points of every link's surface with forces in the friction cone,
-// radial or tilted, at several poses: the right link, or for link 2 the stated
-// ambiguity (links 2 and 3 are one tube around joint 3's axis, joints 1-2 alone see a
-// force on it and cannot tell where along it; the answer is 3 with ambiguous_link 2).
+// radial or tilted, at several poses: the right link, or the stated ambiguity (links 2
+// and 3 are one tube around joint 3's axis, joints 1-2 alone see a radial force on it and
+// cannot tell where along it; the answer is 2, whose joint sees it, with ambiguous_link
+// 3; a tilted force on link 3 loads joint 3 and is 3).
 TEST(CollisionIsolation, FitSweepFindsTheLinkOnTheSurface) {
   const model::Params p = model::nominal_params();
   model::Workspace ws{};
@@ -395,11 +396,190 @@ TEST(CollisionIsolation, FitSweepFindsTheLinkOnTheSurface) {
   EXPECT_LE(unseen, 16);
   EXPECT_LT(worst_fit, 0.1);
   EXPECT_EQ(right[1], total[1]);
-  for (int l = 3; l <= 7; ++l) EXPECT_GE(right[static_cast<std::size_t>(l)], 21) << l;
+  // The tube (issue 19 item 3): link 2 is named, link 3 when joint 3 sees the force (the
+  // tilted half); a radial force on link 3 is a link-2 torque: 2, with 3 stated.
+  EXPECT_GE(right[2], total[2] - 1);
+  EXPECT_GE(right[3], total[3] / 2 - 1);
+  for (int l = 4; l <= 7; ++l) EXPECT_GE(right[static_cast<std::size_t>(l)], 21) << l;
   for (int l = 1; l <= 7; ++l)
     EXPECT_GE(right_or_ambiguous[static_cast<std::size_t>(l)],
               total[static_cast<std::size_t>(l)] - 1)
         << l;
+}
+
+// A sweep to its decision on a fixed e (and tool sensor reading).
+IsolationSweep sweep_to_decision(const CollisionConfig& c, const model::Workspace& ws,
+                                 const Vec7& e, const ToolForce& tool = ToolForce{}) {
+  IsolationSweep sw;
+  for (int k = 0; k < 64 && !sw.done; ++k) isolation_sweep_step(c, ws, sw, e, tool);
+  return sw;
+}
+
+// The tool's force sensor (issue 19 item 3): it sees every contact on the tool and none on
+// links 1-6. A tool contact with the sensor's reading is the tool; the same torque with a
+// sensor that saw nothing is not (another link, or no decision where none explains it;
+// without the sensor the residual alone answers the tool, checked: the rule is what
+// decides); a link-6 contact the sensor did not see is link 6.
+TEST(CollisionIsolation, ToolForceSensorDecidesTheTool) {
+  const model::Params p = model::nominal_params();
+  model::Workspace ws{};
+  const CollisionConfig c{};
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int tool_total = 0, tool_by_residual = 0, wrist = 0;
+  for (int pose = 0; pose < 4; ++pose) {
+    Vec7 q = ready_pose();
+    if (pose > 0)
+      for (int j = 0; j < 7; ++j) q(j) += 0.6 * u(rng);
+    model::update_kinematics(p, ws, q);
+    for (int n_try = 0; n_try < 6; ++n_try) {
+      // On the tool sphere, towards its centre.
+      Vec3 n;
+      const Vec3 s = surface_point(c, 7, u(rng), std::numbers::pi * u(rng), &n);
+      Mat67 J;
+      model::point_jacobian(ws, model::Frame::kLink7, s, J);
+      const Vec3 F = 40.0 * (-(ws.frame[6].R * n));
+      const Vec7 e = J.topRows<3>().transpose() * F;
+      ++tool_total;
+      tool_by_residual += sweep_to_decision(c, ws, e).link == 7;
+      const IsolationSweep seen = sweep_to_decision(c, ws, e, ToolForce{true, F});
+      EXPECT_EQ(seen.link, 7) << pose;
+      EXPECT_EQ(seen.ambiguous_link, 0) << pose;
+      EXPECT_LT(tool_force_residual(c, ws, e, F), 0.05 * e.norm());
+      const IsolationSweep unseen = sweep_to_decision(c, ws, e, ToolForce{true, Vec3::Zero()});
+      // Never the tool: another link, or no decision where no link explains e.
+      EXPECT_LT(unseen.link, 7) << pose;
+      EXPECT_NE(unseen.ambiguous_link, 7) << pose;
+      // On link 6's cylinder, radial: the sensor saw nothing.
+      const Vec3 s6 = surface_point(c, 6, 0.8 * u(rng), std::numbers::pi * u(rng), &n);
+      model::point_jacobian(ws, model::Frame::kLink6, s6, J);
+      const Vec7 e6 = J.topRows<3>().transpose() * (40.0 * (-(ws.frame[5].R * n)));
+      const IsolationSweep six = sweep_to_decision(c, ws, e6, ToolForce{true, Vec3::Zero()});
+      EXPECT_NE(six.link, 7) << pose;
+      wrist += six.link == 6 || six.ambiguous_link == 6;
+    }
+  }
+  std::printf(
+      "tool contacts: %d / %d answered 7 by the residual alone; link 6 right or "
+      "stated with the sensor: %d / %d\n",
+      tool_by_residual, tool_total, wrist, tool_total);
+  EXPECT_GT(tool_by_residual, tool_total / 2);  // the unseen case above is the rule's doing
+  EXPECT_GE(wrist, tool_total - 2);
+}
+
+// The upper-arm tube (links 2 and 3 around joint 3's axis): a contact on link 2 never
+// loads joint 3, one on link 3 does whenever its force has a component around the axis.
+// A radial force on link 2 is answered 2 with 3 stated; a tilted force on link 3 (joint 3
+// sees it) is 3; a radial one on link 3 is the same torque as on link 2 (2, 3 stated).
+// A second pose does not tell them apart: at every pose a radial force at distance s
+// along the axis gives joints 1-2 the moment s a3 x F, so the product s |F| is all they
+// see, and both hypotheses fit at both poses.
+TEST(CollisionIsolation, UpperArmTubeNamesTheLinkWhoseJointSeesTheForce) {
+  const model::Params p = model::nominal_params();
+  model::Workspace ws{};
+  CollisionConfig c{};
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int two = 0, three_tilted = 0, three_radial = 0, total = 0, old_two = 0;
+  for (int pose = 0; pose < 4; ++pose) {
+    Vec7 q = ready_pose();
+    if (pose > 0)
+      for (int j = 0; j < 7; ++j) q(j) += 0.6 * u(rng);
+    model::update_kinematics(p, ws, q);
+    for (int n_try = 0; n_try < 6; ++n_try) {
+      ++total;
+      Vec3 n;
+      Mat67 J;
+      const Vec3 s2 = surface_point(c, 2, 0.8 * u(rng), std::numbers::pi * u(rng), &n);
+      model::point_jacobian(ws, model::Frame::kLink2, s2, J);
+      const Vec3 F2 = 50.0 * (-(ws.frame[1].R * n));
+      const Vec7 e2 = J.topRows<3>().transpose() * F2;
+      const IsolationSweep a = sweep_to_decision(c, ws, e2);
+      two += a.link == 2 && a.ambiguous_link == 3;
+      // Link 3, radial and tilted around the axis by 0.3 (inside the cone).
+      const Vec3 s3 = surface_point(c, 3, 0.8 * u(rng), std::numbers::pi * u(rng), &n);
+      model::point_jacobian(ws, model::Frame::kLink3, s3, J);
+      const Vec3 n_in = -(ws.frame[2].R * n), ax = ws.frame[2].R * c.shapes[2].axis;
+      const Vec3 around = ax.cross(n_in);
+      const Vec7 e3r = J.topRows<3>().transpose() * (50.0 * n_in);
+      const Vec7 e3t =
+          J.topRows<3>().transpose() * (50.0 * (n_in + (u(rng) > 0 ? 0.3 : -0.3) * around));
+      const IsolationSweep r = sweep_to_decision(c, ws, e3r);
+      const IsolationSweep t = sweep_to_decision(c, ws, e3t);
+      three_radial += r.link == 2 && r.ambiguous_link == 3;
+      three_tilted += t.link == 3;
+      // Without the rule, the former answer: 3 with 2 stated, for link 2 too.
+      c.isolation_prefer_seen_joint = false;
+      old_two += sweep_to_decision(c, ws, e2).link == 2;
+      c.isolation_prefer_seen_joint = true;
+      // Both hypotheses fit a link-2 contact, here and at a second pose (the tube's
+      // fits do not depend on the pose).
+      const double band = c.isolation_tie_fraction * e2.norm() + c.isolation_tie_level;
+      EXPECT_LT(fit_link_surface(c, ws, 3, e2).residual, band) << pose;
+      EXPECT_LT(fit_link_surface(c, ws, 2, e2).residual, band) << pose;
+    }
+  }
+  std::printf(
+      "tube: link 2 -> 2 (3 stated) %d / %d; link 3 tilted -> 3 %d; radial -> 2 (3 "
+      "stated) %d; link 2 without the rule -> 2: %d\n",
+      two, total, three_tilted, three_radial, old_two);
+  EXPECT_GE(two, total - 1);
+  EXPECT_GE(three_tilted, total - 1);
+  EXPECT_GE(three_radial, total - 1);
+  EXPECT_EQ(old_two, 0);
+}
+
+// The junction of two links (the wrist: link 5's distal end meets link 6's cylinder): a
+// contact the fit places within isolation_junction_distance of the neighbour's surface
+// states the neighbour; in the middle of the link it does not. distance_to_surface is 0
+// on a surface and the distance off it.
+TEST(CollisionIsolation, ContactAtAJunctionStatesTheNeighbour) {
+  const model::Params p = model::nominal_params();
+  model::Workspace ws{};
+  CollisionConfig c{};
+  model::update_kinematics(p, ws, ready_pose());
+  for (int link = 1; link <= 7; ++link) {
+    const auto i = static_cast<std::size_t>(link - 1);
+    Vec3 n;
+    const Vec3 s = surface_point(c, link, 0.3, 1.0, &n);
+    const Vec3 pw = ws.frame[i].R * s + ws.frame[i].p;
+    EXPECT_LT(distance_to_surface(c, ws, link, pw), 1e-9) << link;
+    EXPECT_NEAR(distance_to_surface(c, ws, link, Vec3(pw + 0.03 * (ws.frame[i].R * n))), 0.03, 1e-9)
+        << link;
+  }
+  int junction = 0, middle = 0, off = 0;
+  for (const double t : {-0.95, 0.0, 0.1, 0.95}) {  // link 4's end, the middle, the wrist
+    for (const double angle : {0.5, 2.0, -1.0}) {
+      Vec3 n;
+      const Vec3 s = surface_point(c, 5, t, angle, &n);
+      Mat67 J;
+      model::point_jacobian(ws, model::Frame::kLink5, s, J);
+      const Vec3 n_in = -(ws.frame[4].R * n), ax = ws.frame[4].R * c.shapes[4].axis;
+      const Vec7 e = J.topRows<3>().transpose() * (40.0 * (n_in + 0.3 * ax.cross(n_in)));
+      const Vec3 pw = ws.frame[4].R * s + ws.frame[4].p;
+      const double d4 = distance_to_surface(c, ws, 4, pw), d6 = distance_to_surface(c, ws, 6, pw);
+      const double jd = c.isolation_junction_distance;
+      const IsolationSweep sw = sweep_to_decision(c, ws, e, ToolForce{true, Vec3::Zero()});
+      ASSERT_TRUE(sw.done);
+      EXPECT_EQ(sw.link, 5) << t << ' ' << angle;
+      // Link 4's end too, though joint 5 sees the force (the rule's link is 5): a body
+      // across the junction touches both.
+      if (std::min(d4, d6) < 0.5 * jd) {
+        ++junction;
+        EXPECT_EQ(sw.ambiguous_link, d4 < d6 ? 4 : 6) << t << ' ' << angle;
+        c.isolation_junction_distance = 0.0;  // the rule off: nothing stated
+        off += sweep_to_decision(c, ws, e, ToolForce{true, Vec3::Zero()}).ambiguous_link != 0;
+        c.isolation_junction_distance = jd;
+      } else if (std::min(d4, d6) > 2.0 * jd) {
+        ++middle;
+        EXPECT_EQ(sw.ambiguous_link, 0) << t << ' ' << angle;
+      }
+    }
+  }
+  std::printf("link 5: %d contacts at a junction, %d in the middle\n", junction, middle);
+  EXPECT_GE(junction, 2);
+  EXPECT_GE(middle, 2);
+  EXPECT_EQ(off, 0);
 }
 
 // tau_ext = -J_c^T F of a force F (base frame) at `point` (DH frame of `frame`) on the
@@ -711,6 +891,23 @@ TEST(CollisionConfigRanges, AreChecked) {
   bad = cfg;
   bad.collision.isolation_noise_sigmas = -0.5;
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  // Isolation beyond the residual (issue 19 item 3).
+  bad = cfg;
+  bad.collision.tool_sensor_fraction = 1.0;  // every torque "explained" by any force
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.tool_sensor_fraction = std::nan("");
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.isolation_junction_distance = -0.01;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.isolation_junction_distance = 0.5;  // beyond any link's neighbourhood
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.isolation_junction_distance = 0.0;  // off
+  bad.collision.isolation_tool_sensor = false;
+  EXPECT_EQ(c.configure(bad), Status::kOk);
   bad = cfg;
   bad.collision.residual_noise.setConstant(2.0);  // a stated noise is accepted
   bad.collision.impact_noise.setConstant(1.0);

@@ -46,10 +46,14 @@
 //     only joints 1-2 see the force, its line is not fixed (links 2 and 3 form one tube
 //     around joint 3's axis, and a radial force on it gives joints 1-2 the same torques
 //     from either link); the report then names the most proximal link in the band as
-//     ambiguous_link. The fit covers one link per cycle (a sweep of 7 cycles on e
-//     latched at its start), so the first fitted link comes 7 cycles after the onset;
-//     until then `link` is isolate_link's rule (the most distal joint with a
-//     significant |e_j|), which has the same ambiguity for every coaxial joint.
+//     ambiguous_link. Beyond the residual (issue 19 item 3): the tool's force sensor
+//     decides the tool (it sees a contact there and none elsewhere); of the tube, the
+//     link whose joint sees the force is the answer (a contact on link 2 never loads
+//     joint 3, one on link 3 does unless its force has no component around the axis), the
+//     other stated; a point at the junction of two links states the neighbour. The fit covers one
+//     link per cycle (a sweep of 7 cycles on e latched at its start), so the first fitted link
+//     comes 7 cycles after the onset; until then `link` is isolate_link's rule (the most distal
+//     joint with a significant |e_j|), which has the same ambiguity for every coaxial joint.
 //   reaction (CollisionConfig::reaction), for the collision class only, latched until
 //     Controller::clear_collision(): continue (the paper's behaviour: tasks held, null
 //     space compliant), reflex (gravity + K_R e - D qd: the "reflex torque" of De Luca
@@ -144,6 +148,25 @@ struct CollisionConfig {
   // cycle against the time to the first fitted link (docs/collisions.md, "Cost").
   int isolation_stations_per_cycle = 3;
   double friction_coefficient = 0.6;
+  // Isolation beyond the residual (issue 19 item 3; docs/collisions.md, "Isolation
+  // beyond the residual"). The tool's force sensor sits between the flange and the tool:
+  // it sees every contact on the tool (link 7's surface) and none on links 1-6. With it
+  // (isolation_tool_sensor), the tool is the answer when the sensed accidental force F_s
+  // explains e, |J_tool^T F_s - e| <= tool_sensor_fraction |e|, and no hypothesis
+  // otherwise (the sensor saw nothing of the force the tool's fit needs).
+  bool isolation_tool_sensor = true;
+  double tool_sensor_fraction = 0.3;
+  // A hypothesis on a link coaxial with its joint (links 3, 5, the tool) whose joint sees
+  // nothing fits only with a force without any component around that axis (the friction
+  // of a contact gives it one unless its slip is exactly axial). When a proximal link's
+  // hypothesis whose own joint does see the force fits as well, that link is the answer
+  // and the coaxial one the stated alternative (links 2 and 3: the upper-arm tube).
+  bool isolation_prefer_seen_joint = true;
+  // A contact point the fit places within this distance of a neighbouring link's surface
+  // (link +- 1, the elbow, the wrist) is at the junction of the two: the fit's point
+  // resolution (stations about 17 mm apart, median error 8 mm) cannot tell on which side,
+  // and a body may touch both. The neighbour is then the stated ambiguous_link [m]; 0 off.
+  double isolation_junction_distance = 0.02;
   // Collision surfaces, in each link's DH frame: the plant's geometry (model/lwr4.json:
   // each link a cylinder of its radius and length centred on its centre of mass along its
   // principal axis; link 7 the tool sphere, 5 mm, at the tip). Checked against the Bullet
@@ -290,15 +313,41 @@ void fit_link_stations(const CollisionConfig& cc, const model::Workspace& ws, in
 [[nodiscard]] bool coaxial_with_its_joint(const CollisionConfig& cc, const model::Workspace& ws,
                                           int link) noexcept;
 
+// The distance of point p (base frame) from link `link`'s collision surface
+// (CollisionConfig::shapes, at ws's pose) [m]; 0 on it.
+[[nodiscard]] double distance_to_surface(const CollisionConfig& cc, const model::Workspace& ws,
+                                         int link, const Vec3& p) noexcept;
+
+// What the tool's force sensor says during an event (Input::f_tip split by
+// intentional_contact_force(), task_law.hpp): the accidental part of the sensed force on
+// the robot, through the detection observer's first-order filter (K_det, so that it has
+// r_det's dynamics) and less the same baseline as e (its low pass latched at an impact's
+// onset) [N, base frame]. available false: no sensor (the tool is then a hypothesis like
+// any other link).
+struct ToolForce {
+  bool available = false;
+  Vec3 force = Vec3::Zero();
+};
+
+// |J_tool^T F - e| over the 7 joints, J_tool the point Jacobian at the tool's contact
+// surface (shapes[6]'s centre): how far the sensed tool force explains e [N m].
+[[nodiscard]] double tool_force_residual(const CollisionConfig& cc, const model::Workspace& ws,
+                                         const Vec7& e, const Vec3& force) noexcept;
+
 // Isolation by the fit, isolation_stations_per_cycle stations of one link per call (a
 // call per cycle while an event lasts). The first call of a sweep latches e and starts at
 // the rule's link L = isolate_link(e) (no contact proximal to the most distal joint with
 // a clear torque); a sweep restarts when |e| grows past twice the latched one (a rising
 // impact); after links L..7 it decides: among the links whose residual is within the tie band of
 // the smallest, the most distal that is not degenerate (its joint sees the force, or its surface is
-// coaxial with its joint); the next call starts over on the e of its cycle.
+// coaxial with its joint); the next call starts over on the e of its cycle. Beyond the
+// residual (CollisionConfig::isolation_tool_sensor, isolation_prefer_seen_joint): the
+// tool's force sensor decides the tool (`tool`, latched with e), a coaxial link whose
+// joint sees nothing gives way to a proximal link in the band whose joint does, stated as
+// ambiguous_link, and a point at the junction with a neighbour states that neighbour.
 struct IsolationSweep {
   Vec7 e = Vec7::Zero();  // latched at the sweep's start
+  ToolForce tool{};       // latched with e
   int next = 0;           // the link the next call fits; 0 starts a sweep
   int station = 0;        // its next station
   int age = 0;            // calls since this sweep latched e
@@ -311,6 +360,7 @@ struct IsolationSweep {
   int result_age = 0;  // calls since the e it explains was latched
 };
 void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
-                          IsolationSweep& sweep, const Vec7& e) noexcept;
+                          IsolationSweep& sweep, const Vec7& e,
+                          const ToolForce& tool = ToolForce{}) noexcept;
 
 }  // namespace lwrctl::firmware

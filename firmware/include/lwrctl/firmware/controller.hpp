@@ -188,6 +188,10 @@ class Controller {
   double since_start_ = 0.0;            // [s], for startup_blanking
   Vec7 collision_base_ = Vec7::Zero();  // r_det_low_ latched at an impact's onset
   IsolationSweep isolation_{};          // the contact fit, one link per cycle of an event
+  // The tool sensor's accidental force on the robot through K_det's filter, its low pass
+  // at impact_corner and the baseline latched at an onset (as r_det, r_det_low_ and
+  // collision_base_): ToolForce of the isolation (collision.hpp).
+  Vec3 tool_det_ = Vec3::Zero(), tool_low_ = Vec3::Zero(), tool_base_ = Vec3::Zero();
   ContactClass contact_class_ = ContactClass::kNone;
   bool collision_latched_ = false;
   bool holding_ = false;            // reaction finished: joint-impedance hold at hold_anchor_

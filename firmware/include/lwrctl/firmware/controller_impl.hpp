@@ -175,7 +175,9 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
                   cc.isolation_stations_per_cycle >= 1 &&
                   cc.isolation_stations_per_cycle <= kCylinderStations &&
                   cc.isolation_tie_fraction >= 0.0 && cc.isolation_tie_fraction < 1.0 &&
-                  cc.isolation_tie_level >= 0.0 && cc.isolation_tie_level <= 100.0;
+                  cc.isolation_tie_level >= 0.0 && cc.isolation_tie_level <= 100.0 &&
+                  cc.tool_sensor_fraction >= 0.0 && cc.tool_sensor_fraction < 1.0 &&
+                  cc.isolation_junction_distance >= 0.0 && cc.isolation_junction_distance <= 0.2;
     for (const ContactShape& sh : cc.shapes)
       seg_ok = seg_ok && sh.center.allFinite() && sh.center.norm() <= 1.0 &&
                std::abs(sh.axis.norm() - 1.0) < 1e-6 && sh.half_length >= 0.0 &&
@@ -292,6 +294,9 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   since_start_ = 0.0;
   collision_base_.setZero();
   isolation_ = IsolationSweep{};
+  tool_det_.setZero();
+  tool_low_.setZero();
+  tool_base_.setZero();
   contact_class_ = ContactClass::kNone;
   collision_latched_ = false;
   holding_ = false;
@@ -433,6 +438,21 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   const Vec7 low_before = r_det_low_;  // the onset's baseline: before this cycle's rise
   r_det_low_ += a * (r - r_det_low_);
   const Vec7 r_hp = r - r_det_low_;
+  // The tool sensor's accidental force on the robot (f_tip is the robot's force on the
+  // environment; its intentional part, eq. 1, is outside r as well), through the same
+  // first-order filter as r_det (K_det, backward Euler) and the same low pass.
+  {
+    const Vec3 f_acc =
+        intentional_contact_force(config_.contact_force, Stack::kForceAxes, in.f_tip) - in.f_tip;
+    const double kd = cc.detection_gain * in.dt / (1.0 + cc.detection_gain * in.dt);
+    if (anchor) {
+      tool_det_ = f_acc;
+    } else {
+      tool_det_ += kd * (f_acc - tool_det_);
+    }
+  }
+  const Vec3 tool_low_before = tool_low_;
+  tool_low_ += a * (tool_det_ - tool_low_);
   const ContactClass previous = contact_class_;
   Classification k = classify(cc, r, r_hp, in.qd, previous, inertia_torque_);
   since_start_ += in.dt;
@@ -449,6 +469,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
     // error and a push in progress), a contact's the whole r_det.
     collision_base_ = k.impact ? low_before : Vec7(Vec7::Zero());
+    tool_base_ = k.impact ? tool_low_before : Vec3(Vec3::Zero());
   }
   if (contact_class_ == ContactClass::kNone) {
     since_detection_ = 0.0;
@@ -481,7 +502,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   if (contact_class_ != ContactClass::kNone) {
     const Vec7 e = r - collision_base_;
     rep.torque = e;
-    isolation_sweep_step(cc, mws_, isolation_, e);
+    isolation_sweep_step(cc, mws_, isolation_, e, ToolForce{true, Vec3(tool_det_ - tool_base_)});
     if (isolation_.done) {
       rep.fitted = true;
       rep.link = isolation_.link;

@@ -165,6 +165,10 @@ class Plant {
   [[nodiscard]] Mat67 point_jacobian(int link, const Vec3& point_in_dh) const;
   // Contact force on the robot's tool from the platform (contact impulses / dt).
   [[nodiscard]] const Vec3& contact_force_on_tool() const { return contact_force_; }
+  // The impactors' force on link 7 (the tool), on the robot [N]: the tool's force sensor
+  // (measure()) sees it with the platform's; the ground truth keeps it apart
+  // (tau_ext_impacts).
+  [[nodiscard]] const Vec3& impact_force_on_tool() const { return impact_force_on_tool_; }
   // Contact force on the other links (unintended contacts), and its joint torque.
   [[nodiscard]] const Vec7& tau_other_contacts() const { return tau_other_contacts_; }
   // True tau_ext of the pushes active in the last step: -sum J_c^T F (eq. 1 sign).
@@ -219,6 +223,7 @@ class Plant {
   Vec7 qdd_ = Vec7::Zero(), tau_friction_ = Vec7::Zero(), tau_ext_pushes_ = Vec7::Zero();
   Vec7 tau_other_contacts_ = Vec7::Zero();
   Vec3 contact_force_ = Vec3::Zero();
+  Vec3 impact_force_on_tool_ = Vec3::Zero();  // impactors on link 7 (the tool), on the robot
   // The last delay_cycles + 1 readings (ring buffer); the oldest is reported.
   std::array<Measurement, kMaxSensorDelay + 1> history_{};
   std::size_t next_glitch_ = 0;  // SensorOptions::glitches not yet applied
