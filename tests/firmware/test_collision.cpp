@@ -529,6 +529,31 @@ TEST(CollisionIsolation, UpperArmTubeNamesTheLinkWhoseJointSeesTheForce) {
   EXPECT_EQ(old_two, 0);
 }
 
+// A sweep whose best hypothesis leaves more than kPoorFit (30 %) of |e| unexplained
+// decides nothing: a pure moment on the wrist joints (no point force on any surface gives
+// it without torque on joints 1-5) is answered by no link, while a contact on link 6 at
+// the same pose is.
+TEST(CollisionIsolation, TorqueNoContactExplainsDecidesNothing) {
+  const model::Params p = model::nominal_params();
+  model::Workspace ws{};
+  const CollisionConfig c{};
+  model::update_kinematics(p, ws, ready_pose());
+  Vec7 e = Vec7::Zero();
+  e(5) = -3.0;
+  e(6) = 5.0;
+  const IsolationSweep none = sweep_to_decision(c, ws, e);
+  EXPECT_FALSE(none.done);
+  EXPECT_EQ(none.link, 0);
+  Vec3 n;
+  const Vec3 s6 = surface_point(c, 6, 0.5, 1.0, &n);
+  Mat67 J;
+  model::point_jacobian(ws, model::Frame::kLink6, s6, J);
+  const IsolationSweep six = sweep_to_decision(
+      c, ws, Vec7(J.topRows<3>().transpose() * (40.0 * (-(ws.frame[5].R * n)))));
+  EXPECT_TRUE(six.done);
+  EXPECT_EQ(six.link, 6);
+}
+
 // The junction of two links (the wrist: link 5's distal end meets link 6's cylinder): a
 // contact the fit places within isolation_junction_distance of the neighbour's surface
 // states the neighbour; in the middle of the link it does not. distance_to_surface is 0
