@@ -283,9 +283,23 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
   // elsewhere. The tool is the answer when the sensed accidental force explains e (then
   // nothing proximal is: a contact on links 1-6 leaves the sensor without force), and no
   // hypothesis when it does not (the sensor did not see the force the tool's fit needs).
+  // "Explains": the sensed force is not much smaller than the tool's own best fit's,
+  // |F_s| >= (1 - f) |F_fit|, and its torque points along e, cos(J^T F_s, e) >= 1 - f
+  // (f = tool_sensor_fraction). Not |J^T F_s - e| itself: e carries its noise and the
+  // model's error during a violent impact (with the sensing study's one cycle of delay,
+  // tens of N m), the sensor neither.
   const bool sensor = cc.isolation_tool_sensor && sw.tool.available;
-  if (sensor && residual(7) >= 0.0 &&
-      tool_force_residual(cc, ws, sw.e, sw.tool.force) <= cc.tool_sensor_fraction * sw.e.norm()) {
+  const SurfaceFit& tool_fit = sw.fits[6];
+  bool tool_seen = false;
+  if (sensor && tool_fit.residual >= 0.0) {
+    Mat67 J;
+    model::point_jacobian(ws, model::Frame::kLink7, cc.shapes[6].center, J);
+    const Vec7 tau_s = J.topRows<3>().transpose() * sw.tool.force;
+    const double f = cc.tool_sensor_fraction;
+    tool_seen = sw.tool.force.norm() >= (1.0 - f) * tool_fit.force.norm() &&
+                tau_s.dot(sw.e) >= (1.0 - f) * tau_s.norm() * sw.e.norm();
+  }
+  if (tool_seen) {
     sw.done = true;
     sw.result_age = sw.age;
     sw.link = 7;

@@ -548,8 +548,8 @@ TEST(CollisionIsolation, TorqueNoContactExplainsDecidesNothing) {
   const Vec3 s6 = surface_point(c, 6, 0.5, 1.0, &n);
   Mat67 J;
   model::point_jacobian(ws, model::Frame::kLink6, s6, J);
-  const IsolationSweep six = sweep_to_decision(
-      c, ws, Vec7(J.topRows<3>().transpose() * (40.0 * (-(ws.frame[5].R * n)))));
+  const IsolationSweep six =
+      sweep_to_decision(c, ws, Vec7(J.topRows<3>().transpose() * (40.0 * (-(ws.frame[5].R * n)))));
   EXPECT_TRUE(six.done);
   EXPECT_EQ(six.link, 6);
 }

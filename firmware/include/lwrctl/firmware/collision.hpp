@@ -152,8 +152,8 @@ struct CollisionConfig {
   // beyond the residual"). The tool's force sensor sits between the flange and the tool:
   // it sees every contact on the tool (link 7's surface) and none on links 1-6. With it
   // (isolation_tool_sensor), the tool is the answer when the sensed accidental force F_s
-  // explains e, |J_tool^T F_s - e| <= tool_sensor_fraction |e|, and no hypothesis
-  // otherwise (the sensor saw nothing of the force the tool's fit needs).
+  // explains e, and no hypothesis otherwise: |F_s| >= (1 - f) |F_fit| (F_fit the tool
+  // hypothesis' force) and cos(J_tool^T F_s, e) >= 1 - f, f = tool_sensor_fraction.
   bool isolation_tool_sensor = true;
   double tool_sensor_fraction = 0.3;
   // A hypothesis on a link coaxial with its joint (links 3, 5, the tool) whose joint sees
