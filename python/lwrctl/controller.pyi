@@ -139,6 +139,10 @@ class CollisionConfig:
     isolation_tie_level: float
     isolation_stations_per_cycle: int
     friction_coefficient: float
+    isolation_tool_sensor: bool
+    tool_sensor_fraction: float
+    isolation_prefer_seen_joint: bool
+    isolation_junction_distance: float
 
 class CollisionReport:
     contact_class: str

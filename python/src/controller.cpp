@@ -225,6 +225,12 @@ void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
   f("collision.isolation_stations_per_cycle", ca.isolation_stations_per_cycle,
     cb.isolation_stations_per_cycle);
   f("collision.friction_coefficient", ca.friction_coefficient, cb.friction_coefficient);
+  f("collision.isolation_tool_sensor", ca.isolation_tool_sensor, cb.isolation_tool_sensor);
+  f("collision.tool_sensor_fraction", ca.tool_sensor_fraction, cb.tool_sensor_fraction);
+  f("collision.isolation_prefer_seen_joint", ca.isolation_prefer_seen_joint,
+    cb.isolation_prefer_seen_joint);
+  f("collision.isolation_junction_distance", ca.isolation_junction_distance,
+    cb.isolation_junction_distance);
   f("collision.shapes", ca.shapes, cb.shapes);
   f("contact_force", a.contact_force, b.contact_force);
   f("nominal_dt", a.nominal_dt, b.nominal_dt);
@@ -410,7 +416,13 @@ void bind_config_parts(py::module_& m) {
       .def_readwrite("isolation_tie_level", &fw::CollisionConfig::isolation_tie_level)
       .def_readwrite("isolation_stations_per_cycle",
                      &fw::CollisionConfig::isolation_stations_per_cycle)
-      .def_readwrite("friction_coefficient", &fw::CollisionConfig::friction_coefficient);
+      .def_readwrite("friction_coefficient", &fw::CollisionConfig::friction_coefficient)
+      .def_readwrite("isolation_tool_sensor", &fw::CollisionConfig::isolation_tool_sensor)
+      .def_readwrite("tool_sensor_fraction", &fw::CollisionConfig::tool_sensor_fraction)
+      .def_readwrite("isolation_prefer_seen_joint",
+                     &fw::CollisionConfig::isolation_prefer_seen_joint)
+      .def_readwrite("isolation_junction_distance",
+                     &fw::CollisionConfig::isolation_junction_distance);
   vec_property(col, "lower", &fw::CollisionConfig::lower, "contact level on |r_det| [N m]");
   vec_property(col, "upper", &fw::CollisionConfig::upper, "collision level on |r_det| [N m]");
   vec_property(col, "impact", &fw::CollisionConfig::impact, "impact level on |r_hp| [N m]");
