@@ -34,7 +34,11 @@ cmake --build "$build" -j "$jobs" --target lwrctl_step_callgrind lwrctl_step_out
 
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-"$root/bench/step/callgrind.sh" "$bdir" "$n" >"$tmp/base.txt"
+# Each driver is measured by its own commit's callgrind.sh: HEAD's script may ask a driver
+# for rows (modes) it does not have (e.g. "estimator", added after 315ed95).
+base_script="$src/bench/step/callgrind.sh"
+[ -x "$base_script" ] || base_script="$root/bench/step/callgrind.sh"
+"$base_script" "$bdir" "$n" >"$tmp/base.txt"
 "$root/bench/step/callgrind.sh" "$build" "$n" >"$tmp/head.txt"
 echo "step() instructions per cycle (callgrind mean over $n closed-loop states), baseline $(git -C "$root" rev-parse --short "$base") against HEAD $(git -C "$root" rev-parse --short HEAD), one run:"
 printf '%-8s %-16s %10s %10s %8s\n' case row baseline HEAD ratio
