@@ -205,9 +205,7 @@ EstimatorGains estimator_gains(const SensorModel& m, const Cholesky<7>& M_factor
   const double sigma_q = std::sqrt(m.q_noise * m.q_noise + resolution * resolution / 12.0);
   g.passthrough = sigma_q <= 0.0 && m.qd_noise <= 0.0;
   if (g.passthrough) return g;
-  Mat7 inverse_abs;
-  for (int c = 0; c < 7; ++c) inverse_abs.col(c) = M_factor.solve(Vec7::Unit(c)).cwiseAbs();
-  const Vec7 w = inverse_abs * m.unmodelled_torque;
+  const Vec7 w = M_factor.inverse().cwiseAbs() * m.unmodelled_torque;
   for (int j = 0; j < 7; ++j)
     g.joint[static_cast<std::size_t>(j)] =
         estimator_gains(sigma_q, m.qd_noise, m.estimator_process_scale * w(j) / m.gate_sigmas, dt);

@@ -141,9 +141,10 @@ class Controller {
   // Collision pipeline after the observers (collision.hpp): classify, isolate,
   // identify, latch the reaction.
   // `anchor`: no valid interval to integrate this cycle (the first cycle after start(),
-  // or the compensation observer was re-anchored).
+  // or the compensation observer was re-anchored). `f_f`: the cycle's intentional contact
+  // force (eq. 1), as process() split it from in.f_tip.
   void update_collision(const Input& in, const Vec7& p, const Vec7& tau_int, const Vec7& b,
-                        bool anchor) noexcept;
+                        const Vec3& f_f, bool anchor) noexcept;
   // The latched reaction's torque (reflex / stop / hold).
   void collision_reaction_torque(const Input& in, const Vec7& tau_contact, Vec7& tau) noexcept;
   // The ladder for stale data (SafetyConfig::stale_*): true if it produced the output.

@@ -438,7 +438,7 @@ void Controller<Stack>::clear_collision() noexcept {
 
 template <class Stack>
 void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const Vec7& tau_int,
-                                         const Vec7& b, bool anchor) noexcept {
+                                         const Vec7& b, const Vec3& f_f, bool anchor) noexcept {
   const CollisionConfig& cc = config_.collision;
   const ObserverConfig& dc = det_observer_config_;  // K_det on every joint (configure())
   if (anchor) {
@@ -458,8 +458,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   // environment; its intentional part, eq. 1, is outside r as well), through the same
   // first-order filter as r_det (K_det, backward Euler) and the same low pass.
   {
-    const Vec3 f_acc =
-        intentional_contact_force(config_.contact_force, Stack::kForceAxes, in.f_tip) - in.f_tip;
+    const Vec3 f_acc = f_f - in.f_tip;
     const double kd = cc.detection_gain * in.dt / (1.0 + cc.detection_gain * in.dt);
     if (anchor) {
       tool_det_ = f_acc;
@@ -916,7 +915,8 @@ void Controller<Stack>::process(const Input& in) noexcept {
   } else {
     observer_update(config_.observer, observer_, p, tau_int, b, in.dt);
   }
-  if (config_.collision.enabled) update_collision(in, p, tau_int, b, resync || !have_tau_prev_);
+  if (config_.collision.enabled)
+    update_collision(in, p, tau_int, b, f_f, resync || !have_tau_prev_);
   tau_prev_ = out_.tau;
   have_tau_prev_ = true;
   out_.residual = observer_.r;
