@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "common.hpp"
+#include "lwrctl/firmware/config_fields.hpp"
 #include "lwrctl/firmware/paper_cases.hpp"
 
 namespace lwrctl::python {
@@ -134,106 +135,18 @@ PyObject* g_status_error = nullptr;
   throw py::error_already_set();
 }
 
-// Every leaf field of a Config with its C++ path: f(path, field of a, same field of b).
+// Every leaf field of a Config with its C++ path (firmware/config_fields.hpp, the list the
+// board's controller file reads too): f(path, field of a, same field of b).
 template <class Stack, class F>
 void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
-  for (std::size_t i = 0; i < a.tasks.size(); ++i) {
-    const std::string p = "tasks[" + std::to_string(i) + "].";
-    auto& ta = a.tasks[i];
-    const auto& tb = b.tasks[i];
-    f(p + "gains.kp", ta.gains.kp, tb.gains.kp);
-    f(p + "gains.kd", ta.gains.kd, tb.gains.kd);
-    f(p + "gains.kf_p", ta.gains.kf_p, tb.gains.kf_p);
-    f(p + "gains.kf_i", ta.gains.kf_i, tb.gains.kf_i);
-    f(p + "gains.kf_d", ta.gains.kf_d, tb.gains.kf_d);
-    f(p + "gains.force_integral_limit", ta.gains.force_integral_limit,
-      tb.gains.force_integral_limit);
-    f(p + "target.x_d", ta.target.x_d, tb.target.x_d);
-    f(p + "target.xd_d", ta.target.xd_d, tb.target.xd_d);
-    f(p + "target.xdd_d", ta.target.xdd_d, tb.target.xdd_d);
-    f(p + "target.R_d", ta.target.R_d, tb.target.R_d);
-    f(p + "target.f_d", ta.target.f_d, tb.target.f_d);
-  }
-  f("null_space.q_d", a.null_space.q_d, b.null_space.q_d);
-  f("null_space.stiffness", a.null_space.stiffness, b.null_space.stiffness);
-  f("null_space.damping", a.null_space.damping, b.null_space.damping);
-  f("observer.gain", a.observer.gain, b.observer.gain);
-  f("observer.discretization", a.observer.discretization, b.observer.discretization);
-  f("observer.torque_timing", a.observer.torque_timing, b.observer.torque_timing);
-  f("observer.compensation", a.observer.compensation, b.observer.compensation);
-  f("basis.ott_columns", a.basis.ott_columns, b.basis.ott_columns);
-  f("basis.svd_rcond", a.basis.svd_rcond, b.basis.svd_rcond);
-  f("dls.threshold", a.dls.threshold, b.dls.threshold);
-  f("dls.max_damping", a.dls.max_damping, b.dls.max_damping);
-  f("fallback.enabled", a.fallback.enabled, b.fallback.enabled);
-  f("fallback.tau_ext_limit", a.fallback.tau_ext_limit, b.fallback.tau_ext_limit);
-  f("fallback.exit_fraction", a.fallback.exit_fraction, b.fallback.exit_fraction);
-  f("fallback.hold_time", a.fallback.hold_time, b.fallback.hold_time);
-  f("fallback.blend_in_time", a.fallback.blend_in_time, b.fallback.blend_in_time);
-  f("fallback.blend_out_time", a.fallback.blend_out_time, b.fallback.blend_out_time);
-  f("fallback.stiffness", a.fallback.stiffness, b.fallback.stiffness);
-  f("fallback.damping", a.fallback.damping, b.fallback.damping);
-  f("safety.torque_scale", a.safety.torque_scale, b.safety.torque_scale);
-  f("safety.joint_limit_margin", a.safety.joint_limit_margin, b.safety.joint_limit_margin);
-  f("safety.q_invalid_margin", a.safety.q_invalid_margin, b.safety.q_invalid_margin);
-  f("safety.qd_invalid_factor", a.safety.qd_invalid_factor, b.safety.qd_invalid_factor);
-  f("safety.f_max", a.safety.f_max, b.safety.f_max);
-  f("safety.dt_max", a.safety.dt_max, b.safety.dt_max);
-  f("safety.brake_time", a.safety.brake_time, b.safety.brake_time);
-  f("sensing.plausibility", a.sensing.plausibility, b.sensing.plausibility);
-  f("sensing.encoder_counts_per_rev", a.sensing.encoder_counts_per_rev, b.sensing.encoder_counts_per_rev);
-  f("sensing.q_noise", a.sensing.q_noise, b.sensing.q_noise);
-  f("sensing.qd_noise", a.sensing.qd_noise, b.sensing.qd_noise);
-  f("sensing.gate_sigmas", a.sensing.gate_sigmas, b.sensing.gate_sigmas);
-  f("sensing.unmodelled_torque", a.sensing.unmodelled_torque, b.sensing.unmodelled_torque);
-  f("sensing.prediction_delay_cycles", a.sensing.prediction_delay_cycles, b.sensing.prediction_delay_cycles);
-  f("sensing.bias_time", a.sensing.bias_time, b.sensing.bias_time);
-  f("sensing.max_replaced_cycles", a.sensing.max_replaced_cycles, b.sensing.max_replaced_cycles);
-  f("sensing.tare_force_at_start", a.sensing.tare_force_at_start, b.sensing.tare_force_at_start);
-  f("sensing.force_bias_limit", a.sensing.force_bias_limit, b.sensing.force_bias_limit);
-  f("loop.shaping", a.loop.shaping, b.loop.shaping);
-  f("loop.damping_bound", a.loop.damping_bound, b.loop.damping_bound);
-  f("loop.stiffness_bound", a.loop.stiffness_bound, b.loop.stiffness_bound);
-  f("safety.stale_hold_cycles", a.safety.stale_hold_cycles, b.safety.stale_hold_cycles);
-  f("safety.stale_fault_cycles", a.safety.stale_fault_cycles, b.safety.stale_fault_cycles);
-  auto& ca = a.collision;
-  const auto& cb = b.collision;
-  f("collision.enabled", ca.enabled, cb.enabled);
-  f("collision.lower", ca.lower, cb.lower);
-  f("collision.upper", ca.upper, cb.upper);
-  f("collision.impact", ca.impact, cb.impact);
-  f("collision.speed_margin", ca.speed_margin, cb.speed_margin);
-  f("collision.inertia_error", ca.inertia_error, cb.inertia_error);
-  f("collision.startup_blanking", ca.startup_blanking, cb.startup_blanking);
-  f("collision.residual_noise", ca.residual_noise, cb.residual_noise);
-  f("collision.impact_noise", ca.impact_noise, cb.impact_noise);
-  f("collision.noise_sigmas", ca.noise_sigmas, cb.noise_sigmas);
-  f("collision.isolation_noise_sigmas", ca.isolation_noise_sigmas, cb.isolation_noise_sigmas);
-  f("collision.release_fraction", ca.release_fraction, cb.release_fraction);
-  f("collision.isolation_level", ca.isolation_level, cb.isolation_level);
-  f("collision.isolation_fraction", ca.isolation_fraction, cb.isolation_fraction);
-  f("collision.detection_gain", ca.detection_gain, cb.detection_gain);
-  f("collision.impact_corner", ca.impact_corner, cb.impact_corner);
-  f("collision.reaction", ca.reaction, cb.reaction);
-  f("collision.reflex_gain", ca.reflex_gain, cb.reflex_gain);
-  f("collision.reflex_time", ca.reflex_time, cb.reflex_time);
-  f("collision.stop_deceleration", ca.stop_deceleration, cb.stop_deceleration);
-  f("collision.hold_stiffness", ca.hold_stiffness, cb.hold_stiffness);
-  f("collision.hold_damping", ca.hold_damping, cb.hold_damping);
-  f("collision.isolation_tie_fraction", ca.isolation_tie_fraction, cb.isolation_tie_fraction);
-  f("collision.isolation_tie_level", ca.isolation_tie_level, cb.isolation_tie_level);
-  f("collision.isolation_stations_per_cycle", ca.isolation_stations_per_cycle,
-    cb.isolation_stations_per_cycle);
-  f("collision.friction_coefficient", ca.friction_coefficient, cb.friction_coefficient);
-  f("collision.isolation_tool_sensor", ca.isolation_tool_sensor, cb.isolation_tool_sensor);
-  f("collision.tool_sensor_fraction", ca.tool_sensor_fraction, cb.tool_sensor_fraction);
-  f("collision.isolation_prefer_seen_joint", ca.isolation_prefer_seen_joint,
-    cb.isolation_prefer_seen_joint);
-  f("collision.isolation_junction_distance", ca.isolation_junction_distance,
-    cb.isolation_junction_distance);
-  f("collision.shapes", ca.shapes, cb.shapes);
-  f("contact_force", a.contact_force, b.contact_force);
-  f("nominal_dt", a.nominal_dt, b.nominal_dt);
+  fw::visit_config_fields(
+      a, b,
+      [&](const char* section, int task, const char* key, auto& field, const auto& default_value) {
+        const std::string path = task >= 0  ? "tasks[" + std::to_string(task) + "]." + key
+                                 : *section ? std::string(section) + "." + key
+                                            : std::string(key);
+        f(path, field, default_value);
+      });
 }
 
 // The fields whose reset to default_config() changes the refused status `s` (the C++
@@ -375,7 +288,8 @@ void bind_config_parts(py::module_& m) {
       .def_readwrite("stale_fault_cycles", &fw::SafetyConfig::stale_fault_cycles);
 
   py::class_<fw::SensorModel> sens(
-      m, "SensorModel", "The stated sensor model of the plausibility check (firmware/sensing.hpp).");
+      m, "SensorModel",
+      "The stated sensor model of the plausibility check (firmware/sensing.hpp).");
   sens.def(py::init<>())
       .def_readwrite("plausibility", &fw::SensorModel::plausibility)
       .def_readwrite("encoder_counts_per_rev", &fw::SensorModel::encoder_counts_per_rev)
@@ -386,7 +300,13 @@ void bind_config_parts(py::module_& m) {
       .def_readwrite("bias_time", &fw::SensorModel::bias_time)
       .def_readwrite("max_replaced_cycles", &fw::SensorModel::max_replaced_cycles)
       .def_readwrite("tare_force_at_start", &fw::SensorModel::tare_force_at_start)
-      .def_readwrite("force_bias_limit", &fw::SensorModel::force_bias_limit);
+      .def_readwrite("force_bias_limit", &fw::SensorModel::force_bias_limit)
+      .def_readwrite("estimator", &fw::SensorModel::estimator,
+                     "the per-joint velocity estimator (sensing.hpp); off: the checked values")
+      .def_readwrite("estimator_process_scale", &fw::SensorModel::estimator_process_scale,
+                     "scale of its process noise (0.01-100)")
+      .def_readwrite("estimator_position", &fw::SensorModel::estimator_position,
+                     "the filtered q replaces the checked q too");
   vec_property(sens, "unmodelled_torque", &fw::SensorModel::unmodelled_torque, "[N m]");
 
   py::class_<fw::LoopDesign>(
@@ -570,8 +490,10 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
       .def_property_readonly("velocity_joints",
                              [](const Out& o) { return o.status.velocity_joints; })
       .def_property_readonly("stale_joints", [](const Out& o) { return o.status.stale_joints; })
-      .def_property_readonly("q_glitch_joints", [](const Out& o) { return o.status.q_glitch_joints; })
-      .def_property_readonly("qd_glitch_joints", [](const Out& o) { return o.status.qd_glitch_joints; });
+      .def_property_readonly("q_glitch_joints",
+                             [](const Out& o) { return o.status.q_glitch_joints; })
+      .def_property_readonly("qd_glitch_joints",
+                             [](const Out& o) { return o.status.qd_glitch_joints; });
 
   py::list tasks;
   for (const auto& t : Stack::kTables.tasks) {

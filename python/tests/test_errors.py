@@ -166,3 +166,27 @@ def test_layouts_empty_batches_and_non_finite_inputs():
     out = ctrl.step(np.full(7, np.nan), np.zeros(7), dt=-1.0)  # the firmware's input guard
     assert out.mode == "kSafeHold" and "kInputNonFinite" in out.status_flags
     assert np.isfinite(out.tau).all()
+
+
+def test_estimator_fields_are_named():
+    """The velocity estimator's settings (issue 18) are fields of SensorModel, and a refused
+    one is named (the field list is firmware/config_fields.hpp, shared with the board's
+    controller file)."""
+    cfg = CaseII.Config()
+    assert cfg.sensing.estimator is False
+    assert cfg.sensing.estimator_position is True
+    cfg.sensing.estimator = True
+    cfg.sensing.estimator_process_scale = 0.5
+    ctrl = CaseII()
+    ctrl.configure(cfg)  # in range
+    cfg.sensing.estimator_process_scale = 1000.0
+    e = refused(ctrl, cfg)
+    assert e.status == "kInvalidSafetyLimit"
+    assert e.fields == ["sensing.estimator_process_scale"]
+    # With the estimator on, a joint without unmodelled torque is refused: both fields.
+    cfg.sensing.estimator_process_scale = 1.0
+    t = cfg.sensing.unmodelled_torque
+    t[3] = 0.0
+    cfg.sensing.unmodelled_torque = t
+    e = refused(ctrl, cfg)
+    assert set(e.fields) == {"sensing.estimator", "sensing.unmodelled_torque"}

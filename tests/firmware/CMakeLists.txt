@@ -11,7 +11,8 @@ gtest_discover_tests(lwrctl_tests_firmware_math DISCOVERY_MODE PRE_TEST NO_PRETT
 
 add_executable(lwrctl_tests_firmware_loop test_closed_loop.cpp test_observer.cpp test_config_ranges.cpp
                                           test_glitches.cpp test_stale_data.cpp
-                                          test_collision.cpp test_sensing.cpp test_estimator.cpp)
+                                          test_collision.cpp test_sensing.cpp test_estimator.cpp
+                                          test_config_fields.cpp)
 target_link_libraries(lwrctl_tests_firmware_loop PRIVATE lwrctl_firmware lwrctl_test_support
                                                          lwrctl_test_main)
 lwrctl_warnings(lwrctl_tests_firmware_loop)

@@ -8,13 +8,17 @@
 // configure() refuses, every setting is tried alone on the defaults to name the key(s)
 // at fault. ConfigError "<file>: key '<key>': ..." (exit 3).
 #include <algorithm>
+#include <array>
+#include <cstring>
 #include <functional>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "lwrctl/board/config_file.hpp"
+#include "lwrctl/firmware/config_fields.hpp"
 #include "lwrctl/firmware/controller.hpp"
 #include "lwrctl/model/lwr4.hpp"
 
@@ -62,6 +66,98 @@ inline std::string controller_file_stack(const std::string& file, const nlohmann
   return JsonAt{file}.one_of(j["stack"], "stack", {"case1", "case2", "case3"});
 }
 
+// A Config field read from the file by its type (firmware/config_fields.hpp names it):
+// true/false, a number, a whole number, 7 numbers (or one for all), a name of an
+// enumeration, an array of whole numbers 0-255 (basis.ott_columns: bit j = joint j+1).
+// collision.shapes (the arm's geometry, from the model file) has no file form.
+namespace controller_file_detail {
+template <class E>
+struct EnumNames {
+  static constexpr std::array<const char*, 0> kNames{};
+};
+// In enumerator order (config.hpp, collision.hpp).
+template <>
+struct EnumNames<firmware::ObserverDiscretization> {
+  static constexpr std::array kNames{"euler", "trapezoid"};
+};
+template <>
+struct EnumNames<firmware::ObserverTorqueTiming> {
+  static constexpr std::array kNames{"held", "algorithm1"};
+};
+template <>
+struct EnumNames<firmware::ContactForce> {
+  static constexpr std::array kNames{"off", "force_task_axes", "full_vector"};
+};
+template <>
+struct EnumNames<firmware::CollisionReaction> {
+  static constexpr std::array kNames{"continue", "reflex", "stop"};
+};
+template <class T>
+struct IsByteArray : std::false_type {};
+template <std::size_t N>
+struct IsByteArray<std::array<std::uint8_t, N>> : std::true_type {};
+
+template <class T>
+constexpr bool kReadable =
+    std::is_same_v<T, bool> || std::is_same_v<T, double> || std::is_same_v<T, int> ||
+    std::is_same_v<T, firmware::Vec7> ||
+    (std::is_enum_v<T> && EnumNames<T>::kNames.size() > 0) || IsByteArray<T>::value;
+
+template <class T>
+T read_field(const JsonAt& at, const nlohmann::json& v, const std::string& key) {
+  if constexpr (std::is_same_v<T, bool>) {
+    return at.boolean(v, key);
+  } else if constexpr (std::is_same_v<T, double>) {
+    return at.number(v, key);
+  } else if constexpr (std::is_same_v<T, int>) {
+    return static_cast<int>(at.integer_in(v, key, -1000000, 1000000));
+  } else if constexpr (std::is_same_v<T, firmware::Vec7>) {
+    return at.vec<7>(v, key, true);
+  } else if constexpr (std::is_enum_v<T>) {
+    const auto& names = EnumNames<T>::kNames;
+    if (v.is_string())
+      for (std::size_t i = 0; i < names.size(); ++i)
+        if (v.get<std::string>() == names[i]) return static_cast<T>(i);
+    std::string list;
+    for (const char* n : names) list += (list.empty() ? "" : ", ") + std::string(n);
+    config_fail(at.file, key, "expected one of: " + list);
+  } else {
+    T out{};
+    if (!v.is_array() || v.size() != out.size())
+      config_fail(at.file, key,
+                  "expected an array of " + std::to_string(out.size()) + " whole numbers 0-255");
+    for (std::size_t i = 0; i < out.size(); ++i)
+      out[i] = static_cast<std::uint8_t>(
+          at.integer_in(v[i], key + "[" + std::to_string(i) + "]", 0, 255));
+    return out;
+  }
+}
+
+// The keys of a section that the file can set (visit_config_fields' order).
+template <class Stack>
+std::vector<const char*> section_keys(const char* section) {
+  std::vector<const char*> keys;
+  firmware::Config<Stack> c = firmware::default_config<Stack>();
+  firmware::visit_config_fields(
+      c, c, [&](const char* s, int task, const char* k, auto& field, const auto&) {
+        using T = std::decay_t<decltype(field)>;
+        if constexpr (kReadable<T>)
+          if (task < 0 && std::strcmp(s, section) == 0) keys.push_back(k);
+      });
+  return keys;
+}
+
+// Sets the field section.key of c to v (types match by construction: v was read as it).
+template <class Stack, class V>
+void set_field(firmware::Config<Stack>& c, const char* section, const char* key, const V& v) {
+  firmware::visit_config_fields(
+      c, c, [&](const char* s, int task, const char* k, auto& field, const auto&) {
+        if constexpr (std::is_same_v<std::decay_t<decltype(field)>, V>)
+          if (task < 0 && std::strcmp(s, section) == 0 && std::strcmp(k, key) == 0) field = v;
+      });
+}
+}  // namespace controller_file_detail
+
 template <class Stack>
 ControllerFile<Stack> load_controller_file(const std::string& file, const nlohmann::json& j) {
   namespace fw = firmware;
@@ -69,8 +165,8 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
   const JsonAt at{file};
   ControllerFile<Stack> out;
   at.only_keys(j, "",
-               {"stack", "dt", "tasks", "null_space", "observer", "fallback", "safety", "sensing",
-                "loop", "collision"});
+               {"stack", "dt", "tasks", "null_space", "observer", "basis", "dls", "fallback",
+                "safety", "sensing", "loop", "collision", "contact_force"});
   auto add = [&](std::vector<typename ControllerFile<Stack>::Setting>& to, std::string key,
                  std::function<void(Cfg&)> f) { to.emplace_back(std::move(key), std::move(f)); };
   if (j.contains("dt")) out.dt = at.number_in(j["dt"], "dt", 1e-4, 0.1, "s");
@@ -123,118 +219,39 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
       }
     }
   }
-  auto section = [&](const char* name,
-                     std::initializer_list<const char*> keys) -> const nlohmann::json* {
-    if (!j.contains(name)) return nullptr;
+  // The sections: every field of the Config's section that has a file form, by its C++
+  // name (firmware/config_fields.hpp; the same names the Python bindings give). Besides
+  // them, loop takes inertia_margin and delay_cycles (LoopDesign::for_margin_and_delay,
+  // applied before loop's own fields, so that explicit bounds win).
+  namespace cfd = controller_file_detail;
+  for (const char* name : {"null_space", "observer", "basis", "dls", "fallback", "safety",
+                           "sensing", "loop", "collision"}) {
+    if (!j.contains(name)) continue;
     const nlohmann::json& s = at.object(j[name], name);
-    at.only_keys(s, std::string(name) + ".", keys);
-    return &s;
-  };
-  // A Vec7 field (one number for all joints allowed), a number, a bool, a whole number.
-#define LWRCTL_V7(sec, key, field)              \
-  if (sec->contains(key))                       \
-    add(out.gains, std::string(name) + "." key, \
-        [v = at.vec<7>((*sec)[key], std::string(name) + "." key, true)](Cfg& c) { c.field = v; });
-#define LWRCTL_NUM(sec, key, field)             \
-  if (sec->contains(key))                       \
-    add(out.gains, std::string(name) + "." key, \
-        [v = at.number((*sec)[key], std::string(name) + "." key)](Cfg& c) { c.field = v; });
-#define LWRCTL_BOOL(sec, key, field)            \
-  if (sec->contains(key))                       \
-    add(out.gains, std::string(name) + "." key, \
-        [v = at.boolean((*sec)[key], std::string(name) + "." key)](Cfg& c) { c.field = v; });
-#define LWRCTL_INT(sec, key, field)                                                             \
-  if (sec->contains(key))                                                                       \
-    add(out.gains, std::string(name) + "." key,                                                 \
-        [v = static_cast<int>(at.integer_in((*sec)[key], std::string(name) + "." key, -1000000, \
-                                            1000000))](Cfg& c) { c.field = v; });
-  {
-    const char* name = "null_space";
-    if (const nlohmann::json* s = section(name, {"stiffness", "damping", "q_d"})) {
-      LWRCTL_V7(s, "stiffness", null_space.stiffness)
-      LWRCTL_V7(s, "damping", null_space.damping)
-      if (s->contains("q_d"))
-        add(out.targets, "null_space.q_d",
-            [v = at.vec<7>((*s)["q_d"], "null_space.q_d", false)](Cfg& c) {
-              c.null_space.q_d = v;
-            });
-    }
-  }
-  {
-    const char* name = "observer";
-    if (const nlohmann::json* s = section(name, {"gain", "discretization", "compensation"})) {
-      LWRCTL_V7(s, "gain", observer.gain)
-      LWRCTL_BOOL(s, "compensation", observer.compensation)
-      if (s->contains("discretization")) {
-        const bool euler = at.one_of((*s)["discretization"], "observer.discretization",
-                                     {"trapezoid", "euler"}) == "euler";
-        add(out.gains, "observer.discretization", [euler](Cfg& c) {
-          c.observer.discretization =
-              euler ? fw::ObserverDiscretization::kEuler : fw::ObserverDiscretization::kTrapezoid;
-        });
+    const bool loop = std::strcmp(name, "loop") == 0;
+    std::vector<const char*> keys = cfd::section_keys<Stack>(name);
+    if (loop) keys.insert(keys.begin(), {"inertia_margin", "delay_cycles"});
+    for (auto it = s.begin(); it != s.end(); ++it) {
+      if (std::none_of(keys.begin(), keys.end(), [&](const char* k) { return it.key() == k; })) {
+        std::string list;
+        for (const char* k : keys) list += (list.empty() ? "" : ", ") + std::string(k);
+        config_fail(file, std::string(name) + "." + it.key(),
+                    "unknown key (expected one of: " + list + ")");
       }
     }
-  }
-  {
-    const char* name = "fallback";
-    if (const nlohmann::json* s =
-            section(name, {"enabled", "tau_ext_limit", "exit_fraction", "hold_time",
-                           "blend_in_time", "blend_out_time", "stiffness", "damping"})) {
-      LWRCTL_BOOL(s, "enabled", fallback.enabled)
-      LWRCTL_V7(s, "tau_ext_limit", fallback.tau_ext_limit)
-      LWRCTL_NUM(s, "exit_fraction", fallback.exit_fraction)
-      LWRCTL_NUM(s, "hold_time", fallback.hold_time)
-      LWRCTL_NUM(s, "blend_in_time", fallback.blend_in_time)
-      LWRCTL_NUM(s, "blend_out_time", fallback.blend_out_time)
-      LWRCTL_V7(s, "stiffness", fallback.stiffness)
-      LWRCTL_V7(s, "damping", fallback.damping)
-    }
-  }
-  {
-    const char* name = "safety";
-    if (const nlohmann::json* s = section(
-            name, {"torque_scale", "joint_limit_margin", "q_invalid_margin", "qd_invalid_factor",
-                   "f_max", "dt_max", "brake_time", "stale_hold_cycles", "stale_fault_cycles"})) {
-      LWRCTL_NUM(s, "torque_scale", safety.torque_scale)
-      LWRCTL_NUM(s, "joint_limit_margin", safety.joint_limit_margin)
-      LWRCTL_NUM(s, "q_invalid_margin", safety.q_invalid_margin)
-      LWRCTL_NUM(s, "qd_invalid_factor", safety.qd_invalid_factor)
-      LWRCTL_NUM(s, "f_max", safety.f_max)
-      LWRCTL_NUM(s, "dt_max", safety.dt_max)
-      LWRCTL_NUM(s, "brake_time", safety.brake_time)
-      LWRCTL_INT(s, "stale_hold_cycles", safety.stale_hold_cycles)
-      LWRCTL_INT(s, "stale_fault_cycles", safety.stale_fault_cycles)
-    }
-  }
-  {
-    const char* name = "sensing";
-    if (const nlohmann::json* s =
-            section(name, {"plausibility", "encoder_counts_per_rev", "q_noise", "qd_noise",
-                           "gate_sigmas", "tare_force_at_start", "force_bias_limit"})) {
-      LWRCTL_BOOL(s, "plausibility", sensing.plausibility)
-      LWRCTL_NUM(s, "encoder_counts_per_rev", sensing.encoder_counts_per_rev)
-      LWRCTL_NUM(s, "q_noise", sensing.q_noise)
-      LWRCTL_NUM(s, "qd_noise", sensing.qd_noise)
-      LWRCTL_NUM(s, "gate_sigmas", sensing.gate_sigmas)
-      LWRCTL_BOOL(s, "tare_force_at_start", sensing.tare_force_at_start)
-      LWRCTL_NUM(s, "force_bias_limit", sensing.force_bias_limit)
-    }
-  }
-  {
-    const char* name = "loop";
-    if (const nlohmann::json* s = section(name, {"inertia_margin", "delay_cycles", "shaping"})) {
+    if (loop) {
       // LoopDesign::for_margin_and_delay (config.hpp): out-of-range inputs give a design
       // configure() refuses.
-      if (s->contains("inertia_margin") || s->contains("delay_cycles")) {
-        const double margin = s->contains("inertia_margin")
-                                  ? at.number((*s)["inertia_margin"], "loop.inertia_margin")
+      if (s.contains("inertia_margin") || s.contains("delay_cycles")) {
+        const double margin = s.contains("inertia_margin")
+                                  ? at.number(s["inertia_margin"], "loop.inertia_margin")
                                   : fw::limits::kInertiaMargin;
-        const int delay = s->contains("delay_cycles")
-                              ? static_cast<int>(at.integer_in((*s)["delay_cycles"],
+        const int delay = s.contains("delay_cycles")
+                              ? static_cast<int>(at.integer_in(s["delay_cycles"],
                                                                "loop.delay_cycles", -1000, 1000))
                               : fw::limits::kDesignDelayCycles;
-        const std::string key = !s->contains("delay_cycles") ? "loop.inertia_margin"
-                                : !s->contains("inertia_margin")
+        const std::string key = !s.contains("delay_cycles") ? "loop.inertia_margin"
+                                : !s.contains("inertia_margin")
                                     ? "loop.delay_cycles"
                                     : "loop.inertia_margin', 'loop.delay_cycles";  // one design
         add(out.gains, key, [margin, delay](Cfg& c) {
@@ -243,35 +260,32 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
           c.loop.shaping = shaping;
         });
       }
-      LWRCTL_BOOL(s, "shaping", loop.shaping)
     }
-  }
-  {
-    const char* name = "collision";
-    if (const nlohmann::json* s =
-            section(name, {"enabled", "reaction", "lower", "upper", "detection_gain", "reflex_time",
-                           "stop_deceleration"})) {
-      LWRCTL_BOOL(s, "enabled", collision.enabled)
-      LWRCTL_V7(s, "lower", collision.lower)
-      LWRCTL_V7(s, "upper", collision.upper)
-      LWRCTL_NUM(s, "detection_gain", collision.detection_gain)
-      LWRCTL_NUM(s, "reflex_time", collision.reflex_time)
-      LWRCTL_NUM(s, "stop_deceleration", collision.stop_deceleration)
-      if (s->contains("reaction")) {
-        const std::string r =
-            at.one_of((*s)["reaction"], "collision.reaction", {"reflex", "stop", "continue"});
-        add(out.gains, "collision.reaction", [r](Cfg& c) {
-          c.collision.reaction = r == "continue" ? fw::CollisionReaction::kContinue
-                                 : r == "stop"   ? fw::CollisionReaction::kStop
-                                                 : fw::CollisionReaction::kReflex;
+    Cfg probe = fw::default_config<Stack>();
+    fw::visit_config_fields(
+        probe, probe, [&](const char* sec, int task, const char* k, auto& field, const auto&) {
+          using T = std::decay_t<decltype(field)>;
+          if constexpr (cfd::kReadable<T>) {
+            if (task >= 0 || std::strcmp(sec, name) != 0 || !s.contains(k)) return;
+            const std::string key = std::string(name) + "." + k;
+            if constexpr (std::is_same_v<T, fw::Vec7>) {
+              if (key == "null_space.q_d") {  // a target: over the hold targets, at every start
+                add(out.targets, key,
+                    [v = at.vec<7>(s[k], key, false)](Cfg& c) { c.null_space.q_d = v; });
+                return;
+              }
+            }
+            add(out.gains, key, [name, k, v = cfd::read_field<T>(at, s[k], key)](Cfg& c) {
+              cfd::set_field<Stack>(c, name, k, v);
+            });
+          }
         });
-      }
-    }
   }
-#undef LWRCTL_V7
-#undef LWRCTL_NUM
-#undef LWRCTL_BOOL
-#undef LWRCTL_INT
+  if (j.contains("contact_force"))
+    add(out.gains, "contact_force",
+        [v = cfd::read_field<fw::ContactForce>(at, j["contact_force"], "contact_force")](Cfg& c) {
+          c.contact_force = v;
+        });
 
   // The ranges: the firmware's configure() at the ready pose, before any bus is opened.
   const model::Params mp = model::nominal_params();
