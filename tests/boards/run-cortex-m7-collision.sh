@@ -14,48 +14,22 @@ bdir=$1 recorded=$2 host_replay=$3 out=$4
 jobs=${LWRCTL_CROSS_JOBS:-2}
 mkdir -p "$out"
 
-for tool in arm-none-eabi-g++ arm-none-eabi-nm arm-none-eabi-objdump qemu-system-arm; do
-  if ! command -v "$tool" >/dev/null; then
-    echo "SKIPPED: $tool not found (scripts/deps test installs it)"
-    exit 77
-  fi
-done
-if ! qemu-system-arm -M help | grep -q '^mps2-an500'; then
-  echo "SKIPPED: this qemu-system-arm has no mps2-an500 machine"
-  exit 77
-fi
+me=run-cortex-m7-collision
+# shellcheck source=cortex-m7-common.sh
+source "$src/tests/boards/cortex-m7-common.sh"
+m7_require_tools arm-none-eabi-g++ arm-none-eabi-nm arm-none-eabi-objdump
 [[ -f "$recorded/recorded_collision.hpp" ]] || { echo "run-cortex-m7-collision: no $recorded/recorded_collision.hpp"; exit 1; }
 
-# Configure as run-cortex-m7.sh does (the same build dir and cache checks).
-if [[ -f "$bdir/CMakeCache.txt" ]] && ! grep -q '^CMAKE_CXX_FLAGS:.*-fcallgraph-info=su' "$bdir/CMakeCache.txt"; then
-  rm -f "$bdir/CMakeCache.txt"
-fi
-if [[ ! -f "$bdir/build.ninja" || ! -f "$bdir/CMakeCache.txt" ]] ||
-   ! grep -q "^LWRCTL_BOARD_INPUTS_DIR:PATH=$recorded\$" "$bdir/CMakeCache.txt"; then
-  mkdir -p "$bdir"
-  cmake -S "$src" -B "$bdir" -G Ninja -DCMAKE_TOOLCHAIN_FILE="$src/cmake/toolchains/cortex-m7.cmake" \
-    -DCMAKE_BUILD_TYPE=Release -DLWRCTL_HOST=OFF -DLWRCTL_BOARD_INPUTS_DIR="$recorded" \
-    >"$out/configure.log" 2>&1 || { cat "$out/configure.log"; echo "run-cortex-m7-collision: configure failed"; exit 1; }
-fi
+# The same build dir and cache checks as run-cortex-m7.sh.
+m7_configure
 cmake --build "$bdir" -j "$jobs" --target lwrctl_board_an500_collision
 elf=$(find "$bdir" -name "lwrctl_board_an500_collision.elf" -print -quit)
 
-forbidden='^(malloc|calloc|realloc|free|_malloc_r|_free_r|_sbrk|_sbrk_r|_Znwj|_Znaj|_ZdlPv.*|_ZdaPv.*'
-forbidden+='|__cxa_throw|__cxa_allocate_exception|__gxx_personality_v0|_Unwind_RaiseException'
-forbidden+='|printf|puts|fwrite|fputs|_write|_write_r|_read|_open|_close|_fstat|_isatty|_kill|_getpid|abort|exit|_exit)$'
-bad=$(arm-none-eabi-nm "$elf" | awk '{print $NF}' | grep -E "$forbidden" || true)
-if [[ -n "$bad" ]]; then
-  echo "run-cortex-m7-collision: $(basename "$elf") contains $(echo $bad)"
-  exit 1
-fi
+m7_check_symbols "$elf" || exit 1
 
 "$host_replay" 4 >"$out/host_collision.txt"
-rm -f "$out/board_collision.txt"
 rc=0
-timeout 600 qemu-system-arm -M mps2-an500 -nographic -monitor none -serial null \
-  -chardev file,id=semihosting,path="$out/board_collision.txt" \
-  -semihosting-config enable=on,target=native,chardev=semihosting -icount shift=0 -kernel "$elf" \
-  >"$out/board_collision.err" 2>&1 || rc=$?
+m7_run "$elf" "$out/board_collision.txt" "$out/board_collision.err" || rc=$?
 if [[ $rc -ne 0 ]]; then
   tail -5 "$out/board_collision.txt" "$out/board_collision.err"
   echo "run-cortex-m7-collision: qemu exit $rc"
