@@ -9,6 +9,7 @@
 
 #include "controller_file.hpp"
 #include "lwrctl/board/arm_bus.hpp"
+#include "lwrctl/board/program.hpp"
 #include "lwrctl/firmware/paper_cases.hpp"
 
 namespace board = lwrctl::board;
@@ -52,6 +53,9 @@ TEST(BoardConfig, ExampleBusFileIsTheDefaultNetwork) {
   const board::BusFile b = board::load_bus_file(kDir + "bus_two_fd.json");
   board::ArmDrives arm;
   arm.rated_torque = lwrctl::model::nominal_params().tau_max;
+  EXPECT_EQ(b.arm.encoder_increments, arm.encoder_increments);
+  EXPECT_EQ(b.arm.gear_ratio, arm.gear_ratio);
+  EXPECT_EQ(b.arm.rated_torque, arm.rated_torque);
   const hal::JointDrivesConfig d = board::facade_config(arm, board::parse_bus_layout("two-fd"),
                                                         1e-3, hal::TorqueObject::kTargetTorqueFine);
   EXPECT_EQ(b.ifaces, (std::vector<std::string>{"can0", "can1"}));
@@ -71,6 +75,74 @@ TEST(BoardConfig, ExampleBusFileIsTheDefaultNetwork) {
   EXPECT_EQ(b.facade.sdo_timeout_ns, d.sdo_timeout_ns);
 }
 
+// One drive changed in the file (joint 4: node-ID, encoder counts, bus), nothing else:
+// its facade entries and its drive data (what the emulated node is built from) move,
+// every other value stays the committed file's.
+TEST(BoardConfig, OneDriveChangedMovesOnlyThatDrive) {
+  const board::BusFile a = board::load_bus_file(kDir + "bus_two_fd.json");
+  const std::string path = testing::TempDir() + "/bus_moved.json";
+  std::ofstream(path) << bus_with([](json& j) {
+                           j["joints"][3]["node_id"] = 12;
+                           j["joints"][3]["encoder_counts_per_rev"] = 65536;
+                           j["joints"][3]["bus"] = 1;
+                         }).dump();
+  const board::BusFile b = board::load_bus_file(path);
+  for (std::size_t j = 0; j < 7; ++j) {
+    const bool moved = j == 3;
+    EXPECT_EQ(b.facade.node[j], moved ? 12 : a.facade.node[j]) << j;
+    EXPECT_EQ(b.facade.bus[j], moved ? 1 : a.facade.bus[j]) << j;
+    EXPECT_EQ(b.arm.encoder_increments[j], moved ? 65536u : a.arm.encoder_increments[j]) << j;
+    EXPECT_EQ(b.arm.gear_ratio[j], a.arm.gear_ratio[j]) << j;
+    EXPECT_EQ(b.arm.rated_torque[static_cast<Eigen::Index>(j)],
+              a.arm.rated_torque[static_cast<Eigen::Index>(j)])
+        << j;
+    EXPECT_EQ(b.facade.rated_torque_mnm[j], a.facade.rated_torque_mnm[j]) << j;
+    EXPECT_DOUBLE_EQ(b.facade.increments_per_rad[j],
+                     (moved ? 4.0 : 1.0) * a.facade.increments_per_rad[j])
+        << j;
+    EXPECT_DOUBLE_EQ(b.facade.increments_per_rad[j], board::increments_per_rad(b.arm, j)) << j;
+  }
+  EXPECT_EQ(a.arm.encoder_increments[3], 16384u);
+  EXPECT_EQ(a.facade.node[3], 4);
+  EXPECT_EQ(a.facade.bus[3], 0);
+  EXPECT_EQ(b.facade.sensor.node, a.facade.sensor.node);
+  EXPECT_EQ(b.facade.sensor.bus, a.facade.sensor.bus);
+  EXPECT_EQ(b.ifaces, a.ifaces);
+}
+
+// The command-line options beside a bus file: --can renames the buses (same count),
+// the wall-clock options override the file's, the drive data stay the file's, and the
+// options the file's drive data say are refused.
+TEST(BoardConfig, OptionsBesideABusFile) {
+  const board::BusFile f = board::load_bus_file(kDir + "bus_two_fd.json");
+  auto parse = [&](std::vector<std::string> args) {
+    board::BusOptions o;
+    for (std::size_t i = 0; i < args.size(); ++i)
+      EXPECT_TRUE(board::parse_bus_option(args, i, o)) << args[i];
+    o.bus_file = "bus_two_fd.json";
+    board::apply_bus_file(o, f);
+    return o;
+  };
+  const board::BusOptions plain = parse({});
+  EXPECT_EQ(plain.ifaces, f.ifaces);
+  ASSERT_TRUE(plain.facade.has_value());
+  EXPECT_EQ(plain.facade->cycle_ns, f.facade.cycle_ns);
+  EXPECT_EQ(plain.facade->sdo_timeout_ns, f.facade.sdo_timeout_ns);
+  EXPECT_EQ(plain.arm.encoder_increments, f.arm.encoder_increments);
+  const board::BusOptions o = parse({"--can", "vcan0,vcan2", "--period-ms", "10",
+                                     "--sdo-timeout-ms", "500", "--heartbeat-timeout-ms", "400"});
+  EXPECT_EQ(o.ifaces, (std::vector<std::string>{"vcan0", "vcan2"}));
+  EXPECT_EQ(o.facade->cycle_ns, 10'000'000u);
+  EXPECT_EQ(o.facade->sdo_timeout_ns, 500'000'000u);
+  EXPECT_EQ(o.facade->heartbeat_timeout_ns, 400'000'000u);
+  EXPECT_EQ(o.facade->node, f.facade.node);
+  EXPECT_EQ(o.facade->bus, f.facade.bus);
+  EXPECT_EQ(o.facade->torque_object, f.facade.torque_object);
+  EXPECT_THROW(parse({"--can", "vcan0"}), std::invalid_argument);
+  EXPECT_THROW(parse({"--bus-layout", "one-fd"}), std::invalid_argument);
+  EXPECT_THROW(parse({"--torque-object", "per-mille"}), std::invalid_argument);
+}
+
 TEST(BoardConfig, BadBusFilesNameTheKey) {
   struct Case {
     std::function<void(json&)> change;
@@ -81,7 +153,12 @@ TEST(BoardConfig, BadBusFilesNameTheKey) {
       {[](json& j) { j["joints"][2]["bus"] = 2; }, "key 'joints[2].bus'"},
       {[](json& j) { j["joints"][0].erase("gear_ratio"); }, "key 'joints[0].gear_ratio': missing"},
       {[](json& j) { j["joints"][0]["gear_ratio"] = "160"; },
-       "key 'joints[0].gear_ratio': expected a number"},
+       "key 'joints[0].gear_ratio': expected a whole number"},
+      // 0x6091 is two UNSIGNED32 (motor revolutions : shaft revolutions, sub 2 = 1).
+      {[](json& j) { j["joints"][0]["gear_ratio"] = 160.5; },
+       "key 'joints[0].gear_ratio': expected a whole number"},
+      {[](json& j) { j["joints"][3]["encoder_counts_per_rev"] = 0; },
+       "key 'joints[3].encoder_counts_per_rev'"},
       {[](json& j) { j["joints"][6]["rated_torque_nm"] = 0; }, "key 'joints[6].rated_torque_nm'"},
       {[](json& j) { j["buses"][1].erase("data_bitrate"); }, "key 'buses[1].data_bitrate'"},
       {[](json& j) { j["fd"] = false; }, "key 'buses[0].data_bitrate': a classic bus"},

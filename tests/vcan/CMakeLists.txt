@@ -61,6 +61,16 @@ if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim AND TARGET lwrctl-board)
   set_tests_properties(vcan.two_process PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()
 
+# The drive data from the bus file (issue 20 item 2): lwrctl-ctrl and lwrctl-sim plant with
+# the committed bus file (their default) and with a copy in which joint 4 has another
+# node-ID, encoder resolution and bus; joint 4's frames must move, the rows must not
+# (tests/vcan/bus-file.sh, check_bus_file.py; docs/vcan.md). About 3 minutes.
+if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim)
+  add_test(NAME vcan.bus_file_moves_drive
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bus-file.sh ${CMAKE_BINARY_DIR} ${vm_out}/bus_file)
+  set_tests_properties(vcan.bus_file_moves_drive PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
+endif()
+
 # The cross-built aarch64 board program against the plant (issue 20 item 3): lwrctl-board
 # of the aarch64-linux toolchain under qemu-aarch64-static in the VM (with an LD_PRELOAD
 # library for the CAN socket options qemu-user does not translate: tests/vcan/qemu-user/)

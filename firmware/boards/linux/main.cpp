@@ -50,9 +50,11 @@ loop design, collision; docs/boards.md "Controller file"); every value is checke
 firmware's own configure() before any bus is opened. --bus FILE: the interfaces, bit
 rates, classic or FD, SYNC period, timeouts, torque object and per node its node-ID, bus,
 encoder counts, gear ratio, rated torque, optionally an EDS file whose identity is
-checked against 0x1000 / 0x1018 at start-up (docs/boards.md "Bus file"), instead of --can,
---bus-layout, --torque-object, --period-ms, --sdo-timeout-ms, --heartbeat-timeout-ms.
-A bad file: exit 3 naming the file and the key; nothing is sent on the bus.
+checked against 0x1000 / 0x1018 at start-up (docs/boards.md "Bus file"), instead of
+--bus-layout and --torque-object; --can (as many interfaces as the file has buses: other
+names for them), --period-ms, --sdo-timeout-ms, --heartbeat-timeout-ms given beside it
+override the file's values. A bad file: exit 3 naming the file and the key; nothing is
+sent on the bus.
 Before anything is sent it checks the kernel: PREEMPT_RT (/sys/kernel/realtime, uname -v)
 or a warning; --require-rt refuses to run without it.
 
@@ -125,12 +127,10 @@ Args parse(const std::vector<std::string>& a) {
     throw std::invalid_argument("--communication-test runs zero torque: no --controller");
   if (!r.bus.bus_file.empty()) {
     // Read here, before anything is opened: a bad file is exit 3 with nothing sent.
-    const board::BusFile b = board::load_bus_file(r.bus.bus_file);
-    r.bus.facade = b.facade;
-    r.bus.ifaces = b.ifaces;
-    r.bus.identity = b.identity;
+    board::apply_bus_file(r.bus, board::load_bus_file(r.bus.bus_file));
+  } else {
+    board::check_bus_options(r.bus);
   }
-  board::check_bus_options(r.bus);
   return r;
 }
 

@@ -28,9 +28,12 @@ using board::increments_per_rad;
 using board::kEndOfRunControlwords;
 using board::parse_bus_layout;
 
-// The emulated drive of joint j (node j + 1) and the sensor node.
-emulated::DriveConfig drive_config(const ArmDrives& d, std::size_t j);
-emulated::SensorConfig sensor_config();
+// The emulated drive of joint j and the sensor node, with the node-IDs of the facade's
+// configuration `net` (the bus file's, or the defaults: joint j is node j + 1, the sensor
+// node 8) and the drive data of `d`: both ends of the bus from the same data.
+emulated::DriveConfig drive_config(const hal::JointDrivesConfig& net, const ArmDrives& d,
+                                   std::size_t j);
+emulated::SensorConfig sensor_config(const hal::JointDrivesConfig& net);
 
 // The nodes' side of the plant: the measurement of this cycle (what the drives and the
 // sensor sample at a SYNC), the torque the drives apply.

@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "bus/arm_bus.hpp"
 #include "lwrctl/emulated/drive.hpp"
 #include "lwrctl/emulated/ft_sensor.hpp"
 #include "lwrctl/emulated/plant_io.hpp"
@@ -14,7 +15,6 @@
 #include "lwrctl/hal/joint_drives.hpp"
 #include "lwrctl/sim/canopen_transport.hpp"
 #include "lwrctl/sim/runner.hpp"
-#include "bus/arm_bus.hpp"
 
 namespace lwrctl::sim {
 
@@ -23,7 +23,6 @@ namespace can = lwrctl::hal::can;
 namespace em = lwrctl::emulated;
 
 namespace {
-
 
 // One bus's frames in candump -l lines, appended to a log shared by the buses.
 class CandumpLog final : public can::FrameMonitor {
@@ -75,12 +74,13 @@ struct CanopenBus::Impl {
     facade = facade_config(arm, BusLayout{o.buses, o.pdo_format}, o.dt, o.torque_object);
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       RigBus& b = *buses[facade.bus[j]];
-      drives.push_back(std::make_unique<em::EmulatedDrive>(*b.nodes, io, drive_config(arm, j)));
+      drives.push_back(
+          std::make_unique<em::EmulatedDrive>(*b.nodes, io, drive_config(facade, arm, j)));
       drives.back()->set_pdo_format(o.pdo_format);
       b.rack.add(*drives.back());
     }
     RigBus& sb = *buses[facade.sensor.bus];
-    sensor = std::make_unique<em::EmulatedForceSensor>(*sb.nodes, io, sensor_config());
+    sensor = std::make_unique<em::EmulatedForceSensor>(*sb.nodes, io, sensor_config(facade));
     sensor->set_pdo_format(o.pdo_format);
     sb.rack.add(*sensor);
   }
@@ -99,7 +99,8 @@ struct CanopenBus::Impl {
   // Steps 1-2 of a cycle at bus time now.
   bool sample(const Measurement& m, Measurement& seen, Vec7& applied) {
     io.m = m;
-    if (opt.fault_at && running && static_cast<double>(cycles) * opt.dt >= *opt.fault_at && !fault_injected) {
+    if (opt.fault_at && running && static_cast<double>(cycles) * opt.dt >= *opt.fault_at &&
+        !fault_injected) {
       drives[static_cast<std::size_t>(opt.fault_joint)]->inject_over_temperature();
       fault_injected = true;
     }
@@ -144,7 +145,8 @@ struct CanopenBus::Impl {
     std::array<double, hal::kJointCount> t{};
     for (std::size_t j = 0; j < hal::kJointCount; ++j) t[j] = tau[static_cast<Eigen::Index>(j)];
     const hal::Status s = jd.write(now + cycle_ns / 5, t);
-    if (s == hal::Status::kQueueFull || s == hal::Status::kBusOff || s == hal::Status::kInvalidArgument)
+    if (s == hal::Status::kQueueFull || s == hal::Status::kBusOff ||
+        s == hal::Status::kInvalidArgument)
       fail("CANopen: write() failed");
     now += cycle_ns;
     if (running) ++cycles;
@@ -177,7 +179,8 @@ struct CanopenBus::Impl {
     }
     std::array<can::Port*, 2> ports{};
     for (std::size_t i = 0; i < buses.size(); ++i) ports[i] = buses[i]->master;
-    if (jd.init(std::span<can::Port* const>(ports.data(), buses.size()), facade) != hal::Status::kOk) {
+    if (jd.init(std::span<can::Port* const>(ports.data(), buses.size()), facade) !=
+        hal::Status::kOk) {
       fail("CANopen: init() refused the configuration");
       return false;
     }

@@ -12,12 +12,12 @@
 #include <limits>
 #include <stdexcept>
 
+#include "bus/socketcan_nodes.hpp"
 #include "lwrctl/emulated/bus_server.hpp"
 #include "lwrctl/emulated/node.hpp"
 #include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia402/state_machine.hpp"
 #include "lwrctl/sim/runner.hpp"
-#include "bus/socketcan_nodes.hpp"
 
 namespace lwrctl::sim {
 
@@ -36,24 +36,25 @@ std::uint64_t bus_time_ns() {
 
 struct SocketCanPlantTransport::Impl {
   explicit Impl(const SocketCanPlantOptions& o) : opt(o) {
-    if (o.ifaces.size() != static_cast<std::size_t>(o.layout.buses))
-      throw std::invalid_argument("--can: the bus layout has " + std::to_string(o.layout.buses) +
+    const hal::JointDrivesConfig& net = o.net;
+    std::size_t buses = net.sensor.bus + 1u;
+    for (std::uint8_t b : net.bus) buses = std::max<std::size_t>(buses, b + 1u);
+    if (o.ifaces.size() != buses)
+      throw std::invalid_argument("--can: the bus file has " + std::to_string(buses) +
                                   " bus(es), got " + std::to_string(o.ifaces.size()) +
                                   " interface(s)");
-    const hal::JointDrivesConfig facade =
-        facade_config(o.arm, o.layout, o.dt, hal::TorqueObject::kTargetTorqueFine);
     for (const std::string& i : o.ifaces) ports.push_back(std::make_unique<LoggedSocketCan>(i));
     bus_nodes.resize(ports.size());
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
-      LoggedSocketCan& p = *ports[facade.bus[j]];
-      drives.push_back(std::make_unique<em::EmulatedDrive>(p, io, drive_config(o.arm, j)));
-      drives.back()->set_pdo_format(o.layout.pdo_format);
-      bus_nodes[facade.bus[j]].push_back(drives.back().get());
+      LoggedSocketCan& p = *ports[net.bus[j]];
+      drives.push_back(std::make_unique<em::EmulatedDrive>(p, io, drive_config(net, o.arm, j)));
+      drives.back()->set_pdo_format(net.pdo_format);
+      bus_nodes[net.bus[j]].push_back(drives.back().get());
     }
     sensor =
-        std::make_unique<em::EmulatedForceSensor>(*ports[facade.sensor.bus], io, sensor_config());
-    sensor->set_pdo_format(o.layout.pdo_format);
-    bus_nodes[facade.sensor.bus].push_back(sensor.get());
+        std::make_unique<em::EmulatedForceSensor>(*ports[net.sensor.bus], io, sensor_config(net));
+    sensor->set_pdo_format(net.pdo_format);
+    bus_nodes[net.sensor.bus].push_back(sensor.get());
     for (std::size_t b = 0; b < ports.size(); ++b) {
       server.add_bus(*ports[b]);
       for (em::Node* n : bus_nodes[b]) server.add(b, *n);
@@ -110,8 +111,8 @@ struct SocketCanPlantTransport::Impl {
   std::unique_ptr<em::EmulatedForceSensor> sensor;
   em::BusServer server;
   PortClock clock{ports};
-  long cycle_syncs = 0;                       // SYNC count the last cycle waited for
-  std::vector<double> gaps_ms;                // wall time between the SYNCs of consecutive cycles
+  long cycle_syncs = 0;            // SYNC count the last cycle waited for
+  std::vector<double> gaps_ms;     // wall time between the SYNCs of consecutive cycles
   std::vector<double> outside_ms;  // wall time between cycle() calls: physics, ground truth, CSV
   Clock::time_point left_at{};
   Clock::time_point last_sync_at{};
@@ -142,10 +143,14 @@ firmware::Status SocketCanPlantTransport::start(const Measurement& first) {
   const std::uint64_t now = bus_time_ns();
   for (auto& d : s.drives) d->power_on(now);
   s.sensor->power_on(now);
-  std::string names;
-  for (const auto& p : s.ports) names += (names.empty() ? "" : ",") + p->iface();
-  std::printf("lwrctl-sim plant: nodes 1-8 powered on (%s), waiting for the controller\n",
-              names.c_str());
+  std::string nodes;
+  for (std::size_t b = 0; b < s.bus_nodes.size(); ++b) {
+    if (b > 0) nodes.append("; ");
+    nodes.append(s.ports[b]->iface()).append(":");
+    for (const em::Node* n : s.bus_nodes[b]) nodes.append(" ").append(std::to_string(n->node_id()));
+  }
+  std::printf("lwrctl-sim plant: nodes powered on (%s), waiting for the controller\n",
+              nodes.c_str());
   std::fflush(stdout);
   const auto deadline = Clock::now() + std::chrono::duration<double>(s.opt.start_timeout_s);
   // Until a SYNC finds every drive enabled: the controller's first active read.

@@ -16,9 +16,12 @@
 namespace lwrctl::sim {
 
 struct SocketCanPlantOptions {
-  std::vector<std::string> ifaces{"vcan0", "vcan2"};  // one per bus of the layout
-  BusLayout layout{};
-  ArmDrives arm{};
+  std::vector<std::string> ifaces{"vcan0", "vcan2"};  // one per bus of `net`
+  // The network as the bus file gives it (board::load_bus_file: the controller reads the
+  // same file): node-ID and bus of each drive and of the sensor, classic or FD. The
+  // emulated nodes answer on these node-IDs, on these buses.
+  hal::JointDrivesConfig net{};
+  ArmDrives arm{};  // per drive: encoder counts, gear ratio, rated torque
   double dt = 0.001;
   double start_timeout_s = 20.0;  // power-on to every drive in operation enabled (StartTimeout)
   double sync_timeout_s = 1.0;    // no SYNC for this long: the controller is gone

@@ -29,7 +29,12 @@ Mat4 dh_transform(const DhRow& r, double q) {
 
 }  // namespace
 
-std::filesystem::path source_dir() { return std::filesystem::path(LWRCTL_SOURCE_DIR).lexically_normal(); }
+std::filesystem::path source_dir() {
+  return std::filesystem::path(LWRCTL_SOURCE_DIR).lexically_normal();
+}
+std::filesystem::path default_bus_file() {
+  return source_dir() / "firmware" / "boards" / "linux" / "config" / "bus_two_fd.json";
+}
 std::filesystem::path default_description_path() { return source_dir() / "model" / "lwr4.json"; }
 
 RobotDescription load_description(const std::filesystem::path& file) {
@@ -63,7 +68,8 @@ RobotDescription load_description(const std::filesystem::path& file) {
 std::array<Mat4, kJoints + 1> dh_forward(const RobotDescription& d, const Vec7& q) {
   std::array<Mat4, kJoints + 1> t;
   t[0].setIdentity();
-  for (std::size_t i = 0; i < 7; ++i) t[i + 1] = t[i] * dh_transform(d.dh[i], q[static_cast<Eigen::Index>(i)]);
+  for (std::size_t i = 0; i < 7; ++i)
+    t[i + 1] = t[i] * dh_transform(d.dh[i], q[static_cast<Eigen::Index>(i)]);
   return t;
 }
 

@@ -19,6 +19,7 @@
 #include "report/output.hpp"
 #ifdef LWRCTL_HAVE_SOCKETCAN
 #include "bus/socketcan_nodes.hpp"
+#include "lwrctl/board/config_file.hpp"
 #endif
 
 namespace lwrctl::sim {
@@ -38,8 +39,8 @@ usage:
   lwrctl-sim demo [--out DIR] [--duration S] [--no-plots] [--cases case1,case2,case3] [--check]
                   [--transport direct|canopen|both] [--torque-object fine|per-mille]
                   [--max-steps N] [--max-csv-bytes N] [--mcap] [--no-replay]
-  lwrctl-sim plant --can IFACE[,IFACE2] NAME|FILE [--duration S] [--out DIR] [--no-plots]
-                   [--bus-layout two-fd|one-fd|one-classic] [--rt-priority N]
+  lwrctl-sim plant NAME|FILE [--bus BUS.json] [--can IFACE[,IFACE2]] [--duration S]
+                   [--out DIR] [--no-plots] [--rt-priority N]
                    [--startup-timeout S] [--sync-timeout S] [--mcap] [--no-replay]
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S | --seeds A..B|A,B,..]
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
@@ -56,9 +57,14 @@ run    one scenario (NAME = case1, case2, case3 from sim_host/scenarios/, or a J
        (default DIR: out/NAME_obs or out/NAME_noobs). --no-observer switches the
        observer compensation off (the observer still estimates, for the plots).
 plant  the plant side of the two-process loop (issue 10, docs/vcan.md): the Bullet plant
-       with the emulated drives and the force sensor on SocketCAN (--can, one
-       interface per bus of --bus-layout; default two-fd: --can vcan0,vcan2), one
-       physics step per SYNC of the controller (lwrctl-ctrl on the same interfaces).
+       with the emulated drives and the force sensor on SocketCAN, one physics step
+       per SYNC of the controller (lwrctl-ctrl or lwrctl-board on the same interfaces).
+       The nodes are those of the bus file (--bus, default the committed
+       firmware/boards/linux/config/bus_two_fd.json, the controller's default too):
+       node-IDs, bus of each node, classic or FD, encoder counts, gear ratio, rated
+       torque (docs/boards.md "Bus file"); --can names the interfaces, one per bus of
+       the file, instead of the file's (the VM tests: --can vcan0,vcan2). A bad bus
+       file: exit 3, nothing opened.
        Writes the run's outputs like run (ground truth, task errors), bus.log of what
        the nodes received and sent; default DIR out/NAME_plant. Exit 7 when the
        controller stops sending SYNC or disables the drives before the end; exit 10
@@ -413,7 +419,7 @@ struct RunArgs {
   std::optional<std::string> scenario, out;
   std::optional<double> duration, drive_fault_at;
   std::string transport;
-  std::optional<std::string> torque_object, bus_layout, can_list;
+  std::optional<std::string> torque_object, bus_layout, can_list, bus_file;
   bool observer = true, plots = true, check = false;
   bool mcap = false, replay = true;  // issue 22
   int rt_priority = 0;
@@ -423,7 +429,7 @@ struct RunArgs {
 };
 
 using RunOption = Option<RunArgs>;
-const std::array<RunOption, 19> kRunOptions{{
+const std::array<RunOption, 20> kRunOptions{{
     {"--no-observer", kRun, false, [](RunArgs& r, const std::string&) { r.observer = false; }},
     {"--transport", kRun | kDemo, true,
      [](RunArgs& r, const std::string& v) {
@@ -441,6 +447,11 @@ const std::array<RunOption, 19> kRunOptions{{
        r.torque_object = v;
      }},
     {"--can", kPlant, true, [](RunArgs& r, const std::string& v) { r.can_list = v; }},
+    {"--bus", kPlant, true,
+     [](RunArgs& r, const std::string& v) {
+       if (v.empty()) throw std::invalid_argument("--bus: expected a bus file");
+       r.bus_file = v;
+     }},
     {"--startup-timeout", kPlant, true,
      [](RunArgs& r, const std::string& v) {
        r.startup_timeout = parse_duration("--startup-timeout", v);
@@ -453,7 +464,7 @@ const std::array<RunOption, 19> kRunOptions{{
      [](RunArgs& r, const std::string& v) {
        r.rt_priority = count_option("--rt-priority", v, 1, 99);
      }},
-    {"--bus-layout", kRun | kPlant, true,
+    {"--bus-layout", kRun, true,
      [](RunArgs& r, const std::string& v) {
        if (v != "two-fd" && v != "one-fd" && v != "one-classic")
          throw std::invalid_argument("--bus-layout: expected two-fd, one-fd or one-classic, got '" +
@@ -550,15 +561,14 @@ int run_main(const RunArgs& r) {
 int plant_main(const RunArgs& r) {
 #ifdef LWRCTL_HAVE_SOCKETCAN
   if (!r.scenario) throw std::invalid_argument("plant: which scenario? (see --help)");
-  if (!r.can_list) throw std::invalid_argument("plant: --can IFACE[,IFACE2] is required");
   const Scenario sc = load_scenario(scenario_path(*r.scenario));
   RunOptions ro;
   ro.plots = r.plots;
   ro.duration = r.duration;
   ro.limits = r.limits;
   ro.transport = "socketcan-plant";
-  if (r.bus_layout) ro.bus_layout = *r.bus_layout;
-  ro.can_ifaces = parse_can_list(*r.can_list);
+  if (r.bus_file) ro.bus_file = *r.bus_file;
+  if (r.can_list) ro.can_ifaces = parse_can_list(*r.can_list);
   ro.rt_priority = r.rt_priority;
   if (r.startup_timeout) ro.startup_timeout_s = *r.startup_timeout;
   if (r.sync_timeout) ro.sync_timeout_s = *r.sync_timeout;
@@ -651,6 +661,12 @@ int cli_main(int argc, char** argv) {
   } catch (const BusError& e) {
     std::cerr << "lwrctl-sim: bus error: " << e.what() << "\n";
     return kExitBus;
+#ifdef LWRCTL_HAVE_SOCKETCAN
+  } catch (const board::ConfigError& e) {
+    // A bad bus file (plant --bus): exit 3 like a bad scenario, before any interface opens.
+    std::cerr << "lwrctl-sim: bus file error: " << e.what() << "\n";
+    return kExitScenario;
+#endif
   } catch (const std::exception& e) {
     std::cerr << "lwrctl-sim: internal error: " << e.what() << "\n";
     return kExitInternal;

@@ -5,7 +5,7 @@
 // end of the run, ctrl.csv / ctrl_summary.json) is board::run_on_can; this file only
 // turns the scenario into the firmware controller (sim::make_controller).
 //
-// Exit codes: 0 run complete; 2 usage; 3 invalid scenario; 4 an output could not be
+// Exit codes: 0 run complete; 2 usage; 3 invalid scenario or bus file; 4 an output could not be
 // written; 7 the bus failed (drive fault, lost node, interface error, a refused
 // configuration); 8 the controller latched a fault (stale data): drives disabled;
 // 9 interrupted (SIGINT / SIGTERM): drives disabled; 10 the drives did not come up
@@ -19,6 +19,7 @@
 
 #include "bus/arm_bus.hpp"
 #include "lwrctl/board/program.hpp"
+#include "lwrctl/sim/description.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
 #include "report/output.hpp"
@@ -37,8 +38,8 @@ static_assert(board::kExitBus == sim::kExitBus &&
 constexpr const char* kUsage = R"(lwrctl-ctrl: the controller of a simulation scenario on SocketCAN
 
 usage:
-  lwrctl-ctrl --can IFACE[,IFACE2] [--scenario] NAME|FILE [--duration S] [--no-observer]
-              [--out DIR] [bus and loop options]
+  lwrctl-ctrl [--scenario] NAME|FILE [--bus BUS.json] [--can IFACE[,IFACE2]] [--duration S]
+              [--no-observer] [--out DIR] [bus and loop options]
 
 The board program's loop (lwrctl-board) with the firmware controller of the scenario
 (case1..3 or a JSON file) instead of the board's hold-where-it-is configuration: the
@@ -47,9 +48,15 @@ sensor by SDO, enables them, then one cycle per period (read the TPDOs, step, wr
 RPDOs and the SYNC) for the scenario's duration. At the end (also after a signal or an
 error) it disables the drives with zero torque, controlword 0x0007 (disable operation),
 0x0006 (shutdown), 0x0000 (disable voltage), each once the drive reports the previous
-step, then sends NMT stop (broadcast) on every bus. No quick stop is sent. The default
-bus layout is two CAN FD buses (--can vcan0,vcan2); one-fd / one-classic use one
-interface. Writes DIR/ctrl.csv (per cycle: time, q, tau, mode, fresh bits, wake-up
+step, then sends NMT stop (broadcast) on every bus. No quick stop is sent.
+The network is the bus file's (--bus, default the committed
+firmware/boards/linux/config/bus_two_fd.json, which `lwrctl-sim plant` reads by default
+too; docs/boards.md "Bus file"): interfaces, classic or FD, SYNC period, timeouts, torque
+object, and per node its node-ID, bus, encoder counts, gear ratio, rated torque (and an
+EDS identity checked at start-up). --can (one interface per bus of the file: other names
+for them), --period-ms, --sdo-timeout-ms and --heartbeat-timeout-ms override the file's
+values; --bus-layout and --torque-object are refused (the file says them). A bad bus file:
+exit 3, nothing sent. Writes DIR/ctrl.csv (per cycle: time, q, tau, mode, fresh bits, wake-up
 lateness, step time, feedback arrival) and DIR/ctrl_summary.json (default DIR:
 out/NAME_ctrl). The VM tests run at a tenth of real time (--period-ms 10): software
 emulation cannot carry the two processes at 1 kHz, and raise --sdo-timeout-ms and
@@ -57,7 +64,7 @@ emulation cannot carry the two processes at 1 kHz, and raise --sdo-timeout-ms an
 
 )";
 constexpr const char* kExitHelp = R"(
-exit codes: 0 complete, 2 usage, 3 scenario, 4 output, 7 bus, 8 controller fault,
+exit codes: 0 complete, 2 usage, 3 scenario or bus file, 4 output, 7 bus, 8 controller fault,
 9 interrupted, 10 the drives did not come up within --startup-timeout (default 20 s),
 12 --require-rt and the kernel is not PREEMPT_RT.
 )";
@@ -78,7 +85,9 @@ Args parse(const std::vector<std::string>& a) {
       return a[++i];
     };
     if (board::parse_bus_option(a, i, r.bus)) continue;
-    if (a[i] == "--scenario") {
+    if (a[i] == "--bus") {
+      r.bus.bus_file = value("--bus");
+    } else if (a[i] == "--scenario") {
       r.scenario = value("--scenario");
     } else if (a[i] == "--duration") {
       r.duration = sim::parse_number("--duration", value("--duration"), 0.0, 1e9, true, "s");
@@ -92,8 +101,10 @@ Args parse(const std::vector<std::string>& a) {
       throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
     }
   }
-  board::check_bus_options(r.bus);
   if (r.scenario.empty()) throw std::invalid_argument("which scenario? (see --help)");
+  if (r.bus.bus_file.empty()) r.bus.bus_file = sim::default_bus_file().string();
+  // Read here, before anything is opened: a bad file is exit 3 with nothing sent.
+  board::apply_bus_file(r.bus, board::load_bus_file(r.bus.bus_file));
   return r;
 }
 
@@ -145,7 +156,6 @@ int run(const Args& args) {
   ro.transport = "direct";  // the firmware in this process; the plant is on the bus
   const sim::RunPlan plan = sim::plan_run(sc, ro);
   ScenarioController ctl(sc, sim::make_controller(sc, ro, plan.dt));
-  const sim::RobotDescription desc = sim::load_robot(sc);
   const std::filesystem::path out_dir = args.out
                                             ? std::filesystem::path(*args.out)
                                             : std::filesystem::path("out") / (sc.name + "_ctrl");
@@ -156,10 +166,8 @@ int run(const Args& args) {
                     ? " every " + std::to_string(*args.bus.period_ms) + " ms of wall time"
                     : std::string())
             << "\n";
-  sim::ArmDrives arm;
-  arm.rated_torque = desc.tau_max;
   const board::CanRun run =
-      board::run_on_can("lwrctl-ctrl", args.bus, arm, plan.dt, plan.steps, ctl);
+      board::run_on_can("lwrctl-ctrl", args.bus, args.bus.arm, plan.dt, plan.steps, ctl);
   if (!run.started) return run.rc;  // nothing was sent: no outputs
   nlohmann::json extra;
   extra["program"] = "lwrctl-ctrl";
@@ -187,6 +195,9 @@ int main(int argc, char** argv) {
     return run(parse(a));
   } catch (const sim::ScenarioError& e) {
     std::cerr << "lwrctl-ctrl: scenario error: " << e.what() << "\n";
+    return sim::kExitScenario;
+  } catch (const board::ConfigError& e) {
+    std::cerr << "lwrctl-ctrl: " << e.what() << "\n";
     return sim::kExitScenario;
   } catch (const std::invalid_argument& e) {
     std::cerr << "lwrctl-ctrl: " << e.what() << "\n";

@@ -3,6 +3,7 @@
 #include "lwrctl/sim/canopen_transport.hpp"
 #ifdef LWRCTL_HAVE_SOCKETCAN
 #include "bus/socketcan_plant.hpp"
+#include "lwrctl/board/config_file.hpp"
 #endif
 
 #include <algorithm>
@@ -245,10 +246,14 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     // The controller is the other process (lwrctl-ctrl); this one only checks that the
     // scenario configures (the same checks as lwrctl-ctrl's), and its layout is the
     // ground truth's.
+    // The nodes from the bus file the controller reads too (board::load_bus_file:
+    // node-IDs, buses, FD, encoder counts, gear ratios, rated torques).
+    const board::BusFile bf =
+        board::load_bus_file(ro.bus_file.empty() ? default_bus_file() : ro.bus_file);
     SocketCanPlantOptions po;
-    po.ifaces = ro.can_ifaces;
-    po.layout = parse_bus_layout(ro.bus_layout);
-    po.arm.rated_torque = mp.tau_max;
+    po.ifaces = ro.can_ifaces.empty() ? bf.ifaces : ro.can_ifaces;
+    po.net = bf.facade;
+    po.arm = bf.arm;
     po.dt = dt;
     po.rt_priority = ro.rt_priority;
     po.start_timeout_s = ro.startup_timeout_s;

@@ -18,8 +18,8 @@ BusLayout parse_bus_layout(const std::string& name) {
                               name.substr(0, 40) + "'");
 }
 
-double increments_per_rad(const ArmDrives& d) {
-  return static_cast<double>(d.encoder_increments) * static_cast<double>(d.gear_ratio) /
+double increments_per_rad(const ArmDrives& d, std::size_t j) {
+  return static_cast<double>(d.encoder_increments[j]) * static_cast<double>(d.gear_ratio[j]) /
          (2.0 * std::numbers::pi);
 }
 
@@ -40,8 +40,8 @@ hal::JointDrivesConfig facade_config(const ArmDrives& d, const BusLayout& layout
   hal::JointDrivesConfig c{};
   if (layout.buses == 1) c = hal::single_bus(c);
   c.pdo_format = layout.pdo_format;
-  const double k = increments_per_rad(d);
   for (std::size_t j = 0; j < hal::kJointCount; ++j) {
+    const double k = increments_per_rad(d, j);
     c.rated_torque_mnm[j] = rated_torque_mnm(d, j);
     c.increments_per_rad[j] = k;
     c.velocity_units_per_rad_s[j] = k;  // 0x606C in increments/s
@@ -83,7 +83,7 @@ FacadeError facade_error(const hal::JointDrives& jd) {
   FacadeError e;
   e.error = jd.error();
   e.slot = jd.error_joint();
-  const hal::JointDrivesConfig layout{};
+  const hal::JointDrivesConfig& layout = jd.config();
   e.node = e.slot < hal::kJointCount ? layout.node[e.slot] : layout.sensor.node;
   e.last_emcy = jd.emcy().last(e.node).code;
   e.abort_code = jd.abort_code();

@@ -236,13 +236,17 @@ BusFile load_bus_file(const std::filesystem::path& path) {
       if (!n.contains(req)) config_fail(file, k + "." + req, "missing");
     const long enc =
         at.integer_in(n["encoder_counts_per_rev"], k + ".encoder_counts_per_rev", 1, 1L << 31);
-    const double gear = at.number_in(n["gear_ratio"], k + ".gear_ratio", 1, 10'000, "");
+    // 0x6091: motor revolutions (sub 1) per shaft revolution (sub 2 = 1), UNSIGNED32.
+    const long gear = at.integer_in(n["gear_ratio"], k + ".gear_ratio", 1, 10'000);
     const double rated =
         at.number_in(n["rated_torque_nm"], k + ".rated_torque_nm", 0.001, 4e6, "N m");
-    const double per_rad = static_cast<double>(enc) * gear / (2.0 * std::numbers::pi);
+    b.arm.encoder_increments[i] = static_cast<std::uint32_t>(enc);
+    b.arm.gear_ratio[i] = static_cast<std::uint32_t>(gear);
+    b.arm.rated_torque[static_cast<Eigen::Index>(i)] = rated;
+    const double per_rad = increments_per_rad(b.arm, i);
     c.increments_per_rad[i] = per_rad;
     c.velocity_units_per_rad_s[i] = per_rad;  // 0x606C in increments/s
-    c.rated_torque_mnm[i] = static_cast<std::uint32_t>(std::llround(rated * 1000.0));
+    c.rated_torque_mnm[i] = rated_torque_mnm(b.arm, i);
   }
   if (!j.contains("force_sensor")) config_fail(file, "force_sensor", "missing");
   const json& s = at.object(j["force_sensor"], "force_sensor");

@@ -168,8 +168,7 @@ bool parse_bus_option(const std::vector<std::string>& a, std::size_t& i, BusOpti
 void check_bus_options(const BusOptions& o) {
   if (o.facade) {
     for (const std::string& g : o.given)
-      if (g == "--can" || g == "--bus-layout" || g == "--torque-object" || g == "--period-ms" ||
-          g == "--sdo-timeout-ms" || g == "--heartbeat-timeout-ms")
+      if (g == "--bus-layout" || g == "--torque-object")
         throw std::invalid_argument(g + ": the bus file " + o.bus_file +
                                     " says this (one or the other)");
     return;
@@ -179,6 +178,30 @@ void check_bus_options(const BusOptions& o) {
   if (static_cast<int>(o.ifaces.size()) != buses)
     throw std::invalid_argument("--can: the bus layout " + o.layout + " needs " +
                                 std::to_string(buses) + " interface(s)");
+}
+
+void apply_bus_file(BusOptions& o, const BusFile& b) {
+  auto given = [&](const char* opt) {
+    return std::find(o.given.begin(), o.given.end(), opt) != o.given.end();
+  };
+  hal::JointDrivesConfig c = b.facade;
+  if (given("--can")) {
+    if (o.ifaces.size() != b.ifaces.size())
+      throw std::invalid_argument("--can: the bus file " + o.bus_file + " has " +
+                                  std::to_string(b.ifaces.size()) + " bus(es), got " +
+                                  std::to_string(o.ifaces.size()) + " interface(s)");
+  } else {
+    o.ifaces = b.ifaces;
+  }
+  if (o.period_ms) c.cycle_ns = static_cast<std::uint64_t>(std::llround(*o.period_ms * 1e6));
+  if (given("--sdo-timeout-ms"))
+    c.sdo_timeout_ns = static_cast<std::uint64_t>(o.sdo_timeout_ms * 1e6);
+  if (given("--heartbeat-timeout-ms"))
+    c.heartbeat_timeout_ns = static_cast<std::uint64_t>(o.heartbeat_timeout_ms * 1e6);
+  o.facade = c;
+  o.arm = b.arm;
+  o.identity = b.identity;
+  check_bus_options(o);
 }
 
 KernelInfo read_kernel_info() {

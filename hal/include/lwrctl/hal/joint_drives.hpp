@@ -63,9 +63,9 @@ enum class TorqueObject : std::uint8_t {
 
 // The tip force/torque sensor node (docs/hal.md "Force sensor node").
 struct ForceSensorConfig {
-  std::uint8_t node{8};           // 1..127; 0: no sensor on this facade
-  std::uint8_t bus{1};            // port index
-  double newton_per_unit{1e-3};   // 0x2100 scaling: INTEGER32 in mN
+  std::uint8_t node{8};          // 1..127; 0: no sensor on this facade
+  std::uint8_t bus{1};           // port index
+  double newton_per_unit{1e-3};  // 0x2100 scaling: INTEGER32 in mN
 };
 
 struct JointDrivesConfig {
@@ -74,15 +74,16 @@ struct JointDrivesConfig {
   std::array<std::uint8_t, kJointCount> bus{0, 0, 0, 0, 1, 1, 1};
   cia301::PdoFormat pdo_format{cia301::PdoFormat::kFdBrs};
   ForceSensorConfig sensor{};
-  std::array<std::uint32_t, kJointCount> rated_torque_mnm{};   // 0x6076 of each drive, mN m
-  std::array<double, kJointCount> increments_per_rad{};        // 0x6064 scaling (encoder x gear / 2 pi)
-  std::array<double, kJointCount> velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
+  std::array<std::uint32_t, kJointCount> rated_torque_mnm{};  // 0x6076 of each drive, mN m
+  std::array<double, kJointCount> increments_per_rad{};  // 0x6064 scaling (encoder x gear / 2 pi)
+  std::array<double, kJointCount>
+      velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
   // Per mille works with every CiA 402 drive, at a step of rated / 1000 (0.176 N m for
   // 176 N m); fine (0.1 mN m steps) needs the 0x2071 / 0x2077 objects of the arm's drives.
   TorqueObject torque_object{TorqueObject::kTargetTorquePerMille};
-  std::uint64_t cycle_ns{1'000'000};                 // SYNC period
-  std::uint16_t heartbeat_producer_ms{20};           // written to 0x1017
-  std::uint64_t heartbeat_timeout_ns{100'000'000};   // consumer side
+  std::uint64_t cycle_ns{1'000'000};                // SYNC period
+  std::uint16_t heartbeat_producer_ms{20};          // written to 0x1017
+  std::uint64_t heartbeat_timeout_ns{100'000'000};  // consumer side
   std::uint64_t sdo_timeout_ns{50'000'000};
   std::uint64_t activate_timeout_ns{1'000'000'000};  // walk to operation enabled
 };
@@ -144,10 +145,10 @@ struct ConfigFailure {
 
 // Frames the facade received and did not use, by reason (nothing is dropped silently).
 struct FacadeCounters {
-  std::uint32_t unknown_id{0};    // no node of this facade sends that COB-ID (or not now)
-  std::uint32_t malformed{0};     // a PDO / heartbeat / EMCY / SDO of ours that did not decode
-  std::uint32_t wrong_bus{0};     // a frame of one of our nodes on the other port
-  std::uint32_t duplicate_pdo{0}; // a TPDO arriving twice in one cycle (the later one wins)
+  std::uint32_t unknown_id{0};     // no node of this facade sends that COB-ID (or not now)
+  std::uint32_t malformed{0};      // a PDO / heartbeat / EMCY / SDO of ours that did not decode
+  std::uint32_t wrong_bus{0};      // a frame of one of our nodes on the other port
+  std::uint32_t duplicate_pdo{0};  // a TPDO arriving twice in one cycle (the later one wins)
 };
 
 class JointDrives {
@@ -155,7 +156,8 @@ class JointDrives {
   // kInvalidArgument for no port or a null one, more than kMaxBuses ports, a bus index
   // without a port, a node outside 1..127, duplicate nodes (sensor included), rated
   // torque 0, a non-finite or zero scaling, cycle 0, an unknown torque object or format.
-  [[nodiscard]] Status init(std::span<can::Port* const> ports, const JointDrivesConfig& cfg) noexcept;
+  [[nodiscard]] Status init(std::span<can::Port* const> ports,
+                            const JointDrivesConfig& cfg) noexcept;
   // One port: every bus index of `cfg` must be 0 (see single_bus()).
   [[nodiscard]] Status init(can::Port& port, const JointDrivesConfig& cfg) noexcept;
   // Starts the configuration (from kInitialized, kInactive or kError). kBadCommand in
@@ -169,16 +171,19 @@ class JointDrives {
   // checks heartbeats and timeouts. kOk, or the status of a failed send.
   [[nodiscard]] Status read(std::uint64_t now_ns, JointFeedback& out) noexcept;
   // Sends the RPDOs (controlword + target torque) and the SYNC when the drives are
-  // operational (one SYNC per port). Torque is applied only in kActive (else 0), rounded to the nearest step
-  // of the torque object (per mille of the rated torque, or 0.1 mN m). A non-finite torque
-  // sends 0 for that joint and returns kNonFinite; a torque beyond the object's data type
+  // operational (one SYNC per port). Torque is applied only in kActive (else 0), rounded to the
+  // nearest step of the torque object (per mille of the rated torque, or 0.1 mN m). A non-finite
+  // torque sends 0 for that joint and returns kNonFinite; a torque beyond the object's data type
   // (INTEGER16 per mille, INTEGER32 0.1 mN m) is saturated and returns kClamped (the others
   // are still sent). The drive limits further, to its max torque 0x6072.
-  [[nodiscard]] Status write(std::uint64_t now_ns, const std::array<double, kJointCount>& torque_nm) noexcept;
+  [[nodiscard]] Status write(std::uint64_t now_ns,
+                             const std::array<double, kJointCount>& torque_nm) noexcept;
 
   [[nodiscard]] DrivesState state() const noexcept { return state_; }
   [[nodiscard]] DrivesError error() const noexcept { return error_; }
   [[nodiscard]] std::size_t error_joint() const noexcept { return error_joint_; }
+  // The configuration init() accepted (node-IDs and buses for the messages).
+  [[nodiscard]] const JointDrivesConfig& config() const noexcept { return cfg_; }
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
   // Valid after a configuration error (see ConfigFailure); zero otherwise.
   [[nodiscard]] const ConfigFailure& config_failure() const noexcept { return failure_; }
@@ -216,7 +221,8 @@ class JointDrives {
   [[nodiscard]] Status advance_configuration(std::uint64_t now_ns) noexcept;
   void fail(DrivesError e, std::size_t joint) noexcept;
   void fail_step(DrivesError e, std::uint32_t value) noexcept;  // the current step failed
-  void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept;
+  void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
+              JointFeedback& out) noexcept;
   void handle_sdo(const can::Frame& f) noexcept;
   [[nodiscard]] bool has_sensor() const noexcept { return cfg_.sensor.node != 0; }
   [[nodiscard]] std::uint8_t slot_node(std::size_t slot) const noexcept {
@@ -266,8 +272,8 @@ class JointDrives {
   // lookup and the function's comparisons.
   std::array<std::uint8_t, can::kMaxStandardId + 1> route_{};
   std::array<std::uint8_t, kSlots> bus_of_slot_{};  // slot_bus(), set by init()
-  JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
-  std::uint64_t started_ns_{0};  // NMT start sent
+  JointFeedback fb_{};                  // the latest values; a stale joint keeps its last ones
+  std::uint64_t started_ns_{0};         // NMT start sent
   std::array<bool, kSlots> started_{};  // a heartbeat after the start said operational
   // The last heartbeat scan of read() (running) found every slot started and none lost,
   // and nothing it reads has changed since: no heartbeat frame reached the consumer, its

@@ -25,9 +25,9 @@ struct DhRow {
 struct LinkDescription {
   std::string name;
   double mass = 0;
-  Vec3 com = Vec3::Zero();            // DH frame i
+  Vec3 com = Vec3::Zero();                // DH frame i
   Mat3 inertia_about_com = Mat3::Zero();  // DH frame i, about the COM
-  double radius = 0, length = 0;      // collision cylinder (centred on the COM)
+  double radius = 0, length = 0;          // collision cylinder (centred on the COM)
 };
 
 struct RobotDescription {
@@ -44,6 +44,9 @@ RobotDescription load_description(const std::filesystem::path& file);
 // model/lwr4.json of the source tree this binary was built from.
 std::filesystem::path default_description_path();
 std::filesystem::path source_dir();
+// The committed bus file (firmware/boards/linux/config/bus_two_fd.json): the default of
+// lwrctl-ctrl's and `lwrctl-sim plant`'s --bus.
+std::filesystem::path default_bus_file();
 
 // Standard DH forward kinematics straight from the table (the sim's own, so tests can
 // check both Bullet and the generated model against it). T[0] = base, T[i] = DH frame i.

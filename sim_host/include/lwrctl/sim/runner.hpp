@@ -25,9 +25,9 @@ enum ExitCode : int {
   kExitOutput = 4,     // an output could not be written completely
   kExitNonFinite = 5,  // the run produced a non-finite value (stopped there)
   kExitCheck = 6,      // --check: a run hit the safe hold or the section 5.4 fallback
-  kExitBus = 7,        // --transport canopen: the bus failed (drive fault, lost node), stopped there
-  kExitPlantLimit = 8, // the plant reached Bullet's velocity clamp or left the joint limits
-                       // (it left the physics it models), stopped there
+  kExitBus = 7,  // --transport canopen: the bus failed (drive fault, lost node), stopped there
+  kExitPlantLimit = 8,  // the plant reached Bullet's velocity clamp or left the joint limits
+                        // (it left the physics it models), stopped there
   // (9 is lwrctl-ctrl's "interrupted".)
   kExitStartTimeout = 10,  // lwrctl-sim plant: no controller configured and enabled the drives
                            // within --startup-timeout (lwrctl-ctrl: the drives did not come up)
@@ -55,12 +55,12 @@ struct RunLimits {
 };
 
 struct RunOptions {
-  bool observer = true;            // observer compensation in eq. 23-25
-  std::filesystem::path out_dir;   // empty: write nothing
-  std::optional<double> duration;  // override the scenario's
-  bool plots = true;               // run sim_host/plot/plot_run.py (needs out_dir)
-  bool progress = true;            // progress line on stderr for runs > 1 s
-  std::string tag;                 // shown in the progress line
+  bool observer = true;              // observer compensation in eq. 23-25
+  std::filesystem::path out_dir;     // empty: write nothing
+  std::optional<double> duration;    // override the scenario's
+  bool plots = true;                 // run sim_host/plot/plot_run.py (needs out_dir)
+  bool progress = true;              // progress line on stderr for runs > 1 s
+  std::string tag;                   // shown in the progress line
   std::string transport = "direct";  // "direct" (Controller::step in-process) or "canopen"
   // canopen only (tests): the drive of joint 4 reports an over-temperature fault from
   // this time [s] on.
@@ -76,9 +76,12 @@ struct RunOptions {
   // "one-fd" or "one-classic" (every node on one bus; more than the 1 ms cycle holds on
   // a real bus, the in-process bus does not model bit time).
   std::string bus_layout = "two-fd";
-  // transport "socketcan-plant" (lwrctl-sim plant): the interfaces, one per bus.
+  // transport "socketcan-plant" (lwrctl-sim plant): the bus file (docs/boards.md "Bus
+  // file"; empty: default_bus_file()) whose node-IDs, buses and drive data the emulated
+  // nodes take, and the interfaces, one per bus (empty: the file's).
+  std::filesystem::path bus_file;
   std::vector<std::string> can_ifaces;
-  int rt_priority = 0;  // socketcan-plant: SCHED_FIFO priority (0: normal scheduler)
+  int rt_priority = 0;              // socketcan-plant: SCHED_FIFO priority (0: normal scheduler)
   double startup_timeout_s = 20.0;  // socketcan-plant: power-on to every drive enabled
   double sync_timeout_s = 1.0;      // socketcan-plant: no SYNC for this long: controller gone
   RunLimits limits;
@@ -108,7 +111,7 @@ struct DemoOptions {
   // table puts both side by side (same runs, RMS per window).
   std::vector<std::string> transports = {"direct"};
   std::string torque_object = "fine";  // of the canopen runs (RunOptions::torque_object)
-  bool mcap = false, replay = true;  // RunOptions::mcap, ::replay of every run (issue 22)
+  bool mcap = false, replay = true;    // RunOptions::mcap, ::replay of every run (issue 22)
 };
 struct DemoResult {
   std::string table;                 // markdown, also written to out_dir/table.md

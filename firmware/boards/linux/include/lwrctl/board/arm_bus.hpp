@@ -19,12 +19,16 @@ namespace lwrctl::board {
 
 using Vec7 = model::Vec7;
 
-// The drives of the arm (docs/hal.md "Drive object dictionary"): 0x608F encoder
-// increments per motor revolution, 0x6091 gear ratio, 0x6076 rated torque = the joint's
-// torque limit of the robot file (so 0x6072 = 1000 per mille clamps there).
+// The drives of the arm (docs/hal.md "Drive object dictionary"), per joint: 0x608F encoder
+// increments per motor revolution, 0x6091 gear ratio (motor revolutions per shaft
+// revolution: sub 1, with sub 2 = 1), 0x6076 rated torque = the joint's torque limit of
+// the robot file (so 0x6072 = 1000 per mille clamps there). These defaults are the
+// committed bus file's (firmware/boards/linux/config/bus_two_fd.json) but for the rated
+// torque; a bus file gives its own (BusFile::arm).
 struct ArmDrives {
-  std::uint32_t encoder_increments = 16384;
-  std::uint32_t gear_ratio = 160;
+  std::array<std::uint32_t, hal::kJointCount> encoder_increments{16384, 16384, 16384, 16384,
+                                                                 16384, 16384, 16384};
+  std::array<std::uint32_t, hal::kJointCount> gear_ratio{160, 160, 160, 160, 160, 160, 160};
   Vec7 rated_torque = Vec7::Constant(176.0);  // N m
 };
 
@@ -39,12 +43,13 @@ BusLayout parse_bus_layout(const std::string& name);
 // "fine" (0x2071, 0.1 mN m) or "per-mille" (0x6071); std::invalid_argument otherwise.
 hal::TorqueObject parse_torque_object(const std::string& name);
 
-// Position (0x6064) and velocity (0x606C, increments/s) units per rad of the joint.
-double increments_per_rad(const ArmDrives& d);
+// Position (0x6064) and velocity (0x606C, increments/s) units per rad of joint j.
+double increments_per_rad(const ArmDrives& d, std::size_t j);
 // 0x6076 of joint j in mN m.
 std::uint32_t rated_torque_mnm(const ArmDrives& d, std::size_t j);
 
-// The facade's configuration: layout, scaling, cycle, torque object.
+// The facade's configuration: layout, scaling, cycle, torque object (node-IDs and buses
+// the facade's defaults: joint j is node j + 1, the sensor node 8).
 hal::JointDrivesConfig facade_config(const ArmDrives& d, const BusLayout& layout, double dt,
                                      hal::TorqueObject torque_object);
 
@@ -57,6 +62,7 @@ struct FacadeError {
   std::uint32_t abort_code{0};
   hal::ConfigFailure step{};  // the configuration step that failed (SDO / wrong device)
 };
+// The node is the one the facade was configured with (jd.config()).
 FacadeError facade_error(const hal::JointDrives& jd);
 
 // The message of a facade error, naming the joint (or the sensor) and its node, e.g.

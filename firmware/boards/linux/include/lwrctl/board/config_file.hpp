@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "lwrctl/board/arm_bus.hpp"
 #include "lwrctl/board/loop.hpp"
 #include "lwrctl/hal/joint_drives.hpp"
 
@@ -77,8 +78,9 @@ struct BusFile {
   std::vector<std::string> ifaces;
   std::vector<long> bitrate, data_bitrate;  // as the file says (set up with ip link; recorded)
   hal::JointDrivesConfig facade{};          // cycle_ns = the SYNC period
-  nlohmann::json as_read;                   // for ctrl_summary.json
-  std::vector<NodeIdentity> identity;       // the nodes with an `eds` key
+  ArmDrives arm{};  // per drive: encoder counts, gear ratio, rated torque (the emulated nodes')
+  nlohmann::json as_read;              // for ctrl_summary.json
+  std::vector<NodeIdentity> identity;  // the nodes with an `eds` key
 };
 // Reads and range-checks a bus file (docs/boards.md "Bus file"); ConfigError on a bad one.
 BusFile load_bus_file(const std::filesystem::path& file);

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "lwrctl/board/arm_bus.hpp"
+#include "lwrctl/board/config_file.hpp"
 #include "lwrctl/board/loop.hpp"
 
 namespace lwrctl::board {
@@ -28,10 +29,11 @@ struct BusOptions {
   double feedback_window_us = 0.0;      // wait this long after the wake-up for missing TPDOs
   double sdo_timeout_ms = 50.0;         // JointDrivesConfig::sdo_timeout_ns
   double heartbeat_timeout_ms = 100.0;  // JointDrivesConfig::heartbeat_timeout_ns
-  // A bus file (config_file.hpp) sets the facade's configuration, the interfaces, the
-  // SYNC period and the timeouts instead of the options above.
+  // A bus file (config_file.hpp, apply_bus_file) sets the facade's configuration (node-IDs,
+  // buses, scaling, torque object), the interfaces, the SYNC period and the timeouts.
   std::optional<hal::JointDrivesConfig> facade;
   std::string bus_file;
+  ArmDrives arm{};                     // the bus file's drive data (with a bus file)
   std::vector<NodeIdentity> identity;  // the bus file's EDS identities, checked at start-up
   // Options given on the command line, so a bus file can refuse to be mixed with them.
   std::vector<std::string> given;
@@ -43,9 +45,15 @@ double parse_number(const char* opt, const std::string& v, double lo, double hi,
 std::vector<std::string> parse_can_list(const std::string& list);
 // args[i] is one of the BusOptions options: consumes it (and its value), true; else false.
 bool parse_bus_option(const std::vector<std::string>& args, std::size_t& i, BusOptions& o);
-// The interface count against the layout; with a bus file, that none of the options it
-// replaces was given. std::invalid_argument.
+// The interface count against the layout; with a bus file, that neither --bus-layout nor
+// --torque-object was given (the file's drive data say them). std::invalid_argument.
 void check_bus_options(const BusOptions& o);
+// The bus file `b` (read from o.bus_file) into o: facade configuration, interfaces, EDS
+// identities, drive data. The options given on the command line that the file also says
+// override the file's value: --can (as many interfaces as the file has buses: other names
+// for the same buses, e.g. the test VM's vcan0,vcan2), --period-ms (the SYNC period),
+// --sdo-timeout-ms, --heartbeat-timeout-ms. Then check_bus_options.
+void apply_bus_file(BusOptions& o, const BusFile& b);
 // The help text of the BusOptions options.
 extern const char* const kBusOptionsHelp;
 
