@@ -75,9 +75,18 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
     return Status::kInvalidArgument;
   }
   if (cfg.cycle_ns == 0 || cfg.heartbeat_timeout_ns == 0) return Status::kInvalidArgument;
-  if (cfg.torque_object != TorqueObject::kTargetTorquePerMille &&
-      cfg.torque_object != TorqueObject::kTargetTorqueFine) {
-    return Status::kInvalidArgument;
+  auto valid_object = [](TorqueObject t) {
+    return t == TorqueObject::kTargetTorquePerMille || t == TorqueObject::kTargetTorqueFine;
+  };
+  if (!valid_object(cfg.torque_object)) return Status::kInvalidArgument;
+  for (std::size_t s = 0; s < cfg.per_node.size(); ++s) {
+    const NodeSettings& n = cfg.per_node[s];
+    // A node's heartbeat timeout below one cycle could not see a single heartbeat
+    // between two reads; the sensor has no torque object.
+    if (n.heartbeat_timeout_ns != 0 && n.heartbeat_timeout_ns < cfg.cycle_ns)
+      return Status::kInvalidArgument;
+    if (n.torque_object_set && (s >= kJointCount || !valid_object(n.torque_object)))
+      return Status::kInvalidArgument;
   }
   if (cfg.pdo_format != cia301::PdoFormat::kClassic &&
       cfg.pdo_format != cia301::PdoFormat::kFdBrs) {
@@ -92,28 +101,37 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
     if (s < kJointCount || sensor) slot_of_node_[slot_node(s)] = static_cast<std::uint8_t>(s);
   }
   build_routes();
-  torque_fine_ = cfg.torque_object == TorqueObject::kTargetTorqueFine;
-  rpdo1_ = {};
-  rpdo1_.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
-  tpdo1_ = {};
-  tpdo1_.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
-  tpdo1_.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
-  tpdo2_ = {};
-  tpdo2_.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
-  if (torque_fine_) {
-    // 16 + 32 + 32 bits of statusword, position and torque actual exceed a classic PDO's
-    // 64: torque actual moves next to the velocity.
-    rpdo1_.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
-    tpdo2_.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
-    tpdo1_.count = 2;
-    tpdo2_.count = 2;
-  } else {
-    rpdo1_.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
-    tpdo1_.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
-    tpdo1_.count = 3;
-    tpdo2_.count = 1;
+  for (std::size_t j = 0; j < kJointCount; ++j)
+    torque_fine_[j] = torque_object_of(cfg, j) == TorqueObject::kTargetTorqueFine;
+  for (std::size_t k = 0; k < 2; ++k) {
+    cia301::PdoMapping &r = rpdo1_[k], &t1 = tpdo1_[k], &t2 = tpdo2_[k];
+    r = {};
+    r.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
+    t1 = {};
+    t1.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
+    t1.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
+    t2 = {};
+    t2.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
+    if (k == 1) {
+      // Fine: 16 + 32 + 32 bits of statusword, position and torque actual exceed a classic
+      // PDO's 64: torque actual moves next to the velocity.
+      r.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
+      t2.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
+      t1.count = 2;
+      t2.count = 2;
+    } else {
+      r.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
+      t1.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
+      t1.count = 3;
+      t2.count = 1;
+    }
+    r.count = 2;
+    if (cia301::make_layout(r, rpdo1_layout_[k]) != Status::kOk ||
+        cia301::make_layout(t1, tpdo1_layout_[k]) != Status::kOk ||
+        cia301::make_layout(t2, tpdo2_layout_[k]) != Status::kOk) {
+      return Status::kInvalidArgument;
+    }
   }
-  rpdo1_.count = 2;
   sensor_tpdo1_ = {};
   sensor_tpdo1_.entries[0] = PdoEntry{kSensorForce, 1, obj::kBits32};
   sensor_tpdo1_.entries[1] = PdoEntry{kSensorForce, 2, obj::kBits32};
@@ -122,10 +140,7 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   sensor_tpdo2_.entries[0] = PdoEntry{kSensorForce, 3, obj::kBits32};
   sensor_tpdo2_.entries[1] = PdoEntry{kSensorStatus, 0, obj::kBits8};
   sensor_tpdo2_.count = 2;
-  if (cia301::make_layout(rpdo1_, rpdo1_layout_) != Status::kOk ||
-      cia301::make_layout(tpdo1_, tpdo1_layout_) != Status::kOk ||
-      cia301::make_layout(tpdo2_, tpdo2_layout_) != Status::kOk ||
-      cia301::make_layout(sensor_tpdo1_, sensor_tpdo1_layout_) != Status::kOk ||
+  if (cia301::make_layout(sensor_tpdo1_, sensor_tpdo1_layout_) != Status::kOk ||
       cia301::make_layout(sensor_tpdo2_, sensor_tpdo2_layout_) != Status::kOk) {
     return Status::kInvalidArgument;
   }
@@ -133,7 +148,7 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   heartbeat_index_.fill(cia301::kMaxHeartbeatNodes);
   for (std::size_t s = 0; s < kSlots; ++s) {
     if (s == kSensorSlot && !sensor) continue;
-    if (heartbeat_.configure(slot_node(s), cfg.heartbeat_timeout_ns) != Status::kOk)
+    if (heartbeat_.configure(slot_node(s), heartbeat_timeout_of(cfg, s)) != Status::kOk)
       return Status::kInvalidArgument;
   }
   for (std::size_t s = 0; s < kSlots; ++s) heartbeat_index_[s] = heartbeat_.index_of(slot_node(s));
@@ -204,11 +219,14 @@ Status JointDrives::build_steps() noexcept {
                                     static_cast<std::uint32_t>(cia402::Mode::kCyclicSyncTorque), 1},
                                    0,
                                    0};
+      const std::size_t k = torque_fine_[slot] ? 1 : 0;
       const cia301::PdoConfig pdos[] = {
-          {cia301::PdoDirection::kRpdo, 1, cob::kRpdo1Base + node, kTransmissionEverySync, rpdo1_},
-          {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync, tpdo1_},
+          {cia301::PdoDirection::kRpdo, 1, cob::kRpdo1Base + node, kTransmissionEverySync,
+           rpdo1_[k]},
+          {cia301::PdoDirection::kTpdo, 1, cob::kTpdo1Base + node, kTransmissionEverySync,
+           tpdo1_[k]},
           {cia301::PdoDirection::kTpdo, 2, cob::kTpdo1Base + cob::kPdoStep + node,
-           kTransmissionEverySync, tpdo2_},
+           kTransmissionEverySync, tpdo2_[k]},
       };
       for (const cia301::PdoConfig& p : pdos) {
         if (add_pdo_steps(slot, p) != Status::kOk) return Status::kInvalidArgument;
@@ -270,10 +288,10 @@ Status JointDrives::advance_configuration(std::uint64_t now_ns) noexcept {
   const std::uint8_t node = slot_node(st.slot);
   can::Frame req{};
   const Status s =
-      st.upload
-          ? sdo_.start_upload(node, st.write.index, st.write.sub, now_ns, cfg_.sdo_timeout_ns, req)
-          : sdo_.start_download(node, st.write.index, st.write.sub, st.write.value, st.write.size,
-                                now_ns, cfg_.sdo_timeout_ns, req);
+      st.upload ? sdo_.start_upload(node, st.write.index, st.write.sub, now_ns,
+                                    sdo_timeout_of(cfg_, st.slot), req)
+                : sdo_.start_download(node, st.write.index, st.write.sub, st.write.value,
+                                      st.write.size, now_ns, sdo_timeout_of(cfg_, st.slot), req);
   if (s != Status::kOk) return s;
   return send(slot_bus(st.slot), req);
 }
@@ -415,7 +433,8 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
     }
   } else {
     const std::size_t j = slot;
-    const cia301::PdoLayout& m = first ? tpdo1_layout_ : tpdo2_layout_;
+    const std::size_t k = torque_fine_[j] ? 1 : 0;
+    const cia301::PdoLayout& m = first ? tpdo1_layout_[k] : tpdo2_layout_[k];
     if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
       ++counters_.malformed;
       return;
@@ -428,14 +447,14 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
         drive_state_[j] = cia402::decode_statusword(sw);
       }
       out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
-      if (!torque_fine_) {
+      if (!torque_fine_[j]) {
         out.tau[j] = cia402::per_mille_to_torque(
             static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)), cfg_.rated_torque_mnm[j]);
       }
     } else {
       out.qd[j] =
           static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
-      if (torque_fine_)
+      if (torque_fine_[j])
         out.tau[j] =
             cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
     }
@@ -487,7 +506,7 @@ Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
     if (heard_since_start && e->state == cia301::NmtState::kOperational) started_[s] = true;
     const bool lost = started_[s] ? heard_since_start && e->state != cia301::NmtState::kOperational
                                   : (heard_since_start && e->state == cia301::NmtState::kStopped) ||
-                                        now_ns > started_ns_ + cfg_.heartbeat_timeout_ns;
+                                        now_ns > started_ns_ + heartbeat_timeout_of(cfg_, s);
     if (lost) {
       fail(DrivesError::kNodeNotOperational, s);
       clean = false;
@@ -559,7 +578,7 @@ Status JointDrives::write(std::uint64_t now_ns,
     std::uint64_t target = 0;
     if (state_ == DrivesState::kActive) {
       Status s = Status::kOk;
-      if (torque_fine_) {
+      if (torque_fine_[j]) {
         std::int32_t fine = 0;
         s = cia402::torque_to_fine(torque_nm[j], fine);
         target = static_cast<std::uint32_t>(fine);
@@ -572,8 +591,8 @@ Status JointDrives::write(std::uint64_t now_ns,
     }
     const std::array<std::uint64_t, 2> v = {controlword_[j], target};
     can::Frame f{};
-    if (cia301::encode_pdo(rpdo1_layout_, cob::kRpdo1Base + cfg_.node[j], v, f, cfg_.pdo_format) !=
-        Status::kOk) {
+    if (cia301::encode_pdo(rpdo1_layout_[torque_fine_[j] ? 1 : 0], cob::kRpdo1Base + cfg_.node[j],
+                           v, f, cfg_.pdo_format) != Status::kOk) {
       return Status::kInvalidArgument;
     }
     if (const Status s = send(cfg_.bus[j], f); s != Status::kOk) return s;

@@ -11,6 +11,7 @@
 #include "lwrctl/board/arm_bus.hpp"
 #include "lwrctl/board/program.hpp"
 #include "lwrctl/firmware/paper_cases.hpp"
+#include "lwrctl/hal/can/inproc_bus.hpp"
 
 namespace board = lwrctl::board;
 namespace fw = lwrctl::firmware;
@@ -141,6 +142,74 @@ TEST(BoardConfig, OptionsBesideABusFile) {
   EXPECT_THROW(parse({"--can", "vcan0"}), std::invalid_argument);
   EXPECT_THROW(parse({"--bus-layout", "one-fd"}), std::invalid_argument);
   EXPECT_THROW(parse({"--torque-object", "per-mille"}), std::invalid_argument);
+}
+
+// Per-node heartbeat and SDO timeouts and torque object: the node's value over the
+// file-level one, the others keep it; the same ranges as the file-level keys.
+TEST(BoardConfig, PerNodeTimeoutsAndTorqueObject) {
+  const std::string path = testing::TempDir() + "/bus_per_node.json";
+  std::ofstream(path) << bus_with([](json& j) {
+                           j["joints"][1]["heartbeat_timeout_ms"] = 250;
+                           j["joints"][4]["sdo_timeout_ms"] = 12.5;
+                           j["joints"][6]["torque_object"] = "per-mille";
+                           j["force_sensor"]["heartbeat_timeout_ms"] = 400;
+                           j["force_sensor"]["sdo_timeout_ms"] = 80;
+                         }).dump();
+  const board::BusFile b = board::load_bus_file(path);
+  const hal::JointDrivesConfig& c = b.facade;
+  struct Expect {
+    std::size_t slot;
+    std::uint64_t heartbeat_ns, sdo_ns;
+    hal::TorqueObject object;
+  };
+  constexpr std::uint64_t ms = 1'000'000;
+  const auto fine = hal::TorqueObject::kTargetTorqueFine;
+  const Expect expect[] = {
+      {0, 100 * ms, 50 * ms, fine},
+      {1, 250 * ms, 50 * ms, fine},
+      {4, 100 * ms, 12'500'000, fine},
+      {6, 100 * ms, 50 * ms, hal::TorqueObject::kTargetTorquePerMille},
+      {hal::kSensorSlot, 400 * ms, 80 * ms, fine},
+  };
+  for (const Expect& e : expect) {
+    EXPECT_EQ(hal::heartbeat_timeout_of(c, e.slot), e.heartbeat_ns) << e.slot;
+    EXPECT_EQ(hal::sdo_timeout_of(c, e.slot), e.sdo_ns) << e.slot;
+    EXPECT_EQ(hal::torque_object_of(c, e.slot), e.object) << e.slot;
+  }
+  // The facade takes the configuration (its own range checks).
+  lwrctl::hal::can::InprocBus bus;
+  std::array<hal::can::Port*, 2> ports{bus.attach(), bus.attach()};
+  hal::JointDrives jd;
+  EXPECT_EQ(jd.init(ports, c), hal::Status::kOk);
+  // The command line's timeouts replace the file's, the per-node ones too.
+  board::BusOptions o;
+  const std::vector<std::string> args{"--sdo-timeout-ms", "500", "--heartbeat-timeout-ms", "600"};
+  for (std::size_t i = 0; i < args.size(); ++i) ASSERT_TRUE(board::parse_bus_option(args, i, o));
+  board::apply_bus_file(o, b);
+  for (std::size_t s = 0; s <= hal::kSensorSlot; ++s) {
+    EXPECT_EQ(hal::sdo_timeout_of(*o.facade, s), 500 * ms) << s;
+    EXPECT_EQ(hal::heartbeat_timeout_of(*o.facade, s), 600 * ms) << s;
+  }
+  EXPECT_EQ(hal::torque_object_of(*o.facade, 6), hal::TorqueObject::kTargetTorquePerMille);
+
+  struct Bad {
+    std::function<void(json&)> change;
+    const char* key;
+  };
+  const Bad bad[] = {
+      {[](json& j) { j["joints"][2]["heartbeat_timeout_ms"] = 39; },
+       "key 'joints[2].heartbeat_timeout_ms': 39 ms is outside"},  // below 2 x 20 ms
+      {[](json& j) { j["joints"][2]["sdo_timeout_ms"] = 0; }, "key 'joints[2].sdo_timeout_ms'"},
+      {[](json& j) { j["joints"][3]["torque_object"] = "nm"; }, "key 'joints[3].torque_object'"},
+      {[](json& j) { j["force_sensor"]["torque_object"] = "fine"; },
+       "key 'force_sensor.torque_object': unknown key"},
+      {[](json& j) { j["force_sensor"]["sdo_timeout_ms"] = "50"; },
+       "key 'force_sensor.sdo_timeout_ms': expected a number"},
+  };
+  for (const Bad& x : bad) {
+    const std::string e = bus_error(bus_with(x.change));
+    EXPECT_NE(e.find(x.key), std::string::npos) << "got: " << e;
+  }
 }
 
 TEST(BoardConfig, BadBusFilesNameTheKey) {

@@ -31,7 +31,9 @@ constexpr std::uint32_t kRated = 176000;
 constexpr double kIncPerRad = 100000.0;
 constexpr double kVelPerRadS = 1000.0;
 
-std::uint32_t key(std::uint16_t index, std::uint8_t sub) { return (std::uint32_t{index} << 8) | sub; }
+std::uint32_t key(std::uint16_t index, std::uint8_t sub) {
+  return (std::uint32_t{index} << 8) | sub;
+}
 
 // One emulated drive: NMT, an SDO server that stores every expedited download, RPDO1
 // / TPDO1 / TPDO2 by the mapping the facade wrote (0x1600 / 0x1A00 / 0x1A01), heartbeat
@@ -137,7 +139,8 @@ struct DriveNet {
     if ((f.data[0] & 0xE3) == 0x23) {  // expedited download with size
       if (key(index, sub) == e.refuse_key) {
         r.data[0] = 0x80;
-        for (std::size_t i = 0; i < 4; ++i) r.data[4 + i] = static_cast<std::uint8_t>(e.refuse_code >> (8 * i));
+        for (std::size_t i = 0; i < 4; ++i)
+          r.data[4 + i] = static_cast<std::uint8_t>(e.refuse_code >> (8 * i));
       } else {
         std::uint32_t v = 0;
         for (std::size_t i = 0; i < 4; ++i) v |= std::uint32_t{f.data[4 + i]} << (8 * i);
@@ -148,7 +151,8 @@ struct DriveNet {
       send(r);
     } else if (f.data[0] == 0x40 && index == 0x1000 && sub == 0) {  // upload: device type
       r.data[0] = 0x43;  // expedited, size indicated, 4 bytes
-      for (std::size_t i = 0; i < 4; ++i) r.data[4 + i] = static_cast<std::uint8_t>(e.device_type >> (8 * i));
+      for (std::size_t i = 0; i < 4; ++i)
+        r.data[4 + i] = static_cast<std::uint8_t>(e.device_type >> (8 * i));
       send(r);
     }
   }
@@ -287,7 +291,7 @@ TEST(JointDrives, ConfiguresEveryDriveBySdo) {
   ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
   for (const EmulatedDrive& e : r.net.d) {
     EXPECT_EQ(e.nmt, c301::NmtState::kOperational);
-    EXPECT_EQ(e.od.at(key(0x6060, 0)), 10u);  // cyclic synchronous torque
+    EXPECT_EQ(e.od.at(key(0x6060, 0)), 10u);              // cyclic synchronous torque
     EXPECT_EQ(e.od.at(key(0x1400, 1)), 0x200u + e.node);  // RPDO1 valid
     EXPECT_EQ(e.od.at(key(0x1600, 0)), 2u);
     EXPECT_EQ(e.od.at(key(0x1600, 1)), 0x60400010u);
@@ -311,7 +315,8 @@ TEST(JointDrives, ActivatesAndRunsTorqueWithScaledFeedback) {
   EXPECT_EQ(r.drives.state(), DrivesState::kActivating);
   for (EmulatedDrive& e : r.net.d) e.dsm.on_event(c402::DriveEvent::kSelfTestDone);
   ASSERT_TRUE(r.run_until(DrivesState::kActive, 20));
-  for (std::size_t j = 0; j < kJointCount; ++j) r.torque[j] = 1.76 * static_cast<double>(j + 1);  // (j+1)% of rated
+  for (std::size_t j = 0; j < kJointCount; ++j)
+    r.torque[j] = 1.76 * static_cast<double>(j + 1);  // (j+1)% of rated
   for (int i = 0; i < 3; ++i) ASSERT_EQ(r.cycle(), Status::kOk);
   (void)r.bus.deliver(r.now + kMs / 2);  // the TPDOs the drives sent after this cycle's SYNC
   ASSERT_EQ(r.drives.read(r.now + kMs / 2, r.fb), Status::kOk);
@@ -615,4 +620,199 @@ TEST(JointDrives, FineDriveFaultWhileActiveIsAnErrorWithZeroTorque) {
   EXPECT_EQ(r.drives.error(), DrivesError::kDriveFault);
   EXPECT_EQ(r.drives.error_joint(), 4u);
   for (const EmulatedDrive& e : r.net.d) EXPECT_EQ(e.target, 0);
+}
+
+// ------------------------------------------------------------------ per-node settings
+// JointDrivesConfig::per_node: a node's heartbeat and SDO timeouts and a drive's torque
+// object, each over the facade-wide value when set (a bus file's per-node keys).
+namespace {
+struct ResolveCase {
+  const char* name;
+  std::size_t slot;
+  NodeSettings node;
+  std::uint64_t heartbeat_ns, sdo_ns;
+  TorqueObject object;
+};
+constexpr std::uint64_t kHb = 100 * kMs, kSdo = 50 * kMs;
+const ResolveCase kResolve[] = {
+    {"unset_joint", 2, {}, kHb, kSdo, TorqueObject::kTargetTorqueFine},
+    {"heartbeat_only",
+     0,
+     {250 * kMs, 0, false, {}},
+     250 * kMs,
+     kSdo,
+     TorqueObject::kTargetTorqueFine},
+    {"sdo_only", 6, {0, 5 * kMs, false, {}}, kHb, 5 * kMs, TorqueObject::kTargetTorqueFine},
+    {"torque_object_only",
+     3,
+     {0, 0, true, TorqueObject::kTargetTorquePerMille},
+     kHb,
+     kSdo,
+     TorqueObject::kTargetTorquePerMille},
+    {"all_three",
+     5,
+     {40 * kMs, 20 * kMs, true, TorqueObject::kTargetTorquePerMille},
+     40 * kMs,
+     20 * kMs,
+     TorqueObject::kTargetTorquePerMille},
+    {"sensor_timeouts",
+     kSensorSlot,
+     {300 * kMs, 80 * kMs, false, {}},
+     300 * kMs,
+     80 * kMs,
+     TorqueObject::kTargetTorqueFine},  // the sensor: torque_object_of is the facade's
+    {"past_the_slots", kSensorSlot + 1, {}, kHb, kSdo, TorqueObject::kTargetTorqueFine},
+};
+}  // namespace
+
+TEST(JointDrivesPerNode, NodeValuesOverTheFacadeWideOnes) {
+  for (const ResolveCase& c : kResolve) {
+    JointDrivesConfig cfg = Rig::config(TorqueObject::kTargetTorqueFine);
+    cfg.heartbeat_timeout_ns = kHb;
+    cfg.sdo_timeout_ns = kSdo;
+    if (c.slot < cfg.per_node.size()) cfg.per_node[c.slot] = c.node;
+    EXPECT_EQ(heartbeat_timeout_of(cfg, c.slot), c.heartbeat_ns) << c.name;
+    EXPECT_EQ(sdo_timeout_of(cfg, c.slot), c.sdo_ns) << c.name;
+    EXPECT_EQ(torque_object_of(cfg, c.slot), c.object) << c.name;
+    // The other slots keep the facade-wide values.
+    for (std::size_t s = 0; s < cfg.per_node.size(); ++s) {
+      if (s == c.slot) continue;
+      EXPECT_EQ(heartbeat_timeout_of(cfg, s), kHb) << c.name << " slot " << s;
+      EXPECT_EQ(sdo_timeout_of(cfg, s), kSdo) << c.name << " slot " << s;
+    }
+  }
+}
+
+namespace {
+struct RangeCase {
+  const char* name;
+  std::size_t slot;
+  NodeSettings node;
+  Status init;
+};
+const RangeCase kRanges[] = {
+    {"defaults", 0, {}, Status::kOk},
+    {"heartbeat_one_cycle", 1, {1 * kMs, 0, false, {}}, Status::kOk},
+    {"heartbeat_below_a_cycle", 1, {kMs - 1, 0, false, {}}, Status::kInvalidArgument},
+    {"sdo_short", 4, {0, 1, false, {}}, Status::kOk},
+    {"per_mille_drive", 6, {0, 0, true, TorqueObject::kTargetTorquePerMille}, Status::kOk},
+    {"unknown_torque_object",
+     2,
+     {0, 0, true, static_cast<TorqueObject>(7)},
+     Status::kInvalidArgument},
+    {"torque_object_of_the_sensor",
+     kSensorSlot,
+     {0, 0, true, TorqueObject::kTargetTorqueFine},
+     Status::kInvalidArgument},
+    {"sensor_heartbeat", kSensorSlot, {500 * kMs, 0, false, {}}, Status::kOk},
+};
+}  // namespace
+
+TEST(JointDrivesPerNode, InitChecksTheNodeValues) {
+  for (const RangeCase& c : kRanges) {
+    can::InprocBus bus;
+    JointDrives jd;
+    JointDrivesConfig cfg = Rig::config();
+    cfg.per_node[c.slot] = c.node;
+    EXPECT_EQ(jd.init(*bus.attach(), cfg), c.init) << c.name;
+  }
+}
+
+// Joint 3 per mille on a facade that maps the fine object: its PDOs are the per-mille
+// ones, the others' the fine ones, and each drive receives its torque in its own object.
+TEST(JointDrivesPerNode, EachDriveMapsItsOwnTorqueObject) {
+  Rig r;
+  JointDrivesConfig cfg = Rig::config(TorqueObject::kTargetTorqueFine);
+  cfg.per_node[2].torque_object_set = true;
+  cfg.per_node[2].torque_object = TorqueObject::kTargetTorquePerMille;
+  ASSERT_EQ(r.drives.init(*r.master, cfg), Status::kOk);
+  ASSERT_EQ(r.drives.configure(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kInactive, 400));
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    const MappingCase& m = kMappings[j == 2 ? 0 : 1];
+    expect_mapping(r.net.d[j], 0x1600, m.rpdo1);
+    expect_mapping(r.net.d[j], 0x1A00, m.tpdo1);
+    expect_mapping(r.net.d[j], 0x1A01, m.tpdo2);
+  }
+  ASSERT_EQ(r.drives.activate(r.now), Status::kOk);
+  ASSERT_TRUE(r.run_until(DrivesState::kActive, 20));
+  for (std::size_t j = 0; j < kJointCount; ++j)
+    r.torque[j] = 1.2345 * static_cast<double>(j + 1) - 4.0;
+  for (int i = 0; i < 3; ++i) ASSERT_EQ(r.cycle(), Status::kOk);
+  (void)r.bus.deliver(r.now + kMs / 2);
+  ASSERT_EQ(r.drives.read(r.now + kMs / 2, r.fb), Status::kOk);
+  EXPECT_EQ(r.fb.fresh, 0x7F);
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    const EmulatedDrive& e = r.net.d[j];
+    const bool per_mille = j == 2;
+    EXPECT_EQ(e.target_index, per_mille ? 0x6071 : 0x2071) << j;
+    EXPECT_EQ(e.rpdo_len, per_mille ? 4u : 6u) << j;
+    const std::int64_t expected =
+        per_mille ? std::lround(r.torque[j] * 1e6 / kRated) : std::lround(r.torque[j] * 1e4);
+    EXPECT_EQ(e.target, expected) << j;
+    const double applied = per_mille ? static_cast<double>(expected) * kRated * 1e-6
+                                     : static_cast<double>(expected) * 1e-4;
+    EXPECT_NEAR(r.fb.tau[j], applied, 1e-12) << j;
+    EXPECT_DOUBLE_EQ(r.fb.q[j], e.position / kIncPerRad) << j;
+  }
+}
+
+// A drive's own heartbeat timeout: 1 s for joint 6 outlasts the facade-wide 100 ms
+// (HeartbeatLossIsAnError loses joint 3 within 200 cycles), 30 ms for joint 2 is lost
+// sooner than 100 ms would be.
+TEST(JointDrivesPerNode, EachNodeHasItsOwnHeartbeatTimeout) {
+  auto cycles_to_loss = [](std::size_t joint, std::uint64_t own_ns, int max_cycles) {
+    Rig r;
+    JointDrivesConfig cfg = Rig::config();
+    cfg.per_node[joint].heartbeat_timeout_ns = own_ns;
+    EXPECT_EQ(r.drives.init(*r.master, cfg), Status::kOk);
+    EXPECT_EQ(r.drives.configure(r.now), Status::kOk);
+    EXPECT_TRUE(r.run_until(DrivesState::kInactive, 400));
+    EXPECT_EQ(r.drives.activate(r.now), Status::kOk);
+    EXPECT_TRUE(r.run_until(DrivesState::kActive, 20));
+    r.net.d[joint].silent = true;
+    int n = 0;
+    while (n < max_cycles && r.drives.state() != DrivesState::kError) {
+      (void)r.cycle();
+      ++n;
+    }
+    if (r.drives.state() == DrivesState::kError) {
+      EXPECT_EQ(r.drives.error(), DrivesError::kHeartbeatLost);
+      EXPECT_EQ(r.drives.error_joint(), joint);
+    }
+    return n;
+  };
+  const int wide = cycles_to_loss(5, 0, 2000);
+  const int long_own = cycles_to_loss(5, 1000 * kMs, 2000);
+  const int short_own = cycles_to_loss(1, 30 * kMs, 2000);
+  EXPECT_GE(wide, 80);
+  EXPECT_LE(wide, 130);
+  EXPECT_GE(long_own, 980);
+  EXPECT_LE(long_own, 1030);
+  EXPECT_GE(short_own, 10);
+  EXPECT_LE(short_own, 60);
+}
+
+// A node's own SDO timeout: joint 3 never answers; with 10 ms of its own the transfer
+// times out 40 cycles sooner than with the facade-wide 50 ms.
+TEST(JointDrivesPerNode, EachNodeHasItsOwnSdoTimeout) {
+  auto cycles_to_timeout = [](std::uint64_t own_ns) {
+    Rig r;
+    JointDrivesConfig cfg = Rig::config();
+    cfg.per_node[2].sdo_timeout_ns = own_ns;
+    EXPECT_EQ(r.drives.init(*r.master, cfg), Status::kOk);
+    EXPECT_EQ(r.bus.add_fault({can::FaultKind::kDrop, 0x600u + 3, false, 0}), Status::kOk);
+    EXPECT_EQ(r.drives.configure(r.now), Status::kOk);
+    int n = 0;
+    while (n < 2000 && r.drives.state() != DrivesState::kError) {
+      (void)r.cycle();
+      ++n;
+    }
+    EXPECT_EQ(r.drives.error(), DrivesError::kSdoTimeout);
+    EXPECT_EQ(r.drives.error_joint(), 2u);
+    return n;
+  };
+  const int wide = cycles_to_timeout(0);
+  const int own = cycles_to_timeout(10 * kMs);
+  EXPECT_NEAR(wide - own, 40, 2) << wide << " vs " << own;
 }

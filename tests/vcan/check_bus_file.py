@@ -69,7 +69,12 @@ line_re = re.compile(r"^\((\d+\.\d+)\) (\S+) ([0-9A-F]{3})(##?)([0-9A-F]*)$")
 
 def frames_of(path):
     fr = []
-    for line in open(path):
+    try:
+        lines = open(path).read().splitlines()
+    except OSError as e:
+        check(False, f"no bus record: {e}")
+        lines = []
+    for line in lines:
         m = line_re.match(line.strip())
         if not check(m is not None, f"{path}: line does not parse: {line.strip()}"):
             continue
@@ -143,7 +148,7 @@ for r, node, bus, counts in (("committed", 4, "can0", 16384), ("moved", 12, "can
         print(f"{r}: joint 4's first TPDO1 position {p[0]} counts = q0 x {counts} x {GEAR} / 2 pi ({expect})")
 
 # --- 4. the controller's rows and the plant's task errors
-if len(ctrl) == 2:
+if len(ctrl) == 2 and len(plant) == 2:
     ra = list(csv.DictReader(open(f"{out}/committed/ctrl/ctrl.csv")))
     rb = list(csv.DictReader(open(f"{out}/moved/ctrl/ctrl.csv")))
     check(len(ra) == len(rb) and len(ra) > 0, f"ctrl.csv: {len(ra)} vs {len(rb)} rows")
@@ -164,8 +169,8 @@ if len(ctrl) == 2:
     off = lambda q, c: abs(q / step[c] - round(q / step[c]))
     qa = [float(x["q4"]) for x in ra]
     qb = [float(x["q4"]) for x in rb]
-    check(max(off(q, 16384) for q in qa) < 1e-6, "committed run: q4 not on the 16384-count grid")
-    check(max(off(q, 65536) for q in qb) < 1e-6, "moved run: q4 not on the 65536-count grid")
+    check(max((off(q, 16384) for q in qa), default=1) < 1e-6, "committed run: q4 not on the 16384-count grid")
+    check(max((off(q, 65536) for q in qb), default=1) < 1e-6, "moved run: q4 not on the 65536-count grid")
     fine = sum(1 for q in qb if off(q, 16384) > 1e-3) / max(1, len(qb))
     check(fine > 0.3, f"moved run: only {100 * fine:.1f} % of q4 values off the 16384-count grid")
     print(f"controller q4: committed on the 16384-count grid, moved on the 65536-count grid "

@@ -204,10 +204,28 @@ BusFile load_bus_file(const std::filesystem::path& path) {
                               2.0 * c.heartbeat_producer_ms, 1e7, "ms"));
   if (j.contains("sdo_timeout_ms"))
     c.sdo_timeout_ns = ms_to_ns(at.number_in(j["sdo_timeout_ms"], "sdo_timeout_ms", 1, 1e7, "ms"));
-  c.torque_object = !j.contains("torque_object") || at.one_of(j["torque_object"], "torque_object",
-                                                              {"fine", "per-mille"}) == "fine"
-                        ? hal::TorqueObject::kTargetTorqueFine
-                        : hal::TorqueObject::kTargetTorquePerMille;
+  auto torque_object = [&](const json& v, const std::string& k) {
+    return at.one_of(v, k, {"fine", "per-mille"}) == "fine"
+               ? hal::TorqueObject::kTargetTorqueFine
+               : hal::TorqueObject::kTargetTorquePerMille;
+  };
+  c.torque_object = j.contains("torque_object") ? torque_object(j["torque_object"], "torque_object")
+                                                : hal::TorqueObject::kTargetTorqueFine;
+  // Per node, the file-level values unless the node says otherwise (the same ranges).
+  auto node_settings = [&](const json& n, const std::string& k, std::size_t slot) {
+    hal::NodeSettings& s = c.per_node[slot];
+    if (n.contains("heartbeat_timeout_ms"))
+      s.heartbeat_timeout_ns =
+          ms_to_ns(at.number_in(n["heartbeat_timeout_ms"], k + ".heartbeat_timeout_ms",
+                                2.0 * c.heartbeat_producer_ms, 1e7, "ms"));
+    if (n.contains("sdo_timeout_ms"))
+      s.sdo_timeout_ns =
+          ms_to_ns(at.number_in(n["sdo_timeout_ms"], k + ".sdo_timeout_ms", 1, 1e7, "ms"));
+    if (slot < hal::kJointCount && n.contains("torque_object")) {
+      s.torque_object_set = true;
+      s.torque_object = torque_object(n["torque_object"], k + ".torque_object");
+    }
+  };
   // Nodes: the 7 drives in joint order, then the force sensor.
   const long buses = static_cast<long>(b.ifaces.size());
   std::set<long> ids;
@@ -227,9 +245,10 @@ BusFile load_bus_file(const std::filesystem::path& path) {
   for (std::size_t i = 0; i < hal::kJointCount; ++i) {
     const std::string k = "joints[" + std::to_string(i) + "]";
     const json& n = at.object(j["joints"][i], k);
-    at.only_keys(
-        n, k + ".",
-        {"node_id", "bus", "encoder_counts_per_rev", "gear_ratio", "rated_torque_nm", "eds"});
+    at.only_keys(n, k + ".",
+                 {"node_id", "bus", "encoder_counts_per_rev", "gear_ratio", "rated_torque_nm",
+                  "eds", "heartbeat_timeout_ms", "sdo_timeout_ms", "torque_object"});
+    node_settings(n, k, i);
     c.node[i] = node_id(n, k);
     c.bus[i] = bus_of(n, k);
     for (const char* req : {"encoder_counts_per_rev", "gear_ratio", "rated_torque_nm"})
@@ -250,12 +269,14 @@ BusFile load_bus_file(const std::filesystem::path& path) {
   }
   if (!j.contains("force_sensor")) config_fail(file, "force_sensor", "missing");
   const json& s = at.object(j["force_sensor"], "force_sensor");
-  at.only_keys(s, "force_sensor.", {"node_id", "bus", "eds"});
+  at.only_keys(s, "force_sensor.",
+               {"node_id", "bus", "eds", "heartbeat_timeout_ms", "sdo_timeout_ms"});
+  node_settings(s, "force_sensor", hal::kSensorSlot);
   c.sensor.node = node_id(s, "force_sensor");
   c.sensor.bus = bus_of(s, "force_sensor");
   // EDS files (relative to the bus file's folder): the identity checked at start-up.
   auto eds = [&](const json& n, const std::string& k, std::uint8_t node, std::uint8_t bus,
-                 const std::string& who) {
+                 const std::string& who, std::size_t slot) {
     if (!n.contains("eds")) return;
     std::filesystem::path e = at.text(n["eds"], k + ".eds");
     if (e.is_relative()) e = path.parent_path() / e;
@@ -269,12 +290,13 @@ BusFile load_bus_file(const std::filesystem::path& path) {
     id.vendor = x.vendor;
     id.product = x.product;
     id.revision = x.revision;
+    id.slot = slot;
     b.identity.push_back(id);
   };
   for (std::size_t i = 0; i < hal::kJointCount; ++i)
     eds(j["joints"][i], "joints[" + std::to_string(i) + "]", c.node[i], c.bus[i],
-        "joint " + std::to_string(i + 1));
-  eds(s, "force_sensor", c.sensor.node, c.sensor.bus, "force sensor");
+        "joint " + std::to_string(i + 1), i);
+  eds(s, "force_sensor", c.sensor.node, c.sensor.bus, "force sensor", hal::kSensorSlot);
 
   for (long bus = 0; bus < buses; ++bus) {
     bool used = c.sensor.bus == bus;

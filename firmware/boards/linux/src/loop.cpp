@@ -127,7 +127,12 @@ LoopResult run_loop(hal::JointDrives& jd, std::span<hal::can::Port* const> ports
   // The nodes' identities against their EDS files first: a node that is not the device
   // the bus file names gets no writes (the facade then checks 0x1000's profile again).
   for (const NodeIdentity& id : o.identity) {
-    if (std::string why; !check_identity(ports, clock, id, o.sdo_timeout_ns, why)) {
+    // The node's own SDO timeout when the facade has one for it (a bus file's per-node
+    // sdo_timeout_ms), else the loop's.
+    const hal::JointDrivesConfig& c = jd.config();
+    const std::uint64_t own = id.slot < c.per_node.size() ? c.per_node[id.slot].sdo_timeout_ns : 0;
+    const std::uint64_t timeout = own != 0 ? own : o.sdo_timeout_ns;
+    if (std::string why; !check_identity(ports, clock, id, timeout, why)) {
       res.rc = kExitBus;
       res.why = "wrong device: " + why;
       deadline = clock.now_ns();

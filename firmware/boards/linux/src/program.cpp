@@ -194,10 +194,16 @@ void apply_bus_file(BusOptions& o, const BusFile& b) {
     o.ifaces = b.ifaces;
   }
   if (o.period_ms) c.cycle_ns = static_cast<std::uint64_t>(std::llround(*o.period_ms * 1e6));
-  if (given("--sdo-timeout-ms"))
+  // The command-line timeouts are this set-up's (e.g. a slow emulation): they replace
+  // the file's, the per-node ones too.
+  if (given("--sdo-timeout-ms")) {
     c.sdo_timeout_ns = static_cast<std::uint64_t>(o.sdo_timeout_ms * 1e6);
-  if (given("--heartbeat-timeout-ms"))
+    for (hal::NodeSettings& n : c.per_node) n.sdo_timeout_ns = 0;
+  }
+  if (given("--heartbeat-timeout-ms")) {
     c.heartbeat_timeout_ns = static_cast<std::uint64_t>(o.heartbeat_timeout_ms * 1e6);
+    for (hal::NodeSettings& n : c.per_node) n.heartbeat_timeout_ns = 0;
+  }
   o.facade = c;
   o.arm = b.arm;
   o.identity = b.identity;

@@ -16,7 +16,8 @@
 //  - NMT enter pre-operational (PDO mapping may only change there, CiA 301 §7.3.2.2),
 //  - reads 0x1000 device type and checks the profile (402 drives, 404 the sensor),
 //  - drives: 0x6060 modes of operation = 10 (cyclic synchronous torque, CiA 402-2),
-//  - drives, the PDOs by JointDrivesConfig::torque_object (each PDO at most 64 bits):
+//  - drives, the PDOs by JointDrivesConfig::torque_object, or the drive's own in
+//    JointDrivesConfig::per_node (each PDO at most 64 bits):
 //      per mille (0x6071 / 0x6077, CiA 402, any drive):
 //        RPDO1 (0x200 + node, synchronous): controlword 0x6040, target torque 0x6071 (32 bits),
 //        TPDO1 (0x180 + node, every SYNC): statusword 0x6041, position actual 0x6064,
@@ -68,6 +69,16 @@ struct ForceSensorConfig {
   double newton_per_unit{1e-3};  // 0x2100 scaling: INTEGER32 in mN
 };
 
+// One node's settings that may differ from the facade-wide ones (JointDrivesConfig::per_node).
+struct NodeSettings {
+  std::uint64_t heartbeat_timeout_ns{0};  // consumer side; 0: JointDrivesConfig's
+  std::uint64_t sdo_timeout_ns{0};        // 0: JointDrivesConfig's
+  // Drives only (the sensor has no torque object): when set, this drive's PDOs map
+  // torque_object instead of JointDrivesConfig::torque_object.
+  bool torque_object_set{false};
+  TorqueObject torque_object{TorqueObject::kTargetTorquePerMille};
+};
+
 struct JointDrivesConfig {
   std::array<std::uint8_t, kJointCount> node{1, 2, 3, 4, 5, 6, 7};
   // Port index of each drive (< the number of ports given to init()).
@@ -86,7 +97,28 @@ struct JointDrivesConfig {
   std::uint64_t heartbeat_timeout_ns{100'000'000};  // consumer side
   std::uint64_t sdo_timeout_ns{50'000'000};
   std::uint64_t activate_timeout_ns{1'000'000'000};  // walk to operation enabled
+  // Per node, what differs from the facade-wide values above (a bus file's per-node keys,
+  // in the manner of ros2_canopen's per-node `heartbeat_timeout` / `sdo_timeout_ms`):
+  // index j for joint j, kSensorSlot for the sensor. Zero or unset: the facade-wide value.
+  std::array<NodeSettings, kJointCount + 1> per_node{};
 };
+
+// The values the facade uses for slot s (joint index, or kSensorSlot) / joint j.
+[[nodiscard]] constexpr std::uint64_t heartbeat_timeout_of(const JointDrivesConfig& c,
+                                                           std::size_t s) noexcept {
+  const std::uint64_t v = s < c.per_node.size() ? c.per_node[s].heartbeat_timeout_ns : 0;
+  return v != 0 ? v : c.heartbeat_timeout_ns;
+}
+[[nodiscard]] constexpr std::uint64_t sdo_timeout_of(const JointDrivesConfig& c,
+                                                     std::size_t s) noexcept {
+  const std::uint64_t v = s < c.per_node.size() ? c.per_node[s].sdo_timeout_ns : 0;
+  return v != 0 ? v : c.sdo_timeout_ns;
+}
+[[nodiscard]] constexpr TorqueObject torque_object_of(const JointDrivesConfig& c,
+                                                      std::size_t j) noexcept {
+  return j < kJointCount && c.per_node[j].torque_object_set ? c.per_node[j].torque_object
+                                                            : c.torque_object;
+}
 
 // Every drive and the sensor on port 0, classic frames (one bus: for rigs and benches;
 // 2.9 ms of frames per cycle at 1 Mbit/s, so not for a 1 kHz arm).
@@ -251,11 +283,15 @@ class JointDrives {
   cia301::HeartbeatConsumer heartbeat_{};
   cia301::EmcyConsumer emcy_{};
   std::array<cia301::SyncProducer, kMaxBuses> sync_{};
-  cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{}, sensor_tpdo1_{}, sensor_tpdo2_{};
+  // The drives' mappings of each torque object, [0] per mille, [1] fine (a drive uses
+  // the one of torque_object_of(cfg_, j)).
+  std::array<cia301::PdoMapping, 2> rpdo1_{}, tpdo1_{}, tpdo2_{};
+  cia301::PdoMapping sensor_tpdo1_{}, sensor_tpdo2_{};
   // The same mappings as the cyclic path encodes and decodes them (set by init()).
-  cia301::PdoLayout rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{}, sensor_tpdo1_layout_{},
-      sensor_tpdo2_layout_{};
-  bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
+  std::array<cia301::PdoLayout, 2> rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{};
+  cia301::PdoLayout sensor_tpdo1_layout_{}, sensor_tpdo2_layout_{};
+  // Per drive: torque_object_of(cfg_, j) == kTargetTorqueFine (the index into the above).
+  std::array<bool, kJointCount> torque_fine_{};
   std::array<std::uint16_t, kJointCount> statusword_{};
   // decode_statusword(statusword_[j]), kept with statusword_ (decoded when it changes).
   std::array<cia402::DriveState, kJointCount> drive_state_{};

@@ -81,6 +81,8 @@ struct NodeIdentity {
   std::string who;     // "joint 3", "force sensor"
   std::string source;  // the EDS file, for the message
   std::uint32_t device_type = 0, vendor = 0, product = 0, revision = 0;
+  // Joint index or hal::kSensorSlot: the node's own SDO timeout, if the facade has one.
+  std::size_t slot = 0;
 };
 
 // Reads the four objects of `id` on ports[id.bus] (one SDO upload after another, polling
