@@ -69,6 +69,11 @@ if(TARGET lwrctl-ctrl AND TARGET lwrctl-sim)
   add_test(NAME vcan.bus_file_moves_drive
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bus-file.sh ${CMAKE_BINARY_DIR} ${vm_out}/bus_file)
   set_tests_properties(vcan.bus_file_moves_drive PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
+  # The same programs with a bad bus file, on the host (no CAN needed: the file is read
+  # before any interface is opened).
+  add_test(NAME boards.ctrl_and_plant_bad_bus_file_exit_3
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/check_bad_bus_file.sh $<TARGET_FILE:lwrctl-ctrl>
+                   $<TARGET_FILE:lwrctl-sim> ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/bad_bus_file)
 endif()
 
 # The cross-built aarch64 board program against the plant (issue 20 item 3): lwrctl-board

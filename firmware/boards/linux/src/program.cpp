@@ -108,16 +108,21 @@ std::vector<std::string> parse_can_list(const std::string& list) {
 }
 
 const char* const kBusOptionsHelp = R"(bus and loop options:
-  --can IFACE[,IFACE2]      the SocketCAN interface(s) (required; two for two-fd)
+  --can IFACE[,IFACE2]      the SocketCAN interface(s) (two for two-fd); with a bus file,
+                            other names for its buses (as many as it has)
   --bus-layout L            two-fd (default: joints 1-4 on the first bus, 5-7 and the
                             sensor on the second, CAN FD + BRS), one-fd, one-classic
+                            (not with a bus file: its nodes say it)
   --torque-object T         fine (0x2071, 0.1 mN m; default) or per-mille (0x6071)
+                            (not with a bus file)
   --period-ms P             the loop's wall-clock period (and the SYNC period) when it
                             must differ from dt: the controller still advances dt per cycle
+                            (with a bus file: over its sync_period_ms)
   --feedback-window-us W    after the wake-up, wait up to W us for TPDOs not yet received
                             (default 0: step on what is there; missing TPDOs are stale data)
-  --sdo-timeout-ms T        the facade's SDO timeout (default 50)
-  --heartbeat-timeout-ms T  the facade's heartbeat timeout (default 100)
+  --sdo-timeout-ms T        the facade's SDO timeout (default 50; with a bus file, over
+                            its file-level and per-node values)
+  --heartbeat-timeout-ms T  the facade's heartbeat timeout (default 100; likewise)
   --startup-timeout S       the drives must be enabled within S s (default 20)
   --rt-priority N           SCHED_FIFO priority when permitted (default 80)
   --require-rt              refuse to run (exit 12) unless the kernel is PREEMPT_RT

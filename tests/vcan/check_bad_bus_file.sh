@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# ctest boards.ctrl_and_plant_bad_bus_file_exit_3: lwrctl-ctrl and `lwrctl-sim plant` read
+# the bus file (--bus) before they open anything: a bad one is exit 3 naming the file
+# and the key, nothing opened (on this host, without CAN, opening an interface is exit
+# 7: a program that ignored the file would get that far). A good file with the option
+# a file replaces refused (exit 2).
+#   check_bad_bus_file.sh LWRCTL_CTRL LWRCTL_SIM SOURCE_DIR OUT_DIR
+set -uo pipefail
+ctrl=$1 sim=$2 src=$3 out=$4
+rm -rf "$out" && mkdir -p "$out"
+fail=0
+python3 - "$src/firmware/boards/linux/config/bus_two_fd.json" "$out/bad.json" <<'PY'
+import json, sys
+b = json.load(open(sys.argv[1]))
+b["joints"][3]["node_id"] = 2  # node 2 twice
+json.dump(b, open(sys.argv[2], "w"))
+PY
+expect() {  # what rc pattern command...
+  local what=$1 rc=$2 pat=$3; shift 3
+  "$@" >"$out/o.txt" 2>&1
+  local got=$?
+  if [[ $got != "$rc" ]] || ! grep -q -- "$pat" "$out/o.txt"; then
+    echo "FAIL: $what: exit $got (expected $rc), output:"; cat "$out/o.txt"; fail=1
+  else
+    echo "ok: $what: exit $got, $(grep -m1 -- "$pat" "$out/o.txt")"
+  fi
+}
+key="bad.json: key 'joints\[3\].node_id': node-ID 2 twice"
+expect "lwrctl-ctrl --bus bad" 3 "$key" "$ctrl" case1 --bus "$out/bad.json" --out "$out/ctrl"
+expect "lwrctl-sim plant --bus bad" 3 "$key" "$sim" plant case1 --bus "$out/bad.json" --out "$out/plant" --no-plots
+expect "lwrctl-ctrl --bus missing" 3 "nope.json: cannot be read" "$ctrl" case1 --bus "$out/nope.json" --out "$out/ctrl"
+expect "lwrctl-ctrl --bus-layout beside the file" 2 "the bus file .* says this" "$ctrl" case1 --bus-layout one-fd
+expect "lwrctl-ctrl --can count" 2 "has 2 bus(es), got 1 interface" "$ctrl" case1 --can vcan0
+[[ ! -e "$out/ctrl" && ! -e "$out/plant" ]] || { echo "FAIL: an output was written"; fail=1; }
+exit $fail
