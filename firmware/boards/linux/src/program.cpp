@@ -108,16 +108,21 @@ std::vector<std::string> parse_can_list(const std::string& list) {
 }
 
 const char* const kBusOptionsHelp = R"(bus and loop options:
-  --can IFACE[,IFACE2]      the SocketCAN interface(s) (required; two for two-fd)
+  --can IFACE[,IFACE2]      the SocketCAN interface(s) (two for two-fd); with a bus file,
+                            other names for its buses (as many as it has)
   --bus-layout L            two-fd (default: joints 1-4 on the first bus, 5-7 and the
                             sensor on the second, CAN FD + BRS), one-fd, one-classic
+                            (not with a bus file: its nodes say it)
   --torque-object T         fine (0x2071, 0.1 mN m; default) or per-mille (0x6071)
+                            (not with a bus file)
   --period-ms P             the loop's wall-clock period (and the SYNC period) when it
                             must differ from dt: the controller still advances dt per cycle
+                            (with a bus file: over its sync_period_ms)
   --feedback-window-us W    after the wake-up, wait up to W us for TPDOs not yet received
                             (default 0: step on what is there; missing TPDOs are stale data)
-  --sdo-timeout-ms T        the facade's SDO timeout (default 50)
-  --heartbeat-timeout-ms T  the facade's heartbeat timeout (default 100)
+  --sdo-timeout-ms T        the facade's SDO timeout (default 50; with a bus file, over
+                            its file-level and per-node values)
+  --heartbeat-timeout-ms T  the facade's heartbeat timeout (default 100; likewise)
   --startup-timeout S       the drives must be enabled within S s (default 20)
   --rt-priority N           SCHED_FIFO priority when permitted (default 80)
   --require-rt              refuse to run (exit 12) unless the kernel is PREEMPT_RT
@@ -168,8 +173,7 @@ bool parse_bus_option(const std::vector<std::string>& a, std::size_t& i, BusOpti
 void check_bus_options(const BusOptions& o) {
   if (o.facade) {
     for (const std::string& g : o.given)
-      if (g == "--can" || g == "--bus-layout" || g == "--torque-object" || g == "--period-ms" ||
-          g == "--sdo-timeout-ms" || g == "--heartbeat-timeout-ms")
+      if (g == "--bus-layout" || g == "--torque-object")
         throw std::invalid_argument(g + ": the bus file " + o.bus_file +
                                     " says this (one or the other)");
     return;
@@ -179,6 +183,36 @@ void check_bus_options(const BusOptions& o) {
   if (static_cast<int>(o.ifaces.size()) != buses)
     throw std::invalid_argument("--can: the bus layout " + o.layout + " needs " +
                                 std::to_string(buses) + " interface(s)");
+}
+
+void apply_bus_file(BusOptions& o, const BusFile& b) {
+  auto given = [&](const char* opt) {
+    return std::find(o.given.begin(), o.given.end(), opt) != o.given.end();
+  };
+  hal::JointDrivesConfig c = b.facade;
+  if (given("--can")) {
+    if (o.ifaces.size() != b.ifaces.size())
+      throw std::invalid_argument("--can: the bus file " + o.bus_file + " has " +
+                                  std::to_string(b.ifaces.size()) + " bus(es), got " +
+                                  std::to_string(o.ifaces.size()) + " interface(s)");
+  } else {
+    o.ifaces = b.ifaces;
+  }
+  if (o.period_ms) c.cycle_ns = static_cast<std::uint64_t>(std::llround(*o.period_ms * 1e6));
+  // The command-line timeouts are this set-up's (e.g. a slow emulation): they replace
+  // the file's, the per-node ones too.
+  if (given("--sdo-timeout-ms")) {
+    c.sdo_timeout_ns = static_cast<std::uint64_t>(o.sdo_timeout_ms * 1e6);
+    for (hal::NodeSettings& n : c.per_node) n.sdo_timeout_ns = 0;
+  }
+  if (given("--heartbeat-timeout-ms")) {
+    c.heartbeat_timeout_ns = static_cast<std::uint64_t>(o.heartbeat_timeout_ms * 1e6);
+    for (hal::NodeSettings& n : c.per_node) n.heartbeat_timeout_ns = 0;
+  }
+  o.facade = c;
+  o.arm = b.arm;
+  o.identity = b.identity;
+  check_bus_options(o);
 }
 
 KernelInfo read_kernel_info() {

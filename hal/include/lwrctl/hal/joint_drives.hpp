@@ -16,7 +16,8 @@
 //  - NMT enter pre-operational (PDO mapping may only change there, CiA 301 §7.3.2.2),
 //  - reads 0x1000 device type and checks the profile (402 drives, 404 the sensor),
 //  - drives: 0x6060 modes of operation = 10 (cyclic synchronous torque, CiA 402-2),
-//  - drives, the PDOs by JointDrivesConfig::torque_object (each PDO at most 64 bits):
+//  - drives, the PDOs by JointDrivesConfig::torque_object, or the drive's own in
+//    JointDrivesConfig::per_node (each PDO at most 64 bits):
 //      per mille (0x6071 / 0x6077, CiA 402, any drive):
 //        RPDO1 (0x200 + node, synchronous): controlword 0x6040, target torque 0x6071 (32 bits),
 //        TPDO1 (0x180 + node, every SYNC): statusword 0x6041, position actual 0x6064,
@@ -63,9 +64,19 @@ enum class TorqueObject : std::uint8_t {
 
 // The tip force/torque sensor node (docs/hal.md "Force sensor node").
 struct ForceSensorConfig {
-  std::uint8_t node{8};           // 1..127; 0: no sensor on this facade
-  std::uint8_t bus{1};            // port index
-  double newton_per_unit{1e-3};   // 0x2100 scaling: INTEGER32 in mN
+  std::uint8_t node{8};          // 1..127; 0: no sensor on this facade
+  std::uint8_t bus{1};           // port index
+  double newton_per_unit{1e-3};  // 0x2100 scaling: INTEGER32 in mN
+};
+
+// One node's settings that may differ from the facade-wide ones (JointDrivesConfig::per_node).
+struct NodeSettings {
+  std::uint64_t heartbeat_timeout_ns{0};  // consumer side; 0: JointDrivesConfig's
+  std::uint64_t sdo_timeout_ns{0};        // 0: JointDrivesConfig's
+  // Drives only (the sensor has no torque object): when set, this drive's PDOs map
+  // torque_object instead of JointDrivesConfig::torque_object.
+  bool torque_object_set{false};
+  TorqueObject torque_object{TorqueObject::kTargetTorquePerMille};
 };
 
 struct JointDrivesConfig {
@@ -74,18 +85,40 @@ struct JointDrivesConfig {
   std::array<std::uint8_t, kJointCount> bus{0, 0, 0, 0, 1, 1, 1};
   cia301::PdoFormat pdo_format{cia301::PdoFormat::kFdBrs};
   ForceSensorConfig sensor{};
-  std::array<std::uint32_t, kJointCount> rated_torque_mnm{};   // 0x6076 of each drive, mN m
-  std::array<double, kJointCount> increments_per_rad{};        // 0x6064 scaling (encoder x gear / 2 pi)
-  std::array<double, kJointCount> velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
+  std::array<std::uint32_t, kJointCount> rated_torque_mnm{};  // 0x6076 of each drive, mN m
+  std::array<double, kJointCount> increments_per_rad{};  // 0x6064 scaling (encoder x gear / 2 pi)
+  std::array<double, kJointCount>
+      velocity_units_per_rad_s{};  // 0x606C scaling (drive's velocity unit)
   // Per mille works with every CiA 402 drive, at a step of rated / 1000 (0.176 N m for
   // 176 N m); fine (0.1 mN m steps) needs the 0x2071 / 0x2077 objects of the arm's drives.
   TorqueObject torque_object{TorqueObject::kTargetTorquePerMille};
-  std::uint64_t cycle_ns{1'000'000};                 // SYNC period
-  std::uint16_t heartbeat_producer_ms{20};           // written to 0x1017
-  std::uint64_t heartbeat_timeout_ns{100'000'000};   // consumer side
+  std::uint64_t cycle_ns{1'000'000};                // SYNC period
+  std::uint16_t heartbeat_producer_ms{20};          // written to 0x1017
+  std::uint64_t heartbeat_timeout_ns{100'000'000};  // consumer side
   std::uint64_t sdo_timeout_ns{50'000'000};
   std::uint64_t activate_timeout_ns{1'000'000'000};  // walk to operation enabled
+  // Per node, what differs from the facade-wide values above (a bus file's per-node keys,
+  // in the manner of ros2_canopen's per-node `heartbeat_timeout` / `sdo_timeout_ms`):
+  // index j for joint j, kSensorSlot for the sensor. Zero or unset: the facade-wide value.
+  std::array<NodeSettings, kJointCount + 1> per_node{};
 };
+
+// The values the facade uses for slot s (joint index, or kSensorSlot) / joint j.
+[[nodiscard]] constexpr std::uint64_t heartbeat_timeout_of(const JointDrivesConfig& c,
+                                                           std::size_t s) noexcept {
+  const std::uint64_t v = s < c.per_node.size() ? c.per_node[s].heartbeat_timeout_ns : 0;
+  return v != 0 ? v : c.heartbeat_timeout_ns;
+}
+[[nodiscard]] constexpr std::uint64_t sdo_timeout_of(const JointDrivesConfig& c,
+                                                     std::size_t s) noexcept {
+  const std::uint64_t v = s < c.per_node.size() ? c.per_node[s].sdo_timeout_ns : 0;
+  return v != 0 ? v : c.sdo_timeout_ns;
+}
+[[nodiscard]] constexpr TorqueObject torque_object_of(const JointDrivesConfig& c,
+                                                      std::size_t j) noexcept {
+  return j < kJointCount && c.per_node[j].torque_object_set ? c.per_node[j].torque_object
+                                                            : c.torque_object;
+}
 
 // Every drive and the sensor on port 0, classic frames (one bus: for rigs and benches;
 // 2.9 ms of frames per cycle at 1 Mbit/s, so not for a 1 kHz arm).
@@ -144,10 +177,10 @@ struct ConfigFailure {
 
 // Frames the facade received and did not use, by reason (nothing is dropped silently).
 struct FacadeCounters {
-  std::uint32_t unknown_id{0};    // no node of this facade sends that COB-ID (or not now)
-  std::uint32_t malformed{0};     // a PDO / heartbeat / EMCY / SDO of ours that did not decode
-  std::uint32_t wrong_bus{0};     // a frame of one of our nodes on the other port
-  std::uint32_t duplicate_pdo{0}; // a TPDO arriving twice in one cycle (the later one wins)
+  std::uint32_t unknown_id{0};     // no node of this facade sends that COB-ID (or not now)
+  std::uint32_t malformed{0};      // a PDO / heartbeat / EMCY / SDO of ours that did not decode
+  std::uint32_t wrong_bus{0};      // a frame of one of our nodes on the other port
+  std::uint32_t duplicate_pdo{0};  // a TPDO arriving twice in one cycle (the later one wins)
 };
 
 class JointDrives {
@@ -155,7 +188,8 @@ class JointDrives {
   // kInvalidArgument for no port or a null one, more than kMaxBuses ports, a bus index
   // without a port, a node outside 1..127, duplicate nodes (sensor included), rated
   // torque 0, a non-finite or zero scaling, cycle 0, an unknown torque object or format.
-  [[nodiscard]] Status init(std::span<can::Port* const> ports, const JointDrivesConfig& cfg) noexcept;
+  [[nodiscard]] Status init(std::span<can::Port* const> ports,
+                            const JointDrivesConfig& cfg) noexcept;
   // One port: every bus index of `cfg` must be 0 (see single_bus()).
   [[nodiscard]] Status init(can::Port& port, const JointDrivesConfig& cfg) noexcept;
   // Starts the configuration (from kInitialized, kInactive or kError). kBadCommand in
@@ -169,16 +203,19 @@ class JointDrives {
   // checks heartbeats and timeouts. kOk, or the status of a failed send.
   [[nodiscard]] Status read(std::uint64_t now_ns, JointFeedback& out) noexcept;
   // Sends the RPDOs (controlword + target torque) and the SYNC when the drives are
-  // operational (one SYNC per port). Torque is applied only in kActive (else 0), rounded to the nearest step
-  // of the torque object (per mille of the rated torque, or 0.1 mN m). A non-finite torque
-  // sends 0 for that joint and returns kNonFinite; a torque beyond the object's data type
+  // operational (one SYNC per port). Torque is applied only in kActive (else 0), rounded to the
+  // nearest step of the torque object (per mille of the rated torque, or 0.1 mN m). A non-finite
+  // torque sends 0 for that joint and returns kNonFinite; a torque beyond the object's data type
   // (INTEGER16 per mille, INTEGER32 0.1 mN m) is saturated and returns kClamped (the others
   // are still sent). The drive limits further, to its max torque 0x6072.
-  [[nodiscard]] Status write(std::uint64_t now_ns, const std::array<double, kJointCount>& torque_nm) noexcept;
+  [[nodiscard]] Status write(std::uint64_t now_ns,
+                             const std::array<double, kJointCount>& torque_nm) noexcept;
 
   [[nodiscard]] DrivesState state() const noexcept { return state_; }
   [[nodiscard]] DrivesError error() const noexcept { return error_; }
   [[nodiscard]] std::size_t error_joint() const noexcept { return error_joint_; }
+  // The configuration init() accepted (node-IDs and buses for the messages).
+  [[nodiscard]] const JointDrivesConfig& config() const noexcept { return cfg_; }
   [[nodiscard]] std::uint32_t abort_code() const noexcept { return abort_code_; }
   // Valid after a configuration error (see ConfigFailure); zero otherwise.
   [[nodiscard]] const ConfigFailure& config_failure() const noexcept { return failure_; }
@@ -216,7 +253,8 @@ class JointDrives {
   [[nodiscard]] Status advance_configuration(std::uint64_t now_ns) noexcept;
   void fail(DrivesError e, std::size_t joint) noexcept;
   void fail_step(DrivesError e, std::uint32_t value) noexcept;  // the current step failed
-  void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, JointFeedback& out) noexcept;
+  void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
+              JointFeedback& out) noexcept;
   void handle_sdo(const can::Frame& f) noexcept;
   [[nodiscard]] bool has_sensor() const noexcept { return cfg_.sensor.node != 0; }
   [[nodiscard]] std::uint8_t slot_node(std::size_t slot) const noexcept {
@@ -245,11 +283,15 @@ class JointDrives {
   cia301::HeartbeatConsumer heartbeat_{};
   cia301::EmcyConsumer emcy_{};
   std::array<cia301::SyncProducer, kMaxBuses> sync_{};
-  cia301::PdoMapping rpdo1_{}, tpdo1_{}, tpdo2_{}, sensor_tpdo1_{}, sensor_tpdo2_{};
+  // The drives' mappings of each torque object, [0] per mille, [1] fine (a drive uses
+  // the one of torque_object_of(cfg_, j)).
+  std::array<cia301::PdoMapping, 2> rpdo1_{}, tpdo1_{}, tpdo2_{};
+  cia301::PdoMapping sensor_tpdo1_{}, sensor_tpdo2_{};
   // The same mappings as the cyclic path encodes and decodes them (set by init()).
-  cia301::PdoLayout rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{}, sensor_tpdo1_layout_{},
-      sensor_tpdo2_layout_{};
-  bool torque_fine_{false};  // cfg_.torque_object == kTargetTorqueFine
+  std::array<cia301::PdoLayout, 2> rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{};
+  cia301::PdoLayout sensor_tpdo1_layout_{}, sensor_tpdo2_layout_{};
+  // Per drive: torque_object_of(cfg_, j) == kTargetTorqueFine (the index into the above).
+  std::array<bool, kJointCount> torque_fine_{};
   std::array<std::uint16_t, kJointCount> statusword_{};
   // decode_statusword(statusword_[j]), kept with statusword_ (decoded when it changes).
   std::array<cia402::DriveState, kJointCount> drive_state_{};
@@ -266,8 +308,8 @@ class JointDrives {
   // lookup and the function's comparisons.
   std::array<std::uint8_t, can::kMaxStandardId + 1> route_{};
   std::array<std::uint8_t, kSlots> bus_of_slot_{};  // slot_bus(), set by init()
-  JointFeedback fb_{};           // the latest values; a stale joint keeps its last ones
-  std::uint64_t started_ns_{0};  // NMT start sent
+  JointFeedback fb_{};                  // the latest values; a stale joint keeps its last ones
+  std::uint64_t started_ns_{0};         // NMT start sent
   std::array<bool, kSlots> started_{};  // a heartbeat after the start said operational
   // The last heartbeat scan of read() (running) found every slot started and none lost,
   // and nothing it reads has changed since: no heartbeat frame reached the consumer, its
