@@ -515,7 +515,6 @@ STATE = [
     ("Vec7", "qd", "in: joint velocities"),
     ("Frames", "frame", "out: DH frames 1..7 (k = 0..6), base frame: R, origin p"),
     ("Vec3s", "omega, vel", "out: angular velocity, origin velocity of DH frame k + 1"),
-    ("Vec3s", "alpha_bias, acc_bias", "out: angular, origin acceleration at qdd = 0 (Jdot qd)"),
     ("Mat7", "M", "out: inertia matrix"),
     ("Mat7", "C", "out: Christoffel Coriolis matrix, dM/dt = C + C^T"),
     ("Vec7", "g", "out: gravity torque"),
@@ -578,9 +577,12 @@ def build_dynamics(model, with_fk=True, with_m=True, with_g=True, with_c=True):
         frames = model.fk()
         vel = model.velocities(frames)
         tg, ex = frame_targets(frames)
-        names = ["omega", "vel", "alpha_bias", "acc_bias"]
+        # The bias accelerations (alpha_bias, acc_bias) are not outputs of the cycle program:
+        # the controller never reads them; the point functions that need them (Jdot * qd) run
+        # their recursion from omega and the frames (bias_terms()).
+        names = ["omega", "vel"]
         for k, quad in enumerate(vel):
-            for name, v in zip(names, quad):
+            for name, v in zip(names, quad[:2]):
                 for r in range(3):
                     tg.append(f"w.{name}[{k}]({r})")
                     ex.append(v[r])
@@ -749,6 +751,23 @@ def ws_p(table, k, loads):
     return out
 
 
+def bias_terms(table, k, loads):
+    """Angular and origin acceleration of DH frame k+1 at qdd = 0 (the bias Jdot qd), by the
+    recursion of Model.velocities() on the workspace's omega, frames and qd:
+      alpha_i = alpha_{i-1} + omega_{i-1} x z_{i-1} qd_i,
+      a_i = a_{i-1} + alpha_i x (o_i - o_{i-1}) + omega_i x (omega_i x (o_i - o_{i-1}))."""
+    al, ac = list(ZERO3), list(ZERO3)
+    for i in range(k + 1):
+        qd = sp.Symbol(f"qd{i + 1}")
+        loads[qd.name] = f"w.qd({i})"
+        z_prev = col(ws_R(table, i - 1, loads), 2)
+        al = add(al, cross(ws_vec(table, "omega", i - 1, loads), scale(z_prev, qd)))
+        om = ws_vec(table, "omega", i, loads)
+        dlt = sub(ws_p(table, i, loads), ws_p(table, i - 1, loads))
+        ac = add(ac, add(cross(al, dlt), cross(om, cross(om, dlt))))
+    return al, ac
+
+
 OFFSET = list(sp.symbols("ox oy oz"))
 OFFSET_LOADS = [("ox", "offset(0)"), ("oy", "offset(1)"), ("oz", "offset(2)")]
 
@@ -763,8 +782,7 @@ def build_point(model, table, k, kind):
     tg, ex = [], []
     if kind == "bias":
         om = ws_vec(table, "omega", k, loads)
-        al = ws_vec(table, "alpha_bias", k, loads)
-        ac = ws_vec(table, "acc_bias", k, loads)
+        al, ac = bias_terms(table, k, loads)
         lin = add(add(ac, cross(al, r)), cross(om, cross(om, r)))
         for i in range(3):
             tg.append(f"out({i})")

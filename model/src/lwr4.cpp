@@ -12,14 +12,19 @@ namespace lwrctl::model {
 namespace {
 
 // sin/cos of q once per cycle, branch-free (lwrctl/model/sincos.hpp): libm's calls would be
-// about a quarter of the cycle's instructions.
+// about a quarter of the cycle's instructions. The angles go through local arrays padded to 8
+// lanes (sincos_n() vectorizes on whole pairs; no aliasing with the workspace to check).
 void update_sincos(Workspace& ws, const Vec7& q) {
   ws.q = q;
+  double x[8], s[8], c[8];
+  for (std::size_t i = 0; i < kNumJoints; ++i)
+    x[i] = q(static_cast<Eigen::Index>(i)) + gen::kThetaOffset[i];
+  x[7] = 0.0;
+  sincos_n(x, s, c);
   for (std::size_t i = 0; i < kNumJoints; ++i) {
     const auto k = static_cast<Eigen::Index>(i);
-    const SinCos sc = sincos(q(k) + gen::kThetaOffset[i]);
-    ws.sin_q(k) = sc.s;
-    ws.cos_q(k) = sc.c;
+    ws.sin_q(k) = s[i];
+    ws.cos_q(k) = c[i];
   }
 }
 

@@ -36,9 +36,10 @@ struct Workspace {
   Vec7 sin_q, cos_q;        // sincos of q, computed once per cycle
   Vec3 tool_tip_in_flange;  // Params::tool_tip_in_flange of the last update (Frame::kTool)
   // Base-frame velocity terms of DH frames 1..7 (index = link - 1), valid after
-  // update_dynamics: angular velocity, origin velocity, and the angular and origin
-  // accelerations at zero joint acceleration (the bias terms Jdot*qd).
-  std::array<Vec3, kNumJoints> omega, vel, alpha_bias, acc_bias;
+  // update_dynamics: angular velocity and origin velocity. (The bias accelerations at zero
+  // joint acceleration, which only point_jacobian_dot_qd needs, are that function's own
+  // recursion: the cycle does not form them.)
+  std::array<Vec3, kNumJoints> omega, vel;
 };
 
 // FK only: ws.q, sin/cos and ws.frame.

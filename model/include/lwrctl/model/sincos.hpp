@@ -8,8 +8,7 @@
 // Taylor polynomials of sin and cos on |r| <= pi/4 (truncation < 1e-19), and the quadrant's
 // swap/sign picked by selects. Accurate to a few 1e-16 for |x| < 1e6 rad (tested against
 // std::sin/std::cos); for larger |x| the reduction loses accuracy, irrelevant for joint angles.
-#include <bit>
-#include <cstdint>
+#include <cstddef>
 
 namespace lwrctl::model {
 
@@ -49,16 +48,34 @@ struct SinCos {
   const double cr = (1.0 - 0.5 * r2) + r2 * r2 * pc;
   // Quadrant n = k mod 4: (sin, cos) = (sr, cr), (cr, -sr), (-sr, -cr), (-cr, sr). The
   // selection is arithmetic (weights exactly 0/1, signs exactly +-1, so it is exact) because
-  // compilers turn ternaries into branches on the state.
-  // n comes from the low mantissa bits of t (= k mod 4, also for negative k): no
-  // float-to-integer conversion, which would be undefined behaviour for a NaN input.
-  const auto n = static_cast<std::uint32_t>(std::bit_cast<std::uint64_t>(t) & 3u);
-  const double w = static_cast<double>(n & 1u);
+  // compilers turn ternaries into branches on the state. n is formed in floating point too,
+  // exactly (k is an integer below 2^51): m = floor(k / 4) = round(k / 4 - 3/8) (k / 4 - 3/8
+  // is never half-way between integers), n = k - 4 m, h = floor(n / 2) = round(n / 2 - 1/4)
+  // and the parity w = n - 2 h. No float-to-integer conversion (undefined behaviour for a
+  // NaN input) and no integer lanes, so a loop over several angles vectorizes (sincos_n()).
+  const double m = (k * 0.25 - 0.375 + kRound) - kRound;
+  const double n = k - 4.0 * m;
+  const double h = (n * 0.5 - 0.25 + kRound) - kRound;
+  const double w = n - 2.0 * h;
   const double s0 = w * cr + (1.0 - w) * sr;
   const double c0 = w * sr + (1.0 - w) * cr;
-  const double sign_s = 1.0 - 2.0 * static_cast<double>((n >> 1u) & 1u);
-  const double sign_c = 1.0 - 2.0 * static_cast<double>(((n + 1u) >> 1u) & 1u);
+  // sin changes sign in quadrants 2 and 3 (h = 1), cos in quadrants 1 and 2 (w xor h).
+  const double sign_s = 1.0 - 2.0 * h;
+  const double sign_c = 1.0 - 2.0 * (w + h - 2.0 * w * h);
   return {sign_s * s0, sign_c * c0};
+}
+
+// sincos() of N angles, lane by lane the same arithmetic (so the same results): a loop of
+// straight-line floating-point code over arrays, which the compiler vectorizes (two lanes on
+// the x86-64 baseline's SSE2; the 7 joint angles of a cycle are about half the instructions of
+// seven scalar calls).
+template <std::size_t N>
+inline void sincos_n(const double (&x)[N], double (&s)[N], double (&c)[N]) noexcept {
+  for (std::size_t i = 0; i < N; ++i) {
+    const SinCos sc = sincos(x[i]);
+    s[i] = sc.s;
+    c[i] = sc.c;
+  }
 }
 
 }  // namespace lwrctl::model
