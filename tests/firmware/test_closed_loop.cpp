@@ -198,7 +198,7 @@ TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
         const auto& U = pr.template level<static_cast<int>(I) - 1>();
         EXPECT_LT((U.Jaug * Jbar_pinv).cwiseAbs().maxCoeff(), 1e-8);  // eq. 13
       }
-      EXPECT_LT((pr.null.Jbar * Minv * L.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
+      EXPECT_LT((null_space_jbar(pr.null) * Minv * L.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
       Jaug.template middleRows<N>(row) = L.Jbar;
       Jinv.template middleCols<N>(row) = Jbar_pinv;
       row += N;
@@ -207,7 +207,7 @@ TYPED_TEST(ClosedLoop, ProjectionIdentitiesOnRandomModelStates) {
     const auto& L0 = pr.template level<0>();
     const auto& L1 = pr.template level<1>();
     EXPECT_LT((L1.Jbar * Minv * L0.Jbar.transpose()).cwiseAbs().maxCoeff(), 1e-8);
-    Jaug.template bottomRows<Stack::kNullDim>() = pr.null.Jbar;
+    Jaug.template bottomRows<Stack::kNullDim>() = null_space_jbar(pr.null);
     Jinv.template rightCols<Stack::kNullDim>() = pr.null.Z.transpose();
     EXPECT_LT((Jaug * Jinv - Mat7::Identity()).cwiseAbs().maxCoeff(), 1e-7);  // eq. 15
     EXPECT_EQ(pr.null.Z.rows(), 7 - Stack::kMainDim);                         // n_r
@@ -240,7 +240,9 @@ TEST(ClosedLoopCaseII, ProjectedJacobianDerivativeOnModel) {
   EXPECT_LT((test::jbar_dot<1>(c0.projection()) - fd2).cwiseAbs().maxCoeff(), 1e-6);
   // the bias of eq. 19 is dJbar/dt qd (the chain forms only this product in the cycle)
   EXPECT_LT((c0.projection().level<1>().bias - fd2 * qd).cwiseAbs().maxCoeff(), 1e-6);
-  const auto fdr = ((cp.projection().null.Jbar - cm.projection().null.Jbar) / (2 * h)).eval();
+  const auto fdr =
+      ((null_space_jbar(cp.projection().null) - null_space_jbar(cm.projection().null)) / (2 * h))
+          .eval();
   EXPECT_LT((test::null_jbar_dot(c0.projection()) - fdr).cwiseAbs().maxCoeff() /
                 (1.0 + fdr.cwiseAbs().maxCoeff()),
             1e-6);

@@ -85,7 +85,7 @@ void stack_all(const Projection<Stack>& p, Mat7& Jaug, Mat7& Jinv) {
     Jinv.template middleCols<N>(row) = test::jbar_pinv<static_cast<int>(I)>(p);
     row += N;
   });
-  Jaug.template bottomRows<Stack::kNullDim>() = p.null.Jbar;
+  Jaug.template bottomRows<Stack::kNullDim>() = null_space_jbar(p.null);
   Jinv.template rightCols<Stack::kNullDim>() = p.null.Z.transpose();  // eq. 11, i = r
 }
 
@@ -164,7 +164,7 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
               Jbars[static_cast<std::size_t>(j)].topRows(dims[static_cast<std::size_t>(j)]);
           EXPECT_LT((Jj * Minv * Ji.transpose()).cwiseAbs().maxCoeff(), 1e-9);
         }
-        EXPECT_LT((p.null.Jbar * Minv * Ji.transpose()).cwiseAbs().maxCoeff(), 1e-9);
+        EXPECT_LT((null_space_jbar(p.null) * Minv * Ji.transpose()).cwiseAbs().maxCoeff(), 1e-9);
       }
       // eq. 15: J_aug,r^-1 = [Jbar_1^# ... Jbar_r^#]
       Mat7 Jaug, Jinv;
@@ -174,7 +174,8 @@ TYPED_TEST(ProjectionTest, Equations8To15AndIdempotence) {
       // Lambda_r = Z M Z^T and Jbar_r = Lambda_r^-1 Z M (eq. 6, i = r)
       EXPECT_LT((p.null.proj.Lz - p.null.Z * p.M * p.null.Z.transpose()).cwiseAbs().maxCoeff(),
                 1e-9);
-      EXPECT_LT((p.null.proj.Lz * p.null.Jbar - p.null.Z * p.M).cwiseAbs().maxCoeff(), 1e-9);
+      EXPECT_LT((p.null.proj.Lz * null_space_jbar(p.null) - p.null.Z * p.M).cwiseAbs().maxCoeff(),
+                1e-9);
     }
   }
 }
@@ -216,7 +217,7 @@ TYPED_TEST(ProjectionTest, DerivativesMatchFiniteDifference) {
       const auto fdz = d4([](const Projection<Stack>& p) { return p.template level<i>().Z; });
       EXPECT_LT((L.Z_dot - fdz).cwiseAbs().maxCoeff() / (1.0 + fdz.cwiseAbs().maxCoeff()), 1e-6);
     });
-    const auto fdr = d4([](const Projection<Stack>& p) { return p.null.Jbar; });
+    const auto fdr = d4([](const Projection<Stack>& p) { return null_space_jbar(p.null); });
     const auto Jbar_r_dot = test::null_jbar_dot(p0);
     const auto Lambda_r_dot = test::null_lambda_dot(p0);
     EXPECT_LT((Jbar_r_dot - fdr).cwiseAbs().maxCoeff() / (1.0 + fdr.cwiseAbs().maxCoeff()), 1e-6);
@@ -275,20 +276,20 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     for (const auto& [So_, Ss_] : {std::pair<MatR, MatR>{MatR::Identity(), MatR::Identity()},
                                    std::pair<MatR, MatR>{So, Ss}}) {
       Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
-      add_null_space_torque(po.null, curve.C, po.M_dot, po.momentum, mdot_qd, qerr, ns, So_, to);
-      add_null_space_torque(ps.null, curve.C, ps.M_dot, ps.momentum, mdot_qd, qerr, ns, Ss_, ts);
+      add_null_space_torque(po.null, curve.C, po.momentum, mdot_qd, qerr, ns, So_, to);
+      add_null_space_torque(ps.null, curve.C, ps.momentum, mdot_qd, qerr, ns, Ss_, ts);
       EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
       // ... and equal to eq. 26 in eq. 19 written out with the matrices (the firmware
       // evaluates it with products of vectors only, task_law.hpp):
       //   Jbar_r^T [ -mu_r nu + S (-B_r nu + Z K q~) - Lambda_r dJbar_r/dt qd ]
       const auto& n = po.null;
       const auto Jd = test::null_jbar_dot(po);
-      const Mat<Nr, 1> nu = n.Jbar * qd;
+      const Mat<Nr, 1> nu = null_space_jbar(n) * qd;
       const MatR mu = n.Z * curve.C * n.Z.transpose() - n.proj.Lz * Jd * n.Z.transpose();
       const MatR B = n.Z * ns.damping.asDiagonal() * n.Z.transpose();
       const Mat<Nr, 1> f = -mu * nu + So_ * (-B * nu + n.Z * ns.stiffness.cwiseProduct(qerr)) -
                            n.proj.Lz * (Jd * qd);
-      const Vec7 expected = n.Jbar.transpose() * f;
+      const Vec7 expected = null_space_jbar(n).transpose() * f;
       EXPECT_LT((to - expected).cwiseAbs().maxCoeff() / (1.0 + expected.cwiseAbs().maxCoeff()),
                 1e-9);
     }
@@ -337,7 +338,7 @@ TYPED_TEST(ProjectionTest, CompensationLeavesNullSpaceUntouched) {
     add_level_torque(L, observer_compensation(L, minv_r), tau);
   });
   // qd = 0, so the dJbar/dt qd terms vanish and only the compensation remains.
-  const Vec7 expected = -(Mat7::Identity() - p.null.Jbar.transpose() * p.null.Z) * r;
+  const Vec7 expected = -(Mat7::Identity() - null_space_jbar(p.null).transpose() * p.null.Z) * r;
   EXPECT_LT((tau - expected).cwiseAbs().maxCoeff(), 1e-9);
   // Generalized force seen by the null space (Jbar_r^#T = Z): Z tau = -Z r + (Z Jbar_r^T) Z r = 0.
   EXPECT_LT((p.null.Z * tau).cwiseAbs().maxCoeff(), 1e-9);
@@ -382,6 +383,45 @@ TEST(DampedLeastSquares, ContinuousAndBounded) {
   EXPECT_LT((at(cfg.threshold * (1 + 1e-9)) - at(cfg.threshold * (1 - 1e-9))).norm(), 1e-4);
   // Monotone: below the threshold Lambda(2,2) stays below 1/pivot.
   EXPECT_LT(at(1e-3)(1, 1), 1e3);
+}
+
+// The pivoted LU of Ott's J_a (pivoted_lu.hpp): its solve against Eigen's, and the bound
+// that decides the basis in most cycles: inverse_norm1_upper_bound() >= ||A^-1||_1 on
+// random, badly scaled and nearly singular matrices (a bound below the exact norm would
+// pick Ott's basis where the exact rcond picks the SVD).
+template <int M>
+void check_lu_bound(std::mt19937& rng) {
+  std::normal_distribution<double> n01(0.0, 1.0);
+  using Sq = Eigen::Matrix<double, M, M>;
+  using V = Eigen::Matrix<double, M, 1>;
+  double worst_ratio = 0.0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    Sq A;
+    for (int i = 0; i < M; ++i)
+      for (int j = 0; j < M; ++j) A(i, j) = n01(rng);
+    if (trial % 3 == 1) A.row(trial % M) *= 1e-4;               // badly scaled
+    if (trial % 3 == 2) A.col(0) = A.col(1) + 1e-7 * A.col(0);  // nearly singular
+    PivotedLu<M> lu;
+    lu.compute(A);
+    ASSERT_FALSE(lu.singular);
+    const Sq inv = A.inverse();
+    const double exact = inv.cwiseAbs().colwise().sum().maxCoeff();
+    const double bound = lu.inverse_norm1_upper_bound();
+    EXPECT_GE(bound, exact * (1.0 - 1e-12)) << "trial " << trial;
+    worst_ratio = std::max(worst_ratio, bound / exact);
+    V b;
+    for (int i = 0; i < M; ++i) b(i) = n01(rng);
+    const V x = lu.solve(b);
+    EXPECT_LT((A * x - b).cwiseAbs().maxCoeff(), 1e-9 * (1.0 + exact) * (1.0 + b.norm()));
+  }
+  // Not a vacuous bound: within a modest factor of the norm on these matrices.
+  EXPECT_LT(worst_ratio, 1e4);
+}
+
+TEST(PivotedLu, InverseNormBoundAndSolve) {
+  std::mt19937 rng(23);
+  check_lu_bound<3>(rng);
+  check_lu_bound<5>(rng);
 }
 
 }  // namespace

@@ -60,7 +60,8 @@ auto null_lambda_dot(const firmware::Projection<Stack>& p) {
 template <class Stack>
 auto null_jbar_dot(const firmware::Projection<Stack>& p) {
   const auto& n = p.null;
-  const auto rhs = (n.Z_dot * p.M + n.Z * p.M_dot - null_lambda_dot(p) * n.Jbar).eval();
+  const auto rhs =
+      (n.Z_dot * p.M + n.Z * p.M_dot - null_lambda_dot(p) * firmware::null_space_jbar(n)).eval();
   return n.proj.Lz_factor.solve(rhs);
 }
 

@@ -27,12 +27,16 @@ struct Cholesky {
 
   // Factors A. A pivot p_k <= floor (or NaN) is replaced by `floor`, so that the factor
   // stays finite; min_pivot records the smallest unfloored pivot (NaN if one was NaN).
+  // The loops are unrolled outright (N <= 7): their bounds depend on k, which the compiler
+  // does not unroll by itself, and the loop control was half the instructions (issue 23).
   void compute(const Square& A, double floor = 1e-300) noexcept {
     Vector pivot;
+#pragma GCC unroll 8
     for (int k = 0; k < N; ++k) {
       // w_j = U_kj p_j for j < k: the row of U P used by the column below and the pivot.
       Vector w;
       double p = A(k, k);
+#pragma GCC unroll 8
       for (int j = 0; j < k; ++j) {
         w(j) = U(k, j) * pivot(j);
         p -= U(k, j) * w(j);
@@ -42,8 +46,10 @@ struct Cholesky {
       pivot(k) = p;
       const double inv = 1.0 / p;
       inv_pivot(k) = inv;
+#pragma GCC unroll 8
       for (int i = k + 1; i < N; ++i) {
         double v = A(i, k);
+#pragma GCC unroll 8
         for (int j = 0; j < k; ++j) v -= U(i, j) * w(j);
         U(i, k) = v * inv;
       }

@@ -752,8 +752,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   Mat<Stack::kNullDim, Stack::kNullDim> S;
   out_.null_space_gain_scale =
       null_space_gain_shaping(proj_.null, config_.null_space, config_.loop, in.dt, S);
-  add_null_space_torque(proj_.null, mws_.C, proj_.M_dot, proj_.momentum,
-                        Vec7(coriolis_ + coriolis_transposed_), q_err, config_.null_space, S, tau);
+  add_null_space_torque(proj_.null, mws_.C, proj_.momentum, Vec7(coriolis_ + coriolis_transposed_),
+                        q_err, config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
   tau += tau_contact;

@@ -58,15 +58,16 @@ using Mat = Eigen::Matrix<double, R, C>;
 template <int M>
 struct BasisWork {
   Mat<M, M> Ja;
-  Mat<M, M> Ja_inverse;
+  Mat<M, M> Ja_inverse;  // formed only when the bound of rcond does not settle the basis
   Mat<M, 7 - M> Jb;
   Mat<M, 7 - M> X;       // J_a^-1 J_b
   Mat<M, 7 - M> JdotZt;  // Jdot Z^T
   PivotedLu<M> lu;
-  double rcond = 0.0;  // exact 1-norm reciprocal condition number of J_a
+  double rcond = 0.0;  // 1-norm reciprocal condition number of J_a, or a lower bound of it
   // Ott's basis: Z(k, b[k]) = 1 and zero on the other b columns, so Z^T c restricted to the
   // b columns is c (projected_velocity_in_range()). Valid when the last call chose kOtt.
   std::array<int, 7> b_cols{};
+  std::array<int, 7> a_cols{};  // the a columns: Z(k, a[c]) = -X(c, k) (kOtt only)
 };
 
 // `jdot_times(V)` returns Jdot V for a 7 x c matrix V: the chain never forms the
@@ -92,28 +93,39 @@ template <int M, class JdotTimes>
       ++nb;
     }
   }
+  bool ott = false;
+  w.rcond = 0.0;
   if (na == M) {
     for (int c = 0; c < M; ++c) w.Ja.col(c) = J.col(a[static_cast<std::size_t>(c)]);
     for (int c = 0; c < K; ++c) w.Jb.col(c) = J.col(b[static_cast<std::size_t>(c)]);
     w.lu.compute(w.Ja);
-    w.rcond = 0.0;
     if (!w.lu.singular) {
-      w.lu.inverse(w.Ja_inverse);
-      w.rcond = reciprocal_condition<M>(w.Ja, w.Ja_inverse);
+      // rcond = 1 / (||J_a||_1 ||J_a^-1||_1) >= svd_rcond decides the basis. First with the
+      // upper bound of ||J_a^-1||_1 (pivoted_lu.hpp), widened by 1e-10 relative for the
+      // rounding of both computations: when the lower bound of rcond it gives passes, the
+      // exact rcond passes too, and the inverse is not formed (w.rcond then holds that
+      // lower bound). Otherwise the exact rcond from the inverse decides, as before.
+      const double a_norm = w.Ja.cwiseAbs().colwise().sum().maxCoeff();
+      const double d = a_norm * w.lu.inverse_norm1_upper_bound() * (1.0 + 1e-10);
+      w.rcond = d > 0.0 ? 1.0 / d : 0.0;
+      if (!(w.rcond >= svd_rcond && std::isfinite(w.rcond))) {
+        w.lu.inverse(w.Ja_inverse);
+        w.rcond = reciprocal_condition<M>(w.Ja, w.Ja_inverse);
+      }
+      ott = w.rcond >= svd_rcond && std::isfinite(w.rcond);
     }
-  } else {
-    w.rcond = 0.0;
   }
-  if (w.rcond >= svd_rcond && std::isfinite(w.rcond)) {
+  if (ott) {
     w.b_cols = b;
-    w.X.noalias() = w.Ja_inverse * w.Jb;
+    w.a_cols = a;
+    w.X = w.lu.solve(w.Jb);
     Z.setZero();
     for (int k = 0; k < K; ++k) {
       for (int c = 0; c < M; ++c) Z(k, a[static_cast<std::size_t>(c)]) = -w.X(c, k);
       Z(k, b[static_cast<std::size_t>(k)]) = 1.0;
     }
     w.JdotZt = jdot_times(Mat<7, K>(Z.transpose()));
-    const Mat<M, K> dXa = w.Ja_inverse * w.JdotZt;  // rows of Zdot^T on the a columns
+    const Mat<M, K> dXa = w.lu.solve(w.JdotZt);  // rows of Zdot^T on the a columns
     Zdot.setZero();
     for (int k = 0; k < K; ++k)
       for (int c = 0; c < M; ++c) Zdot(k, a[static_cast<std::size_t>(c)]) = -dXa(c, k);
@@ -171,6 +183,32 @@ void projector(const Mat<K, 7>& Z, const Mat7& M, ProjectorWork<K>& w) noexcept 
   for (int r = 0; r < K; ++r)  // symmetric: the lower triangle, mirrored
     for (int c = 0; c <= r; ++c) {
       const double v = w.ZM.row(r).dot(Z.row(c));
+      w.Lz(r, c) = v;
+      w.Lz(c, r) = v;
+    }
+  w.Lz_factor.compute(w.Lz);
+}
+
+// The same for Ott's basis (eq. 8), from its structure: row k of Z is e_{b_k}^T minus
+// X(:, k) on the a columns, so (Z M)_k = M_{b_k} - sum_c X(c, k) M_{a_c} (rows of the
+// symmetric M, read as its contiguous columns) and Lz(r, c) = (Z M)(r, b_c) -
+// sum_m X(m, c) (Z M)(r, a_m): K x (7 - K) x 7 and K (K + 1) / 2 x (8 - K) multiply-adds
+// instead of the dense K x 7 x 7 and K (K + 1) / 2 x 7 (issue 23; Case I: 84 + 40 instead of
+// 196 + 70 for the first projector).
+template <int K, int Ma>
+void projector(const BasisWork<Ma>& ott, const Mat7& M, ProjectorWork<K>& w) noexcept {
+  static_assert(K == 7 - Ma, "the basis of a Ma-row Jacobian has 7 - Ma rows");
+  for (int k = 0; k < K; ++k) {
+    Vec7 row = M.col(ott.b_cols[static_cast<std::size_t>(k)]);
+    for (int c = 0; c < Ma; ++c)
+      row.noalias() -= ott.X(c, k) * M.col(ott.a_cols[static_cast<std::size_t>(c)]);
+    w.ZM.row(k) = row.transpose();
+  }
+  for (int r = 0; r < K; ++r)
+    for (int c = 0; c <= r; ++c) {
+      double v = w.ZM(r, ott.b_cols[static_cast<std::size_t>(c)]);
+      for (int m = 0; m < Ma; ++m)
+        v -= ott.X(m, c) * w.ZM(r, ott.a_cols[static_cast<std::size_t>(m)]);
       w.Lz(r, c) = v;
       w.Lz(c, r) = v;
     }
@@ -244,14 +282,20 @@ struct LevelWork {
   BasisMethod basis = BasisMethod::kOtt;
 };
 
-// Null-space level r: Lambda_r = Z M Z^T (n_r x n_r), Jbar_r = Lambda_r^-1 Z M (eq. 6),
-// Jbar_r^# = Z^T (eq. 11).
+// Null-space level r: Lambda_r = Z M Z^T (n_r x n_r), Jbar_r = Lambda_r^-1 Z M (eq. 6,
+// null_space_jbar()), Jbar_r^# = Z^T (eq. 11).
 template <int Nr>
 struct NullLevelWork {
   Mat<Nr, 7> Z = Mat<Nr, 7>::Zero(), Z_dot = Mat<Nr, 7>::Zero();  // Z_{r-1} (a copy)
-  ProjectorWork<Nr> proj;                // Z M and Lambda_r = Z M Z^T with its factor
-  Mat<Nr, 7> Jbar = Mat<Nr, 7>::Zero();  // eq. 6 (i = r)
+  ProjectorWork<Nr> proj;  // Z M and Lambda_r = Z M Z^T with its factor
 };
+
+// Jbar_r = Lambda_r^-1 Z M (eq. 6, i = r), for logs and tests: the torque law applies it
+// through the factor of Lambda_r and Z M (task_law.hpp), so the cycle does not form it.
+template <int Nr>
+[[nodiscard]] Mat<Nr, 7> null_space_jbar(const NullLevelWork<Nr>& n) noexcept {
+  return n.proj.Lz_factor.solve(n.proj.ZM);
+}
 
 namespace detail {
 template <class Stack, class Seq>
@@ -377,7 +421,11 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
       auto& U = p.template level<i - 1>();
       constexpr int K = LW::kAbove;
       // eq. 6, 1 < i < r: Jbar_i = J_i T_{i-1} = (W Lz^-1) Z M with W = J_i Z^T.
-      projector<K>(U.Z, p.M, L.above);
+      if (U.basis == BasisMethod::kOtt) {
+        projector(U.basis_work, p.M, L.above);
+      } else {
+        projector<K>(U.Z, p.M, L.above);
+      }
       const Mat<N, K> W = L.J * U.Z.transpose();
       const Mat<K, N> VT = L.above.Lz_factor.solve(Mat<K, N>(W.transpose()));  // Lz^-1 W^T
       L.Jbar.noalias() = VT.transpose() * L.above.ZM;
@@ -407,13 +455,16 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
     L.singularity = damped_task_factor<N>(L.A, dls_cfg, L.inertia_factor, L.damped);
   });
 
-  // Level r: eq. 6 (i = r) with Z_{r-1}; Lambda_r = Z M Z^T.
+  // Level r: Z_{r-1}, Lambda_r = Z M Z^T and its factor (Jbar_r: null_space_jbar()).
   auto& last = p.template level<Stack::kMainLevels - 1>();
   auto& n = p.null;
   n.Z = last.Z;
   n.Z_dot = last.Z_dot;
-  projector<Stack::kNullDim>(n.Z, p.M, n.proj);
-  n.Jbar = n.proj.Lz_factor.solve(n.proj.ZM);
+  if (last.basis == BasisMethod::kOtt) {
+    projector(last.basis_work, p.M, n.proj);
+  } else {
+    projector<Stack::kNullDim>(n.Z, p.M, n.proj);
+  }
 }
 
 // Lambda_i of a projected level (eq. 4 with bars, damped): for logs and tests; the cycle

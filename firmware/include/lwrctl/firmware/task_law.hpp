@@ -107,22 +107,23 @@ template <int N, int Maug, int K>
 // Lambda_r dJbar_r/dt v with v = Z^T nu - qd, and Jbar_r v = nu - nu = 0, so with
 // Lambda_r dJbar_r/dt = Zdot M + Z Mdot - Lz_dot Jbar_r only (Zdot M + Z Mdot) v remains;
 // M v = (Z M)^T nu - M qd. Jbar_r^T x = (Z M)^T Lambda_r^-1 x. qd enters through
-// `momentum` = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd.
+// `momentum` = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd. With dM/dt = C + C^T the
+// terms - Z C Z^T nu + Z Mdot Z^T nu combine into Z C^T Z^T nu: one 7 x 7 product.
 template <int Nr>
-void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Mat7& M_dot,
-                           const Vec7& momentum, const Vec7& Mdot_qd, const Vec7& q_err,
-                           const NullSpaceConfig& cfg, const Mat<Nr, Nr>& S, Vec7& tau) noexcept {
+void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Vec7& momentum,
+                           const Vec7& Mdot_qd, const Vec7& q_err, const NullSpaceConfig& cfg,
+                           const Mat<Nr, Nr>& S, Vec7& tau) noexcept {
   const Cholesky<Nr>& Lr = n.proj.Lz_factor;
   const Mat<Nr, 1> nu = Lr.solve(Mat<Nr, 1>(n.Z * momentum));
   const Vec7 Ztnu = n.Z.transpose() * nu;
   const Vec7 Mv = n.proj.ZM.transpose() * nu - momentum;
-  const Vec7 Mdot_v = M_dot * Ztnu - Mdot_qd;
+  Vec7 Ct_v = -Mdot_qd;  // (Mdot - C) Z^T nu - Mdot qd
+  Ct_v.noalias() += C.transpose() * Ztnu;
   Mat<Nr, 1> impedance = n.Z * (cfg.stiffness.cwiseProduct(q_err) -
                                 cfg.damping.cwiseProduct(Ztnu));  // Z K_r,p q~ - B_r nu
   Mat<Nr, 1> fn = S * impedance;
-  fn.noalias() -= n.Z * (C * Ztnu);  // - Z C Z^T nu
-  fn.noalias() += n.Z_dot * Mv;      // + Lambda_r dJbar_r/dt (Z^T nu - qd)
-  fn.noalias() += n.Z * Mdot_v;
+  fn.noalias() += n.Z_dot * Mv;  // + Lambda_r dJbar_r/dt (Z^T nu - qd)
+  fn.noalias() += n.Z * Ct_v;    // - Z C Z^T nu + Z Mdot (Z^T nu - qd)
   tau.noalias() += n.proj.ZM.transpose() * Lr.solve(fn);
 }
 
@@ -141,8 +142,13 @@ template <int Nr>
   const Vec7 g = (dt / design.damping_bound) * cfg.damping +
                  (dt * dt / design.stiffness_bound) * cfg.stiffness;
   const Cholesky<Nr>& Lr = n.proj.Lz_factor;
-  double trace = 0.0;
-  for (int j = 0; j < 7; ++j) trace += g(j) * Lr.inverse_quadratic_form(n.Z.col(j));
+  // trace = sum_k (1/p_k) sum_j g_j (U^-1 Z)_kj^2 with Lambda_r = U P U^T: one unit-lower
+  // substitution on the rows of Z (n_r x 7) instead of one per column of Z.
+  Mat<Nr, 7> Y = n.Z;
+  for (int i = 1; i < Nr; ++i)
+    for (int j = 0; j < i; ++j) Y.row(i) -= Lr.U(i, j) * Y.row(j);
+  const Mat<Nr, 1> row_sums = Y.cwiseAbs2() * g;
+  const double trace = row_sums.dot(Lr.inv_pivot);
   if (trace <= 1.0) return 1.0;
   const Mat<Nr, Nr> G = n.Z * g.asDiagonal() * n.Z.transpose();
   const Mat<Nr, Nr> L = Lr.matrixL();
