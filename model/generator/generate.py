@@ -815,6 +815,50 @@ def build_point(model, table, k, kind):
     return prog, ld
 
 
+def point_columns(table, k, offset, loads):
+    """Columns (6-vectors, 7 of them) of J and dJ/dt of the point `offset` (a 3-vector of
+    expressions) on DH frame k+1, as in build_point()."""
+    Rk = ws_R(table, k, loads)
+    r = matvec(Rk, offset)
+    pk = add(ws_p(table, k, loads), r)
+    omk = ws_vec(table, "omega", k, loads)
+    pdot = add(ws_vec(table, "vel", k, loads), cross(omk, r))
+    J, Jd = [], []
+    for jcol in range(N):
+        if jcol > k:
+            J.append([sp.Integer(0)] * 6)
+            Jd.append([sp.Integer(0)] * 6)
+            continue
+        z = col(ws_R(table, jcol - 1, loads), 2)
+        o = ws_p(table, jcol - 1, loads)
+        d = sub(pk, o)
+        J.append(cross(z, d) + z)
+        om = ws_vec(table, "omega", jcol - 1, loads)
+        zd = cross(om, z)
+        od = ws_vec(table, "vel", jcol - 1, loads)
+        Jd.append(add(cross(zd, d), cross(z, sub(pdot, od))) + zd)
+    return J, Jd
+
+
+def build_task_points(table):
+    """J and dJ/dt of the controller's two task points in one program (issue 23): the tool
+    tip (`offset` on DH frame 7, the tool tip in the flange) and the wrist point (the origin
+    of DH frame 5). One program shares what the four point functions each formed again: the
+    axes' derivatives omega x z of frames 1..5 and the lever arms p - o of J and dJ/dt."""
+    loads = {}
+    tg, ex = [], []
+    Jt, Jdt = point_columns(table, 6, OFFSET, loads)
+    Jw, Jdw = point_columns(table, 4, list(ZERO3), loads)
+    for name, cols in (("tip", Jt), ("tip_dot", Jdt), ("wrist", Jw), ("wrist_dot", Jdw)):
+        for jcol in range(N):
+            for i in range(6):
+                tg.append(f"{name}({i}, {jcol})")
+                ex.append(cols[jcol][i])
+    prog = cse_program(tg, ex, "x")
+    ld = sorted(loads.items(), key=lambda kv: kv[0]) + OFFSET_LOADS
+    return prog, ld
+
+
 def fmt_list(vals):
     return "{" + ", ".join(repr(float(v)) for v in vals) + "}"
 
@@ -838,6 +882,7 @@ def generate(params_path, out_dir):
     for k in range(N):
         for kind in ("J", "Jdot", "bias"):
             points[(k, kind)] = build_point(model, table, k, kind)
+    task_points = build_task_points(table)
     ops = {"dynamics": dyn.ops(), "kinematics": kin.ops(), "rnea": rnea.ops(),
            "mass_matrix": parts["M"].ops(), "gravity_torque": parts["g"].ops(),
            "coriolis_matrix": parts["C"].ops()}
@@ -850,7 +895,8 @@ def generate(params_path, out_dir):
     L.append("// Operation counts (sympy count_ops after cse): " +
              ", ".join(f"{k} {v}" for k, v in ops.items()) + ", point functions " +
              ", ".join(f"{kind}{k + 1} {points[(k, kind)][0].ops()}"
-                       for k in range(N) for kind in ("J", "Jdot", "bias")) + ".")
+                       for k in range(N) for kind in ("J", "Jdot", "bias")) +
+             f", task points {task_points[0].ops()}.")
     L.append("#pragma once")
     L.append("// NOLINTBEGIN")
     L.append("")
@@ -906,6 +952,13 @@ def generate(params_path, out_dir):
                f"template <typename S, typename P, typename V3, typename Out>\n"
                f"inline void {fname[kind]}_{k + 1}(const State<S, P>& w, const V3& offset, Out& out)",
                prog, loads)
+    fn("// J and dJ/dt (rows 0-2 linear, 3-5 angular, base frame; dJ/dt along w.qd, needs\n"
+       "// dynamics()) of the controller's two task points in one program: the tool tip, the point\n"
+       "// `offset` on DH frame 7, and the wrist point, the origin of DH frame 5.",
+       "template <typename S, typename P, typename V3, typename Out>\n"
+       "inline void task_point_jacobians(const State<S, P>& w, const V3& offset, Out& tip, Out& tip_dot,\n"
+       "                                 Out& wrist, Out& wrist_dot)",
+       task_points[0], task_points[1])
     L.append("}  // namespace lwrctl::model::gen")
     L.append("// NOLINTEND")
     text = "\n".join(L) + "\n"

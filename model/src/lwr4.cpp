@@ -142,6 +142,14 @@ void update_dynamics(const Params& params, Workspace& ws, const Vec7& q, const V
   }
 }
 
+[[gnu::flatten]] void task_point_jacobians(const Workspace& ws, Mat67& J_tip, Mat67& Jdot_tip,
+                                           Mat67& J_wrist, Mat67& Jdot_wrist) {
+  static_assert(Frame::kWrist == Frame::kLink5 && Frame::kFlange == Frame::kLink7,
+                "gen::task_point_jacobians is generated for DH frames 5 and 7");
+  gen::task_point_jacobians<double>(gen_state(ws), ws.tool_tip_in_flange, J_tip, Jdot_tip, J_wrist,
+                                    Jdot_wrist);
+}
+
 Vec3 point_position(const Workspace& ws, Frame frame, const Vec3& offset) {
   const Pose& f = ws.frame[index(frame)];
   return f.p + f.R * offset;

@@ -37,6 +37,10 @@ TEST(ModelAlloc, EveryCallIsHeapFree) {
     model::point_jacobian_dot_qd(ws, static_cast<Frame>(f), offset, b);
     (void)model::point_position(ws, static_cast<Frame>(f), offset);
   }
+  {
+    model::Mat67 Jw, Jdw;
+    model::task_point_jacobians(ws, J, Jdot, Jw, Jdw);
+  }
   model::inverse_dynamics(params, ws, q, qd, qdd, tau);
   // The generated templates instantiated here, under Eigen's no-malloc assertion.
   model::GenState st = model::gen_state(ws);

@@ -217,5 +217,30 @@ TEST(ModelDh, KinematicsOnlyMatchesDynamicsUpdate) {
   }
 }
 
+// The fused task-point program (issue 23) against the per-point functions (themselves
+// checked against KDL above): the same J and Jdot of the tool tip and the wrist point.
+TEST(ModelJacobians, TaskPointsMatchPointFunctions) {
+  const model::Params params = model::nominal_params();
+  model::Workspace ws;
+  Vec7 q, qd;
+  for (int trial = 0; trial < 20; ++trial) {
+    for (Eigen::Index j = 0; j < 7; ++j) {
+      q(j) = std::sin(1.7 * static_cast<double>(trial + 1) + 0.9 * static_cast<double>(j)) * 2.0;
+      qd(j) = std::cos(0.6 * static_cast<double>(trial) + 1.3 * static_cast<double>(j)) * 1.5;
+    }
+    model::update_dynamics(params, ws, q, qd);
+    Mat67 Jt, Jdt, Jw, Jdw, Rt, Rdt, Rw, Rdw;
+    model::task_point_jacobians(ws, Jt, Jdt, Jw, Jdw);
+    model::point_jacobian(ws, Frame::kTool, Vec3::Zero(), Rt);
+    model::point_jacobian_dot(ws, Frame::kTool, Vec3::Zero(), Rdt);
+    model::point_jacobian(ws, Frame::kWrist, Vec3::Zero(), Rw);
+    model::point_jacobian_dot(ws, Frame::kWrist, Vec3::Zero(), Rdw);
+    EXPECT_LE((Jt - Rt).cwiseAbs().maxCoeff(), 1e-14) << trial;
+    EXPECT_LE((Jdt - Rdt).cwiseAbs().maxCoeff(), 1e-13) << trial;
+    EXPECT_LE((Jw - Rw).cwiseAbs().maxCoeff(), 1e-14) << trial;
+    EXPECT_LE((Jdw - Rdw).cwiseAbs().maxCoeff(), 1e-13) << trial;
+  }
+}
+
 }  // namespace
 }  // namespace lwrctl::test

@@ -257,12 +257,9 @@ Status Controller<Stack>::set_null_space_target(const Vec7& q_d) noexcept {
 
 template <class Stack>
 void Controller<Stack>::fill_jacobians() noexcept {
-  // Tool tip = origin of the model's tool frame; wrist = origin of DH frame 5.
-  const Vec3 zero = Vec3::Zero();
-  model::point_jacobian(mws_, model::Frame::kTool, zero, J_tip_);
-  model::point_jacobian_dot(mws_, model::Frame::kTool, zero, Jdot_tip_);
-  model::point_jacobian(mws_, model::Frame::kWrist, zero, J_wrist_);
-  model::point_jacobian_dot(mws_, model::Frame::kWrist, zero, Jdot_wrist_);
+  // Tool tip = origin of the model's tool frame; wrist = origin of DH frame 5 (one generated
+  // program for the four matrices).
+  model::task_point_jacobians(mws_, J_tip_, Jdot_tip_, J_wrist_, Jdot_wrist_);
   proj_.M = mws_.M;
   proj_.M_dot = mws_.C + mws_.C.transpose();  // dM/dt = C + C^T (Christoffel C)
   for_each_level<Stack>([&](auto level) {

@@ -6,9 +6,10 @@
 // dynamically strided Ref, and PartialPivLU::rcond() solves four to five times; together
 // they were a fifth of the cycle. Here the factor is plain loops, unrolled outright, with each
 // pivot's reciprocal formed once. The basis needs J_a^-1 J_b and J_a^-1 (dJ/dt Z^T), by
-// solves, and the 1-norm condition number of J_a against a threshold: an upper bound of
-// ||J_a^-1||_1 from the factor (inverse_norm1_upper_bound()) settles it in most cycles, and
-// the exact value from the explicit inverse settles the rest (Eigen's estimate is a lower
+// solves where J_b has few columns, and the 1-norm condition number of J_a against a
+// threshold: there an upper bound of ||J_a^-1||_1 from the factor
+// (inverse_norm1_upper_bound()) settles it in most cycles, and the exact value from the
+// explicit inverse settles the rest (Eigen's estimate is a lower
 // bound of ||J_a^-1||_1, so its rcond is never smaller than the exact one: the exact value
 // falls back to the SVD basis no later).
 #include <Eigen/Core>

@@ -58,7 +58,7 @@ using Mat = Eigen::Matrix<double, R, C>;
 template <int M>
 struct BasisWork {
   Mat<M, M> Ja;
-  Mat<M, M> Ja_inverse;  // formed only when the bound of rcond does not settle the basis
+  Mat<M, M> Ja_inverse;  // formed when K > (M + 1) / 2, or the rcond bound does not settle it
   Mat<M, 7 - M> Jb;
   Mat<M, 7 - M> X;       // J_a^-1 J_b
   Mat<M, 7 - M> JdotZt;  // Jdot Z^T
@@ -93,6 +93,11 @@ template <int M, class JdotTimes>
       ++nb;
     }
   }
+  // The basis needs J_a^-1 times 2 K columns (J_b, dJ/dt Z^T): with K small against M
+  // (the lower levels) by 2 K solves, and the inverse is formed only if the bound below does
+  // not settle the basis; otherwise (the first level, K > M) the inverse, M solves, and
+  // products with it are the cheaper way, and they give the exact rcond outright.
+  constexpr bool kBySolves = 2 * K <= M + 1;
   bool ott = false;
   w.rcond = 0.0;
   if (na == M) {
@@ -100,32 +105,42 @@ template <int M, class JdotTimes>
     for (int c = 0; c < K; ++c) w.Jb.col(c) = J.col(b[static_cast<std::size_t>(c)]);
     w.lu.compute(w.Ja);
     if (!w.lu.singular) {
-      // rcond = 1 / (||J_a||_1 ||J_a^-1||_1) >= svd_rcond decides the basis. First with the
-      // upper bound of ||J_a^-1||_1 (pivoted_lu.hpp), widened by 1e-10 relative for the
-      // rounding of both computations: when the lower bound of rcond it gives passes, the
-      // exact rcond passes too, and the inverse is not formed (w.rcond then holds that
-      // lower bound). Otherwise the exact rcond from the inverse decides, as before.
-      const double a_norm = w.Ja.cwiseAbs().colwise().sum().maxCoeff();
-      const double d = a_norm * w.lu.inverse_norm1_upper_bound() * (1.0 + 1e-10);
-      w.rcond = d > 0.0 ? 1.0 / d : 0.0;
-      if (!(w.rcond >= svd_rcond && std::isfinite(w.rcond))) {
+      // rcond = 1 / (||J_a||_1 ||J_a^-1||_1) >= svd_rcond decides the basis. By solves:
+      // first with the upper bound of ||J_a^-1||_1 (pivoted_lu.hpp), widened by 1e-10
+      // relative for the rounding of both computations: when the lower bound of rcond it
+      // gives passes, the exact rcond passes too, and the inverse is not formed (w.rcond then
+      // holds that lower bound). Otherwise the exact rcond from the inverse decides.
+      if constexpr (kBySolves) {
+        const double a_norm = w.Ja.cwiseAbs().colwise().sum().maxCoeff();
+        const double d = a_norm * w.lu.inverse_norm1_upper_bound() * (1.0 + 1e-10);
+        w.rcond = d > 0.0 ? 1.0 / d : 0.0;
+      }
+      if (!kBySolves || !(w.rcond >= svd_rcond && std::isfinite(w.rcond))) {
         w.lu.inverse(w.Ja_inverse);
         w.rcond = reciprocal_condition<M>(w.Ja, w.Ja_inverse);
       }
       ott = w.rcond >= svd_rcond && std::isfinite(w.rcond);
     }
   }
+  // J_a^-1 B, by the route chosen above.
+  const auto ja_solve = [&](const Mat<M, K>& B) -> Mat<M, K> {
+    if constexpr (kBySolves) {
+      return w.lu.solve(B);
+    } else {
+      return w.Ja_inverse * B;
+    }
+  };
   if (ott) {
     w.b_cols = b;
     w.a_cols = a;
-    w.X = w.lu.solve(w.Jb);
+    w.X = ja_solve(w.Jb);
     Z.setZero();
     for (int k = 0; k < K; ++k) {
       for (int c = 0; c < M; ++c) Z(k, a[static_cast<std::size_t>(c)]) = -w.X(c, k);
       Z(k, b[static_cast<std::size_t>(k)]) = 1.0;
     }
     w.JdotZt = jdot_times(Mat<7, K>(Z.transpose()));
-    const Mat<M, K> dXa = w.lu.solve(w.JdotZt);  // rows of Zdot^T on the a columns
+    const Mat<M, K> dXa = ja_solve(w.JdotZt);  // rows of Zdot^T on the a columns
     Zdot.setZero();
     for (int k = 0; k < K; ++k)
       for (int c = 0; c < M; ++c) Zdot(k, a[static_cast<std::size_t>(c)]) = -dXa(c, k);

@@ -54,6 +54,12 @@ void point_jacobian(const Workspace&, Frame, const Vec3& offset, Mat67& J);
 void point_jacobian_dot(const Workspace&, Frame, const Vec3& offset, Mat67& Jdot);
 // Jdot * qd of the same point directly (cheaper than forming Jdot), after update_dynamics.
 void point_jacobian_dot_qd(const Workspace&, Frame, const Vec3& offset, Vec6& jdot_qd);
+// The controller's two task points in one call (after update_dynamics): J and Jdot of the
+// tool tip (the origin of Frame::kTool) and of the wrist point (the origin of Frame::kWrist),
+// the same as point_jacobian / point_jacobian_dot of those points, from one generated program
+// that shares their common terms (about a fifth fewer operations than the four calls).
+void task_point_jacobians(const Workspace&, Mat67& J_tip, Mat67& Jdot_tip, Mat67& J_wrist,
+                          Mat67& Jdot_wrist);
 // Base-frame position of the point `offset` attached to `frame`.
 [[nodiscard]] Vec3 point_position(const Workspace&, Frame, const Vec3& offset);
 
