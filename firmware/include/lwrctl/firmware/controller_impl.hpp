@@ -476,7 +476,10 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   // This cycle's commanded acceleration, for the next cycle's margin.
   // (proj_.M_factor: this cycle's factor of M, from the projections.)
   const Vec7 qdd_cmd = proj_.M_factor.solve(Vec7(out_.tau - mws_.g - coriolis_));
-  inertia_torque_.noalias() = mws_.M.cwiseAbs() * qdd_cmd.cwiseAbs();
+  // |M| |qdd_cmd| by columns: the lazy product of the two abs expressions is evaluated
+  // coefficient by coefficient, unvectorized (200 instructions; the same sums, round-off).
+  inertia_torque_ = mws_.M.col(0).cwiseAbs() * std::abs(qdd_cmd(0));
+  for (int j = 1; j < 7; ++j) inertia_torque_ += mws_.M.col(j).cwiseAbs() * std::abs(qdd_cmd(j));
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
     // error and a push in progress), a contact's the whole r_det.
