@@ -515,7 +515,6 @@ STATE = [
     ("Vec7", "qd", "in: joint velocities"),
     ("Frames", "frame", "out: DH frames 1..7 (k = 0..6), base frame: R, origin p"),
     ("Vec3s", "omega, vel", "out: angular velocity, origin velocity of DH frame k + 1"),
-    ("Vec3s", "alpha_bias, acc_bias", "out: angular, origin acceleration at qdd = 0 (Jdot qd)"),
     ("Mat7", "M", "out: inertia matrix"),
     ("Mat7", "C", "out: Christoffel Coriolis matrix, dM/dt = C + C^T"),
     ("Vec7", "g", "out: gravity torque"),
@@ -578,9 +577,12 @@ def build_dynamics(model, with_fk=True, with_m=True, with_g=True, with_c=True):
         frames = model.fk()
         vel = model.velocities(frames)
         tg, ex = frame_targets(frames)
-        names = ["omega", "vel", "alpha_bias", "acc_bias"]
+        # The bias accelerations (alpha_bias, acc_bias) are not outputs of the cycle program:
+        # the controller never reads them; the point functions that need them (Jdot * qd) run
+        # their recursion from omega and the frames (bias_terms()).
+        names = ["omega", "vel"]
         for k, quad in enumerate(vel):
-            for name, v in zip(names, quad):
+            for name, v in zip(names, quad[:2]):
                 for r in range(3):
                     tg.append(f"w.{name}[{k}]({r})")
                     ex.append(v[r])
@@ -749,6 +751,23 @@ def ws_p(table, k, loads):
     return out
 
 
+def bias_terms(table, k, loads):
+    """Angular and origin acceleration of DH frame k+1 at qdd = 0 (the bias Jdot qd), by the
+    recursion of Model.velocities() on the workspace's omega, frames and qd:
+      alpha_i = alpha_{i-1} + omega_{i-1} x z_{i-1} qd_i,
+      a_i = a_{i-1} + alpha_i x (o_i - o_{i-1}) + omega_i x (omega_i x (o_i - o_{i-1}))."""
+    al, ac = list(ZERO3), list(ZERO3)
+    for i in range(k + 1):
+        qd = sp.Symbol(f"qd{i + 1}")
+        loads[qd.name] = f"w.qd({i})"
+        z_prev = col(ws_R(table, i - 1, loads), 2)
+        al = add(al, cross(ws_vec(table, "omega", i - 1, loads), scale(z_prev, qd)))
+        om = ws_vec(table, "omega", i, loads)
+        dlt = sub(ws_p(table, i, loads), ws_p(table, i - 1, loads))
+        ac = add(ac, add(cross(al, dlt), cross(om, cross(om, dlt))))
+    return al, ac
+
+
 OFFSET = list(sp.symbols("ox oy oz"))
 OFFSET_LOADS = [("ox", "offset(0)"), ("oy", "offset(1)"), ("oz", "offset(2)")]
 
@@ -763,8 +782,7 @@ def build_point(model, table, k, kind):
     tg, ex = [], []
     if kind == "bias":
         om = ws_vec(table, "omega", k, loads)
-        al = ws_vec(table, "alpha_bias", k, loads)
-        ac = ws_vec(table, "acc_bias", k, loads)
+        al, ac = bias_terms(table, k, loads)
         lin = add(add(ac, cross(al, r)), cross(om, cross(om, r)))
         for i in range(3):
             tg.append(f"out({i})")
@@ -797,6 +815,50 @@ def build_point(model, table, k, kind):
     return prog, ld
 
 
+def point_columns(table, k, offset, loads):
+    """Columns (6-vectors, 7 of them) of J and dJ/dt of the point `offset` (a 3-vector of
+    expressions) on DH frame k+1, as in build_point()."""
+    Rk = ws_R(table, k, loads)
+    r = matvec(Rk, offset)
+    pk = add(ws_p(table, k, loads), r)
+    omk = ws_vec(table, "omega", k, loads)
+    pdot = add(ws_vec(table, "vel", k, loads), cross(omk, r))
+    J, Jd = [], []
+    for jcol in range(N):
+        if jcol > k:
+            J.append([sp.Integer(0)] * 6)
+            Jd.append([sp.Integer(0)] * 6)
+            continue
+        z = col(ws_R(table, jcol - 1, loads), 2)
+        o = ws_p(table, jcol - 1, loads)
+        d = sub(pk, o)
+        J.append(cross(z, d) + z)
+        om = ws_vec(table, "omega", jcol - 1, loads)
+        zd = cross(om, z)
+        od = ws_vec(table, "vel", jcol - 1, loads)
+        Jd.append(add(cross(zd, d), cross(z, sub(pdot, od))) + zd)
+    return J, Jd
+
+
+def build_task_points(table):
+    """J and dJ/dt of the controller's two task points in one program (issue 23): the tool
+    tip (`offset` on DH frame 7, the tool tip in the flange) and the wrist point (the origin
+    of DH frame 5). One program shares what the four point functions each formed again: the
+    axes' derivatives omega x z of frames 1..5 and the lever arms p - o of J and dJ/dt."""
+    loads = {}
+    tg, ex = [], []
+    Jt, Jdt = point_columns(table, 6, OFFSET, loads)
+    Jw, Jdw = point_columns(table, 4, list(ZERO3), loads)
+    for name, cols in (("tip", Jt), ("tip_dot", Jdt), ("wrist", Jw), ("wrist_dot", Jdw)):
+        for jcol in range(N):
+            for i in range(6):
+                tg.append(f"{name}({i}, {jcol})")
+                ex.append(cols[jcol][i])
+    prog = cse_program(tg, ex, "x")
+    ld = sorted(loads.items(), key=lambda kv: kv[0]) + OFFSET_LOADS
+    return prog, ld
+
+
 def fmt_list(vals):
     return "{" + ", ".join(repr(float(v)) for v in vals) + "}"
 
@@ -820,6 +882,7 @@ def generate(params_path, out_dir):
     for k in range(N):
         for kind in ("J", "Jdot", "bias"):
             points[(k, kind)] = build_point(model, table, k, kind)
+    task_points = build_task_points(table)
     ops = {"dynamics": dyn.ops(), "kinematics": kin.ops(), "rnea": rnea.ops(),
            "mass_matrix": parts["M"].ops(), "gravity_torque": parts["g"].ops(),
            "coriolis_matrix": parts["C"].ops()}
@@ -832,7 +895,8 @@ def generate(params_path, out_dir):
     L.append("// Operation counts (sympy count_ops after cse): " +
              ", ".join(f"{k} {v}" for k, v in ops.items()) + ", point functions " +
              ", ".join(f"{kind}{k + 1} {points[(k, kind)][0].ops()}"
-                       for k in range(N) for kind in ("J", "Jdot", "bias")) + ".")
+                       for k in range(N) for kind in ("J", "Jdot", "bias")) +
+             f", task points {task_points[0].ops()}.")
     L.append("#pragma once")
     L.append("// NOLINTBEGIN")
     L.append("")
@@ -888,6 +952,13 @@ def generate(params_path, out_dir):
                f"template <typename S, typename P, typename V3, typename Out>\n"
                f"inline void {fname[kind]}_{k + 1}(const State<S, P>& w, const V3& offset, Out& out)",
                prog, loads)
+    fn("// J and dJ/dt (rows 0-2 linear, 3-5 angular, base frame; dJ/dt along w.qd, needs\n"
+       "// dynamics()) of the controller's two task points in one program: the tool tip, the point\n"
+       "// `offset` on DH frame 7, and the wrist point, the origin of DH frame 5.",
+       "template <typename S, typename P, typename V3, typename Out>\n"
+       "inline void task_point_jacobians(const State<S, P>& w, const V3& offset, Out& tip, Out& tip_dot,\n"
+       "                                 Out& wrist, Out& wrist_dot)",
+       task_points[0], task_points[1])
     L.append("}  // namespace lwrctl::model::gen")
     L.append("// NOLINTEND")
     text = "\n".join(L) + "\n"

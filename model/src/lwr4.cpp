@@ -12,14 +12,19 @@ namespace lwrctl::model {
 namespace {
 
 // sin/cos of q once per cycle, branch-free (lwrctl/model/sincos.hpp): libm's calls would be
-// about a quarter of the cycle's instructions.
+// about a quarter of the cycle's instructions. The angles go through local arrays padded to 8
+// lanes (sincos_n() vectorizes on whole pairs; no aliasing with the workspace to check).
 void update_sincos(Workspace& ws, const Vec7& q) {
   ws.q = q;
+  double x[8], s[8], c[8];
+  for (std::size_t i = 0; i < kNumJoints; ++i)
+    x[i] = q(static_cast<Eigen::Index>(i)) + gen::kThetaOffset[i];
+  x[7] = 0.0;
+  sincos_n(x, s, c);
   for (std::size_t i = 0; i < kNumJoints; ++i) {
     const auto k = static_cast<Eigen::Index>(i);
-    const SinCos sc = sincos(q(k) + gen::kThetaOffset[i]);
-    ws.sin_q(k) = sc.s;
-    ws.cos_q(k) = sc.c;
+    ws.sin_q(k) = s[i];
+    ws.cos_q(k) = c[i];
   }
 }
 
@@ -135,6 +140,14 @@ void update_dynamics(const Params& params, Workspace& ws, const Vec7& q, const V
     case 5: gen::point_jacobian_dot_qd_6<double>(st, lp.offset, jdot_qd); break;
     default: gen::point_jacobian_dot_qd_7<double>(st, lp.offset, jdot_qd); break;
   }
+}
+
+[[gnu::flatten]] void task_point_jacobians(const Workspace& ws, Mat67& J_tip, Mat67& Jdot_tip,
+                                           Mat67& J_wrist, Mat67& Jdot_wrist) {
+  static_assert(Frame::kWrist == Frame::kLink5 && Frame::kFlange == Frame::kLink7,
+                "gen::task_point_jacobians is generated for DH frames 5 and 7");
+  gen::task_point_jacobians<double>(gen_state(ws), ws.tool_tip_in_flange, J_tip, Jdot_tip, J_wrist,
+                                    Jdot_wrist);
 }
 
 Vec3 point_position(const Workspace& ws, Frame frame, const Vec3& offset) {

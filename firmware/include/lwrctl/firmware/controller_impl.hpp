@@ -257,12 +257,9 @@ Status Controller<Stack>::set_null_space_target(const Vec7& q_d) noexcept {
 
 template <class Stack>
 void Controller<Stack>::fill_jacobians() noexcept {
-  // Tool tip = origin of the model's tool frame; wrist = origin of DH frame 5.
-  const Vec3 zero = Vec3::Zero();
-  model::point_jacobian(mws_, model::Frame::kTool, zero, J_tip_);
-  model::point_jacobian_dot(mws_, model::Frame::kTool, zero, Jdot_tip_);
-  model::point_jacobian(mws_, model::Frame::kWrist, zero, J_wrist_);
-  model::point_jacobian_dot(mws_, model::Frame::kWrist, zero, Jdot_wrist_);
+  // Tool tip = origin of the model's tool frame; wrist = origin of DH frame 5 (one generated
+  // program for the four matrices).
+  model::task_point_jacobians(mws_, J_tip_, Jdot_tip_, J_wrist_, Jdot_wrist_);
   proj_.M = mws_.M;
   proj_.M_dot = mws_.C + mws_.C.transpose();  // dM/dt = C + C^T (Christoffel C)
   for_each_level<Stack>([&](auto level) {
@@ -479,7 +476,10 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   // This cycle's commanded acceleration, for the next cycle's margin.
   // (proj_.M_factor: this cycle's factor of M, from the projections.)
   const Vec7 qdd_cmd = proj_.M_factor.solve(Vec7(out_.tau - mws_.g - coriolis_));
-  inertia_torque_.noalias() = mws_.M.cwiseAbs() * qdd_cmd.cwiseAbs();
+  // |M| |qdd_cmd| by columns: the lazy product of the two abs expressions is evaluated
+  // coefficient by coefficient, unvectorized (200 instructions; the same sums, round-off).
+  inertia_torque_ = mws_.M.col(0).cwiseAbs() * std::abs(qdd_cmd(0));
+  for (int j = 1; j < 7; ++j) inertia_torque_ += mws_.M.col(j).cwiseAbs() * std::abs(qdd_cmd(j));
   if (previous == ContactClass::kNone && contact_class_ != ContactClass::kNone) {
     // Onset: an impact's collision torque is r_det minus its low pass (the static model
     // error and a push in progress), a contact's the whole r_det.
@@ -752,8 +752,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   Mat<Stack::kNullDim, Stack::kNullDim> S;
   out_.null_space_gain_scale =
       null_space_gain_shaping(proj_.null, config_.null_space, config_.loop, in.dt, S);
-  add_null_space_torque(proj_.null, mws_.C, proj_.M_dot, proj_.momentum,
-                        Vec7(coriolis_ + coriolis_transposed_), q_err, config_.null_space, S, tau);
+  add_null_space_torque(proj_.null, mws_.C, proj_.momentum, Vec7(coriolis_ + coriolis_transposed_),
+                        q_err, config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
   tau += tau_contact;
