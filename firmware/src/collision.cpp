@@ -40,11 +40,6 @@ Vec3 solve_sym3(const Mat3& N, const Vec3& b) noexcept {
   return (adj * b) / det;
 }
 
-// A sweep whose best hypothesis leaves more than this share of |e| unexplained decides
-// nothing (isolation_sweep_step): a right fit leaves a few per cent (the force errors of
-// docs/collisions.md); 0.2 and 0.3 gave the same answers on tuning seed 1.
-constexpr double kPoorFit = 0.3;
-
 }  // namespace
 
 double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n, double mu,
@@ -318,7 +313,7 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
   // No candidate explains e (the rule's link too distal: its joint's torque from the
   // first milliseconds of an impact, before e had grown): no decision; the next call
   // starts over on the e of its cycle.
-  if (residual(arg) > kPoorFit * sw.e.norm()) return;
+  if (residual(arg) > cc.isolation_poor_fit * sw.e.norm()) return;
   const double band = residual(arg) + tol;
   const auto in_band = [&](int l) { return residual(l) >= 0.0 && residual(l) <= band; };
   // In the band, the most distal link whose hypothesis is not degenerate: every joint

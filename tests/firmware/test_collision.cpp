@@ -81,6 +81,58 @@ TEST(CollisionClassify, LevelsSpeedMarginImpactAndHysteresis) {
             ContactClass::kNone);
 }
 
+// Issue 19: the margin the levels use is the smallest of the last margin_hold_cycles + 1
+// cycles' (held_margin): a margin that rises (an impact's own speed and the controller's
+// answer to it) takes effect margin_hold_cycles later, one that falls at once; with 0
+// it is this cycle's. An impact whose r_hp is above the level of the motion before it
+// but below the level its own blow raised is a collision with the hold and nothing
+// without it.
+TEST(CollisionClassify, HeldMarginIsTheSmallestOfTheLastCycles) {
+  CollisionConfig c{};
+  EXPECT_EQ(c.margin_hold_cycles, 0);  // off by default (collision.hpp)
+  c.margin_hold_cycles = 4;
+  const Vec7 low = Vec7::Constant(0.2), high = Vec7::Constant(2.0);
+  MarginHold h{};
+  for (int k = 0; k < 10; ++k) EXPECT_EQ(held_margin(c, h, low), low) << k;
+  for (int k = 0; k < c.margin_hold_cycles; ++k)
+    EXPECT_EQ(held_margin(c, h, high), low) << "rise held, cycle " << k;
+  EXPECT_EQ(held_margin(c, h, high), high) << "after margin_hold_cycles";
+  EXPECT_EQ(held_margin(c, h, low), low) << "a fall at once";
+  Vec7 mixed = high;
+  mixed(2) = 0.1;  // per joint
+  const Vec7 m = held_margin(c, h, mixed);
+  EXPECT_EQ(m(2), 0.1);
+  EXPECT_EQ(m(0), low(0));
+  // Without the hold: this cycle's margin.
+  CollisionConfig none = c;
+  none.margin_hold_cycles = 0;
+  MarginHold h0{};
+  EXPECT_EQ(held_margin(none, h0, low), low);
+  EXPECT_EQ(held_margin(none, h0, high), high);
+  // The impact: qd on joint 1 kicked from 0 to 2 rad/s by the blow, r_hp at the level of
+  // rest plus half the kick's speed margin.
+  const Vec7 zero = Vec7::Zero();
+  Vec7 qd_kick = Vec7::Zero();
+  qd_kick(0) = 2.0;
+  Vec7 hp = Vec7::Zero();
+  hp(0) = c.impact(0) + 0.5 * c.speed_margin(0) * 2.0;
+  for (const int hold : {4, 0}) {
+    CollisionConfig cc = c;
+    cc.margin_hold_cycles = hold;
+    MarginHold mh{};
+    for (int k = 0; k < 20; ++k) (void)held_margin(cc, mh, level_margin(cc, zero, zero));
+    const Classification k = classify_on_margin(
+        cc, zero, hp, held_margin(cc, mh, level_margin(cc, qd_kick, zero)), ContactClass::kNone);
+    EXPECT_EQ(k.contact_class, hold > 0 ? ContactClass::kCollision : ContactClass::kNone) << hold;
+  }
+  // classify() is classify_on_margin() on this cycle's level_margin().
+  const Classification a = classify(c, zero, hp, qd_kick, ContactClass::kNone);
+  const Classification b =
+      classify_on_margin(c, zero, hp, level_margin(c, qd_kick, zero), ContactClass::kNone);
+  EXPECT_EQ(a.impact_level, b.impact_level);
+  EXPECT_EQ(a.contact_class, b.contact_class);
+}
+
 // A point on the collision surface of link `link` (CollisionConfig::shapes, its DH frame)
 // at axial position t in [-1, 1] of the half length and angle `angle` around the axis (for
 // the tool sphere: t = cos of the polar angle); `normal` is the outward normal.
@@ -529,7 +581,7 @@ TEST(CollisionIsolation, UpperArmTubeNamesTheLinkWhoseJointSeesTheForce) {
   EXPECT_EQ(old_two, 0);
 }
 
-// A sweep whose best hypothesis leaves more than kPoorFit (30 %) of |e| unexplained
+// A sweep whose best hypothesis leaves more than isolation_poor_fit (30 %) of |e| unexplained
 // decides nothing: a pure moment on the wrist joints (no point force on any surface gives
 // it without torque on joints 1-5) is answered by no link, while a contact on link 6 at
 // the same pose is.
@@ -544,6 +596,11 @@ TEST(CollisionIsolation, TorqueNoContactExplainsDecidesNothing) {
   const IsolationSweep none = sweep_to_decision(c, ws, e);
   EXPECT_FALSE(none.done);
   EXPECT_EQ(none.link, 0);
+  // The threshold is CollisionConfig's: at 1 (any fit explains at most |e|) the same
+  // torque is decided.
+  CollisionConfig any = c;
+  any.isolation_poor_fit = 1.0;
+  EXPECT_TRUE(sweep_to_decision(any, ws, e).done);
   Vec3 n;
   const Vec3 s6 = surface_point(c, 6, 0.5, 1.0, &n);
   Mat67 J;
@@ -928,6 +985,24 @@ TEST(CollisionConfigRanges, AreChecked) {
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.isolation_junction_distance = 0.5;  // beyond any link's neighbourhood
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.margin_hold_cycles = -1;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.margin_hold_cycles = kMaxMarginHold + 1;  // beyond the ring
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.margin_hold_cycles = kMaxMarginHold;
+  EXPECT_EQ(c.configure(bad), Status::kOk);
+  bad = cfg;
+  bad.collision.isolation_poor_fit = 0.0;  // no fit would ever decide
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.isolation_poor_fit = 1.5;  // beyond |e|: the rule would be off
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.isolation_poor_fit = std::nan("");
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.isolation_junction_distance = 0.0;  // off

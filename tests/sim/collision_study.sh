@@ -33,8 +33,9 @@ for path, name in ((sys.argv[1], "exact sensors"), (sys.argv[2], "sensor noise")
     s = json.load(open(path))["per_seed"][0]
     f = s["figures"]
     g = lambda k: "n/a" if f.get(k) is None else f"{f[k]:.3g}"
-    print(f"{name}: seed {s['seed']}: impacts reaching 20 N {g('reach20')}, within 5 ms "
-          f"{g('reach20_5ms')} %, max delay {g('reach20_delay_max')} ms; right link "
+    print(f"{name}: seed {s['seed']}: impacts reaching 20 N {g('reach20')}, within 5 ms of "
+          f"reaching it {g('reach20f_5ms')} % (links 2-7 {g('reach20f_5ms_links2_7')} %; of the "
+          f"contact {g('reach20_5ms')} %), max delay {g('reach20f_delay_max')} ms; right link "
           f"{g('right_link')} %, or the alternative {g('right_or_alt')} %; force error "
           f"(links 4-7) {g('force_error_4_7')}, point {g('point_error_4_7')} mm; pushing "
           f"bodies detected {g('pushes_detected')} %; runs in the safe hold before a contact "

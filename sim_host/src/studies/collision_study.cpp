@@ -54,6 +54,19 @@ struct RunFigures {
   double impulse = 0;       // N s
   double torque_peak = 0;   // N m, largest true |tau_ext,j| of the impact over the joints
   double over20_time = 0;   // s with a contact force above 20 N
+  // The start of the first step whose contact force exceeds 20 N (issue 19's "impacts
+  // reaching 20 N ... detected within 5 ms" counts from there); -1: never.
+  double t20 = -1;
+  // The reports of the 5 ms after t20 (the window the goal allows): the largest ratio of
+  // |r_hp,j| to its impact level and of |r_det,j| to its collision level over the joints,
+  // the joint of the larger, and the same ratio of the true torque through the filters
+  // (which gate a miss fails, and by how much).
+  double gate_hp = 0, gate_up = 0, gate_truth = 0;
+  int gate_joint = 0;
+  // Before any impactor contact and after the pipeline's blanking: the largest |r_hp,j| /
+  // impact level and |r_det,j| / collision level per joint (the levels' headroom in free
+  // motion and under the pushes; above 1 a collision-class cycle).
+  Vec7 pre_hp = Vec7::Zero(), pre_up = Vec7::Zero();
   // the pipeline
   long collision_cycles = 0, contact_cycles = 0;
   long alarms_before_contact = 0;  // collision-class cycles before the first contact
@@ -158,6 +171,22 @@ class StudySink final : public StepSink {
       f_.level_ratio = std::max(f_.level_ratio, ratio);
       if (ratio > kSeenRatio && f_.seen_time < 0) f_.seen_time = t;
     }
+    if (!contacted_before && t > cc_.startup_blanking + 1e-9 && c.impact_level.norm() > 0) {
+      f_.pre_hp = f_.pre_hp.cwiseMax(c.impact_residual.cwiseAbs().cwiseQuotient(c.impact_level));
+      f_.pre_up = f_.pre_up.cwiseMax(c.residual.cwiseAbs().cwiseQuotient(c.upper_level));
+    }
+    if (f_.t20 >= 0 && t > f_.t20 && t <= f_.t20 + 5e-3 + 1e-9 && c.impact_level.norm() > 0) {
+      const Vec7 hp = filt_.tau - filt_low_;
+      for (int j = 0; j < 7; ++j) {
+        const double h = std::abs(c.impact_residual(j)) / c.impact_level(j),
+                     u = std::abs(c.residual(j)) / c.upper_level(j);
+        if (std::max(h, u) > std::max(f_.gate_hp, f_.gate_up)) f_.gate_joint = j + 1;
+        f_.gate_hp = std::max(f_.gate_hp, h);
+        f_.gate_up = std::max(f_.gate_up, u);
+        f_.gate_truth = std::max({f_.gate_truth, std::abs(hp(j)) / c.impact_level(j),
+                                  std::abs(filt_.tau(j)) / c.upper_level(j)});
+      }
+    }
     if (contacted_before && f_.detect_time < 0 && c.contact_class == fw::ContactClass::kCollision) {
       f_.detect_time = t;
       f_.detect_link = c.link;
@@ -217,7 +246,10 @@ class StudySink final : public StepSink {
       if (tr->contact) {
         last_point_ = tr->point;
         f_.contact_time += plant.dt();
-        if (tr->force.norm() > 20.0) f_.over20_time += plant.dt();
+        if (tr->force.norm() > 20.0) {
+          f_.over20_time += plant.dt();
+          if (f_.t20 < 0) f_.t20 = t;
+        }
       }
       if (f_.first_contact < 0 && tr->first_time >= 0) {
         f_.contact = true;
@@ -259,6 +291,16 @@ json to_json(const RunFigures& f) {
           {"impulse", f.impulse},
           {"torque_peak", f.torque_peak},
           {"over20_ms", 1e3 * f.over20_time},
+          {"t20", f.t20},
+          {"rise20_ms", f.t20 >= 0 ? json(1e3 * (f.t20 - f.first_contact)) : json()},
+          {"delay_from20_ms",
+           f.t20 >= 0 && f.detect_time >= 0 ? json(1e3 * (f.detect_time - f.t20)) : json()},
+          {"gate_hp_5ms", f.gate_hp},
+          {"gate_upper_5ms", f.gate_up},
+          {"gate_truth_5ms", f.gate_truth},
+          {"gate_joint", f.gate_joint},
+          {"pre_hp", std::vector<double>(f.pre_hp.data(), f.pre_hp.data() + 7)},
+          {"pre_up", std::vector<double>(f.pre_up.data(), f.pre_up.data() + 7)},
           {"collision_cycles", f.collision_cycles},
           {"contact_cycles", f.contact_cycles},
           {"alarms_before_contact", f.alarms_before_contact},
@@ -499,7 +541,9 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
   // until the detection); the 20 N class by the peak force without reaction.
   long n_contact = 0, n_det = 0, n20 = 0, n20_det = 0, n20_5ms = 0, n_iso = 0, n_iso_rule = 0,
        n_pre = 0, n_pre_false = 0, n_peak = 0, n_peak_ok = 0, n_peak_amb = 0, n_seen = 0,
-       n_seen_5ms = 0, n20_l1 = 0, n20_5ms_l1 = 0, n_seen_hold = 0;
+       n_seen_5ms = 0, n20_l1 = 0, n20_5ms_l1 = 0, n_seen_hold = 0, n20f = 0, n20f_5ms = 0,
+       n20f_l1 = 0, n20f_5ms_l1 = 0;
+  std::vector<double> delay20f;  // ms from reaching 20 N (0 if detected before)
   std::vector<double> delay, delay20, ferr, ferr4, perr, perr4, peak_r, peak_n, dur_r, dur_n,
       ratio_peak, seen_delay;
   double missed20_torque = 0;
@@ -583,6 +627,19 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
       }
       if (!in5) missed20_torque = std::max(missed20_torque, p.none.torque_peak);
     }
+    // Issue 19's definition: within 5 ms of the instant the force reaches 20 N (the
+    // no-reaction run's force; the reflex run is the same until the detection).
+    if (p.none.t20 >= 0) {
+      ++n20f;
+      const double d20 = det ? std::max(0.0, 1e3 * (r.detect_time - p.none.t20)) : 0.0;
+      const bool in5 = det && d20 <= 5.0 + 1e-9;
+      if (det) delay20f.push_back(d20);
+      if (in5) ++n20f_5ms;
+      if (r.true_link >= 2) {
+        ++n20f_l1;
+        if (in5) ++n20f_5ms_l1;
+      }
+    }
     if (p.none.contact) {
       peak_r.push_back(r.peak_force);
       peak_n.push_back(p.none.peak_force);
@@ -618,6 +675,15 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
       pct_value(n20_5ms_l1, n20_l1), pct(n20_5ms_l1, n20_l1));
   fig("reach20_delay_median", "... delay median [ms]", median(delay20), num(median(delay20)) + ms);
   fig("reach20_delay_max", "... delay max [ms]", maximum(delay20), num(maximum(delay20)) + ms);
+  fig("reach20f",
+      "impacts reaching 20 N (no reaction), from the instant of 20 N:", static_cast<double>(n20f),
+      std::to_string(n20f));
+  fig("reach20f_5ms", "... detected within 5 ms of reaching 20 N [%]", pct_value(n20f_5ms, n20f),
+      pct(n20f_5ms, n20f));
+  fig("reach20f_5ms_links2_7", "... of those on links 2-7: within 5 ms of 20 N [%]",
+      pct_value(n20f_5ms_l1, n20f_l1), pct(n20f_5ms_l1, n20f_l1));
+  fig("reach20f_delay_max", "... delay from reaching 20 N, max [ms] (detected)", maximum(delay20f),
+      num(maximum(delay20f)) + ms);
   fig("reach20_missed_torque", "... not within 5 ms: their largest true joint torque [N m]",
       n20 > n20_5ms ? missed20_torque : std::nan(""),
       n20 > n20_5ms ? num(missed20_torque, "%.2f") + " N m" : "none");
@@ -743,6 +809,8 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
                       {"false_alarm_cycles", f.false_alarm_cycles},
                       {"link_contact_peak", f.link_contact_peak},
                       {"max_speed", f.max_speed},
+                      {"pre_hp", std::vector<double>(f.pre_hp.data(), f.pre_hp.data() + 7)},
+                      {"pre_up", std::vector<double>(f.pre_up.data(), f.pre_up.data() + 7)},
                       {"hold_before_contact", f.hold_before}});
   }
   if (!fas.empty()) {
@@ -789,6 +857,11 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
              {"reaching_20N_links_2_7_within_5ms", n20_5ms_l1},
              {"reaching_20N_delay_ms_max", maximum(delay20)},
              {"reaching_20N_missed_largest_joint_torque", missed20_torque},
+             {"reaching_20N_from20", n20f},
+             {"reaching_20N_within_5ms_of_20N", n20f_5ms},
+             {"reaching_20N_links_2_7_from20", n20f_l1},
+             {"reaching_20N_links_2_7_within_5ms_of_20N", n20f_5ms_l1},
+             {"reaching_20N_delay_from20_ms_max", maximum(delay20f)},
              {"seen", n_seen},
              {"seen_within_5ms", n_seen_5ms},
              {"seen_in_safe_hold", n_seen_hold},
@@ -829,8 +902,12 @@ struct Target {
   double level;
 };
 constexpr Target kTargets[] = {
-    {"reach20_5ms", "impacts reaching 20 N detected within 5 ms [%]", ">= 99 %", true, 99.0},
-    {"reach20_delay_max", "... their largest detection delay [ms]", "<= 10 ms", false, 10.0},
+    // Counted from the instant the force reaches 20 N (the issue's "impacts reaching 20 N:
+    // detected within 5 ms"); the rows counted from the first contact stay in the table.
+    {"reach20f_5ms", "impacts reaching 20 N detected within 5 ms of reaching it [%]", ">= 99 %",
+     true, 99.0},
+    {"reach20f_delay_max", "... their largest delay from reaching 20 N [ms]", "<= 10 ms", false,
+     10.0},
     {"right_link", "right link by the fit [%]", ">= 90 %", true, 90.0},
     {"right_or_alt", "right link or the stated alternative [%]", ">= 98 %", true, 98.0},
     {"pushes_detected", "pushing bodies detected [%]", ">= 98 %", true, 98.0},

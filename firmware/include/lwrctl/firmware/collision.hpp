@@ -110,6 +110,12 @@ struct CollisionConfig {
   // torque; per joint, so that a fast wrist does not raise the shoulder's levels; and
   // commanded, so that an impact's own acceleration does not raise them.
   double inertia_error = 0.1;
+  // The margin is the smallest of the last margin_hold_cycles + 1 cycles' (held_margin()
+  // below: an impact must not raise the margin it is measured against); 0..8. Off (0) by
+  // default: at 4 it detected 1 % more of the 20 N impacts on links 2-7 but let a fast
+  // motion's rising model error through once on an untuned seed (docs/collisions.md,
+  // "Why impacts reaching 20 N were missed").
+  int margin_hold_cycles = 0;
   // No class for this long after start() [s]: the static model error appears as a step
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
@@ -167,6 +173,11 @@ struct CollisionConfig {
   // resolution (stations about 17 mm apart, median error 8 mm) cannot tell on which side,
   // and a body may touch both. The neighbour is then the stated ambiguous_link [m]; 0 off.
   double isolation_junction_distance = 0.02;
+  // A sweep whose best hypothesis leaves more than this share of |e| unexplained decides
+  // nothing (isolation_sweep_step; the next sweep starts on a later e): a right fit leaves
+  // a few per cent (the force errors of docs/collisions.md); 0.2 and 0.3 gave the same
+  // answers on tuning seed 1. In (0, 1]; 1 decides on any fit (|J^T 0 - e| = |e|).
+  double isolation_poor_fit = 0.3;
   // Collision surfaces, in each link's DH frame: the plant's geometry (model/lwr4.json:
   // each link a cylinder of its radius and length centred on its centre of mass along its
   // principal axis; link 7 the tool sphere, 5 mm, at the tip). Checked against the Bullet
@@ -220,13 +231,45 @@ struct Classification {
   Vec7 impact_level = Vec7::Zero();
 };
 
-// `inertia_torque`: |M| |qdd_cmd| per joint [N m] (0 in pure tests).
-[[nodiscard]] inline Classification classify(const CollisionConfig& c, const Vec7& r_det,
-                                             const Vec7& r_hp, const Vec7& qd,
-                                             ContactClass previous,
-                                             const Vec7& inertia_torque = Vec7::Zero()) noexcept {
+// The margin of the levels per joint: m_j = speed_margin_j |qd_j| + inertia_error
+// (|M| |qdd_cmd|)_j [N m]; `inertia_torque`: |M| |qdd_cmd| per joint (0 in pure tests).
+[[nodiscard]] inline Vec7 level_margin(const CollisionConfig& c, const Vec7& qd,
+                                       const Vec7& inertia_torque) noexcept {
+  return c.speed_margin.cwiseProduct(qd.cwiseAbs()) + c.inertia_error * inertia_torque;
+}
+
+// The margin the levels use: the smallest of the last margin_hold_cycles + 1 cycles'
+// (issue 19). An impact raises the margin's inputs itself within a cycle or two: the
+// speed it imparts and the controller's answer to it (the task law fights the
+// deflection, so qdd_cmd and its inertia torque grow with the blow). The margin then
+// chased the impact's own r_hp (on link 1-2 impacts the impact level rose from 1.0 to
+// 2.9 N m within 8 ms, docs/collisions.md "Why impacts were missed"). The minimum keeps
+// the margin of the motion before the onset for that long; a margin that falls does so at
+// once. What the hold costs: a margin that rises (a faster motion) takes effect
+// margin_hold_cycles later, while the model error it covers reaches r_hp only through
+// K_det's pole (2 ms at 500 1/s) as well.
+inline constexpr int kMaxMarginHold = 8;
+struct MarginHold {
+  std::array<Vec7, kMaxMarginHold + 1> past{};  // a ring of the last margins
+  int next = 0;
+  int count = 0;  // filled entries
+};
+[[nodiscard]] inline Vec7 held_margin(const CollisionConfig& c, MarginHold& h,
+                                      const Vec7& margin) noexcept {
+  const int n = c.margin_hold_cycles + 1;
+  h.past[static_cast<std::size_t>(h.next)] = margin;
+  h.next = (h.next + 1) % n;
+  if (h.count < n) ++h.count;
+  Vec7 m = margin;
+  for (int i = 0; i < h.count; ++i) m = m.cwiseMin(h.past[static_cast<std::size_t>(i)]);
+  return m;
+}
+
+// Classification of one cycle on a given margin (level_margin(), held_margin()).
+[[nodiscard]] inline Classification classify_on_margin(const CollisionConfig& c, const Vec7& r_det,
+                                                       const Vec7& r_hp, const Vec7& m,
+                                                       ContactClass previous) noexcept {
   Classification out;
-  const Vec7 m = c.speed_margin.cwiseProduct(qd.cwiseAbs()) + c.inertia_error * inertia_torque;
   const Vec7 noise = c.noise_sigmas * c.residual_noise;
   out.lower_level = c.lower + m + noise;
   out.upper_level = c.upper + m + noise;
@@ -247,6 +290,14 @@ struct Classification {
     out.contact_class = ContactClass::kContact;
   }
   return out;
+}
+
+// The same on this cycle's margin (no hold).
+[[nodiscard]] inline Classification classify(const CollisionConfig& c, const Vec7& r_det,
+                                             const Vec7& r_hp, const Vec7& qd,
+                                             ContactClass previous,
+                                             const Vec7& inertia_torque = Vec7::Zero()) noexcept {
+  return classify_on_margin(c, r_det, r_hp, level_margin(c, qd, inertia_torque), previous);
 }
 
 // The noise of the detection signals from the stated sensor model (issue 19;

@@ -49,9 +49,9 @@ struct Input {
 
 template <class Stack>
 struct Output {
-  Vec7 tau = Vec7::Zero();          // torque to apply (saturated) [N m]
-  Vec7 tau_command = Vec7::Zero();  // torque before saturation [N m]
-  Vec7 residual = Vec7::Zero();     // observer residual r_k after this cycle (eq. 21)
+  Vec7 tau = Vec7::Zero();               // torque to apply (saturated) [N m]
+  Vec7 tau_command = Vec7::Zero();       // torque before saturation [N m]
+  Vec7 residual = Vec7::Zero();          // observer residual r_k after this cycle (eq. 21)
   Vec7 tau_ext_estimate = Vec7::Zero();  // -r_k: estimated accidental external torque
   // Per task (flat task index): position: x_d - x (only the task's axes, others 0) [m];
   // orientation: eps_de, vector part of the quaternion of R_d R_e^T (shortest) ;
@@ -59,8 +59,8 @@ struct Output {
   std::array<Vec3, static_cast<std::size_t>(Stack::kNumTasks)> task_error{};
   // Per task: measured task velocity Jbar_i qd on the task's rows (same layout).
   std::array<Vec3, static_cast<std::size_t>(Stack::kNumTasks)> task_velocity{};
-  double force_error = 0.0;     // f~ of the first force task (0 if none) [N]
-  double force_integral = 0.0;  // int f~ dt of the first force task [N s]
+  double force_error = 0.0;              // f~ of the first force task (0 if none) [N]
+  double force_integral = 0.0;           // int f~ dt of the first force task [N s]
   Vec7 null_space_error = Vec7::Zero();  // q_d - q (eq. 26) [rad]
   // Singularity measure of each main level (smallest Cholesky pivot of
   // Jbar_i M^-1 Jbar_i^T, see DlsConfig) and which basis each level used.
@@ -125,7 +125,7 @@ class Controller {
   [[nodiscard]] bool started() const noexcept { return started_; }
 
  private:
-  void cycle(const Input& in) noexcept;  // step() without the bookkeeping of prev_saturated_
+  void cycle(const Input& in) noexcept;    // step() without the bookkeeping of prev_saturated_
   void process(const Input& in) noexcept;  // a cycle on a guarded, plausible input
   // eq. 19 with all levels; tau_contact = J_f^T f_f.
   void compute_task_torque(const Input& in, const Vec7& tau_contact, Vec7& tau_tasks) noexcept;
@@ -177,28 +177,29 @@ class Controller {
   // velocity plausibility check and of the safe-hold brake.
   Vec7 q_prev_ = Vec7::Zero();
   bool q_prev_ok_ = false;
-  SensingState sensing_{};          // plausibility of q and qd (sensing.hpp)
+  SensingState sensing_{};            // plausibility of q and qd (sensing.hpp)
   EstimatorGains estimator_gains_{};  // the estimator's gains (configure(), sensing.hpp)
-  Vec3 force_bias_ = Vec3::Zero();  // tared at start() (SensorModel::tare_force_at_start)
-  int stale_cycles_ = 0;   // consecutive cycles with stale joint or force data
+  Vec3 force_bias_ = Vec3::Zero();    // tared at start() (SensorModel::tare_force_at_start)
+  int stale_cycles_ = 0;              // consecutive cycles with stale joint or force data
   bool fault_latched_ = false;
   // Collision pipeline (collision.hpp).
   MomentumObserver det_observer_{};
   ObserverConfig det_observer_config_{};  // config_.observer with K = detection_gain
-  Vec7 r_det_low_ = Vec7::Zero();       // low pass of r_det at impact_corner
-  Vec7 inertia_torque_ = Vec7::Zero();  // |M| |qdd_cmd| of the last cycle, per joint
-  double since_start_ = 0.0;            // [s], for startup_blanking
-  Vec7 collision_base_ = Vec7::Zero();  // r_det_low_ latched at an impact's onset
-  IsolationSweep isolation_{};          // the contact fit, one link per cycle of an event
+  Vec7 r_det_low_ = Vec7::Zero();         // low pass of r_det at impact_corner
+  Vec7 inertia_torque_ = Vec7::Zero();    // |M| |qdd_cmd| of the last cycle, per joint
+  MarginHold margin_hold_{};              // the levels' margins of the last cycles
+  double since_start_ = 0.0;              // [s], for startup_blanking
+  Vec7 collision_base_ = Vec7::Zero();    // r_det_low_ latched at an impact's onset
+  IsolationSweep isolation_{};            // the contact fit, one link per cycle of an event
   // The tool sensor's accidental force on the robot through K_det's filter, its low pass
   // at impact_corner and the baseline latched at an onset (as r_det, r_det_low_ and
   // collision_base_): ToolForce of the isolation (collision.hpp).
   Vec3 tool_det_ = Vec3::Zero(), tool_low_ = Vec3::Zero(), tool_base_ = Vec3::Zero();
   ContactClass contact_class_ = ContactClass::kNone;
   bool collision_latched_ = false;
-  bool holding_ = false;            // reaction finished: joint-impedance hold at hold_anchor_
-  double since_detection_ = 0.0;    // [s]
-  double reaction_time_ = 0.0;      // [s] since the reaction was latched
+  bool holding_ = false;          // reaction finished: joint-impedance hold at hold_anchor_
+  double since_detection_ = 0.0;  // [s]
+  double reaction_time_ = 0.0;    // [s] since the reaction was latched
   Vec7 hold_anchor_ = Vec7::Zero();
   Vec7 g_last_valid_ = Vec7::Zero();
   Vec7 coriolis_ = Vec7::Zero();             // C qd of the cycle (process())

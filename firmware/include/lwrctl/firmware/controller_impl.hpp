@@ -181,7 +181,8 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
                   cc.isolation_tie_fraction >= 0.0 && cc.isolation_tie_fraction < 1.0 &&
                   cc.isolation_tie_level >= 0.0 && cc.isolation_tie_level <= 100.0 &&
                   cc.tool_sensor_fraction >= 0.0 && cc.tool_sensor_fraction < 1.0 &&
-                  cc.isolation_junction_distance >= 0.0 && cc.isolation_junction_distance <= 0.2;
+                  cc.isolation_junction_distance >= 0.0 && cc.isolation_junction_distance <= 0.2 &&
+                  cc.isolation_poor_fit > 0.0 && cc.isolation_poor_fit <= 1.0;
     for (const ContactShape& sh : cc.shapes)
       seg_ok = seg_ok && sh.center.allFinite() && sh.center.norm() <= 1.0 &&
                std::abs(sh.axis.norm() - 1.0) < 1e-6 && sh.half_length >= 0.0 &&
@@ -199,7 +200,8 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
     if (cc.detection_gain * dt > k_dt_max) return Status::kObserverUnstable;
     if (!(cc.impact_corner > 0.0 && cc.impact_corner < cc.detection_gain) ||
         !(cc.inertia_error >= 0.0 && cc.inertia_error <= 1.0) ||
-        !(cc.startup_blanking >= 0.0 && cc.startup_blanking <= 10.0))
+        !(cc.startup_blanking >= 0.0 && cc.startup_blanking <= 10.0) ||
+        !(cc.margin_hold_cycles >= 0 && cc.margin_hold_cycles <= kMaxMarginHold))
       return Status::kInvalidGain;
     // The noise margin of the levels (collision.hpp, detection_noise()).
     if (!finite_nonneg(cc.residual_noise) || !finite_nonneg(cc.impact_noise) ||
@@ -304,6 +306,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   observer_start(det_observer_, mws_.M, qd0);
   r_det_low_.setZero();
   inertia_torque_.setZero();
+  margin_hold_ = MarginHold{};
   since_start_ = 0.0;
   collision_base_.setZero();
   isolation_ = IsolationSweep{};
@@ -469,7 +472,9 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   const Vec3 tool_low_before = tool_low_;
   tool_low_ += a * (tool_det_ - tool_low_);
   const ContactClass previous = contact_class_;
-  Classification k = classify(cc, r, r_hp, in.qd, previous, inertia_torque_);
+  Classification k = classify_on_margin(
+      cc, r, r_hp, held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_)),
+      previous);
   since_start_ += in.dt;
   if (since_start_ <= cc.startup_blanking) {
     k.contact_class = ContactClass::kNone;
