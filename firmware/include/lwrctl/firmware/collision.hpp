@@ -256,6 +256,7 @@ struct MarginHold {
 };
 [[nodiscard]] inline Vec7 held_margin(const CollisionConfig& c, MarginHold& h,
                                       const Vec7& margin) noexcept {
+  if (c.margin_hold_cycles == 0) return margin;  // off: no ring to keep (the free cycle's cost)
   const int n = c.margin_hold_cycles + 1;
   h.past[static_cast<std::size_t>(h.next)] = margin;
   h.next = (h.next + 1) % n;
