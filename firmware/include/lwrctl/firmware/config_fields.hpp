@@ -90,6 +90,8 @@ void visit_config_fields(Config<Stack>& a, const Config<Stack>& b, F&& f) {
   f("collision", -1, "upper", a.collision.upper, b.collision.upper);
   f("collision", -1, "impact", a.collision.impact, b.collision.impact);
   f("collision", -1, "speed_margin", a.collision.speed_margin, b.collision.speed_margin);
+  f("collision", -1, "margin_hold_cycles", a.collision.margin_hold_cycles,
+    b.collision.margin_hold_cycles);
   f("collision", -1, "inertia_error", a.collision.inertia_error, b.collision.inertia_error);
   f("collision", -1, "startup_blanking", a.collision.startup_blanking,
     b.collision.startup_blanking);
@@ -128,6 +130,8 @@ void visit_config_fields(Config<Stack>& a, const Config<Stack>& b, F&& f) {
     b.collision.isolation_prefer_seen_joint);
   f("collision", -1, "isolation_junction_distance", a.collision.isolation_junction_distance,
     b.collision.isolation_junction_distance);
+  f("collision", -1, "isolation_poor_fit", a.collision.isolation_poor_fit,
+    b.collision.isolation_poor_fit);
   f("collision", -1, "shapes", a.collision.shapes, b.collision.shapes);
   f("", -1, "contact_force", a.contact_force, b.contact_force);
   f("", -1, "nominal_dt", a.nominal_dt, b.nominal_dt);
