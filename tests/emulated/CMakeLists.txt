@@ -9,9 +9,11 @@ add_executable(lwrctl_tests_emulated
   test_emulated_drives.cpp
   test_bus_budget.cpp
   test_conformance.cpp
+  test_eds.cpp
 )
 target_link_libraries(lwrctl_tests_emulated PRIVATE lwrctl_emulated lwrctl_test_main)
-target_compile_definitions(lwrctl_tests_emulated PRIVATE LWRCTL_HAL_DOC="${PROJECT_SOURCE_DIR}/docs/hal.md")
+target_compile_definitions(lwrctl_tests_emulated PRIVATE LWRCTL_HAL_DOC="${PROJECT_SOURCE_DIR}/docs/hal.md"
+  LWRCTL_EDS_DIR="${PROJECT_SOURCE_DIR}/firmware/boards/linux/config")
 lwrctl_warnings(lwrctl_tests_emulated)
 target_compile_options(lwrctl_tests_emulated PRIVATE -fno-sanitize=vptr)
 gtest_discover_tests(lwrctl_tests_emulated DISCOVERY_MODE PRE_TEST)

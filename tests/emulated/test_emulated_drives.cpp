@@ -874,13 +874,13 @@ TEST(EmulatedDocs, DISABLED_PrintTables) {
   em::EmulatedDrive d(*bus.attach(), plant, em::DriveConfig{});
   em::EmulatedForceSensor s(*bus.attach(), force, em::SensorConfig{});
   for (const em::Node* n : {static_cast<const em::Node*>(&d), static_cast<const em::Node*>(&s)}) {
-    std::printf("| index | sub | type | access | PDO | default | unit / values | name |\n|---|---|---|---|---|---|---|---|\n");
+    std::printf("| index | sub | type | access | PDO | default | name |\n|---|---|---|---|---|---|---|\n");
     for (const em::Object& o : n->dictionary()) {
       const bool h = o.def.default_value > 255;
-      std::printf("| %s | %u | %s | %s | %s | %s | %s | %s |\n", hex(o.def.index, 4).c_str(), o.def.sub,
+      std::printf("| %s | %u | %s | %s | %s | %s | %s |\n", hex(o.def.index, 4).c_str(), o.def.sub,
                   em::to_string(o.def.type), em::to_string(o.def.access), o.def.mappable ? "yes" : "no",
-                  h ? hex(o.def.default_value, 1).c_str() : std::to_string(o.def.default_value).c_str(), o.def.unit,
-                  o.def.name);
+                  h ? hex(o.def.default_value, 1).c_str() : std::to_string(o.def.default_value).c_str(),
+                  o.def.name.c_str());
     }
     std::printf("\n");
   }

@@ -70,6 +70,52 @@ const char* to_string(DataType t) noexcept {
   return "?";
 }
 
+std::vector<ObjectDef> dictionary_from_eds(const eds::File& f, std::uint8_t node_id) {
+  std::vector<ObjectDef> out;
+  for (const eds::Object& o : f.objects) {
+    for (const eds::Entry& e : o.entries) {
+      ObjectDef d{};
+      d.index = e.index;
+      d.sub = e.sub;
+      d.name = e.name;
+      std::int64_t lo = 0, hi = 0;
+      switch (e.data_type) {
+        case eds::kUnsigned8: d.type = DataType::kU8, lo = 0, hi = 255; break;
+        case eds::kInteger8: d.type = DataType::kI8, lo = -128, hi = 127; break;
+        case eds::kUnsigned16: d.type = DataType::kU16, lo = 0, hi = 65535; break;
+        case eds::kInteger16: d.type = DataType::kI16, lo = -32768, hi = 32767; break;
+        case eds::kUnsigned32: d.type = DataType::kU32, lo = 0, hi = kU32Max; break;
+        case eds::kInteger32: d.type = DataType::kI32, lo = -2147483648ll, hi = 2147483647ll; break;
+        default:
+          throw eds::Error(f.path, e.section, e.line,
+                           std::string("DataType ") + eds::data_type_name(e.data_type) +
+                               ": the emulated node holds UNSIGNED8/16/32 and INTEGER8/16/32 only");
+      }
+      if (e.access == "const") {
+        d.access = Access::kConst;
+      } else if (e.access == "ro") {
+        d.access = Access::kRo;
+      } else if (e.access == "wo") {
+        d.access = Access::kWo;
+      } else {
+        d.access = Access::kRw;  // rw, rwr, rww
+      }
+      d.mappable = e.pdo_mapping;
+      d.min = e.low_limit ? e.low_limit->at(node_id) : lo;
+      d.max = e.high_limit ? e.high_limit->at(node_id) : hi;
+      if (!e.default_value) throw eds::Error(f.path, e.section, e.line, "no DefaultValue");
+      d.default_value = e.default_value->at(node_id);
+      if (d.min > d.max) throw eds::Error(f.path, e.section, e.line, "LowLimit above HighLimit");
+      if (d.default_value < d.min || d.default_value > d.max) {
+        throw eds::Error(f.path, e.section, e.line,
+                         "DefaultValue " + std::to_string(d.default_value) + " outside LowLimit..HighLimit");
+      }
+      out.push_back(d);
+    }
+  }
+  return out;
+}
+
 const char* to_string(Access a) noexcept {
   switch (a) {
     case Access::kConst: return "const";

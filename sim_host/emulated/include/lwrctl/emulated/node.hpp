@@ -11,8 +11,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
+#include "lwrctl/emulated/eds.hpp"
 #include "lwrctl/hal/can/frame.hpp"
 #include "lwrctl/hal/can/port.hpp"
 #include "lwrctl/hal/cia301/nmt.hpp"
@@ -38,14 +40,22 @@ struct ObjectDef {
   std::int64_t min{0};
   std::int64_t max{0};
   std::int64_t default_value{0};
-  const char* name{""};
-  const char* unit{""};
+  std::string name;
+  std::string unit;
 };
 
 struct Object {
   ObjectDef def{};
   std::int64_t value{0};
 };
+
+// The dictionary an EDS describes (eds.hpp) for node `node_id`, sorted by index and
+// sub-index: one ObjectDef per VAR / sub-index; $NODEID resolved; limits LowLimit /
+// HighLimit, else the data type's range; rw, rwr and rww are Access::kRw (the mapping
+// direction checks read the access only as "writable" / "readable", CiA 301 §7.4.8).
+// Throws eds::Error naming the section and line of an entry the node cannot hold (a data
+// type other than (UN)SIGNED8/16/32, no DefaultValue, a limit outside the other).
+[[nodiscard]] std::vector<ObjectDef> dictionary_from_eds(const eds::File& f, std::uint8_t node_id);
 
 // One PDO frame that goes on the bus every cycle (for the bus budget).
 struct CycleFrame {
@@ -82,7 +92,8 @@ class Node {
   [[nodiscard]] cia301::NmtState nmt() const noexcept { return nmt_; }
   [[nodiscard]] const std::vector<Object>& dictionary() const noexcept { return od_; }
   [[nodiscard]] const Object* find(std::uint16_t index, std::uint8_t sub) const noexcept;
-  [[nodiscard]] std::int64_t value(std::uint16_t index, std::uint8_t sub) const noexcept;  // 0 if absent
+  [[nodiscard]] std::int64_t value(std::uint16_t index,
+                                   std::uint8_t sub) const noexcept;  // 0 if absent
   // The frames this node's valid PDOs put on the bus each SYNC (TPDOs and RPDOs with a
   // synchronous transmission type; RPDOs are counted as sent by the master every cycle).
   void cycle_frames(std::vector<CycleFrame>& out) const;
@@ -104,8 +115,8 @@ class Node {
   // Builds the dictionary: communication area (0x1000-0x1FFF) from this base, then the
   // device's own objects; call finish_dictionary() at the end of the derived constructor.
   void add(const ObjectDef& d);
-  void add_pdo(bool rpdo, std::uint16_t number, std::uint32_t cob_id, bool valid, std::uint8_t transmission_type,
-               std::span<const std::uint32_t> mapping);
+  void add_pdo(bool rpdo, std::uint16_t number, std::uint32_t cob_id, bool valid,
+               std::uint8_t transmission_type, std::span<const std::uint32_t> mapping);
   void finish_dictionary();
   Object* find_mut(std::uint16_t index, std::uint8_t sub) noexcept;
   void set_value(std::uint16_t index, std::uint8_t sub, std::int64_t v) noexcept;
@@ -145,9 +156,9 @@ class Node {
   struct Pdo {
     bool rpdo{false};
     std::uint16_t number{0};
-    std::size_t cob{0}, type{0}, count{0};   // indices into od_
-    std::array<std::size_t, 8> entry{};      // od_ index of mapping sub 1..8
-    std::array<std::size_t, 8> mapped{};     // od_ index of the mapped objects (compiled)
+    std::size_t cob{0}, type{0}, count{0};  // indices into od_
+    std::array<std::size_t, 8> entry{};     // od_ index of mapping sub 1..8
+    std::array<std::size_t, 8> mapped{};    // od_ index of the mapped objects (compiled)
     std::array<std::uint8_t, 8> bits{};
     std::size_t mapped_count{0};
     std::size_t bytes{0};
