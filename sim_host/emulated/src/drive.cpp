@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <numbers>
+#include <tuple>
 
 #include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia301/emcy.hpp"
@@ -17,7 +19,6 @@ namespace obj = hal::cia402::object;
 using c402::DriveState;
 using cia301::SdoAbort;
 constexpr std::uint32_t code(SdoAbort a) noexcept { return static_cast<std::uint32_t>(a); }
-constexpr std::uint32_t kDeviceTypeServo = 0x00020192;  // CiA 402 (0x0192), servo drive (0x02)
 constexpr std::int8_t kCst = static_cast<std::int8_t>(c402::Mode::kCyclicSyncTorque);
 
 std::int64_t wrap_i32(double x) noexcept {
@@ -33,12 +34,22 @@ std::int64_t wrap_i32(double x) noexcept {
 std::uint8_t register_bits(std::uint16_t c) noexcept {
   std::uint8_t r = cia301::error_register::kGeneric;
   switch (cia301::emcy_class(c)) {
-    case cia301::EmcyClass::kCurrent: r |= cia301::error_register::kCurrent; break;
-    case cia301::EmcyClass::kVoltage: r |= cia301::error_register::kVoltage; break;
-    case cia301::EmcyClass::kTemperature: r |= cia301::error_register::kTemperature; break;
+    case cia301::EmcyClass::kCurrent:
+      r |= cia301::error_register::kCurrent;
+      break;
+    case cia301::EmcyClass::kVoltage:
+      r |= cia301::error_register::kVoltage;
+      break;
+    case cia301::EmcyClass::kTemperature:
+      r |= cia301::error_register::kTemperature;
+      break;
     case cia301::EmcyClass::kCommunication:
-    case cia301::EmcyClass::kProtocol: r |= cia301::error_register::kCommunication; break;
-    default: r |= cia301::error_register::kDeviceProfile; break;
+    case cia301::EmcyClass::kProtocol:
+      r |= cia301::error_register::kCommunication;
+      break;
+    default:
+      r |= cia301::error_register::kDeviceProfile;
+      break;
   }
   return r;
 }
@@ -46,60 +57,58 @@ std::uint8_t register_bits(std::uint16_t c) noexcept {
 // A command that re-asserts the present state is accepted without a transition.
 bool reasserts(DriveState s, c402::Command c) noexcept {
   switch (c) {
-    case c402::Command::kNone: return true;
-    case c402::Command::kShutdown: return s == DriveState::kReadyToSwitchOn;
-    case c402::Command::kSwitchOn: return s == DriveState::kSwitchedOn;
-    case c402::Command::kEnableOperation: return s == DriveState::kOperationEnabled;
-    case c402::Command::kDisableVoltage: return s == DriveState::kSwitchOnDisabled;
-    case c402::Command::kQuickStop: return s == DriveState::kSwitchOnDisabled || s == DriveState::kQuickStopActive;
-    case c402::Command::kFaultReset: return false;
+    case c402::Command::kNone:
+      return true;
+    case c402::Command::kShutdown:
+      return s == DriveState::kReadyToSwitchOn;
+    case c402::Command::kSwitchOn:
+      return s == DriveState::kSwitchedOn;
+    case c402::Command::kEnableOperation:
+      return s == DriveState::kOperationEnabled;
+    case c402::Command::kDisableVoltage:
+      return s == DriveState::kSwitchOnDisabled;
+    case c402::Command::kQuickStop:
+      return s == DriveState::kSwitchOnDisabled || s == DriveState::kQuickStopActive;
+    case c402::Command::kFaultReset:
+      return false;
   }
   return false;
 }
 }  // namespace
 
 EmulatedDrive::EmulatedDrive(can::Port& port, JointPlantIo& plant, const DriveConfig& cfg)
-    : Node(port, cfg.node, kDeviceTypeServo), plant_(&plant), cfg_(cfg) {
-  const std::int64_t n = cfg.node;
+    : Node(port, cfg.node, load_node_eds(cfg.eds, "lwrctl_drive.eds")), plant_(&plant), cfg_(cfg) {
   using D = DataType;
-  using A = Access;
-  const std::int64_t i16min = -32768, i16max = 32767, i32min = -2147483648ll, i32max = 2147483647ll;
-  add_pdo(true, 1, static_cast<std::uint32_t>(0x200 + n), true, 1, std::array<std::uint32_t, 1>{0x60400010u});
-  add_pdo(true, 2, static_cast<std::uint32_t>(0x300 + n), false, 1, {});
-  add_pdo(false, 1, static_cast<std::uint32_t>(0x180 + n), true, 1, std::array<std::uint32_t, 1>{0x60410010u});
-  add_pdo(false, 2, static_cast<std::uint32_t>(0x280 + n), false, 1, {});
-  add({drive_od::kSimulateFault, 0, D::kU16, A::kWo, false, 0, 65535, 0, "simulate fault", "EMCY code"});
-  // Manufacturer torque objects (0x2071 / 0x2077): like 0x6071 / 0x6077 in 0.1 mN m.
-  // The range of 0x2071 is checked against 0x6072 in check_device_write, as for 0x6071.
-  add({drive_od::kTargetTorqueFine, 0, D::kI32, A::kRw, true, i32min, i32max, 0,
-       "target torque (manufacturer)", "0.1 mN m"});
-  add({drive_od::kTorqueActualFine, 0, D::kI32, A::kRo, true, i32min, i32max, 0,
-       "torque actual value (manufacturer)", "0.1 mN m"});
-  add({drive_od::kAbortConnection, 0, D::kI16, A::kRw, false, 0, 3, 2, "abort connection option code", ""});
-  add({drive_od::kErrorCode, 0, D::kU16, A::kRo, true, 0, 65535, 0, "error code", "EMCY code"});
-  add({obj::kControlword, 0, D::kU16, A::kRw, true, 0, 65535, 0, "controlword", ""});
-  add({obj::kStatusword, 0, D::kU16, A::kRo, true, 0, 65535, 0, "statusword", ""});
-  add({drive_od::kQuickStopOption, 0, D::kI16, A::kRw, false, 0, 8, 2, "quick stop option code", ""});
-  add({obj::kModesOfOperation, 0, D::kI8, A::kRw, true, -128, 127, 0, "modes of operation", "0 or 10"});
-  add({obj::kModesOfOperationDisplay, 0, D::kI8, A::kRo, true, -128, 127, 0, "modes of operation display", ""});
-  add({obj::kPositionActual, 0, D::kI32, A::kRo, true, i32min, i32max, 0, "position actual value", "increments"});
-  add({obj::kVelocityActual, 0, D::kI32, A::kRo, true, i32min, i32max, 0, "velocity actual value", "increments/s"});
-  add({obj::kTargetTorque, 0, D::kI16, A::kRw, true, i16min, i16max, 0, "target torque", "per mille of 0x6076"});
-  add({drive_od::kMaxTorque, 0, D::kU16, A::kRw, false, 0, 3000, cfg.max_torque_per_mille, "max torque",
-       "per mille of 0x6076"});
-  add({obj::kRatedTorque, 0, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, cfg.rated_torque_mnm, "motor rated torque",
-       "mN m"});
-  add({obj::kTorqueActual, 0, D::kI16, A::kRo, true, i16min, i16max, 0, "torque actual value", "per mille of 0x6076"});
-  add({drive_od::kEncoderResolution, 0, D::kU8, A::kConst, false, 2, 2, 2, "position encoder resolution: highest sub", ""});
-  add({drive_od::kEncoderResolution, 1, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, cfg.encoder_increments,
-       "encoder increments", "per motor revolution"});
-  add({drive_od::kEncoderResolution, 2, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, 1, "motor revolutions", ""});
-  add({drive_od::kGearRatio, 0, D::kU8, A::kConst, false, 2, 2, 2, "gear ratio: highest sub", ""});
-  add({drive_od::kGearRatio, 1, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, cfg.gear_ratio, "motor revolutions", ""});
-  add({drive_od::kGearRatio, 2, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, 1, "shaft revolutions", ""});
-  add({drive_od::kSupportedModes, 0, D::kU32, A::kRo, false, 0, 0xFFFFFFFFll, 0x200, "supported drive modes",
-       "bit 9: cst"});
-  finish_dictionary();
+  // The objects this drive's behaviour (below, docs/hal.md) reads and writes.
+  for (const auto& [index, sub, type] :
+       std::initializer_list<std::tuple<std::uint16_t, std::uint8_t, D>>{
+           {drive_od::kSimulateFault, 0, D::kU16},
+           {drive_od::kTargetTorqueFine, 0, D::kI32},
+           {drive_od::kTorqueActualFine, 0, D::kI32},
+           {drive_od::kAbortConnection, 0, D::kI16},
+           {drive_od::kErrorCode, 0, D::kU16},
+           {obj::kControlword, 0, D::kU16},
+           {obj::kStatusword, 0, D::kU16},
+           {drive_od::kQuickStopOption, 0, D::kI16},
+           {obj::kModesOfOperation, 0, D::kI8},
+           {obj::kModesOfOperationDisplay, 0, D::kI8},
+           {obj::kPositionActual, 0, D::kI32},
+           {obj::kVelocityActual, 0, D::kI32},
+           {obj::kTargetTorque, 0, D::kI16},
+           {drive_od::kMaxTorque, 0, D::kU16},
+           {obj::kRatedTorque, 0, D::kU32},
+           {obj::kTorqueActual, 0, D::kI16},
+           {drive_od::kEncoderResolution, 1, D::kU32},
+           {drive_od::kGearRatio, 1, D::kU32},
+       }) {
+    require(index, sub, type);
+  }
+  // This drive's own parameters (its motor, encoder and gear: the bus file's drive data)
+  // over the EDS defaults.
+  set_default(drive_od::kMaxTorque, 0, cfg.max_torque_per_mille);
+  set_default(obj::kRatedTorque, 0, cfg.rated_torque_mnm);
+  set_default(drive_od::kEncoderResolution, 1, cfg.encoder_increments);
+  set_default(drive_od::kGearRatio, 1, cfg.gear_ratio);
   controlword_ = find_mut(obj::kControlword, 0);
 }
 
@@ -112,8 +121,10 @@ std::uint32_t EmulatedDrive::check_device_write(const Object& o, std::int64_t v)
   switch (o.def.index) {
     case obj::kModesOfOperation:
       if (v != 0 && v != kCst) return code(SdoAbort::kInvalidValue);  // 0x6502: only cst
-      if (state() == DriveState::kOperationEnabled && v != value(obj::kModesOfOperationDisplay, 0)) {
-        return code(SdoAbort::kCannotTransferDeviceState);  // no mode change while operation enabled
+      if (state() == DriveState::kOperationEnabled &&
+          v != value(obj::kModesOfOperationDisplay, 0)) {
+        return code(
+            SdoAbort::kCannotTransferDeviceState);  // no mode change while operation enabled
       }
       return 0;
     case obj::kTargetTorque:
@@ -126,10 +137,12 @@ std::uint32_t EmulatedDrive::check_device_write(const Object& o, std::int64_t v)
     }
     case drive_od::kSimulateFault: {
       const auto c = cia301::emcy_class(static_cast<std::uint16_t>(v));
-      if (c == cia301::EmcyClass::kNoError || c == cia301::EmcyClass::kUnknown) return code(SdoAbort::kInvalidValue);
+      if (c == cia301::EmcyClass::kNoError || c == cia301::EmcyClass::kUnknown)
+        return code(SdoAbort::kInvalidValue);
       return 0;
     }
-    default: return 0;
+    default:
+      return 0;
   }
 }
 
@@ -247,7 +260,8 @@ void EmulatedDrive::on_tick(std::uint64_t now_ns) noexcept {
 void EmulatedDrive::on_sync_apply(std::uint64_t) noexcept {
   internal_limit_ = false;
   double tau = 0.0;
-  if (dsm_.state() == DriveState::kOperationEnabled && value(obj::kModesOfOperationDisplay, 0) == kCst) {
+  if (dsm_.state() == DriveState::kOperationEnabled &&
+      value(obj::kModesOfOperationDisplay, 0) == kCst) {
     // The target an RPDO maps (check_mapping allows one); 0x6071 without any.
     if (!rpdo_maps(drive_od::kTargetTorqueFine, 0)) {
       const std::int64_t lim_pm = value(drive_od::kMaxTorque, 0);
@@ -276,12 +290,21 @@ void EmulatedDrive::apply(double torque_nm) noexcept {
 void EmulatedDrive::on_nmt(cia301::NmtState from, cia301::NmtState to) noexcept {
   if (from != cia301::NmtState::kOperational || to == cia301::NmtState::kOperational) return;
   // Leaving operational: no more SYNC / RPDO. Abort connection option code (0x6007).
-  if (dsm_.state() == DriveState::kOperationEnabled || dsm_.state() == DriveState::kQuickStopActive) {
+  if (dsm_.state() == DriveState::kOperationEnabled ||
+      dsm_.state() == DriveState::kQuickStopActive) {
     switch (value(drive_od::kAbortConnection, 0)) {
-      case 1: inject_fault(0x8100); fault_condition_ = false; break;  // fault signal (communication)
-      case 2: dsm_.on_controlword(c402::controlword::kCmdDisableVoltage); break;
-      case 3: dsm_.on_controlword(c402::controlword::kCmdQuickStop); break;  // on_tick: 12
-      default: break;
+      case 1:
+        inject_fault(0x8100);
+        fault_condition_ = false;
+        break;  // fault signal (communication)
+      case 2:
+        dsm_.on_controlword(c402::controlword::kCmdDisableVoltage);
+        break;
+      case 3:
+        dsm_.on_controlword(c402::controlword::kCmdQuickStop);
+        break;  // on_tick: 12
+      default:
+        break;
     }
   }
   apply(0.0);  // outside operational the drive applies no torque

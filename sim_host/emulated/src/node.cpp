@@ -1,6 +1,8 @@
 #include "lwrctl/emulated/node.hpp"
 
 #include <algorithm>
+#include <cstdio>
+#include <stdexcept>
 
 #include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia301/emcy.hpp"
@@ -12,21 +14,26 @@
 namespace lwrctl::emulated {
 
 namespace {
-using hal::Status;
 using cia301::NmtState;
 using cia301::SdoAbort;
+using hal::Status;
 constexpr std::uint32_t code(SdoAbort a) noexcept { return static_cast<std::uint32_t>(a); }
 constexpr std::int64_t kU32Max = 0xFFFFFFFFll;
 
-
 std::int64_t from_raw(std::uint32_t raw, DataType t) noexcept {
   switch (t) {
-    case DataType::kU8: return raw & 0xFFu;
-    case DataType::kI8: return static_cast<std::int8_t>(raw & 0xFFu);
-    case DataType::kU16: return raw & 0xFFFFu;
-    case DataType::kI16: return static_cast<std::int16_t>(raw & 0xFFFFu);
-    case DataType::kU32: return raw;
-    case DataType::kI32: return static_cast<std::int32_t>(raw);
+    case DataType::kU8:
+      return raw & 0xFFu;
+    case DataType::kI8:
+      return static_cast<std::int8_t>(raw & 0xFFu);
+    case DataType::kU16:
+      return raw & 0xFFFFu;
+    case DataType::kI16:
+      return static_cast<std::int16_t>(raw & 0xFFFFu);
+    case DataType::kU32:
+      return raw;
+    case DataType::kI32:
+      return static_cast<std::int32_t>(raw);
   }
   return 0;
 }
@@ -35,11 +42,14 @@ std::uint16_t get_u16(const can::Frame& f, std::size_t at) noexcept {
   return static_cast<std::uint16_t>(f.data[at] | (f.data[at + 1] << 8));
 }
 std::uint32_t get_u32(const can::Frame& f, std::size_t at) noexcept {
-  return static_cast<std::uint32_t>(f.data[at]) | (static_cast<std::uint32_t>(f.data[at + 1]) << 8) |
-         (static_cast<std::uint32_t>(f.data[at + 2]) << 16) | (static_cast<std::uint32_t>(f.data[at + 3]) << 24);
+  return static_cast<std::uint32_t>(f.data[at]) |
+         (static_cast<std::uint32_t>(f.data[at + 1]) << 8) |
+         (static_cast<std::uint32_t>(f.data[at + 2]) << 16) |
+         (static_cast<std::uint32_t>(f.data[at + 3]) << 24);
 }
 void put_u32(can::Frame& f, std::size_t at, std::uint32_t v) noexcept {
-  for (std::size_t i = 0; i < 4; ++i) f.data[at + i] = static_cast<std::uint8_t>((v >> (8 * i)) & 0xFFu);
+  for (std::size_t i = 0; i < 4; ++i)
+    f.data[at + i] = static_cast<std::uint8_t>((v >> (8 * i)) & 0xFFu);
 }
 bool plain(const can::Frame& f) noexcept { return !f.extended() && !f.rtr() && !f.fd(); }
 bool is_comm(std::uint16_t index) noexcept { return index >= 0x1000 && index <= 0x1FFF; }
@@ -49,23 +59,32 @@ bool is_pdo_param(std::uint16_t index) noexcept { return index >= 0x1400 && inde
 std::size_t byte_size(DataType t) noexcept {
   switch (t) {
     case DataType::kU8:
-    case DataType::kI8: return 1;
+    case DataType::kI8:
+      return 1;
     case DataType::kU16:
-    case DataType::kI16: return 2;
+    case DataType::kI16:
+      return 2;
     case DataType::kU32:
-    case DataType::kI32: return 4;
+    case DataType::kI32:
+      return 4;
   }
   return 0;
 }
 
 const char* to_string(DataType t) noexcept {
   switch (t) {
-    case DataType::kU8: return "UNSIGNED8";
-    case DataType::kI8: return "INTEGER8";
-    case DataType::kU16: return "UNSIGNED16";
-    case DataType::kI16: return "INTEGER16";
-    case DataType::kU32: return "UNSIGNED32";
-    case DataType::kI32: return "INTEGER32";
+    case DataType::kU8:
+      return "UNSIGNED8";
+    case DataType::kI8:
+      return "INTEGER8";
+    case DataType::kU16:
+      return "UNSIGNED16";
+    case DataType::kI16:
+      return "INTEGER16";
+    case DataType::kU32:
+      return "UNSIGNED32";
+    case DataType::kI32:
+      return "INTEGER32";
   }
   return "?";
 }
@@ -80,12 +99,24 @@ std::vector<ObjectDef> dictionary_from_eds(const eds::File& f, std::uint8_t node
       d.name = e.name;
       std::int64_t lo = 0, hi = 0;
       switch (e.data_type) {
-        case eds::kUnsigned8: d.type = DataType::kU8, lo = 0, hi = 255; break;
-        case eds::kInteger8: d.type = DataType::kI8, lo = -128, hi = 127; break;
-        case eds::kUnsigned16: d.type = DataType::kU16, lo = 0, hi = 65535; break;
-        case eds::kInteger16: d.type = DataType::kI16, lo = -32768, hi = 32767; break;
-        case eds::kUnsigned32: d.type = DataType::kU32, lo = 0, hi = kU32Max; break;
-        case eds::kInteger32: d.type = DataType::kI32, lo = -2147483648ll, hi = 2147483647ll; break;
+        case eds::kUnsigned8:
+          d.type = DataType::kU8, lo = 0, hi = 255;
+          break;
+        case eds::kInteger8:
+          d.type = DataType::kI8, lo = -128, hi = 127;
+          break;
+        case eds::kUnsigned16:
+          d.type = DataType::kU16, lo = 0, hi = 65535;
+          break;
+        case eds::kInteger16:
+          d.type = DataType::kI16, lo = -32768, hi = 32767;
+          break;
+        case eds::kUnsigned32:
+          d.type = DataType::kU32, lo = 0, hi = kU32Max;
+          break;
+        case eds::kInteger32:
+          d.type = DataType::kI32, lo = -2147483648ll, hi = 2147483647ll;
+          break;
         default:
           throw eds::Error(f.path, e.section, e.line,
                            std::string("DataType ") + eds::data_type_name(e.data_type) +
@@ -107,8 +138,9 @@ std::vector<ObjectDef> dictionary_from_eds(const eds::File& f, std::uint8_t node
       d.default_value = e.default_value->at(node_id);
       if (d.min > d.max) throw eds::Error(f.path, e.section, e.line, "LowLimit above HighLimit");
       if (d.default_value < d.min || d.default_value > d.max) {
-        throw eds::Error(f.path, e.section, e.line,
-                         "DefaultValue " + std::to_string(d.default_value) + " outside LowLimit..HighLimit");
+        throw eds::Error(
+            f.path, e.section, e.line,
+            "DefaultValue " + std::to_string(d.default_value) + " outside LowLimit..HighLimit");
       }
       out.push_back(d);
     }
@@ -118,50 +150,73 @@ std::vector<ObjectDef> dictionary_from_eds(const eds::File& f, std::uint8_t node
 
 const char* to_string(Access a) noexcept {
   switch (a) {
-    case Access::kConst: return "const";
-    case Access::kRo: return "ro";
-    case Access::kWo: return "wo";
-    case Access::kRw: return "rw";
+    case Access::kConst:
+      return "const";
+    case Access::kRo:
+      return "ro";
+    case Access::kWo:
+      return "wo";
+    case Access::kRw:
+      return "rw";
   }
   return "?";
 }
 
-Node::Node(can::Port& port, std::uint8_t node_id, std::uint32_t device_type) : port_(&port), node_(node_id) {
-  const std::int64_t n = node_id;
-  add({od::kDeviceType, 0, DataType::kU32, Access::kConst, false, 0, kU32Max, device_type, "device type", ""});
-  add({od::kErrorRegister, 0, DataType::kU8, Access::kRo, false, 0, 255, 0, "error register", "bits"});
-  add({od::kCobIdSync, 0, DataType::kU32, Access::kRo, false, 0, kU32Max, 0x80, "COB-ID SYNC", ""});
-  add({od::kStoreParameters, 0, DataType::kU8, Access::kConst, false, 1, 1, 1, "store parameters: highest sub", ""});
-  add({od::kStoreParameters, 1, DataType::kU32, Access::kRw, false, 0, kU32Max, 0, "save all parameters",
-       "reads 0: no saving"});
-  add({od::kCobIdEmcy, 0, DataType::kU32, Access::kRo, false, 0, kU32Max, 0x80 + n, "COB-ID EMCY", ""});
-  add({od::kProducerHeartbeat, 0, DataType::kU16, Access::kRw, false, 0, 65535, 0, "producer heartbeat time", "ms"});
-  add({od::kIdentity, 0, DataType::kU8, Access::kConst, false, 4, 4, 4, "identity: highest sub", ""});
-  add({od::kIdentity, 1, DataType::kU32, Access::kRo, false, 0, kU32Max, 0x4C575243, "vendor-ID", "\"LWRC\""});
-  add({od::kIdentity, 2, DataType::kU32, Access::kRo, false, 0, kU32Max, static_cast<std::int64_t>(device_type & 0xFFFFu),
-       "product code", ""});
-  add({od::kIdentity, 3, DataType::kU32, Access::kRo, false, 0, kU32Max, 0x00010000, "revision number", ""});
-  add({od::kIdentity, 4, DataType::kU32, Access::kRo, false, 0, kU32Max, n, "serial number", "node-ID"});
+eds::File load_node_eds(const std::string& path, const char* committed) {
+  return eds::load(path.empty() ? std::string(LWRCTL_EDS_DIR) + "/" + committed : path);
 }
 
-void Node::add(const ObjectDef& d) { od_.push_back(Object{d, d.default_value}); }
+Node::Node(can::Port& port, std::uint8_t node_id, const eds::File& eds)
+    : port_(&port), node_(node_id), eds_path_(eds.path) {
+  for (ObjectDef& d : dictionary_from_eds(eds, node_id)) od_.push_back(Object{std::move(d), 0});
+  for (Object& o : od_) o.value = o.def.default_value;
+  // The objects every node's behaviour reads (NMT, SYNC, heartbeat, EMCY, SDO).
+  require(od::kDeviceType, 0, DataType::kU32);
+  require(od::kErrorRegister, 0, DataType::kU8);
+  require(od::kCobIdSync, 0, DataType::kU32);
+  require(od::kProducerHeartbeat, 0, DataType::kU16);
+  for (std::uint16_t k = 0; k < 0x200; ++k) {
+    const bool r = find(static_cast<std::uint16_t>(0x1400 + k), 1) != nullptr ||
+                   find(static_cast<std::uint16_t>(0x1600 + k), 0) != nullptr;
+    const bool t = find(static_cast<std::uint16_t>(0x1800 + k), 1) != nullptr ||
+                   find(static_cast<std::uint16_t>(0x1A00 + k), 0) != nullptr;
+    if (r) add_pdo(true, static_cast<std::uint16_t>(k + 1));
+    if (t) add_pdo(false, static_cast<std::uint16_t>(k + 1));
+  }
+  finish_dictionary();
+}
 
-void Node::add_pdo(bool rpdo, std::uint16_t number, std::uint32_t cob_id, bool valid, std::uint8_t transmission_type,
-                   std::span<const std::uint32_t> mapping) {
+void Node::require(std::uint16_t index, std::uint8_t sub, DataType type) const {
+  const Object* o = find(index, sub);
+  if (o == nullptr || o->def.type != type) {
+    char what[64];
+    std::snprintf(what, sizeof what, "object 0x%04X:%u (%s) ", index, sub, to_string(type));
+    throw std::invalid_argument(eds_path_ + ": " + what +
+                                (o == nullptr ? "missing" : "has another data type") +
+                                ": the emulated node's behaviour needs it");
+  }
+}
+
+void Node::set_default(std::uint16_t index, std::uint8_t sub, std::int64_t v) {
+  Object* o = find_mut(index, sub);
+  if (o == nullptr || v < o->def.min || v > o->def.max) {
+    char what[80];
+    std::snprintf(what, sizeof what, "object 0x%04X:%u: the device's value %lld ", index, sub,
+                  static_cast<long long>(v));
+    throw std::invalid_argument(eds_path_ + ": " + what +
+                                (o == nullptr ? "has no object" : "is outside its limits"));
+  }
+  o->def.default_value = v;
+  o->value = v;
+}
+
+void Node::add_pdo(bool rpdo, std::uint16_t number) {
   const auto comm = static_cast<std::uint16_t>((rpdo ? 0x1400 : 0x1800) + number - 1);
   const auto map = static_cast<std::uint16_t>(comm + 0x200);
-  const std::int64_t cob = static_cast<std::int64_t>(cob_id | (valid ? 0u : cia301::pdo::kCobIdInvalid) |
-                                                     (rpdo ? 0u : cia301::pdo::kCobIdNoRtr));
-  add({comm, 0, DataType::kU8, Access::kConst, false, 2, 2, 2, rpdo ? "RPDO comm: highest sub" : "TPDO comm: highest sub",
-       ""});
-  add({comm, 1, DataType::kU32, Access::kRw, false, 0, kU32Max, cob, "COB-ID", ""});
-  add({comm, 2, DataType::kU8, Access::kRw, false, 0, 255, transmission_type, "transmission type", ""});
-  add({map, 0, DataType::kU8, Access::kRw, false, 0, 8, static_cast<std::int64_t>(mapping.size()),
-       "number of mapped objects", ""});
-  for (std::uint8_t s = 1; s <= 8; ++s) {
-    const std::int64_t v = s <= mapping.size() ? mapping[s - 1u] : 0;
-    add({map, s, DataType::kU32, Access::kRw, false, 0, kU32Max, v, "mapped object", "index 16, sub 8, bits 8"});
-  }
+  require(comm, 1, DataType::kU32);
+  require(comm, 2, DataType::kU8);
+  require(map, 0, DataType::kU8);
+  for (std::uint8_t s = 1; s <= 8; ++s) require(map, s, DataType::kU32);
   Pdo p{};
   p.rpdo = rpdo;
   p.number = number;
@@ -169,6 +224,7 @@ void Node::add_pdo(bool rpdo, std::uint16_t number, std::uint32_t cob_id, bool v
 }
 
 void Node::finish_dictionary() {
+  // dictionary_from_eds gives the order already; find() relies on it.
   std::stable_sort(od_.begin(), od_.end(), [](const Object& a, const Object& b) {
     return a.def.index != b.def.index ? a.def.index < b.def.index : a.def.sub < b.def.sub;
   });
@@ -188,10 +244,11 @@ void Node::finish_dictionary() {
 }
 
 const Object* Node::find(std::uint16_t index, std::uint8_t sub) const noexcept {
-  const auto it = std::lower_bound(od_.begin(), od_.end(), std::pair{index, sub},
-                                   [](const Object& o, const std::pair<std::uint16_t, std::uint8_t>& k) {
-                                     return o.def.index != k.first ? o.def.index < k.first : o.def.sub < k.second;
-                                   });
+  const auto it = std::lower_bound(
+      od_.begin(), od_.end(), std::pair{index, sub},
+      [](const Object& o, const std::pair<std::uint16_t, std::uint8_t>& k) {
+        return o.def.index != k.first ? o.def.index < k.first : o.def.sub < k.second;
+      });
   return it != od_.end() && it->def.index == index && it->def.sub == sub ? &*it : nullptr;
 }
 Object* Node::find_mut(std::uint16_t index, std::uint8_t sub) noexcept {
@@ -232,7 +289,8 @@ void Node::reset_communication(std::uint64_t now_ns) noexcept {
   can::Frame f{};
   if (cia301::encode_heartbeat(node_, NmtState::kBootUp, f) == Status::kOk) send(f);
   set_nmt(NmtState::kPreOperational);
-  next_heartbeat_ns_ = now_ns + static_cast<std::uint64_t>(value(od::kProducerHeartbeat, 0)) * 1'000'000u;
+  next_heartbeat_ns_ =
+      now_ns + static_cast<std::uint64_t>(value(od::kProducerHeartbeat, 0)) * 1'000'000u;
 }
 
 void Node::power_on(std::uint64_t now_ns) noexcept {
@@ -280,12 +338,14 @@ void Node::on_frame(const can::Frame& f, std::uint64_t now_ns) noexcept {
   // still every other service as classic frames); a classic node never takes FD frames.
   const bool fd_pdos = pdo_format_ == cia301::PdoFormat::kFdBrs;
   if (f.fd()) {
-    const bool pdo_or_sync = f.id == static_cast<std::uint32_t>(value(od::kCobIdSync, 0) & 0x7FF) ||
-                             std::any_of(pdos_.begin(), pdos_.end(), [&](const Pdo& p) {
-                               return p.rpdo && f.id == (static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu);
-                             });
+    const bool pdo_or_sync =
+        f.id == static_cast<std::uint32_t>(value(od::kCobIdSync, 0) & 0x7FF) ||
+        std::any_of(pdos_.begin(), pdos_.end(), [&](const Pdo& p) {
+          return p.rpdo && f.id == (static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu);
+        });
     if (!fd_pdos || !pdo_or_sync || f.extended()) {
-      if (pdo_or_sync || f.id == cia301::cob::kNmt || f.id == cia301::cob::kSdoRxBase + node_) ++format_errors_;
+      if (pdo_or_sync || f.id == cia301::cob::kNmt || f.id == cia301::cob::kSdoRxBase + node_)
+        ++format_errors_;
       return;
     }
   } else if (!plain(f)) {
@@ -327,9 +387,15 @@ void Node::handle_nmt(const can::Frame& f, std::uint64_t now_ns) noexcept {
   if (cia301::decode_nmt(f, cmd, target) != Status::kOk) return;
   if (target != 0 && target != node_) return;
   switch (cmd) {
-    case cia301::NmtCommand::kStart: set_nmt(NmtState::kOperational); break;
-    case cia301::NmtCommand::kStop: set_nmt(NmtState::kStopped); break;
-    case cia301::NmtCommand::kEnterPreOperational: set_nmt(NmtState::kPreOperational); break;
+    case cia301::NmtCommand::kStart:
+      set_nmt(NmtState::kOperational);
+      break;
+    case cia301::NmtCommand::kStop:
+      set_nmt(NmtState::kStopped);
+      break;
+    case cia301::NmtCommand::kEnterPreOperational:
+      set_nmt(NmtState::kPreOperational);
+      break;
     case cia301::NmtCommand::kResetNode:
       for (Object& o : od_) {
         if (!is_comm(o.def.index)) o.value = o.def.default_value;
@@ -337,7 +403,9 @@ void Node::handle_nmt(const can::Frame& f, std::uint64_t now_ns) noexcept {
       on_reset_application();
       reset_communication(now_ns);
       break;
-    case cia301::NmtCommand::kResetCommunication: reset_communication(now_ns); break;
+    case cia301::NmtCommand::kResetCommunication:
+      reset_communication(now_ns);
+      break;
   }
 }
 
@@ -362,8 +430,10 @@ void Node::handle_sdo(const can::Frame& f, std::uint64_t now_ns) noexcept {
   }
   Object* o = find_mut(index, sub);
   if (o == nullptr) {
-    const bool index_exists = std::any_of(od_.begin(), od_.end(), [&](const Object& x) { return x.def.index == index; });
-    abort(index, sub, code(index_exists ? SdoAbort::kSubIndexDoesNotExist : SdoAbort::kObjectDoesNotExist));
+    const bool index_exists =
+        std::any_of(od_.begin(), od_.end(), [&](const Object& x) { return x.def.index == index; });
+    abort(index, sub,
+          code(index_exists ? SdoAbort::kSubIndexDoesNotExist : SdoAbort::kObjectDoesNotExist));
     return;
   }
   const std::size_t size = byte_size(o->def.type);
@@ -378,9 +448,10 @@ void Node::handle_sdo(const can::Frame& f, std::uint64_t now_ns) noexcept {
       abort(index, sub, code(SdoAbort::kWriteOnly));
       return;
     }
-    r.data[0] = static_cast<std::uint8_t>((cia301::sdo::kScsInitiateUpload << cia301::sdo::kCsShift) |
-                                          ((4u - size) << cia301::sdo::kSizeNShift) | cia301::sdo::kExpedited |
-                                          cia301::sdo::kSizeIndicated);
+    r.data[0] =
+        static_cast<std::uint8_t>((cia301::sdo::kScsInitiateUpload << cia301::sdo::kCsShift) |
+                                  ((4u - size) << cia301::sdo::kSizeNShift) |
+                                  cia301::sdo::kExpedited | cia301::sdo::kSizeIndicated);
     put_u32(r, 4, static_cast<std::uint32_t>(o->value & 0xFFFFFFFFll));
     for (std::size_t i = size; i < 4; ++i) r.data[4 + i] = 0;
     send(r);
@@ -404,7 +475,8 @@ void Node::handle_sdo(const can::Frame& f, std::uint64_t now_ns) noexcept {
   }
   const std::uint32_t raw = get_u32(f, 4);
   if (size < 4 && (cs & cia301::sdo::kSizeIndicated) == 0 && (raw >> (8 * size)) != 0) {
-    abort(index, sub, code(SdoAbort::kLengthMismatch));  // size not indicated, but more bytes than the type has
+    abort(index, sub,
+          code(SdoAbort::kLengthMismatch));  // size not indicated, but more bytes than the type has
     return;
   }
   const std::int64_t v = from_raw(raw, o->def.type);
@@ -422,7 +494,8 @@ void Node::handle_sdo(const can::Frame& f, std::uint64_t now_ns) noexcept {
     return;
   }
   o->value = v;
-  if (index == od::kProducerHeartbeat) next_heartbeat_ns_ = now_ns + static_cast<std::uint64_t>(v) * 1'000'000u;
+  if (index == od::kProducerHeartbeat)
+    next_heartbeat_ns_ = now_ns + static_cast<std::uint64_t>(v) * 1'000'000u;
   if (Pdo* p = pdo_of(index)) compile(*p);
   on_written(*o);
   r.data[0] = static_cast<std::uint8_t>(cia301::sdo::kScsInitiateDownload << cia301::sdo::kCsShift);
@@ -452,19 +525,24 @@ std::uint32_t Node::check_pdo_write(const Object& o, std::int64_t v) noexcept {
   const bool comm = o.def.index < (p->rpdo ? 0x1600 : 0x1A00);
   const auto u = static_cast<std::uint32_t>(v);
   if (comm && o.def.sub == 1) {
-    if ((u & cia301::pdo::kCobIdExtended) != 0) return code(SdoAbort::kInvalidValue);  // 29-bit: not supported
+    if ((u & cia301::pdo::kCobIdExtended) != 0)
+      return code(SdoAbort::kInvalidValue);  // 29-bit: not supported
     const std::uint32_t old = static_cast<std::uint32_t>(od_[p->cob].value);
     const bool new_valid = (u & cia301::pdo::kCobIdInvalid) == 0;
     // §7.5.2.35: bits 0-29 must not change while the PDO exists.
-    if (valid && new_valid && (u & 0x1FFFFFFFu) != (old & 0x1FFFFFFFu)) return code(SdoAbort::kInvalidValue);
-    if (new_valid && ((u & 0x7FFu) == 0 || (u & 0x1FFFF800u) != 0)) return code(SdoAbort::kInvalidValue);
+    if (valid && new_valid && (u & 0x1FFFFFFFu) != (old & 0x1FFFFFFFu))
+      return code(SdoAbort::kInvalidValue);
+    if (new_valid && ((u & 0x7FFu) == 0 || (u & 0x1FFFF800u) != 0))
+      return code(SdoAbort::kInvalidValue);
     return 0;
   }
   if (comm && o.def.sub == 2) {
     // §7.5.2.35 / .37: the transmission type may change while the PDO is valid (only the
     // COB-ID and the inhibit time, which these nodes do not have, are frozen then).
-    if (u > cia301::pdo::kTransmissionSyncMax && u < 254) return code(SdoAbort::kInvalidValue);  // reserved, RTR
-    if (!p->rpdo && u >= 254) return code(SdoAbort::kInvalidValue);  // no event source: TPDOs are SYNC-driven
+    if (u > cia301::pdo::kTransmissionSyncMax && u < 254)
+      return code(SdoAbort::kInvalidValue);  // reserved, RTR
+    if (!p->rpdo && u >= 254)
+      return code(SdoAbort::kInvalidValue);  // no event source: TPDOs are SYNC-driven
     return 0;
   }
   // Mapping parameter.
@@ -484,7 +562,8 @@ std::uint32_t Node::check_pdo_write(const Object& o, std::int64_t v) noexcept {
     if (bits > cia301::kMaxPdoBits) return code(SdoAbort::kPdoLengthExceeded);
     return check_mapping(p->rpdo, p->number, std::span<const cia301::PdoEntry>(entries.data(), n));
   }
-  if (od_[p->count].value != 0) return code(SdoAbort::kCannotTransferDeviceState);  // mapping not disabled
+  if (od_[p->count].value != 0)
+    return code(SdoAbort::kCannotTransferDeviceState);  // mapping not disabled
   if (u == 0) return 0;
   const auto e = cia301::mapping_entry(u);
   const Object* m = find(e.index, e.sub);
@@ -527,14 +606,16 @@ void Node::write_mapped(Pdo& p, std::span<const std::uint64_t> raw) noexcept {
 void Node::handle_rpdo(Pdo& p, const can::Frame& f) noexcept {
   if (f.len != p.bytes) {  // §7.2.2.2: not processed; EMCY 8210 (too short) / 8220 (too long)
     ++pdo_length_errors_;
-    send_emcy(f.len < p.bytes ? 0x8210 : 0x8220, cia301::error_register::kGeneric | cia301::error_register::kCommunication);
+    send_emcy(f.len < p.bytes ? 0x8210 : 0x8220,
+              cia301::error_register::kGeneric | cia301::error_register::kCommunication);
     return;
   }
   std::array<std::uint64_t, 8> v{};
   for (std::size_t i = 0, bit = 0; i < p.mapped_count; ++i) {
     std::uint64_t x = 0;
     for (std::size_t b = 0; b < p.bits[i]; ++b, ++bit) {
-      x |= static_cast<std::uint64_t>((static_cast<unsigned>(f.data[bit / 8]) >> (bit % 8)) & 1u) << b;
+      x |= static_cast<std::uint64_t>((static_cast<unsigned>(f.data[bit / 8]) >> (bit % 8)) & 1u)
+           << b;
     }
     v[i] = x;
   }
@@ -559,14 +640,16 @@ void Node::handle_sync(const can::Frame& f, std::uint64_t now_ns) noexcept {
     const auto type = static_cast<std::uint8_t>(od_[p.type].value);
     if (type != 0 && sync_count_ % type != 0) continue;
     std::array<std::uint64_t, 8> v{};
-    for (std::size_t i = 0; i < p.mapped_count; ++i) v[i] = static_cast<std::uint64_t>(od_[p.mapped[i]].value);
+    for (std::size_t i = 0; i < p.mapped_count; ++i)
+      v[i] = static_cast<std::uint64_t>(od_[p.mapped[i]].value);
     can::Frame out{};
     out.id = static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu;
     out.len = static_cast<std::uint8_t>(p.bytes);  // 0..8: valid in both formats
     if (pdo_format_ == cia301::PdoFormat::kFdBrs) out.flags = can::flag::kFd | can::flag::kBrs;
     for (std::size_t i = 0, bit = 0; i < p.mapped_count; ++i) {
       for (std::size_t b = 0; b < p.bits[i]; ++b, ++bit) {
-        out.data[bit / 8] = static_cast<std::uint8_t>(out.data[bit / 8] | (((v[i] >> b) & 1u) << (bit % 8)));
+        out.data[bit / 8] =
+            static_cast<std::uint8_t>(out.data[bit / 8] | (((v[i] >> b) & 1u) << (bit % 8)));
       }
     }
     // Type 0, synchronous acyclic (§7.2.2.2, Table 71): at a SYNC only after an event,
@@ -604,7 +687,8 @@ void Node::cycle_frames(std::vector<CycleFrame>& out) const {
     if (!pdo_valid(p)) continue;
     const auto type = static_cast<std::uint32_t>(od_[p.type].value);
     if (type > cia301::pdo::kTransmissionSyncMax) continue;
-    out.push_back(CycleFrame{static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu, p.bytes, p.rpdo});
+    out.push_back(
+        CycleFrame{static_cast<std::uint32_t>(od_[p.cob].value) & 0x7FFu, p.bytes, p.rpdo});
   }
 }
 

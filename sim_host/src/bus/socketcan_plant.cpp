@@ -47,12 +47,15 @@ struct SocketCanPlantTransport::Impl {
     bus_nodes.resize(ports.size());
     for (std::size_t j = 0; j < hal::kJointCount; ++j) {
       LoggedSocketCan& p = *ports[net.bus[j]];
-      drives.push_back(std::make_unique<em::EmulatedDrive>(p, io, drive_config(net, o.arm, j)));
+      em::DriveConfig dc = drive_config(net, o.arm, j);
+      dc.eds = o.eds[j];
+      drives.push_back(std::make_unique<em::EmulatedDrive>(p, io, dc));
       drives.back()->set_pdo_format(net.pdo_format);
       bus_nodes[net.bus[j]].push_back(drives.back().get());
     }
-    sensor =
-        std::make_unique<em::EmulatedForceSensor>(*ports[net.sensor.bus], io, sensor_config(net));
+    em::SensorConfig sc = sensor_config(net);
+    sc.eds = o.eds[hal::kSensorSlot];
+    sensor = std::make_unique<em::EmulatedForceSensor>(*ports[net.sensor.bus], io, sc);
     sensor->set_pdo_format(net.pdo_format);
     bus_nodes[net.sensor.bus].push_back(sensor.get());
     for (std::size_t b = 0; b < ports.size(); ++b) {

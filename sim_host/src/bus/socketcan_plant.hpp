@@ -6,6 +6,7 @@
 // as real drives are). At a SYNC the nodes sample the plant's state (TPDOs) and apply the
 // torque of the RPDO received before it, exactly as in the in-process canopen transport
 // (docs/vcan.md "Timing").
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -22,6 +23,9 @@ struct SocketCanPlantOptions {
   // emulated nodes answer on these node-IDs, on these buses.
   hal::JointDrivesConfig net{};
   ArmDrives arm{};  // per drive: encoder counts, gear ratio, rated torque
+  // Per node (joints 0..6, then the sensor at hal::kSensorSlot): the CiA 306 EDS file the
+  // emulated node builds its dictionary from (the bus file's `eds`); empty: the committed one.
+  std::array<std::string, hal::kJointCount + 1> eds{};
   double dt = 0.001;
   double start_timeout_s = 20.0;  // power-on to every drive in operation enabled (StartTimeout)
   double sync_timeout_s = 1.0;    // no SYNC for this long: the controller is gone

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "lwrctl/emulated/eds.hpp"
 #include "lwrctl/sim/collision_study.hpp"
 #include "lwrctl/sim/robustness_study.hpp"
 #include "lwrctl/sim/runner.hpp"
@@ -667,6 +668,10 @@ int cli_main(int argc, char** argv) {
     std::cerr << "lwrctl-sim: bus file error: " << e.what() << "\n";
     return kExitScenario;
 #endif
+  } catch (const emulated::eds::Error& e) {
+    // A bad EDS of an emulated node (CiA 306): file, section and line; exit 3 as a bad bus file.
+    std::cerr << "lwrctl-sim: EDS error: " << e.what() << "\n";
+    return kExitScenario;
   } catch (const std::exception& e) {
     std::cerr << "lwrctl-sim: internal error: " << e.what() << "\n";
     return kExitInternal;

@@ -254,6 +254,14 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     po.ifaces = ro.can_ifaces.empty() ? bf.ifaces : ro.can_ifaces;
     po.net = bf.facade;
     po.arm = bf.arm;
+    // The nodes' dictionaries from the EDS files the bus file names (the same the
+    // controller checks the identity against); a node without `eds` has the committed one.
+    for (const board::NodeIdentity& id : bf.identity) {
+      po.eds.at(id.slot) = id.source;
+      // A bad EDS ends the plant with exit 3 (eds::Error: file, section, line) before
+      // an interface opens.
+      (void)emulated::dictionary_from_eds(emulated::eds::load(id.source), id.node);
+    }
     po.dt = dt;
     po.rt_priority = ro.rt_priority;
     po.start_timeout_s = ro.startup_timeout_s;

@@ -12,6 +12,7 @@
 // quick stop active -> switch on disabled) progress with time (tick()), in every NMT
 // state, without SYNC.
 #include <cstdint>
+#include <string>
 
 #include "lwrctl/emulated/node.hpp"
 #include "lwrctl/emulated/plant_io.hpp"
@@ -20,13 +21,16 @@
 
 namespace lwrctl::emulated {
 
+// The dictionary is the EDS's (lwrctl_drive.eds unless `eds` names another); the four
+// drive data below are this drive's values over the EDS's DefaultValue of their objects.
 struct DriveConfig {
+  std::string eds{};  // CiA 306 EDS file; empty: firmware/boards/linux/config/lwrctl_drive.eds
   std::uint8_t node{1};
-  int joint{0};                                   // plant joint index
-  std::uint32_t rated_torque_mnm{176'000};        // 0x6076
-  std::uint32_t encoder_increments{16384};        // 0x608F sub 1, per motor revolution
-  std::uint32_t gear_ratio{160};                  // 0x6091 sub 1 : sub 2 (= 1)
-  std::uint16_t max_torque_per_mille{1000};       // 0x6072 default
+  int joint{0};                              // plant joint index
+  std::uint32_t rated_torque_mnm{176'000};   // 0x6076
+  std::uint32_t encoder_increments{16384};   // 0x608F sub 1, per motor revolution
+  std::uint32_t gear_ratio{160};             // 0x6091 sub 1 : sub 2 (= 1)
+  std::uint16_t max_torque_per_mille{1000};  // 0x6072 default
   // Quick stop active lasts this long before transition 12 (0x605A = 1..4). The drive
   // removes its torque at once (a torque drive's quick stop: the brakes hold the arm),
   // so the default ramp is 0: switch on disabled at the next tick().
@@ -34,7 +38,7 @@ struct DriveConfig {
 };
 
 namespace drive_od {
-inline constexpr std::uint16_t kSimulateFault = 0x2002;    // UNSIGNED16 wo: EMCY code to raise
+inline constexpr std::uint16_t kSimulateFault = 0x2002;  // UNSIGNED16 wo: EMCY code to raise
 // Manufacturer target torque / torque actual, INTEGER32 in 0.1 mN m (the hal's
 // constants). The drive applies 0x2071 when an RPDO maps it, else 0x6071; mapping both
 // is refused.
@@ -63,7 +67,9 @@ class EmulatedDrive final : public Node {
   void clear_fault_condition() noexcept { fault_condition_ = false; }
 
   [[nodiscard]] hal::cia402::DriveState state() const noexcept { return dsm_.state(); }
-  [[nodiscard]] double applied_torque() const noexcept { return applied_; }  // N m, after quantization
+  [[nodiscard]] double applied_torque() const noexcept {
+    return applied_;
+  }  // N m, after quantization
   [[nodiscard]] const DriveConfig& config() const noexcept { return cfg_; }
   [[nodiscard]] double increments_per_rad() const noexcept;
   // Refused controlwords (commands with no transition from the present state).

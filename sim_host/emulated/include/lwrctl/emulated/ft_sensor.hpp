@@ -4,6 +4,7 @@
 // saturates it at the measuring range 0x2102 (status 0x2101 bit 0) and sends
 // TPDO1 (Fx, Fy) and TPDO2 (Fz, status). Dictionary: docs/hal.md.
 #include <cstdint>
+#include <string>
 
 #include "lwrctl/emulated/node.hpp"
 #include "lwrctl/emulated/plant_io.hpp"
@@ -11,14 +12,16 @@
 namespace lwrctl::emulated {
 
 namespace sensor_od {
-inline constexpr std::uint16_t kForce = 0x2100;   // sub 1..3: INTEGER32 mN
-inline constexpr std::uint16_t kStatus = 0x2101;  // UNSIGNED8: bit 0 saturated, bit 1 sample not finite
-inline constexpr std::uint16_t kRange = 0x2102;   // UNSIGNED32 mN
+inline constexpr std::uint16_t kForce = 0x2100;  // sub 1..3: INTEGER32 mN
+inline constexpr std::uint16_t kStatus =
+    0x2101;  // UNSIGNED8: bit 0 saturated, bit 1 sample not finite
+inline constexpr std::uint16_t kRange = 0x2102;  // UNSIGNED32 mN
 }  // namespace sensor_od
 
 struct SensorConfig {
+  std::string eds{};  // CiA 306 EDS file; empty: firmware/boards/linux/config/lwrctl_ft_sensor.eds
   std::uint8_t node{8};
-  std::uint32_t range_mn{500'000};  // 0x2102 default: 500 N
+  std::uint32_t range_mn{500'000};  // 0x2102, over the EDS default: 500 N
 };
 
 class EmulatedForceSensor final : public Node {

@@ -5,8 +5,11 @@
 // the standard sequence (§7.5.2.35-38), synchronous RPDOs applied at the next SYNC,
 // TPDOs sent at SYNC (type 0 only when their data changed), heartbeat producer (0x1017,
 // time-driven by tick()), EMCY producer.
-// Host library: the dictionary is built on the heap at construction, never per cycle.
-// Documented object by object in docs/hal.md (kept equal to dictionary() by a test).
+// The dictionary is the EDS's (CiA 306, dictionary_from_eds): which objects exist, their
+// data types, access, limits, PDO-mappability and defaults; the rules above are this
+// class's behaviour. Host library: the dictionary is built on the heap at construction,
+// never per cycle. Documented object by object in docs/hal.md (kept equal to
+// dictionary() by a test).
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -41,7 +44,6 @@ struct ObjectDef {
   std::int64_t max{0};
   std::int64_t default_value{0};
   std::string name;
-  std::string unit;
 };
 
 struct Object {
@@ -56,6 +58,9 @@ struct Object {
 // Throws eds::Error naming the section and line of an entry the node cannot hold (a data
 // type other than (UN)SIGNED8/16/32, no DefaultValue, a limit outside the other).
 [[nodiscard]] std::vector<ObjectDef> dictionary_from_eds(const eds::File& f, std::uint8_t node_id);
+// The EDS at `path`, or with an empty path the committed one of that name
+// (firmware/boards/linux/config/<committed>). Throws eds::Error.
+[[nodiscard]] eds::File load_node_eds(const std::string& path, const char* committed);
 
 // One PDO frame that goes on the bus every cycle (for the bus budget).
 struct CycleFrame {
@@ -66,7 +71,11 @@ struct CycleFrame {
 
 class Node {
  public:
-  Node(can::Port& port, std::uint8_t node_id, std::uint32_t device_type);
+  // The dictionary of `eds` for `node_id`; its PDOs are the communication / mapping pairs
+  // 0x1400+k / 0x1600+k (RPDO k+1) and 0x1800+k / 0x1A00+k (TPDO k+1), each with sub 1
+  // (COB-ID), sub 2 (transmission type) and mapping subs 0..8. Throws eds::Error for an
+  // EDS this node cannot hold and std::invalid_argument for a missing object it needs.
+  Node(can::Port& port, std::uint8_t node_id, const eds::File& eds);
   virtual ~Node() = default;
   Node(const Node&) = delete;
   Node& operator=(const Node&) = delete;
@@ -112,12 +121,13 @@ class Node {
   [[nodiscard]] std::uint32_t format_errors() const noexcept { return format_errors_; }
 
  protected:
-  // Builds the dictionary: communication area (0x1000-0x1FFF) from this base, then the
-  // device's own objects; call finish_dictionary() at the end of the derived constructor.
-  void add(const ObjectDef& d);
-  void add_pdo(bool rpdo, std::uint16_t number, std::uint32_t cob_id, bool valid,
-               std::uint8_t transmission_type, std::span<const std::uint32_t> mapping);
-  void finish_dictionary();
+  // The derived device's check that the EDS has an object its behaviour uses, with that
+  // data type: std::invalid_argument naming the EDS file and the object otherwise.
+  void require(std::uint16_t index, std::uint8_t sub, DataType type) const;
+  // The concrete device's parameter over the EDS's DefaultValue (as a DCF sets it, CiA
+  // 306 §11): within the entry's limits, else std::invalid_argument.
+  void set_default(std::uint16_t index, std::uint8_t sub, std::int64_t v);
+  [[nodiscard]] const std::string& eds_path() const noexcept { return eds_path_; }
   Object* find_mut(std::uint16_t index, std::uint8_t sub) noexcept;
   void set_value(std::uint16_t index, std::uint8_t sub, std::int64_t v) noexcept;
   // EMCY (only in pre-operational and operational). code 0 = error reset.
@@ -182,7 +192,11 @@ class Node {
   [[nodiscard]] Pdo* pdo_of(std::uint16_t index) noexcept;
   [[nodiscard]] bool pdo_valid(const Pdo& p) const noexcept;
 
+  void add_pdo(bool rpdo, std::uint16_t number);
+  void finish_dictionary();
+
   std::uint8_t node_;
+  std::string eds_path_;
   std::vector<Object> od_;
   std::vector<Pdo> pdos_;
   bool finished_{false};
