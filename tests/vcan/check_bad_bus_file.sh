@@ -15,6 +15,22 @@ b = json.load(open(sys.argv[1]))
 b["joints"][3]["node_id"] = 2  # node 2 twice
 json.dump(b, open(sys.argv[2], "w"))
 PY
+# A bus file naming an EDS with an unknown data type in [6040] (the plant builds joint
+# 3's dictionary from it): exit 3 naming the EDS file, the section and the line.
+eds_line=$(python3 - "$src/firmware/boards/linux/config" "$out" <<'PY'
+import json, sys
+src, out = sys.argv[1], sys.argv[2]
+b = json.load(open(src + "/bus_two_fd.json"))
+b["joints"][2]["eds"] = "bad_drive.eds"
+json.dump(b, open(out + "/bad_eds.json", "w"))
+lines = open(src + "/lwrctl_drive.eds").read().split("\n")
+h = lines.index("[6040]")
+k = next(i for i in range(h, len(lines)) if lines[i].startswith("DataType="))
+lines[k] = "DataType=0x0099"
+open(out + "/bad_drive.eds", "w").write("\n".join(lines))
+print(k + 1)
+PY
+)
 expect() {  # what rc pattern command...
   local what=$1 rc=$2 pat=$3; shift 3
   "$@" >"$out/o.txt" 2>&1
@@ -28,6 +44,8 @@ expect() {  # what rc pattern command...
 key="bad.json: key 'joints\[3\].node_id': node-ID 2 twice"
 expect "lwrctl-ctrl --bus bad" 3 "$key" "$ctrl" case1 --bus "$out/bad.json" --out "$out/ctrl"
 expect "lwrctl-sim plant --bus bad" 3 "$key" "$sim" plant case1 --bus "$out/bad.json" --out "$out/plant" --no-plots
+expect "lwrctl-sim plant --bus naming a bad EDS" 3 "bad_drive.eds:$eds_line: \[6040\]: DataType = '0x0099': unknown data type" \
+  "$sim" plant case1 --bus "$out/bad_eds.json" --out "$out/plant" --no-plots
 expect "lwrctl-ctrl --bus missing" 3 "nope.json: cannot be read" "$ctrl" case1 --bus "$out/nope.json" --out "$out/ctrl"
 expect "lwrctl-ctrl --bus-layout beside the file" 2 "the bus file .* says this" "$ctrl" case1 --bus-layout one-fd
 expect "lwrctl-ctrl --can count" 2 "has 2 bus(es), got 1 interface" "$ctrl" case1 --can vcan0

@@ -63,9 +63,11 @@ plant  the plant side of the two-process loop (issue 10, docs/vcan.md): the Bull
        The nodes are those of the bus file (--bus, default the committed
        firmware/boards/linux/config/bus_two_fd.json, the controller's default too):
        node-IDs, bus of each node, classic or FD, encoder counts, gear ratio, rated
-       torque (docs/boards.md "Bus file"); --can names the interfaces, one per bus of
-       the file, instead of the file's (the VM tests: --can vcan0,vcan2). A bad bus
-       file: exit 3, nothing opened.
+       torque (docs/boards.md "Bus file"), each node's object dictionary from the
+       CiA 306 EDS file its `eds` names (without: the committed lwrctl_drive.eds,
+       lwrctl_ft_sensor.eds); --can names the interfaces, one per bus of the file,
+       instead of the file's (the VM tests: --can vcan0,vcan2). A bad bus file or EDS:
+       exit 3 naming the file and the key (EDS: section and line), nothing opened.
        Writes the run's outputs like run (ground truth, task errors), bus.log of what
        the nodes received and sent; default DIR out/NAME_plant. Exit 7 when the
        controller stops sending SYNC or disables the drives before the end; exit 10
