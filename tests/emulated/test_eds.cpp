@@ -393,6 +393,25 @@ std::uint32_t upload(can::InprocBus& bus, can::Port& master, em::Node& n, std::u
   return 0xDEADBEEF;
 }
 
+// [DeviceInfo] (what lwrctl-board checks the nodes against) and the EDS's own 0x1018:01-03
+// and 0x1000 product part give the same identity, so the emulated node answers the
+// identity check with what the EDS says.
+TEST(EdsDictionary, DeviceInfoEqualsTheIdentityObject) {
+  for (const std::string& path : {kDriveEds, kSensorEds}) {
+    const eds::File f = eds::load(path);
+    const auto dflt = [&](std::uint16_t index, std::uint8_t sub) -> std::int64_t {
+      const eds::Entry* e = f.find(index, sub);
+      EXPECT_NE(e, nullptr) << path;
+      return e != nullptr && e->default_value ? e->default_value->at(1) : -1;
+    };
+    EXPECT_EQ(dflt(0x1018, 1), f.device.vendor_number) << path;
+    EXPECT_EQ(dflt(0x1018, 2), f.device.product_number) << path;
+    EXPECT_EQ(dflt(0x1018, 3), f.device.revision_number) << path;
+    EXPECT_EQ(dflt(0x1000, 0) & 0xFFFF, f.device.product_number)
+        << path;  // CiA 301 §7.5.2.1: the profile
+  }
+}
+
 // A DefaultValue changed in a copy of the EDS is what the emulated node's SDO upload
 // returns after power-on (and the committed file's value without the change).
 TEST(EdsDictionary, DefaultValueOfAnEdsCopyIsWhatTheNodeUploads) {
