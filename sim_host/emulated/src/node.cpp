@@ -175,13 +175,15 @@ Node::Node(can::Port& port, std::uint8_t node_id, const eds::File& eds)
   require(od::kErrorRegister, 0, DataType::kU8);
   require(od::kCobIdSync, 0, DataType::kU32);
   require(od::kProducerHeartbeat, 0, DataType::kU16);
-  for (std::uint16_t k = 0; k < 0x200; ++k) {
-    const bool r = find(static_cast<std::uint16_t>(0x1400 + k), 1) != nullptr ||
-                   find(static_cast<std::uint16_t>(0x1600 + k), 0) != nullptr;
-    const bool t = find(static_cast<std::uint16_t>(0x1800 + k), 1) != nullptr ||
-                   find(static_cast<std::uint16_t>(0x1A00 + k), 0) != nullptr;
-    if (r) add_pdo(true, static_cast<std::uint16_t>(k + 1));
-    if (t) add_pdo(false, static_cast<std::uint16_t>(k + 1));
+  // The PDOs the EDS has (od_ is sorted: find() works already), RPDOs first, as sent.
+  for (const bool rpdo : {true, false}) {
+    const std::uint16_t comm = rpdo ? 0x1400 : 0x1800;
+    for (std::uint16_t k = 0; k < 0x200; ++k) {
+      if (find(static_cast<std::uint16_t>(comm + k), 1) != nullptr ||
+          find(static_cast<std::uint16_t>(comm + 0x200 + k), 0) != nullptr) {
+        add_pdo(rpdo, static_cast<std::uint16_t>(k + 1));
+      }
+    }
   }
   finish_dictionary();
 }
