@@ -1,6 +1,7 @@
 # SocketCAN port (issue 10).
 #  - lwrctl_tests_socketcan_unit: the port without a bus (error-frame decoding, errno
-#    mapping, closed port); runs on any host, with the rest of the suite.
+#    mapping, closed port) and the rtnetlink messages of the bit rates (can_netlink.hpp:
+#    encoding and the reply parser, test_can_netlink.cpp); runs on any host.
 #  - lwrctl_tests_vcan: the port on vcan0/vcan1 with can-utils as the peer. The build
 #    machines' kernels have no CAN, so ctest runs it inside a QEMU VM (run-in-vm.sh,
 #    label vcan), SKIPPED (77) with the reason when QEMU or the kernel is not installed.
@@ -10,7 +11,7 @@ if(NOT TARGET lwrctl_hal_socketcan)
 endif()
 find_package(Threads REQUIRED)
 
-add_executable(lwrctl_tests_socketcan_unit test_socketcan_unit.cpp)
+add_executable(lwrctl_tests_socketcan_unit test_socketcan_unit.cpp test_can_netlink.cpp)
 target_link_libraries(lwrctl_tests_socketcan_unit PRIVATE lwrctl_hal_socketcan lwrctl_test_main)
 lwrctl_warnings(lwrctl_tests_socketcan_unit)
 target_compile_options(lwrctl_tests_socketcan_unit PRIVATE -fno-sanitize=vptr)
