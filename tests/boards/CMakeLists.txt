@@ -80,7 +80,7 @@ set_tests_properties(boards.aarch64_qemu_user_unit_tests_and_replay PROPERTIES
 # run, the board's controller); its configuration files; and its binary: no Bullet,
 # nothing of sim_host.
 if(TARGET lwrctl-board)
-  add_executable(lwrctl_tests_board_linux linux_loop_test.cpp config_file_test.cpp
+  add_executable(lwrctl_tests_board_linux linux_loop_test.cpp config_file_test.cpp bitrates_test.cpp
                                           controller_file_fields_test.cpp)
   target_compile_definitions(lwrctl_tests_board_linux PRIVATE LWRCTL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_include_directories(lwrctl_tests_board_linux PRIVATE ${PROJECT_SOURCE_DIR}/tests/emulated

@@ -236,12 +236,36 @@ TEST(BoardConfig, BadBusFilesNameTheKey) {
       {[](json& j) { j["joints"].erase(6); }, "key 'joints': expected an array of 7"},
       {[](json& j) { j["sdo_timout_ms"] = 50; }, "key 'sdo_timout_ms': unknown key"},
       {[](json& j) { j["buses"][1]["interface"] = "can0"; }, "key 'buses[1].interface'"},
+      {[](json& j) { j["buses"][0]["sample_point"] = 0.3; }, "key 'buses[0].sample_point'"},
+      {[](json& j) { j["buses"][1]["data_sample_point"] = 875; },
+       "key 'buses[1].data_sample_point'"},
   };
   for (const Case& c : cases) {
     const std::string e = bus_error(bus_with(c.change));
     EXPECT_NE(e.find("bus_test.json: "), std::string::npos) << e;
     EXPECT_NE(e.find(c.key), std::string::npos) << "got: " << e;
   }
+}
+
+// The bit rates and sample points per bus, for bitrates.hpp (tenths of a percent).
+TEST(BoardConfig, BitRatesAndSamplePoints) {
+  const std::string path = testing::TempDir() + "/bus_rates.json";
+  std::ofstream(path) << bus_with([](json& j) {
+                           j["buses"][1]["bitrate"] = 500000;
+                           j["buses"][1]["data_bitrate"] = 2000000;
+                           j["buses"][1]["sample_point"] = 0.8;
+                           j["buses"][1]["data_sample_point"] = 0.75;
+                         }).dump();
+  const board::BusFile b = board::load_bus_file(path);
+  ASSERT_EQ(b.rates.size(), 2u);
+  EXPECT_TRUE(b.fd);
+  EXPECT_EQ(b.rates[0].bitrate, 1'000'000u);
+  EXPECT_EQ(b.rates[0].data_bitrate, 5'000'000u);
+  EXPECT_EQ(b.rates[0].sample_point, 0u);  // not given: the kernel's
+  EXPECT_EQ(b.rates[1].bitrate, 500'000u);
+  EXPECT_EQ(b.rates[1].data_bitrate, 2'000'000u);
+  EXPECT_EQ(b.rates[1].sample_point, 800u);
+  EXPECT_EQ(b.rates[1].data_sample_point, 750u);
 }
 
 // The example controller file loads; its values reach the Config.

@@ -89,3 +89,14 @@ if(TARGET lwrctl-sim AND TARGET lwrctl-board)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/board-aarch64.sh ${CMAKE_BINARY_DIR} ${vm_out}/board_aarch64)
   set_tests_properties(vcan.board_aarch64_matches_x86 PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 2400)
 endif()
+
+# The bus file's bit rates on the VM's vcan buses (issue 20 item 2): lwrctl-board reads the
+# interfaces back over rtnetlink before it opens them; vcan has no bit timing, so it says
+# so on one line per interface, with and without --set-bitrates, and its communication
+# test against lwrctl-sim plant goes on to its verdict; a non-CAN interface (lo) is exit 7
+# (tests/vcan/bitrates.sh, check_bitrates.sh; docs/boards.md "Bus file"). About 1 minute.
+if(TARGET lwrctl-sim AND TARGET lwrctl-board)
+  add_test(NAME vcan.board_bitrates_on_vcan
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bitrates.sh ${CMAKE_BINARY_DIR} ${vm_out}/bitrates)
+  set_tests_properties(vcan.board_bitrates_on_vcan PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
+endif()

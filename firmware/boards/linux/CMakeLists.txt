@@ -9,7 +9,8 @@
 # summary (header-only; the cross build finds it like Eigen).
 find_package(nlohmann_json 3 REQUIRED)
 
-add_library(lwrctl_board_linux STATIC src/arm_bus.cpp src/loop.cpp src/program.cpp src/config_file.cpp)
+add_library(lwrctl_board_linux STATIC src/arm_bus.cpp src/loop.cpp src/program.cpp src/config_file.cpp
+                                      src/bitrates.cpp)
 target_include_directories(lwrctl_board_linux PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(lwrctl_board_linux PUBLIC lwrctl_hal lwrctl_hal_socketcan lwrctl_model
                                                nlohmann_json::nlohmann_json)

@@ -30,7 +30,8 @@ usage:
   lwrctl-board --can IFACE[,IFACE2] [--stack case1|case2|case3] [--duration S]
                [--dt S] [--no-observer] [--out DIR] [bus and loop options]
   lwrctl-board --bus BUS.json [--controller CONTROLLER.json] [--duration S] [--out DIR]
-               [--feedback-window-us W] [--startup-timeout S] [--rt-priority N] [--require-rt]
+               [--set-bitrates] [--feedback-window-us W] [--startup-timeout S]
+               [--rt-priority N] [--require-rt]
   lwrctl-board --communication-test (--can IFACE[,IFACE2] | --bus BUS.json) [--duration S]
                [--out DIR] [bus and loop options]
 
@@ -55,6 +56,14 @@ checked against 0x1000 / 0x1018 at start-up (docs/boards.md "Bus file"), instead
 names for them), --period-ms, --sdo-timeout-ms, --heartbeat-timeout-ms given beside it
 override the file's values. A bad file: exit 3 naming the file and the key; nothing is
 sent on the bus.
+Bit rates (with --bus): before a bus is opened, each interface is read back over
+rtnetlink; a CAN interface whose bit rate, data bit rate or FD mode differs from the
+file's is refused (exit 14, naming the interface, the file's and the interface's value;
+nothing sent). --set-bitrates sets them first, as `ip link set IFACE type can bitrate B
+dbitrate D fd on` does (link down, bit timing, link up; needs CAP_NET_ADMIN: a refusal
+is exit 13 naming the interface and the kernel's error). A virtual interface (vcan,
+vxcan) has no bit timing: one line says the bit rates were not checked (not set) on it,
+and the run goes on. An interface that cannot be read (no such device): exit 7.
 Before anything is sent it checks the kernel: PREEMPT_RT (/sys/kernel/realtime, uname -v)
 or a warning; --require-rt refuses to run without it.
 
@@ -77,7 +86,9 @@ could not be written, 7 the bus failed (drive fault, lost node, interface error,
 refused configuration), 8 the controller latched a fault (stale data): drives disabled,
 9 interrupted (SIGINT / SIGTERM): drives disabled, 10 the drives did not come up within
 --startup-timeout, 11 communication test insufficient, 12 --require-rt and the kernel
-is not PREEMPT_RT.
+is not PREEMPT_RT, 13 --set-bitrates: the kernel refused to set an interface's bit
+rates (EPERM without CAP_NET_ADMIN, ...), 14 an interface's bit rates or FD mode differ
+from the bus file (without --set-bitrates); 13 and 14: nothing was sent.
 )";
 
 struct Args {
@@ -113,6 +124,8 @@ Args parse(const std::vector<std::string>& a) {
       r.dt = board::parse_number("--dt", value("--dt"), 1e-4, 0.1, "s");
     } else if (a[i] == "--no-observer") {
       r.observer = false;
+    } else if (a[i] == "--set-bitrates") {
+      r.bus.set_bitrates = true;
     } else if (a[i] == "--communication-test") {
       r.comm_test = true;
     } else if (a[i] == "--out") {
@@ -123,6 +136,9 @@ Args parse(const std::vector<std::string>& a) {
   }
   if (r.controller_file && (r.stack_given || r.dt_given))
     throw std::invalid_argument("--stack / --dt: the controller file says this (one or the other)");
+  if (r.bus.set_bitrates && r.bus.bus_file.empty())
+    throw std::invalid_argument("--set-bitrates: the bit rates are the bus file's: needs --bus");
+  r.bus.check_bitrates = true;  // with a bus file (run_on_can)
   if (r.controller_file && r.comm_test)
     throw std::invalid_argument("--communication-test runs zero torque: no --controller");
   if (!r.bus.bus_file.empty()) {

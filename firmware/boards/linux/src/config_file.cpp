@@ -169,7 +169,8 @@ BusFile load_bus_file(const std::filesystem::path& path) {
   for (std::size_t i = 0; i < j["buses"].size(); ++i) {
     const std::string k = "buses[" + std::to_string(i) + "]";
     const json& bus = at.object(j["buses"][i], k);
-    at.only_keys(bus, k + ".", {"interface", "bitrate", "data_bitrate"});
+    at.only_keys(bus, k + ".",
+                 {"interface", "bitrate", "data_bitrate", "sample_point", "data_sample_point"});
     if (!bus.contains("interface")) config_fail(file, k + ".interface", "missing");
     const std::string name = at.text(bus["interface"], k + ".interface");
     if (name.empty() || name.size() >= 16 || !names.insert(name).second)
@@ -182,8 +183,22 @@ BusFile load_bus_file(const std::filesystem::path& path) {
         bus.contains("data_bitrate")
             ? at.integer_in(bus["data_bitrate"], k + ".data_bitrate", 10'000, 12'000'000)
             : 0);
+    // Sample points as a fraction of the bit (0.875 = 87.5 %); the kernel takes tenths of
+    // a percent. Not given: the kernel's default (CiA 301's 87.5 % below 800 kbit/s).
+    auto sample_point = [&](const char* key) -> std::uint32_t {
+      if (!bus.contains(key)) return 0;
+      return static_cast<std::uint32_t>(
+          std::lround(1000.0 * at.number_in(bus[key], k + "." + key, 0.5, 0.95, "")));
+    };
+    BusBitrate r;
+    r.bitrate = static_cast<std::uint32_t>(b.bitrate.back());
+    r.data_bitrate = static_cast<std::uint32_t>(b.data_bitrate.back());
+    r.sample_point = sample_point("sample_point");
+    r.data_sample_point = sample_point("data_sample_point");
+    b.rates.push_back(r);
   }
   const bool fd = j.contains("fd") ? at.boolean(j["fd"], "fd") : true;
+  b.fd = fd;
   c.pdo_format = fd ? hal::cia301::PdoFormat::kFdBrs : hal::cia301::PdoFormat::kClassic;
   for (std::size_t i = 0; i < b.ifaces.size(); ++i) {
     const std::string k = "buses[" + std::to_string(i) + "].data_bitrate";
@@ -191,6 +206,9 @@ BusFile load_bus_file(const std::filesystem::path& path) {
       config_fail(file, k, "a CAN FD bus (fd: true) needs its data bit rate");
     if (fd && b.data_bitrate[i] < b.bitrate[i]) config_fail(file, k, "below the nominal bit rate");
     if (!fd && b.data_bitrate[i] != 0) config_fail(file, k, "a classic bus (fd: false) has none");
+    if (!fd && b.rates[i].data_sample_point != 0)
+      config_fail(file, "buses[" + std::to_string(i) + "].data_sample_point",
+                  "a classic bus (fd: false) has none");
   }
   auto ms_to_ns = [](double ms) { return static_cast<std::uint64_t>(std::llround(ms * 1e6)); };
   if (j.contains("sync_period_ms"))

@@ -19,6 +19,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "lwrctl/board/bitrates.hpp"
 #include "lwrctl/hal/can/socketcan_port.hpp"
 
 namespace lwrctl::board {
@@ -212,6 +213,8 @@ void apply_bus_file(BusOptions& o, const BusFile& b) {
   o.facade = c;
   o.arm = b.arm;
   o.identity = b.identity;
+  o.rates = b.rates;
+  o.fd = b.fd;
   check_bus_options(o);
 }
 
@@ -267,6 +270,24 @@ CanRun run_on_can(const char* prog, const BusOptions& o, const ArmDrives& arm, d
   install_stop_signals();
   run.realtime = realtime_setup(o.rt_priority);
   std::cout << prog << ": " << run.realtime << "\n";
+
+  // The bit rates, before a bus is opened (nothing is sent when they are refused).
+  if (o.check_bitrates && !o.rates.empty()) {
+    RtNetlinkLinks links;
+    if (const int e = links.open(); e != 0) {
+      std::cerr << prog << ": cannot open an rtnetlink socket: " << std::strerror(e)
+                << "; nothing was sent\n";
+      run.rc = kExitBus;
+      return run;
+    }
+    const BitrateResult b = prepare_bitrates(prog, links, o.ifaces, o.rates, o.fd, o.set_bitrates,
+                                             std::cout, std::cerr);
+    run.bitrates = b.record;
+    if (b.rc != kExitOk) {
+      run.rc = b.rc;
+      return run;
+    }
+  }
 
   std::vector<std::unique_ptr<hal::can::SocketCanPort>> ports;
   std::array<hal::can::Port*, hal::kMaxBuses> port_ptrs{};
@@ -349,6 +370,7 @@ bool write_outputs(const std::filesystem::path& dir, const BusOptions& o, const 
     s["bus_layout"] = o.layout;
   }
   s["realtime"] = run.realtime;
+  if (!run.bitrates.is_null()) s["bitrates"] = run.bitrates;
   s["kernel"] = {{"rt", kernel_rt_name(run.kernel.rt)},
                  {"uname_v", run.kernel.version},
                  {"machine", run.kernel.machine}};

@@ -73,10 +73,20 @@ struct EdsIdentity {
 EdsIdentity load_eds_identity(const std::filesystem::path& eds, const std::string& file,
                               const std::string& key);
 
+// One bus's bit rates as the bus file says them (bitrates.hpp checks or sets them):
+// bit/s, sample points in tenths of a percent (struct can_bittiming's unit; 0 = not
+// given: the kernel's choice). data_* only on an FD bus.
+struct BusBitrate {
+  std::uint32_t bitrate = 0, sample_point = 0;
+  std::uint32_t data_bitrate = 0, data_sample_point = 0;
+};
+
 // The bus file: what the facade is configured with, and the interfaces.
 struct BusFile {
   std::vector<std::string> ifaces;
-  std::vector<long> bitrate, data_bitrate;  // as the file says (set up with ip link; recorded)
+  std::vector<long> bitrate, data_bitrate;  // as the file says (0: no data_bitrate)
+  std::vector<BusBitrate> rates;            // the same with the sample points, per bus
+  bool fd = true;                           // the file's `fd`
   hal::JointDrivesConfig facade{};          // cycle_ns = the SYNC period
   ArmDrives arm{};  // per drive: encoder counts, gear ratio, rated torque (the emulated nodes')
   nlohmann::json as_read;              // for ctrl_summary.json

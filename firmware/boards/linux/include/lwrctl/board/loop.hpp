@@ -29,6 +29,8 @@ inline constexpr int kExitInterrupted = 9;  // SIGINT / SIGTERM
 inline constexpr int kExitStartTimeout = 10;      // the drives did not come up in time
 inline constexpr int kExitCommInsufficient = 11;  // --communication-test: below 90 % in time
 inline constexpr int kExitNotRealtime = 12;       // --require-rt on a kernel without PREEMPT_RT
+inline constexpr int kExitBitrateSet = 13;  // --set-bitrates: the kernel refused (bitrates.hpp)
+inline constexpr int kExitBitrateMismatch = 14;  // an interface's bit rates differ from the file
 
 // Time and waiting, the program's (only programs own clocks). Bus time in ns from the
 // start of the run.

@@ -35,6 +35,13 @@ struct BusOptions {
   std::string bus_file;
   ArmDrives arm{};                     // the bus file's drive data (with a bus file)
   std::vector<NodeIdentity> identity;  // the bus file's EDS identities, checked at start-up
+  // The bus file's bit rates per interface and its `fd` (bitrates.hpp). With
+  // check_bitrates (lwrctl-board) run_on_can reads each interface back before it opens
+  // the buses and refuses a CAN interface that differs; set_bitrates (--set-bitrates) sets
+  // them first. Without a bus file there is nothing to check.
+  std::vector<BusBitrate> rates;
+  bool fd = true;
+  bool check_bitrates = false, set_bitrates = false;
   // Options given on the command line, so a bus file can refuse to be mixed with them.
   std::vector<std::string> given;
 };
@@ -72,15 +79,17 @@ std::string realtime_setup(int priority);
 void install_stop_signals();
 
 // One run on SocketCAN: kernel check (kExitNotRealtime with --require-rt on a kernel
-// without PREEMPT_RT), real-time set-up, the ports, the facade, run_loop. `prog` prefixes
-// the messages.
+// without PREEMPT_RT), real-time set-up, the bit rates (o.check_bitrates with a bus
+// file: prepare_bitrates, kExitBus / kExitBitrateSet / kExitBitrateMismatch), the ports, the
+// facade, run_loop. `prog` prefixes the messages.
 struct CanRun {
   int rc = kExitOk;
   std::string realtime;  // realtime_setup's words
   KernelInfo kernel;
   LoopResult loop;
   std::uint64_t period_ns = 0;
-  bool started = false;  // run_loop ran (else nothing was sent: no outputs)
+  nlohmann::json bitrates;  // prepare_bitrates' record (null when not checked)
+  bool started = false;     // run_loop ran (else nothing was sent: no outputs)
 };
 CanRun run_on_can(const char* prog, const BusOptions& o, const ArmDrives& arm, double dt,
                   long steps, CycleController& ctl, bool record = true);
