@@ -3,7 +3,8 @@
 # lwrctl-board reads each interface back over rtnetlink before it opens a bus; a virtual
 # interface has no bit timing, so on the VM's vcan buses it must print, per interface,
 # that the bit rates were not checked (without --set-bitrates) or not set (with it), and
-# go on: its communication test against `lwrctl-sim plant` runs to its verdict, exit 0,
+# go on: its communication test against `lwrctl-sim plant` runs to its verdict, exit 0
+# (the plant's exit is not checked: at zero torque the simulated arm sags out of its limits),
 # and ctrl_summary.json records the interfaces as read (kind vcan). A third run names an
 # interface that is not CAN (lo): exit 7 naming it, before anything is opened.
 # In one VM boot (run-in-vm.sh); the checks on the host (check_bitrates.sh, which also

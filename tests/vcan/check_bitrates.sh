@@ -15,11 +15,11 @@ for run in check set; do
     line="lwrctl-board: $dev is a virtual CAN interface (vcan): it has no bit timing; bit rates not $word on it"
     if [[ $(grep -cxF -- "$line" "$f" 2>/dev/null) == 1 ]]; then ok "$run: '$line'"; else bad "$run: no line '$line' in $f"; fi
   done
-  # The run went on: the communication test's verdict, exit 0, the plant's too.
+  # The run went on: the communication test's verdict, exit 0. (Zero torque: the simulated
+  # arm sags out of its limits, so the plant's exit is not checked, as in vcan.two_process.)
   v=$(grep -m1 "verdict:" "$f" 2>/dev/null)
   [[ -n "$v" ]] && ok "$run: $v" || bad "$run: no verdict printed (the run did not go on)"
   [[ $(rc_of "$run board") == 0 ]] && ok "$run: lwrctl-board exit 0" || bad "$run: lwrctl-board exit $(rc_of "$run board")"
-  [[ $(rc_of "$run plant") == 0 ]] && ok "$run: plant exit 0" || bad "$run: plant exit $(rc_of "$run plant")"
   # The summary records both interfaces as read: kind vcan, nothing set.
   s=$out/$run/board/ctrl_summary.json
   if python3 - "$s" <<'PY'; then ok "$run: ctrl_summary.json bitrates: vcan, vcan, nothing set"; else bad "$run: ctrl_summary.json bitrates"; fi
