@@ -88,7 +88,8 @@ refused configuration), 8 the controller latched a fault (stale data): drives di
 --startup-timeout, 11 communication test insufficient, 12 --require-rt and the kernel
 is not PREEMPT_RT, 13 --set-bitrates: the kernel refused to set an interface's bit
 rates (EPERM without CAP_NET_ADMIN, ...), 14 an interface's bit rates or FD mode differ
-from the bus file (without --set-bitrates); 13 and 14: nothing was sent.
+from the bus file (read back before, or after --set-bitrates); 13 and 14: nothing
+was sent.
 )";
 
 struct Args {
