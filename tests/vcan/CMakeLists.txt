@@ -1,6 +1,7 @@
 # SocketCAN port (issue 10).
 #  - lwrctl_tests_socketcan_unit: the port without a bus (error-frame decoding, errno
-#    mapping, closed port); runs on any host, with the rest of the suite.
+#    mapping, closed port) and the rtnetlink messages of the bit rates (can_netlink.hpp:
+#    encoding and the reply parser, test_can_netlink.cpp); runs on any host.
 #  - lwrctl_tests_vcan: the port on vcan0/vcan1 with can-utils as the peer. The build
 #    machines' kernels have no CAN, so ctest runs it inside a QEMU VM (run-in-vm.sh,
 #    label vcan), SKIPPED (77) with the reason when QEMU or the kernel is not installed.
@@ -10,7 +11,7 @@ if(NOT TARGET lwrctl_hal_socketcan)
 endif()
 find_package(Threads REQUIRED)
 
-add_executable(lwrctl_tests_socketcan_unit test_socketcan_unit.cpp)
+add_executable(lwrctl_tests_socketcan_unit test_socketcan_unit.cpp test_can_netlink.cpp)
 target_link_libraries(lwrctl_tests_socketcan_unit PRIVATE lwrctl_hal_socketcan lwrctl_test_main)
 lwrctl_warnings(lwrctl_tests_socketcan_unit)
 target_compile_options(lwrctl_tests_socketcan_unit PRIVATE -fno-sanitize=vptr)
@@ -87,4 +88,15 @@ if(TARGET lwrctl-sim AND TARGET lwrctl-board)
   add_test(NAME vcan.board_aarch64_matches_x86
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/board-aarch64.sh ${CMAKE_BINARY_DIR} ${vm_out}/board_aarch64)
   set_tests_properties(vcan.board_aarch64_matches_x86 PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 2400)
+endif()
+
+# The bus file's bit rates on the VM's vcan buses (issue 20 item 2): lwrctl-board reads the
+# interfaces back over rtnetlink before it opens them; vcan has no bit timing, so it says
+# so on one line per interface, with and without --set-bitrates, and its communication
+# test against lwrctl-sim plant goes on to its verdict; a non-CAN interface (lo) is exit 7
+# (tests/vcan/bitrates.sh, check_bitrates.sh; docs/boards.md "Bus file"). About 1 minute.
+if(TARGET lwrctl-sim AND TARGET lwrctl-board)
+  add_test(NAME vcan.board_bitrates_on_vcan
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bitrates.sh ${CMAKE_BINARY_DIR} ${vm_out}/bitrates)
+  set_tests_properties(vcan.board_bitrates_on_vcan PROPERTIES LABELS vcan SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()
