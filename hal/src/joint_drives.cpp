@@ -1,7 +1,9 @@
 #include "lwrctl/hal/joint_drives.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstring>
 
 #include "lwrctl/hal/cia301/cob_id.hpp"
 #include "lwrctl/hal/cia402/objects.hpp"
@@ -24,20 +26,49 @@ constexpr std::uint8_t kSyncCounterOff = 0;               // no SYNC counter (0x
 constexpr std::uint16_t kSensorForce = 0x2100;   // sub 1..3, INTEGER32 force units
 constexpr std::uint16_t kSensorStatus = 0x2101;  // UNSIGNED8
 constexpr std::uint8_t kNoSlot = 0xFF;
-// The kinds of function code of route_ (joint_drives.hpp), CiA 301 §7.3.3 Table 70.
+// The kinds of function code of route_ (joint_drives.hpp), CiA 301 §7.3.3 Table 70. The
+// two of the cyclic path (a drive's TPDOs, 16 frames a cycle) first, so handle() tests
+// one comparison before the rest.
 enum RouteKind : std::uint8_t {
-  kRouteHeartbeat,  // 0x700 NMT error control
-  kRouteEmcy,       // 0x080 EMCY
-  kRouteSdoTx,      // 0x580 SDO server -> client
-  kRouteTpdo1,      // 0x180
-  kRouteTpdo2,      // 0x280
-  kRouteOther,      // any other function code of one of our nodes: not used
+  kRouteJointTpdo1,   // 0x180 of a drive
+  kRouteJointTpdo2,   // 0x280 of a drive
+  kRouteSensorTpdo1,  // 0x180 of the force sensor
+  kRouteSensorTpdo2,  // 0x280 of the force sensor
+  kRouteHeartbeat,    // 0x700 NMT error control
+  kRouteEmcy,         // 0x080 EMCY
+  kRouteSdoTx,        // 0x580 SDO server -> client
+  kRouteOther,        // any other function code of one of our nodes: not used
 };
-constexpr std::uint8_t kRouteSlotMask = 0x0F;
-constexpr unsigned kRouteKindShift = 4;
-static_assert(kSensorSlot <= kRouteSlotMask);
+// A route byte: slot (bits 0-2), RouteKind (bits 3-5), the slot's bus (bit 6); kNoSlot
+// (bits 6 and 7 set) for no node of ours, so one mask and compare with the receiving bus
+// passes exactly the frames of our nodes on their own bus.
+constexpr std::uint8_t kRouteSlotMask = 0x07;
+constexpr unsigned kRouteKindShift = 3;
+constexpr std::uint8_t kRouteKindMask = 0x07;
+constexpr unsigned kRouteBusShift = 6;
+constexpr std::uint8_t kRouteBusMask = 0xC0;  // the bus bit and bit 7 (set only in kNoSlot)
+static_assert(kSensorSlot <= kRouteSlotMask && kRouteOther <= kRouteKindMask);
+static_assert(kMaxBuses <= 2 && (kNoSlot & kRouteBusMask) == kRouteBusMask);
 
 bool positive_finite(double v) noexcept { return std::isfinite(v) && v != 0.0; }
+
+// Bit j set when tpdo_seen[j] == 3 (both TPDOs of joint j), j < kJointCount, computed on
+// the 8 slot bytes as one word instead of a compare and branch per joint: the bytes are
+// 0..3, so "both" is b & (b >> 1) & 1, at bit 8 j. The multiply by the sum of 2^(56 - 7 k),
+// k = 0..6, moves bit 8 j to 56 + j (k = j); the other products land on distinct bits
+// (8 j - 7 k = 8 j' - 7 k' needs k - k' = 8) outside 56..62, so nothing carries into them.
+static_assert(kJointCount + 1 == 8);
+std::uint8_t fresh_joints(const std::array<std::uint8_t, kJointCount + 1>& seen) noexcept {
+  std::uint64_t w = 0;
+  std::memcpy(&w, seen.data(), sizeof w);
+  if constexpr (std::endian::native != std::endian::little) {
+    w = 0;
+    for (std::size_t k = 0; k < 8; ++k) w |= static_cast<std::uint64_t>(seen[k]) << (8 * k);
+  }
+  const std::uint64_t both = w & (w >> 1) & 0x0101010101010101u;
+  constexpr std::uint8_t kJointBits = (1u << kJointCount) - 1u;
+  return static_cast<std::uint8_t>((both * 0x0102040810204000u) >> 56) & kJointBits;
+}
 }  // namespace
 
 JointDrivesConfig single_bus(JointDrivesConfig c) noexcept {
@@ -348,6 +379,7 @@ void JointDrives::build_routes() noexcept {
     const std::uint32_t function = id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
     const std::uint8_t slot = node == 0 ? kNoSlot : slot_of_node_[node];
     if (slot == kNoSlot) continue;
+    const bool sensor = slot == kSensorSlot;
     RouteKind kind = kRouteOther;
     switch (function) {
       case cob::kHeartbeatBase:
@@ -360,35 +392,96 @@ void JointDrives::build_routes() noexcept {
         kind = kRouteSdoTx;
         break;
       case cob::kTpdo1Base:
-        kind = kRouteTpdo1;
+        kind = sensor ? kRouteSensorTpdo1 : kRouteJointTpdo1;
         break;
       case cob::kTpdo1Base + cob::kPdoStep:
-        kind = kRouteTpdo2;
+        kind = sensor ? kRouteSensorTpdo2 : kRouteJointTpdo2;
         break;
       default:
         break;
     }
-    route_[id] = static_cast<std::uint8_t>(slot | (kind << kRouteKindShift));
+    route_[id] = static_cast<std::uint8_t>(slot | (kind << kRouteKindShift) |
+                                           (slot_bus(slot) << kRouteBusShift));
   }
   for (std::size_t s = 0; s < kSlots; ++s) bus_of_slot_[s] = static_cast<std::uint8_t>(slot_bus(s));
+  // Per bus, its slots' bytes of tpdo_seen_ all ones, in tpdo_seen_'s memory order.
+  for (std::size_t b = 0; b < kMaxBuses; ++b) {
+    std::array<std::uint8_t, kSlots> bytes{};
+    for (std::size_t s = 0; s < kSlots; ++s) bytes[s] = bus_of_slot_[s] == b ? 0xFF : 0x00;
+    std::memcpy(&slots_of_bus_[b], bytes.data(), sizeof slots_of_bus_[b]);
+  }
 }
 
 // Dispatch by COB-ID (CiA 301 §7.3.3 pre-defined connection set): function code and
 // node-ID pick the one decoder that can apply (route_, one table load), so a cycle's 16
-// TPDOs cost one lookup each rather than a scan over every joint's mappings.
-void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns,
-                         JointFeedback& out) noexcept {
-  const std::uint8_t route = f.extended() || f.id > can::kMaxStandardId ? kNoSlot : route_[f.id];
+// TPDOs cost one lookup each rather than a scan over every joint's mappings. Inline
+// into read()'s loop (its only caller): a call per frame (saving and restoring six
+// registers, moving four arguments) cost about a third of the frame's work. A drive's
+// TPDO is decoded here; every other frame goes to handle_other().
+[[gnu::always_inline]] inline void JointDrives::handle(std::size_t bus, const can::Frame& f,
+                                                       std::uint64_t now_ns,
+                                                       cia301::PdoFormat format,
+                                                       JointFeedback& out) noexcept {
+  // An 11-bit identifier (no bit above 0x7FF, IDE clear; one test for both).
+  static_assert(can::kMaxStandardId == (1u << 11) - 1u);
+  const bool standard = ((f.id >> 11) | (f.flags & can::flag::kExtended)) == 0;
+  const std::uint8_t route = standard ? route_[f.id] : kNoSlot;
+  const auto kind = static_cast<RouteKind>((route >> kRouteKindShift) & kRouteKindMask);
+  if (static_cast<std::size_t>(route & kRouteBusMask) != bus << kRouteBusShift ||
+      kind > kRouteJointTpdo2) {
+    handle_other(bus, route, f, now_ns, out);
+    return;
+  }
+  const std::size_t j = route & kRouteSlotMask;
+  const bool first = kind == kRouteJointTpdo1;
+  // The payload word, then each mapped entry by its offset and mask (pdo_entry: 0 past
+  // the mapping's entries; the mappings are this facade's own, init() set their layouts).
+  std::uint64_t w = 0;
+  const bool fine = torque_fine_[j];
+  const cia301::PdoLayout& m = first ? tpdo1_layout_[fine] : tpdo2_layout_[fine];
+  if (cia301::pdo_payload(m, f.id, f, format, w) != Status::kOk) {
+    ++counters_.malformed;
+    return;
+  }
+  if (first) {
+    const auto sw = static_cast<std::uint16_t>(cia301::pdo_entry(m, w, 0));
+    if (sw != statusword_[j]) {
+      statusword_[j] = sw;
+      drive_state_[j] = cia402::decode_statusword(sw);
+    }
+    out.q[j] = static_cast<double>(cia301::sign_extend(cia301::pdo_entry(m, w, 1), 32)) /
+               cfg_.increments_per_rad[j];
+    if (!fine) {
+      out.tau[j] = cia402::per_mille_to_torque(
+          static_cast<std::int16_t>(cia301::sign_extend(cia301::pdo_entry(m, w, 2), 16)),
+          cfg_.rated_torque_mnm[j]);
+    }
+  } else {
+    out.qd[j] = static_cast<double>(cia301::sign_extend(cia301::pdo_entry(m, w, 0), 32)) /
+                cfg_.velocity_units_per_rad_s[j];
+    if (fine)
+      out.tau[j] = cia402::fine_to_torque(
+          static_cast<std::int32_t>(cia301::sign_extend(cia301::pdo_entry(m, w, 1), 32)));
+  }
+  const std::uint8_t bit = first ? 1u : 2u;
+  if ((tpdo_seen_[j] & bit) != 0) ++counters_.duplicate_pdo;
+  tpdo_seen_[j] = static_cast<std::uint8_t>(tpdo_seen_[j] | bit);
+}
+
+// The frames of handle() other than a drive's TPDO on its bus: none of our nodes (or not
+// an 11-bit id), the wrong bus, heartbeats, EMCY, SDO responses, the sensor's TPDOs.
+void JointDrives::handle_other(std::size_t bus, std::uint8_t route, const can::Frame& f,
+                               std::uint64_t now_ns, JointFeedback& out) noexcept {
   if (route == kNoSlot) {
     ++counters_.unknown_id;
     return;
   }
-  const std::uint8_t slot = route & kRouteSlotMask;
-  if (bus != bus_of_slot_[slot]) {
+  if (static_cast<std::size_t>(route & kRouteBusMask) != bus << kRouteBusShift) {
     ++counters_.wrong_bus;
     return;
   }
-  switch (static_cast<RouteKind>(route >> kRouteKindShift)) {
+  const auto kind = static_cast<RouteKind>((route >> kRouteKindShift) & kRouteKindMask);
+  switch (kind) {
     case kRouteHeartbeat:
       heartbeat_settled_ = false;
       if (heartbeat_.on_frame(f, now_ns) != Status::kOk) ++counters_.malformed;
@@ -403,80 +496,52 @@ void JointDrives::handle(std::size_t bus, const can::Frame& f, std::uint64_t now
         ++counters_.unknown_id;
       }
       return;
-    case kRouteTpdo1:
-    case kRouteTpdo2:
-      break;
     case kRouteOther:
       ++counters_.unknown_id;
       return;
+    case kRouteJointTpdo1:
+    case kRouteJointTpdo2:
+      return;  // decoded by handle() (not reached)
+    case kRouteSensorTpdo1:
+    case kRouteSensorTpdo2:
+      break;
   }
-  const bool first = (route >> kRouteKindShift) == kRouteTpdo1;
-  const std::uint8_t bit = first ? 1u : 2u;
-  // The payload word, then each mapped entry by its offset and mask (pdo_entry: 0 past
-  // the mapping's entries; the mappings are this facade's own, init() set their layouts).
+  const bool first = kind == kRouteSensorTpdo1;
+  const cia301::PdoLayout& m = first ? sensor_tpdo1_layout_ : sensor_tpdo2_layout_;
   std::uint64_t w = 0;
-  std::array<std::uint64_t, 3> v;
-  if (slot == kSensorSlot) {
-    const cia301::PdoLayout& m = first ? sensor_tpdo1_layout_ : sensor_tpdo2_layout_;
-    if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
-      ++counters_.malformed;
-      return;
-    }
-    for (std::size_t i = 0; i < v.size(); ++i) v[i] = cia301::pdo_entry(m, w, i);
-    const double k = cfg_.sensor.newton_per_unit;
-    if (first) {
-      out.tip_force[0] = k * static_cast<double>(cia301::sign_extend(v[0], 32));
-      out.tip_force[1] = k * static_cast<double>(cia301::sign_extend(v[1], 32));
-    } else {
-      out.tip_force[2] = k * static_cast<double>(cia301::sign_extend(v[0], 32));
-      out.sensor_status = static_cast<std::uint8_t>(v[1]);
-    }
-  } else {
-    const std::size_t j = slot;
-    const std::size_t k = torque_fine_[j] ? 1 : 0;
-    const cia301::PdoLayout& m = first ? tpdo1_layout_[k] : tpdo2_layout_[k];
-    if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
-      ++counters_.malformed;
-      return;
-    }
-    for (std::size_t i = 0; i < v.size(); ++i) v[i] = cia301::pdo_entry(m, w, i);
-    if (first) {
-      const auto sw = static_cast<std::uint16_t>(v[0]);
-      if (sw != statusword_[j]) {
-        statusword_[j] = sw;
-        drive_state_[j] = cia402::decode_statusword(sw);
-      }
-      out.q[j] = static_cast<double>(cia301::sign_extend(v[1], 32)) / cfg_.increments_per_rad[j];
-      if (!torque_fine_[j]) {
-        out.tau[j] = cia402::per_mille_to_torque(
-            static_cast<std::int16_t>(cia301::sign_extend(v[2], 16)), cfg_.rated_torque_mnm[j]);
-      }
-    } else {
-      out.qd[j] =
-          static_cast<double>(cia301::sign_extend(v[0], 32)) / cfg_.velocity_units_per_rad_s[j];
-      if (torque_fine_[j])
-        out.tau[j] =
-            cia402::fine_to_torque(static_cast<std::int32_t>(cia301::sign_extend(v[1], 32)));
-    }
+  if (cia301::pdo_payload(m, f.id, f, cfg_.pdo_format, w) != Status::kOk) {
+    ++counters_.malformed;
+    return;
   }
-  if ((tpdo_seen_[slot] & bit) != 0) ++counters_.duplicate_pdo;
-  tpdo_seen_[slot] = static_cast<std::uint8_t>(tpdo_seen_[slot] | bit);
+  const double k = cfg_.sensor.newton_per_unit;
+  const auto force = [&](std::size_t i) {
+    return k * static_cast<double>(cia301::sign_extend(cia301::pdo_entry(m, w, i), 32));
+  };
+  if (first) {
+    out.tip_force[0] = force(0);
+    out.tip_force[1] = force(1);
+  } else {
+    out.tip_force[2] = force(0);
+    out.sensor_status = static_cast<std::uint8_t>(cia301::pdo_entry(m, w, 1));
+  }
+  const std::uint8_t bit = first ? 1u : 2u;
+  if ((tpdo_seen_[kSensorSlot] & bit) != 0) ++counters_.duplicate_pdo;
+  tpdo_seen_[kSensorSlot] = static_cast<std::uint8_t>(tpdo_seen_[kSensorSlot] | bit);
 }
 
 Status JointDrives::read(std::uint64_t now_ns, JointFeedback& out) noexcept {
   if (port_count_ == 0) return Status::kBadCommand;
+  // Read once: handle()'s stores (bytes among them) could alias cfg_ for the compiler.
+  const cia301::PdoFormat format = cfg_.pdo_format;
   for (std::size_t b = 0; b < port_count_; ++b) {
     for (;;) {
       const std::size_t n = ports_[b]->poll(rx_);
-      for (std::size_t i = 0; i < n; ++i) handle(b, rx_[i], now_ns, fb_);
+      for (std::size_t i = 0; i < n; ++i) handle(b, rx_[i], now_ns, format, fb_);
       if (n < rx_.size()) break;
     }
   }
-  fb_.fresh = 0;
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    fb_.drive[j] = drive_state_[j];
-    if (tpdo_seen_[j] == 3u) fb_.fresh = static_cast<std::uint8_t>(fb_.fresh | (1u << j));
-  }
+  fb_.drive = drive_state_;  // one block copy
+  fb_.fresh = fresh_joints(tpdo_seen_);
   fb_.force_fresh = has_sensor() && tpdo_seen_[kSensorSlot] == 3u;
   out = fb_;
   if (heartbeat_.check(now_ns) != 0) heartbeat_settled_ = false;
@@ -557,26 +622,32 @@ Status JointDrives::write(std::uint64_t now_ns,
                           const std::array<double, kJointCount>& torque_nm) noexcept {
   if (port_count_ == 0 || !configured_ || state_ == DrivesState::kConfiguring)
     return Status::kOk;  // nothing to drive yet
+  // The phase decides, for every joint alike, where the controlwords lead and whether
+  // torque is applied.
+  bool steer = true;
+  cia402::Target goal = cia402::Target::kOperationEnabled;
+  switch (state_) {
+    case DrivesState::kActivating:
+    case DrivesState::kActive:
+      break;
+    case DrivesState::kDeactivating:
+    case DrivesState::kInactive:
+      goal = cia402::Target::kSwitchOnDisabled;
+      break;
+    default:
+      steer = false;  // kError: keep the controlwords, zero torque; the caller decides
+      break;
+  }
+  const bool apply = state_ == DrivesState::kActive;
+  const cia301::PdoFormat format = cfg_.pdo_format;  // once (see read())
   Status result = Status::kOk;
+  can::Frame f{};  // one frame for every RPDO (encode_pdo_into) and then the SYNC
   for (std::size_t j = 0; j < kJointCount; ++j) {
-    const cia402::DriveState ds = drive_state_[j];  // decode_statusword(statusword_[j])
-    switch (state_) {
-      case DrivesState::kActivating:
-      case DrivesState::kActive:
-        controlword_[j] =
-            cia402::next_controlword(ds, cia402::Target::kOperationEnabled, controlword_[j]);
-        break;
-      case DrivesState::kDeactivating:
-      case DrivesState::kInactive:
-        controlword_[j] =
-            cia402::next_controlword(ds, cia402::Target::kSwitchOnDisabled, controlword_[j]);
-        break;
-      default:
-        break;  // kError: keep the controlwords, zero torque; the caller decides
-    }
+    // drive_state_[j] is decode_statusword(statusword_[j]), kept by read().
+    if (steer) controlword_[j] = cia402::next_controlword(drive_state_[j], goal, controlword_[j]);
     // The raw bit pattern of the target torque (encode_pdo takes the low 16 / 32 bits).
     std::uint64_t target = 0;
-    if (state_ == DrivesState::kActive) {
+    if (apply) {
       Status s = Status::kOk;
       if (torque_fine_[j]) {
         std::int32_t fine = 0;
@@ -590,9 +661,8 @@ Status JointDrives::write(std::uint64_t now_ns,
       if (s != Status::kOk && result == Status::kOk) result = s;
     }
     const std::array<std::uint64_t, 2> v = {controlword_[j], target};
-    can::Frame f{};
-    if (cia301::encode_pdo(rpdo1_layout_[torque_fine_[j] ? 1 : 0], cob::kRpdo1Base + cfg_.node[j],
-                           v, f, cfg_.pdo_format) != Status::kOk) {
+    if (cia301::encode_pdo_into(rpdo1_layout_[torque_fine_[j] ? 1 : 0],
+                                cob::kRpdo1Base + cfg_.node[j], v, f, format) != Status::kOk) {
       return Status::kInvalidArgument;
     }
     if (const Status s = send(cfg_.bus[j], f); s != Status::kOk) return s;
@@ -602,13 +672,14 @@ Status JointDrives::write(std::uint64_t now_ns,
   // whenever a host loop's write came a little early or, after a late cycle, skip the
   // next one; the drives would then answer fewer SYNCs than the controller ran cycles.
   for (std::size_t b = 0; b < port_count_; ++b) {
-    can::Frame sync{};
-    if (sync_[b].poll(std::max(now_ns, sync_[b].next_due()), sync)) {
-      if (const Status s = send(b, sync); s != Status::kOk) return s;
-      // A new cycle's feedback starts: the TPDOs of this SYNC make a node fresh again.
-      for (std::size_t s = 0; s < kSlots; ++s) {
-        if (bus_of_slot_[s] == b) tpdo_seen_[s] = 0;
-      }
+    if (sync_[b].poll(std::max(now_ns, sync_[b].next_due()), f)) {  // poll sets all of f
+      if (const Status s = send(b, f); s != Status::kOk) return s;
+      // A new cycle's feedback starts: the TPDOs of this SYNC make a node fresh again
+      // (the bus's slots cleared at once, as one word).
+      std::uint64_t seen = 0;
+      std::memcpy(&seen, tpdo_seen_.data(), sizeof seen);
+      seen &= ~slots_of_bus_[b];
+      std::memcpy(tpdo_seen_.data(), &seen, sizeof seen);
     }
   }
   return result;

@@ -61,6 +61,9 @@ struct Frame {
 // FD length not in the FD set, RTR on an FD frame, BRS/ESI on a classic frame.
 // Inline: every frame sent through a port is validated.
 [[nodiscard]] inline Status validate(const Frame& f) noexcept {
+  // First the frame every CANopen message of the cyclic path is (classic data frame,
+  // 11-bit id, no flags): what the checks below accept for flags 0, in three compares.
+  if (f.flags == 0 && f.id <= kMaxStandardId && f.len <= kMaxClassicLength) return Status::kOk;
   if ((f.flags & static_cast<std::uint8_t>(~flag::kAll)) != 0) return Status::kInvalidFrame;
   if (f.id > (f.extended() ? kMaxExtendedId : kMaxStandardId)) return Status::kInvalidFrame;
   if (f.fd()) {

@@ -137,26 +137,43 @@ inline constexpr std::uint32_t kMaxStdCanId = 0x7FF;
 // encode_pdo / decode_pdo on a layout from make_layout(): the same frames, values and
 // statuses as on its mapping (kInvalidArgument for fewer values than entries or a COB-ID
 // beyond 11 bits; decode: kWrongCobId, kTooShort, kTooLong as above).
-[[nodiscard]] inline Status encode_pdo(const PdoLayout& l, std::uint32_t cob_id,
-                                       std::span<const std::uint64_t> values, can::Frame& out,
-                                       PdoFormat format = PdoFormat::kClassic) noexcept {
-  out = can::Frame{};
-  if (values.size() < l.count || cob_id > detail::kMaxStdCanId) return Status::kInvalidArgument;
+// encode_pdo into a frame that is all zero past its id, flags, length and first 8 data
+// bytes, such as one this function (or encode_pdo) filled before and nothing else wrote
+// since: the same frame as encode_pdo, without clearing its 80 bytes again (a cyclic
+// writer encodes 7 RPDOs per cycle into one frame).
+[[nodiscard]] inline Status encode_pdo_into(const PdoLayout& l, std::uint32_t cob_id,
+                                            std::span<const std::uint64_t> values, can::Frame& out,
+                                            PdoFormat format = PdoFormat::kClassic) noexcept {
+  if (values.size() < l.count || cob_id > detail::kMaxStdCanId) {
+    out = can::Frame{};
+    return Status::kInvalidArgument;
+  }
   out.id = cob_id;
   out.len = l.length;  // 0..8: a valid length in both formats
-  if (format == PdoFormat::kFdBrs) out.flags = can::flag::kFd | can::flag::kBrs;
+  out.flags = format == PdoFormat::kFdBrs
+                  ? static_cast<std::uint8_t>(can::flag::kFd | can::flag::kBrs)
+                  : std::uint8_t{0};
   std::uint64_t w = 0;
   for (std::size_t i = 0; i < l.count; ++i) w |= (values[i] & l.mask[i]) << l.shift[i];
   detail::store_le64(w, out);  // the bytes past the mapped bits stay 0
   return Status::kOk;
+}
+[[nodiscard]] inline Status encode_pdo(const PdoLayout& l, std::uint32_t cob_id,
+                                       std::span<const std::uint64_t> values, can::Frame& out,
+                                       PdoFormat format = PdoFormat::kClassic) noexcept {
+  out = can::Frame{};
+  return encode_pdo_into(l, cob_id, values, out, format);
 }
 // decode_pdo's checks of the frame (kWrongCobId, kTooShort, kTooLong) and, when they
 // pass, its payload as the bit string `w`: entry i is pdo_entry(l, w, i).
 [[nodiscard]] inline Status pdo_payload(const PdoLayout& l, std::uint32_t cob_id,
                                         const can::Frame& f, PdoFormat format,
                                         std::uint64_t& w) noexcept {
-  if (f.id != cob_id || f.extended() || f.rtr() || f.fd() != (format == PdoFormat::kFdBrs))
-    return Status::kWrongCobId;
+  // Not extended, not remote, FD exactly when the format is: one mask and compare.
+  constexpr auto kFormatBits =
+      static_cast<std::uint8_t>(can::flag::kExtended | can::flag::kRtr | can::flag::kFd);
+  const std::uint8_t want = format == PdoFormat::kFdBrs ? can::flag::kFd : std::uint8_t{0};
+  if (f.id != cob_id || (f.flags & kFormatBits) != want) return Status::kWrongCobId;
   if (f.len < l.length) return Status::kTooShort;  // §7.2.2.2: not processed, EMCY 0x8210
   if (f.len > l.length) return Status::kTooLong;   // EMCY 0x8220 (length exceeded)
   // Bytes len..7 may hold anything; every entry lies below len x 8 bits and is masked.
