@@ -9,7 +9,9 @@
 //   cycle   read + conversion + step + conversion + write
 //   alone   step() alone on the same decoded inputs, no HAL work between the calls
 //   valgrind --tool=callgrind --collect-atstart=no --combine-dumps=yes
-//            lwrctl_hal_callgrind {read|write|step|cycle|alone} [N]     (N <= 1000)
+//            lwrctl_hal_callgrind {read|write|step|cycle|alone} [N [I|II|III]]
+// (N <= 1000; the controller stack, default Case III: the hal's frames are the same, the
+// step() they are compared with is that case's, on its own closed-loop states).
 // Outside valgrind the client requests are no-ops.
 #include <valgrind/callgrind.h>
 
@@ -27,16 +29,17 @@ using namespace lwrctl::bench::hal_cycle;
 
 enum class Part { kRead, kWrite, kStep, kCycle, kAlone };
 
+template <class Stack>
 int run(Part part, std::size_t n) {
-  const std::vector<State> states = closed_loop_states<fw::CaseIII>(kStates, kStatesSeed);
+  const std::vector<State> states = closed_loop_states<Stack>(kStates, kStatesSeed);
   static Replay replay;  // large: not on the stack
   std::string why;
   if (!replay.setup(states, why)) {
     std::fprintf(stderr, "HAL replay set-up failed: %s\n", why.c_str());
     return 1;
   }
-  fw::Controller<fw::CaseIII> ctrl(mdl::nominal_params());
-  if (ctrl.configure(case_config<fw::CaseIII>()) != fw::Status::kOk) return 1;
+  fw::Controller<Stack> ctrl(mdl::nominal_params());
+  if (ctrl.configure(case_config<Stack>()) != fw::Status::kOk) return 1;
   if (ctrl.start(states[0].q, states[0].qd, states[0].f) != fw::Status::kOk) return 1;
   double checksum = 0.0;
   bool ok = true;
@@ -87,18 +90,24 @@ int run(Part part, std::size_t n) {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::fprintf(stderr, "usage: %s {read|write|step|cycle|alone} [N]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s {read|write|step|cycle|alone} [N [I|II|III]]\n", argv[0]);
     return 2;
   }
   const std::string which = argv[1];
   const int n = argc > 2 ? std::atoi(argv[2]) : kStates;
   if (n < 1 || n > kStates) return 2;  // one pass over the recording, no wrap-around
+  const std::string stack = argc > 3 ? argv[3] : "III";
   const std::pair<const char*, Part> parts[] = {
       {"read", Part::kRead},   {"write", Part::kWrite}, {"step", Part::kStep},
       {"cycle", Part::kCycle}, {"alone", Part::kAlone},
   };
   for (const auto& [name, part] : parts) {
-    if (which == name) return run(part, static_cast<std::size_t>(n));
+    if (which != name) continue;
+    const auto count = static_cast<std::size_t>(n);
+    if (stack == "I") return run<fw::CaseI>(part, count);
+    if (stack == "II") return run<fw::CaseII>(part, count);
+    if (stack == "III") return run<fw::CaseIII>(part, count);
+    return 2;
   }
   return 2;
 }
