@@ -49,6 +49,9 @@ constexpr unsigned kRouteBusShift = 6;
 constexpr std::uint8_t kRouteBusMask = 0xC0;  // the bus bit and bit 7 (set only in kNoSlot)
 static_assert(kSensorSlot <= kRouteSlotMask && kRouteOther <= kRouteKindMask);
 static_assert(kMaxBuses <= 2 && (kNoSlot & kRouteBusMask) == kRouteBusMask);
+// A drive's TPDO route (kind 0 or 1, bus bit aside): bits 0-3 index joint_rx_layout_.
+constexpr std::uint8_t kJointRxLayoutMask = 0x0F;
+static_assert(kRouteJointTpdo1 == 0 && kRouteJointTpdo2 == 1 && kRouteKindShift == 3);
 
 bool positive_finite(double v) noexcept { return std::isfinite(v) && v != 0.0; }
 
@@ -174,6 +177,11 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   if (cia301::make_layout(sensor_tpdo1_, sensor_tpdo1_layout_) != Status::kOk ||
       cia301::make_layout(sensor_tpdo2_, sensor_tpdo2_layout_) != Status::kOk) {
     return Status::kInvalidArgument;
+  }
+  for (std::size_t j = 0; j < kJointCount; ++j) {
+    const std::size_t k = torque_fine_[j] ? 1 : 0;
+    joint_rx_layout_[j | (kRouteJointTpdo1 << kRouteKindShift)] = tpdo1_layout_[k];
+    joint_rx_layout_[j | (kRouteJointTpdo2 << kRouteKindShift)] = tpdo2_layout_[k];
   }
   heartbeat_ = {};
   heartbeat_index_.fill(cia301::kMaxHeartbeatNodes);
@@ -436,9 +444,10 @@ void JointDrives::build_routes() noexcept {
   const bool first = kind == kRouteJointTpdo1;
   // The payload word, then each mapped entry by its offset and mask (pdo_entry: 0 past
   // the mapping's entries; the mappings are this facade's own, init() set their layouts).
+  // Route bits 0-3 are slot + 8 x kind here: the joint's layout of this TPDO, one index.
   std::uint64_t w = 0;
   const bool fine = torque_fine_[j];
-  const cia301::PdoLayout& m = first ? tpdo1_layout_[fine] : tpdo2_layout_[fine];
+  const cia301::PdoLayout& m = joint_rx_layout_[route & kJointRxLayoutMask];
   if (cia301::pdo_payload(m, f.id, f, format, w) != Status::kOk) {
     ++counters_.malformed;
     return;

@@ -292,6 +292,9 @@ class JointDrives {
   // The same mappings as the cyclic path encodes and decodes them (set by init()).
   std::array<cia301::PdoLayout, 2> rpdo1_layout_{}, tpdo1_layout_{}, tpdo2_layout_{};
   cia301::PdoLayout sensor_tpdo1_layout_{}, sensor_tpdo2_layout_{};
+  // Each drive's TPDO1 / TPDO2 layout (of its torque object) at joint + 8 x (TPDO - 1),
+  // the low 4 bits of its route_ byte: handle() picks it with one index (set by init()).
+  std::array<cia301::PdoLayout, 2 * (kJointCount + 1)> joint_rx_layout_{};
   // Per drive: torque_object_of(cfg_, j) == kTargetTorqueFine (the index into the above).
   std::array<bool, kJointCount> torque_fine_{};
   std::array<std::uint16_t, kJointCount> statusword_{};

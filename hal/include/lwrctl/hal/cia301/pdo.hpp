@@ -158,6 +158,28 @@ inline constexpr std::uint32_t kMaxStdCanId = 0x7FF;
   detail::store_le64(w, out);  // the bytes past the mapped bits stay 0
   return Status::kOk;
 }
+// The same for N values known at compile time: the entries as N unrolled shifts and masks
+// (an entry past l.count has mask 0 and adds nothing), no loop over l.count.
+template <std::size_t N>
+[[nodiscard]] inline Status encode_pdo_into(const PdoLayout& l, std::uint32_t cob_id,
+                                            const std::array<std::uint64_t, N>& values,
+                                            can::Frame& out,
+                                            PdoFormat format = PdoFormat::kClassic) noexcept {
+  static_assert(N <= kMaxPdoEntries);
+  if (N < l.count || cob_id > detail::kMaxStdCanId) {
+    out = can::Frame{};
+    return Status::kInvalidArgument;
+  }
+  out.id = cob_id;
+  out.len = l.length;
+  out.flags = format == PdoFormat::kFdBrs
+                  ? static_cast<std::uint8_t>(can::flag::kFd | can::flag::kBrs)
+                  : std::uint8_t{0};
+  std::uint64_t w = 0;
+  for (std::size_t i = 0; i < N; ++i) w |= (values[i] & l.mask[i]) << l.shift[i];
+  detail::store_le64(w, out);
+  return Status::kOk;
+}
 [[nodiscard]] inline Status encode_pdo(const PdoLayout& l, std::uint32_t cob_id,
                                        std::span<const std::uint64_t> values, can::Frame& out,
                                        PdoFormat format = PdoFormat::kClassic) noexcept {
