@@ -39,17 +39,18 @@ enum RouteKind : std::uint8_t {
   kRouteSdoTx,        // 0x580 SDO server -> client
   kRouteOther,        // any other function code of one of our nodes: not used
 };
-// A route byte: slot (bits 0-2), RouteKind (bits 3-5), the slot's bus (bit 6); kNoSlot
-// (bits 6 and 7 set) for no node of ours, so one mask and compare with the receiving bus
-// passes exactly the frames of our nodes on their own bus.
+// A route byte: slot (bits 0-2) and RouteKind (bits 3-5) of a node of ours on the bus of
+// the table (route_ has one table per bus); kWrongBus for one of our nodes' ids on another
+// bus; kNoSlot for no node of ours. A drive's TPDO on its own bus is a byte <= 15.
 constexpr std::uint8_t kRouteSlotMask = 0x07;
 constexpr unsigned kRouteKindShift = 3;
 constexpr std::uint8_t kRouteKindMask = 0x07;
-constexpr unsigned kRouteBusShift = 6;
-constexpr std::uint8_t kRouteBusMask = 0xC0;  // the bus bit and bit 7 (set only in kNoSlot)
+constexpr std::uint8_t kWrongBus = 0xFE;
+constexpr std::uint8_t kLastJointTpdoRoute = (kRouteJointTpdo2 << kRouteKindShift) | kRouteSlotMask;
 static_assert(kSensorSlot <= kRouteSlotMask && kRouteOther <= kRouteKindMask);
-static_assert(kMaxBuses <= 2 && (kNoSlot & kRouteBusMask) == kRouteBusMask);
-// A drive's TPDO route (kind 0 or 1, bus bit aside): bits 0-3 index joint_rx_layout_.
+static_assert(((kRouteOther << kRouteKindShift) | kRouteSlotMask) < kWrongBus &&
+              kWrongBus < kNoSlot);
+// A drive's TPDO route (kind 0 or 1): bits 0-3 index joint_rx_layout_.
 constexpr std::uint8_t kJointRxLayoutMask = 0x0F;
 static_assert(kRouteJointTpdo1 == 0 && kRouteJointTpdo2 == 1 && kRouteKindShift == 3);
 
@@ -381,7 +382,7 @@ void JointDrives::handle_sdo(const can::Frame& f) noexcept {
 }
 
 void JointDrives::build_routes() noexcept {
-  route_.fill(kNoSlot);
+  for (auto& table : route_) table.fill(kNoSlot);
   for (std::uint32_t id = 0; id <= can::kMaxStandardId; ++id) {
     const std::uint32_t node = id & cia301::kNodeIdMask;
     const std::uint32_t function = id & ~static_cast<std::uint32_t>(cia301::kNodeIdMask);
@@ -408,8 +409,11 @@ void JointDrives::build_routes() noexcept {
       default:
         break;
     }
-    route_[id] = static_cast<std::uint8_t>(slot | (kind << kRouteKindShift) |
-                                           (slot_bus(slot) << kRouteBusShift));
+    for (std::size_t b = 0; b < kMaxBuses; ++b) {
+      route_[b][id] = b == slot_bus(slot)
+                          ? static_cast<std::uint8_t>(slot | (kind << kRouteKindShift))
+                          : kWrongBus;
+    }
   }
   for (std::size_t s = 0; s < kSlots; ++s) bus_of_slot_[s] = static_cast<std::uint8_t>(slot_bus(s));
   // Per bus, its slots' bytes of tpdo_seen_ all ones, in tpdo_seen_'s memory order.
@@ -433,13 +437,12 @@ void JointDrives::build_routes() noexcept {
   // An 11-bit identifier (no bit above 0x7FF, IDE clear; one test for both).
   static_assert(can::kMaxStandardId == (1u << 11) - 1u);
   const bool standard = ((f.id >> 11) | (f.flags & can::flag::kExtended)) == 0;
-  const std::uint8_t route = standard ? route_[f.id] : kNoSlot;
-  const auto kind = static_cast<RouteKind>((route >> kRouteKindShift) & kRouteKindMask);
-  if (static_cast<std::size_t>(route & kRouteBusMask) != bus << kRouteBusShift ||
-      kind > kRouteJointTpdo2) {
-    handle_other(bus, route, f, now_ns, out);
+  const std::uint8_t route = standard ? route_[bus][f.id] : kNoSlot;
+  if (route > kLastJointTpdoRoute) {
+    handle_other(route, f, now_ns, out);
     return;
   }
+  const auto kind = static_cast<RouteKind>(route >> kRouteKindShift);
   const std::size_t j = route & kRouteSlotMask;
   const bool first = kind == kRouteJointTpdo1;
   // The payload word, then each mapped entry by its offset and mask (pdo_entry: 0 past
@@ -479,13 +482,13 @@ void JointDrives::build_routes() noexcept {
 
 // The frames of handle() other than a drive's TPDO on its bus: none of our nodes (or not
 // an 11-bit id), the wrong bus, heartbeats, EMCY, SDO responses, the sensor's TPDOs.
-void JointDrives::handle_other(std::size_t bus, std::uint8_t route, const can::Frame& f,
-                               std::uint64_t now_ns, JointFeedback& out) noexcept {
+void JointDrives::handle_other(std::uint8_t route, const can::Frame& f, std::uint64_t now_ns,
+                               JointFeedback& out) noexcept {
   if (route == kNoSlot) {
     ++counters_.unknown_id;
     return;
   }
-  if (static_cast<std::size_t>(route & kRouteBusMask) != bus << kRouteBusShift) {
+  if (route == kWrongBus) {
     ++counters_.wrong_bus;
     return;
   }

@@ -255,7 +255,7 @@ class JointDrives {
   void fail_step(DrivesError e, std::uint32_t value) noexcept;  // the current step failed
   void handle(std::size_t bus, const can::Frame& f, std::uint64_t now_ns, cia301::PdoFormat format,
               JointFeedback& out) noexcept;
-  void handle_other(std::size_t bus, std::uint8_t route, const can::Frame& f, std::uint64_t now_ns,
+  void handle_other(std::uint8_t route, const can::Frame& f, std::uint64_t now_ns,
                     JointFeedback& out) noexcept;
   void handle_sdo(const can::Frame& f) noexcept;
   [[nodiscard]] bool has_sensor() const noexcept { return cfg_.sensor.node != 0; }
@@ -306,13 +306,14 @@ class JointDrives {
   // Per slot, bits of the TPDOs received since the last SYNC on its bus: bit 0 TPDO1, bit 1 TPDO2.
   std::array<std::uint8_t, kSlots> tpdo_seen_{};
   std::array<std::uint8_t, cia301::kMaxNodeId + 1> slot_of_node_{};  // node-ID -> slot (0xFF none)
-  // Per 11-bit COB-ID (CiA 301 §7.3.3 pre-defined connection set: function code | node-ID),
-  // what handle() does with it: the slot of its node (bits 0-2), the kind of its function
-  // code (bits 3-5, RouteKind in joint_drives.cpp) and the slot's bus (bit 6); 0xFF: no
-  // node of ours.
-  // Set by init() from slot_of_node_: one load per frame instead of the split, the node
-  // lookup and the function's comparisons.
-  std::array<std::uint8_t, can::kMaxStandardId + 1> route_{};
+  // Per bus and 11-bit COB-ID (CiA 301 §7.3.3 pre-defined connection set: function code |
+  // node-ID), what handle() does with a frame of that id received on that bus: the slot of
+  // its node (bits 0-2) and the kind of its function code (bits 3-5, RouteKind in
+  // joint_drives.cpp); 0xFE: one of our nodes, but it is on the other bus; 0xFF: no node of
+  // ours. Set by init() from slot_of_node_: one load and one compare per frame pass a
+  // drive's TPDO (instead of the split, the node lookup, the function's comparisons and
+  // the bus check).
+  std::array<std::array<std::uint8_t, can::kMaxStandardId + 1>, kMaxBuses> route_{};
   std::array<std::uint8_t, kSlots> bus_of_slot_{};  // slot_bus(), set by init()
   // Per bus: 0xFF in the bytes of its slots, as tpdo_seen_ read as one word (set by init();
   // write() clears a bus's slots with one mask). kSlots == 8: one 64-bit word.
