@@ -816,3 +816,56 @@ TEST(JointDrivesPerNode, EachNodeHasItsOwnSdoTimeout) {
   const int own = cycles_to_timeout(10 * kMs);
   EXPECT_NEAR(wide - own, 40, 2) << wide << " vs " << own;
 }
+
+// The facade's COB-ID dispatch on two buses (issue 23 made the route table per bus): a
+// drive's TPDO counts as wrong_bus on the other bus and is not decoded there, the same
+// frame on the drive's own bus is decoded, a COB-ID of no node of ours counts as
+// unknown_id on either bus, and an extended id never matches a node.
+TEST(JointDrives, FramesOfANodeOnTheOtherBusAreCountedNotDecoded) {
+  can::InprocBus bus0, bus1;
+  can::InprocPort* m0 = bus0.attach();
+  can::InprocPort* m1 = bus1.attach();
+  can::InprocPort* n0 = bus0.attach();
+  can::InprocPort* n1 = bus1.attach();
+  ASSERT_TRUE(m0 && m1 && n0 && n1);
+  JointDrivesConfig cfg{};  // joints 1-4 on bus 0, 5-7 on bus 1
+  cfg.sensor.node = 0;
+  cfg.pdo_format = c301::PdoFormat::kClassic;
+  cfg.rated_torque_mnm.fill(kRated);
+  cfg.increments_per_rad.fill(kIncPerRad);
+  cfg.velocity_units_per_rad_s.fill(kVelPerRadS);
+  ASSERT_EQ(cfg.bus[4], 1u);
+  can::Port* const ports[] = {m0, m1};
+  JointDrives drives;
+  ASSERT_EQ(drives.init(std::span<can::Port* const>(ports), cfg), Status::kOk);
+  // TPDO2 of joint 5 (node 5): velocity actual 2000 units, torque actual unmapped.
+  Frame f{};
+  const std::uint8_t data[] = {0xD0, 0x07, 0x00, 0x00};
+  ASSERT_EQ(can::make_classic(c301::cob::kTpdo1Base + c301::cob::kPdoStep + cfg.node[4], data, f),
+            Status::kOk);
+  JointFeedback fb{};
+  ASSERT_EQ(n0->send(f), Status::kOk);  // on bus 0: not where node 5 is
+  (void)bus0.deliver(kMs);
+  ASSERT_EQ(drives.read(kMs, fb), Status::kOk);
+  EXPECT_EQ(drives.counters().wrong_bus, 1u);
+  EXPECT_EQ(drives.counters().unknown_id, 0u);
+  EXPECT_EQ(fb.qd[4], 0.0);
+  ASSERT_EQ(n1->send(f), Status::kOk);  // on bus 1: decoded
+  (void)bus1.deliver(2 * kMs);
+  ASSERT_EQ(drives.read(2 * kMs, fb), Status::kOk);
+  EXPECT_EQ(drives.counters().wrong_bus, 1u);
+  EXPECT_EQ(fb.qd[4], 2000.0 / kVelPerRadS);
+  Frame other{};
+  ASSERT_EQ(can::make_classic(c301::cob::kTpdo1Base + 0x30, data, other), Status::kOk);
+  Frame ext{};
+  ASSERT_EQ(can::make_classic(f.id, data, ext, /*extended=*/true), Status::kOk);
+  ASSERT_EQ(n0->send(other), Status::kOk);
+  ASSERT_EQ(n1->send(other), Status::kOk);
+  ASSERT_EQ(n1->send(ext), Status::kOk);
+  (void)bus0.deliver(3 * kMs);
+  (void)bus1.deliver(3 * kMs);
+  ASSERT_EQ(drives.read(3 * kMs, fb), Status::kOk);
+  EXPECT_EQ(drives.counters().unknown_id, 3u);
+  EXPECT_EQ(drives.counters().wrong_bus, 1u);
+  EXPECT_EQ(drives.counters().malformed, 0u);
+}
