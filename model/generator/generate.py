@@ -628,15 +628,38 @@ def build_dynamics(model, with_fk=True, with_m=True, with_g=True, with_c=True):
         for k, (a, b) in enumerate(upper):
             dMj[a][b] = dMj[b][a] = outs[k]
         dM.append(dMj)
-    qd = model.qd
-    half = sp.Rational(1, 2)
+    # C_il = 1/2 sum_k (dM_il/dq_k + dM_ik/dq_l - dM_lk/dq_i) qd_k = D_il + B_il with the
+    # symmetric D = 1/2 dM/dt and the antisymmetric B_il = 1/2 sum_k (dM_ik/dq_l - dM_lk/dq_i) qd_k:
+    # D and B are formed once per pair i < l (C_li = D_il - B_il), and the factor 1/2 is
+    # carried by the half velocities h_k = qd_k / 2 (exact: a power of two), so that each
+    # term is one product.
+    hq = [sp.Symbol(f"hqd{k + 1}") for k in range(N)]
+    for k in range(N):
+        prog.assign.append((hq[k], sp.Rational(1, 2) * model.qd[k]))
+    D = [[None] * N for _ in range(N)]
+    B = [[sp.Integer(0)] * N for _ in range(N)]
+    for i in range(N):
+        for l in range(i, N):
+            D[i][l] = D[l][i] = sum((dM[k][i][l] * hq[k] for k in range(N)), sp.Integer(0))
+            if l > i:
+                b = sum(((dM[l][i][k] - dM[i][l][k]) * hq[k] for k in range(N)), sp.Integer(0))
+                B[i][l], B[l][i] = b, -b
+    d_syms, b_syms = {}, {}
+    for i in range(N):
+        for l in range(i, N):
+            for table, mat, name in ((d_syms, D, "cd"), (b_syms, B, "cb")):
+                e = mat[i][l]
+                if e.is_Symbol or e.is_Number:
+                    table[(i, l)] = e
+                else:
+                    sym = sp.Symbol(f"{name}{i}{l}")
+                    tang_assign.append((sym, e))
+                    table[(i, l)] = sym
     C_ex = []
     for i in range(N):
         for l in range(N):
-            mdot = sum((dM[j][i][l] * qd[j] for j in range(N)), sp.Integer(0))
-            a_il = sum((dM[l][i][k] * qd[k] for k in range(N)), sp.Integer(0))
-            a_li = sum((dM[i][l][k] * qd[k] for k in range(N)), sp.Integer(0))
-            C_ex.append(half * (mdot + a_il - a_li))
+            a, b = min(i, l), max(i, l)
+            C_ex.append(d_syms[(a, b)] + (b_syms[(a, b)] if i <= l else -b_syms[(a, b)]))
     # Second cse over the tangent program and C (the tangent expressions share products).
     syms = sp.numbered_symbols("y")
     t_exprs = [e for _, e in tang_assign]
