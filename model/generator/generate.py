@@ -407,6 +407,13 @@ def forward_mode(assign, outputs, seeds, prefix):
     tan = dict(seeds)
     new = []
     names = sp.numbered_symbols(prefix)
+    # A tangent that is (up to its sign) a value the program already has costs nothing: the
+    # derivative of a rotated component, c a - s b, is -(s a + c b), the other component of
+    # the same rotation. Structurally equal expressions evaluate identically, so this
+    # changes no result.
+    known = {}
+    for s, e in assign:
+        known.setdefault(e, s)
     for s, e in assign:
         de = sp.Integer(0)
         for a in sorted(e.free_symbols, key=lambda x: x.name):
@@ -415,9 +422,14 @@ def forward_mode(assign, outputs, seeds, prefix):
         if de != 0:
             if de.is_Symbol or de.is_Number:
                 tan[s] = de
+            elif de in known:
+                tan[s] = known[de]
+            elif -de in known:
+                tan[s] = -known[-de]
             else:
                 t = next(names)
                 new.append((t, de))
+                known.setdefault(de, t)
                 tan[s] = t
     outs = []
     for e in outputs:
