@@ -4,6 +4,10 @@
 #ifdef LWRCTL_HAVE_SOCKETCAN
 #include "bus/socketcan_plant.hpp"
 #include "lwrctl/board/config_file.hpp"
+#include "lwrctl/emulated/drive.hpp"
+#include "lwrctl/emulated/ft_sensor.hpp"
+#include "lwrctl/emulated/plant_io.hpp"
+#include "lwrctl/hal/can/inproc_bus.hpp"
 #endif
 
 #include <algorithm>
@@ -261,6 +265,24 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
       // A bad EDS ends the plant with exit 3 (eds::Error: file, section, line) before
       // an interface opens.
       (void)emulated::dictionary_from_eds(emulated::eds::load(id.source), id.node);
+    }
+    // An EDS that reads well but lacks an object the emulator's behaviour uses is refused
+    // by the node's constructor: build each node once on a scratch in-process bus, so that
+    // this too is exit 3 (naming the EDS and the object) before an interface opens.
+    try {
+      hal::can::InprocBus scratch;
+      emulated::HoldPlant hold;
+      emulated::ConstantForce no_force;
+      for (std::size_t j = 0; j < hal::kJointCount; ++j) {
+        emulated::DriveConfig dc = drive_config(po.net, po.arm, j);
+        dc.eds = po.eds[j];
+        emulated::EmulatedDrive trial(*scratch.attach(), hold, dc);
+      }
+      emulated::SensorConfig sensor_cfg = sensor_config(po.net);
+      sensor_cfg.eds = po.eds[hal::kSensorSlot];
+      emulated::EmulatedForceSensor trial(*scratch.attach(), no_force, sensor_cfg);
+    } catch (const std::invalid_argument& e) {
+      throw board::ConfigError(e.what());
     }
     po.dt = dt;
     po.rt_priority = ro.rt_priority;
