@@ -12,16 +12,11 @@
 #   bitrates.sh BUILD_DIR OUT_DIR
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-src=$(cd "$here/../.." && pwd)
-build=$(cd "$1" && pwd)
-out=$2
-rm -rf "$out"
-mkdir -p "$out"
-out=$(cd "$out" && pwd)
+# shellcheck source=vm-common.sh
+source "$here/vm-common.sh"
+vm_setup "$1" "$2"
 sim=$build/sim_host/lwrctl-sim
 board=$build/firmware/boards/linux/lwrctl-board
-py=/usr/bin/python3
-[[ -x $py ]] || py=python3
 
 # The committed bus file with its wall-clock values raised for software emulation, as in
 # vcan.board_aarch64_matches_x86: SYNC every 10 ms, SDO and heartbeat timeouts 10 s.
@@ -32,15 +27,8 @@ b.update(sync_period_ms=10.0, sdo_timeout_ms=10000, heartbeat_timeout_ms=10000)
 json.dump(b, open(sys.argv[2], "w"), indent=1)
 PY
 
-cat >"$out/guest.sh" <<GUEST
-#!/bin/bash
-set -u
-cd "$out"
-wait_for() { for i in \$(seq 300); do grep -q "\$1" "\$2" 2>/dev/null && return 0; sleep 0.1; done; return 1; }
-# The bus file's interfaces, as CAN FD vcan buses.
-for dev in can0 can1; do
-  ip link add dev \$dev type vcan && ip link set \$dev mtu 72 && ip link set \$dev up || exit 121
-done
+vm_guest_header can0 can1 >"$out/guest.sh"
+cat >>"$out/guest.sh" <<GUEST
 for run in check set; do
   [[ \$run == set ]] && opt=--set-bitrates || opt=
   "$sim" plant --can can0,can1 case1 --duration 0.3 --out \$run/plant --no-plots --rt-priority 70 \
@@ -58,11 +46,5 @@ ip -d link show can0 >ip_link_can0.txt 2>&1
 cat *.board.txt
 exit 0
 GUEST
-chmod +x "$out/guest.sh"
-set +e
-"$here/run-in-vm.sh" --image "$build/vcan-vm" --out "$out" --timeout 600 -- "$out/guest.sh"
-rc=$?
-set -e
-[[ $rc -eq 77 ]] && exit 77
-[[ $rc -eq 0 ]] || { echo "FAIL: the VM run failed (rc $rc)"; exit 1; }
+vm_run 600
 exec "$here/check_bitrates.sh" "$out"

@@ -17,19 +17,14 @@
 # otherwise it runs.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-src=$(cd "$here/../.." && pwd)
-build=$(cd "$1" && pwd)
-out=$2
-rm -rf "$out"
-mkdir -p "$out"
-out=$(cd "$out" && pwd)
+# shellcheck source=vm-common.sh
+source "$here/vm-common.sh"
+vm_setup "$1" "$2"
 sim=$build/sim_host/lwrctl-sim
 board_x86=$build/firmware/boards/linux/lwrctl-board
 cross=$build/aarch64-check
 board_a64=$cross/firmware/boards/linux/lwrctl-board
 config=$src/firmware/boards/linux/config
-py=/usr/bin/python3
-[[ -x $py ]] || py=python3
 
 command -v aarch64-linux-gnu-g++ >/dev/null ||
   { echo "SKIPPED: aarch64-linux-gnu-g++ not found (scripts/deps test installs g++-aarch64-linux-gnu)"; exit 77; }
@@ -113,15 +108,8 @@ b.update(sync_period_ms=10.0, sdo_timeout_ms=10000, heartbeat_timeout_ms=10000)
 json.dump(b, open(sys.argv[4], "w"), indent=1)
 PY
 
-cat >"$out/guest.sh" <<GUEST
-#!/bin/bash
-set -u
-cd "$out"
-wait_for() { for i in \$(seq 300); do grep -q "\$1" "\$2" 2>/dev/null && return 0; sleep 0.1; done; return 1; }
-# The bus file's interfaces, as CAN FD vcan buses.
-for dev in can0 can1; do
-  ip link add dev \$dev type vcan && ip link set \$dev mtu 72 && ip link set \$dev up || exit 121
-done
+vm_guest_header can0 can1 >"$out/guest.sh"
+cat >>"$out/guest.sh" <<GUEST
 # Without the preload library: how qemu-user alone fares with the port (printed by the
 # check, not asserted: a later QEMU may translate the options).
 "$qemu" -L /usr/aarch64-linux-gnu "$board_a64" --bus "$out/bus_vm.json" --communication-test \
@@ -145,11 +133,5 @@ done
 cat *.board.txt *.plant.txt
 exit 0
 GUEST
-chmod +x "$out/guest.sh"
-set +e
-"$here/run-in-vm.sh" --image "$build/vcan-vm" --out "$out" --timeout 1500 -- "$out/guest.sh"
-rc=$?
-set -e
-[[ $rc -eq 77 ]] && exit 77
-[[ $rc -eq 0 ]] || { echo "FAIL: the VM run failed (rc $rc)"; exit 1; }
+vm_run 1500
 exec "$py" "$here/check_board_aarch64.py" "$out"

@@ -15,16 +15,11 @@
 # Usage: bus-file.sh BUILD_DIR OUT_DIR
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-src=$(cd "$here/../.." && pwd)
-build=$(cd "$1" && pwd)
-out=$2
-rm -rf "$out"
-mkdir -p "$out"
-out=$(cd "$out" && pwd)
+# shellcheck source=vm-common.sh
+source "$here/vm-common.sh"
+vm_setup "$1" "$2"
 sim=$build/sim_host/lwrctl-sim
 ctrl=$build/sim_host/lwrctl-ctrl
-py=/usr/bin/python3
-[[ -x $py ]] || py=python3
 
 # The shortened Case I of vcan.two_process (the contact first, push A from 1.0 s for
 # 1.2 s, 0.3 s more) and the moved bus file.
@@ -49,16 +44,9 @@ PY
 # The wall-clock options of vcan.two_process (a tenth of real time, raised timeouts, the
 # feedback window: software emulation), given on the command line: they override the
 # file's SYNC period and timeouts, the drive data stay the file's.
-cat >"$out/guest.sh" <<GUEST
-#!/bin/bash
-set -u
-cd "$out"
+vm_guest_header can0 can1 >"$out/guest.sh"
+cat >>"$out/guest.sh" <<GUEST
 common="--sdo-timeout-ms 500 --heartbeat-timeout-ms 500 --period-ms 10 --feedback-window-us 500000"
-wait_for() { for i in \$(seq 300); do grep -q "\$1" "\$2" 2>/dev/null && return 0; sleep 0.1; done; return 1; }
-# The bus file's interfaces, as CAN FD vcan buses.
-for dev in can0 can1; do
-  ip link add dev \$dev type vcan && ip link set \$dev mtu 72 && ip link set \$dev up || exit 121
-done
 for run in committed moved; do
   [[ \$run == moved ]] && bus="--bus $out/bus_moved.json" || bus=""
   chrt -f 60 candump -r 8388608 -L can0 can1 >\$run.candump.log &
@@ -79,11 +67,5 @@ done
 cat *.ctrl.txt *.plant.txt
 exit 0
 GUEST
-chmod +x "$out/guest.sh"
-set +e
-"$here/run-in-vm.sh" --image "$build/vcan-vm" --out "$out" --timeout 600 -- "$out/guest.sh"
-rc=$?
-set -e
-[[ $rc -eq 77 ]] && exit 77
-[[ $rc -eq 0 ]] || { echo "FAIL: the VM run failed (rc $rc)"; exit 1; }
+vm_run 600
 exec "$py" "$here/check_bus_file.py" "$out"

@@ -15,16 +15,12 @@
 # Usage: two-process.sh BUILD_DIR OUT_DIR
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
-build=$(cd "$1" && pwd)
-out=$2
-rm -rf "$out"
-mkdir -p "$out"
-out=$(cd "$out" && pwd)
+# shellcheck source=vm-common.sh
+source "$here/vm-common.sh"
+vm_setup "$1" "$2"
 sim=$build/sim_host/lwrctl-sim
 ctrl=$build/sim_host/lwrctl-ctrl
 board=$build/firmware/boards/linux/lwrctl-board
-py=/usr/bin/python3
-[[ -x $py ]] || py=python3
 
 # The shortened cases: push A (Case I: after the contact, from 1.0 s; Cases II and III
 # from 0.5 s) for 1.2 s, then 0.3 s more.
@@ -55,12 +51,9 @@ done
 # stale-data reaction has its own tests on the in-process bus). The facade's timeouts
 # are raised for the same stalls; the plant at SCHED_FIFO below the controller (on real
 # hardware they are separate machines).
-cat >"$out/guest.sh" <<GUEST
-#!/bin/bash
-set -u
-cd "$out"
+vm_guest_header >"$out/guest.sh"
+cat >>"$out/guest.sh" <<GUEST
 common="--sdo-timeout-ms 500 --heartbeat-timeout-ms 500 --period-ms 10 --feedback-window-us 500000"
-wait_for() { for i in \$(seq 300); do grep -q "\$1" "\$2" 2>/dev/null && return 0; sleep 0.1; done; return 1; }
 
 # 1. Lifecycle with candump and cansend.
 # candump at real-time priority with a large socket buffer: at the normal priority it
@@ -128,12 +121,6 @@ echo "alone plant rc=\$?" >>rc.txt
 cat life_ctrl.txt life_plant.txt int_ctrl.txt int_plant.txt *.ctrl.txt *.plant.txt board_*.txt alone_plant.txt
 exit 0
 GUEST
-chmod +x "$out/guest.sh"
-set +e
-"$here/run-in-vm.sh" --image "$build/vcan-vm" --out "$out" --timeout 540 -- "$out/guest.sh"
-rc=$?
-set -e
-[[ $rc -eq 77 ]] && exit 77
-[[ $rc -eq 0 ]] || { echo "FAIL: the VM run failed (rc $rc)"; exit 1; }
+vm_run 540
 
 exec "$py" "$here/check_two_process.py" "$out"
