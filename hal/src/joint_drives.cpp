@@ -75,6 +75,42 @@ std::uint8_t fresh_joints(const std::array<std::uint8_t, kJointCount + 1>& seen)
 }
 }  // namespace
 
+DrivePdoMappings drive_pdo_mappings(TorqueObject t) noexcept {
+  using cia301::PdoEntry;
+  DrivePdoMappings m;
+  m.rpdo1.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
+  m.tpdo1.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
+  m.tpdo1.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
+  m.tpdo2.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
+  if (t == TorqueObject::kTargetTorqueFine) {
+    // Fine: 16 + 32 + 32 bits of statusword, position and torque actual exceed a classic
+    // PDO's 64: torque actual moves next to the velocity.
+    m.rpdo1.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
+    m.tpdo2.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
+    m.tpdo1.count = 2;
+    m.tpdo2.count = 2;
+  } else {
+    m.rpdo1.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
+    m.tpdo1.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
+    m.tpdo1.count = 3;
+    m.tpdo2.count = 1;
+  }
+  m.rpdo1.count = 2;
+  return m;
+}
+
+SensorPdoMappings sensor_pdo_mappings() noexcept {
+  using cia301::PdoEntry;
+  SensorPdoMappings m;
+  m.tpdo1.entries[0] = PdoEntry{kSensorForce, 1, obj::kBits32};
+  m.tpdo1.entries[1] = PdoEntry{kSensorForce, 2, obj::kBits32};
+  m.tpdo1.count = 2;
+  m.tpdo2.entries[0] = PdoEntry{kSensorForce, 3, obj::kBits32};
+  m.tpdo2.entries[1] = PdoEntry{kSensorStatus, 0, obj::kBits8};
+  m.tpdo2.count = 2;
+  return m;
+}
+
 JointDrivesConfig single_bus(JointDrivesConfig c) noexcept {
   c.bus.fill(0);
   c.sensor.bus = 0;
@@ -139,42 +175,21 @@ Status JointDrives::init(std::span<can::Port* const> ports, const JointDrivesCon
   for (std::size_t j = 0; j < kJointCount; ++j)
     torque_fine_[j] = torque_object_of(cfg, j) == TorqueObject::kTargetTorqueFine;
   for (std::size_t k = 0; k < 2; ++k) {
+    const DrivePdoMappings m = drive_pdo_mappings(k == 1 ? TorqueObject::kTargetTorqueFine
+                                                         : TorqueObject::kTargetTorquePerMille);
     cia301::PdoMapping &r = rpdo1_[k], &t1 = tpdo1_[k], &t2 = tpdo2_[k];
-    r = {};
-    r.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
-    t1 = {};
-    t1.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
-    t1.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
-    t2 = {};
-    t2.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
-    if (k == 1) {
-      // Fine: 16 + 32 + 32 bits of statusword, position and torque actual exceed a classic
-      // PDO's 64: torque actual moves next to the velocity.
-      r.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
-      t2.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
-      t1.count = 2;
-      t2.count = 2;
-    } else {
-      r.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
-      t1.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
-      t1.count = 3;
-      t2.count = 1;
-    }
-    r.count = 2;
+    r = m.rpdo1;
+    t1 = m.tpdo1;
+    t2 = m.tpdo2;
     if (cia301::make_layout(r, rpdo1_layout_[k]) != Status::kOk ||
         cia301::make_layout(t1, tpdo1_layout_[k]) != Status::kOk ||
         cia301::make_layout(t2, tpdo2_layout_[k]) != Status::kOk) {
       return Status::kInvalidArgument;
     }
   }
-  sensor_tpdo1_ = {};
-  sensor_tpdo1_.entries[0] = PdoEntry{kSensorForce, 1, obj::kBits32};
-  sensor_tpdo1_.entries[1] = PdoEntry{kSensorForce, 2, obj::kBits32};
-  sensor_tpdo1_.count = 2;
-  sensor_tpdo2_ = {};
-  sensor_tpdo2_.entries[0] = PdoEntry{kSensorForce, 3, obj::kBits32};
-  sensor_tpdo2_.entries[1] = PdoEntry{kSensorStatus, 0, obj::kBits8};
-  sensor_tpdo2_.count = 2;
+  const SensorPdoMappings sm = sensor_pdo_mappings();
+  sensor_tpdo1_ = sm.tpdo1;
+  sensor_tpdo2_ = sm.tpdo2;
   if (cia301::make_layout(sensor_tpdo1_, sensor_tpdo1_layout_) != Status::kOk ||
       cia301::make_layout(sensor_tpdo2_, sensor_tpdo2_layout_) != Status::kOk) {
     return Status::kInvalidArgument;

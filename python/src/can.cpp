@@ -22,6 +22,7 @@
 #include "lwrctl/hal/cia301/sync.hpp"
 #include "lwrctl/hal/cia402/objects.hpp"
 #include "lwrctl/hal/cia402/state_machine.hpp"
+#include "lwrctl/hal/joint_drives.hpp"
 
 namespace lwrctl::python {
 namespace {
@@ -52,34 +53,15 @@ struct Mapping {
   bool known = false;
 };
 
-// The PDO mappings of JointDrives::init (hal/src/joint_drives.cpp) for drives on nodes
-// `drives` and the force sensor on `sensor`, keyed by COB-ID.
+// The PDO mappings of JointDrives::init (hal::drive_pdo_mappings, sensor_pdo_mappings) for drives
+// on nodes `drives` and the force sensor on `sensor`, keyed by COB-ID.
 std::map<std::uint32_t, c301::PdoMapping> joint_drives_mapping(const std::vector<int>& drives,
                                                                int sensor, bool fine) {
-  using c301::PdoEntry;
-  c301::PdoMapping rpdo1{}, tpdo1{}, tpdo2{}, s1{}, s2{};
-  rpdo1.entries[0] = PdoEntry{obj::kControlword, 0, obj::kBits16};
-  tpdo1.entries[0] = PdoEntry{obj::kStatusword, 0, obj::kBits16};
-  tpdo1.entries[1] = PdoEntry{obj::kPositionActual, 0, obj::kBits32};
-  tpdo2.entries[0] = PdoEntry{obj::kVelocityActual, 0, obj::kBits32};
-  if (fine) {
-    rpdo1.entries[1] = PdoEntry{obj::kTargetTorqueFine, 0, obj::kBits32};
-    tpdo2.entries[1] = PdoEntry{obj::kTorqueActualFine, 0, obj::kBits32};
-    tpdo1.count = 2;
-    tpdo2.count = 2;
-  } else {
-    rpdo1.entries[1] = PdoEntry{obj::kTargetTorque, 0, obj::kBits16};
-    tpdo1.entries[2] = PdoEntry{obj::kTorqueActual, 0, obj::kBits16};
-    tpdo1.count = 3;
-    tpdo2.count = 1;
-  }
-  rpdo1.count = 2;
-  s1.entries[0] = PdoEntry{0x2100, 1, obj::kBits32};
-  s1.entries[1] = PdoEntry{0x2100, 2, obj::kBits32};
-  s1.count = 2;
-  s2.entries[0] = PdoEntry{0x2100, 3, obj::kBits32};
-  s2.entries[1] = PdoEntry{0x2101, 0, obj::kBits8};
-  s2.count = 2;
+  const hal::DrivePdoMappings d = hal::drive_pdo_mappings(
+      fine ? hal::TorqueObject::kTargetTorqueFine : hal::TorqueObject::kTargetTorquePerMille);
+  const c301::PdoMapping &rpdo1 = d.rpdo1, &tpdo1 = d.tpdo1, &tpdo2 = d.tpdo2;
+  const hal::SensorPdoMappings sm = hal::sensor_pdo_mappings();
+  const c301::PdoMapping &s1 = sm.tpdo1, &s2 = sm.tpdo2;
   std::map<std::uint32_t, c301::PdoMapping> m;
   for (int n : drives) {
     const auto node = static_cast<std::uint32_t>(n);

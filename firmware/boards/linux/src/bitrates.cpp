@@ -103,13 +103,18 @@ BitrateResult prepare_bitrates(const char* prog, LinkControl& links,
         {"interface", iface}, {"file", {{"bitrate", w.bitrate}, {"fd", fd}}}, {"set", false}};
     if (fd) rec["file"]["data_bitrate"] = w.data_bitrate;
     nl::LinkInfo h;
-    if (const int e = links.get_link(iface, h); e != 0) {
-      err << prog << ": cannot read the link of " << iface
-          << " (rtnetlink RTM_GETLINK): " << std::strerror(e) << "; nothing was sent\n";
-      res.rc = kExitBus;
-      return res;
-    }
-    rec["interface_read"] = have_json(h);
+    // The interface as the kernel has it (RTM_GETLINK), recorded; false: exit 7, nothing sent.
+    auto read_link = [&]() {
+      if (const int e = links.get_link(iface, h); e != 0) {
+        err << prog << ": cannot read the link of " << iface
+            << " (rtnetlink RTM_GETLINK): " << std::strerror(e) << "; nothing was sent\n";
+        res.rc = kExitBus;
+        return false;
+      }
+      rec["interface_read"] = have_json(h);
+      return true;
+    };
+    if (!read_link()) return res;
     BitrateCheck c = compare_bitrates(iface, w, fd, h);
     if (c.verdict == BitrateVerdict::kVirtual) {
       out << prog << ": " << iface << " is a virtual CAN interface (" << h.kind.data()
@@ -133,13 +138,7 @@ BitrateResult prepare_bitrates(const char* prog, LinkControl& links,
       }
       rec["set"] = true;
       // What the kernel made of it: read back and compared as without the option.
-      if (const int e = links.get_link(iface, h); e != 0) {
-        err << prog << ": cannot read the link of " << iface
-            << " (rtnetlink RTM_GETLINK): " << std::strerror(e) << "; nothing was sent\n";
-        res.rc = kExitBus;
-        return res;
-      }
-      rec["interface_read"] = have_json(h);
+      if (!read_link()) return res;
       c = compare_bitrates(iface, w, fd, h);
       out << prog << ": " << iface << ": set " << rates_text(w.bitrate, w.data_bitrate, fd)
           << " (link down, bit timing, link up)\n";

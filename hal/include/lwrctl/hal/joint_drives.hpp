@@ -120,6 +120,19 @@ struct JointDrivesConfig {
                                                             : c.torque_object;
 }
 
+// The PDO mappings init() writes (CiA 301 §7.4.7): a drive's RPDO1 (controlword, target
+// torque), TPDO1 and TPDO2 (statusword, position, velocity, torque actual) for its torque
+// object, and the force sensor's TPDO1 and TPDO2 (force x, y / force z, status). One
+// definition, for the facade and for tools that decode its bus logs.
+struct DrivePdoMappings {
+  cia301::PdoMapping rpdo1{}, tpdo1{}, tpdo2{};
+};
+[[nodiscard]] DrivePdoMappings drive_pdo_mappings(TorqueObject t) noexcept;
+struct SensorPdoMappings {
+  cia301::PdoMapping tpdo1{}, tpdo2{};
+};
+[[nodiscard]] SensorPdoMappings sensor_pdo_mappings() noexcept;
+
 // Every drive and the sensor on port 0, classic frames (one bus: for rigs and benches;
 // 2.9 ms of frames per cycle at 1 Mbit/s, so not for a 1 kHz arm).
 [[nodiscard]] JointDrivesConfig single_bus(JointDrivesConfig c = {}) noexcept;
