@@ -6,6 +6,6 @@ namespace lwrctl::firmware {
 
 template class Controller<CaseI>;
 template void project<CaseI>(const BasisConfig<CaseI::kMainLevels>&, const DlsConfig&,
-                               Projection<CaseI>&) noexcept;
+                             Projection<CaseI>&, ChainOutputs) noexcept;
 
 }  // namespace lwrctl::firmware

@@ -6,6 +6,6 @@ namespace lwrctl::firmware {
 
 template class Controller<CaseII>;
 template void project<CaseII>(const BasisConfig<CaseII::kMainLevels>&, const DlsConfig&,
-                               Projection<CaseII>&) noexcept;
+                              Projection<CaseII>&, ChainOutputs) noexcept;
 
 }  // namespace lwrctl::firmware

@@ -6,6 +6,6 @@ namespace lwrctl::firmware {
 
 template class Controller<CaseIII>;
 template void project<CaseIII>(const BasisConfig<CaseIII::kMainLevels>&, const DlsConfig&,
-                               Projection<CaseIII>&) noexcept;
+                               Projection<CaseIII>&, ChainOutputs) noexcept;
 
 }  // namespace lwrctl::firmware

@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cstdio>
 #include <random>
 
 #include "lwrctl/firmware/paper_cases.hpp"
@@ -276,8 +278,8 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     for (const auto& [So_, Ss_] : {std::pair<MatR, MatR>{MatR::Identity(), MatR::Identity()},
                                    std::pair<MatR, MatR>{So, Ss}}) {
       Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
-      add_null_space_torque(po.null, curve.C, po.momentum, mdot_qd, qerr, ns, So_, to);
-      add_null_space_torque(ps.null, curve.C, ps.momentum, mdot_qd, qerr, ns, Ss_, ts);
+      add_null_space_torque(po, curve.C, po.momentum, mdot_qd, qerr, ns, So_, to);
+      add_null_space_torque(ps, curve.C, ps.momentum, mdot_qd, qerr, ns, Ss_, ts);
       EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
       // ... and equal to eq. 26 in eq. 19 written out with the matrices (the firmware
       // evaluates it with products of vectors only, task_law.hpp):
@@ -413,9 +415,81 @@ void check_lu_bound(std::mt19937& rng) {
     for (int i = 0; i < M; ++i) b(i) = n01(rng);
     const V x = lu.solve(b);
     EXPECT_LT((A * x - b).cwiseAbs().maxCoeff(), 1e-9 * (1.0 + exact) * (1.0 + b.norm()));
+    const V xt = lu.solve_transposed(b);  // null_space_zdot_times()
+    EXPECT_LT((A.transpose() * xt - b).cwiseAbs().maxCoeff(),
+              1e-9 * (1.0 + exact) * (1.0 + b.norm()));
   }
   // Not a vacuous bound: within a modest factor of the norm on these matrices.
   EXPECT_LT(worst_ratio, 1e4);
+}
+
+// The cycle's chain (ChainOutputs::kCycle) leaves the null level's Zdot_r unformed and
+// applies it by the transposed pass of null_space_zdot_times(): the product equals the
+// formed Zdot_r's to round-off, for Ott's basis (the transposed pass) and the SVD basis
+// (formed either way), on the paper's stacks and on a one-level and a three-level stack
+// (the pass's sum over the levels above), and every other output of the chain is the same.
+using OneLevel = TaskStack<Level<PositionTask<TaskPoint::kToolTip, axis::kXYZ>>>;
+using ThreeLevels = TaskStack<Level<PositionTask<TaskPoint::kToolTip, axis::kXY>>,
+                              Level<PositionTask<TaskPoint::kWrist, axis::kXY>>,
+                              Level<PositionTask<TaskPoint::kToolTip, axis::kZ>>>;
+using ZdotStacks = ::testing::Types<CaseI, CaseII, CaseIII, OneLevel, ThreeLevels>;
+template <class T>
+class NullSpaceZdot : public ::testing::Test {};
+TYPED_TEST_SUITE(NullSpaceZdot, ZdotStacks, test::StackNames);
+
+TYPED_TEST(NullSpaceZdot, CycleChainAppliesTheUnformedDerivative) {
+  using Stack = TypeParam;
+  std::mt19937 rng(4711);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  DlsConfig dls{};
+  dls.threshold = 1e-12;
+  int transposed = 0;
+  double worst = 0.0;
+  for (const bool use_svd : {false, true}) {
+    for (int trial = 0; trial < 40; ++trial) {
+      RandomCurve<Stack> curve(rng);
+      Projection<Stack> all, cycle;
+      curve.set(all, 0.0);
+      curve.set(cycle, 0.0);
+      const auto basis = use_svd ? svd_basis<Stack>() : ott_basis<Stack>();
+      project<Stack>(basis, dls, all, ChainOutputs::kAll);
+      project<Stack>(basis, dls, cycle, ChainOutputs::kCycle);
+      constexpr int I = Stack::kMainLevels - 1;
+      const bool unformed = !cycle.template level<I>().basis_work.zdot_formed;
+      EXPECT_EQ(unformed, !use_svd);
+      EXPECT_TRUE(all.template level<I>().basis_work.zdot_formed);
+      if (unformed) ++transposed;
+      EXPECT_EQ(cycle.null.Z, all.null.Z);
+      EXPECT_EQ(cycle.null.proj.Lz, all.null.proj.Lz);
+      for_each_level<Stack>([&](auto level) {
+        constexpr int i = decltype(level)::value;
+        EXPECT_EQ(cycle.template level<i>().bias, all.template level<i>().bias);
+        EXPECT_EQ(cycle.template level<i>().Jbar, all.template level<i>().Jbar);
+      });
+      for (int k = 0; k < 5; ++k) {
+        Vec7 v;
+        for (int j = 0; j < 7; ++j) v(j) = n01(rng);
+        const auto expected = (all.null.Z_dot * v).eval();
+        const auto got = null_space_zdot_times(cycle, v);
+        // Round-off of the same chain in another order: relative eps times the condition
+        // of the bases' J_a (rcond: each basis's own 1-norm measure, the smallest over the
+        // levels; 1 for the SVD basis, where the product is the formed one's).
+        double rcond = 1.0;
+        for_each_level<Stack>([&](auto level) {
+          constexpr int i = decltype(level)::value;
+          if (unformed) rcond = std::min(rcond, cycle.template level<i>().basis_work.rcond);
+        });
+        const double err = (got - expected).cwiseAbs().maxCoeff() /
+                           (1.0 + all.null.Z_dot.cwiseAbs().maxCoeff() * v.cwiseAbs().maxCoeff());
+        EXPECT_LT(err * rcond, 5e-14) << (use_svd ? "svd" : "ott") << " trial " << trial
+                                      << " rcond " << rcond << " error " << err;
+        worst = std::max(worst, err * rcond);
+        EXPECT_EQ(null_space_zdot_times(all, v), expected);  // formed: the stored Zdot_r
+      }
+    }
+  }
+  EXPECT_EQ(transposed, 40);
+  std::printf("worst error x rcond %.3g\n", worst);
 }
 
 TEST(PivotedLu, InverseNormBoundAndSolve) {

@@ -757,7 +757,7 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   Mat<Stack::kNullDim, Stack::kNullDim> S;
   out_.null_space_gain_scale =
       null_space_gain_shaping(proj_.null, config_.null_space, config_.loop, in.dt, S);
-  add_null_space_torque(proj_.null, mws_.C, proj_.momentum, Vec7(coriolis_ + coriolis_transposed_),
+  add_null_space_torque(proj_, mws_.C, proj_.momentum, Vec7(coriolis_ + coriolis_transposed_),
                         q_err, config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
@@ -859,7 +859,7 @@ void Controller<Stack>::process(const Input& in) noexcept {
   coriolis_transposed_.noalias() = mws_.C.transpose() * in.qd;  // C^T qd, for eq. 21 and eq. 26
   fill_jacobians();
   proj_.qd = in.qd;
-  project<Stack>(config_.basis, config_.dls, proj_);
+  project<Stack>(config_.basis, config_.dls, proj_, ChainOutputs::kCycle);
   out_.joint_gain_scale.setOnes();  // set by the joint impedance when it acts
 
   // Fallback decision on the estimate of the previous cycle, -r_{k-1}.

@@ -57,10 +57,10 @@ struct StackDefaults<CaseII> : GenericStackDefaults<CaseII> {
 // lwrctl_firmware (firmware/src/controller_case_*.cpp); tests that call project()
 // directly link it instead of instantiating it again.
 extern template void project<CaseI>(const BasisConfig<CaseI::kMainLevels>&, const DlsConfig&,
-                                    Projection<CaseI>&) noexcept;
+                                    Projection<CaseI>&, ChainOutputs) noexcept;
 extern template void project<CaseII>(const BasisConfig<CaseII::kMainLevels>&, const DlsConfig&,
-                                     Projection<CaseII>&) noexcept;
-extern template void project<CaseIII>(const BasisConfig<CaseIII::kMainLevels>&,
-                                      const DlsConfig&, Projection<CaseIII>&) noexcept;
+                                     Projection<CaseII>&, ChainOutputs) noexcept;
+extern template void project<CaseIII>(const BasisConfig<CaseIII::kMainLevels>&, const DlsConfig&,
+                                      Projection<CaseIII>&, ChainOutputs) noexcept;
 
 }  // namespace lwrctl::firmware

@@ -83,6 +83,27 @@ struct PivotedLu {
     }
     return x;
   }
+  // A^-T b (only when !singular): A^T = U^T L^T P, so U^T w = b (forward), L^T z = w
+  // (backward, unit diagonal) and x = P^T z.
+  [[nodiscard]] Eigen::Matrix<double, M, 1> solve_transposed(
+      const Eigen::Matrix<double, M, 1>& b) const noexcept {
+    Eigen::Matrix<double, M, 1> w;
+#pragma GCC unroll 8
+    for (int i = 0; i < M; ++i) {
+      double v = b(i);
+#pragma GCC unroll 8
+      for (int j = 0; j < i; ++j) v -= lu(j, i) * w(j);
+      w(i) = v * inv_pivot(i);
+    }
+#pragma GCC unroll 8
+    for (int i = M - 1; i >= 0; --i)
+#pragma GCC unroll 8
+      for (int j = i + 1; j < M; ++j) w(i) -= lu(j, i) * w(j);
+    Eigen::Matrix<double, M, 1> x;
+#pragma GCC unroll 8
+    for (int i = 0; i < M; ++i) x(perm[static_cast<std::size_t>(i)]) = w(i);
+    return x;
+  }
   template <int C>
   [[nodiscard]] Eigen::Matrix<double, M, C> solve(
       const Eigen::Matrix<double, M, C>& B) const noexcept requires(C != 1) {

@@ -68,15 +68,21 @@ struct BasisWork {
   // b columns is c (projected_velocity_in_range()). Valid when the last call chose kOtt.
   std::array<int, 7> b_cols{};
   std::array<int, 7> a_cols{};  // the a columns: Z(k, a[c]) = -X(c, k) (kOtt only)
+  bool zdot_formed = true;      // false: Zdot left to null_space_zdot_times() (kOtt only)
 };
 
 // `jdot_times(V)` returns Jdot V for a 7 x c matrix V: the chain never forms the
 // derivative of an augmented Jacobian below the first level (jbar_dot_times()), so the
 // basis asks for the one product it needs, Jdot Z^T (and, on the cold SVD path, Jdot).
+// form_zdot = false (Ott's basis only): Zdot is left unformed (zero) and
+// BasisWork::zdot_formed false; the chain then applies Zdot to a vector on demand
+// (null_space_zdot_times()), which is cheaper where only that product is needed. The SVD
+// basis always forms Zdot.
 template <int M, class JdotTimes>
 [[nodiscard]] BasisMethod null_space_basis(const Mat<M, 7>& J, const JdotTimes& jdot_times,
                                            std::uint8_t columns, double svd_rcond, BasisWork<M>& w,
-                                           Mat<7 - M, 7>& Z, Mat<7 - M, 7>& Zdot) noexcept {
+                                           Mat<7 - M, 7>& Z, Mat<7 - M, 7>& Zdot,
+                                           bool form_zdot = true) noexcept {
   static_assert(M >= 1 && M < 7, "null space must be non-trivial");
   constexpr int K = 7 - M;
   // Column split (fixed order: a columns ascending, then b columns ascending).
@@ -139,9 +145,11 @@ template <int M, class JdotTimes>
       for (int c = 0; c < M; ++c) Z(k, a[static_cast<std::size_t>(c)]) = -w.X(c, k);
       Z(k, b[static_cast<std::size_t>(k)]) = 1.0;
     }
+    Zdot.setZero();
+    w.zdot_formed = form_zdot;
+    if (!form_zdot) return BasisMethod::kOtt;
     w.JdotZt = jdot_times(Mat<7, K>(Z.transpose()));
     const Mat<M, K> dXa = ja_solve(w.JdotZt);  // rows of Zdot^T on the a columns
-    Zdot.setZero();
     for (int k = 0; k < K; ++k)
       for (int c = 0; c < M; ++c) Zdot(k, a[static_cast<std::size_t>(c)]) = -dXa(c, k);
     return BasisMethod::kOtt;
@@ -154,6 +162,7 @@ template <int M, class JdotTimes>
   linalg::svd_null_space_basis(J_rows, Jdot_rows, Z_rows, Zdot_rows);
   Z = Z_rows;
   Zdot = Zdot_rows;
+  w.zdot_formed = true;
   return BasisMethod::kSvd;
 }
 
@@ -301,7 +310,9 @@ struct LevelWork {
 // null_space_jbar()), Jbar_r^# = Z^T (eq. 11).
 template <int Nr>
 struct NullLevelWork {
-  Mat<Nr, 7> Z = Mat<Nr, 7>::Zero(), Z_dot = Mat<Nr, 7>::Zero();  // Z_{r-1} (a copy)
+  // Z_{r-1} (a copy); Z_dot is zero when project() left it unformed (ChainOutputs::kCycle,
+  // null_space_zdot_times()).
+  Mat<Nr, 7> Z = Mat<Nr, 7>::Zero(), Z_dot = Mat<Nr, 7>::Zero();
   ProjectorWork<Nr> proj;  // Z M and Lambda_r = Z M Z^T with its factor
 };
 
@@ -405,11 +416,63 @@ template <int I, class Stack, int C>
   return out;
 }
 
+// Zdot_r v for the null level's basis Z_r = Z_I (I the last main level), whether or not
+// project() formed Zdot_r (issue 23: eq. 26 reads Zdot_r only in this one product, so the
+// cycle leaves it unformed, ChainOutputs::kCycle). For Ott's basis Zdot_I(k, a_c) =
+// -(J_a^-1 D)(c, k) with D = dJ_aug,I/dt Z_I^T (null_space_basis()), so
+//   Zdot_I v = -D^T J_a^-T v_a = -Z_I (dJ_aug,I/dt)^T u,   u = J_a^-T v_a.
+// The rows of Z_I lie in the range of every Z_{j-1}^T above, where level j's rows of
+// dJ_aug,I/dt act as E_j = Jdot_j + J_j (I - T_{j-1}) Zdot_{j-1}^T S_j, S_j z the
+// coordinates of z in Z_{j-1} (jbar_dot_times_in_range()); hence, with u_j level j's rows,
+//   (dJ_aug,I/dt)^T u = sum_j Jdot_j^T u_j + S_j^T Zdot_{j-1} (I - T_{j-1})^T J_j^T u_j,
+//   (I - T)^T y = y - (Z M)^T Lz^-1 Z y,   S^T w = w on the b columns (Ott) or (Z M)^T Lz^-1 w:
+// one transposed pass down the chain instead of the K columns of D and their solves.
+template <class Stack>
+[[nodiscard]] Mat<Stack::kNullDim, 1> null_space_zdot_times(const Projection<Stack>& p,
+                                                            const Vec7& v) noexcept {
+  constexpr int I = Stack::kMainLevels - 1;
+  const auto& last = p.template level<I>();
+  if (last.basis_work.zdot_formed) return p.null.Z_dot * v;
+  constexpr int Ma = std::remove_cvref_t<decltype(last)>::kAug;
+  const auto& bw = last.basis_work;
+  Mat<Ma, 1> va;
+  for (int c = 0; c < Ma; ++c) va(c) = v(bw.a_cols[static_cast<std::size_t>(c)]);
+  const Mat<Ma, 1> u = bw.lu.solve_transposed(va);
+  Vec7 g = Vec7::Zero();
+  for_each_level<Stack>([&](auto level) {
+    constexpr int j = decltype(level)::value;
+    const auto& L = p.template level<j>();
+    using LW = std::remove_cvref_t<decltype(L)>;
+    constexpr int N = LW::kDim;
+    const Mat<N, 1> uj = u.template segment<N>(LW::kAug - N);
+    g.noalias() += L.Jdot.transpose() * uj;
+    if constexpr (j > 0) {
+      constexpr int K = LW::kAbove;
+      const auto& U = p.template level<j - 1>();
+      Vec7 y = L.J.transpose() * uj;
+      const Mat<K, 1> t = L.above.Lz_factor.solve(Mat<K, 1>(U.Z * y));
+      y.noalias() -= L.above.ZM.transpose() * t;  // (I - T_{j-1})^T J_j^T u_j
+      const Mat<K, 1> w = U.Z_dot * y;
+      if (U.basis == BasisMethod::kOtt) {
+        for (int k = 0; k < K; ++k) g(U.basis_work.b_cols[static_cast<std::size_t>(k)]) += w(k);
+      } else {
+        g.noalias() += L.above.ZM.transpose() * L.above.Lz_factor.solve(w);
+      }
+    }
+  });
+  return -(last.Z * g);
+}
+
+// What project() forms beyond what the torque law reads: kCycle leaves the null level's
+// basis derivative Zdot_r unformed (Ott's basis; null_space_zdot_times() applies it), kAll
+// forms it as well (logs, tests).
+enum class ChainOutputs : std::uint8_t { kAll, kCycle };
+
 // Runs the chain for all levels. Before the call, set p.M, p.M_dot, p.qd and each level's
 // J and Jdot. Each level records whether it was regular (LevelWork::damped, ::basis).
 template <class Stack>
 void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& dls_cfg,
-             Projection<Stack>& p) noexcept {
+             Projection<Stack>& p, ChainOutputs outputs = ChainOutputs::kAll) noexcept {
   p.M_factor.compute(p.M);
   p.momentum.noalias() = p.M * p.qd;
   for_each_level<Stack>([&](auto level) {
@@ -463,9 +526,10 @@ void project(const BasisConfig<Stack::kMainLevels>& basis_cfg, const DlsConfig& 
     const auto jdot_times = [&](const auto& V) {
       return jaug_dot_times<i>(p, V, std::remove_cvref_t<decltype(V)>::ColsAtCompileTime != 7);
     };
+    const bool form_zdot = outputs == ChainOutputs::kAll || i + 1 < Stack::kMainLevels;
     L.basis = null_space_basis<Maug>(L.Jaug, jdot_times,
                                      basis_cfg.ott_columns[static_cast<std::size_t>(i)],
-                                     basis_cfg.svd_rcond, L.basis_work, L.Z, L.Z_dot);
+                                     basis_cfg.svd_rcond, L.basis_work, L.Z, L.Z_dot, form_zdot);
     // eq. 4 (bars), damped (Remark 4)
     L.singularity = damped_task_factor<N>(L.A, dls_cfg, L.inertia_factor, L.damped);
   });

@@ -109,10 +109,12 @@ template <int N, int Maug, int K>
 // M v = (Z M)^T nu - M qd. Jbar_r^T x = (Z M)^T Lambda_r^-1 x. qd enters through
 // `momentum` = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd. With dM/dt = C + C^T the
 // terms - Z C Z^T nu + Z Mdot Z^T nu combine into Z C^T Z^T nu: one 7 x 7 product.
-template <int Nr>
-void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Vec7& momentum,
+template <class Stack>
+void add_null_space_torque(const Projection<Stack>& p, const Mat7& C, const Vec7& momentum,
                            const Vec7& Mdot_qd, const Vec7& q_err, const NullSpaceConfig& cfg,
-                           const Mat<Nr, Nr>& S, Vec7& tau) noexcept {
+                           const Mat<Stack::kNullDim, Stack::kNullDim>& S, Vec7& tau) noexcept {
+  constexpr int Nr = Stack::kNullDim;
+  const NullLevelWork<Nr>& n = p.null;
   const Cholesky<Nr>& Lr = n.proj.Lz_factor;
   const Mat<Nr, 1> nu = Lr.solve(Mat<Nr, 1>(n.Z * momentum));
   const Vec7 Ztnu = n.Z.transpose() * nu;
@@ -122,8 +124,8 @@ void add_null_space_torque(const NullLevelWork<Nr>& n, const Mat7& C, const Vec7
   Mat<Nr, 1> impedance = n.Z * (cfg.stiffness.cwiseProduct(q_err) -
                                 cfg.damping.cwiseProduct(Ztnu));  // Z K_r,p q~ - B_r nu
   Mat<Nr, 1> fn = S * impedance;
-  fn.noalias() += n.Z_dot * Mv;  // + Lambda_r dJbar_r/dt (Z^T nu - qd)
-  fn.noalias() += n.Z * Ct_v;    // - Z C Z^T nu + Z Mdot (Z^T nu - qd)
+  fn += null_space_zdot_times(p, Mv);  // + Lambda_r dJbar_r/dt (Z^T nu - qd)
+  fn.noalias() += n.Z * Ct_v;          // - Z C Z^T nu + Z Mdot (Z^T nu - qd)
   tau.noalias() += n.proj.ZM.transpose() * Lr.solve(fn);
 }
 
