@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <numbers>
 
 namespace lwrctl::firmware {
 namespace {
@@ -399,6 +400,63 @@ DetectionNoise detection_noise(const CollisionConfig& cc, bool euler, double qd_
   }
   out.residual = std::sqrt(sr) * qd_noise * inertia_row_norm.cwiseAbs();
   out.impact = std::sqrt(shp) * qd_noise * inertia_row_norm.cwiseAbs();
+  return out;
+}
+
+}  // namespace lwrctl::firmware
+
+namespace lwrctl::firmware {
+
+double sigma_multiple(double false_alarms_per_hour, double dt, int signals) noexcept {
+  constexpr double kMax = 20.0;
+  if (!(false_alarms_per_hour > 0.0) || !(dt > 0.0) || signals < 1) return kMax;
+  const double p = false_alarms_per_hour * dt / (3600.0 * static_cast<double>(signals));
+  if (p >= 1.0) return 0.0;
+  // P(|N(0,1)| > z) = erfc(z / sqrt 2), falling in z.
+  double lo = 0.0, hi = kMax;
+  for (int i = 0; i < 200; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (std::erfc(mid / std::numbers::sqrt2) > p ? lo : hi) = mid;
+  }
+  return hi;
+}
+
+DetectionLevels derive_detection_levels(const CollisionConfig& cc, const SensorModel& sensors,
+                                        const ModelUncertainty& model, bool euler,
+                                        const Vec7& inertia_row_norm, double dt) noexcept {
+  DetectionLevels out;
+  // The 14 signals tested every cycle: |r_det,j| against the collision level and |r_hp,j|
+  // against the impact level (the contact level raises no collision-class alarm).
+  out.sigmas = sigma_multiple(cc.false_alarms_per_hour, dt, 14);
+  out.noise = detection_noise(cc, euler, sensors.qd_noise, inertia_row_norm, dt);
+  out.inertia_error = model.mass_fraction;
+  out.viscous_speed_margin = model.viscous;
+  if (!(dt > 0.0)) return out;
+  // r_hp's band pass in the firmware's discrete form (update_collision): r_det follows
+  // -tau_ext through the observer's pole a with unit static gain, then r_hp = r_det - its
+  // low pass (alpha). Its answer to a unit step (the peak) and to a unit ramp (the value it
+  // settles to, per unit slope).
+  const double K = cc.detection_gain;
+  const double a = euler ? 1.0 - K * dt : (1.0 - 0.5 * K * dt) / (1.0 + 0.5 * K * dt);
+  const double alpha = cc.impact_corner * dt / (1.0 + cc.impact_corner * dt);
+  double rs = 0.0, ls = 0.0, rr = 0.0, lr = 0.0, peak = 0.0, ramp = 0.0;
+  // 20 time constants of the slower pole (the low pass; configure() keeps w_c < K_det):
+  // the ramp's answer settled to e^-20.
+  const double settle = std::ceil(20.0 / (cc.impact_corner * dt));
+  const int steps = settle < 1e6 ? static_cast<int>(settle) : 1000000;
+  for (int k = 1; k <= steps; ++k) {
+    rs = a * rs + (1.0 - a) * 1.0;
+    ls += alpha * (rs - ls);
+    peak = std::max(peak, rs - ls);
+    rr = a * rr + (1.0 - a) * (static_cast<double>(k) * dt);
+    lr += alpha * (rr - lr);
+    ramp = rr - lr;
+  }
+  out.step_peak = peak;
+  out.ramp_gain = ramp;
+  const double ramp_slope =
+      model.intended_ramp_time > 0.0 ? std::numbers::pi / (2.0 * model.intended_ramp_time) : 0.0;
+  out.impact_model = 2.0 * peak * model.coulomb.cwiseAbs() + ramp * ramp_slope * cc.upper;
   return out;
 }
 

@@ -154,6 +154,122 @@ Vec3 surface_point(const CollisionConfig& c, int link, double t, double angle,
   return p;
 }
 
+// Issue 19 item 2: the levels from the stated uncertainty (derive_detection_levels()).
+// A noisy standstill through the firmware's observer and r_hp recurrence, classified on the
+// derived noise levels alone (base levels and margin zero): at a stated false-alarm
+// target high enough to be measured (1e-3 per signal and cycle), every signal exceeds its
+// level at the stated per-sample rate (the Gaussian tail; the count within 20 % of it), and
+// the collision-class cycles stay within the union bound R dt / 3600 per cycle. Had
+// detection_noise() underestimated the noise by 10 %, each signal would exceed 2.7x as often.
+TEST(CollisionLevels, NoisyStandstillStaysWithinTheDerivedBoundAtTheStatedRate) {
+  const double dt = 1e-3, sigma = 1e-2;
+  CollisionConfig cc{};
+  const double p = 1e-3;  // per signal and cycle
+  cc.false_alarms_per_hour = p * 3600.0 * 14.0 / dt;
+  SensorModel sm{};
+  sm.qd_noise = sigma;
+  Mat7 M = Mat7::Identity() * 0.02;
+  M.topLeftCorner<4, 4>() << 2.5, 0.4, 0.3, 0.1, 0.4, 2.0, 0.2, 0.3, 0.3, 0.2, 0.6, 0.1, 0.1, 0.3,
+      0.1, 0.5;
+  Vec7 row;
+  for (int j = 0; j < 7; ++j) row(j) = M.row(j).norm();
+  const DetectionLevels lv = derive_detection_levels(cc, sm, ModelUncertainty{}, false, row, dt);
+  EXPECT_NEAR(std::erfc(lv.sigmas / std::numbers::sqrt2), p, 1e-9 * p);
+  CollisionConfig noisy = cc;
+  noisy.lower.setZero();
+  noisy.upper.setZero();
+  noisy.impact.setZero();
+  noisy.residual_noise = lv.noise.residual;
+  noisy.impact_noise = lv.noise.impact;
+  noisy.noise_sigmas = lv.sigmas;
+  ObserverConfig oc{};
+  oc.gain.setConstant(cc.detection_gain);
+  MomentumObserver o{};
+  observer_start(o, M, Vec7::Zero());
+  std::mt19937_64 rng(1919);
+  std::normal_distribution<double> g(0.0, sigma);
+  const double alpha = cc.impact_corner * dt / (1.0 + cc.impact_corner * dt);
+  Vec7 low = Vec7::Zero();
+  std::array<long, 7> over_r{}, over_hp{};
+  long alarm_cycles = 0;
+  const long kSamples = 400000;
+  for (long k = 0; k < kSamples + 100; ++k) {
+    Vec7 qd;
+    for (int j = 0; j < 7; ++j) qd(j) = g(rng);
+    observer_update(oc, o, M * qd, Vec7::Zero(), Vec7::Zero(), dt);
+    low += alpha * (o.r - low);
+    if (k < 100) continue;  // the start's transient
+    const Vec7 hp = o.r - low;
+    const Classification c = classify_on_margin(noisy, o.r, hp, Vec7::Zero(), ContactClass::kNone);
+    if (c.contact_class == ContactClass::kCollision) ++alarm_cycles;
+    for (int j = 0; j < 7; ++j) {
+      if (std::abs(o.r(j)) > c.upper_level(j)) ++over_r[static_cast<std::size_t>(j)];
+      if (std::abs(hp(j)) > c.impact_level(j)) ++over_hp[static_cast<std::size_t>(j)];
+    }
+  }
+  const double expected = p * static_cast<double>(kSamples);
+  for (std::size_t j = 0; j < 7; ++j) {
+    EXPECT_NEAR(static_cast<double>(over_r[j]) / expected, 1.0, 0.2) << "r_det, joint " << j + 1;
+    EXPECT_NEAR(static_cast<double>(over_hp[j]) / expected, 1.0, 0.2) << "r_hp, joint " << j + 1;
+  }
+  EXPECT_LE(static_cast<double>(alarm_cycles),
+            cc.false_alarms_per_hour * dt / 3600.0 * static_cast<double>(kSamples));
+  EXPECT_GT(alarm_cycles, 0);  // not a vacuous bound
+}
+
+// The derivation moves as its formula says: twice the qd noise, twice the noise terms (z
+// unchanged); a target ten times lower, the z of a tail ten times thinner; a Coulomb bound
+// raised on one joint, that joint's impact model by 2 P_step x the change and no other; the
+// band pass's constants are the continuous ones' within the discretization (P_step =
+// K/(K - w_c) (e^(-w_c t*) - e^(-K t*)) at t* = ln(K/w_c)/(K - w_c), H_ramp = 1/w_c); the
+// intended ramp's share pi upper / (2 T_r) x H_ramp.
+TEST(CollisionLevels, DerivedLevelsMoveAsTheFormulaSays) {
+  const double dt = 1e-3;
+  CollisionConfig cc{};
+  SensorModel sm{};
+  sm.qd_noise = 1e-2;
+  const Vec7 row = (Vec7() << 2.8, 2.9, 0.9, 1.1, 0.02, 0.02, 0.001).finished();
+  const ModelUncertainty mu{};
+  const DetectionLevels a = derive_detection_levels(cc, sm, mu, false, row, dt);
+  EXPECT_NEAR(a.sigmas, 6.0, 0.01);  // 0.1 per hour, 1 ms, 14 signals (the default)
+  EXPECT_NEAR(cc.noise_sigmas, a.sigmas, 0.01);
+  sm.qd_noise = 2e-2;
+  const DetectionLevels b = derive_detection_levels(cc, sm, mu, false, row, dt);
+  EXPECT_LT((b.noise.residual - 2.0 * a.noise.residual).norm(), 1e-12);
+  EXPECT_LT((b.noise.impact - 2.0 * a.noise.impact).norm(), 1e-12);
+  EXPECT_LT((b.impact_level() - a.impact_level() - a.sigmas * a.noise.impact).norm(), 1e-9);
+  EXPECT_EQ(b.sigmas, a.sigmas);
+  CollisionConfig rare = cc;
+  rare.false_alarms_per_hour = cc.false_alarms_per_hour / 10.0;
+  const DetectionLevels c = derive_detection_levels(rare, sm, mu, false, row, dt);
+  EXPECT_NEAR(std::erfc(c.sigmas / std::numbers::sqrt2) / std::erfc(a.sigmas / std::numbers::sqrt2),
+              0.1, 1e-6);
+  EXPECT_GT(c.sigmas, a.sigmas);
+  ModelUncertainty mu2 = mu;
+  mu2.coulomb(2) += 0.1;
+  const DetectionLevels d = derive_detection_levels(cc, sm, mu2, false, row, dt);
+  Vec7 delta = Vec7::Zero();
+  delta(2) = 2.0 * a.step_peak * 0.1;
+  EXPECT_LT((d.impact_model - a.impact_model - delta).norm(), 1e-12);
+  // The discrete band pass tends to the continuous one as K_det dt -> 0 (at 1 ms, K_det dt =
+  // 0.5: P_step 0.571 against 0.597).
+  const double K = cc.detection_gain, w = cc.impact_corner, ts = std::log(K / w) / (K - w);
+  const DetectionLevels fine = derive_detection_levels(cc, sm, mu, false, row, 1e-5);
+  EXPECT_NEAR(fine.step_peak / (K / (K - w) * (std::exp(-w * ts) - std::exp(-K * ts))), 1.0, 2e-3);
+  EXPECT_NEAR(fine.ramp_gain * w, 1.0, 2e-3);
+  EXPECT_LT(a.step_peak, 0.6);
+  EXPECT_GT(a.step_peak, 0.5);
+  for (int j = 0; j < 7; ++j)
+    EXPECT_NEAR(a.impact_model(j),
+                2.0 * a.step_peak * mu.coulomb(j) +
+                    a.ramp_gain * std::numbers::pi / (2.0 * mu.intended_ramp_time) * cc.upper(j),
+                1e-12);
+  EXPECT_EQ(a.inertia_error, mu.mass_fraction);
+  // Exact sensors: no noise term.
+  sm.qd_noise = 0.0;
+  EXPECT_EQ(derive_detection_levels(cc, sm, mu, false, row, dt).noise.impact, Vec7::Zero());
+}
+
 // tau_ext = -J_c^T F of a 20 N force on link L reaches joints 1..L only (r -> J_c^T F).
 // On every link, at several poses and surface points: a force with the largest torque on
 // joint L (along J's column of joint L) is isolated at L; a force in a random direction
@@ -972,6 +1088,9 @@ TEST(CollisionConfigRanges, AreChecked) {
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.isolation_noise_sigmas = -0.5;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.false_alarms_per_hour = 0.0;  // no finite sigma multiple
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   // Isolation beyond the residual (issue 19 item 3).
   bad = cfg;

@@ -46,7 +46,7 @@ usage:
   lwrctl-sim collisions [--count N] [--pushes N] [--seed S | --seeds A..B|A,B,..]
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
                         [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
-                        [--sensor-delay D] [--mass-error F] [--friction]
+                        [--sensor-delay D] [--mass-error F] [--friction] [--derived-levels]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
@@ -90,8 +90,11 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        --jobs J runs in parallel. --sensor-noise: the plant's sensors with q noise
        1e-4 rad, qd noise 1e-2 rad/s, 2^16 counts per revolution, 1 cycle delay
        (or --q-noise, --qd-noise, --encoder-counts, --sensor-delay), stated to the
-       controller, whose levels rise by that noise; --mass-error F: the impact and
-       push runs' masses x (1 +- F), --friction: with friction. --trace FILE.json: one impact
+       controller, whose levels rise by z sigma of that noise (z from the stated
+       false-alarm target, firmware derive_detection_levels()); --mass-error F: the
+       impact and push runs' masses x (1 +- F), --friction: with friction;
+       --derived-levels: the impact levels derived from the stated model uncertainty
+       instead of the tuned ones (docs/collisions.md). --trace FILE.json: one impact
        scenario traced every cycle into DIR/trace.csv (sim_host/plot/plot_collision.py).
 robustness  the randomized robustness study of docs/results.md (issue 18): N runs
        (default 60) cycling through Cases I-III with and without the observer, each
@@ -283,7 +286,7 @@ struct CollisionsArgs {
 };
 
 using CollisionsOption = Option<CollisionsArgs>;
-const std::array<CollisionsOption, 19> kCollisionsOptions{{
+const std::array<CollisionsOption, 20> kCollisionsOptions{{
     {"--count", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.count = count_option("--count", v, 0, 100000);
@@ -339,6 +342,8 @@ const std::array<CollisionsOption, 19> kCollisionsOptions{{
      [](CollisionsArgs& c, const std::string& v) {
        c.so.sensor_delay = count_option("--sensor-delay", v, 0, 5);
      }},
+    {"--derived-levels", kCollisions, false,
+     [](CollisionsArgs& c, const std::string&) { c.so.derived_levels = true; }},
     {"--mass-error", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.mass_error = parse_number("--mass-error", v, 0, 0.5);

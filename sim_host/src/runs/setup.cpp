@@ -202,15 +202,25 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
                            : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop
                                                                : fw::CollisionReaction::kReflex;
+  if (sc.collision.derived_levels) {
+    // The impact levels from the stated model uncertainty (derive_detection_levels()).
+    cfg.collision.impact = fw::derive_detection_levels(
+                               cfg.collision, cfg.sensing, fw::ModelUncertainty{},
+                               cfg.observer.discretization == fw::ObserverDiscretization::kEuler,
+                               inertia_row_bound(), dt)
+                               .impact_model;
+  }
   if (sc.collision.noise_levels) {
-    // The levels raised by the stated qd noise through K_det (collision.hpp,
-    // detection_noise), with |M_j,:| bounded over the joint range.
-    const fw::DetectionNoise n = fw::detection_noise(
-        cfg.collision, cfg.observer.discretization == fw::ObserverDiscretization::kEuler,
-        sc.sensing.qd_noise, inertia_row_bound(), dt);
-    cfg.collision.residual_noise = n.residual;
-    cfg.collision.impact_noise = n.impact;
-    cfg.collision.isolation_level += cfg.collision.isolation_noise_sigmas * n.residual;
+    // The levels raised by the stated qd noise through K_det, z sigma with z from the
+    // stated false-alarm target (collision.hpp, derive_detection_levels()), with |M_j,:|
+    // bounded over the joint range.
+    const bool euler = cfg.observer.discretization == fw::ObserverDiscretization::kEuler;
+    const fw::DetectionLevels lv = fw::derive_detection_levels(
+        cfg.collision, cfg.sensing, fw::ModelUncertainty{}, euler, inertia_row_bound(), dt);
+    cfg.collision.residual_noise = lv.noise.residual;
+    cfg.collision.impact_noise = lv.noise.impact;
+    cfg.collision.noise_sigmas = lv.sigmas;
+    cfg.collision.isolation_level += cfg.collision.isolation_noise_sigmas * lv.noise.residual;
   }
   // What the checks above and the scenario file validation leave to configure(): its
   // verdict, blamed on the fields that feed it.

@@ -63,6 +63,10 @@ struct RunFigures {
   // (which gate a miss fails, and by how much).
   double gate_hp = 0, gate_up = 0, gate_truth = 0;
   int gate_joint = 0;
+  // The same truth ratio against the levels without their noise term (s = 0) and with half
+  // of it (s = 0.5): how much of a miss under sensor noise the noise term explains
+  // (issue 19); and the noise term's share of the impact level on the gate joint.
+  double gate_truth_nonoise = 0, gate_truth_halfnoise = 0, gate_noise_share = 0;
   // Before any impactor contact and after the pipeline's blanking: the largest |r_hp,j| /
   // impact level and |r_det,j| / collision level per joint (the levels' headroom in free
   // motion and under the pushes; above 1 a collision-class cycle).
@@ -185,6 +189,14 @@ class StudySink final : public StepSink {
         f_.gate_up = std::max(f_.gate_up, u);
         f_.gate_truth = std::max({f_.gate_truth, std::abs(hp(j)) / c.impact_level(j),
                                   std::abs(filt_.tau(j)) / c.upper_level(j)});
+        const double nh = cc_.noise_sigmas * cc_.impact_noise(j),
+                     nu = cc_.noise_sigmas * cc_.residual_noise(j);
+        for (const double sc : {0.0, 0.5}) {
+          double& g = sc == 0.0 ? f_.gate_truth_nonoise : f_.gate_truth_halfnoise;
+          g = std::max({g, std::abs(hp(j)) / (c.impact_level(j) - (1.0 - sc) * nh),
+                        std::abs(filt_.tau(j)) / (c.upper_level(j) - (1.0 - sc) * nu)});
+        }
+        if (j + 1 == f_.gate_joint) f_.gate_noise_share = nh / c.impact_level(j);
       }
     }
     if (contacted_before && f_.detect_time < 0 && c.contact_class == fw::ContactClass::kCollision) {
@@ -299,6 +311,9 @@ json to_json(const RunFigures& f) {
           {"gate_upper_5ms", f.gate_up},
           {"gate_truth_5ms", f.gate_truth},
           {"gate_joint", f.gate_joint},
+          {"gate_truth_nonoise_5ms", f.gate_truth_nonoise},
+          {"gate_truth_halfnoise_5ms", f.gate_truth_halfnoise},
+          {"gate_noise_share", f.gate_noise_share},
           {"pre_hp", std::vector<double>(f.pre_hp.data(), f.pre_hp.data() + 7)},
           {"pre_up", std::vector<double>(f.pre_up.data(), f.pre_up.data() + 7)},
           {"collision_cycles", f.collision_cycles},
@@ -371,7 +386,17 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
   ControllerSetup ctl = make_controller(sc, ro, plan.dt);
   const Measurement first = plant.measure();
   start_controller(sc, *ctl.transport, first, plan.dt);
-  fw::CollisionConfig cc{};  // the levels the controller runs with (setup.cpp: defaults)
+  fw::CollisionConfig cc{};         // the levels the controller runs with (setup.cpp: defaults)
+  if (sc.collision.noise_levels) {  // and their noise term (setup.cpp: the same call)
+    fw::SensorModel sm{};
+    sm.qd_noise = sc.sensing.qd_noise;
+    const bool euler = sc.discretization == "euler";
+    const fw::DetectionLevels lv = fw::derive_detection_levels(cc, sm, fw::ModelUncertainty{},
+                                                               euler, inertia_row_bound(), plan.dt);
+    cc.residual_noise = lv.noise.residual;
+    cc.impact_noise = lv.noise.impact;
+    cc.noise_sigmas = lv.sigmas;
+  }
   GroundTruth truth(desc, ctl.layout);
   StudySink sink(cc, plan.dt, csv, truth);
   if (replay_file.empty()) {
@@ -995,6 +1020,7 @@ class CollisionStudy {
       base_[i].sensing.q_noise = opt.q_noise;
       base_[i].sensing.qd_noise = opt.qd_noise;
       base_[i].collision.noise_levels = true;
+      base_[i].collision.derived_levels = opt.derived_levels;
       SensorOptions& so = base_[i].plant.sensor;
       so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
       so.q_noise = opt.q_noise;
@@ -1080,14 +1106,20 @@ class CollisionStudy {
     if (opt_.qd_noise > 0) {
       // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
       const fw::CollisionConfig cc{};
-      const fw::DetectionNoise n = fw::detection_noise(
-          cc, base_[0].discretization == "euler", opt_.qd_noise, inertia_row_bound(), base_[0].dt);
+      fw::SensorModel sm{};
+      sm.qd_noise = opt_.qd_noise;
+      const bool euler = base_[0].discretization == "euler";
+      const fw::DetectionLevels lv = fw::derive_detection_levels(
+          cc, sm, fw::ModelUncertainty{}, euler, inertia_row_bound(), base_[0].dt);
+      const fw::DetectionNoise& n = lv.noise;
       auto v7 = [](const Vec7& v) {
         std::string s;
         for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], "%.2f");
         return s;
       };
-      text += " (the levels raised by " + num(cc.noise_sigmas) + " sigma of r_det: sigma [" +
+      text += " (K_det " + num(cc.detection_gain, "%.0f") +
+              " 1/s; the levels raised by z = " + num(lv.sigmas, "%.2f") + " sigma (" +
+              num(cc.false_alarms_per_hour) + " false alarms per hour) of r_det: sigma [" +
               v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m)";
     }
     text += "; impact and push runs: " +

@@ -64,6 +64,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "lwrctl/firmware/sensing.hpp"
 #include "lwrctl/firmware/task_stack.hpp"
 #include "lwrctl/model/lwr4.hpp"
 
@@ -99,7 +100,10 @@ struct CollisionConfig {
   // paper's pushes (up to ~12 N m) and the gravity error of a +-10 % mass mismatch.
   Vec7 lower = (Vec7() << 3, 3, 2, 2, 1, 0.5, 0.5).finished();
   Vec7 upper = (Vec7() << 25, 25, 15, 15, 8, 4, 4).finished();
-  // Level on |r_hp| per joint [N m]: an impact.
+  // Level on |r_hp| per joint [N m]: an impact. Tuned on seed 1; below the bound
+  // derive_detection_levels() gives from the stated friction and intended ramps (1.44,
+  // 1.44, 0.87, 0.87, 0.39, 0.25, 0.20), which detected fewer impacts within 5 ms on the
+  // same seed (docs/collisions.md, "Levels from the stated uncertainty"): not the default.
   Vec7 impact = (Vec7() << 0.8, 0.8, 0.5, 0.5, 0.25, 0.15, 0.15).finished();
   // Added to every level per rad/s of joint speed [N m s/rad].
   Vec7 speed_margin = (Vec7() << 1.0, 1.0, 0.5, 0.5, 0.2, 0.1, 0.1).finished();
@@ -127,7 +131,11 @@ struct CollisionConfig {
   // Zero: exact sensors.
   Vec7 residual_noise = Vec7::Zero();
   Vec7 impact_noise = Vec7::Zero();
-  double noise_sigmas = 5.5;
+  // The stated false-alarm target [false collision alarms per hour of operation] and the
+  // sigma multiple it gives (sigma_multiple(): 6.0 at 0.1 per hour, 1 ms, 14 signals; the
+  // former 5.5 was chosen by hand). derive_detection_levels() sets noise_sigmas from it.
+  double false_alarms_per_hour = 0.1;
+  double noise_sigmas = 6.0;
   double isolation_noise_sigmas = 3.0;
   double release_fraction = 0.5;  // hysteresis of the classes, in (0, 1)
   // The rule of isolate_link, until the first fit: joint j is significant when |e_j| >
@@ -322,6 +330,61 @@ struct DetectionNoise {
 [[nodiscard]] DetectionNoise detection_noise(const CollisionConfig& cc, bool euler_observer,
                                              double qd_noise, const Vec7& inertia_row_norm,
                                              double dt) noexcept;
+
+// The levels derived from the stated uncertainty (issue 19 item 2; docs/collisions.md,
+// "Levels from the stated uncertainty"), instead of from one seed's runs. Per joint j:
+//
+//   impact level  = impact_model_j + z sigma_hp,j   (+ the per-cycle margin m_j)
+//   contact/collision level = lower_j / upper_j + z sigma_r,j  (+ m_j)
+//
+// sigma_r, sigma_hp: detection_noise() of the stated sensor model (white qd noise through
+// the discrete eq. 21 observer with K_det and r_hp's high pass). z: the sigma multiple of
+// the stated false-alarm target R [false collision alarms per hour of operation] by the
+// union bound over the 14 tested signals (|r_det,j| against the collision level, |r_hp,j|
+// against the impact level) in every cycle: P(|N(0,1)| > z) = R dt / (3600 s x 14)
+// (sigma_multiple()). The union bound is an upper bound of the alarm rate whatever the
+// correlation of the samples (r_hp's noise is correlated over a few cycles, so the true rate
+// is lower). impact_model: the model-uncertainty bound of r_hp, with r_hp's band pass
+// K_det/(s + K_det) x s/(s + w_c) in its discrete form: a Coulomb reversal (a step of 2 c_j)
+// passes its step response's peak P_step (0.57 at 500 and 150 1/s, 1 ms; 0.60 in continuous
+// time), an intended contact
+// torque below the collision level upper_j, ramped up no faster than a cosine over
+// intended_ramp_time T_r (the paper's pushes: 0.3 s), passes at most
+// H_ramp pi upper_j / (2 T_r) (H_ramp the band pass's steady answer to a unit ramp,
+// 1/w_c): impact_model_j = 2 P_step c_j + H_ramp pi upper_j / (2 T_r). The mass error
+// (mass_fraction) is the per-cycle inertia margin (inertia_error = mass_fraction x
+// |M| |qdd_cmd|) and the viscous friction v_j the speed margin's share
+// (viscous_speed_margin, v_j |qd_j| in r_det). q noise and quantization enter only through
+// M(q), C and g(q) (below 1e-2 N m at 1e-4 rad), a sensor delay of d cycles only through the
+// change of the inertia torque over d dt (inside the inertia margin): neglected.
+struct ModelUncertainty {
+  double mass_fraction = 0.1;  // relative error of the model's masses and inertias
+  // Unmodelled friction per joint: Coulomb [N m] and viscous [N m s/rad] bounds (the
+  // collision study's friction, sim_host collision_study.cpp kFriction).
+  Vec7 coulomb = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
+  Vec7 viscous = (Vec7() << 0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05).finished();
+  double intended_ramp_time = 0.3;  // [s] the fastest intended contact's cosine ramp
+};
+struct DetectionLevels {
+  double sigmas = 0.0;                       // z
+  DetectionNoise noise{};                    // sigma_r, sigma_hp per joint [N m]
+  double step_peak = 0.0;                    // P_step
+  double ramp_gain = 0.0;                    // H_ramp [s]
+  Vec7 impact_model = Vec7::Zero();          // the model-uncertainty bound of r_hp [N m]
+  Vec7 viscous_speed_margin = Vec7::Zero();  // [N m s/rad]
+  double inertia_error = 0.0;
+  // The impact level at rest (no margin): model bound + z sigma_hp.
+  [[nodiscard]] Vec7 impact_level() const noexcept { return impact_model + sigmas * noise.impact; }
+};
+// z with P(|N(0,1)| > z) = false_alarms_per_hour dt / (3600 s x signals), by bisection on
+// std::erfc over [0, 20] (20: the largest multiple configure() accepts; also the answer for
+// a rate <= 0 or a probability below erfc(20/sqrt 2)).
+[[nodiscard]] double sigma_multiple(double false_alarms_per_hour, double dt, int signals) noexcept;
+// The derivation above; `inertia_row_norm` a bound of |M_j,:| over the motion (as
+// detection_noise()), `euler_observer` the observer's discretization.
+[[nodiscard]] DetectionLevels derive_detection_levels(
+    const CollisionConfig& cc, const SensorModel& sensors, const ModelUncertainty& model,
+    bool euler_observer, const Vec7& inertia_row_norm, double dt) noexcept;
 
 // Isolation: the most distal joint j (1..7) with |e_j| > level_j + fraction x max|e|;
 // 0 if none.

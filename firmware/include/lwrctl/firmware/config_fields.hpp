@@ -97,6 +97,8 @@ void visit_config_fields(Config<Stack>& a, const Config<Stack>& b, F&& f) {
     b.collision.startup_blanking);
   f("collision", -1, "residual_noise", a.collision.residual_noise, b.collision.residual_noise);
   f("collision", -1, "impact_noise", a.collision.impact_noise, b.collision.impact_noise);
+  f("collision", -1, "false_alarms_per_hour", a.collision.false_alarms_per_hour,
+    b.collision.false_alarms_per_hour);
   f("collision", -1, "noise_sigmas", a.collision.noise_sigmas, b.collision.noise_sigmas);
   f("collision", -1, "isolation_noise_sigmas", a.collision.isolation_noise_sigmas,
     b.collision.isolation_noise_sigmas);

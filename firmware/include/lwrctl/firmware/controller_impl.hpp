@@ -208,6 +208,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         (cc.residual_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
         (cc.impact_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
         !(cc.noise_sigmas >= 0.0 && cc.noise_sigmas <= 20.0) ||
+        !(cc.false_alarms_per_hour > 0.0 && cc.false_alarms_per_hour <= 3.6e6) ||
         !(cc.isolation_noise_sigmas >= 0.0 && cc.isolation_noise_sigmas <= 20.0))
       return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);

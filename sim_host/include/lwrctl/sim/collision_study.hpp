@@ -35,6 +35,9 @@ struct StudyOptions {
   // drawn per run; with friction also the false-alarm runs' viscous and Coulomb friction.
   double mass_error = 0;
   bool friction = false;
+  // Every run with the impact levels derived from the stated model uncertainty
+  // (scenario collision derived_levels) instead of the tuned ones.
+  bool derived_levels = false;
   std::filesystem::path out_dir;  // empty: write nothing; else study.json, table.md, traces
   bool progress = true;
   // >= 0: also trace impact `trace_index`'s run without reaction every cycle into

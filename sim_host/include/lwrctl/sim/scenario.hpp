@@ -50,6 +50,11 @@ struct CollisionScenario {
   // firmware detection_noise(), docs/collisions.md "Sensor noise"). Off: the levels of
   // exact sensors, whatever the stated noise.
   bool noise_levels = false;
+  // The impact levels from the stated model uncertainty (firmware
+  // derive_detection_levels(): friction reversal and intended ramps through r_hp's band
+  // pass) instead of the tuned CollisionConfig::impact (docs/collisions.md, "Levels from
+  // the stated uncertainty"). Off: the tuned ones.
+  bool derived_levels = false;
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
