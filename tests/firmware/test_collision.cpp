@@ -265,6 +265,34 @@ TEST(CollisionLevels, DerivedLevelsMoveAsTheFormulaSays) {
                     a.ramp_gain * std::numbers::pi / (2.0 * mu.intended_ramp_time) * cc.upper(j),
                 1e-12);
   EXPECT_EQ(a.inertia_error, mu.mass_fraction);
+  // The noise at the pose (noise_row_bound): derived on a bound twice the rows of M and
+  // scaled by noise_pose_scale() it is the noise derived on the rows themselves; a row above
+  // the bound is not scaled up (min 1), and a zero bound leaves its joint unscaled.
+  {
+    Mat7 M = Mat7::Identity() * 0.02;
+    M.topLeftCorner<2, 2>() << 1.3, 0.2, 0.2, 1.6;
+    Vec7 r;
+    for (int j = 0; j < 7; ++j) r(j) = M.row(j).norm();
+    sm.qd_noise = 1e-2;
+    CollisionConfig pc = cc;
+    pc.noise_row_bound = 2.0 * r;
+    pc.noise_row_bound(6) = 0.0;
+    pc.noise_row_bound(5) = 0.5 * r(5);
+    const DetectionNoise at_bound = derive_detection_levels(pc, sm, mu, false, 2.0 * r, dt).noise;
+    const DetectionNoise at_pose = derive_detection_levels(pc, sm, mu, false, r, dt).noise;
+    const Vec7 s = noise_pose_scale(pc, M);
+    for (int j = 0; j < 5; ++j) {
+      EXPECT_NEAR(s(j) * at_bound.residual(j), at_pose.residual(j), 1e-12 * at_pose.residual(j));
+      EXPECT_NEAR(s(j) * at_bound.impact(j), at_pose.impact(j), 1e-12 * at_pose.impact(j));
+    }
+    EXPECT_EQ(s(5), 1.0);
+    EXPECT_EQ(s(6), 1.0);
+    const Vec7 zero = Vec7::Zero();
+    const Classification k =
+        classify_on_margin(pc, zero, zero, zero, ContactClass::kNone,
+                           s.cwiseProduct(at_bound.residual), s.cwiseProduct(at_bound.impact));
+    EXPECT_NEAR(k.impact_level(0), pc.impact(0) + pc.noise_sigmas * at_pose.impact(0), 1e-9);
+  }
   // Exact sensors: no noise term.
   sm.qd_noise = 0.0;
   EXPECT_EQ(derive_detection_levels(cc, sm, mu, false, row, dt).noise.impact, Vec7::Zero());
@@ -1091,6 +1119,9 @@ TEST(CollisionConfigRanges, AreChecked) {
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.false_alarms_per_hour = 0.0;  // no finite sigma multiple
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.noise_row_bound(2) = -1.0;
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   // Isolation beyond the residual (issue 19 item 3).
   bad = cfg;

@@ -47,6 +47,7 @@ usage:
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
                         [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
                         [--sensor-delay D] [--mass-error F] [--friction] [--derived-levels]
+                        [--noise-bound]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
@@ -94,8 +95,10 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        false-alarm target, firmware derive_detection_levels()); --mass-error F: the
        impact and push runs' masses x (1 +- F), --friction: with friction;
        --derived-levels: the impact levels derived from the stated model uncertainty
-       instead of the tuned ones (docs/collisions.md). --trace FILE.json: one impact
-       scenario traced every cycle into DIR/trace.csv (sim_host/plot/plot_collision.py).
+       instead of the tuned ones (docs/collisions.md); the levels' noise terms are
+       those at the arm's pose (--noise-bound: their bound over the joint range).
+       --trace FILE.json: one impact scenario traced every cycle into DIR/trace.csv
+       (sim_host/plot/plot_collision.py).
 robustness  the randomized robustness study of docs/results.md (issue 18): N runs
        (default 60) cycling through Cases I-III with and without the observer, each
        under conditions drawn with --seed S from the design region (sensor noise,
@@ -286,7 +289,7 @@ struct CollisionsArgs {
 };
 
 using CollisionsOption = Option<CollisionsArgs>;
-const std::array<CollisionsOption, 20> kCollisionsOptions{{
+const std::array<CollisionsOption, 21> kCollisionsOptions{{
     {"--count", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.count = count_option("--count", v, 0, 100000);
@@ -344,6 +347,8 @@ const std::array<CollisionsOption, 20> kCollisionsOptions{{
      }},
     {"--derived-levels", kCollisions, false,
      [](CollisionsArgs& c, const std::string&) { c.so.derived_levels = true; }},
+    {"--noise-bound", kCollisions, false,
+     [](CollisionsArgs& c, const std::string&) { c.so.noise_at_pose = false; }},
     {"--mass-error", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.mass_error = parse_number("--mass-error", v, 0, 0.5);

@@ -220,6 +220,7 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     cfg.collision.residual_noise = lv.noise.residual;
     cfg.collision.impact_noise = lv.noise.impact;
     cfg.collision.noise_sigmas = lv.sigmas;
+    if (sc.collision.noise_at_pose) cfg.collision.noise_row_bound = inertia_row_bound();
     cfg.collision.isolation_level += cfg.collision.isolation_noise_sigmas * lv.noise.residual;
   }
   // What the checks above and the scenario file validation leave to configure(): its

@@ -442,10 +442,11 @@ const std::array<Key<LoopScenario>, 3> kLoopKeys{{
     {"inertia_margin", &LoopScenario::inertia_margin, Check::kRange, 0.1, 1},
     {"delay_cycles", &LoopScenario::delay_cycles, Check::kWhole, 0, 3},
 }};
-const std::array<Key<CollisionScenario>, 3> kCollisionKeys{{
+const std::array<Key<CollisionScenario>, 4> kCollisionKeys{{
     {"enabled", &CollisionScenario::enabled, Check::kFlag},
     {"noise_levels", &CollisionScenario::noise_levels, Check::kFlag},
     {"derived_levels", &CollisionScenario::derived_levels, Check::kFlag},
+    {"noise_at_pose", &CollisionScenario::noise_at_pose, Check::kFlag},
 }};
 const std::array<Key<Impactor>, 8> kImpactKeys{{
     {"speed", &Impactor::speed, Check::kRange, 0.01, 5.0, "m/s"},

@@ -192,6 +192,8 @@ class StudySink final : public StepSink {
         const double nh = cc_.noise_sigmas * cc_.impact_noise(j),
                      nu = cc_.noise_sigmas * cc_.residual_noise(j);
         for (const double sc : {0.0, 0.5}) {
+          if (cc_.noise_row_bound.norm() > 0)
+            break;  // (the noise term at the pose: not known here)
           double& g = sc == 0.0 ? f_.gate_truth_nonoise : f_.gate_truth_halfnoise;
           g = std::max({g, std::abs(hp(j)) / (c.impact_level(j) - (1.0 - sc) * nh),
                         std::abs(filt_.tau(j)) / (c.upper_level(j) - (1.0 - sc) * nu)});
@@ -396,6 +398,7 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
     cc.residual_noise = lv.noise.residual;
     cc.impact_noise = lv.noise.impact;
     cc.noise_sigmas = lv.sigmas;
+    if (sc.collision.noise_at_pose) cc.noise_row_bound = inertia_row_bound();
   }
   GroundTruth truth(desc, ctl.layout);
   StudySink sink(cc, plan.dt, csv, truth);
@@ -1021,6 +1024,7 @@ class CollisionStudy {
       base_[i].sensing.qd_noise = opt.qd_noise;
       base_[i].collision.noise_levels = true;
       base_[i].collision.derived_levels = opt.derived_levels;
+      base_[i].collision.noise_at_pose = opt.noise_at_pose;
       SensorOptions& so = base_[i].plant.sensor;
       so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
       so.q_noise = opt.q_noise;

@@ -136,6 +136,12 @@ struct CollisionConfig {
   // former 5.5 was chosen by hand). derive_detection_levels() sets noise_sigmas from it.
   double false_alarms_per_hour = 0.1;
   double noise_sigmas = 6.0;
+  // The |M_j,:| bound residual_noise and impact_noise were derived with (detection_noise()'s
+  // inertia_row_norm). Nonzero: each cycle the noise terms of joint j are scaled by
+  // min(1, |M_j,:|(q) / noise_row_bound_j), the noise at the arm's pose instead of its bound
+  // over the joint range (sigma is G sigma_qd |M_j,:| at every pose; M changes slowly
+  // against K_det). Zero (default): the bound.
+  Vec7 noise_row_bound = Vec7::Zero();
   double isolation_noise_sigmas = 3.0;
   double release_fraction = 0.5;  // hysteresis of the classes, in (0, 1)
   // The rule of isolate_link, until the first fit: joint j is significant when |e_j| >
@@ -274,15 +280,18 @@ struct MarginHold {
   return m;
 }
 
-// Classification of one cycle on a given margin (level_margin(), held_margin()).
+// Classification of one cycle on a given margin (level_margin(), held_margin()) and given
+// noise standard deviations of r_det and r_hp per joint.
 [[nodiscard]] inline Classification classify_on_margin(const CollisionConfig& c, const Vec7& r_det,
                                                        const Vec7& r_hp, const Vec7& m,
-                                                       ContactClass previous) noexcept {
+                                                       ContactClass previous,
+                                                       const Vec7& residual_noise,
+                                                       const Vec7& impact_noise) noexcept {
   Classification out;
-  const Vec7 noise = c.noise_sigmas * c.residual_noise;
+  const Vec7 noise = c.noise_sigmas * residual_noise;
   out.lower_level = c.lower + m + noise;
   out.upper_level = c.upper + m + noise;
-  out.impact_level = c.impact + m + c.noise_sigmas * c.impact_noise;
+  out.impact_level = c.impact + m + c.noise_sigmas * impact_noise;
   bool contact = false, collision = false, impact = false, holding = false;
   for (int j = 0; j < 7; ++j) {
     const double a = std::abs(r_det(j)), h = std::abs(r_hp(j));
@@ -299,6 +308,20 @@ struct MarginHold {
     out.contact_class = ContactClass::kContact;
   }
   return out;
+}
+// The same with the configured noise (residual_noise, impact_noise).
+[[nodiscard]] inline Classification classify_on_margin(const CollisionConfig& c, const Vec7& r_det,
+                                                       const Vec7& r_hp, const Vec7& m,
+                                                       ContactClass previous) noexcept {
+  return classify_on_margin(c, r_det, r_hp, m, previous, c.residual_noise, c.impact_noise);
+}
+// The noise scale of noise_row_bound at the pose of M: min(1, |M_j,:| / bound_j), 1 where
+// the bound is 0.
+[[nodiscard]] inline Vec7 noise_pose_scale(const CollisionConfig& c, const Mat7& M) noexcept {
+  Vec7 s = Vec7::Ones();
+  for (int j = 0; j < 7; ++j)
+    if (c.noise_row_bound(j) > 0.0) s(j) = std::min(1.0, M.row(j).norm() / c.noise_row_bound(j));
+  return s;
 }
 
 // The same on this cycle's margin (no hold).

@@ -100,6 +100,7 @@ void visit_config_fields(Config<Stack>& a, const Config<Stack>& b, F&& f) {
   f("collision", -1, "false_alarms_per_hour", a.collision.false_alarms_per_hour,
     b.collision.false_alarms_per_hour);
   f("collision", -1, "noise_sigmas", a.collision.noise_sigmas, b.collision.noise_sigmas);
+  f("collision", -1, "noise_row_bound", a.collision.noise_row_bound, b.collision.noise_row_bound);
   f("collision", -1, "isolation_noise_sigmas", a.collision.isolation_noise_sigmas,
     b.collision.isolation_noise_sigmas);
   f("collision", -1, "release_fraction", a.collision.release_fraction,

@@ -209,6 +209,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         (cc.impact_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
         !(cc.noise_sigmas >= 0.0 && cc.noise_sigmas <= 20.0) ||
         !(cc.false_alarms_per_hour > 0.0 && cc.false_alarms_per_hour <= 3.6e6) ||
+        !finite_nonneg(cc.noise_row_bound) || (cc.noise_row_bound.array() > 1e3).any() ||
         !(cc.isolation_noise_sigmas >= 0.0 && cc.isolation_noise_sigmas <= 20.0))
       return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
@@ -230,6 +231,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   }
   config_ = c;
   det_observer_config_ = c.observer;
+  noise_at_pose_ = (c.collision.noise_row_bound.array() > 0.0).any();
   det_observer_config_.gain.setConstant(c.collision.detection_gain);
   configured_ = true;
   prev_saturated_ = 0;
@@ -470,9 +472,15 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   const Vec3 tool_low_before = tool_low_;
   tool_low_ += a * (tool_det_ - tool_low_);
   const ContactClass previous = contact_class_;
-  Classification k = classify_on_margin(
-      cc, r, r_hp, held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_)),
-      previous);
+  const Vec7 margin = held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_));
+  Classification k;
+  if (noise_at_pose_) {  // the noise terms at this pose (CollisionConfig::noise_row_bound)
+    const Vec7 s = noise_pose_scale(cc, mws_.M);
+    k = classify_on_margin(cc, r, r_hp, margin, previous, s.cwiseProduct(cc.residual_noise),
+                           s.cwiseProduct(cc.impact_noise));
+  } else {
+    k = classify_on_margin(cc, r, r_hp, margin, previous);
+  }
   since_start_ += in.dt;
   if (since_start_ <= cc.startup_blanking) {
     k.contact_class = ContactClass::kNone;

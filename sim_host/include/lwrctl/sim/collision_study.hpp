@@ -38,6 +38,9 @@ struct StudyOptions {
   // Every run with the impact levels derived from the stated model uncertainty
   // (scenario collision derived_levels) instead of the tuned ones.
   bool derived_levels = false;
+  // With sensor noise: the noise terms at the arm's pose (scenario collision noise_at_pose,
+  // the default); false (--noise-bound): their bound over the joint range.
+  bool noise_at_pose = true;
   std::filesystem::path out_dir;  // empty: write nothing; else study.json, table.md, traces
   bool progress = true;
   // >= 0: also trace impact `trace_index`'s run without reaction every cycle into

@@ -55,6 +55,9 @@ struct CollisionScenario {
   // pass) instead of the tuned CollisionConfig::impact (docs/collisions.md, "Levels from
   // the stated uncertainty"). Off: the tuned ones.
   bool derived_levels = false;
+  // With noise_levels: the noise terms at the arm's pose (|M_j,:|(q) each cycle) instead
+  // of their bound over the joint range (CollisionConfig::noise_row_bound). false: the bound.
+  bool noise_at_pose = true;
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
