@@ -472,15 +472,21 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   const Vec3 tool_low_before = tool_low_;
   tool_low_ += a * (tool_det_ - tool_low_);
   const ContactClass previous = contact_class_;
-  const Vec7 margin = held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_));
-  Classification k;
-  if (noise_at_pose_) {  // the noise terms at this pose (CollisionConfig::noise_row_bound)
+  // The noise terms: configured, or at this pose (CollisionConfig::noise_row_bound); one
+  // call site of the classification either way (the free cycle's cost, issue 23).
+  const Vec7* residual_noise = &cc.residual_noise;
+  const Vec7* impact_noise = &cc.impact_noise;
+  Vec7 pose_residual_noise, pose_impact_noise;
+  if (noise_at_pose_) {
     const Vec7 s = noise_pose_scale(cc, mws_.M);
-    k = classify_on_margin(cc, r, r_hp, margin, previous, s.cwiseProduct(cc.residual_noise),
-                           s.cwiseProduct(cc.impact_noise));
-  } else {
-    k = classify_on_margin(cc, r, r_hp, margin, previous);
+    pose_residual_noise = s.cwiseProduct(cc.residual_noise);
+    pose_impact_noise = s.cwiseProduct(cc.impact_noise);
+    residual_noise = &pose_residual_noise;
+    impact_noise = &pose_impact_noise;
   }
+  Classification k = classify_on_margin(
+      cc, r, r_hp, held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_)),
+      previous, *residual_noise, *impact_noise);
   since_start_ += in.dt;
   if (since_start_ <= cc.startup_blanking) {
     k.contact_class = ContactClass::kNone;
