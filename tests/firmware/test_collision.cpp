@@ -160,7 +160,7 @@ Vec3 surface_point(const CollisionConfig& c, int link, double t, double angle,
 // target high enough to be measured (1e-3 per signal and cycle), every signal exceeds its
 // level at the stated per-sample rate (the Gaussian tail; the count within 20 % of it), and
 // the collision-class cycles stay within the union bound R dt / 3600 per cycle. Had
-// detection_noise() underestimated the noise by 10 %, each signal would exceed 2.7x as often.
+// detection_noise() underestimated the noise by 10 %, each signal would exceed 3.1x as often.
 TEST(CollisionLevels, NoisyStandstillStaysWithinTheDerivedBoundAtTheStatedRate) {
   const double dt = 1e-3, sigma = 1e-2;
   CollisionConfig cc{};
