@@ -208,6 +208,8 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         (cc.residual_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
         (cc.impact_noise.array() > limits::kMaxExternalTorqueLimit).any() ||
         !(cc.noise_sigmas >= 0.0 && cc.noise_sigmas <= 20.0) ||
+        !(cc.false_alarms_per_hour > 0.0 && cc.false_alarms_per_hour <= 3.6e6) ||
+        !finite_nonneg(cc.noise_row_bound) || (cc.noise_row_bound.array() > 1e3).any() ||
         !(cc.isolation_noise_sigmas >= 0.0 && cc.isolation_noise_sigmas <= 20.0))
       return Status::kInvalidGain;
     if (const Status st = detail::joint_gains_check(cc.hold_stiffness, cc.hold_damping, dt);
@@ -229,6 +231,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   }
   config_ = c;
   det_observer_config_ = c.observer;
+  noise_at_pose_ = (c.collision.noise_row_bound.array() > 0.0).any();
   det_observer_config_.gain.setConstant(c.collision.detection_gain);
   configured_ = true;
   prev_saturated_ = 0;
@@ -469,9 +472,21 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   const Vec3 tool_low_before = tool_low_;
   tool_low_ += a * (tool_det_ - tool_low_);
   const ContactClass previous = contact_class_;
+  // The noise terms: configured, or at this pose (CollisionConfig::noise_row_bound); one
+  // call site of the classification either way (the free cycle's cost, issue 23).
+  const Vec7* residual_noise = &cc.residual_noise;
+  const Vec7* impact_noise = &cc.impact_noise;
+  Vec7 pose_residual_noise, pose_impact_noise;
+  if (noise_at_pose_) {
+    const Vec7 s = noise_pose_scale(cc, mws_.M);
+    pose_residual_noise = s.cwiseProduct(cc.residual_noise);
+    pose_impact_noise = s.cwiseProduct(cc.impact_noise);
+    residual_noise = &pose_residual_noise;
+    impact_noise = &pose_impact_noise;
+  }
   Classification k = classify_on_margin(
       cc, r, r_hp, held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_)),
-      previous);
+      previous, *residual_noise, *impact_noise);
   since_start_ += in.dt;
   if (since_start_ <= cc.startup_blanking) {
     k.contact_class = ContactClass::kNone;
