@@ -292,20 +292,21 @@ struct MarginHold {
   out.lower_level = c.lower + m + noise;
   out.upper_level = c.upper + m + noise;
   out.impact_level = c.impact + m + c.noise_sigmas * impact_noise;
-  bool contact = false, collision = false, impact = false, holding = false;
-  for (int j = 0; j < 7; ++j) {
-    const double a = std::abs(r_det(j)), h = std::abs(r_hp(j));
-    contact = contact || a > out.lower_level(j);
-    impact = impact || h > out.impact_level(j);
-    collision = collision || a > out.upper_level(j);
-    holding = holding || a > c.release_fraction * out.lower_level(j) ||
-              h > c.release_fraction * out.impact_level(j);
-  }
-  out.impact = impact;
-  if (collision || impact) {
+  // Each test over the joints at once; the release test (hysteresis) only where it can
+  // decide, after an event and below the levels (the free cycle's cost, issue 23).
+  const Vec7 a = r_det.cwiseAbs();
+  const Vec7 h = r_hp.cwiseAbs();
+  const bool collision = (a.array() > out.upper_level.array()).any();
+  out.impact = (h.array() > out.impact_level.array()).any();
+  if (collision || out.impact) {
     out.contact_class = ContactClass::kCollision;
-  } else if (contact || (previous != ContactClass::kNone && holding)) {
+  } else if ((a.array() > out.lower_level.array()).any()) {
     out.contact_class = ContactClass::kContact;
+  } else if (previous != ContactClass::kNone &&
+             ((a.array() > c.release_fraction * out.lower_level.array()) ||
+              (h.array() > c.release_fraction * out.impact_level.array()))
+                 .any()) {
+    out.contact_class = ContactClass::kContact;  // holding: not yet below the release levels
   }
   return out;
 }

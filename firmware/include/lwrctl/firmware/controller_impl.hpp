@@ -236,6 +236,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   configured_ = true;
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
+  report_fit_set_ = false;  // out_.collision is cleared with it
   out_.status.set(Flag::kNotStarted);
   return Status::kOk;
 }
@@ -338,6 +339,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   fault_latched_ = false;  // start() is an explicit reset too
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
+  report_fit_set_ = false;  // out_.collision is cleared with it
   out_.mode = Mode::kTasks;
   started_ = true;
   return Status::kOk;
@@ -516,16 +518,20 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     since_detection_ += in.dt;
   }
   CollisionReport& rep = out_.collision;
-  // Every field is written below; those of a fit only during an event.
+  // Every field is written below; those of a fit only during an event, and they are
+  // cleared in the first cycle after it (report_fit_set_): a free cycle writes none.
   rep.reacting = false;
-  rep.link = 0;
-  rep.ambiguous_link = 0;
-  rep.fitted = false;
-  rep.fit_age = 0.0;
-  rep.fit_residual = 0.0;
-  rep.force.setZero();
-  rep.point.setZero();
-  rep.torque.setZero();
+  if (report_fit_set_) {
+    rep.link = 0;
+    rep.ambiguous_link = 0;
+    rep.fitted = false;
+    rep.fit_age = 0.0;
+    rep.fit_residual = 0.0;
+    rep.force.setZero();
+    rep.point.setZero();
+    rep.torque.setZero();
+    report_fit_set_ = false;
+  }
   rep.contact_class = contact_class_;
   rep.impact = k.impact;
   rep.residual = r;
@@ -535,6 +541,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   rep.impact_level = k.impact_level;
   rep.time_since_detection = since_detection_;
   if (contact_class_ != ContactClass::kNone) {
+    report_fit_set_ = true;
     const Vec7 e = r - collision_base_;
     rep.torque = e;
     isolation_sweep_step(cc, mws_, isolation_, e, ToolForce{true, Vec3(tool_det_ - tool_base_)});
