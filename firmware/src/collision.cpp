@@ -403,10 +403,6 @@ DetectionNoise detection_noise(const CollisionConfig& cc, bool euler, double qd_
   return out;
 }
 
-}  // namespace lwrctl::firmware
-
-namespace lwrctl::firmware {
-
 double sigma_multiple(double false_alarms_per_hour, double dt, int signals) noexcept {
   constexpr double kMax = 20.0;
   if (!(false_alarms_per_hour > 0.0) || !(dt > 0.0) || signals < 1) return kMax;

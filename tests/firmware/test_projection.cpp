@@ -278,8 +278,8 @@ TYPED_TEST(ProjectionTest, TorqueIsBasisIndependent) {
     for (const auto& [So_, Ss_] : {std::pair<MatR, MatR>{MatR::Identity(), MatR::Identity()},
                                    std::pair<MatR, MatR>{So, Ss}}) {
       Vec7 to = Vec7::Zero(), ts = Vec7::Zero();
-      add_null_space_torque(po, curve.C, po.momentum, mdot_qd, qerr, ns, So_, to);
-      add_null_space_torque(ps, curve.C, ps.momentum, mdot_qd, qerr, ns, Ss_, ts);
+      add_null_space_torque(po, curve.C, mdot_qd, qerr, ns, So_, to);
+      add_null_space_torque(ps, curve.C, mdot_qd, qerr, ns, Ss_, ts);
       EXPECT_LT((to - ts).cwiseAbs().maxCoeff() / (1.0 + to.cwiseAbs().maxCoeff()), 1e-9);
       // ... and equal to eq. 26 in eq. 19 written out with the matrices (the firmware
       // evaluates it with products of vectors only, task_law.hpp):

@@ -77,12 +77,6 @@ struct Cholesky {
     for (int c = 0; c < C; ++c) X.col(c) = solve(Vector(B.col(c)));
     return X;
   }
-  // b^T A^-1 b = sum_k (U^-1 b)_k^2 / p_k.
-  [[nodiscard]] double inverse_quadratic_form(const Vector& b) const noexcept {
-    Vector y = b;
-    solve_unit_lower_in_place(y);
-    return y.cwiseAbs2().dot(inv_pivot);
-  }
   // A^-1, symmetric (diagnostics and the cold paths only).
   [[nodiscard]] Square inverse() const noexcept {
     Square X;

@@ -187,7 +187,6 @@ class Controller {
   ObserverConfig det_observer_config_{};  // config_.observer with K = detection_gain
   Vec7 r_det_low_ = Vec7::Zero();         // low pass of r_det at impact_corner
   Vec7 inertia_torque_ = Vec7::Zero();    // |M| |qdd_cmd| of the last cycle, per joint
-  bool report_fit_set_ = false;           // out_.collision holds a fit's fields (an event)
   bool noise_at_pose_ = false;            // CollisionConfig::noise_row_bound set (configure())
   MarginHold margin_hold_{};              // the levels' margins of the last cycles
   double since_start_ = 0.0;              // [s], for startup_blanking

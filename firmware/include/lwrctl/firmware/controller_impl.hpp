@@ -236,7 +236,6 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   configured_ = true;
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
-  report_fit_set_ = false;  // out_.collision is cleared with it
   out_.status.set(Flag::kNotStarted);
   return Status::kOk;
 }
@@ -339,7 +338,6 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   fault_latched_ = false;  // start() is an explicit reset too
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
-  report_fit_set_ = false;  // out_.collision is cleared with it
   out_.mode = Mode::kTasks;
   started_ = true;
   return Status::kOk;
@@ -518,10 +516,10 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     since_detection_ += in.dt;
   }
   CollisionReport& rep = out_.collision;
-  // Every field is written below; those of a fit only during an event, and they are
-  // cleared in the first cycle after it (report_fit_set_): a free cycle writes none.
+  // Every field is written below; those of a fit only during an event (contact_class_ not
+  // kNone), and they are cleared in the first cycle after it: a free cycle writes none.
   rep.reacting = false;
-  if (report_fit_set_) {
+  if (previous != ContactClass::kNone) {
     rep.link = 0;
     rep.ambiguous_link = 0;
     rep.fitted = false;
@@ -530,7 +528,6 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     rep.force.setZero();
     rep.point.setZero();
     rep.torque.setZero();
-    report_fit_set_ = false;
   }
   rep.contact_class = contact_class_;
   rep.impact = k.impact;
@@ -541,7 +538,6 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   rep.impact_level = k.impact_level;
   rep.time_since_detection = since_detection_;
   if (contact_class_ != ContactClass::kNone) {
-    report_fit_set_ = true;
     const Vec7 e = r - collision_base_;
     rep.torque = e;
     isolation_sweep_step(cc, mws_, isolation_, e, ToolForce{true, Vec3(tool_det_ - tool_base_)});
@@ -779,8 +775,8 @@ void Controller<Stack>::compute_task_torque(const Input& in, const Vec7& tau_con
   Mat<Stack::kNullDim, Stack::kNullDim> S;
   out_.null_space_gain_scale =
       null_space_gain_shaping(proj_.null, config_.null_space, config_.loop, in.dt, S);
-  add_null_space_torque(proj_, mws_.C, proj_.momentum, Vec7(coriolis_ + coriolis_transposed_),
-                        q_err, config_.null_space, S, tau);
+  add_null_space_torque(proj_, mws_.C, Vec7(coriolis_ + coriolis_transposed_), q_err,
+                        config_.null_space, S, tau);
 
   // eq. 19: + J_f^T f_f + C qd + g
   tau += tau_contact;

@@ -107,14 +107,16 @@ template <int N, int Maug, int K>
 // Lambda_r dJbar_r/dt v with v = Z^T nu - qd, and Jbar_r v = nu - nu = 0, so with
 // Lambda_r dJbar_r/dt = Zdot M + Z Mdot - Lz_dot Jbar_r only (Zdot M + Z Mdot) v remains;
 // M v = (Z M)^T nu - M qd. Jbar_r^T x = (Z M)^T Lambda_r^-1 x. qd enters through
-// `momentum` = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd. With dM/dt = C + C^T the
-// terms - Z C Z^T nu + Z Mdot Z^T nu combine into Z C^T Z^T nu: one 7 x 7 product.
+// the chain's p.momentum = M qd and `Mdot_qd` = dM/dt qd = C qd + C^T qd. With dM/dt =
+// C + C^T the terms - Z C Z^T nu + Z Mdot Z^T nu combine into Z C^T Z^T nu: one 7 x 7
+// product.
 template <class Stack>
-void add_null_space_torque(const Projection<Stack>& p, const Mat7& C, const Vec7& momentum,
-                           const Vec7& Mdot_qd, const Vec7& q_err, const NullSpaceConfig& cfg,
+void add_null_space_torque(const Projection<Stack>& p, const Mat7& C, const Vec7& Mdot_qd,
+                           const Vec7& q_err, const NullSpaceConfig& cfg,
                            const Mat<Stack::kNullDim, Stack::kNullDim>& S, Vec7& tau) noexcept {
   constexpr int Nr = Stack::kNullDim;
   const NullLevelWork<Nr>& n = p.null;
+  const Vec7& momentum = p.momentum;  // M qd
   const Cholesky<Nr>& Lr = n.proj.Lz_factor;
   const Mat<Nr, 1> nu = Lr.solve(Mat<Nr, 1>(n.Z * momentum));
   const Vec7 Ztnu = n.Z.transpose() * nu;
