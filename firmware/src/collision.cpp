@@ -41,6 +41,50 @@ Vec3 solve_sym3(const Mat3& N, const Vec3& b) noexcept {
   return (adj * b) / det;
 }
 
+// The sums of squares of one noise sample's response through r_det and r_hp (the
+// recurrences of observer.hpp and update_collision), the sample entering qd^ through the
+// estimator's error recursion (gain column `k_col` of `k`) or directly (k null). Both
+// detection poles are inside the unit circle (|a| < 1 for K dt < 2, checked by
+// configure(); 0 < alpha < 1), and so are the steady filter's ((I - K) F): the sums are
+// taken until every state has fallen below 1e-13 of its peak, or for `terms` samples.
+struct NoiseGains {
+  double residual2 = 0.0, impact2 = 0.0;
+};
+NoiseGains noise_response(double a, double g, double alpha, const JointEstimatorGains* k, int k_col,
+                          double dt, int terms) noexcept {
+  NoiseGains out;
+  double r = 0.0, low = 0.0, p_prev = 0.0;
+  double e0 = 0.0, e1 = 0.0;  // the filter's error (q, qd)
+  double peak_e0 = 0.0, peak_e1 = 0.0, peak_r = 0.0;
+  for (int i = 0; i < terms; ++i) {
+    double p;
+    if (k == nullptr) {
+      p = i == 0 ? 1.0 : 0.0;
+    } else {
+      // Prior e- = F e+, then e+ = (I - K) e- + K n with n the unit sample at i = 0.
+      const double m0 = e0 + dt * e1, m1 = e1;
+      const double n0 = i == 0 && k_col == 0 ? 1.0 : 0.0, n1 = i == 0 && k_col == 1 ? 1.0 : 0.0;
+      e0 = m0 + k->both[0][0] * (n0 - m0) + k->both[0][1] * (n1 - m1);
+      e1 = m1 + k->both[1][0] * (n0 - m0) + k->both[1][1] * (n1 - m1);
+      p = e1;
+    }
+    r = a * r + g * (p - p_prev);
+    p_prev = p;
+    low += alpha * (r - low);
+    const double hp = r - low;
+    out.residual2 += r * r;
+    out.impact2 += hp * hp;
+    peak_e0 = std::max(peak_e0, std::abs(e0));
+    peak_e1 = std::max(peak_e1, std::abs(e1));
+    peak_r = std::max(peak_r, std::abs(r));
+    constexpr double kSettled = 1e-13;
+    if (i > 0 && std::abs(e0) <= kSettled * peak_e0 && std::abs(e1) <= kSettled * peak_e1 &&
+        std::abs(r) <= kSettled * peak_r && std::abs(low) <= kSettled * peak_r)
+      break;
+  }
+  return out;
+}
+
 }  // namespace
 
 double cone_least_squares(const Mat3& N, const Vec3& b, double c, const Vec3& n, double mu,
@@ -376,30 +420,49 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
   sw.best = sw.fits[static_cast<std::size_t>(link - 1)];
 }
 
+EstimatorNoise estimator_noise(const SensorModel& sensors, const Mat7& M,
+                               const Cholesky<7>& M_factor, double dt) noexcept {
+  EstimatorNoise e;
+  e.gains = estimator_gains(sensors, M_factor, dt);
+  e.q_sigma = measured_position_sigma(sensors);
+  for (int j = 0; j < 7; ++j) {
+    const double n2 = M.row(j).squaredNorm();
+    if (n2 > 0.0) e.row_weights.row(j) = M.row(j).cwiseAbs2() / n2;
+  }
+  return e;
+}
+
 DetectionNoise detection_noise(const CollisionConfig& cc, bool euler, double qd_noise,
-                               const Vec7& inertia_row_norm, double dt) noexcept {
+                               const Vec7& inertia_row_norm, double dt,
+                               const EstimatorNoise* estimator) noexcept {
   DetectionNoise out;
-  if (!(qd_noise > 0.0) || !(dt > 0.0)) return out;
+  const bool filtered = estimator != nullptr && !estimator->gains.passthrough;
+  if (!(dt > 0.0) || !(qd_noise > 0.0 || (filtered && estimator->q_sigma > 0.0))) return out;
   const double K = cc.detection_gain;
   const double a = euler ? 1.0 - K * dt : (1.0 - 0.5 * K * dt) / (1.0 + 0.5 * K * dt);
   const double g = euler ? K : K / (1.0 + 0.5 * K * dt);
   const double alpha = cc.impact_corner * dt / (1.0 + cc.impact_corner * dt);
-  // The impulse response of a unit momentum sample through r_det and r_hp (the recurrences
-  // of observer.hpp and update_collision); both poles are inside the unit circle (|a| < 1
-  // for K dt < 2, checked by configure(); 0 < alpha < 1), so 4000 terms converge for
-  // any dt and gain configure() accepts down to |a| = 0.998.
-  double r = 0.0, low = 0.0, p_prev = 0.0, sr = 0.0, shp = 0.0;
-  for (int k = 0; k < 4000; ++k) {
-    const double p = k == 0 ? 1.0 : 0.0;
-    r = a * r + g * (p - p_prev);
-    p_prev = p;
-    low += alpha * (r - low);
-    const double hp = r - low;
-    sr += r * r;
-    shp += hp * hp;
+  if (!filtered) {
+    const NoiseGains n = noise_response(a, g, alpha, nullptr, 0, dt, 200000);
+    out.residual = std::sqrt(n.residual2) * qd_noise * inertia_row_norm.cwiseAbs();
+    out.impact = std::sqrt(n.impact2) * qd_noise * inertia_row_norm.cwiseAbs();
+    return out;
   }
-  out.residual = std::sqrt(sr) * qd_noise * inertia_row_norm.cwiseAbs();
-  out.impact = std::sqrt(shp) * qd_noise * inertia_row_norm.cwiseAbs();
+  // Per joint the filtered variance (sigma^2 G^2 of both channels), then row j's mix.
+  Vec7 var_r = Vec7::Zero(), var_hp = Vec7::Zero();
+  for (int i = 0; i < 7; ++i) {
+    const JointEstimatorGains* k = &estimator->gains.joint[static_cast<std::size_t>(i)];
+    const NoiseGains nq = noise_response(a, g, alpha, k, 0, dt, 200000);
+    const NoiseGains nv = noise_response(a, g, alpha, k, 1, dt, 200000);
+    const double sq2 = estimator->q_sigma * estimator->q_sigma, sv2 = qd_noise * qd_noise;
+    var_r(i) = sq2 * nq.residual2 + sv2 * nv.residual2;
+    var_hp(i) = sq2 * nq.impact2 + sv2 * nv.impact2;
+  }
+  for (int j = 0; j < 7; ++j) {
+    const double m = std::abs(inertia_row_norm(j));
+    out.residual(j) = m * std::sqrt(estimator->row_weights.row(j).dot(var_r));
+    out.impact(j) = m * std::sqrt(estimator->row_weights.row(j).dot(var_hp));
+  }
   return out;
 }
 
@@ -419,12 +482,14 @@ double sigma_multiple(double false_alarms_per_hour, double dt, int signals) noex
 
 DetectionLevels derive_detection_levels(const CollisionConfig& cc, const SensorModel& sensors,
                                         const ModelUncertainty& model, bool euler,
-                                        const Vec7& inertia_row_norm, double dt) noexcept {
+                                        const Vec7& inertia_row_norm, double dt,
+                                        const EstimatorNoise* estimator) noexcept {
   DetectionLevels out;
   // The 14 signals tested every cycle: |r_det,j| against the collision level and |r_hp,j|
   // against the impact level (the contact level raises no collision-class alarm).
   out.sigmas = sigma_multiple(cc.false_alarms_per_hour, dt, 14);
-  out.noise = detection_noise(cc, euler, sensors.qd_noise, inertia_row_norm, dt);
+  out.noise = detection_noise(cc, euler, sensors.qd_noise, inertia_row_norm, dt,
+                              sensors.estimator ? estimator : nullptr);
   out.inertia_error = model.mass_fraction;
   out.viscous_speed_margin = model.viscous;
   if (!(dt > 0.0)) return out;

@@ -30,9 +30,14 @@ void refresh_inverse_inertia_column(SensingState& s, const Cholesky<7>& M_factor
 
 }  // namespace
 
+double measured_position_sigma(const SensorModel& m) noexcept {
+  const double resolution = encoder_resolution(m);
+  return std::sqrt(m.q_noise * m.q_noise + resolution * resolution / 12.0);
+}
+
 double position_gate(const SensorModel& m) noexcept {
   const double resolution = encoder_resolution(m);
-  const double q_sigma = std::sqrt(m.q_noise * m.q_noise + resolution * resolution / 12.0);
+  const double q_sigma = measured_position_sigma(m);
   // 1e-9 rad: rounding of the positions and of the plant's integration.
   return m.gate_sigmas * std::numbers::sqrt2 * q_sigma + resolution + 1e-9;
 }
@@ -201,8 +206,7 @@ JointEstimatorGains estimator_gains(double sigma_q, double sigma_qd, double sigm
 EstimatorGains estimator_gains(const SensorModel& m, const Cholesky<7>& M_factor,
                                double dt) noexcept {
   EstimatorGains g{};
-  const double resolution = encoder_resolution(m);
-  const double sigma_q = std::sqrt(m.q_noise * m.q_noise + resolution * resolution / 12.0);
+  const double sigma_q = measured_position_sigma(m);
   g.passthrough = sigma_q <= 0.0 && m.qd_noise <= 0.0;
   if (g.passthrough) return g;
   const Vec7 w = M_factor.inverse().cwiseAbs() * m.unmodelled_torque;

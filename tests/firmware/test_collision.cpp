@@ -217,6 +217,84 @@ TEST(CollisionLevels, NoisyStandstillStaysWithinTheDerivedBoundAtTheStatedRate) 
   EXPECT_GT(alarm_cycles, 0);  // not a vacuous bound
 }
 
+// Issue 19: the levels' noise through the velocity estimator (detection_noise() with an
+// EstimatorNoise). A noisy standstill, q and qd white (no quantization: a constant position
+// would quantize to a constant), through the firmware's own filter (estimator_update with
+// the gains estimator_noise() holds) into M qd^, the observer with K_det and the r_hp
+// recurrence: the standard deviations of r_det and r_hp agree with the derived ones per
+// joint within the sampling error (3 %). Both channels matter: with the q noise left out of
+// the derivation, or the measured qd's noise (no filter) put in, a joint fails by more.
+TEST(CollisionLevels, EstimatorNoiseIsTheFilteredObserversNoise) {
+  const double dt = 1e-3;
+  CollisionConfig cc{};
+  SensorModel sm{};
+  sm.q_noise = 1e-4;
+  sm.qd_noise = 1e-2;
+  sm.encoder_counts_per_rev = 0.0;
+  sm.estimator = true;
+  Mat7 M = Mat7::Identity() * 0.02;
+  M.topLeftCorner<4, 4>() << 2.5, 0.4, 0.3, 0.1, 0.4, 2.0, 0.2, 0.3, 0.3, 0.2, 0.6, 0.1, 0.1, 0.3,
+      0.1, 0.5;
+  Cholesky<7> F;
+  F.compute(M);
+  Vec7 row;
+  for (int j = 0; j < 7; ++j) row(j) = M.row(j).norm();
+  const EstimatorNoise est = estimator_noise(sm, M, F, dt);
+  ASSERT_FALSE(est.gains.passthrough);
+  EXPECT_NEAR(est.q_sigma, 1e-4, 1e-15);
+  for (int j = 0; j < 7; ++j) EXPECT_NEAR(est.row_weights.row(j).sum(), 1.0, 1e-12);
+  const DetectionNoise n = detection_noise(cc, false, sm.qd_noise, row, dt, &est);
+  const DetectionNoise raw = detection_noise(cc, false, sm.qd_noise, row, dt);
+  EstimatorNoise no_q = est;
+  no_q.q_sigma = 0.0;
+  const DetectionNoise without_q = detection_noise(cc, false, sm.qd_noise, row, dt, &no_q);
+  // derive_detection_levels() takes the filter only when the sensor model has it on.
+  EXPECT_EQ(derive_detection_levels(cc, sm, ModelUncertainty{}, false, row, dt, &est).noise.impact,
+            n.impact);
+  SensorModel off = sm;
+  off.estimator = false;
+  EXPECT_EQ(derive_detection_levels(cc, off, ModelUncertainty{}, false, row, dt, &est).noise.impact,
+            raw.impact);
+
+  SensingState s{};
+  sensing_reset(s);
+  ObserverConfig oc{};
+  oc.gain.setConstant(cc.detection_gain);
+  MomentumObserver o{};
+  observer_start(o, M, Vec7::Zero());
+  std::mt19937_64 rng(1920);
+  std::normal_distribution<double> gq(0.0, sm.q_noise), gv(0.0, sm.qd_noise);
+  const double alpha = cc.impact_corner * dt / (1.0 + cc.impact_corner * dt);
+  Vec7 low = Vec7::Zero(), sr = Vec7::Zero(), shp = Vec7::Zero();
+  const long kSamples = 400000, kSettle = 20000;  // the filter's transient from its first sample
+  for (long k = 0; k < kSamples + kSettle; ++k) {
+    Vec7 q, qd;
+    for (int j = 0; j < 7; ++j) {
+      q(j) = gq(rng);
+      qd(j) = gv(rng);
+    }
+    s.q_used = q;
+    s.qd_used = qd;
+    estimator_update(est.gains, s, q, qd, SensingResult{}, dt);
+    observer_update(oc, o, M * s.qd_estimate, Vec7::Zero(), Vec7::Zero(), dt);
+    low += alpha * (o.r - low);
+    if (k < kSettle) continue;
+    sr += o.r.cwiseAbs2();
+    shp += (o.r - low).cwiseAbs2();
+  }
+  double worst_without_q = 0.0;
+  for (int j = 0; j < 7; ++j) {
+    const double er = std::sqrt(sr(j) / kSamples), ehp = std::sqrt(shp(j) / kSamples);
+    EXPECT_NEAR(er / n.residual(j), 1.0, 0.03) << "r_det, joint " << j + 1;
+    EXPECT_NEAR(ehp / n.impact(j), 1.0, 0.03) << "r_hp, joint " << j + 1;
+    EXPECT_LT(n.impact(j), 0.8 * raw.impact(j)) << "the filter lowers the noise, joint " << j + 1;
+    worst_without_q = std::max(worst_without_q, std::abs(ehp / without_q.impact(j) - 1.0));
+    std::printf("joint %d: r_hp sigma %.4g N m (derived %.4g, measured qd %.4g, without q %.4g)\n",
+                j + 1, ehp, n.impact(j), raw.impact(j), without_q.impact(j));
+  }
+  EXPECT_GT(worst_without_q, 0.03) << "the q channel's share is within the tolerance";
+}
+
 // The derivation moves as its formula says: twice the qd noise, twice the noise terms (z
 // unchanged); a target ten times lower, the z of a tail ten times thinner; a Coulomb bound
 // raised on one joint, that joint's impact model by 2 P_step x the change and no other; the

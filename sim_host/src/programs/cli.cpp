@@ -47,7 +47,7 @@ usage:
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
                         [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
                         [--sensor-delay D] [--mass-error F] [--friction] [--derived-levels]
-                        [--noise-bound]
+                        [--noise-bound] [--estimator on|off]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
@@ -96,7 +96,9 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        impact and push runs' masses x (1 +- F), --friction: with friction;
        --derived-levels: the impact levels derived from the stated model uncertainty
        instead of the tuned ones (docs/collisions.md); the levels' noise terms are
-       those at the arm's pose (--noise-bound: their bound over the joint range).
+       those at the arm's pose (--noise-bound: their bound over the joint range);
+       --estimator on: every run with the velocity estimator (sensing.estimator), the
+       noise terms through its filter.
        --trace FILE.json: one impact scenario traced every cycle into DIR/trace.csv
        (sim_host/plot/plot_collision.py).
 robustness  the randomized robustness study of docs/results.md (issue 18): N runs
@@ -289,7 +291,7 @@ struct CollisionsArgs {
 };
 
 using CollisionsOption = Option<CollisionsArgs>;
-const std::array<CollisionsOption, 21> kCollisionsOptions{{
+const std::array<CollisionsOption, 22> kCollisionsOptions{{
     {"--count", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.count = count_option("--count", v, 0, 100000);
@@ -349,6 +351,12 @@ const std::array<CollisionsOption, 21> kCollisionsOptions{{
      [](CollisionsArgs& c, const std::string&) { c.so.derived_levels = true; }},
     {"--noise-bound", kCollisions, false,
      [](CollisionsArgs& c, const std::string&) { c.so.noise_at_pose = false; }},
+    {"--estimator", kCollisions, true,
+     [](CollisionsArgs& c, const std::string& v) {
+       if (v != "on" && v != "off")
+         throw std::invalid_argument("--estimator: expected on or off, got '" + v + "'");
+       c.so.estimator = v == "on";
+     }},
     {"--mass-error", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.mass_error = parse_number("--mass-error", v, 0, 0.5);

@@ -48,6 +48,36 @@ Vec7 inertia_row_bound() {
   return bound;
 }
 
+fw::SensorModel stated_sensor_model(const Scenario& sc) {
+  fw::SensorModel m{};
+  m.plausibility = sc.sensing.plausibility;  // sensing.hpp (issue 18)
+  m.encoder_counts_per_rev = sc.sensing.encoder_counts_per_rev;
+  m.q_noise = sc.sensing.q_noise;
+  m.qd_noise = sc.sensing.qd_noise;
+  m.tare_force_at_start = sc.sensing.tare_force_at_start;
+  m.estimator = sc.sensing.estimator;
+  m.estimator_process_scale = sc.sensing.estimator_process_scale;
+  m.estimator_position = sc.sensing.estimator_position;
+  return m;
+}
+
+fw::DetectionLevels scenario_detection_levels(const Scenario& sc, const fw::CollisionConfig& cc,
+                                              const Vec7& q_d, double dt) {
+  const fw::SensorModel sm = stated_sensor_model(sc);
+  const bool euler = sc.discretization == "euler";
+  if (!sm.estimator)
+    return fw::derive_detection_levels(cc, sm, fw::ModelUncertainty{}, euler, inertia_row_bound(),
+                                       dt);
+  const model::Params mp = model::nominal_params();
+  model::Workspace w{};
+  model::update_dynamics(mp, w, q_d, Vec7::Zero());
+  fw::Cholesky<7> M_factor;
+  M_factor.compute(w.M);
+  const fw::EstimatorNoise est = fw::estimator_noise(sm, w.M, M_factor, dt);
+  return fw::derive_detection_levels(cc, sm, fw::ModelUncertainty{}, euler, inertia_row_bound(), dt,
+                                     &est);
+}
+
 namespace {
 
 // The limit checks blame the scenario's field, or --duration when it overrides.
@@ -188,14 +218,7 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.fallback.enabled = sc.fallback_enabled;
   cfg.fallback.tau_ext_limit = Vec7::Constant(sc.fallback_limit);
   cfg.nominal_dt = dt;
-  cfg.sensing.plausibility = sc.sensing.plausibility;  // sensing.hpp (issue 18)
-  cfg.sensing.encoder_counts_per_rev = sc.sensing.encoder_counts_per_rev;
-  cfg.sensing.q_noise = sc.sensing.q_noise;
-  cfg.sensing.qd_noise = sc.sensing.qd_noise;
-  cfg.sensing.tare_force_at_start = sc.sensing.tare_force_at_start;
-  cfg.sensing.estimator = sc.sensing.estimator;
-  cfg.sensing.estimator_process_scale = sc.sensing.estimator_process_scale;
-  cfg.sensing.estimator_position = sc.sensing.estimator_position;
+  cfg.sensing = stated_sensor_model(sc);
   cfg.loop = fw::LoopDesign::for_margin_and_delay(sc.loop.inertia_margin, sc.loop.delay_cycles);
   cfg.loop.shaping = sc.loop.shaping;
   cfg.collision.enabled = sc.collision.enabled;  // collision.hpp (issue 12)
@@ -211,12 +234,10 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
                                .impact_model;
   }
   if (sc.collision.noise_levels) {
-    // The levels raised by the stated qd noise through K_det, z sigma with z from the
-    // stated false-alarm target (collision.hpp, derive_detection_levels()), with |M_j,:|
-    // bounded over the joint range.
-    const bool euler = cfg.observer.discretization == fw::ObserverDiscretization::kEuler;
-    const fw::DetectionLevels lv = fw::derive_detection_levels(
-        cfg.collision, cfg.sensing, fw::ModelUncertainty{}, euler, inertia_row_bound(), dt);
+    // The levels raised by the stated sensor noise through K_det (and the estimator when it
+    // is on), z sigma with z from the stated false-alarm target (collision.hpp,
+    // derive_detection_levels()), with |M_j,:| bounded over the joint range.
+    const fw::DetectionLevels lv = scenario_detection_levels(sc, cfg.collision, q_d, dt);
     cfg.collision.residual_noise = lv.noise.residual;
     cfg.collision.impact_noise = lv.noise.impact;
     cfg.collision.noise_sigmas = lv.sigmas;

@@ -3,9 +3,10 @@
 // controller (scenario -> firmware Config), wrapped in a Transport.
 #include <memory>
 
-#include "plant/ground_truth.hpp"
+#include "lwrctl/firmware/collision.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/transport.hpp"
+#include "plant/ground_truth.hpp"
 
 namespace lwrctl::sim {
 
@@ -34,6 +35,19 @@ PlantOptions plant_options(const Scenario& sc, const RobotDescription& desc, dou
 // max over the joint range of |M_j,:| (2-norm of row j of the nominal model's M) [kg m^2]:
 // the inertia bound of the levels' noise margin (collision noise_levels).
 Vec7 inertia_row_bound();
+
+// The sensor model a scenario states to the controller (its "sensing" block; the rest
+// the firmware's defaults).
+firmware::SensorModel stated_sensor_model(const Scenario& sc);
+
+// The collision levels' noise terms and their sigma multiple for the scenario's stated
+// sensor model (collision noise_levels): derive_detection_levels() on `cc` (its detection
+// gain, corner and false-alarm target) with |M_j,:| bounded over the joint range
+// (inertia_row_bound()) and, with the velocity estimator on, its filter at the inertia of the
+// null-space target q_d (the gains configure() computes).
+firmware::DetectionLevels scenario_detection_levels(const Scenario& sc,
+                                                    const firmware::CollisionConfig& cc,
+                                                    const Vec7& q_d, double dt);
 
 struct ControllerSetup {
   std::unique_ptr<Transport> transport;  // configured, not started

@@ -390,11 +390,7 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
   start_controller(sc, *ctl.transport, first, plan.dt);
   fw::CollisionConfig cc{};         // the levels the controller runs with (setup.cpp: defaults)
   if (sc.collision.noise_levels) {  // and their noise term (setup.cpp: the same call)
-    fw::SensorModel sm{};
-    sm.qd_noise = sc.sensing.qd_noise;
-    const bool euler = sc.discretization == "euler";
-    const fw::DetectionLevels lv = fw::derive_detection_levels(cc, sm, fw::ModelUncertainty{},
-                                                               euler, inertia_row_bound(), plan.dt);
+    const fw::DetectionLevels lv = scenario_detection_levels(sc, cc, ctl.q_d, plan.dt);
     cc.residual_noise = lv.noise.residual;
     cc.impact_noise = lv.noise.impact;
     cc.noise_sigmas = lv.sigmas;
@@ -1025,6 +1021,7 @@ class CollisionStudy {
       base_[i].collision.noise_levels = true;
       base_[i].collision.derived_levels = opt.derived_levels;
       base_[i].collision.noise_at_pose = opt.noise_at_pose;
+      base_[i].sensing.estimator = opt.estimator;
       SensorOptions& so = base_[i].plant.sensor;
       so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
       so.q_noise = opt.q_noise;
@@ -1110,21 +1107,20 @@ class CollisionStudy {
     if (opt_.qd_noise > 0) {
       // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
       const fw::CollisionConfig cc{};
-      fw::SensorModel sm{};
-      sm.qd_noise = opt_.qd_noise;
-      const bool euler = base_[0].discretization == "euler";
-      const fw::DetectionLevels lv = fw::derive_detection_levels(
-          cc, sm, fw::ModelUncertainty{}, euler, inertia_row_bound(), base_[0].dt);
+      const fw::DetectionLevels lv = scenario_detection_levels(
+          base_[0], cc, base_[0].null_q_d.value_or(base_[0].q0), base_[0].dt);
       const fw::DetectionNoise& n = lv.noise;
       auto v7 = [](const Vec7& v) {
         std::string s;
         for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], "%.2f");
         return s;
       };
-      text += " (K_det " + num(cc.detection_gain, "%.0f") +
+      text += std::string(opt_.estimator ? ", the velocity estimator on" : "") + " (K_det " +
+              num(cc.detection_gain, "%.0f") +
               " 1/s; the levels raised by z = " + num(lv.sigmas, "%.2f") + " sigma (" +
               num(cc.false_alarms_per_hour) + " false alarms per hour) of r_det: sigma [" +
-              v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m)";
+              v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m" +
+              (opt_.estimator ? ", Case I's" : "") + ")";
     }
     text += "; impact and push runs: " +
             (opt_.mass_error > 0 ? "masses x (1 +- " + num(opt_.mass_error) + ")"
@@ -1221,7 +1217,8 @@ class CollisionStudy {
              {{"q_noise", opt_.q_noise},
               {"qd_noise", opt_.qd_noise},
               {"encoder_counts_per_rev", opt_.encoder_counts_per_rev},
-              {"delay_cycles", opt_.sensor_delay}}},
+              {"delay_cycles", opt_.sensor_delay},
+              {"estimator", opt_.estimator}}},
             {"mass_error", opt_.mass_error},
             {"friction", opt_.friction},
             {"aggregate", f.pooled.agg},

@@ -347,13 +347,37 @@ struct MarginHold {
 // euler_observer: the observer's discretization is Euler (ObserverDiscretization::kEuler),
 // else the trapezoid. `inertia_row_norm`: a bound of |M_j,:| (2-norm of row j of M) over the motion
 // [kg m^2].
+//
+// With the velocity estimator (SensorModel::estimator, sensing.hpp) the observer's momentum
+// is M qd^, qd^ the filter's estimate. Joint i's white measurement noise, of q (sigma_q =
+// measured_position_sigma()) and of qd (sigma_qd), reaches qd^_i through the filter's
+// steady-state error recursion e_k = (I - K) F e_(k-1) + K n_k (e = x^ - x, K the gains of
+// both channels, F = [1 dt; 0 1]): its impulse response, per channel, is fed through r_det
+// and r_hp as above, so G_r,i^2 = sum of the squares of both channels' responses, each times
+// its variance (sigma_qd = 1 in G). Row j of M mixes the joints' filtered noises: sigma_j^2
+// = |M_j,:|^2 sum_i w_ji G_i^2 with w_ji = M_ji^2 / |M_j,:|^2 (EstimatorNoise::row_weights,
+// at the inertia the gains were computed at; every row sums to 1). Neglected: the noise the
+// filter's prediction takes from the measured state through the model acceleration
+// (M^-1 (r - C qd - g) dt per cycle, r the slow eq. 21 observer's), and the rejected channels
+// (the check replaces a sample only beyond gate_sigmas sigma).
+struct EstimatorNoise {
+  EstimatorGains gains{};               // estimator_gains() as configure() computes them
+  double q_sigma = 0.0;                 // measured_position_sigma() [rad]
+  Mat7 row_weights = Mat7::Identity();  // w_ji above
+};
+// The filter of a configuration's sensor model at the inertia M (M_factor its factor): the
+// gains of configure() when M is the inertia at null_space.q_d.
+[[nodiscard]] EstimatorNoise estimator_noise(const SensorModel& sensors, const Mat7& M,
+                                             const Cholesky<7>& M_factor, double dt) noexcept;
 struct DetectionNoise {
   Vec7 residual = Vec7::Zero();  // sigma of r_det per joint [N m]
   Vec7 impact = Vec7::Zero();    // sigma of r_hp per joint [N m]
 };
+// `estimator` null (or pass-through gains): the measured qd reaches the observer.
 [[nodiscard]] DetectionNoise detection_noise(const CollisionConfig& cc, bool euler_observer,
                                              double qd_noise, const Vec7& inertia_row_norm,
-                                             double dt) noexcept;
+                                             double dt,
+                                             const EstimatorNoise* estimator = nullptr) noexcept;
 
 // The levels derived from the stated uncertainty (issue 19 item 2; docs/collisions.md,
 // "Levels from the stated uncertainty"), instead of from one seed's runs. Per joint j:
@@ -405,10 +429,12 @@ struct DetectionLevels {
 // a rate <= 0 or a probability below erfc(20/sqrt 2)).
 [[nodiscard]] double sigma_multiple(double false_alarms_per_hour, double dt, int signals) noexcept;
 // The derivation above; `inertia_row_norm` a bound of |M_j,:| over the motion (as
-// detection_noise()), `euler_observer` the observer's discretization.
+// detection_noise()), `euler_observer` the observer's discretization, `estimator` the
+// velocity estimator's filter when sensors.estimator is on (detection_noise()).
 [[nodiscard]] DetectionLevels derive_detection_levels(
     const CollisionConfig& cc, const SensorModel& sensors, const ModelUncertainty& model,
-    bool euler_observer, const Vec7& inertia_row_norm, double dt) noexcept;
+    bool euler_observer, const Vec7& inertia_row_norm, double dt,
+    const EstimatorNoise* estimator = nullptr) noexcept;
 
 // Isolation: the most distal joint j (1..7) with |e_j| > level_j + fraction x max|e|;
 // 0 if none.

@@ -145,6 +145,10 @@ struct SensingResult {
   std::uint8_t broken = 0;  // a channel replaced for max_replaced_cycles
 };
 
+// The standard deviation of a q sample: the noise and the encoder's quantization as uniform
+// white noise, sqrt(q_noise^2 + resolution^2 / 12) [rad].
+[[nodiscard]] double measured_position_sigma(const SensorModel& m) noexcept;
+
 // g_q above: the largest disagreement of a position with the displacement band that noise
 // and resolution explain [rad].
 [[nodiscard]] double position_gate(const SensorModel& m) noexcept;

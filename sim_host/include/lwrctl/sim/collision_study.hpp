@@ -41,6 +41,9 @@ struct StudyOptions {
   // With sensor noise: the noise terms at the arm's pose (scenario collision noise_at_pose,
   // the default); false (--noise-bound): their bound over the joint range.
   bool noise_at_pose = true;
+  // Every run with the firmware's velocity estimator (scenario sensing estimator): the
+  // observers' momentum from the filtered qd, the levels' noise terms through the filter.
+  bool estimator = false;
   std::filesystem::path out_dir;  // empty: write nothing; else study.json, table.md, traces
   bool progress = true;
   // >= 0: also trace impact `trace_index`'s run without reaction every cycle into
