@@ -32,7 +32,8 @@ if(TARGET lwrctl_firmware)
                                     src/bus/arm_bus.cpp src/bus/canopen_bus.cpp
                                     src/report/output.cpp src/report/statistics.cpp
                                     src/runs/closed_loop.cpp src/runs/setup.cpp src/runs/runner.cpp
-                                    src/studies/collision_study.cpp src/studies/robustness_study.cpp
+                                    src/studies/collision_study.cpp src/studies/detection_bound.cpp
+                                    src/studies/robustness_study.cpp
                                     src/programs/cli.cpp)
   # The canopen transport: the hal facade and the emulated nodes on an in-process bus.
   target_link_libraries(lwrctl_sim PUBLIC lwrctl_firmware lwrctl_model lwrctl_emulated)

@@ -40,6 +40,15 @@ if(TARGET lwrctl-sim)
   endforeach()
 endif()
 
+# The collision study's clairvoyant detection bound (sim_host/src/studies/detection_bound.hpp).
+if(TARGET lwrctl-sim)
+  add_executable(lwrctl_tests_sim_detection_bound detection_bound_test.cpp)
+  target_link_libraries(lwrctl_tests_sim_detection_bound PRIVATE lwrctl_sim GTest::gtest_main)
+  target_include_directories(lwrctl_tests_sim_detection_bound PRIVATE ${PROJECT_SOURCE_DIR}/sim_host/src)
+  lwrctl_warnings(lwrctl_tests_sim_detection_bound)
+  gtest_discover_tests(lwrctl_tests_sim_detection_bound DISCOVERY_MODE PRE_TEST)
+endif()
+
 # The randomized robustness study (issue 18) on a seed derived from the commit.
 if(TARGET lwrctl-sim)
   add_test(NAME sim.robustness_study

@@ -14,12 +14,14 @@
 #include <vector>
 
 #include "lwrctl/firmware/collision.hpp"
+#include "lwrctl/model/lwr4.hpp"
 #include "plant/ground_truth.hpp"
 #include "record/replay.hpp"
 #include "report/output.hpp"
 #include "runs/closed_loop.hpp"
 #include "runs/parallel.hpp"
 #include "runs/setup.hpp"
+#include "studies/detection_bound.hpp"
 
 namespace lwrctl::sim {
 namespace {
@@ -109,6 +111,11 @@ struct RunFigures {
   bool hold_startup = false, hold_before = false, hold_after = false;
   double safe_hold_last = -1;    // s, the last such cycle
   double first_hold_after = -1;  // s, the first such cycle after the contact
+  // The clairvoyant bound (detection_bound.hpp) with noisy qd: the SNR of the impact's
+  // velocity and position deviation in the samples a detector has 5 ms and 10 ms after t20,
+  // its velocity samples' part alone at 5 ms, and the threshold z of one test per cycle at
+  // the levels' false-alarm rate; -1: not computed (exact qd or no t20).
+  double snr_bound_5ms = -1, snr_bound_10ms = -1, snr_bound_5ms_qd = -1, bound_z = -1;
 };
 
 // An impact whose true torque, through the detection's filters, exceeds the levels by
@@ -118,13 +125,23 @@ constexpr double kSeenRatio = 1.5;
 
 class StudySink final : public StepSink {
  public:
-  StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv, GroundTruth& truth)
+  StudySink(const fw::CollisionConfig& cc, double dt, std::ostream* csv, GroundTruth& truth,
+            const PlantOptions& po)
       : cc_(cc),
         filt_(cc.detection_gain, dt),
         csv_(csv),
         all_(cc.detection_gain, dt),
         truth_(truth),
-        low_gain_(cc.impact_corner * dt / (1.0 + cc.impact_corner * dt)) {}
+        low_gain_(cc.impact_corner * dt / (1.0 + cc.impact_corner * dt)),
+        bound_on_(po.sensor.qd_noise > 0),
+        bound_sensors_{po.sensor.q_noise, po.sensor.qd_noise, po.sensor.encoder_counts_per_rev,
+                       po.sensor.delay_cycles},
+        // The plant's M: the model's scaled by the run's mass error (every link's mass and
+        // inertia x mass_scale; the model has no rotor inertias, so M scales with them).
+        mass_scale_(po.mismatch.mass_scale),
+        mp_(model::nominal_params()) {
+    if (bound_on_) f_.bound_z = bound_threshold(cc.false_alarms_per_hour, dt);
+  }
   bool on_step(long /*k*/, double t, const Measurement& m, const ControllerReply& out,
                const Plant& plant) override {
     const fw::CollisionReport& c = out.collision;
@@ -276,9 +293,26 @@ class StudySink final : public StepSink {
       f_.impulse = tr->impulse.norm();
       f_.links_touched = tr->links_touched;
     }
+    // The bound's samples, from the first contact's step to the last one a detector can
+    // have 10 ms after t20 (the state after this step is read at t + dt + delay).
+    const double bound_end = 10e-3 + bound_sensors_.delay_cycles * plant.dt();
+    if (tr && bound_on_ && f_.contact && !(f_.t20 >= 0 && t + plant.dt() > f_.t20 + bound_end)) {
+      model::update_dynamics(mp_, mw_, plant.q(), plant.qd());
+      bound_step(bound_sensors_, bound_trace_, t + plant.dt(), plant.dt(), mass_scale_ * mw_.M,
+                 plant.tau_ext_impacts());
+      dt_ = plant.dt();
+    }
     return true;
   }
-  [[nodiscard]] const RunFigures& figures() const { return f_; }
+  [[nodiscard]] RunFigures figures() const {
+    RunFigures f = f_;
+    if (bound_on_ && f.t20 >= 0) {
+      f.snr_bound_5ms = bound_snr(bound_sensors_, bound_trace_, f.t20 + 5e-3, dt_);
+      f.snr_bound_10ms = bound_snr(bound_sensors_, bound_trace_, f.t20 + 10e-3, dt_);
+      f.snr_bound_5ms_qd = bound_snr(bound_sensors_, bound_trace_, f.t20 + 5e-3, dt_, true);
+    }
+    return f;
+  }
 
  private:
   fw::CollisionConfig cc_;
@@ -293,6 +327,12 @@ class StudySink final : public StepSink {
   Vec7 filt_low_ = Vec7::Zero();  // the low pass of r_hp on filt_.tau
   GroundTruth& truth_;
   double low_gain_;
+  bool bound_on_;
+  BoundSensors bound_sensors_;
+  BoundTrace bound_trace_;
+  double mass_scale_, dt_ = 0;
+  model::Params mp_;
+  model::Workspace mw_{};
 };
 
 json to_json(const RunFigures& f) {
@@ -316,6 +356,10 @@ json to_json(const RunFigures& f) {
           {"gate_truth_nonoise_5ms", f.gate_truth_nonoise},
           {"gate_truth_halfnoise_5ms", f.gate_truth_halfnoise},
           {"gate_noise_share", f.gate_noise_share},
+          {"snr_bound_5ms", f.snr_bound_5ms >= 0 ? json(f.snr_bound_5ms) : json()},
+          {"snr_bound_10ms", f.snr_bound_10ms >= 0 ? json(f.snr_bound_10ms) : json()},
+          {"snr_bound_5ms_qd", f.snr_bound_5ms_qd >= 0 ? json(f.snr_bound_5ms_qd) : json()},
+          {"bound_z", f.bound_z >= 0 ? json(f.bound_z) : json()},
           {"pre_hp", std::vector<double>(f.pre_hp.data(), f.pre_hp.data() + 7)},
           {"pre_up", std::vector<double>(f.pre_up.data(), f.pre_up.data() + 7)},
           {"collision_cycles", f.collision_cycles},
@@ -401,7 +445,7 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
     if (sc.collision.noise_at_pose) cc.noise_row_bound = inertia_row_bound();
   }
   GroundTruth truth(desc, ctl.layout);
-  StudySink sink(cc, plan.dt, csv, truth);
+  StudySink sink(cc, plan.dt, csv, truth, po);
   if (replay_file.empty()) {
     run_closed_loop(plant, *ctl.transport, first, plan.dt, plan.steps, sink);
   } else {
@@ -560,10 +604,11 @@ double pct_value(long a, long b) {
 }
 
 // The figures and the table of a set of runs: one seed's, or the pooled runs of the
-// reported seeds (fa_rows: the false-alarm runs row by row).
+// reported seeds (fa_rows: the false-alarm runs row by row; bound: the clairvoyant
+// detection bound's figures, with noisy qd).
 Aggregate aggregate(const std::vector<const Pair*>& pairs,
                     const std::vector<const PushRuns*>& push_runs,
-                    const std::vector<const FalseRun*>& fas, bool fa_rows) {
+                    const std::vector<const FalseRun*>& fas, bool fa_rows, bool bound) {
   Aggregate out;
   // Detection and isolation on the reflex runs (identical to the runs without reaction
   // until the detection); the 20 N class by the peak force without reaction.
@@ -572,6 +617,13 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
        n_seen_5ms = 0, n20_l1 = 0, n20_5ms_l1 = 0, n_seen_hold = 0, n20f = 0, n20f_5ms = 0,
        n20f_l1 = 0, n20f_5ms_l1 = 0;
   std::vector<double> delay20f;  // ms from reaching 20 N (0 if detected before)
+  // The clairvoyant bound on the impacts reaching 20 N (detection_bound.hpp), all and on
+  // links 2-7: those it allows (SNR >= z at 5 ms after 20 N: detection possible with at
+  // least 50 %), of them those the pipeline detected within 5 ms of 20 N, the sum of
+  // Phi(SNR - z) (the expected share of an ideal detector), and those it allows by 10 ms.
+  long nb_allow = 0, nb_allow_5ms = 0, nb_allow10 = 0, nb_allow_l1 = 0, nb_allow_5ms_l1 = 0,
+       nb_allow_qd = 0;
+  double nb_expect = 0, nb_expect_l1 = 0;
   std::vector<double> delay, delay20, ferr, ferr4, perr, perr4, peak_r, peak_n, dur_r, dur_n,
       ratio_peak, seen_delay;
   double missed20_torque = 0;
@@ -667,6 +719,21 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
         ++n20f_l1;
         if (in5) ++n20f_5ms_l1;
       }
+      if (bound) {
+        const RunFigures& b = p.none;  // the run without reaction (t20 and the bound)
+        const bool allow = b.snr_bound_5ms >= b.bound_z;
+        const double pd = bound_probability(b.snr_bound_5ms, b.bound_z);
+        nb_allow += allow;
+        nb_allow_5ms += allow && in5;
+        nb_allow10 += b.snr_bound_10ms >= b.bound_z;
+        nb_allow_qd += b.snr_bound_5ms_qd >= b.bound_z;
+        nb_expect += pd;
+        if (r.true_link >= 2) {
+          nb_allow_l1 += allow;
+          nb_allow_5ms_l1 += allow && in5;
+          nb_expect_l1 += pd;
+        }
+      }
     }
     if (p.none.contact) {
       peak_r.push_back(r.peak_force);
@@ -712,6 +779,30 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
       pct_value(n20f_5ms_l1, n20f_l1), pct(n20f_5ms_l1, n20f_l1));
   fig("reach20f_delay_max", "... delay from reaching 20 N, max [ms] (detected)", maximum(delay20f),
       num(maximum(delay20f)) + ms);
+  if (bound) {
+    auto share = [](double a, long b) {
+      return b > 0 ? 100.0 * a / static_cast<double>(b) : std::nan("");
+    };
+    fig("bound_allows_5ms",
+        "... the clairvoyant bound allows within 5 ms of 20 N (SNR >= z: >= 50 %) [%]",
+        pct_value(nb_allow, n20f), pct(nb_allow, n20f));
+    fig("bound_expected_5ms", "... the bound's expected share within 5 ms, mean Phi(SNR - z) [%]",
+        share(nb_expect, n20f), num(share(nb_expect, n20f), "%.1f") + " %");
+    fig("bound_allowed_detected_5ms",
+        "... of those the bound allows: the pipeline's within 5 ms of 20 N [%]",
+        pct_value(nb_allow_5ms, nb_allow), pct(nb_allow_5ms, nb_allow));
+    fig("bound_allows_5ms_links2_7", "... links 2-7: the bound allows within 5 ms [%]",
+        pct_value(nb_allow_l1, n20f_l1), pct(nb_allow_l1, n20f_l1));
+    fig("bound_expected_5ms_links2_7", "... links 2-7: the bound's expected share [%]",
+        share(nb_expect_l1, n20f_l1), num(share(nb_expect_l1, n20f_l1), "%.1f") + " %");
+    fig("bound_allowed_detected_5ms_links2_7",
+        "... links 2-7, of those the bound allows: the pipeline's within 5 ms [%]",
+        pct_value(nb_allow_5ms_l1, nb_allow_l1), pct(nb_allow_5ms_l1, nb_allow_l1));
+    fig("bound_allows_10ms", "... the bound allows within 10 ms of 20 N (SNR >= z) [%]",
+        pct_value(nb_allow10, n20f), pct(nb_allow10, n20f));
+    fig("bound_allows_5ms_qd", "... the bound on the qd samples alone allows within 5 ms [%]",
+        pct_value(nb_allow_qd, n20f), pct(nb_allow_qd, n20f));
+  }
   fig("reach20_missed_torque", "... not within 5 ms: their largest true joint torque [N m]",
       n20 > n20_5ms ? missed20_torque : std::nan(""),
       n20 > n20_5ms ? num(missed20_torque, "%.2f") + " N m" : "none");
@@ -890,6 +981,15 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
              {"reaching_20N_links_2_7_from20", n20f_l1},
              {"reaching_20N_links_2_7_within_5ms_of_20N", n20f_5ms_l1},
              {"reaching_20N_delay_from20_ms_max", maximum(delay20f)},
+             {"bound", bound ? json{{"allows_5ms", nb_allow},
+                                    {"allowed_within_5ms", nb_allow_5ms},
+                                    {"expected_5ms", nb_expect},
+                                    {"allows_5ms_links_2_7", nb_allow_l1},
+                                    {"allowed_within_5ms_links_2_7", nb_allow_5ms_l1},
+                                    {"expected_5ms_links_2_7", nb_expect_l1},
+                                    {"allows_10ms", nb_allow10},
+                                    {"allows_5ms_qd", nb_allow_qd}}
+                             : json()},
              {"seen", n_seen},
              {"seen_within_5ms", n_seen_5ms},
              {"seen_in_safe_hold", n_seen_hold},
@@ -1084,14 +1184,14 @@ class CollisionStudy {
       for (const Pair& p : runs_[s].pairs) pp.push_back(&p);
       for (const PushRuns& p : runs_[s].pushes) pu.push_back(&p);
       for (const FalseRun& r : runs_[s].fa) fa.push_back(&r);
-      f.per_seed.push_back(aggregate(pp, pu, fa, true));
+      f.per_seed.push_back(aggregate(pp, pu, fa, true, opt_.qd_noise > 0));
       if (reported(f, s)) {
         pool_pairs.insert(pool_pairs.end(), pp.begin(), pp.end());
         pool_pushes.insert(pool_pushes.end(), pu.begin(), pu.end());
         pool_fa.insert(pool_fa.end(), fa.begin(), fa.end());
       }
     }
-    f.pooled = aggregate(pool_pairs, pool_pushes, pool_fa, false);
+    f.pooled = aggregate(pool_pairs, pool_pushes, pool_fa, false, opt_.qd_noise > 0);
     return f;
   }
 
