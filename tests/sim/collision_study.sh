@@ -12,6 +12,10 @@
 #     levels is detected within 5 ms of that (exact sensors and with the noise; an impact
 #     that throws the controller into the safe hold within those 5 ms is left out: the
 #     input guard, not the pipeline, answers it);
+#   - with the noise, no impact detected within 5 ms of reaching 20 N whose clairvoyant
+#     bound (detection_bound.hpp) gives it a chance below 0.2 % (SNR < z - 2.9): the bound
+#     holds for any detector, the pipeline's too (its false alarms are as rare), so a
+#     pipeline beating it means the bound is wrong;
 # The done-when figures (99 % within 5 ms, 90 % right link, ...) are printed
 # per seed, not asserted: docs/collisions.md reports which are not met.
 #   collision_study.sh LWRCTL_SIM SOURCE_DIR OUT_DIR [COUNT]
@@ -57,6 +61,21 @@ for path, name in ((sys.argv[1], "exact sensors"), (sys.argv[2], "sensor noise")
         check(f["seen"] > 0, "no impact exceeded 1.5 x the levels: the study tests nothing")
     else:
         print(f"{name}: {f['seen']} impacts exceeded 1.5 x the (raised) levels")
+    if name == "sensor noise":
+        print(f"{name}: the clairvoyant bound allows {g('bound_allows_5ms')} % of the impacts "
+              f"reaching 20 N within 5 ms (links 2-7 {g('bound_allows_5ms_links2_7')} %), the "
+              f"pipeline detects {g('bound_allowed_detected_5ms')} % of those")
+        runs = json.load(open(path))["impacts"]
+        for im in runs:
+            b, r = im.get("no_reaction", {}), im.get("reflex", {})
+            if im.get("kind") == "push" or b.get("t20") is None or b["t20"] < 0:
+                continue
+            check(b.get("snr_bound_5ms") is not None, f"impact {im['index']}: no bound")
+            if r["detected"] and b.get("snr_bound_5ms") is not None:
+                d20 = r["delay_ms"] + 1e3 * (r["first_contact"] - b["t20"])
+                check(d20 > 5.0 + 1e-6 or b["snr_bound_5ms"] >= b["bound_z"] - 2.9,
+                      f"impact {im['index']} detected {d20:.2f} ms after 20 N with the bound's "
+                      f"SNR {b['snr_bound_5ms']:.2f} (z {b['bound_z']:.2f})")
     check(f["seen"] == 0 or f["seen_5ms"] == 100.0,
           f"of the impacts exceeding 1.5 x the levels only {f['seen_5ms']} % detected within 5 ms")
 sys.exit(0 if ok else 1)
