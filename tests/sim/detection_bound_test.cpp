@@ -9,6 +9,10 @@
 #include <limits>
 #include <numbers>
 
+#include "lwrctl/model/lwr4.hpp"
+#include "lwrctl/sim/description.hpp"
+#include "lwrctl/sim/plant.hpp"
+
 namespace lwrctl::sim {
 namespace {
 
@@ -87,6 +91,48 @@ TEST(DetectionBound, UsesTheInverseOfTheFullInertia) {
   EXPECT_LT((tr.dv - dv).norm(), 1e-12 * dv.norm());
   EXPECT_NEAR(tr.term[0], dv.squaredNorm() / 1e-4 + (dv * kDt).squaredNorm() / 1e6,
               1e-9 * tr.term[0]);
+}
+
+// The bound's signal is the plant's: an impactor on the forearm of the unpowered arm
+// (collision_test.cpp's rig), against the same arm without it (the same commanded torque,
+// zero): the velocity difference follows dv = M(q)^-1 S (the model's M on the plant's q, eq. 1
+// sign: tau_ext opposes the momentum it adds) over the first 10 ms of the contact.
+TEST(DetectionBound, VelocityDeviationIsThePlantsOnARealImpact) {
+  const RobotDescription d = load_description(default_description_path());
+  const Vec7 q0 = (Vec7() << 0, 0.5, 0, -1.5, 0, 1.0, 0).finished();
+  PlantOptions o;
+  Impactor im;
+  im.link = 4;
+  im.point = Vec3(0.06, 0, 0.12);
+  im.direction = Vec3(0.5, 0, -0.866);
+  im.speed = 1.0;
+  im.time = 0.05;
+  im.lead = 0.02;
+  o.impactors = {im};
+  Plant hit(d, o), free(d, PlantOptions{});
+  hit.reset(q0, Vec7::Zero());
+  free.reset(q0, Vec7::Zero());
+  const model::Params mp = model::nominal_params();
+  model::Workspace w{};
+  BoundTrace tr;
+  const BoundSensors s{1e-4, 1e-2, 0, 0};
+  int steps = 0;
+  double worst = 0;
+  while (hit.time() < 0.2 && steps < 10) {
+    hit.step(Vec7::Zero());
+    free.step(Vec7::Zero());
+    if (hit.impacts()[0].first_time < 0) continue;
+    model::update_dynamics(mp, w, hit.q(), hit.qd());
+    bound_step(s, tr, hit.time(), hit.dt(), w.M, hit.tau_ext_impacts());
+    ++steps;
+    const Vec7 diff = hit.qd() - free.qd();
+    worst = std::max(worst, (diff + tr.dv).norm() / tr.dv.norm());
+  }
+  ASSERT_EQ(steps, 10);
+  std::printf("impact on link 4: |dv| %.3g rad/s after 10 ms, largest relative error %.3g\n",
+              tr.dv.norm(), worst);
+  EXPECT_GT(tr.dv.norm(), 0.05);  // a real impact, well above sigma_qd
+  EXPECT_LT(worst, 0.05);
 }
 
 // The threshold: one-sided P(N > z) = rate dt / 3600 s (about 5.43 at 0.1 per hour, 1 ms),
