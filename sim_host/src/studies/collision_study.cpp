@@ -293,10 +293,9 @@ class StudySink final : public StepSink {
       f_.impulse = tr->impulse.norm();
       f_.links_touched = tr->links_touched;
     }
-    // The bound's samples, from the first contact's step to the last one a detector can
-    // have 10 ms after t20 (the state after this step is read at t + dt + delay).
-    const double bound_end = 10e-3 + bound_sensors_.delay_cycles * plant.dt();
-    if (tr && bound_on_ && f_.contact && !(f_.t20 >= 0 && t + plant.dt() > f_.t20 + bound_end)) {
+    // The bound's samples (the state after this step, at t + dt), from the first contact's
+    // step on; the last one any of its deadlines can use is the state at t20 + 10 ms.
+    if (tr && bound_on_ && f_.contact && !(f_.t20 >= 0 && t + plant.dt() > f_.t20 + 10e-3 + 1e-9)) {
       model::update_dynamics(mp_, mw_, plant.q(), plant.qd());
       bound_step(bound_sensors_, bound_trace_, t + plant.dt(), plant.dt(), mass_scale_ * mw_.M,
                  plant.tau_ext_impacts());
