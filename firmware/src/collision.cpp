@@ -295,7 +295,7 @@ void isolation_sweep_step(const CollisionConfig& cc, const model::Workspace& ws,
     sw.age = 0;
     sw.e = e;
     sw.tool = tool;
-    sw.first = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
+    sw.first = isolate_link(e, isolation_levels(cc), cc.isolation_fraction);
     if (sw.first == 0) return;  // nothing significant in e yet
     sw.next = sw.first;
     sw.station = 0;
@@ -464,6 +464,45 @@ DetectionNoise detection_noise(const CollisionConfig& cc, bool euler, double qd_
     out.impact(j) = m * std::sqrt(estimator->row_weights.row(j).dot(var_hp));
   }
   return out;
+}
+
+Vec7 inertia_row_bound(const model::Params& mp) noexcept {
+  Vec7 b = Vec7::Zero();
+  model::Workspace w{};
+  Vec7 q = Vec7::Zero();
+  constexpr int kSteps = 7;
+  for (int i = 0; i < kSteps * kSteps * kSteps * kSteps * kSteps; ++i) {
+    int k = i;
+    for (int j = 1; j <= 5; ++j) {
+      const double f = static_cast<double>(k % kSteps) / (kSteps - 1);
+      q[j] = mp.q_min[j] + f * (mp.q_max[j] - mp.q_min[j]);
+      k /= kSteps;
+    }
+    model::update_dynamics(mp, w, q, Vec7::Zero());
+    for (int j = 0; j < 7; ++j) b[j] = std::max(b[j], w.M.row(j).norm());
+  }
+  return b;
+}
+
+DetectionLevels set_noise_levels(CollisionConfig& cc, const SensorModel& sensors, bool euler,
+                                 const model::Params& mp, const Vec7& row_bound, const Vec7& q_d,
+                                 double dt, bool at_pose) noexcept {
+  DetectionLevels lv;
+  if (sensors.estimator) {
+    model::Workspace w{};
+    model::update_dynamics(mp, w, q_d, Vec7::Zero());
+    Cholesky<7> M_factor;
+    M_factor.compute(w.M);
+    const EstimatorNoise est = estimator_noise(sensors, w.M, M_factor, dt);
+    lv = derive_detection_levels(cc, sensors, ModelUncertainty{}, euler, row_bound, dt, &est);
+  } else {
+    lv = derive_detection_levels(cc, sensors, ModelUncertainty{}, euler, row_bound, dt);
+  }
+  cc.residual_noise = lv.noise.residual;
+  cc.impact_noise = lv.noise.impact;
+  cc.noise_sigmas = lv.sigmas;
+  cc.noise_row_bound = at_pose ? row_bound : Vec7::Zero();
+  return lv;
 }
 
 double sigma_multiple(double false_alarms_per_hour, double dt, int signals) noexcept {

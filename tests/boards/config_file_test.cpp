@@ -388,3 +388,65 @@ TEST(BoardConfig, FixedTargetsOverTheHoldTargets) {
   EXPECT_EQ(c.tasks[1].target.x_d, held);  // not in the file: held
   EXPECT_GT(held.norm(), 0.1);
 }
+
+// collision.noise_levels (issue 19): the controller file's levels' noise terms are the
+// firmware's derivation from the file's sensor model (derive_detection_levels() on the
+// joint-range bound of |M_j,:|), set at every start over the hold targets, the same when
+// set twice; through the estimator's filter at the start pose when the file has it on (lower
+// than on the measured qd); noise_at_pose false leaves the bound unset, and noise_at_pose
+// alone is refused with its key named.
+TEST(BoardConfig, NoiseLevelsAreTheFirmwaresDerivation) {
+  namespace model = lwrctl::model;
+  const model::Params mp = model::nominal_params();
+  json j = board::load_json_object(kDir + "controller_case1.json");
+  j["sensing"]["q_noise"] = 1e-4;
+  j["sensing"]["qd_noise"] = 1e-2;
+  j["sensing"]["encoder_counts_per_rev"] = 65536;
+  j["collision"]["noise_levels"] = true;
+  auto started = [&](const json& file) {
+    const auto f = board::load_controller_file<fw::CaseI>("x", file);
+    fw::Config<fw::CaseI> c = f.base();
+    board::hold_targets<fw::CaseI>(mp, fw::ready_pose(), c);
+    for (const auto& t : f.targets) t.second(c);
+    return c;
+  };
+  const fw::Config<fw::CaseI> c = started(j);
+  const model::Vec7 bound = fw::inertia_row_bound(mp);
+  const fw::DetectionLevels lv = fw::derive_detection_levels(
+      fw::CollisionConfig{}, c.sensing, fw::ModelUncertainty{}, false, bound, 1e-3);
+  EXPECT_GT(lv.noise.impact(0), 1.0);  // N m: the shoulder's, at 1e-2 rad/s
+  EXPECT_EQ(c.collision.residual_noise, lv.noise.residual);
+  EXPECT_EQ(c.collision.impact_noise, lv.noise.impact);
+  EXPECT_EQ(c.collision.noise_sigmas, lv.sigmas);
+  EXPECT_EQ(c.collision.noise_row_bound, bound);
+  EXPECT_EQ(c.collision.isolation_level, fw::CollisionConfig{}.isolation_level);
+  EXPECT_EQ(fw::isolation_levels(c.collision),
+            c.collision.isolation_level + c.collision.isolation_noise_sigmas * lv.noise.residual);
+  fw::Config<fw::CaseI> again = c;
+  for (const auto& t : board::load_controller_file<fw::CaseI>("x", j).targets) t.second(again);
+  EXPECT_EQ(again.collision.impact_noise, c.collision.impact_noise);
+
+  json bound_only = j;
+  bound_only["collision"]["noise_at_pose"] = false;
+  EXPECT_EQ(started(bound_only).collision.noise_row_bound, model::Vec7::Zero());
+
+  json filtered = j;
+  filtered["sensing"]["estimator"] = true;
+  const fw::Config<fw::CaseI> e = started(filtered);
+  model::Workspace w{};
+  model::update_dynamics(mp, w, fw::ready_pose(), model::Vec7::Zero());
+  fw::Cholesky<7> F;
+  F.compute(w.M);
+  const fw::EstimatorNoise est = fw::estimator_noise(e.sensing, w.M, F, 1e-3);
+  EXPECT_EQ(e.collision.impact_noise,
+            fw::derive_detection_levels(fw::CollisionConfig{}, e.sensing, fw::ModelUncertainty{},
+                                        false, bound, 1e-3, &est)
+                .noise.impact);
+  for (int k = 0; k < 4; ++k) EXPECT_LT(e.collision.impact_noise(k), 0.8 * lv.noise.impact(k));
+
+  json alone = board::load_json_object(kDir + "controller_case1.json");
+  alone["collision"]["noise_at_pose"] = true;
+  const std::string err = controller_error(alone);
+  EXPECT_NE(err.find("'collision.noise_at_pose'"), std::string::npos) << err;
+  EXPECT_NE(err.find("noise_levels"), std::string::npos) << err;
+}

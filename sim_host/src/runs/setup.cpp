@@ -23,28 +23,8 @@ namespace lwrctl::sim {
 
 namespace fw = lwrctl::firmware;
 
-// max over configurations of |M_j,:| (2-norm of row j of the model's M): a grid over the
-// joint range of joints 2-6 (M does not depend on q1; q7 moves only the tool's symmetric
-// inertia), 7 values each. Computed once (the nominal model is the same for every run).
 Vec7 inertia_row_bound() {
-  const model::Params mp = model::nominal_params();
-  static const Vec7 bound = [&mp] {
-    Vec7 b = Vec7::Zero();
-    model::Workspace w{};
-    Vec7 q = Vec7::Zero();
-    constexpr int kSteps = 7;
-    for (int i = 0; i < kSteps * kSteps * kSteps * kSteps * kSteps; ++i) {
-      int k = i;
-      for (int j = 1; j <= 5; ++j) {
-        const double f = static_cast<double>(k % kSteps) / (kSteps - 1);
-        q[j] = mp.q_min[j] + f * (mp.q_max[j] - mp.q_min[j]);
-        k /= kSteps;
-      }
-      model::update_dynamics(mp, w, q, Vec7::Zero());
-      for (int j = 0; j < 7; ++j) b[j] = std::max(b[j], w.M.row(j).norm());
-    }
-    return b;
-  }();
+  static const Vec7 bound = fw::inertia_row_bound(model::nominal_params());
   return bound;
 }
 
@@ -61,21 +41,11 @@ fw::SensorModel stated_sensor_model(const Scenario& sc) {
   return m;
 }
 
-fw::DetectionLevels scenario_detection_levels(const Scenario& sc, const fw::CollisionConfig& cc,
-                                              const Vec7& q_d, double dt) {
-  const fw::SensorModel sm = stated_sensor_model(sc);
-  const bool euler = sc.discretization == "euler";
-  if (!sm.estimator)
-    return fw::derive_detection_levels(cc, sm, fw::ModelUncertainty{}, euler, inertia_row_bound(),
-                                       dt);
-  const model::Params mp = model::nominal_params();
-  model::Workspace w{};
-  model::update_dynamics(mp, w, q_d, Vec7::Zero());
-  fw::Cholesky<7> M_factor;
-  M_factor.compute(w.M);
-  const fw::EstimatorNoise est = fw::estimator_noise(sm, w.M, M_factor, dt);
-  return fw::derive_detection_levels(cc, sm, fw::ModelUncertainty{}, euler, inertia_row_bound(), dt,
-                                     &est);
+fw::DetectionLevels scenario_noise_levels(const Scenario& sc, fw::CollisionConfig& cc,
+                                          const Vec7& q_d, double dt) {
+  return fw::set_noise_levels(cc, stated_sensor_model(sc), sc.discretization == "euler",
+                              model::nominal_params(), inertia_row_bound(), q_d, dt,
+                              sc.collision.noise_at_pose);
 }
 
 namespace {
@@ -236,13 +206,8 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   if (sc.collision.noise_levels) {
     // The levels raised by the stated sensor noise through K_det (and the estimator when it
     // is on), z sigma with z from the stated false-alarm target (collision.hpp,
-    // derive_detection_levels()), with |M_j,:| bounded over the joint range.
-    const fw::DetectionLevels lv = scenario_detection_levels(sc, cfg.collision, q_d, dt);
-    cfg.collision.residual_noise = lv.noise.residual;
-    cfg.collision.impact_noise = lv.noise.impact;
-    cfg.collision.noise_sigmas = lv.sigmas;
-    if (sc.collision.noise_at_pose) cfg.collision.noise_row_bound = inertia_row_bound();
-    cfg.collision.isolation_level += cfg.collision.isolation_noise_sigmas * lv.noise.residual;
+    // set_noise_levels()), with |M_j,:| bounded over the joint range.
+    (void)scenario_noise_levels(sc, cfg.collision, q_d, dt);
   }
   // What the checks above and the scenario file validation leave to configure(): its
   // verdict, blamed on the fields that feed it.

@@ -32,22 +32,20 @@ RobotDescription load_robot(const Scenario& sc);
 // tip at q0 (platform.gap_below_tip).
 PlantOptions plant_options(const Scenario& sc, const RobotDescription& desc, double dt);
 
-// max over the joint range of |M_j,:| (2-norm of row j of the nominal model's M) [kg m^2]:
-// the inertia bound of the levels' noise margin (collision noise_levels).
+// The firmware's inertia_row_bound() of the nominal model, computed once: the inertia bound
+// of the levels' noise margin (collision noise_levels) [kg m^2].
 Vec7 inertia_row_bound();
 
 // The sensor model a scenario states to the controller (its "sensing" block; the rest
 // the firmware's defaults).
 firmware::SensorModel stated_sensor_model(const Scenario& sc);
 
-// The collision levels' noise terms and their sigma multiple for the scenario's stated
-// sensor model (collision noise_levels): derive_detection_levels() on `cc` (its detection
-// gain, corner and false-alarm target) with |M_j,:| bounded over the joint range
-// (inertia_row_bound()) and, with the velocity estimator on, its filter at the inertia of the
-// null-space target q_d (the gains configure() computes).
-firmware::DetectionLevels scenario_detection_levels(const Scenario& sc,
-                                                    const firmware::CollisionConfig& cc,
-                                                    const Vec7& q_d, double dt);
+// The collision levels' noise terms for the scenario's stated sensor model (collision
+// noise_levels) written into cc: the firmware's set_noise_levels() with the nominal model,
+// inertia_row_bound(), the scenario's observer discretization and noise_at_pose, and, with
+// the velocity estimator on, its filter at the null-space target q_d. Returns the derivation.
+firmware::DetectionLevels scenario_noise_levels(const Scenario& sc, firmware::CollisionConfig& cc,
+                                                const Vec7& q_d, double dt);
 
 struct ControllerSetup {
   std::unique_ptr<Transport> transport;  // configured, not started

@@ -431,14 +431,10 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
   ControllerSetup ctl = make_controller(sc, ro, plan.dt);
   const Measurement first = plant.measure();
   start_controller(sc, *ctl.transport, first, plan.dt);
-  fw::CollisionConfig cc{};         // the levels the controller runs with (setup.cpp: defaults)
-  if (sc.collision.noise_levels) {  // and their noise term (setup.cpp: the same call)
-    const fw::DetectionLevels lv = scenario_detection_levels(sc, cc, ctl.q_d, plan.dt);
-    cc.residual_noise = lv.noise.residual;
-    cc.impact_noise = lv.noise.impact;
-    cc.noise_sigmas = lv.sigmas;
-    if (sc.collision.noise_at_pose) cc.noise_row_bound = inertia_row_bound();
-  }
+  fw::CollisionConfig cc{};  // the levels the controller runs with (setup.cpp: defaults)
+  // and their noise terms (setup.cpp: the same call; the isolation rule's base level stays
+  // that of the truth, which has no noise).
+  if (sc.collision.noise_levels) (void)scenario_noise_levels(sc, cc, ctl.q_d, plan.dt);
   GroundTruth truth(desc, ctl.layout);
   StudySink sink(cc, plan.dt, csv, truth, po);
   if (replay_file.empty()) {
@@ -1205,9 +1201,9 @@ class CollisionStudy {
     }
     if (opt_.qd_noise > 0) {
       // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
-      const fw::CollisionConfig cc{};
-      const fw::DetectionLevels lv = scenario_detection_levels(
-          base_[0], cc, base_[0].null_q_d.value_or(base_[0].q0), base_[0].dt);
+      fw::CollisionConfig cc{};
+      const fw::DetectionLevels lv =
+          scenario_noise_levels(base_[0], cc, base_[0].null_q_d.value_or(base_[0].q0), base_[0].dt);
       const fw::DetectionNoise& n = lv.noise;
       auto v7 = [](const Vec7& v) {
         std::string s;

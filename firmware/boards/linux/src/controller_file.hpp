@@ -229,8 +229,10 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
     if (!j.contains(name)) continue;
     const nlohmann::json& s = at.object(j[name], name);
     const bool loop = std::strcmp(name, "loop") == 0;
+    const bool collision = std::strcmp(name, "collision") == 0;
     std::vector<const char*> keys = cfd::section_keys<Stack>(name);
     if (loop) keys.insert(keys.begin(), {"inertia_margin", "delay_cycles"});
+    if (collision) keys.insert(keys.begin(), {"noise_levels", "noise_at_pose"});
     for (auto it = s.begin(); it != s.end(); ++it) {
       if (std::none_of(keys.begin(), keys.end(), [&](const char* k) { return it.key() == k; })) {
         std::string list;
@@ -260,6 +262,25 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
           c.loop.shaping = shaping;
         });
       }
+    }
+    if (collision && s.contains("noise_at_pose") && !s.contains("noise_levels"))
+      config_fail(file, "collision.noise_at_pose", "needs \"noise_levels\": true");
+    if (collision && s.contains("noise_levels") &&
+        at.boolean(s["noise_levels"], "collision.noise_levels")) {
+      // The levels' noise terms derived from the file's sensor model (firmware
+      // set_noise_levels(), as the simulation does): at every start, after the hold targets
+      // and the file's own values, because the velocity estimator's filter is that of the
+      // inertia at the null-space target, the arm's pose at the start. The file's explicit
+      // residual_noise, impact_noise, noise_sigmas and noise_row_bound are replaced.
+      const bool at_pose =
+          !s.contains("noise_at_pose") || at.boolean(s["noise_at_pose"], "collision.noise_at_pose");
+      add(out.targets, "collision.noise_levels",
+          [at_pose, dt = out.dt, bound = fw::inertia_row_bound(model::nominal_params())](Cfg& c) {
+            (void)fw::set_noise_levels(
+                c.collision, c.sensing,
+                c.observer.discretization == fw::ObserverDiscretization::kEuler,
+                model::nominal_params(), bound, c.null_space.q_d, dt, at_pose);
+          });
     }
     Cfg probe = fw::default_config<Stack>();
     fw::visit_config_fields(

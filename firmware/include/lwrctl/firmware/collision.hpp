@@ -127,8 +127,8 @@ struct CollisionConfig {
   // stated white qd noise of the sensor model gives through the detection observer and
   // the high pass (detection_noise() below) [N m]; noise_sigmas of them are added to the
   // levels (the contact and collision levels get residual_noise, the impact level
-  // impact_noise; the isolation rule's level isolation_noise_sigmas x residual_noise).
-  // Zero: exact sensors.
+  // impact_noise; the isolation rule's level isolation_noise_sigmas x residual_noise,
+  // isolation_levels()). Zero: exact sensors; set_noise_levels() derives them.
   Vec7 residual_noise = Vec7::Zero();
   Vec7 impact_noise = Vec7::Zero();
   // The stated false-alarm target [false collision alarms per hour of operation] and the
@@ -435,6 +435,30 @@ struct DetectionLevels {
     const CollisionConfig& cc, const SensorModel& sensors, const ModelUncertainty& model,
     bool euler_observer, const Vec7& inertia_row_norm, double dt,
     const EstimatorNoise* estimator = nullptr) noexcept;
+
+// max over a grid of the joint range of |M_j,:| (2-norm of row j of M) [kg m^2]: joints 2-6
+// at 7 values each from q_min to q_max (M does not depend on q1; q7 moves only the tool's
+// symmetric inertia). 16807 evaluations of M: a configure-time computation (tens of ms on
+// a host), not one for a control cycle.
+[[nodiscard]] Vec7 inertia_row_bound(const model::Params& mp) noexcept;
+
+// The levels' noise terms of a configuration from its stated sensor model (issue 19 item 2;
+// the simulation's and the Linux board program's `noise_levels`): derive_detection_levels()
+// on cc (its gains and false-alarm target, ModelUncertainty's defaults) with the |M_j,:|
+// bound `row_bound` (inertia_row_bound()) and, with sensors.estimator, the filter at the
+// inertia of q_d (the gains configure() computes there). Writes cc.residual_noise,
+// impact_noise and noise_sigmas, and with at_pose noise_row_bound = row_bound (the noise at
+// the arm's pose each cycle; else 0: the bound). Exact sensors: zero noise terms. Setting
+// them again gives the same values (the isolation rule adds its noise share itself).
+DetectionLevels set_noise_levels(CollisionConfig& cc, const SensorModel& sensors,
+                                 bool euler_observer, const model::Params& mp,
+                                 const Vec7& row_bound, const Vec7& q_d, double dt,
+                                 bool at_pose) noexcept;
+
+// The isolation rule's level: isolation_level + isolation_noise_sigmas x residual_noise.
+[[nodiscard]] inline Vec7 isolation_levels(const CollisionConfig& c) noexcept {
+  return c.isolation_level + c.isolation_noise_sigmas * c.residual_noise;
+}
 
 // Isolation: the most distal joint j (1..7) with |e_j| > level_j + fraction x max|e|;
 // 0 if none.

@@ -550,7 +550,7 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
       rep.fit_residual = isolation_.best.residual;
       rep.fit_age = static_cast<double>(isolation_.result_age) * in.dt;
     } else {
-      rep.link = isolate_link(e, cc.isolation_level, cc.isolation_fraction);
+      rep.link = isolate_link(e, isolation_levels(cc), cc.isolation_fraction);
     }
     out_.status.set(contact_class_ == ContactClass::kCollision ? Flag::kCollision : Flag::kContact);
   }
