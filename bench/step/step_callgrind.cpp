@@ -4,6 +4,8 @@
 // dumped after each call, so every dump holds exactly one control cycle.
 //   valgrind --tool=callgrind --collect-atstart=no --combine-dumps=yes
 //            lwrctl_step_callgrind {firmware|reference|collision|collision-event} {1|2|3} [N]
+// (also collision-sensing: the pipeline with the plausibility check on; collision-window: the
+// same with the velocity-window test, CollisionConfig::velocity_window 5)
 // collision: the firmware with the collision pipeline on (collision.hpp, its defaults:
 // the states are free motion, so it detects nothing and only the detection observer,
 // the classification and the commanded acceleration run); collision-event: the same
@@ -24,7 +26,16 @@ namespace {
 
 using namespace lwrctl::bench;
 
-enum class Mode { kFirmware, kReference, kCollision, kCollisionEvent, kSensing, kEstimator };
+enum class Mode {
+  kFirmware,
+  kReference,
+  kCollision,
+  kCollisionEvent,
+  kSensing,
+  kEstimator,
+  kCollisionSensing,  // the pipeline and the plausibility check on
+  kCollisionWindow,   // the same with the velocity-window test (collision.hpp, issue 19)
+};
 
 template <class Stack>
 int run(Mode mode, int n, std::uint64_t seed, int case_no) {
@@ -38,10 +49,14 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
     fw::Config<Stack> cfg = case_config<Stack>();
     // sensing: the plausibility check of q and qd on (sensing.hpp, the default of every
     // deployed configuration; the states are successive samples of a closed loop).
-    if (mode == Mode::kSensing || mode == Mode::kEstimator) cfg.sensing = fw::SensorModel{};
+    if (mode == Mode::kSensing || mode == Mode::kEstimator || mode == Mode::kCollisionSensing ||
+        mode == Mode::kCollisionWindow)
+      cfg.sensing = fw::SensorModel{};
     cfg.sensing.estimator = mode == Mode::kEstimator;
-    if (mode == Mode::kCollision || mode == Mode::kCollisionEvent) {
+    if (mode == Mode::kCollision || mode == Mode::kCollisionEvent ||
+        mode == Mode::kCollisionSensing || mode == Mode::kCollisionWindow) {
       cfg.collision.enabled = true;
+      if (mode == Mode::kCollisionWindow) cfg.collision.velocity_window = 5;
       cfg.collision.reaction = fw::CollisionReaction::kContinue;
       if (mode == Mode::kCollisionEvent) {
         cfg.collision.lower.setConstant(1e-9);
@@ -111,6 +126,10 @@ int main(int argc, char** argv) {
     mode = Mode::kSensing;
   else if (which == "estimator")
     mode = Mode::kEstimator;
+  else if (which == "collision-sensing")
+    mode = Mode::kCollisionSensing;
+  else if (which == "collision-window")
+    mode = Mode::kCollisionWindow;
   else
     return 2;
   if (n < 1) return 2;

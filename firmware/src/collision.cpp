@@ -9,6 +9,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "lwrctl/firmware/observer.hpp"
+
 namespace lwrctl::firmware {
 namespace {
 
@@ -519,6 +521,36 @@ DetectionLevels derive_detection_levels(const CollisionConfig& cc, const SensorM
       model.intended_ramp_time > 0.0 ? std::numbers::pi / (2.0 * model.intended_ramp_time) : 0.0;
   out.impact_model = 2.0 * peak * model.coulomb.cwiseAbs() + ramp * ramp_slope * cc.upper;
   return out;
+}
+
+Vec7 velocity_window_noise(const Vec7& main_gain, bool euler_observer, int window, int baseline,
+                           int delay, double qd_noise, double dt) noexcept {
+  if (!(qd_noise > 0.0) || !(dt > 0.0) || window < 1) return Vec7::Zero();
+  // One noise sample n_0 = 1 on every joint (M = I: the joints are independent), through
+  // the observer (r_k, the a_k of the window in velocity units) and W's recurrence, until
+  // the observer's pole has decayed (40 time constants of the slowest gain).
+  ObserverConfig oc{};
+  oc.gain = main_gain;
+  oc.discretization =
+      euler_observer ? ObserverDiscretization::kEuler : ObserverDiscretization::kTrapezoid;
+  const double k_min = std::max(main_gain.minCoeff(), 1e-3);
+  const double settle = std::ceil(40.0 / (k_min * dt)) + window + baseline + delay + 2;
+  const int steps = settle < 1e6 ? static_cast<int>(settle) : 1000000;
+  MomentumObserver o{};
+  observer_start(o, Mat7::Identity(), Vec7::Zero());
+  VelocityWindow w{};
+  Vec7 accel_prev = Vec7::Zero();  // a_(k-1): r of the last cycle
+  Vec7 sum = Vec7::Zero();
+  // Before the impulse the window is filled with zeros (a standstill without noise).
+  for (int k = -(window + baseline + delay + 1); k < steps; ++k) {
+    const Vec7 n = k == 0 ? Vec7::Ones() : Vec7::Zero();
+    observer_update(oc, o, n, Vec7::Zero(), Vec7::Zero(), dt);
+    Vec7 W;
+    if (velocity_window_update(window, baseline, delay, w, n, accel_prev * dt, W) && k >= 0)
+      sum += W.cwiseAbs2();
+    accel_prev = o.r;
+  }
+  return qd_noise * sum.cwiseSqrt();
 }
 
 }  // namespace lwrctl::firmware

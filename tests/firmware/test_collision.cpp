@@ -217,6 +217,120 @@ TEST(CollisionLevels, NoisyStandstillStaysWithinTheDerivedBoundAtTheStatedRate) 
   EXPECT_GT(alarm_cycles, 0);  // not a vacuous bound
 }
 
+// Issue 19, the velocity-window test (collision.hpp, velocity_window_update()): a noisy
+// standstill, white qd noise through the paper's observer (K = 50, the trapezoid; its r is
+// the model acceleration M^-1 r the window subtracts) and the window (N 5, baseline 20,
+// delay 1). Each joint's |W| exceeds z sigma_W (velocity_window_noise()) at the per-sample
+// rate of z (within 20 %), whatever M. Had the noise been taken as the two samples' sqrt 2
+// sigma_qd (the baseline and r left out, about 13 % low), each joint would exceed it
+// several times as often.
+TEST(VelocityWindow, NoisyStandstillExceedsItsNoiseLevelAtTheStatedRate) {
+  const double dt = 1e-3, sigma = 1e-2;
+  CollisionConfig cc{};
+  cc.velocity_window = 5;
+  cc.velocity_window_baseline = 20;
+  cc.velocity_window_delay = 1;
+  ObserverConfig oc{};  // the paper's K = 50, trapezoid
+  const Vec7 noise =
+      velocity_window_noise(oc.gain, false, cc.velocity_window, cc.velocity_window_baseline,
+                            cc.velocity_window_delay, sigma, dt);
+  const double p = 1e-3;  // per joint and cycle
+  const double z = sigma_multiple(p * 3600.0 / dt, dt, 1);
+  EXPECT_NEAR(std::erfc(z / std::numbers::sqrt2), p, 1e-9 * p);
+  for (int j = 0; j < 7; ++j) {
+    EXPECT_GT(noise(j), 1.1 * std::numbers::sqrt2 * sigma) << "joint " << j + 1;  // not sqrt 2
+    EXPECT_LT(noise(j), 2.0 * sigma) << "joint " << j + 1;
+  }
+  Mat7 M = Mat7::Identity() * 0.02;
+  M.topLeftCorner<4, 4>() << 2.5, 0.4, 0.3, 0.1, 0.4, 2.0, 0.2, 0.3, 0.3, 0.2, 0.6, 0.1, 0.1, 0.3,
+      0.1, 0.5;
+  Cholesky<7> M_factor;
+  M_factor.compute(M);
+  MomentumObserver o{};
+  observer_start(o, M, Vec7::Zero());
+  VelocityWindow w{};
+  std::mt19937_64 rng(2019);
+  std::normal_distribution<double> g(0.0, sigma);
+  std::array<long, 7> over{}, over_naive{};
+  Vec7 accel_prev = Vec7::Zero();
+  const long kSamples = 400000;
+  for (long k = 0; k < kSamples + 200; ++k) {
+    Vec7 qd;
+    for (int j = 0; j < 7; ++j) qd(j) = g(rng);
+    observer_update(oc, o, M * qd, Vec7::Zero(), Vec7::Zero(), dt);
+    Vec7 W;
+    const bool ready = velocity_window_update(cc.velocity_window, cc.velocity_window_baseline,
+                                              cc.velocity_window_delay, w, qd, accel_prev * dt, W);
+    accel_prev = M_factor.solve(o.r);  // a = M^-1 (tau + r + b) at a standstill: M^-1 r
+    if (k < 200 || !ready) continue;   // the observer's start
+    for (int j = 0; j < 7; ++j) {
+      if (std::abs(W(j)) > z * noise(j)) ++over[static_cast<std::size_t>(j)];
+      if (std::abs(W(j)) > z * std::numbers::sqrt2 * sigma)
+        ++over_naive[static_cast<std::size_t>(j)];
+    }
+  }
+  const double expected = p * static_cast<double>(kSamples);
+  for (std::size_t j = 0; j < 7; ++j) {
+    EXPECT_NEAR(static_cast<double>(over[j]) / expected, 1.0, 0.2) << "joint " << j + 1;
+    EXPECT_GT(static_cast<double>(over_naive[j]) / expected, 2.0) << "joint " << j + 1;
+  }
+}
+
+// An impulse of torque J [N m s] on joint 3 of an arm at rest, exact sensors with a delay
+// of one cycle: the checked velocities step by dv = M^-1 e_3 J in the cycle the delayed
+// measurement shows it, and W is exactly dv there (the observer's answer to the step
+// enters the model acceleration one cycle later, and the window's alignment D cycles after
+// that). So the test fires in that cycle exactly when J exceeds the closed form's
+// J* = min_j level_j / |(M^-1)_j3| (level at rest: N dt |M^-1| t_W): at 1.02 J* it fires in
+// that cycle and not before, at 0.98 J* in no cycle (W only falls as r follows).
+TEST(VelocityWindow, ImpulseOnOneJointFiresInTheCycleTheClosedFormSays) {
+  const double dt = 1e-3;
+  CollisionConfig cc{};
+  cc.velocity_window = 5;
+  cc.velocity_window_baseline = 20;
+  cc.velocity_window_delay = 1;
+  ObserverConfig oc{};
+  Mat7 M = Mat7::Identity() * 0.02;
+  M.topLeftCorner<4, 4>() << 2.5, 0.4, 0.3, 0.1, 0.4, 2.0, 0.2, 0.3, 0.3, 0.2, 0.6, 0.1, 0.1, 0.3,
+      0.1, 0.5;
+  Cholesky<7> M_factor;
+  M_factor.compute(M);
+  const Mat7 Minv = M_factor.inverse();
+  const Vec7 level =
+      velocity_window_level(cc, 0.0, Vec7::Zero(), Minv.cwiseAbs(), Vec7::Zero(), dt);
+  const Vec7 per_unit = Minv.col(2);  // dv per N m s on joint 3
+  double J_star = 1e300;
+  for (int j = 0; j < 7; ++j) J_star = std::min(J_star, level(j) / std::abs(per_unit(j)));
+  const int kStep = 60;  // the plant's velocity steps in cycle 60, measured in cycle 61
+  for (const double scale : {1.02, 0.98}) {
+    MomentumObserver o{};
+    observer_start(o, M, Vec7::Zero());
+    VelocityWindow w{};
+    Vec7 accel_prev = Vec7::Zero();
+    int first = -1;
+    for (int k = 0; k < 200; ++k) {
+      const Vec7 qd = k >= kStep + cc.velocity_window_delay ? Vec7(scale * J_star * per_unit)
+                                                            : Vec7(Vec7::Zero());
+      observer_update(oc, o, M * qd, Vec7::Zero(), Vec7::Zero(), dt);
+      Vec7 W;
+      const bool ready =
+          velocity_window_update(cc.velocity_window, cc.velocity_window_baseline,
+                                 cc.velocity_window_delay, w, qd, accel_prev * dt, W);
+      accel_prev = M_factor.solve(o.r);
+      if (k == kStep + cc.velocity_window_delay) {
+        ASSERT_TRUE(ready);
+        EXPECT_LT((W - qd).cwiseAbs().maxCoeff(), 1e-12) << "W is dv in the first cycle";
+      }
+      if (ready && first < 0 && (W.cwiseAbs().array() > level.array()).any()) first = k;
+    }
+    if (scale > 1.0) {
+      EXPECT_EQ(first, kStep + cc.velocity_window_delay);
+    } else {
+      EXPECT_EQ(first, -1);
+    }
+  }
+}
+
 // Issue 19: the levels' noise through the velocity estimator (detection_noise() with an
 // EstimatorNoise). A noisy standstill, q and qd white (no quantization: a constant position
 // would quantize to a constant), through the firmware's own filter (estimator_update with
@@ -1222,6 +1336,31 @@ TEST(CollisionConfigRanges, AreChecked) {
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.margin_hold_cycles = kMaxMarginHold;
+  EXPECT_EQ(c.configure(bad), Status::kOk);
+  bad = cfg;
+  bad.collision.velocity_window = kMaxVelocityWindow + 1;  // beyond the ring
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = kMaxVelocityWindow;
+  bad.collision.velocity_window_baseline = kMaxVelocityWindowBaseline + 1;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = 5;
+  bad.collision.velocity_window_delay = kMaxVelocityWindowDelay + 1;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = 5;
+  bad.collision.velocity_window_torque(2) = -0.1;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = 5;
+  bad.sensing.plausibility = false;  // no model acceleration to test against
+  bad.sensing.estimator = false;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = kMaxVelocityWindow;
+  bad.collision.velocity_window_baseline = kMaxVelocityWindowBaseline;
+  bad.collision.velocity_window_delay = kMaxVelocityWindowDelay;
   EXPECT_EQ(c.configure(bad), Status::kOk);
   bad = cfg;
   bad.collision.isolation_poor_fit = 0.0;  // no fit would ever decide

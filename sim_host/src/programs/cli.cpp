@@ -47,7 +47,8 @@ usage:
                         [--tuning-seeds A,B|none] [--jobs J] [--window S] [--no-false-alarms]
                         [--sensor-noise] [--q-noise R] [--qd-noise R] [--encoder-counts N]
                         [--sensor-delay D] [--mass-error F] [--friction] [--derived-levels]
-                        [--noise-bound] [--estimator on|off]
+                        [--noise-bound] [--estimator on|off] [--velocity-window N]
+                        [--velocity-window-baseline L]
                         [--out DIR] [--trace-index I]
   lwrctl-sim collisions --trace FILE.json --out DIR
   lwrctl-sim robustness [--count N] [--seed S] [--jobs J] [--duration S] [--worst K]
@@ -98,7 +99,10 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        instead of the tuned ones (docs/collisions.md); the levels' noise terms are
        those at the arm's pose (--noise-bound: their bound over the joint range);
        --estimator on: every run with the velocity estimator (sensing.estimator), the
-       noise terms through its filter.
+       noise terms through its filter. --velocity-window N: every run with the
+       velocity-window impact test of N cycles (firmware velocity_window, aligned with
+       the sensor delay; docs/collisions.md "The velocity-window test"), less the
+       innovation of the L cycles before it (--velocity-window-baseline L).
        --trace FILE.json: one impact scenario traced every cycle into DIR/trace.csv
        (sim_host/plot/plot_collision.py).
 robustness  the randomized robustness study of docs/results.md (issue 18): N runs
@@ -291,7 +295,7 @@ struct CollisionsArgs {
 };
 
 using CollisionsOption = Option<CollisionsArgs>;
-const std::array<CollisionsOption, 22> kCollisionsOptions{{
+const std::array<CollisionsOption, 24> kCollisionsOptions{{
     {"--count", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.count = count_option("--count", v, 0, 100000);
@@ -349,6 +353,14 @@ const std::array<CollisionsOption, 22> kCollisionsOptions{{
      }},
     {"--derived-levels", kCollisions, false,
      [](CollisionsArgs& c, const std::string&) { c.so.derived_levels = true; }},
+    {"--velocity-window", kCollisions, true,
+     [](CollisionsArgs& c, const std::string& v) {
+       c.so.velocity_window = count_option("--velocity-window", v, 0, 8);
+     }},
+    {"--velocity-window-baseline", kCollisions, true,
+     [](CollisionsArgs& c, const std::string& v) {
+       c.so.velocity_window_baseline = count_option("--velocity-window-baseline", v, 0, 32);
+     }},
     {"--noise-bound", kCollisions, false,
      [](CollisionsArgs& c, const std::string&) { c.so.noise_at_pose = false; }},
     {"--estimator", kCollisions, true,

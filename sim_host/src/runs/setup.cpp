@@ -225,6 +225,9 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
                            : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop
                                                                : fw::CollisionReaction::kReflex;
+  cfg.collision.velocity_window = sc.collision.velocity_window;
+  cfg.collision.velocity_window_delay = sc.collision.velocity_window_delay;
+  cfg.collision.velocity_window_baseline = sc.collision.velocity_window_baseline;
   if (sc.collision.derived_levels) {
     // The impact levels from the stated model uncertainty (derive_detection_levels()).
     cfg.collision.impact = fw::derive_detection_levels(
@@ -241,6 +244,10 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     cfg.collision.residual_noise = lv.noise.residual;
     cfg.collision.impact_noise = lv.noise.impact;
     cfg.collision.noise_sigmas = lv.sigmas;
+    // With the velocity-window test its 7 signals join the union bound (collision.hpp).
+    if (sc.collision.velocity_window > 0)
+      cfg.collision.noise_sigmas =
+          fw::sigma_multiple(cfg.collision.false_alarms_per_hour, dt, fw::kVelocityWindowSignals);
     if (sc.collision.noise_at_pose) cfg.collision.noise_row_bound = inertia_row_bound();
     cfg.collision.isolation_level += cfg.collision.isolation_noise_sigmas * lv.noise.residual;
   }

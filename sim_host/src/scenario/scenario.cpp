@@ -442,8 +442,14 @@ const std::array<Key<LoopScenario>, 3> kLoopKeys{{
     {"inertia_margin", &LoopScenario::inertia_margin, Check::kRange, 0.1, 1},
     {"delay_cycles", &LoopScenario::delay_cycles, Check::kWhole, 0, 3},
 }};
-const std::array<Key<CollisionScenario>, 4> kCollisionKeys{{
+const std::array<Key<CollisionScenario>, 7> kCollisionKeys{{
     {"enabled", &CollisionScenario::enabled, Check::kFlag},
+    {"velocity_window", &CollisionScenario::velocity_window, Check::kWhole, 0,
+     firmware::kMaxVelocityWindow},
+    {"velocity_window_delay", &CollisionScenario::velocity_window_delay, Check::kWhole, 0,
+     firmware::kMaxVelocityWindowDelay},
+    {"velocity_window_baseline", &CollisionScenario::velocity_window_baseline, Check::kWhole, 0,
+     firmware::kMaxVelocityWindowBaseline},
     {"noise_levels", &CollisionScenario::noise_levels, Check::kFlag},
     {"derived_levels", &CollisionScenario::derived_levels, Check::kFlag},
     {"noise_at_pose", &CollisionScenario::noise_at_pose, Check::kFlag},

@@ -437,6 +437,9 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
     cc.residual_noise = lv.noise.residual;
     cc.impact_noise = lv.noise.impact;
     cc.noise_sigmas = lv.sigmas;
+    if (sc.collision.velocity_window > 0)  // the union bound over 21 signals (setup.cpp)
+      cc.noise_sigmas =
+          fw::sigma_multiple(cc.false_alarms_per_hour, plan.dt, fw::kVelocityWindowSignals);
     if (sc.collision.noise_at_pose) cc.noise_row_bound = inertia_row_bound();
   }
   GroundTruth truth(desc, ctl.layout);
@@ -1120,6 +1123,9 @@ class CollisionStudy {
       base_[i].collision.noise_levels = true;
       base_[i].collision.derived_levels = opt.derived_levels;
       base_[i].collision.noise_at_pose = opt.noise_at_pose;
+      base_[i].collision.velocity_window = opt.velocity_window;
+      base_[i].collision.velocity_window_baseline = opt.velocity_window_baseline;
+      base_[i].collision.velocity_window_delay = opt.sensor_delay;
       base_[i].sensing.estimator = opt.estimator;
       SensorOptions& so = base_[i].plant.sensor;
       so.encoder_counts_per_rev = opt.encoder_counts_per_rev;

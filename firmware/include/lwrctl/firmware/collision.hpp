@@ -120,6 +120,23 @@ struct CollisionConfig {
   // motion's rising model error through once on an untuned seed (docs/collisions.md,
   // "Why impacts reaching 20 N were missed").
   int margin_hold_cycles = 0;
+  // The velocity-window impact test (issue 19; velocity_window_update() below,
+  // docs/collisions.md "The velocity-window test"): the window N in cycles, 0 off (the
+  // default), 1..kMaxVelocityWindow; and the sensor delay D in cycles it aligns the model's
+  // acceleration with (0..kMaxVelocityWindowDelay: the measured qd lags the plant by D).
+  int velocity_window = 0;
+  int velocity_window_delay = 0;
+  // The baseline L in cycles (0..kMaxVelocityWindowBaseline; 0: none): the innovation of the
+  // L cycles before the window, scaled to N cycles, is subtracted (velocity_window_update()).
+  int velocity_window_baseline = 20;
+  // The torque the model may miss over the window per joint [N m] (t_W,
+  // velocity_window_update()): the change of the unmodelled torque within N + L cycles that
+  // the baseline does not remove; and the share of the levels' margin m (level_margin():
+  // Coriolis error per rad/s, inertia error) the window's level takes. Both tuned on seed 1
+  // (t_W a tenth of the sensing check's unmodelled_torque, a quarter of m; at a tenth of m
+  // or none, fast motion and Cases I-III alarmed there): docs/collisions.md.
+  Vec7 velocity_window_torque = (Vec7() << 0.2, 0.2, 0.1, 0.1, 0.02, 0.01, 0.01).finished();
+  double velocity_window_margin = 0.25;
   // No class for this long after start() [s]: the static model error appears as a step
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
@@ -279,6 +296,102 @@ struct MarginHold {
   for (int i = 0; i < h.count; ++i) m = m.cwiseMin(h.past[static_cast<std::size_t>(i)]);
   return m;
 }
+
+// The velocity-window impact test (issue 19; docs/collisions.md "The velocity-window
+// test"). The sensing check predicts every cycle the model acceleration of the coming
+// interval, a_k = M^-1 (tau_k + r_k - C qd - g - J_f^T f_f) (sensing_predict(), r the
+// paper's K = 50 observer: the static model error and a push it has followed). Over a
+// window of N cycles the checked velocities change by what the model says plus what it
+// does not (an impact):
+//   W_k = qd_k - qd_(k-N) - sum_(i=k-N+1..k) a_(i-1-D) dt
+// (D the sensor delay: the measured qd lags the plant by D cycles, so the change of the
+// last N measurements is that of the plant D cycles earlier). An external torque tau_ext
+// adds (M^-1 int tau_ext dt)_j on every joint, the wrist's too when the arm is struck on
+// links 2-4 (inertial coupling). White qd noise adds n_k - n_(k-N) and, through r inside
+// a, a little more: its standard deviation per joint is sigma_qd x G_W, G_W about sqrt 2
+// and independent of M (velocity_window_noise(); the residual r_det's noise is K_det M
+// times larger in torque). Per joint the test is
+//   |W_j| > z sigma_W,j + N dt (|M^-1| (t_W + s m))_j
+// with t_W = velocity_window_torque (the torque the model may miss: friction, a change of
+// the external torque the slow observer has not followed; the sensing check's
+// unmodelled_torque is the per-cycle bound of the same) and m the levels' margin
+// (level_margin(): the Coriolis error per rad/s and the
+// inertia error of a mass mismatch; a share of it, velocity_window_margin), both in
+// acceleration through |M^-1|; z from the
+// stated false-alarm target by the union bound over 21 signals per cycle (the 14 of
+// derive_detection_levels() and these 7). A firing test is an impact (collision class).
+inline constexpr int kMaxVelocityWindow = 8;
+inline constexpr int kMaxVelocityWindowBaseline = 32;
+inline constexpr int kMaxVelocityWindowDelay = 3;
+inline constexpr int kVelocityWindowSignals = 21;  // the union bound's signals with the test
+struct VelocityWindow {
+  static constexpr int kRing = kMaxVelocityWindow + kMaxVelocityWindowBaseline + 1;
+  static constexpr int kDelayRing = kMaxVelocityWindowDelay + 1;
+  // C_k = qd_k - S_(k-D), S_k = sum_(i<=k) a_(i-1) dt: W_k = C_k - C_(k-N) (one subtraction
+  // per window, whatever N and L).
+  std::array<Vec7, kRing> unexplained{};     // C of the last cycles
+  std::array<Vec7, kDelayRing> predicted{};  // S of the last D + 1 cycles
+  Vec7 sum = Vec7::Zero();                   // S_k
+  int next = 0, next_delay = 0;              // the slots of the coming cycle
+  int count = 0;                             // cycles pushed since the reset
+};
+inline void velocity_window_reset(VelocityWindow& w) noexcept {
+  w.next = 0;
+  w.next_delay = 0;
+  w.count = 0;
+  w.sum.setZero();
+}
+// One cycle: pushes qd_k and a_(k-1) dt, and writes the test's innovation into `innovation`
+// once the window, the baseline and the delay are filled (returns false before: no test).
+// baseline L > 0: the window's innovation less N/L times that of the L cycles before it,
+// W'_k = W_k - (N/L) (C_(k-N) - C_(k-N-L)): an unmodelled acceleration that is constant
+// over N + L cycles (a static model error the slow observer has not absorbed yet, the lag
+// of an intended push's ramp behind it, steady friction) cancels; an impact's onset
+// inside the window does not. L = 0: W_k.
+[[nodiscard]] inline bool velocity_window_update(int window, int baseline, int delay,
+                                                 VelocityWindow& w, const Vec7& qd,
+                                                 const Vec7& accel_dt, Vec7& innovation) noexcept {
+  constexpr int R = VelocityWindow::kRing;
+  constexpr int RD = VelocityWindow::kDelayRing;
+  w.sum += accel_dt;
+  w.predicted[static_cast<std::size_t>(w.next_delay)] = w.sum;
+  const Vec7& delayed = w.predicted[static_cast<std::size_t>((w.next_delay - delay + RD) % RD)];
+  w.next_delay = (w.next_delay + 1) % RD;
+  const int k = w.next;
+  // Before D cycles have passed S_(k-D) is that of the reset (zero): no test then.
+  w.unexplained[static_cast<std::size_t>(k)] = qd - (w.count >= delay ? delayed : Vec7::Zero());
+  w.next = (k + 1) % R;
+  if (w.count < R + RD) ++w.count;
+  if (w.count < window + baseline + delay + 1) return false;
+  const auto at = [&](int back) { return static_cast<std::size_t>((k - back + 2 * R) % R); };
+  const std::size_t start = at(window);
+  innovation = w.unexplained[static_cast<std::size_t>(k)] - w.unexplained[start];
+  if (baseline > 0) {
+    const std::size_t before = at(window + baseline);
+    const double f = static_cast<double>(window) / static_cast<double>(baseline);
+    innovation -= f * (w.unexplained[start] - w.unexplained[before]);
+  }
+  return true;
+}
+// The test's level per joint (above): z sigma_W + N dt |M^-1| (t_W + s m); `sigmas` z,
+// `noise` sigma_W (velocity_window_noise()), `inverse_inertia_abs` |M^-1| (the sensing
+// check's, SensingState::inverse_inertia_abs), `margin` m.
+[[nodiscard]] inline Vec7 velocity_window_level(const CollisionConfig& c, double sigmas,
+                                                const Vec7& noise, const Mat7& inverse_inertia_abs,
+                                                const Vec7& margin, double dt) noexcept {
+  const double span = static_cast<double>(c.velocity_window) * dt;
+  return sigmas * noise + span * (inverse_inertia_abs * Vec7(c.velocity_window_torque +
+                                                             c.velocity_window_margin * margin));
+}
+// sigma_W per joint (the test's noise, above) for white qd noise of standard deviation
+// qd_noise: the impulse response of W to one noise sample, through the paper's observer
+// (gain `main_gain`, Euler or the trapezoid: its r enters a; per joint K_j, exact when
+// M^-1 K M = K, i.e. one gain on every joint as configured), summed in squares. The noise the
+// torque law takes from qd (its damping) enters a and the plant alike and cancels in W; neglected:
+// the noise of C qd and g through q and qd.
+[[nodiscard]] Vec7 velocity_window_noise(const Vec7& main_gain, bool euler_observer, int window,
+                                         int baseline, int delay, double qd_noise,
+                                         double dt) noexcept;
 
 // Classification of one cycle on a given margin (level_margin(), held_margin()) and given
 // noise standard deviations of r_det and r_hp per joint.

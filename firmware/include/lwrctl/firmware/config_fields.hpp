@@ -92,6 +92,15 @@ void visit_config_fields(Config<Stack>& a, const Config<Stack>& b, F&& f) {
   f("collision", -1, "speed_margin", a.collision.speed_margin, b.collision.speed_margin);
   f("collision", -1, "margin_hold_cycles", a.collision.margin_hold_cycles,
     b.collision.margin_hold_cycles);
+  f("collision", -1, "velocity_window", a.collision.velocity_window, b.collision.velocity_window);
+  f("collision", -1, "velocity_window_delay", a.collision.velocity_window_delay,
+    b.collision.velocity_window_delay);
+  f("collision", -1, "velocity_window_baseline", a.collision.velocity_window_baseline,
+    b.collision.velocity_window_baseline);
+  f("collision", -1, "velocity_window_torque", a.collision.velocity_window_torque,
+    b.collision.velocity_window_torque);
+  f("collision", -1, "velocity_window_margin", a.collision.velocity_window_margin,
+    b.collision.velocity_window_margin);
   f("collision", -1, "inertia_error", a.collision.inertia_error, b.collision.inertia_error);
   f("collision", -1, "startup_blanking", a.collision.startup_blanking,
     b.collision.startup_blanking);

@@ -189,9 +189,14 @@ class Controller {
   Vec7 inertia_torque_ = Vec7::Zero();    // |M| |qdd_cmd| of the last cycle, per joint
   bool noise_at_pose_ = false;            // CollisionConfig::noise_row_bound set (configure())
   MarginHold margin_hold_{};              // the levels' margins of the last cycles
-  double since_start_ = 0.0;              // [s], for startup_blanking
-  Vec7 collision_base_ = Vec7::Zero();    // r_det_low_ latched at an impact's onset
-  IsolationSweep isolation_{};            // the contact fit, one link per cycle of an event
+  // The velocity-window test (CollisionConfig::velocity_window; collision.hpp): its ring,
+  // the noise sigma_W per joint and z (configure()).
+  VelocityWindow velocity_window_{};
+  Vec7 window_noise_ = Vec7::Zero();
+  double window_sigmas_ = 0.0;
+  double since_start_ = 0.0;            // [s], for startup_blanking
+  Vec7 collision_base_ = Vec7::Zero();  // r_det_low_ latched at an impact's onset
+  IsolationSweep isolation_{};          // the contact fit, one link per cycle of an event
   // The tool sensor's accidental force on the robot through K_det's filter, its low pass
   // at impact_corner and the baseline latched at an onset (as r_det, r_det_low_ and
   // collision_base_): ToolForce of the isolation (collision.hpp).

@@ -201,7 +201,16 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
     if (!(cc.impact_corner > 0.0 && cc.impact_corner < cc.detection_gain) ||
         !(cc.inertia_error >= 0.0 && cc.inertia_error <= 1.0) ||
         !(cc.startup_blanking >= 0.0 && cc.startup_blanking <= 10.0) ||
-        !(cc.margin_hold_cycles >= 0 && cc.margin_hold_cycles <= kMaxMarginHold))
+        !(cc.margin_hold_cycles >= 0 && cc.margin_hold_cycles <= kMaxMarginHold) ||
+        !(cc.velocity_window >= 0 && cc.velocity_window <= kMaxVelocityWindow) ||
+        !(cc.velocity_window_delay >= 0 && cc.velocity_window_delay <= kMaxVelocityWindowDelay) ||
+        !(cc.velocity_window_baseline >= 0 &&
+          cc.velocity_window_baseline <= kMaxVelocityWindowBaseline) ||
+        !finite_nonneg(cc.velocity_window_torque) ||
+        !(cc.velocity_window_margin >= 0.0 && cc.velocity_window_margin <= 10.0) ||
+        (cc.velocity_window_torque.array() > limits::kMaxExternalTorqueLimit).any() ||
+        // The test needs the sensing check's model acceleration (sensing_predict()).
+        (cc.velocity_window > 0 && !c.sensing.plausibility && !c.sensing.estimator))
       return Status::kInvalidGain;
     // The noise margin of the levels (collision.hpp, detection_noise()).
     if (!finite_nonneg(cc.residual_noise) || !finite_nonneg(cc.impact_noise) ||
@@ -233,6 +242,15 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   det_observer_config_ = c.observer;
   noise_at_pose_ = (c.collision.noise_row_bound.array() > 0.0).any();
   det_observer_config_.gain.setConstant(c.collision.detection_gain);
+  window_noise_.setZero();
+  window_sigmas_ = 0.0;
+  if (c.collision.velocity_window > 0) {
+    window_noise_ = velocity_window_noise(
+        c.observer.gain, c.observer.discretization == ObserverDiscretization::kEuler,
+        c.collision.velocity_window, c.collision.velocity_window_baseline,
+        c.collision.velocity_window_delay, c.sensing.qd_noise, dt);
+    window_sigmas_ = sigma_multiple(c.collision.false_alarms_per_hour, dt, kVelocityWindowSignals);
+  }
   configured_ = true;
   prev_saturated_ = 0;
   out_ = Output<Stack>{};
@@ -307,6 +325,7 @@ Status Controller<Stack>::start(const Vec7& q0, const Vec7& qd0, const Vec3& f0)
   r_det_low_.setZero();
   inertia_torque_.setZero();
   margin_hold_ = MarginHold{};
+  velocity_window_reset(velocity_window_);
   since_start_ = 0.0;
   collision_base_.setZero();
   isolation_ = IsolationSweep{};
@@ -484,9 +503,30 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     residual_noise = &pose_residual_noise;
     impact_noise = &pose_impact_noise;
   }
-  Classification k = classify_on_margin(
-      cc, r, r_hp, held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_)),
-      previous, *residual_noise, *impact_noise);
+  const Vec7 margin = held_margin(cc, margin_hold_, level_margin(cc, in.qd, inertia_torque_));
+  Classification k =
+      classify_on_margin(cc, r, r_hp, margin, previous, *residual_noise, *impact_noise);
+  if (cc.velocity_window > 0) {
+    // The velocity-window test (collision.hpp): sensing_.accel is still the prediction made
+    // in the last cycle (sensing_predict() runs after this), a_(k-1); the checked qd.
+    if (anchor || !sensing_.have_accel) velocity_window_reset(velocity_window_);
+    Vec7 W;
+    // Not before twice the blanking: the slow observer's r still converges to the static
+    // model error then (time constant 1/K = 20 ms), an exponential the baseline does not
+    // remove (two runs of tuning seed 1 with +-10 % masses alarmed at 80-115 ms).
+    if (sensing_.have_accel &&
+        velocity_window_update(cc.velocity_window, cc.velocity_window_baseline,
+                               cc.velocity_window_delay, velocity_window_, sensing_.qd_used,
+                               Vec7(sensing_.accel * in.dt), W) &&
+        since_start_ > 2.0 * cc.startup_blanking) {
+      const Vec7 level = velocity_window_level(cc, window_sigmas_, window_noise_,
+                                               sensing_.inverse_inertia_abs, margin, in.dt);
+      if ((W.cwiseAbs().array() > level.array()).any()) {
+        k.impact = true;
+        k.contact_class = ContactClass::kCollision;
+      }
+    }
+  }
   since_start_ += in.dt;
   if (since_start_ <= cc.startup_blanking) {
     k.contact_class = ContactClass::kNone;

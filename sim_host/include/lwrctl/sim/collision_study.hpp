@@ -41,6 +41,10 @@ struct StudyOptions {
   // With sensor noise: the noise terms at the arm's pose (scenario collision noise_at_pose,
   // the default); false (--noise-bound): their bound over the joint range.
   bool noise_at_pose = true;
+  // Every run with the velocity-window impact test of N cycles (scenario collision
+  // velocity_window; 0 off), aligned with the plant's sensor delay (sensor_delay).
+  int velocity_window = 0;
+  int velocity_window_baseline = 20;  // its baseline L (cycles; 0 none; the firmware default)
   // Every run with the firmware's velocity estimator (scenario sensing estimator): the
   // observers' momentum from the filtered qd, the levels' noise terms through the filter.
   bool estimator = false;

@@ -58,6 +58,13 @@ struct CollisionScenario {
   // With noise_levels: the noise terms at the arm's pose (|M_j,:|(q) each cycle) instead
   // of their bound over the joint range (CollisionConfig::noise_row_bound). false: the bound.
   bool noise_at_pose = true;
+  // The velocity-window impact test (firmware CollisionConfig::velocity_window, N cycles,
+  // 0 off) and the sensor delay it aligns with (velocity_window_delay); docs/collisions.md
+  // "The velocity-window test". With noise_levels the levels' z is then that of 21 signals.
+  int velocity_window = 0;
+  int velocity_window_delay = 0;
+  int velocity_window_baseline =
+      20;  // velocity_window_baseline (cycles; 0 none; the firmware default)
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
