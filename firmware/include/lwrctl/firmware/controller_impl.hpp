@@ -513,7 +513,8 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     Vec7 W;
     // Not before twice the blanking: the slow observer's r still converges to the static
     // model error then (time constant 1/K = 20 ms), an exponential the baseline does not
-    // remove (two runs of tuning seed 1 with +-10 % masses alarmed at 80-115 ms).
+    // remove (docs/collisions.md, "The velocity-window test": on tuning seed 1 with +-10 %
+    // masses two impact runs alarmed before their contact without this, one with it).
     if (sensing_.have_accel &&
         velocity_window_update(cc.velocity_window, cc.velocity_window_baseline,
                                cc.velocity_window_delay, velocity_window_, sensing_.qd_used,
