@@ -1227,6 +1227,17 @@ class CollisionStudy {
               v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m" +
               (opt_.estimator ? ", Case I's" : "") + ")";
     }
+    if (opt_.velocity_window > 0) {
+      // collision.hpp, velocity_window_update(); z over 21 signals (setup.cpp).
+      const fw::CollisionConfig cc{};
+      text +=
+          "; the velocity-window test on (N " + std::to_string(opt_.velocity_window) +
+          ", baseline " + std::to_string(opt_.velocity_window_baseline) + ", delay " +
+          std::to_string(opt_.sensor_delay) + " cycles; every level's z = " +
+          num(fw::sigma_multiple(cc.false_alarms_per_hour, base_[0].dt, fw::kVelocityWindowSignals),
+              "%.2f") +
+          ", 21 signals)";
+    }
     text += "; impact and push runs: " +
             (opt_.mass_error > 0 ? "masses x (1 +- " + num(opt_.mass_error) + ")"
                                  : std::string("nominal masses")) +
