@@ -195,6 +195,9 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
                            : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop
                                                                : fw::CollisionReaction::kReflex;
+  cfg.collision.velocity_window = sc.collision.velocity_window;
+  cfg.collision.velocity_window_delay = sc.collision.velocity_window_delay;
+  cfg.collision.velocity_window_baseline = sc.collision.velocity_window_baseline;
   if (sc.collision.derived_levels) {
     // The impact levels from the stated model uncertainty (derive_detection_levels()).
     cfg.collision.impact = fw::derive_detection_levels(

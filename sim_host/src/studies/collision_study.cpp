@@ -432,6 +432,7 @@ RunFigures run_one(const Scenario& sc, std::ostream* csv,
   const Measurement first = plant.measure();
   start_controller(sc, *ctl.transport, first, plan.dt);
   fw::CollisionConfig cc{};  // the levels the controller runs with (setup.cpp: defaults)
+  cc.velocity_window = sc.collision.velocity_window;  // z over its signals too
   // and their noise terms (setup.cpp: the same call; the isolation rule's base level stays
   // that of the truth, which has no noise).
   if (sc.collision.noise_levels) (void)scenario_noise_levels(sc, cc, ctl.q_d, plan.dt);
@@ -1116,6 +1117,9 @@ class CollisionStudy {
       base_[i].collision.noise_levels = true;
       base_[i].collision.derived_levels = opt.derived_levels;
       base_[i].collision.noise_at_pose = opt.noise_at_pose;
+      base_[i].collision.velocity_window = opt.velocity_window;
+      base_[i].collision.velocity_window_baseline = opt.velocity_window_baseline;
+      base_[i].collision.velocity_window_delay = opt.sensor_delay;
       base_[i].sensing.estimator = opt.estimator;
       SensorOptions& so = base_[i].plant.sensor;
       so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
@@ -1202,6 +1206,7 @@ class CollisionStudy {
     if (opt_.qd_noise > 0) {
       // The levels' noise margin (setup.cpp, collision noise_levels: the same call).
       fw::CollisionConfig cc{};
+      cc.velocity_window = opt_.velocity_window;
       const fw::DetectionLevels lv =
           scenario_noise_levels(base_[0], cc, base_[0].null_q_d.value_or(base_[0].q0), base_[0].dt);
       const fw::DetectionNoise& n = lv.noise;
@@ -1216,6 +1221,17 @@ class CollisionStudy {
               num(cc.false_alarms_per_hour) + " false alarms per hour) of r_det: sigma [" +
               v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m" +
               (opt_.estimator ? ", Case I's" : "") + ")";
+    }
+    if (opt_.velocity_window > 0) {
+      // collision.hpp, velocity_window_update(); z over 21 signals (setup.cpp).
+      const fw::CollisionConfig cc{};
+      text +=
+          "; the velocity-window test on (N " + std::to_string(opt_.velocity_window) +
+          ", baseline " + std::to_string(opt_.velocity_window_baseline) + ", delay " +
+          std::to_string(opt_.sensor_delay) + " cycles; every level's z = " +
+          num(fw::sigma_multiple(cc.false_alarms_per_hour, base_[0].dt, fw::kVelocityWindowSignals),
+              "%.2f") +
+          ", 21 signals)";
     }
     text += "; impact and push runs: " +
             (opt_.mass_error > 0 ? "masses x (1 +- " + num(opt_.mass_error) + ")"
