@@ -489,17 +489,18 @@ Vec7 inertia_row_bound(const model::Params& mp) noexcept {
 DetectionLevels set_noise_levels(CollisionConfig& cc, const SensorModel& sensors, bool euler,
                                  const model::Params& mp, const Vec7& row_bound, const Vec7& q_d,
                                  double dt, bool at_pose) noexcept {
-  DetectionLevels lv;
+  // The estimator's filter at the inertia of q_d (derive_detection_levels() reads it only
+  // with sensors.estimator on).
+  EstimatorNoise est;
   if (sensors.estimator) {
     model::Workspace w{};
     model::update_dynamics(mp, w, q_d, Vec7::Zero());
     Cholesky<7> M_factor;
     M_factor.compute(w.M);
-    const EstimatorNoise est = estimator_noise(sensors, w.M, M_factor, dt);
-    lv = derive_detection_levels(cc, sensors, ModelUncertainty{}, euler, row_bound, dt, &est);
-  } else {
-    lv = derive_detection_levels(cc, sensors, ModelUncertainty{}, euler, row_bound, dt);
+    est = estimator_noise(sensors, w.M, M_factor, dt);
   }
+  const DetectionLevels lv =
+      derive_detection_levels(cc, sensors, ModelUncertainty{}, euler, row_bound, dt, &est);
   cc.residual_noise = lv.noise.residual;
   cc.impact_noise = lv.noise.impact;
   cc.noise_sigmas = lv.sigmas;

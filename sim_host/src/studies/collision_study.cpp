@@ -1223,7 +1223,8 @@ class CollisionStudy {
               (opt_.estimator ? ", Case I's" : "") + ")";
     }
     if (opt_.velocity_window > 0) {
-      // collision.hpp, velocity_window_update(); z over 21 signals (setup.cpp).
+      // collision.hpp, velocity_window_update(); z over its signals too
+      // (derive_detection_levels()).
       const fw::CollisionConfig cc{};
       text +=
           "; the velocity-window test on (N " + std::to_string(opt_.velocity_window) +
@@ -1231,7 +1232,7 @@ class CollisionStudy {
           std::to_string(opt_.sensor_delay) + " cycles; every level's z = " +
           num(fw::sigma_multiple(cc.false_alarms_per_hour, base_[0].dt, fw::kVelocityWindowSignals),
               "%.2f") +
-          ", 21 signals)";
+          ", " + std::to_string(fw::kVelocityWindowSignals) + " signals)";
     }
     text += "; impact and push runs: " +
             (opt_.mass_error > 0 ? "masses x (1 +- " + num(opt_.mass_error) + ")"

@@ -61,10 +61,9 @@ struct CollisionScenario {
   // The velocity-window impact test (firmware CollisionConfig::velocity_window, N cycles,
   // 0 off) and the sensor delay it aligns with (velocity_window_delay); docs/collisions.md
   // "The velocity-window test". With noise_levels the levels' z is then that of 21 signals.
-  int velocity_window = 0;
-  int velocity_window_delay = 0;
-  int velocity_window_baseline =
-      20;  // velocity_window_baseline (cycles; 0 none; the firmware default)
+  int velocity_window = firmware::CollisionConfig{}.velocity_window;
+  int velocity_window_delay = firmware::CollisionConfig{}.velocity_window_delay;
+  int velocity_window_baseline = firmware::CollisionConfig{}.velocity_window_baseline;  // 0: none
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
