@@ -595,4 +595,68 @@ Vec7 velocity_window_noise(const Vec7& main_gain, bool euler_observer, int windo
   return qd_noise * sum.cwiseSqrt();
 }
 
+namespace {
+// max_k |W_k| per joint for the unmodelled torque u(t) = shape(t) on every joint (M = I),
+// from a standstill: the plant's velocity integrates u, the sensor shows it `delay` cycles
+// late, the observer follows it, and the window predicts with the observer's r of the last
+// cycle (velocity_window_noise()'s recurrence with a torque instead of a noise sample).
+template <class Shape>
+Vec7 velocity_window_peak(const ObserverConfig& oc, int window, int baseline, int delay, double dt,
+                          double duration, const Shape& shape) noexcept {
+  MomentumObserver o{};
+  observer_start(o, Mat7::Identity(), Vec7::Zero());
+  VelocityWindow w{};
+  std::array<Vec7, VelocityWindow::kDelayRing> shown{};  // the plant's velocity, delayed
+  for (Vec7& v : shown) v.setZero();
+  Vec7 plant = Vec7::Zero(), accel_prev = Vec7::Zero(), peak = Vec7::Zero();
+  const int lead = window + baseline + delay + 1;  // the window filled at rest first
+  const double settle = std::ceil(duration / dt);
+  const int steps = settle < 1e6 ? static_cast<int>(settle) : 1000000;
+  constexpr int RD = VelocityWindow::kDelayRing;
+  for (int k = -lead; k < steps; ++k) {
+    const std::size_t slot = static_cast<std::size_t>((k + lead) % RD);
+    shown[slot] = plant;
+    const Vec7& measured = shown[static_cast<std::size_t>((k + lead - delay + RD) % RD)];
+    observer_update(oc, o, measured, Vec7::Zero(), Vec7::Zero(), dt);
+    Vec7 W;
+    if (velocity_window_update(window, baseline, delay, w, measured, accel_prev * dt, W))
+      peak = peak.cwiseMax(W.cwiseAbs());
+    accel_prev = o.r;
+    plant += Vec7::Constant(shape(static_cast<double>(k) * dt) * dt);
+  }
+  return peak;
+}
+}  // namespace
+
+VelocityWindowModel velocity_window_model(const CollisionConfig& cc, const Vec7& main_gain,
+                                          bool euler_observer, const ModelUncertainty& model,
+                                          const SensorModel& sensors, double dt) noexcept {
+  VelocityWindowModel out;
+  if (cc.velocity_window < 1 || !(dt > 0.0)) return out;
+  ObserverConfig oc{};
+  oc.gain = main_gain;
+  oc.discretization =
+      euler_observer ? ObserverDiscretization::kEuler : ObserverDiscretization::kTrapezoid;
+  const double k_min = std::max(main_gain.minCoeff(), 1e-3);
+  const double T = std::max(model.intended_ramp_time, 0.0);
+  // Until the observer has followed: 40 of its time constants after the ramp's end.
+  const double duration = T + 40.0 / k_min;
+  const int N = cc.velocity_window, L = cc.velocity_window_baseline, D = cc.velocity_window_delay;
+  out.step_peak = velocity_window_peak(oc, N, L, D, dt, duration,
+                                       [](double t) { return t >= 0.0 ? 1.0 : 0.0; });
+  out.ramp_peak = velocity_window_peak(oc, N, L, D, dt, duration, [T](double t) {
+    if (t < 0.0) return 0.0;
+    if (t >= T) return 1.0;
+    return 0.5 * (1.0 - std::cos(std::numbers::pi * t / T));
+  });
+  const double span = static_cast<double>(N) * dt;
+  out.torque = cc.upper.cwiseProduct(out.ramp_peak) / span;
+  out.friction = 2.0 * model.coulomb.cwiseAbs().cwiseProduct(out.step_peak) / span;
+  out.margin = out.step_peak.maxCoeff() / span;
+  out.stop_speed = std::max(
+      sigma_multiple(cc.false_alarms_per_hour, dt, kVelocityWindowSignals) * sensors.qd_noise,
+      kVelocityWindowStopFloor);
+  return out;
+}
+
 }  // namespace lwrctl::firmware

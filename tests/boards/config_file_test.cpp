@@ -389,6 +389,40 @@ TEST(BoardConfig, FixedTargetsOverTheHoldTargets) {
   EXPECT_GT(held.norm(), 0.1);
 }
 
+// collision.derived_window_levels (issue 19): the velocity-window test's model term is the
+// firmware's velocity_window_model() of the file's window, observer and sensor model, over
+// the file's own values; with the window off nothing changes.
+TEST(BoardConfig, DerivedWindowLevelsAreTheFirmwaresDerivation) {
+  namespace model = lwrctl::model;
+  const model::Params mp = model::nominal_params();
+  json j = board::load_json_object(kDir + "controller_case1.json");
+  j["sensing"]["qd_noise"] = 1e-2;
+  j["sensing"]["plausibility"] = true;
+  j["collision"]["velocity_window"] = 5;
+  j["collision"]["velocity_window_delay"] = 1;
+  j["collision"]["velocity_window_margin"] = 0.5;  // replaced
+  j["collision"]["derived_window_levels"] = true;
+  auto started = [&](const json& file) {
+    const auto f = board::load_controller_file<fw::CaseI>("x", file);
+    fw::Config<fw::CaseI> c = f.base();
+    board::hold_targets<fw::CaseI>(mp, fw::ready_pose(), c);
+    for (const auto& t : f.targets) t.second(c);
+    return c;
+  };
+  const fw::Config<fw::CaseI> c = started(j);
+  const fw::VelocityWindowModel wm = fw::velocity_window_model(
+      c.collision, c.observer.gain, false, fw::ModelUncertainty{}, c.sensing, 1e-3);
+  EXPECT_GT(wm.friction(0), 0.5);  // N m: the shoulder's Coulomb reversal
+  EXPECT_EQ(c.collision.velocity_window_torque, wm.torque);
+  EXPECT_EQ(c.collision.velocity_window_friction, wm.friction);
+  EXPECT_EQ(c.collision.velocity_window_margin, wm.margin);
+  EXPECT_EQ(c.collision.velocity_window_stop_speed, wm.stop_speed);
+  EXPECT_GT(c.collision.velocity_window_stop_speed, 0.05);  // z sigma_qd at 1e-2 rad/s
+  json off = j;
+  off["collision"]["velocity_window"] = 0;
+  EXPECT_EQ(started(off).collision.velocity_window_margin, 0.5);
+}
+
 // collision.noise_levels (issue 19): the controller file's levels' noise terms are the
 // firmware's derivation from the file's sensor model (derive_detection_levels() on the
 // joint-range bound of |M_j,:|), set at every start over the hold targets, the same when

@@ -297,7 +297,7 @@ TEST(VelocityWindow, ImpulseOnOneJointFiresInTheCycleTheClosedFormSays) {
   M_factor.compute(M);
   const Mat7 Minv = M_factor.inverse();
   const Vec7 level =
-      velocity_window_level(cc, 0.0, Vec7::Zero(), Minv.cwiseAbs(), Vec7::Zero(), dt);
+      velocity_window_level(cc, 0.0, Vec7::Zero(), Minv.cwiseAbs(), Vec7::Zero(), Vec7::Zero(), dt);
   const Vec7 per_unit = Minv.col(2);  // dv per N m s on joint 3
   double J_star = 1e300;
   for (int j = 0; j < 7; ++j) J_star = std::min(J_star, level(j) / std::abs(per_unit(j)));
@@ -1126,6 +1126,178 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
   EXPECT_EQ(off.out.collision.residual, Vec7::Zero());
 }
 
+// Issue 19 item 2, the velocity-window test's model term from the stated uncertainty
+// (velocity_window_model()): through the firmware's own observer and window, a friction
+// reversal (a step of 2 f_c at a random cycle, either sign) and an intended cosine ramp
+// (amplitude up to `upper`, ramp time from intended_ramp_time to 3x, at a random cycle;
+// a ramp down from a settled push is its negative) on every joint at once, M = I, delay 1: |W_j|
+// never exceeds the bound P_step 2 f_c + P_ramp upper = N dt (t_F + t_W), and the aligned worst
+// case (the step alone, the fastest full ramp alone) reaches it, so the bound is not loose by
+// construction. And the terms' own check: P_step between the window with no observer
+// lag at all (N dt) and what r can have followed by the window's end.
+TEST(VelocityWindowModel, BoundsFrictionReversalsAndIntendedRamps) {
+  const double dt = 1e-3;
+  CollisionConfig cc{};
+  cc.velocity_window = 5;
+  cc.velocity_window_baseline = 20;
+  cc.velocity_window_delay = 1;
+  const ObserverConfig oc{};  // the paper's K = 50, trapezoid
+  const ModelUncertainty mu{};
+  SensorModel sensors{};
+  sensors.qd_noise = 1e-2;
+  const VelocityWindowModel wm = velocity_window_model(cc, oc.gain, false, mu, sensors, dt);
+  const double span = 5 * dt;
+  for (int j = 0; j < 7; ++j) {
+    EXPECT_LT(wm.step_peak(j), span) << "joint " << j + 1;
+    EXPECT_GT(wm.step_peak(j), span * std::exp(-oc.gain(j) * 7 * dt)) << "joint " << j + 1;
+    EXPECT_GT(wm.ramp_peak(j), 0.0);
+    EXPECT_LT(wm.ramp_peak(j), 0.1 * wm.step_peak(j)) << "a ramp is not a step";
+  }
+  EXPECT_NEAR(wm.margin, wm.step_peak.maxCoeff() / span, 1e-15);
+  EXPECT_NEAR(wm.stop_speed, sigma_multiple(cc.false_alarms_per_hour, dt, 21) * 1e-2, 1e-12);
+  const Vec7 bound = span * (wm.torque + wm.friction);
+  std::mt19937_64 rng(20191);
+  std::uniform_int_distribution<int> at(40, 400);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  Vec7 worst = Vec7::Zero();
+  for (int trial = 0; trial < 60; ++trial) {
+    Vec7 step_at, step_sign, ramp_at, ramp_amp, ramp_time;
+    for (int j = 0; j < 7; ++j) {
+      step_at(j) = at(rng);
+      step_sign(j) = unit(rng) < 0.5 ? -1.0 : 1.0;
+      ramp_at(j) = at(rng);
+      ramp_amp(j) = cc.upper(j) * (trial == 0 ? 1.0 : unit(rng));
+      ramp_time(j) = mu.intended_ramp_time * (trial == 0 ? 1.0 : 1.0 + 2.0 * unit(rng));
+    }
+    MomentumObserver o{};
+    observer_start(o, Mat7::Identity(), Vec7::Zero());
+    VelocityWindow w{};
+    Vec7 plant = Vec7::Zero(), shown = Vec7::Zero(), accel_prev = Vec7::Zero();
+    for (int k = 0; k < 1600; ++k) {
+      const Vec7 measured = shown;  // one cycle late
+      shown = plant;
+      observer_update(oc, o, measured, Vec7::Zero(), Vec7::Zero(), dt);
+      Vec7 W;
+      if (velocity_window_update(5, 20, 1, w, measured, accel_prev * dt, W)) {
+        worst = worst.cwiseMax(W.cwiseAbs().cwiseQuotient(bound));
+        for (int j = 0; j < 7; ++j)
+          ASSERT_LE(std::abs(W(j)), bound(j) * (1.0 + 1e-9))
+              << "trial " << trial << " cycle " << k << " joint " << j + 1;
+      }
+      accel_prev = o.r;
+      Vec7 u;
+      for (int j = 0; j < 7; ++j) {
+        const double t = (k - ramp_at(j)) * dt;
+        const double s = std::clamp(t / ramp_time(j), 0.0, 1.0);
+        const double ramp = 0.5 - 0.5 * std::cos(std::numbers::pi * s);
+        u(j) = (k >= step_at(j) ? 2.0 * mu.coulomb(j) * step_sign(j) : 0.0) + ramp_amp(j) * ramp;
+      }
+      plant += u * dt;
+    }
+  }
+  // Aligned, neither term alone reaches the sum; together they come within 30 % of it
+  // (the step's peak and the ramp's are some cycles apart).
+  for (int j = 0; j < 7; ++j) EXPECT_GT(worst(j), 0.7) << "joint " << j + 1;
+}
+
+// The stop counters of the window's friction term (velocity_window_stops()): a joint that
+// slides one way gets no friction term once N + L + 1 cycles have passed since it was
+// within the stop speed of zero; a sign change or a speed within it turns the term on again
+// for that long; a reset turns it on.
+TEST(VelocityWindowModel, FrictionTermOnlyWhereAJointStoppedOrReversed) {
+  VelocityWindow w{};
+  velocity_window_reset(w);
+  const Vec7 friction = (Vec7() << 1, 2, 3, 4, 5, 6, 7).finished();
+  const double stop = 0.05, span = 26;
+  // Joint 1 slides at 0.3 rad/s; joint 2 is stuck (0.01); joint 3 reverses at cycle 50;
+  // joint 4 slides at -0.3; joints 5-7 slide at 0.06 (just above the stop speed).
+  auto qd_at = [](int k) {
+    Vec7 v;
+    v << 0.3, 0.01, k < 50 ? 0.2 : -0.2, -0.3, 0.06, 0.06, 0.06;
+    return v;
+  };
+  struct Expect {
+    int cycle;
+    std::array<bool, 7> on;
+  };
+  // The first cycle compares with the reset's zero velocity: every joint "stopped" then.
+  const std::array<Expect, 5> table{{{0, {true, true, true, true, true, true, true}},
+                                     {26, {true, true, true, true, true, true, true}},
+                                     {27, {false, true, false, false, false, false, false}},
+                                     {50, {false, true, true, false, false, false, false}},
+                                     {77, {false, true, false, false, false, false, false}}}};
+  std::size_t next = 0;
+  for (int k = 0; k <= 80; ++k) {
+    const Vec7 t = velocity_window_stops(w, qd_at(k), stop, friction, span);
+    if (next < table.size() && table[next].cycle == k) {
+      for (int j = 0; j < 7; ++j)
+        EXPECT_EQ(t(j) != 0.0, table[next].on[static_cast<std::size_t>(j)])
+            << "cycle " << k << " joint " << j + 1;
+      for (int j = 0; j < 7; ++j) {
+        if (t(j) != 0.0) {
+          EXPECT_EQ(t(j), friction(j));
+        }
+      }
+      ++next;
+    }
+  }
+  EXPECT_EQ(next, table.size());
+  velocity_window_reset(w);
+  EXPECT_EQ(velocity_window_stops(w, qd_at(100), stop, friction, span), friction);
+}
+
+// In the controller on the model plant (Case II, exact sensors, no delay): an intended
+// push on one joint, 0.9 of its collision level `upper`, reached with the intended ramp of
+// 0.3 s and held 0.3 s, on each joint in turn. With the window's tuned t_W and s (0.2 ...
+// 0.01 N m and a quarter of the margin, seed-1 tuned for noisy sensors) the window takes
+// the ramps on joints 5 and 6 for impacts (20 ms into the ramp); with the whole model
+// term derived from the stated uncertainty (the ramp's, the stuck joints' friction, the
+// margin) no ramp is. The same torque on joint 4 in 1 ms is a collision within 5 ms
+// either way. (The bound of the ramp term alone is the test above.)
+TEST(VelocityWindowModel, DerivedTermPassesAnIntendedPushTheTunedOneFlags) {
+  for (const bool derived : {false, true}) {
+    for (int joint = 0; joint < 7; ++joint) {
+      for (const double rise : {0.3, 0.001}) {
+        if (rise < 0.01 && joint != 3) continue;  // the impact: on joint 4
+        ImpactRig<CaseII> rig;
+        rig.cfg.collision.enabled = true;
+        rig.cfg.collision.reaction = CollisionReaction::kContinue;
+        rig.cfg.fallback.enabled = false;
+        rig.cfg.sensing.plausibility = true;
+        rig.cfg.collision.velocity_window = 5;
+        if (derived) {
+          const VelocityWindowModel wm =
+              velocity_window_model(rig.cfg.collision, rig.cfg.observer.gain, false,
+                                    ModelUncertainty{}, rig.cfg.sensing, Rig<CaseII>::kDt);
+          rig.cfg.collision.velocity_window_torque = wm.torque;
+          rig.cfg.collision.velocity_window_friction = wm.friction;
+          rig.cfg.collision.velocity_window_margin = wm.margin;
+          rig.cfg.collision.velocity_window_stop_speed = wm.stop_speed;
+        }
+        rig.start();
+        rig.run(300);
+        EXPECT_EQ(rig.first_class, -1) << "free, at rest";
+        Vec7 tau = Vec7::Zero();
+        tau(joint) = 0.9 * rig.cfg.collision.upper(joint);
+        rig.first_collision = -1;
+        const long t0 = rig.cycle_count;
+        rig.set_push(tau, rise);
+        rig.run(600);
+        std::printf("%s, joint %d, rise %.3f s: first collision after %ld cycles\n",
+                    derived ? "derived" : "tuned", joint + 1, rise, rig.first_collision - t0);
+        if (rise < 0.01) {
+          ASSERT_GE(rig.first_collision, 0);
+          EXPECT_LE(rig.first_collision - t0, 5);
+        } else if (derived) {
+          EXPECT_EQ(rig.first_collision, -1) << "joint " << joint + 1;
+        } else if (joint == 4 || joint == 5) {
+          EXPECT_GE(rig.first_collision, 0) << "the tuned term is below the intended ramp";
+        }
+      }
+    }
+  }
+}
+
 // Continue: the torque is exactly the controller's without collision handling.
 TEST(CollisionReaction, ContinueTorqueIsTheTasksTorque) {
   ImpactRig<CaseIII> on;
@@ -1351,6 +1523,16 @@ TEST(CollisionConfigRanges, AreChecked) {
   bad = cfg;
   bad.collision.velocity_window = 5;
   bad.collision.velocity_window_torque(2) = -0.1;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = 5;
+  bad.collision.velocity_window_friction(6) = -0.1;
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad = cfg;
+  bad.collision.velocity_window = 5;
+  bad.collision.velocity_window_stop_speed = 11.0;  // beyond 10 rad/s: every joint "stopped"
+  EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
+  bad.collision.velocity_window_stop_speed = -1e-3;
   EXPECT_EQ(c.configure(bad), Status::kInvalidGain);
   bad = cfg;
   bad.collision.velocity_window = 5;

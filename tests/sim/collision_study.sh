@@ -12,6 +12,9 @@
 #     levels is detected within 5 ms of that (exact sensors and with the noise; an impact
 #     that throws the controller into the safe hold within those 5 ms is left out: the
 #     input guard, not the pipeline, answers it);
+#   - the same two with exact sensors and the velocity-window test on with its model term
+#     derived from the stated uncertainty (--velocity-window 5 --derived-window-levels:
+#     collision.hpp velocity_window_model(), a bound; the tuned term alarms there);
 #   - with the noise, no impact detected within 5 ms of reaching 20 N whose clairvoyant
 #     bound (detection_bound.hpp) gives it a chance below 0.2 % (SNR < z - 2.9): the bound
 #     holds for any detector, the pipeline's too (its false alarms are as rare), so a
@@ -24,16 +27,19 @@ sim=$1 src=$2 out=$3 count=${4:-24}
 # shellcheck source=commit_seed.sh
 . "$(dirname "$0")/commit_seed.sh"
 commit_seed "$src"
-echo "collision study: seed $seed (from $from), $count impacts, exact sensors and --sensor-noise"
+echo "collision study: seed $seed (from $from), $count impacts, exact sensors, --sensor-noise, and the derived velocity window"
 rm -rf "$out"
 "$sim" collisions --count "$count" --pushes 6 --seed "$seed" --tuning-seeds none --jobs 2 \
   --out "$out/exact" > /dev/null
 "$sim" collisions --count "$count" --pushes 0 --seed "$seed" --tuning-seeds none --jobs 2 \
   --sensor-noise --out "$out/noise" > /dev/null
-/usr/bin/python3 - "$out/exact/study.json" "$out/noise/study.json" <<'PY'
+"$sim" collisions --count "$count" --pushes 6 --seed "$seed" --tuning-seeds none --jobs 2 \
+  --velocity-window 5 --derived-window-levels --out "$out/window" > /dev/null
+/usr/bin/python3 - "$out/exact/study.json" "$out/noise/study.json" "$out/window/study.json" <<'PY'
 import json, sys
 ok = True
-for path, name in ((sys.argv[1], "exact sensors"), (sys.argv[2], "sensor noise")):
+for path, name in ((sys.argv[1], "exact sensors"), (sys.argv[2], "sensor noise"),
+                   (sys.argv[3], "exact sensors, derived velocity window")):
     s = json.load(open(path))["per_seed"][0]
     f = s["figures"]
     g = lambda k: "n/a" if f.get(k) is None else f"{f[k]:.3g}"
@@ -51,13 +57,13 @@ for path, name in ((sys.argv[1], "exact sensors"), (sys.argv[2], "sensor noise")
             ok = False
     check(f["fa_pushes_collision"] == 0,
           f"{f['fa_pushes_collision']} collision-class cycles in Cases I-III with their pushes")
-    if name == "exact sensors":
+    if name.startswith("exact sensors"):
         check(f["alarm_before_contact_false"] == 0,
               f"{f['alarm_before_contact_false']} runs with an unexplained alarm before the contact")
     else:  # with noise: a link striking the platform in fast motion can leave a few (reported)
         print(f"{name}: {f['alarm_before_contact_false']} impact runs with an alarm before the "
               "contact that no true crossing of the levels within 50 ms explains")
-    if name == "exact sensors":
+    if name.startswith("exact sensors"):
         check(f["seen"] > 0, "no impact exceeded 1.5 x the levels: the study tests nothing")
     else:
         print(f"{name}: {f['seen']} impacts exceeded 1.5 x the (raised) levels")

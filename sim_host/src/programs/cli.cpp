@@ -102,7 +102,9 @@ collisions  the randomized impact study of docs/collisions.md: N seeded real imp
        noise terms through its filter. --velocity-window N: every run with the
        velocity-window impact test of N cycles (firmware velocity_window, aligned with
        the sensor delay; docs/collisions.md "The velocity-window test"), less the
-       innovation of the L cycles before it (--velocity-window-baseline L).
+       innovation of the L cycles before it (--velocity-window-baseline L), its model
+       term derived from the stated model uncertainty with --derived-window-levels
+       (firmware velocity_window_model()) instead of the tuned one.
        --trace FILE.json: one impact scenario traced every cycle into DIR/trace.csv
        (sim_host/plot/plot_collision.py).
 robustness  the randomized robustness study of docs/results.md (issue 18): N runs
@@ -295,7 +297,7 @@ struct CollisionsArgs {
 };
 
 using CollisionsOption = Option<CollisionsArgs>;
-const std::array<CollisionsOption, 24> kCollisionsOptions{{
+const std::array<CollisionsOption, 25> kCollisionsOptions{{
     {"--count", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
        c.so.count = count_option("--count", v, 0, 100000);
@@ -361,6 +363,8 @@ const std::array<CollisionsOption, 24> kCollisionsOptions{{
      [](CollisionsArgs& c, const std::string& v) {
        c.so.velocity_window_baseline = count_option("--velocity-window-baseline", v, 0, 32);
      }},
+    {"--derived-window-levels", kCollisions, false,
+     [](CollisionsArgs& c, const std::string&) { c.so.derived_window_levels = true; }},
     {"--noise-bound", kCollisions, false,
      [](CollisionsArgs& c, const std::string&) { c.so.noise_at_pose = false; }},
     {"--estimator", kCollisions, true,

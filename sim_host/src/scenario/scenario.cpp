@@ -442,7 +442,7 @@ const std::array<Key<LoopScenario>, 3> kLoopKeys{{
     {"inertia_margin", &LoopScenario::inertia_margin, Check::kRange, 0.1, 1},
     {"delay_cycles", &LoopScenario::delay_cycles, Check::kWhole, 0, 3},
 }};
-const std::array<Key<CollisionScenario>, 7> kCollisionKeys{{
+const std::array<Key<CollisionScenario>, 8> kCollisionKeys{{
     {"enabled", &CollisionScenario::enabled, Check::kFlag},
     {"velocity_window", &CollisionScenario::velocity_window, Check::kWhole, 0,
      firmware::kMaxVelocityWindow},
@@ -452,6 +452,7 @@ const std::array<Key<CollisionScenario>, 7> kCollisionKeys{{
      firmware::kMaxVelocityWindowBaseline},
     {"noise_levels", &CollisionScenario::noise_levels, Check::kFlag},
     {"derived_levels", &CollisionScenario::derived_levels, Check::kFlag},
+    {"derived_window_levels", &CollisionScenario::derived_window_levels, Check::kFlag},
     {"noise_at_pose", &CollisionScenario::noise_at_pose, Check::kFlag},
 }};
 const std::array<Key<Impactor>, 8> kImpactKeys{{

@@ -1120,6 +1120,7 @@ class CollisionStudy {
       base_[i].collision.velocity_window = opt.velocity_window;
       base_[i].collision.velocity_window_baseline = opt.velocity_window_baseline;
       base_[i].collision.velocity_window_delay = opt.sensor_delay;
+      base_[i].collision.derived_window_levels = opt.derived_window_levels;
       base_[i].sensing.estimator = opt.estimator;
       SensorOptions& so = base_[i].plant.sensor;
       so.encoder_counts_per_rev = opt.encoder_counts_per_rev;
@@ -1232,7 +1233,28 @@ class CollisionStudy {
           std::to_string(opt_.sensor_delay) + " cycles; every level's z = " +
           num(fw::sigma_multiple(cc.false_alarms_per_hour, base_[0].dt, fw::kVelocityWindowSignals),
               "%.2f") +
-          ", " + std::to_string(fw::kVelocityWindowSignals) + " signals)";
+          ", " + std::to_string(fw::kVelocityWindowSignals) + " signals";
+      if (opt_.derived_window_levels) {
+        // setup.cpp, collision derived_window_levels: the same call.
+        fw::CollisionConfig wc{};
+        wc.velocity_window = opt_.velocity_window;
+        wc.velocity_window_baseline = opt_.velocity_window_baseline;
+        wc.velocity_window_delay = opt_.sensor_delay;
+        const fw::VelocityWindowModel wm = fw::velocity_window_model(
+            wc, Vec7::Constant(base_[0].observer_gain), base_[0].discretization == "euler",
+            fw::ModelUncertainty{}, stated_sensor_model(base_[0]), base_[0].dt);
+        auto v7 = [](const Vec7& v) {
+          std::string t;
+          for (int j = 0; j < 7; ++j) t += (j ? ", " : "") + num(v[j], "%.3f");
+          return t;
+        };
+        text += "; its model term derived from the stated model uncertainty: t_W [" +
+                v7(wm.torque) + "] N m, t_F [" + v7(wm.friction) + "] N m below " +
+                num(wm.stop_speed, "%.3g") + " rad/s, s " + num(wm.margin, "%.2f");
+      } else {
+        text += "; its model term the tuned t_W and s";
+      }
+      text += ")";
     }
     text += "; impact and push runs: " +
             (opt_.mass_error > 0 ? "masses x (1 +- " + num(opt_.mass_error) + ")"

@@ -232,7 +232,8 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
     const bool collision = std::strcmp(name, "collision") == 0;
     std::vector<const char*> keys = cfd::section_keys<Stack>(name);
     if (loop) keys.insert(keys.begin(), {"inertia_margin", "delay_cycles"});
-    if (collision) keys.insert(keys.begin(), {"noise_levels", "noise_at_pose"});
+    if (collision)
+      keys.insert(keys.begin(), {"noise_levels", "noise_at_pose", "derived_window_levels"});
     for (auto it = s.begin(); it != s.end(); ++it) {
       if (std::none_of(keys.begin(), keys.end(), [&](const char* k) { return it.key() == k; })) {
         std::string list;
@@ -281,6 +282,24 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
                 c.observer.discretization == fw::ObserverDiscretization::kEuler,
                 model::nominal_params(), bound, c.null_space.q_d, dt, at_pose);
           });
+    }
+    if (collision && s.contains("derived_window_levels") &&
+        at.boolean(s["derived_window_levels"], "collision.derived_window_levels")) {
+      // The velocity-window test's model term from the stated model uncertainty and the
+      // file's sensor model (firmware velocity_window_model(), as the simulation does), at
+      // every start over the file's velocity_window_torque, _friction, _margin and
+      // _stop_speed; nothing with the window off.
+      add(out.targets, "collision.derived_window_levels", [dt = out.dt](Cfg& c) {
+        if (c.collision.velocity_window < 1) return;
+        const fw::VelocityWindowModel wm = fw::velocity_window_model(
+            c.collision, c.observer.gain,
+            c.observer.discretization == fw::ObserverDiscretization::kEuler, fw::ModelUncertainty{},
+            c.sensing, dt);
+        c.collision.velocity_window_torque = wm.torque;
+        c.collision.velocity_window_friction = wm.friction;
+        c.collision.velocity_window_margin = wm.margin;
+        c.collision.velocity_window_stop_speed = wm.stop_speed;
+      });
     }
     Cfg probe = fw::default_config<Stack>();
     fw::visit_config_fields(

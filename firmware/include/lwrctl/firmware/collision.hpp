@@ -137,6 +137,14 @@ struct CollisionConfig {
   // or none, fast motion and Cases I-III alarmed there): docs/collisions.md.
   Vec7 velocity_window_torque = (Vec7() << 0.2, 0.2, 0.1, 0.1, 0.02, 0.01, 0.01).finished();
   double velocity_window_margin = 0.25;
+  // A Coulomb reversal's share of the window's model term per joint [N m] (t_F; zero in
+  // the tuned configuration, whose t_W holds it), added for joint j only while its checked
+  // velocity has come within velocity_window_stop_speed [rad/s] of zero or changed sign in
+  // the last N + L + 1 cycles (velocity_window_stops()): Coulomb friction with stiction
+  // changes as a step only where a joint stops or is stuck; while it slides one way it is
+  // constant, and the baseline removes it. velocity_window_model() derives both.
+  Vec7 velocity_window_friction = Vec7::Zero();
+  double velocity_window_stop_speed = 0.0;
   // No class for this long after start() [s]: the static model error appears as a step
   // in r_det at the start and would look like an impact.
   double startup_blanking = 0.05;
@@ -332,14 +340,31 @@ struct VelocityWindow {
   std::array<Vec7, kRing> unexplained{};     // C of the last cycles
   std::array<Vec7, kDelayRing> predicted{};  // S of the last D + 1 cycles
   Vec7 sum = Vec7::Zero();                   // S_k
-  int next = 0, next_delay = 0;              // the slots of the coming cycle
-  int count = 0;                             // cycles pushed since the reset
+  // velocity_window_stops(): per joint the cycles since its velocity was last within the
+  // stop speed of zero or changed sign, and the last cycle's velocity.
+  Vec7 since_stop = Vec7::Zero();
+  Vec7 qd_last = Vec7::Zero();
+  int next = 0, next_delay = 0;  // the slots of the coming cycle
+  int count = 0;                 // cycles pushed since the reset
 };
 inline void velocity_window_reset(VelocityWindow& w) noexcept {
   w.next = 0;
   w.next_delay = 0;
   w.count = 0;
   w.sum.setZero();
+  w.since_stop.setZero();  // as if every joint had just stopped: the friction term on
+  w.qd_last.setZero();
+}
+// One cycle of the stop counters, and the friction term t_F (velocity_window_friction) of
+// the joints that stopped or were stuck within the last `span` cycles (N + L + 1), zero for
+// those that slid one way throughout.
+[[nodiscard]] inline Vec7 velocity_window_stops(VelocityWindow& w, const Vec7& qd,
+                                                double stop_speed, const Vec7& friction,
+                                                double span) noexcept {
+  const auto stopped = (qd.array().abs() <= stop_speed) || (qd.array() * w.qd_last.array() <= 0.0);
+  w.since_stop = stopped.select(Vec7::Zero(), Vec7(w.since_stop.array() + 1.0));
+  w.qd_last = qd;
+  return (w.since_stop.array() <= span).select(friction, Vec7::Zero());
 }
 // One cycle: pushes qd_k and a_(k-1) dt, and writes the test's innovation into `innovation`
 // once the window, the baseline and the delay are filled (returns false before: no test).
@@ -373,14 +398,16 @@ inline void velocity_window_reset(VelocityWindow& w) noexcept {
   }
   return true;
 }
-// The test's level per joint (above): z sigma_W + N dt |M^-1| (t_W + s m); `sigmas` z,
-// `noise` sigma_W (velocity_window_noise()), `inverse_inertia_abs` |M^-1| (the sensing
-// check's, SensingState::inverse_inertia_abs), `margin` m.
+// The test's level per joint (above): z sigma_W + N dt |M^-1| (t_W + t_F' + s m); `sigmas`
+// z, `noise` sigma_W (velocity_window_noise()), `inverse_inertia_abs` |M^-1| (the sensing
+// check's, SensingState::inverse_inertia_abs), `margin` m, `friction` t_F' the friction
+// term of the joints that may have reversed (velocity_window_stops()).
 [[nodiscard]] inline Vec7 velocity_window_level(const CollisionConfig& c, double sigmas,
                                                 const Vec7& noise, const Mat7& inverse_inertia_abs,
-                                                const Vec7& margin, double dt) noexcept {
+                                                const Vec7& margin, const Vec7& friction,
+                                                double dt) noexcept {
   const double span = static_cast<double>(c.velocity_window) * dt;
-  return sigmas * noise + span * (inverse_inertia_abs * Vec7(c.velocity_window_torque +
+  return sigmas * noise + span * (inverse_inertia_abs * Vec7(c.velocity_window_torque + friction +
                                                              c.velocity_window_margin * margin));
 }
 // sigma_W per joint (the test's noise, above) for white qd noise of standard deviation
@@ -548,6 +575,40 @@ struct DetectionLevels {
     const CollisionConfig& cc, const SensorModel& sensors, const ModelUncertainty& model,
     bool euler_observer, const Vec7& inertia_row_norm, double dt,
     const EstimatorNoise* estimator = nullptr) noexcept;
+
+// The velocity-window test's model bound from the stated uncertainty (issue 19 item 2;
+// docs/collisions.md "The velocity-window test"), in place of t_W and s tuned on a seed.
+// W answers an unmodelled torque u on joint j by (M^-1 int (u - r) dt) minus its baseline,
+// r the paper's observer following u (per joint, M = I: exact for one gain on every
+// joint). Simulated through the firmware's own observer and velocity_window_update(), with
+// the sensor delay, from a standstill:
+//   P_step,j = max_k |W_k| for a unit step of u (a Coulomb reversal, 2 f_c; and the levels'
+//              margin m, the Coriolis and inertia error, taken as able to change as a step),
+//   P_ramp,j = the same for a unit cosine ramp over intended_ramp_time (an intended contact,
+//              up to the collision level `upper`, as derive_detection_levels() takes it).
+// The level's model term N dt |M^-1| (t_W + t_F + s m) is then |M^-1| (2 f_c P_step +
+// U P_ramp + P_step m): t_W = upper P_ramp / (N dt), s = max_j P_step,j / (N dt).
+// The terms are added at their worst on every joint at once (a bound, not a likelihood).
+// The friction term is split off (t_F = 2 f_c P_step / (N dt), velocity_window_friction) and
+// counts only for joints that stopped or were stuck within the window and its baseline
+// (velocity_window_stops()); the stop speed is z sigma_qd of the stated qd noise (z of
+// the false-alarm target over 21 signals: a stuck joint's measured speed stays below it)
+// and at least kVelocityWindowStopFloor (a stuck joint's creep in the plant's solver).
+inline constexpr double kVelocityWindowStopFloor = 1e-3;  // [rad/s]
+struct VelocityWindowModel {
+  Vec7 step_peak = Vec7::Zero();  // P_step [s]
+  Vec7 ramp_peak = Vec7::Zero();  // P_ramp [s]
+  Vec7 torque = Vec7::Zero();     // t_W = upper P_ramp / (N dt) [N m] (velocity_window_torque)
+  Vec7 friction = Vec7::Zero();   // t_F [N m] (velocity_window_friction)
+  double margin = 0.0;            // s (velocity_window_margin)
+  double stop_speed = 0.0;        // [rad/s] (velocity_window_stop_speed)
+};
+// Zero (nothing to bound) with the window off or dt <= 0.
+[[nodiscard]] VelocityWindowModel velocity_window_model(const CollisionConfig& cc,
+                                                        const Vec7& main_gain, bool euler_observer,
+                                                        const ModelUncertainty& model,
+                                                        const SensorModel& sensors,
+                                                        double dt) noexcept;
 
 // max over a grid of the joint range of |M_j,:| (2-norm of row j of M) [kg m^2]: joints 2-6
 // at 7 values each from q_min to q_max (M does not depend on q1; q7 moves only the tool's

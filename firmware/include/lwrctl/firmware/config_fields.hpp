@@ -101,6 +101,10 @@ void visit_config_fields(Config<Stack>& a, const Config<Stack>& b, F&& f) {
     b.collision.velocity_window_torque);
   f("collision", -1, "velocity_window_margin", a.collision.velocity_window_margin,
     b.collision.velocity_window_margin);
+  f("collision", -1, "velocity_window_friction", a.collision.velocity_window_friction,
+    b.collision.velocity_window_friction);
+  f("collision", -1, "velocity_window_stop_speed", a.collision.velocity_window_stop_speed,
+    b.collision.velocity_window_stop_speed);
   f("collision", -1, "inertia_error", a.collision.inertia_error, b.collision.inertia_error);
   f("collision", -1, "startup_blanking", a.collision.startup_blanking,
     b.collision.startup_blanking);

@@ -206,7 +206,9 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
         !(cc.velocity_window_delay >= 0 && cc.velocity_window_delay <= kMaxVelocityWindowDelay) ||
         !(cc.velocity_window_baseline >= 0 &&
           cc.velocity_window_baseline <= kMaxVelocityWindowBaseline) ||
-        !finite_nonneg(cc.velocity_window_torque) ||
+        !finite_nonneg(cc.velocity_window_torque) || !finite_nonneg(cc.velocity_window_friction) ||
+        !(cc.velocity_window_stop_speed >= 0.0 && cc.velocity_window_stop_speed <= 10.0) ||
+        (cc.velocity_window_friction.array() > limits::kMaxExternalTorqueLimit).any() ||
         !(cc.velocity_window_margin >= 0.0 && cc.velocity_window_margin <= 10.0) ||
         (cc.velocity_window_torque.array() > limits::kMaxExternalTorqueLimit).any() ||
         // The test needs the sensing check's model acceleration (sensing_predict()).
@@ -510,6 +512,11 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     // The velocity-window test (collision.hpp): sensing_.accel is still the prediction made
     // in the last cycle (sensing_predict() runs after this), a_(k-1); the checked qd.
     if (anchor || !sensing_.have_accel) velocity_window_reset(velocity_window_);
+    // The friction term of the joints that stopped or were stuck in the window's span.
+    const Vec7 friction = velocity_window_stops(
+        velocity_window_, sensing_.qd_used, cc.velocity_window_stop_speed,
+        cc.velocity_window_friction,
+        static_cast<double>(cc.velocity_window + cc.velocity_window_baseline + 1));
     Vec7 W;
     // Not before twice the blanking: the slow observer's r still converges to the static
     // model error then (time constant 1/K = 20 ms), an exponential the baseline does not
@@ -520,8 +527,8 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
                                cc.velocity_window_delay, velocity_window_, sensing_.qd_used,
                                Vec7(sensing_.accel * in.dt), W) &&
         since_start_ > 2.0 * cc.startup_blanking) {
-      const Vec7 level = velocity_window_level(cc, window_sigmas_, window_noise_,
-                                               sensing_.inverse_inertia_abs, margin, in.dt);
+      const Vec7 level = velocity_window_level(
+          cc, window_sigmas_, window_noise_, sensing_.inverse_inertia_abs, margin, friction, in.dt);
       if ((W.cwiseAbs().array() > level.array()).any()) {
         k.impact = true;
         k.contact_class = ContactClass::kCollision;

@@ -45,6 +45,9 @@ struct StudyOptions {
   // velocity_window; 0 off), aligned with the plant's sensor delay (sensor_delay).
   int velocity_window = 0;
   int velocity_window_baseline = 20;  // its baseline L (cycles; 0 none; the firmware default)
+  // Its model term from the stated model uncertainty (scenario collision
+  // derived_window_levels) instead of the tuned t_W and s.
+  bool derived_window_levels = false;
   // Every run with the firmware's velocity estimator (scenario sensing estimator): the
   // observers' momentum from the filtered qd, the levels' noise terms through the filter.
   bool estimator = false;

@@ -64,6 +64,10 @@ struct CollisionScenario {
   int velocity_window = firmware::CollisionConfig{}.velocity_window;
   int velocity_window_delay = firmware::CollisionConfig{}.velocity_window_delay;
   int velocity_window_baseline = firmware::CollisionConfig{}.velocity_window_baseline;  // 0: none
+  // The window's model term from the stated model uncertainty (firmware
+  // velocity_window_model(): t_W and s) instead of the tuned velocity_window_torque and
+  // velocity_window_margin. Off: the tuned ones.
+  bool derived_window_levels = false;
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
