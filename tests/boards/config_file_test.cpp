@@ -389,12 +389,20 @@ TEST(BoardConfig, FixedTargetsOverTheHoldTargets) {
   EXPECT_GT(held.norm(), 0.1);
 }
 
+// A Case I controller file's configuration at a start at the ready pose: its base, the
+// hold targets there, then the file's targets (as the board program applies them).
+fw::Config<fw::CaseI> started_case1(const json& file) {
+  const auto f = board::load_controller_file<fw::CaseI>("x", file);
+  fw::Config<fw::CaseI> c = f.base();
+  board::hold_targets<fw::CaseI>(lwrctl::model::nominal_params(), fw::ready_pose(), c);
+  for (const auto& t : f.targets) t.second(c);
+  return c;
+}
+
 // collision.derived_window_levels (issue 19): the velocity-window test's model term is the
 // firmware's velocity_window_model() of the file's window, observer and sensor model, over
 // the file's own values; with the window off nothing changes.
 TEST(BoardConfig, DerivedWindowLevelsAreTheFirmwaresDerivation) {
-  namespace model = lwrctl::model;
-  const model::Params mp = model::nominal_params();
   json j = board::load_json_object(kDir + "controller_case1.json");
   j["sensing"]["qd_noise"] = 1e-2;
   j["sensing"]["plausibility"] = true;
@@ -402,14 +410,7 @@ TEST(BoardConfig, DerivedWindowLevelsAreTheFirmwaresDerivation) {
   j["collision"]["velocity_window_delay"] = 1;
   j["collision"]["velocity_window_margin"] = 0.5;  // replaced
   j["collision"]["derived_window_levels"] = true;
-  auto started = [&](const json& file) {
-    const auto f = board::load_controller_file<fw::CaseI>("x", file);
-    fw::Config<fw::CaseI> c = f.base();
-    board::hold_targets<fw::CaseI>(mp, fw::ready_pose(), c);
-    for (const auto& t : f.targets) t.second(c);
-    return c;
-  };
-  const fw::Config<fw::CaseI> c = started(j);
+  const fw::Config<fw::CaseI> c = started_case1(j);
   const fw::VelocityWindowModel wm = fw::velocity_window_model(
       c.collision, c.observer.gain, false, fw::ModelUncertainty{}, c.sensing, 1e-3);
   EXPECT_GT(wm.friction(0), 0.5);  // N m: the shoulder's Coulomb reversal
@@ -420,7 +421,7 @@ TEST(BoardConfig, DerivedWindowLevelsAreTheFirmwaresDerivation) {
   EXPECT_GT(c.collision.velocity_window_stop_speed, 0.05);  // z sigma_qd at 1e-2 rad/s
   json off = j;
   off["collision"]["velocity_window"] = 0;
-  EXPECT_EQ(started(off).collision.velocity_window_margin, 0.5);
+  EXPECT_EQ(started_case1(off).collision.velocity_window_margin, 0.5);
 }
 
 // collision.noise_levels (issue 19): the controller file's levels' noise terms are the
@@ -437,14 +438,7 @@ TEST(BoardConfig, NoiseLevelsAreTheFirmwaresDerivation) {
   j["sensing"]["qd_noise"] = 1e-2;
   j["sensing"]["encoder_counts_per_rev"] = 65536;
   j["collision"]["noise_levels"] = true;
-  auto started = [&](const json& file) {
-    const auto f = board::load_controller_file<fw::CaseI>("x", file);
-    fw::Config<fw::CaseI> c = f.base();
-    board::hold_targets<fw::CaseI>(mp, fw::ready_pose(), c);
-    for (const auto& t : f.targets) t.second(c);
-    return c;
-  };
-  const fw::Config<fw::CaseI> c = started(j);
+  const fw::Config<fw::CaseI> c = started_case1(j);
   const model::Vec7 bound = fw::inertia_row_bound(mp);
   const fw::DetectionLevels lv = fw::derive_detection_levels(
       fw::CollisionConfig{}, c.sensing, fw::ModelUncertainty{}, false, bound, 1e-3);
@@ -462,11 +456,11 @@ TEST(BoardConfig, NoiseLevelsAreTheFirmwaresDerivation) {
 
   json bound_only = j;
   bound_only["collision"]["noise_at_pose"] = false;
-  EXPECT_EQ(started(bound_only).collision.noise_row_bound, model::Vec7::Zero());
+  EXPECT_EQ(started_case1(bound_only).collision.noise_row_bound, model::Vec7::Zero());
 
   json filtered = j;
   filtered["sensing"]["estimator"] = true;
-  const fw::Config<fw::CaseI> e = started(filtered);
+  const fw::Config<fw::CaseI> e = started_case1(filtered);
   model::Workspace w{};
   model::update_dynamics(mp, w, fw::ready_pose(), model::Vec7::Zero());
   fw::Cholesky<7> F;
