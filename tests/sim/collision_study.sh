@@ -8,8 +8,11 @@
 #   - with exact sensors, no alarm before an impact's first contact that no true crossing
 #     of the levels explains (with the noise, reported: a link striking the platform in
 #     the study's fast motion can leave a few cycles);
-#   - every impact whose true torque, through the detection's filters, exceeds 1.5 x the
-#     levels is detected within 5 ms of that (exact sensors and with the noise; an impact
+#   - every impact whose true torque as r can see it (less an impactor's force on the tool
+#     along a force task's axes, which eq. 1 takes for the intentional contact), through
+#     the detection's filters, exceeds 1.5 x the levels' model part plus 2 x their noise
+#     part (the noise can take away what the level adds) is detected within 5 ms of that
+#     (exact sensors: 1.5 x the levels; and with the noise; an impact
 #     that throws the controller into the safe hold within those 5 ms is left out: the
 #     input guard, not the pipeline, answers it);
 #   - the same two with exact sensors and the velocity-window test on with its model term

@@ -45,6 +45,11 @@ const TruthSample& GroundTruth::update(const Plant& plant) {
   s_.tau_ext = plant.tau_ext_pushes() + plant.tau_other_contacts() +
                J_tip.transpose() * (state.f_tip - s_.f_intentional);
   s_.contact_torque = safe_norm(Vec7(J_tip.transpose() * s_.f_intentional));
+  // An impactor on the tool: its force on the robot F is in the sensor's f_tip as -F.
+  s_.tau_ext_impacts_seen =
+      plant.tau_ext_impacts() -
+      J_tip.transpose() * fw::intentional_contact_force(layout_.contact_force, layout_.force_axes,
+                                                        Vec3(-plant.impact_force_on_tool()));
   s_.quat = Eigen::Quaterniond(1, 0, 0, 0);
   for (std::size_t i = 0; i < layout_.size(); ++i) {
     const fw::TaskSpec& spec = layout_.specs[i];

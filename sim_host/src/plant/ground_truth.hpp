@@ -40,8 +40,14 @@ struct TruthSample {
   Vec3 f_intentional = Vec3::Zero();  // eq. 1: f_f, the part the controller feeds forward
   Vec7 tau_ext = Vec7::Zero();        // true accidental external torque (eq. 1 sign)
   double contact_torque = 0.0;        // |J_f^T f_f|: intentional contact, excluded (eq. 21)
-  Vec7 q = Vec7::Zero();              // true joint positions
-  Vec7 qd = Vec7::Zero();             // true joint velocities
+  // The impactors' external torque as the residual can see it (eq. 1 sign): the plant's
+  // tau_ext of the impacts less the share the controller takes for intentional contact
+  // force, J_f^T f_f of the impactor's force on the tool (behind the tool's force sensor,
+  // so in the sensed f_tip; along the force task's axes f_f takes it, eq. 1, and r
+  // excludes it, eq. 21). Equal to the impacts' tau_ext without a force task.
+  Vec7 tau_ext_impacts_seen = Vec7::Zero();
+  Vec7 q = Vec7::Zero();   // true joint positions
+  Vec7 qd = Vec7::Zero();  // true joint velocities
   [[nodiscard]] bool finite() const;
 };
 

@@ -118,9 +118,9 @@ struct RunFigures {
   double snr_bound_5ms = -1, snr_bound_10ms = -1, snr_bound_5ms_qd = -1, bound_z = -1;
 };
 
-// An impact whose true torque, through the detection's filters, exceeds the levels by
-// this factor is one the design promises to detect (the factor covers the model error
-// the levels' margins are for).
+// An impact whose true torque, through the detection's filters, exceeds the levels' model
+// part by this factor (it covers the model error their margins are for) plus twice their
+// noise part is one the design promises to detect (on_step(): "seen").
 constexpr double kSeenRatio = 1.5;
 
 class StudySink final : public StepSink {
@@ -190,7 +190,23 @@ class StudySink final : public StepSink {
         ratio = std::max({ratio, std::abs(hp(j)) / c.impact_level(j),
                           std::abs(filt_.tau(j)) / c.upper_level(j)});
       f_.level_ratio = std::max(f_.level_ratio, ratio);
-      if (ratio > kSeenRatio && f_.seen_time < 0) f_.seen_time = t;
+      // Seen: kSeenRatio x the levels' model part (their margins are for the model error)
+      // plus twice their noise part z sigma (the noise can take as much away as the level
+      // adds), at the pose as the controller scales it (collision.hpp noise_pose_scale(),
+      // on the measured q). With exact sensors: kSeenRatio x the levels.
+      Vec7 s = Vec7::Ones();
+      if (cc_.noise_row_bound.norm() > 0) {
+        model::update_dynamics(mp_, mw_, m.q, Vec7::Zero());
+        s = fw::noise_pose_scale(cc_, mw_.M);
+      }
+      bool seen = false;
+      for (int j = 0; j < 7; ++j) {
+        const double nh = cc_.noise_sigmas * s(j) * cc_.impact_noise(j),
+                     nu = cc_.noise_sigmas * s(j) * cc_.residual_noise(j);
+        seen = seen || std::abs(hp(j)) > kSeenRatio * (c.impact_level(j) - nh) + 2.0 * nh ||
+               std::abs(filt_.tau(j)) > kSeenRatio * (c.upper_level(j) - nu) + 2.0 * nu;
+      }
+      if (seen && f_.seen_time < 0) f_.seen_time = t;
     }
     if (!contacted_before && t > cc_.startup_blanking + 1e-9 && c.impact_level.norm() > 0) {
       f_.pre_hp = f_.pre_hp.cwiseMax(c.impact_residual.cwiseAbs().cwiseQuotient(c.impact_level));
@@ -271,7 +287,9 @@ class StudySink final : public StepSink {
     }
     // This cycle's step (t -> t + dt).
     if (tr) {
-      filt_.update(-plant.tau_ext_impacts(), tr->force);
+      // What r can see of the impact (ground_truth.hpp: less the intentional contact force
+      // share of an impactor on the tool along the force task's axes, eq. 1).
+      filt_.update(-truth_.last().tau_ext_impacts_seen, tr->force);
       filt_low_ += low_gain_ * (filt_.tau - filt_low_);
       f_.torque_peak = std::max(f_.torque_peak, plant.tau_ext_impacts().cwiseAbs().maxCoeff());
       if (tr->contact) {
@@ -799,7 +817,8 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
       n20 > n20_5ms ? missed20_torque : std::nan(""),
       n20 > n20_5ms ? num(missed20_torque, "%.2f") + " N m" : "none");
   fig("seen",
-      "impacts whose true torque through the filters exceeds 1.5 x the levels (no safe hold)",
+      "impacts whose true torque through the filters exceeds 1.5 x the levels' model part + 2 x "
+      "their noise part (no safe hold)",
       static_cast<double>(n_seen), std::to_string(n_seen));
   fig("seen_5ms", "... detected within 5 ms of that [%]", pct_value(n_seen_5ms, n_seen),
       pct(n_seen_5ms, n_seen));
