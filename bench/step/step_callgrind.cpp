@@ -5,7 +5,8 @@
 //   valgrind --tool=callgrind --collect-atstart=no --combine-dumps=yes
 //            lwrctl_step_callgrind {firmware|reference|collision|collision-event} {1|2|3} [N]
 // (also collision-sensing: the pipeline with the plausibility check on; collision-window: the
-// same with the velocity-window test, CollisionConfig::velocity_window 5)
+// same with the velocity-window test, CollisionConfig::velocity_window 5;
+// collision-window-derived: the same with its model term from velocity_window_model())
 // collision: the firmware with the collision pipeline on (collision.hpp, its defaults:
 // the states are free motion, so it detects nothing and only the detection observer,
 // the classification and the commanded acceleration run); collision-event: the same
@@ -33,8 +34,9 @@ enum class Mode {
   kCollisionEvent,
   kSensing,
   kEstimator,
-  kCollisionSensing,  // the pipeline and the plausibility check on
-  kCollisionWindow,   // the same with the velocity-window test (collision.hpp, issue 19)
+  kCollisionSensing,        // the pipeline and the plausibility check on
+  kCollisionWindow,         // the same with the velocity-window test (collision.hpp, issue 19)
+  kCollisionWindowDerived,  // the same with its model term derived (velocity_window_model())
 };
 
 template <class Stack>
@@ -49,14 +51,23 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
     fw::Config<Stack> cfg = case_config<Stack>();
     // sensing: the plausibility check of q and qd on (sensing.hpp, the default of every
     // deployed configuration; the states are successive samples of a closed loop).
+    const bool window = mode == Mode::kCollisionWindow || mode == Mode::kCollisionWindowDerived;
     if (mode == Mode::kSensing || mode == Mode::kEstimator || mode == Mode::kCollisionSensing ||
-        mode == Mode::kCollisionWindow)
+        window)
       cfg.sensing = fw::SensorModel{};
     cfg.sensing.estimator = mode == Mode::kEstimator;
     if (mode == Mode::kCollision || mode == Mode::kCollisionEvent ||
-        mode == Mode::kCollisionSensing || mode == Mode::kCollisionWindow) {
+        mode == Mode::kCollisionSensing || window) {
       cfg.collision.enabled = true;
-      if (mode == Mode::kCollisionWindow) cfg.collision.velocity_window = 5;
+      if (window) cfg.collision.velocity_window = 5;
+      if (mode == Mode::kCollisionWindowDerived) {
+        const fw::VelocityWindowModel wm = fw::velocity_window_model(
+            cfg.collision, cfg.observer.gain, false, fw::ModelUncertainty{}, cfg.sensing, 1e-3);
+        cfg.collision.velocity_window_torque = wm.torque;
+        cfg.collision.velocity_window_friction = wm.friction;
+        cfg.collision.velocity_window_margin = wm.margin;
+        cfg.collision.velocity_window_stop_speed = wm.stop_speed;
+      }
       cfg.collision.reaction = fw::CollisionReaction::kContinue;
       if (mode == Mode::kCollisionEvent) {
         cfg.collision.lower.setConstant(1e-9);
@@ -130,6 +141,8 @@ int main(int argc, char** argv) {
     mode = Mode::kCollisionSensing;
   else if (which == "collision-window")
     mode = Mode::kCollisionWindow;
+  else if (which == "collision-window-derived")
+    mode = Mode::kCollisionWindowDerived;
   else
     return 2;
   if (n < 1) return 2;

@@ -361,10 +361,16 @@ inline void velocity_window_reset(VelocityWindow& w) noexcept {
 [[nodiscard]] inline Vec7 velocity_window_stops(VelocityWindow& w, const Vec7& qd,
                                                 double stop_speed, const Vec7& friction,
                                                 double span) noexcept {
-  const auto stopped = (qd.array().abs() <= stop_speed) || (qd.array() * w.qd_last.array() <= 0.0);
-  w.since_stop = stopped.select(Vec7::Zero(), Vec7(w.since_stop.array() + 1.0));
+  // Per joint in scalars: the Eigen select form cost about 160 instructions a cycle.
+  Vec7 out;
+  for (int j = 0; j < 7; ++j) {
+    const double v = qd(j);
+    const bool stopped = std::abs(v) <= stop_speed || v * w.qd_last(j) <= 0.0;
+    w.since_stop(j) = stopped ? 0.0 : w.since_stop(j) + 1.0;
+    out(j) = w.since_stop(j) <= span ? friction(j) : 0.0;
+  }
   w.qd_last = qd;
-  return (w.since_stop.array() <= span).select(friction, Vec7::Zero());
+  return out;
 }
 // One cycle: pushes qd_k and a_(k-1) dt, and writes the test's innovation into `innovation`
 // once the window, the baseline and the delay are filled (returns false before: no test).

@@ -188,6 +188,7 @@ class Controller {
   Vec7 r_det_low_ = Vec7::Zero();         // low pass of r_det at impact_corner
   Vec7 inertia_torque_ = Vec7::Zero();    // |M| |qdd_cmd| of the last cycle, per joint
   bool noise_at_pose_ = false;            // CollisionConfig::noise_row_bound set (configure())
+  bool window_friction_ = false;          // velocity_window_friction set: the stop counters run
   MarginHold margin_hold_{};              // the levels' margins of the last cycles
   // The velocity-window test (CollisionConfig::velocity_window; collision.hpp): its ring,
   // the noise sigma_W per joint and z (configure()).

@@ -246,6 +246,7 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   det_observer_config_.gain.setConstant(c.collision.detection_gain);
   window_noise_.setZero();
   window_sigmas_ = 0.0;
+  window_friction_ = (c.collision.velocity_window_friction.array() > 0.0).any();
   if (c.collision.velocity_window > 0) {
     window_noise_ = velocity_window_noise(
         c.observer.gain, c.observer.discretization == ObserverDiscretization::kEuler,
@@ -512,11 +513,15 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
     // The velocity-window test (collision.hpp): sensing_.accel is still the prediction made
     // in the last cycle (sensing_predict() runs after this), a_(k-1); the checked qd.
     if (anchor || !sensing_.have_accel) velocity_window_reset(velocity_window_);
-    // The friction term of the joints that stopped or were stuck in the window's span.
-    const Vec7 friction = velocity_window_stops(
-        velocity_window_, sensing_.qd_used, cc.velocity_window_stop_speed,
-        cc.velocity_window_friction,
-        static_cast<double>(cc.velocity_window + cc.velocity_window_baseline + 1));
+    // The friction term of the joints that stopped or were stuck in the window's span
+    // (none configured, the tuned term: no counters).
+    const Vec7 friction =
+        window_friction_
+            ? velocity_window_stops(
+                  velocity_window_, sensing_.qd_used, cc.velocity_window_stop_speed,
+                  cc.velocity_window_friction,
+                  static_cast<double>(cc.velocity_window + cc.velocity_window_baseline + 1))
+            : Vec7(Vec7::Zero());
     Vec7 W;
     // Not before twice the blanking: the slow observer's r still converges to the static
     // model error then (time constant 1/K = 20 ms), an exponential the baseline does not
