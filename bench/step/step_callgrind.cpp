@@ -60,14 +60,9 @@ int run(Mode mode, int n, std::uint64_t seed, int case_no) {
         mode == Mode::kCollisionSensing || window) {
       cfg.collision.enabled = true;
       if (window) cfg.collision.velocity_window = 5;
-      if (mode == Mode::kCollisionWindowDerived) {
-        const fw::VelocityWindowModel wm = fw::velocity_window_model(
-            cfg.collision, cfg.observer.gain, false, fw::ModelUncertainty{}, cfg.sensing, 1e-3);
-        cfg.collision.velocity_window_torque = wm.torque;
-        cfg.collision.velocity_window_friction = wm.friction;
-        cfg.collision.velocity_window_margin = wm.margin;
-        cfg.collision.velocity_window_stop_speed = wm.stop_speed;
-      }
+      if (mode == Mode::kCollisionWindowDerived)
+        (void)fw::set_velocity_window_levels(cfg.collision, cfg.observer.gain, false, cfg.sensing,
+                                             1e-3);
       cfg.collision.reaction = fw::CollisionReaction::kContinue;
       if (mode == Mode::kCollisionEvent) {
         cfg.collision.lower.setConstant(1e-9);

@@ -659,4 +659,17 @@ VelocityWindowModel velocity_window_model(const CollisionConfig& cc, const Vec7&
   return out;
 }
 
+VelocityWindowModel set_velocity_window_levels(CollisionConfig& cc, const Vec7& main_gain,
+                                               bool euler_observer, const SensorModel& sensors,
+                                               double dt) noexcept {
+  if (cc.velocity_window < 1) return VelocityWindowModel{};
+  const VelocityWindowModel wm =
+      velocity_window_model(cc, main_gain, euler_observer, ModelUncertainty{}, sensors, dt);
+  cc.velocity_window_torque = wm.torque;
+  cc.velocity_window_friction = wm.friction;
+  cc.velocity_window_margin = wm.margin;
+  cc.velocity_window_stop_speed = wm.stop_speed;
+  return wm;
+}
+
 }  // namespace lwrctl::firmware

@@ -217,6 +217,15 @@ TEST(CollisionLevels, NoisyStandstillStaysWithinTheDerivedBoundAtTheStatedRate) 
   EXPECT_GT(alarm_cycles, 0);  // not a vacuous bound
 }
 
+// The velocity-window tests' configuration: N 5, baseline 20, one cycle of sensor delay.
+CollisionConfig window_config() {
+  CollisionConfig cc{};
+  cc.velocity_window = 5;
+  cc.velocity_window_baseline = 20;
+  cc.velocity_window_delay = 1;
+  return cc;
+}
+
 // Issue 19, the velocity-window test (collision.hpp, velocity_window_update()): a noisy
 // standstill, white qd noise through the paper's observer (K = 50, the trapezoid; its r is
 // the model acceleration M^-1 r the window subtracts) and the window (N 5, baseline 20,
@@ -226,10 +235,7 @@ TEST(CollisionLevels, NoisyStandstillStaysWithinTheDerivedBoundAtTheStatedRate) 
 // several times as often.
 TEST(VelocityWindow, NoisyStandstillExceedsItsNoiseLevelAtTheStatedRate) {
   const double dt = 1e-3, sigma = 1e-2;
-  CollisionConfig cc{};
-  cc.velocity_window = 5;
-  cc.velocity_window_baseline = 20;
-  cc.velocity_window_delay = 1;
+  const CollisionConfig cc = window_config();
   ObserverConfig oc{};  // the paper's K = 50, trapezoid
   const Vec7 noise =
       velocity_window_noise(oc.gain, false, cc.velocity_window, cc.velocity_window_baseline,
@@ -285,10 +291,7 @@ TEST(VelocityWindow, NoisyStandstillExceedsItsNoiseLevelAtTheStatedRate) {
 // that cycle and not before, at 0.98 J* in no cycle (W only falls as r follows).
 TEST(VelocityWindow, ImpulseOnOneJointFiresInTheCycleTheClosedFormSays) {
   const double dt = 1e-3;
-  CollisionConfig cc{};
-  cc.velocity_window = 5;
-  cc.velocity_window_baseline = 20;
-  cc.velocity_window_delay = 1;
+  const CollisionConfig cc = window_config();
   ObserverConfig oc{};
   Mat7 M = Mat7::Identity() * 0.02;
   M.topLeftCorner<4, 4>() << 2.5, 0.4, 0.3, 0.1, 0.4, 2.0, 0.2, 0.3, 0.3, 0.2, 0.6, 0.1, 0.1, 0.3,
@@ -1137,10 +1140,7 @@ TEST(CollisionDetection, ImpactIsACollisionSlowPushIsAContact) {
 // lag at all (N dt) and what r can have followed by the window's end.
 TEST(VelocityWindowModel, BoundsFrictionReversalsAndIntendedRamps) {
   const double dt = 1e-3;
-  CollisionConfig cc{};
-  cc.velocity_window = 5;
-  cc.velocity_window_baseline = 20;
-  cc.velocity_window_delay = 1;
+  const CollisionConfig cc = window_config();
   const ObserverConfig oc{};  // the paper's K = 50, trapezoid
   const ModelUncertainty mu{};
   SensorModel sensors{};
@@ -1154,6 +1154,18 @@ TEST(VelocityWindowModel, BoundsFrictionReversalsAndIntendedRamps) {
     EXPECT_LT(wm.ramp_peak(j), 0.1 * wm.step_peak(j)) << "a ramp is not a step";
   }
   EXPECT_NEAR(wm.margin, wm.step_peak.maxCoeff() / span, 1e-15);
+  // set_velocity_window_levels() writes exactly this model into a configuration, and
+  // nothing with the window off.
+  CollisionConfig written = cc;
+  (void)set_velocity_window_levels(written, oc.gain, false, sensors, dt);
+  EXPECT_EQ(written.velocity_window_torque, wm.torque);
+  EXPECT_EQ(written.velocity_window_friction, wm.friction);
+  EXPECT_EQ(written.velocity_window_margin, wm.margin);
+  EXPECT_EQ(written.velocity_window_stop_speed, wm.stop_speed);
+  CollisionConfig off{};
+  (void)set_velocity_window_levels(off, oc.gain, false, sensors, dt);
+  EXPECT_EQ(off.velocity_window_torque, CollisionConfig{}.velocity_window_torque);
+  EXPECT_EQ(off.velocity_window_margin, CollisionConfig{}.velocity_window_margin);
   EXPECT_NEAR(wm.stop_speed, sigma_multiple(cc.false_alarms_per_hour, dt, 21) * 1e-2, 1e-12);
   const Vec7 bound = span * (wm.torque + wm.friction);
   std::mt19937_64 rng(20191);
@@ -1265,15 +1277,9 @@ TEST(VelocityWindowModel, DerivedTermPassesAnIntendedPushTheTunedOneFlags) {
         rig.cfg.fallback.enabled = false;
         rig.cfg.sensing.plausibility = true;
         rig.cfg.collision.velocity_window = 5;
-        if (derived) {
-          const VelocityWindowModel wm =
-              velocity_window_model(rig.cfg.collision, rig.cfg.observer.gain, false,
-                                    ModelUncertainty{}, rig.cfg.sensing, Rig<CaseII>::kDt);
-          rig.cfg.collision.velocity_window_torque = wm.torque;
-          rig.cfg.collision.velocity_window_friction = wm.friction;
-          rig.cfg.collision.velocity_window_margin = wm.margin;
-          rig.cfg.collision.velocity_window_stop_speed = wm.stop_speed;
-        }
+        if (derived)
+          (void)set_velocity_window_levels(rig.cfg.collision, rig.cfg.observer.gain, false,
+                                           rig.cfg.sensing, Rig<CaseII>::kDt);
         rig.start();
         rig.run(300);
         EXPECT_EQ(rig.first_class, -1) << "free, at rest";

@@ -206,17 +206,12 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
                                inertia_row_bound(), dt)
                                .impact_model;
   }
-  if (sc.collision.derived_window_levels && cfg.collision.velocity_window > 0) {
+  if (sc.collision.derived_window_levels) {
     // The velocity-window test's model term from the stated model uncertainty
-    // (velocity_window_model()).
-    const fw::VelocityWindowModel wm =
-        fw::velocity_window_model(cfg.collision, cfg.observer.gain,
-                                  cfg.observer.discretization == fw::ObserverDiscretization::kEuler,
-                                  fw::ModelUncertainty{}, cfg.sensing, dt);
-    cfg.collision.velocity_window_torque = wm.torque;
-    cfg.collision.velocity_window_friction = wm.friction;
-    cfg.collision.velocity_window_margin = wm.margin;
-    cfg.collision.velocity_window_stop_speed = wm.stop_speed;
+    // (set_velocity_window_levels(); nothing with the window off).
+    (void)fw::set_velocity_window_levels(
+        cfg.collision, cfg.observer.gain,
+        cfg.observer.discretization == fw::ObserverDiscretization::kEuler, cfg.sensing, dt);
   }
   if (sc.collision.noise_levels) {
     // The levels raised by the stated sensor noise through K_det (and the estimator when it

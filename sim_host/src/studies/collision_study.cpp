@@ -1213,6 +1213,11 @@ class CollisionStudy {
 
   // The study's conditions in words (the table's last line, study.json "conditions").
   std::string conditions_text() const {
+    const auto v7 = [](const Vec7& v, const char* format) {
+      std::string s;
+      for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], format);
+      return s;
+    };
     std::string text = "sensors ";
     if (opt_.q_noise > 0 || opt_.qd_noise > 0 || opt_.encoder_counts_per_rev > 0 ||
         opt_.sensor_delay > 0) {
@@ -1230,16 +1235,11 @@ class CollisionStudy {
       const fw::DetectionLevels lv =
           scenario_noise_levels(base_[0], cc, base_[0].null_q_d.value_or(base_[0].q0), base_[0].dt);
       const fw::DetectionNoise& n = lv.noise;
-      auto v7 = [](const Vec7& v) {
-        std::string s;
-        for (int j = 0; j < 7; ++j) s += (j ? ", " : "") + num(v[j], "%.2f");
-        return s;
-      };
       text += std::string(opt_.estimator ? ", the velocity estimator on" : "") + " (K_det " +
               num(cc.detection_gain, "%.0f") +
               " 1/s; the levels raised by z = " + num(lv.sigmas, "%.2f") + " sigma (" +
               num(cc.false_alarms_per_hour) + " false alarms per hour) of r_det: sigma [" +
-              v7(n.residual) + "] N m, of r_hp: [" + v7(n.impact) + "] N m" +
+              v7(n.residual, "%.2f") + "] N m, of r_hp: [" + v7(n.impact, "%.2f") + "] N m" +
               (opt_.estimator ? ", Case I's" : "") + ")";
     }
     if (opt_.velocity_window > 0) {
@@ -1262,13 +1262,8 @@ class CollisionStudy {
         const fw::VelocityWindowModel wm = fw::velocity_window_model(
             wc, Vec7::Constant(base_[0].observer_gain), base_[0].discretization == "euler",
             fw::ModelUncertainty{}, stated_sensor_model(base_[0]), base_[0].dt);
-        auto v7 = [](const Vec7& v) {
-          std::string t;
-          for (int j = 0; j < 7; ++j) t += (j ? ", " : "") + num(v[j], "%.3f");
-          return t;
-        };
         text += "; its model term derived from the stated model uncertainty: t_W [" +
-                v7(wm.torque) + "] N m, t_F [" + v7(wm.friction) + "] N m below " +
+                v7(wm.torque, "%.3f") + "] N m, t_F [" + v7(wm.friction, "%.3f") + "] N m below " +
                 num(wm.stop_speed, "%.3g") + " rad/s, s " + num(wm.margin, "%.2f");
       } else {
         text += "; its model term the tuned t_W and s";

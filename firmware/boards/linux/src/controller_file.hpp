@@ -286,19 +286,13 @@ ControllerFile<Stack> load_controller_file(const std::string& file, const nlohma
     if (collision && s.contains("derived_window_levels") &&
         at.boolean(s["derived_window_levels"], "collision.derived_window_levels")) {
       // The velocity-window test's model term from the stated model uncertainty and the
-      // file's sensor model (firmware velocity_window_model(), as the simulation does), at
-      // every start over the file's velocity_window_torque, _friction, _margin and
+      // file's sensor model (firmware set_velocity_window_levels(), as the simulation does),
+      // at every start over the file's velocity_window_torque, _friction, _margin and
       // _stop_speed; nothing with the window off.
       add(out.targets, "collision.derived_window_levels", [dt = out.dt](Cfg& c) {
-        if (c.collision.velocity_window < 1) return;
-        const fw::VelocityWindowModel wm = fw::velocity_window_model(
+        (void)fw::set_velocity_window_levels(
             c.collision, c.observer.gain,
-            c.observer.discretization == fw::ObserverDiscretization::kEuler, fw::ModelUncertainty{},
-            c.sensing, dt);
-        c.collision.velocity_window_torque = wm.torque;
-        c.collision.velocity_window_friction = wm.friction;
-        c.collision.velocity_window_margin = wm.margin;
-        c.collision.velocity_window_stop_speed = wm.stop_speed;
+            c.observer.discretization == fw::ObserverDiscretization::kEuler, c.sensing, dt);
       });
     }
     Cfg probe = fw::default_config<Stack>();

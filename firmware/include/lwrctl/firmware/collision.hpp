@@ -616,6 +616,14 @@ struct VelocityWindowModel {
                                                         const SensorModel& sensors,
                                                         double dt) noexcept;
 
+// The window's model term of a configuration from the stated uncertainty (the simulation's
+// and the Linux board program's `derived_window_levels`): velocity_window_model() on cc
+// (ModelUncertainty's defaults) written into cc.velocity_window_torque, _friction, _margin
+// and _stop_speed; nothing with the window off (returns the zero model then).
+VelocityWindowModel set_velocity_window_levels(CollisionConfig& cc, const Vec7& main_gain,
+                                               bool euler_observer, const SensorModel& sensors,
+                                               double dt) noexcept;
+
 // max over a grid of the joint range of |M_j,:| (2-norm of row j of M) [kg m^2]: joints 2-6
 // at 7 values each from q_min to q_max (M does not depend on q1; q7 moves only the tool's
 // symmetric inertia). 16807 evaluations of M: a configure-time computation (tens of ms on
