@@ -98,6 +98,11 @@ struct RunFigures {
   // Collision-class cycles before any impactor contact and without a crossing of the
   // true accidental torque in the 50 ms up to them: false alarms.
   long false_alarm_cycles = 0;
+  // Of those, the cycles in which a link is in true contact (the platform: a link struck
+  // it), and the smallest and largest ratio of that true torque through the filters to
+  // the levels in them (the model error makes up the rest of r).
+  long false_alarm_cycles_in_contact = 0;
+  double false_alarm_truth_min = -1, false_alarm_truth_max = -1;
   double link_contact_peak = 0;  // N m, largest |tau| of contacts on links 1-7 (not the tool)
   // The impact's true torque through the detection's filters (K_det; r_hp's high pass)
   // against this cycle's levels: the largest ratio to them after the first contact, and
@@ -153,16 +158,28 @@ class StudySink final : public StepSink {
       // The levels of this cycle's report against the truth up to t (as filt_ below).
       const Vec7 hp = all_.tau - all_low_;
       bool over = false;
-      for (int j = 0; j < 7; ++j)
+      double share = 0;  // the truth's largest ratio to this cycle's levels
+      for (int j = 0; j < 7; ++j) {
         over =
             over || std::abs(hp(j)) > c.impact_level(j) || std::abs(all_.tau(j)) > c.upper_level(j);
+        if (c.impact_level(j) > 0 && c.upper_level(j) > 0)
+          share = std::max({share, std::abs(hp(j)) / c.impact_level(j),
+                            std::abs(all_.tau(j)) / c.upper_level(j)});
+      }
       if (over && c.impact_level.norm() > 0) {  // (no levels: the pipeline is off)
         ++f_.truth_collision_cycles;
         last_over_ = t;
       }
       if (c.contact_class == fw::ContactClass::kCollision && !contacted_before &&
-          !(last_over_ >= 0 && t - last_over_ <= 0.05))
+          !(last_over_ >= 0 && t - last_over_ <= 0.05)) {
         ++f_.false_alarm_cycles;
+        if (plant.tau_other_contacts().cwiseAbs().maxCoeff() > 0) {
+          ++f_.false_alarm_cycles_in_contact;
+          f_.false_alarm_truth_min =
+              f_.false_alarm_truth_min < 0 ? share : std::min(f_.false_alarm_truth_min, share);
+          f_.false_alarm_truth_max = std::max(f_.false_alarm_truth_max, share);
+        }
+      }
       all_.update(-truth_.update(plant).tau_ext, Vec3::Zero());
       all_low_ += low_gain_ * (all_.tau - all_low_);
     }
@@ -917,6 +934,8 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
   // False alarms: the cases with their pushes (nominal, +-10 % masses, friction), fast
   // free motion.
   long fa_false = 0, fa_collision = 0, fa_false_pushes = 0, fa_collision_pushes = 0;
+  long fa_fast_in_contact = 0;
+  double fa_fast_share_min = -1, fa_fast_share_max = -1;
   std::ostringstream rows;
   for (const FalseRun* fr : fas) {
     const RunFigures& f = fr->f;
@@ -925,6 +944,12 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
     if (fr->pushes) {
       fa_false_pushes += f.false_alarm_cycles;
       fa_collision_pushes += f.collision_cycles;
+    } else if (f.false_alarm_cycles_in_contact > 0) {
+      fa_fast_in_contact += f.false_alarm_cycles_in_contact;
+      fa_fast_share_min = fa_fast_share_min < 0
+                              ? f.false_alarm_truth_min
+                              : std::min(fa_fast_share_min, f.false_alarm_truth_min);
+      fa_fast_share_max = std::max(fa_fast_share_max, f.false_alarm_truth_max);
     }
     rows << "| " << fr->variant << " | " << fr->case_name << " | " << fr->duration << " | "
          << f.collision_cycles << " | " << f.false_alarm_cycles << " | " << f.truth_collision_cycles
@@ -937,6 +962,9 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
                       {"contact_cycles", f.contact_cycles},
                       {"truth_collision_cycles", f.truth_collision_cycles},
                       {"false_alarm_cycles", f.false_alarm_cycles},
+                      {"false_alarm_cycles_in_contact", f.false_alarm_cycles_in_contact},
+                      {"false_alarm_truth_min", f.false_alarm_truth_min},
+                      {"false_alarm_truth_max", f.false_alarm_truth_max},
                       {"link_contact_peak", f.link_contact_peak},
                       {"max_speed", f.max_speed},
                       {"pre_hp", std::vector<double>(f.pre_hp.data(), f.pre_hp.data() + 7)},
@@ -955,6 +983,17 @@ Aggregate aggregate(const std::vector<const Pair*>& pairs,
     fig("fa_fast_false", "... false (no true crossing of the levels)",
         static_cast<double>(fa_false - fa_false_pushes),
         std::to_string(fa_false - fa_false_pushes));
+    // Where the judge's false cycles are (not a second judge): during a true contact of a
+    // link, whose torque through the filters is below the levels and the model error
+    // makes up the rest, or with no link in contact at all.
+    fig("fa_fast_false_in_contact",
+        "... of those, during a true link contact (its torque through the filters, "
+        "min-max share of the levels)",
+        static_cast<double>(fa_fast_in_contact),
+        std::to_string(fa_fast_in_contact) + (fa_fast_in_contact > 0
+                                                  ? " (" + num(fa_fast_share_min, "%.2f") + "-" +
+                                                        num(fa_fast_share_max, "%.2f") + ")"
+                                                  : std::string()));
   }
 
   std::ostringstream t;
