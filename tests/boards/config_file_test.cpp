@@ -239,11 +239,61 @@ TEST(BoardConfig, BadBusFilesNameTheKey) {
       {[](json& j) { j["buses"][0]["sample_point"] = 0.3; }, "key 'buses[0].sample_point'"},
       {[](json& j) { j["buses"][1]["data_sample_point"] = 875; },
        "key 'buses[1].data_sample_point'"},
+      // The default consumer timeout (100 ms) below two producer periods (CiA 301).
+      {[](json& j) {
+         j["heartbeat_producer_ms"] = 1000;
+         j.erase("heartbeat_timeout_ms");
+       },
+       "key 'heartbeat_timeout_ms': missing: the default 100 ms is below 2 x"},
+      // A whole number beyond a signed long is out of range, not -1.
+      {[](json& j) { j["joints"][3]["encoder_counts_per_rev"] = 18446744073709551615ull; },
+       "key 'joints[3].encoder_counts_per_rev': 18446744073709551615 is outside"},
   };
   for (const Case& c : cases) {
     const std::string e = bus_error(bus_with(c.change));
     EXPECT_NE(e.find("bus_test.json: "), std::string::npos) << e;
     EXPECT_NE(e.find(c.key), std::string::npos) << "got: " << e;
+  }
+}
+
+// What the JSON reader refuses before any key is read: a key given twice in one object
+// (nlohmann's parser would keep the last), and a directory in place of the file.
+TEST(BoardConfig, DuplicateKeysAndDirectoriesAreBadFiles) {
+  std::ifstream in(kDir + "bus_two_fd.json");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string path = testing::TempDir() + "/bus_dup.json";
+  std::ofstream(path) << "{\"sync_period_ms\": 1," << text.substr(text.find('{') + 1);
+  std::string e = error_of([&] { (void)board::load_bus_file(path); });
+  EXPECT_NE(e.find("key 'sync_period_ms': given twice"), std::string::npos) << e;
+  // Nested: the path names the object.
+  std::ofstream(path) << R"({"a": [{"b": 1}, {"c": {"d": 1, "d": 2}}]})";
+  e = error_of([&] { (void)board::load_json_object(path); });
+  EXPECT_NE(e.find("key 'a[1].c.d': given twice"), std::string::npos) << e;
+  e = error_of([&] { (void)board::load_bus_file(testing::TempDir()); });
+  EXPECT_NE(e.find("is a directory"), std::string::npos) << e;
+}
+
+// The command line's interface names and heartbeat timeout follow the bus file's rules.
+TEST(BoardConfig, CommandLineBusOptionsFollowTheFilesRules) {
+  const board::BusFile f = board::load_bus_file(kDir + "bus_two_fd.json");
+  auto parse = [&](std::vector<std::string> args, bool with_file) {
+    board::BusOptions o;
+    for (std::size_t i = 0; i < args.size(); ++i) (void)board::parse_bus_option(args, i, o);
+    if (with_file) {
+      o.bus_file = "bus_two_fd.json";
+      board::apply_bus_file(o, f);
+    } else {
+      board::check_bus_options(o);
+    }
+  };
+  EXPECT_NO_THROW(parse({"--can", "vcan0,vcan2"}, true));
+  EXPECT_NO_THROW(parse({"--can", "vcan0,vcan2", "--heartbeat-timeout-ms", "40"}, false));
+  for (const bool file : {true, false}) {
+    EXPECT_THROW(parse({"--can", "vcan0,vcan0"}, file), std::invalid_argument);
+    EXPECT_THROW(parse({"--can", "vcan0,interface_name_16"}, file), std::invalid_argument);
+    // 20 ms is the producer time (file and default): a consumer must wait two.
+    EXPECT_THROW(parse({"--can", "vcan0,vcan2", "--heartbeat-timeout-ms", "20"}, file),
+                 std::invalid_argument);
   }
 }
 

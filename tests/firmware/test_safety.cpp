@@ -221,6 +221,38 @@ TYPED_TEST(Safety, SaturationIsReported) {
   }
 }
 
+// A refused configure() changes nothing: the running controller goes on with the torque of
+// a twin that was never asked (before, the refusal reset it to "not started": zero torque
+// on a torque-controlled arm), and an accepted one then resets it as documented.
+TYPED_TEST(Safety, RefusedReconfigurationKeepsTheRunningController) {
+  using Stack = TypeParam;
+  Rig<Stack> rig, twin;
+  rig.cfg.tasks[0].target.x_d += Vec3(0.01, -0.01, 0.0);  // a motion, not a rest
+  twin.cfg = rig.cfg;
+  rig.start();
+  twin.start();
+  for (int k = 0; k < 50; ++k) {
+    (void)rig.cycle();
+    (void)twin.cycle();
+  }
+  auto bad = rig.cfg;
+  bad.fallback.damping(6) = 0.0;  // below 4 dt x stiffness: kGainOutOfRange
+  bad.tasks[0].gains.kd(0) = 1e6;
+  ASSERT_NE(rig.ctrl.configure(bad), Status::kOk);
+  EXPECT_TRUE(rig.ctrl.started());
+  for (int k = 0; k < 50; ++k) {
+    const auto& a = rig.cycle();
+    const auto& b = twin.cycle();
+    ASSERT_EQ(a.mode, Mode::kTasks) << k;
+    ASSERT_EQ(a.tau, b.tau) << k;
+  }
+  EXPECT_EQ(rig.ctrl.config().tasks[0].gains.kd, rig.cfg.tasks[0].gains.kd);
+  // Accepted: reconfigured and not started (start() again).
+  ASSERT_EQ(rig.ctrl.configure(rig.cfg), Status::kOk);
+  EXPECT_FALSE(rig.ctrl.started());
+  EXPECT_EQ(rig.ctrl.step(rig.input()).mode, Mode::kNotStarted);
+}
+
 TEST(SafetyConfig, ValidationAndNullSpaceBound) {
   const model::Params p = model::nominal_params();
   Controller<CaseIII> c(p);
@@ -337,9 +369,10 @@ TEST(SafetyFallback, EngagesHoldsAndBlendsBack) {
     prev_mode = out.mode;
     tau_prev = out.tau;
   }
-  std::printf("fallback engaged at %.3f s, tasks back at %.3f s, max torque step while "
-              "blending back %.3f N m\n",
-              t_engaged, t_back, max_jump_back);
+  std::printf(
+      "fallback engaged at %.3f s, tasks back at %.3f s, max torque step while "
+      "blending back %.3f N m\n",
+      t_engaged, t_back, max_jump_back);
   EXPECT_TRUE(reached_impedance);
   EXPECT_GT(t_engaged, 0.1);
   EXPECT_LT(t_engaged, 0.2);

@@ -42,7 +42,6 @@ std::string args(const std::filesystem::path& scenario, const std::filesystem::p
   return "run '" + scenario.string() + "' --no-plots --out '" + out.string() + "' " + extra;
 }
 
-
 TEST(Robust, NonFiniteRunIsStoppedAndNeverReportedAsSuccess) {
   const auto d = test_dir("nonfinite");
   // The scenario files cannot ask for this any more (next test); a Scenario built in
@@ -229,8 +228,9 @@ TEST(Robust, InvalidScenariosExit3NamingTheFieldAndTheRange) {
        "'plant.sensor.force_bias", "accepted range"},
       {"stated_noise", kBase, R"("dt": 0.001,)", R"("dt": 0.001, "sensing": {"q_noise": 1},)",
        "'sensing.q_noise'", "accepted range"},
-      {"loop_delay", kBase, R"("dt": 0.001,)", R"("dt": 0.001, "loop_design": {"delay_cycles": 4},)",
-       "'loop_design.delay_cycles'", "from 0 to 3"},
+      {"loop_delay", kBase, R"("dt": 0.001,)",
+       R"("dt": 0.001, "loop_design": {"delay_cycles": 4},)", "'loop_design.delay_cycles'",
+       "from 0 to 3"},
   };
   for (const BadCase& b : bad) {
     const auto f = write_file(d / (std::string(b.name) + ".json"), replace(b.base, b.from, b.to));
@@ -262,10 +262,9 @@ TEST(Robust, PlantLeavingItsLimitsIsNeverOk) {
   // Joint 1 starts 5 mrad inside its limit, moving towards it at its velocity limit: no
   // torque the drives have stops it in time (at least 11 mrad at 176 N m).
   const auto f = write_file(
-      d / "s.json",
-      replace(replace(kBase, R"([0, "pi/6", 0, "-pi/2", 0, "pi/3", 0])",
-                      R"([2.962, "pi/6", 0, "-pi/2", 0, "pi/3", 0])"),
-              R"("dt": 0.001,)", R"("dt": 0.001, "qd0": [1.9, 0, 0, 0, 0, 0, 0],)"));
+      d / "s.json", replace(replace(kBase, R"([0, "pi/6", 0, "-pi/2", 0, "pi/3", 0])",
+                                    R"([2.962, "pi/6", 0, "-pi/2", 0, "pi/3", 0])"),
+                            R"("dt": 0.001,)", R"("dt": 0.001, "qd0": [1.9, 0, 0, 0, 0, 0, 0],)"));
   const auto r = run_cli(args(f, d / "o"));
   EXPECT_EQ(r.code, kExitPlantLimit) << r.output;
   EXPECT_NE(r.output.find("beyond its limit"), std::string::npos) << r.output;
@@ -290,7 +289,8 @@ TEST(Robust, ViscousFrictionOverItsWholeRangeIsStable) {
   EXPECT_EQ(r.code, kExitOk) << r.output;
   const json s = json::parse(read_file(d / "o" / "summary.json"));
   EXPECT_EQ(s["result"]["status"], "ok") << s["result"].dump();
-  EXPECT_LT(s["safety"]["peak_velocity"]["ratio_to_limit"].get<double>(), 0.5) << s["safety"].dump();
+  EXPECT_LT(s["safety"]["peak_velocity"]["ratio_to_limit"].get<double>(), 0.5)
+      << s["safety"].dump();
   EXPECT_EQ(s["plant"]["sensor"]["q_noise"].get<double>(), 1e-4);
   EXPECT_EQ(s["plant"]["sensor"]["glitches"].size(), 1u);
   EXPECT_EQ(s["sensing"]["q_noise"].get<double>(), 2e-4);  // the firmware's default model
@@ -311,7 +311,8 @@ TEST(Robust, OptionErrorsNameTheOptionAndAreNoInternalErrors) {
   r = run_cli("collisions --window 0 --count 1");
   EXPECT_EQ(r.code, kExitUsage) << r.output;
   EXPECT_NE(r.output.find("--window"), std::string::npos) << r.output;
-  r = run_cli("collisions --count 2 --trace-index 5 --no-false-alarms --out '" + (d / "c").string() + "'");
+  r = run_cli("collisions --count 2 --trace-index 5 --no-false-alarms --out '" +
+              (d / "c").string() + "'");
   EXPECT_EQ(r.code, kExitUsage) << r.output;
   EXPECT_NE(r.output.find("--trace-index"), std::string::npos) << r.output;
   r = run_cli("collisions --count 1 --pushes 0 --no-false-alarms --out /dev/full/x");
@@ -320,22 +321,74 @@ TEST(Robust, OptionErrorsNameTheOptionAndAreNoInternalErrors) {
   EXPECT_EQ(r.code, kExitUsage) << r.output;
   EXPECT_NE(r.output.find("--count"), std::string::npos) << r.output;
   // An impact direction that normalizes to nothing, and a point off the link's surface.
-  const std::string impact = R"("impacts": [{"link": 4, "point": [0.06, 0, 0.12], "direction": [1e300, 0, 0],
+  const std::string impact =
+      R"("impacts": [{"link": 4, "point": [0.06, 0, 0.12], "direction": [1e300, 0, 0],
       "speed": 1, "mass": 2, "radius": 0.04, "time": 0.2}],)";
-  const auto g = write_file(d / "i.json", replace(kBase, R"("dt": 0.001,)", R"("dt": 0.001, )" + impact));
+  const auto g =
+      write_file(d / "i.json", replace(kBase, R"("dt": 0.001,)", R"("dt": 0.001, )" + impact));
   r = run_cli(args(g, d / "o"));
   EXPECT_EQ(r.code, kExitScenario) << r.output;
   EXPECT_NE(r.output.find("impacts[0].direction"), std::string::npos) << r.output;
-  const auto h = write_file(
-      d / "p.json",
-      replace(replace(kBase, R"("dt": 0.001,)", R"("dt": 0.001, )" + impact), "[1e300, 0, 0]",
-              "[0.5, 0, -0.866]"));
-  const auto h2 = write_file(d / "p2.json", replace(read_file(h), "[0.06, 0, 0.12]", "[0.3, 0, 0.12]"));
+  const auto h = write_file(d / "p.json",
+                            replace(replace(kBase, R"("dt": 0.001,)", R"("dt": 0.001, )" + impact),
+                                    "[1e300, 0, 0]", "[0.5, 0, -0.866]"));
+  const auto h2 =
+      write_file(d / "p2.json", replace(read_file(h), "[0.06, 0, 0.12]", "[0.3, 0, 0.12]"));
   r = run_cli(args(h2, d / "o"));
   EXPECT_EQ(r.code, kExitScenario) << r.output;
   EXPECT_NE(r.output.find("from the surface of link 4"), std::string::npos) << r.output;
   r = run_cli(args(h, d / "o"));  // the point on the forearm's surface (impact_link4.json)
   EXPECT_EQ(r.code, kExitOk) << r.output;
+}
+
+// Options that would be ignored or would count twice are refused (exit 2, naming them):
+// an option given twice, a seed given twice, --seed with --seeds, the study's options
+// with --trace, the window's with no window, the estimator's scale with no estimator,
+// and sensor values the study cannot state to the controller.
+TEST(Robust, RepeatedAndIgnoredOptionsAreRefused) {
+  const auto d = test_dir("ignored_options");
+  const auto f = write_file(d / "s.json", kBase);
+  const std::pair<std::string, std::string> cases[] = {
+      {args(f, d / "o", "--duration 0.1 --duration 0.2"), "--duration is given twice"},
+      {args(f, d / "o", "--transport canopen --transport direct"), "--transport is given twice"},
+      {"collisions --count 1 --count 2", "--count is given twice"},
+      {"collisions --count 1 --seeds 2,2", "seed 2 is given twice"},
+      {"collisions --count 1 --seeds 1..3 --tuning-seeds 1,1", "seed 1 is given twice"},
+      {"collisions --count 1 --seed 3 --seeds 2,4", "--seed and --seeds"},
+      {"collisions --trace case1 --count 5", "--count does not apply"},
+      {"collisions --count 1 --derived-window-levels", "--derived-window-levels needs"},
+      {"collisions --count 1 --velocity-window-baseline 4", "--velocity-window-baseline needs"},
+      {"collisions --count 1 --sensor-delay 4", "--sensor-delay"},
+      {"collisions --count 1 --encoder-counts 300", "--encoder-counts"},
+      {"robustness --count 1 --estimator-scale 5", "--estimator-scale needs --estimator on"},
+  };
+  for (const auto& [cmd, what] : cases) {
+    const auto r = run_cli(cmd);
+    EXPECT_EQ(r.code, kExitUsage) << cmd << ": " << r.output;
+    EXPECT_NE(r.output.find(what), std::string::npos) << cmd << ": " << r.output;
+  }
+}
+
+// A cycle longer than 1 ms: the firmware's default joint dampings are below its bound
+// d >= 4 dt k there; the error names the joint's gain to raise (not the task gains), and
+// the scenario can set it.
+TEST(Robust, LongerCyclesNameTheJointGainToRaise) {
+  const auto d = test_dir("longer_cycle");
+  const auto f = write_file(d / "s.json", replace(kBase, R"("dt": 0.001,)", R"("dt": 0.0015,)"));
+  auto r = run_cli(args(f, d / "o", "--duration 0.05"));
+  EXPECT_EQ(r.code, kExitScenario) << r.output;
+  EXPECT_NE(r.output.find("field 'fallback.damping[6]'"), std::string::npos) << r.output;
+  const auto g = write_file(
+      d / "g.json", replace(read_file(f), R"("dt": 0.0015,)",
+                            R"("dt": 0.0015, "fallback": {"damping": [5, 5, 3, 3, 1, 1, 0.4]},)"));
+  r = run_cli(args(g, d / "o", "--duration 0.05"));
+  EXPECT_EQ(r.code, kExitOk) << r.output;
+  const auto h = write_file(d / "h.json", replace(read_file(g), R"("dt": 0.0015,)",
+                                                  R"("dt": 0.0015, "collision": {"enabled": false,
+                                "hold_damping": [12, 12, 6, 6, 2, 1.5, 0.1]},)"));
+  r = run_cli(args(h, d / "o", "--duration 0.05"));
+  EXPECT_EQ(r.code, kExitScenario) << r.output;
+  EXPECT_NE(r.output.find("field 'collision.hold_damping[6]'"), std::string::npos) << r.output;
 }
 
 TEST(Robust, RunLimitsAreStatedAndOverridable) {

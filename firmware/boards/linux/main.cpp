@@ -4,6 +4,7 @@
 // (board::run_on_can, board::run_loop). Links model, firmware, hal and the SocketCAN port.
 // --communication-test: zero-torque cycles measuring whether the feedback arrives in time
 // (as libfranka's communication_test), the first thing to run on a new board.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -33,7 +34,7 @@ usage:
                [--set-bitrates] [--feedback-window-us W] [--startup-timeout S]
                [--rt-priority N] [--require-rt]
   lwrctl-board --communication-test (--can IFACE[,IFACE2] | --bus BUS.json) [--duration S]
-               [--out DIR] [bus and loop options]
+               [--dt S] [--out DIR] [bus and loop options]
 
 Configures the 7 drives and the force sensor by SDO, enables them, then runs the firmware
 controller of the stack (the paper's Case I, II or III; default case1) one cycle per
@@ -103,11 +104,17 @@ struct Args {
 
 Args parse(const std::vector<std::string>& a) {
   Args r;
+  std::vector<std::string> seen;  // an option given twice is refused, not "the last one wins"
   for (std::size_t i = 0; i < a.size(); ++i) {
     auto value = [&](const char* opt) {
       if (i + 1 >= a.size()) throw std::invalid_argument(std::string(opt) + " needs a value");
       return a[++i];
     };
+    if (a[i].rfind("--", 0) == 0) {
+      if (std::find(seen.begin(), seen.end(), a[i]) != seen.end())
+        throw std::invalid_argument(a[i] + " is given twice");
+      seen.push_back(a[i]);
+    }
     if (board::parse_bus_option(a, i, r.bus)) continue;
     if (a[i] == "--controller") {
       r.controller_file = value("--controller");
@@ -142,6 +149,9 @@ Args parse(const std::vector<std::string>& a) {
   r.bus.check_bitrates = true;  // with a bus file (run_on_can)
   if (r.controller_file && r.comm_test)
     throw std::invalid_argument("--communication-test runs zero torque: no --controller");
+  if (r.comm_test && (r.stack_given || !r.observer))
+    throw std::invalid_argument(std::string(r.stack_given ? "--stack" : "--no-observer") +
+                                ": --communication-test runs zero torque, no controller");
   if (!r.bus.bus_file.empty()) {
     // Read here, before anything is opened: a bad file is exit 3 with nothing sent.
     board::apply_bus_file(r.bus, board::load_bus_file(r.bus.bus_file));
@@ -166,6 +176,19 @@ std::unique_ptr<board::CycleController> make_controller(const Args& a, const nlo
   }
   fw::Config<Stack> cfg = fw::default_config<Stack>();
   cfg.observer.compensation = a.observer;
+  // The defaults at --dt, checked by the firmware's configure() at the ready pose before
+  // any bus is opened (the controller configures at the first feedback, with the drives
+  // enabled): the defaults' joint dampings are for dt <= 1 ms.
+  fw::Config<Stack> trial = cfg;
+  trial.nominal_dt = dt;
+  board::hold_targets<Stack>(mp, fw::ready_pose(), trial);
+  if (const fw::Status st = fw::Controller<Stack>(mp).configure(trial); st != fw::Status::kOk)
+    throw std::invalid_argument("--dt " + std::to_string(dt) +
+                                " s: the firmware's configure() refuses its default gains at "
+                                "this dt (" +
+                                fw::status_name(st) +
+                                "); a --controller file sets dt and the gains for it "
+                                "(docs/boards.md)");
   return std::make_unique<board::FirmwareController<Stack>>(mp, cfg);
 }
 

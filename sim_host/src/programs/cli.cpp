@@ -194,6 +194,11 @@ std::vector<std::uint64_t> parse_seed_list(const char* opt, const std::string& v
     start = comma + 1;
   }
   if (out.size() > 1000) throw std::invalid_argument(std::string(opt) + ": at most 1000 seeds");
+  std::vector<std::uint64_t> sorted = out;
+  std::sort(sorted.begin(), sorted.end());
+  if (const auto d = std::adjacent_find(sorted.begin(), sorted.end()); d != sorted.end())
+    throw std::invalid_argument(std::string(opt) + ": seed " + std::to_string(*d) +
+                                " is given twice (it would count twice in the pooled figures)");
   return out;
 }
 
@@ -263,6 +268,7 @@ template <class Args, std::size_t N>
 bool parse_options(const std::vector<std::string>& a, Command cmd,
                    const std::array<Option<Args>, N>& table, Args& args,
                    bool (*positional)(Args&, const std::string&) = nullptr) {
+  std::array<bool, N> seen{};  // an option given twice is refused, not "the last one wins"
   for (std::size_t i = 1; i < a.size(); ++i) {
     if (a[i] == "--help" || a[i] == "-h") {
       std::cout << kUsage;
@@ -275,6 +281,9 @@ bool parse_options(const std::vector<std::string>& a, Command cmd,
       if (positional != nullptr && a[i].rfind("--", 0) != 0 && positional(args, a[i])) continue;
       throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
     }
+    bool& once = seen[static_cast<std::size_t>(opt - table.data())];
+    if (once) throw std::invalid_argument(std::string(opt->name) + " is given twice");
+    once = true;
     if (!opt->takes_value) {
       opt->apply(args, std::string());
       continue;
@@ -346,12 +355,20 @@ const std::array<CollisionsOption, 25> kCollisionsOptions{{
      }},
     {"--encoder-counts", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
-       c.so.encoder_counts_per_rev =
-           static_cast<double>(parse_count("--encoder-counts", v, 0, 1000000000));
+       // 0 (no quantization) or the scenario files' range.
+       const auto n = parse_count("--encoder-counts", v, 0, 1000000000);
+       if (n != 0 && static_cast<double>(n) < kEncoderCountsMin)
+         throw std::invalid_argument("--encoder-counts: expected 0 (no quantization) or " +
+                                     std::to_string(static_cast<long>(kEncoderCountsMin)) +
+                                     " to 1000000000 counts per revolution, got '" + v + "'");
+       c.so.encoder_counts_per_rev = static_cast<double>(n);
      }},
     {"--sensor-delay", kCollisions, true,
      [](CollisionsArgs& c, const std::string& v) {
-       c.so.sensor_delay = count_option("--sensor-delay", v, 0, 5);
+       // Stated to the controller too (SensorModel::prediction_delay_cycles, the window's
+       // velocity_window_delay): at most kMaxVelocityWindowDelay cycles.
+       c.so.sensor_delay =
+           count_option("--sensor-delay", v, 0, lwrctl::firmware::kMaxVelocityWindowDelay);
      }},
     {"--derived-levels", kCollisions, false,
      [](CollisionsArgs& c, const std::string&) { c.so.derived_levels = true; }},
@@ -390,6 +407,23 @@ const std::array<CollisionsOption, 25> kCollisionsOptions{{
 int collisions_main(const std::vector<std::string>& a) {
   CollisionsArgs c;
   if (!parse_options(a, kCollisions, kCollisionsOptions, c)) return kExitOk;
+  const auto given = [&](const char* name) {
+    return std::find(a.begin(), a.end(), name) != a.end();
+  };
+  if (given("--seed") && given("--seeds"))
+    throw std::invalid_argument("--seed and --seeds: give one of them");
+  if (c.trace) {
+    // --trace runs one scenario: every study option would be ignored.
+    for (const CollisionsOption& o : kCollisionsOptions)
+      if (std::string(o.name) != "--trace" && std::string(o.name) != "--out" && given(o.name))
+        throw std::invalid_argument(std::string("--trace FILE runs that scenario alone: ") +
+                                    o.name + " does not apply to it");
+  }
+  if (c.so.velocity_window == 0) {
+    for (const char* o : {"--velocity-window-baseline", "--derived-window-levels"})
+      if (given(o))
+        throw std::invalid_argument(std::string(o) + " needs --velocity-window N (N >= 1)");
+  }
   const std::filesystem::path dir = c.out ? *c.out : "out/collisions";
   if (c.trace) {
     make_output_dir(dir);
@@ -444,6 +478,8 @@ const std::array<Option<RobustnessArgs>, 8> kRobustnessOptions{{
 int robustness_main(const std::vector<std::string>& a) {
   RobustnessArgs r;
   if (!parse_options(a, kRobustness, kRobustnessOptions, r)) return kExitOk;
+  if (!r.ro.estimator && std::find(a.begin(), a.end(), "--estimator-scale") != a.end())
+    throw std::invalid_argument("--estimator-scale needs --estimator on");
   r.ro.out_dir = r.out ? *r.out : "out/robustness";
   const RobustnessResult res = run_robustness_study(r.ro);
   std::cout << res.table;

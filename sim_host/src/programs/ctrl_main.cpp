@@ -11,6 +11,7 @@
 // 9 interrupted (SIGINT / SIGTERM): drives disabled; 10 the drives did not come up
 // within --startup-timeout (lwrctl-sim plant exits 10 when no controller comes up);
 // 12 --require-rt and the kernel is not PREEMPT_RT.
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <optional>
@@ -39,13 +40,14 @@ constexpr const char* kUsage = R"(lwrctl-ctrl: the controller of a simulation sc
 
 usage:
   lwrctl-ctrl [--scenario] NAME|FILE [--bus BUS.json] [--can IFACE[,IFACE2]] [--duration S]
-              [--no-observer] [--out DIR] [bus and loop options]
+              [--max-steps N] [--no-observer] [--out DIR] [bus and loop options]
 
 The board program's loop (lwrctl-board) with the firmware controller of the scenario
 (case1..3 or a JSON file) instead of the board's hold-where-it-is configuration: the
 other end is `lwrctl-sim plant` (or real drives). Configures the 7 drives and the force
 sensor by SDO, enables them, then one cycle per period (read the TPDOs, step, write the
-RPDOs and the SYNC) for the scenario's duration. At the end (also after a signal or an
+RPDOs and the SYNC) for the scenario's duration (at most --max-steps cycles, default
+1000000, as lwrctl-sim run). At the end (also after a signal or an
 error) it disables the drives with zero torque, controlword 0x0007 (disable operation),
 0x0006 (shutdown), 0x0000 (disable voltage), each once the drive reports the previous
 step, then sends NMT stop (broadcast) on every bus. No quick stop is sent.
@@ -74,28 +76,40 @@ struct Args {
   std::string scenario;
   std::optional<std::string> out;
   std::optional<double> duration;
+  std::optional<long long> max_steps;
   bool observer = true;
 };
 
 Args parse(const std::vector<std::string>& a) {
   Args r;
+  std::vector<std::string> seen;  // an option given twice is refused, not "the last one wins"
   for (std::size_t i = 0; i < a.size(); ++i) {
     auto value = [&](const char* opt) {
       if (i + 1 >= a.size()) throw std::invalid_argument(std::string(opt) + " needs a value");
       return a[++i];
     };
+    if (a[i].rfind("--", 0) == 0) {
+      if (std::find(seen.begin(), seen.end(), a[i]) != seen.end())
+        throw std::invalid_argument(a[i] + " is given twice");
+      seen.push_back(a[i]);
+    }
     if (board::parse_bus_option(a, i, r.bus)) continue;
     if (a[i] == "--bus") {
       r.bus.bus_file = value("--bus");
     } else if (a[i] == "--scenario") {
+      if (!r.scenario.empty()) throw std::invalid_argument("one scenario only");
       r.scenario = value("--scenario");
+    } else if (a[i] == "--max-steps") {
+      r.max_steps = static_cast<long long>(
+          sim::parse_count("--max-steps", value("--max-steps"), 1, 1000000000000ull));
     } else if (a[i] == "--duration") {
       r.duration = sim::parse_number("--duration", value("--duration"), 0.0, 1e9, true, "s");
     } else if (a[i] == "--no-observer") {
       r.observer = false;
     } else if (a[i] == "--out") {
       r.out = value("--out");
-    } else if (r.scenario.empty() && a[i].rfind("--", 0) != 0) {
+    } else if (a[i].rfind("--", 0) != 0) {
+      if (!r.scenario.empty()) throw std::invalid_argument("one scenario only");
       r.scenario = a[i];
     } else {
       throw std::invalid_argument("unknown argument '" + a[i] + "' (see --help)");
@@ -153,6 +167,7 @@ int run(const Args& args) {
   sim::RunOptions ro;
   ro.observer = args.observer;
   ro.duration = args.duration;
+  if (args.max_steps) ro.limits.max_steps = *args.max_steps;
   ro.transport = "direct";  // the firmware in this process; the plant is on the bus
   const sim::RunPlan plan = sim::plan_run(sc, ro);
   ScenarioController ctl(sc, sim::make_controller(sc, ro, plan.dt));

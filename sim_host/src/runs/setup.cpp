@@ -98,6 +98,35 @@ void check_task_gains(const Scenario& sc, std::size_t i, fw::TaskKind kind, cons
   }
 }
 
+// The joint-space gains of one section against the firmware's own check (configure():
+// ranges, and damping >= kMinDampingPerStiffness dt stiffness, which the firmware's
+// defaults meet only up to a dt of 1-2 ms): ScenarioError naming the joint and the rule.
+void check_joint_gains(const Scenario& sc, const std::string& stiffness_field,
+                       const std::string& damping_field, const Vec7& stiffness, const Vec7& damping,
+                       double dt) {
+  if (fw::detail::joint_gains_check(stiffness, damping, dt) == fw::Status::kOk) return;
+  for (int j = 0; j < 7; ++j) {
+    Vec7 k = Vec7::Zero(), d = Vec7::Zero();  // zero gains pass: joint j alone
+    k(j) = stiffness(j);
+    d(j) = damping(j);
+    if (fw::detail::joint_gains_check(k, d, dt) == fw::Status::kOk) continue;
+    const std::string at = "[" + std::to_string(j) + "]";
+    if (!(stiffness(j) <= fw::limits::kMaxJointStiffness))
+      scenario_fail(sc, stiffness_field + at,
+                    "expected at most " + num_text(fw::limits::kMaxJointStiffness) + " N m/rad");
+    if (!(damping(j) <= fw::limits::kMaxJointDamping))
+      scenario_fail(sc, damping_field + at,
+                    "expected at most " + num_text(fw::limits::kMaxJointDamping) + " N m s/rad");
+    const double need = fw::limits::kMinDampingPerStiffness * dt * stiffness(j);
+    scenario_fail(sc, damping_field + at,
+                  num_text(damping(j)) + " N m s/rad is below " +
+                      num_text(fw::limits::kMinDampingPerStiffness) +
+                      " dt x stiffness = " + num_text(need) + " at dt = " + num_text(dt) +
+                      " s (the firmware's discrete-time bound, docs/controller.md; raise " +
+                      damping_field + " or lower " + stiffness_field + ")");
+  }
+}
+
 // The controller refused the scenario (configure or start): ScenarioError naming the
 // fields that feed the check, with the firmware's reason. Only what no scenario value
 // can cause (not configured, an Ott partition) is an internal error.
@@ -116,7 +145,7 @@ void check_task_gains(const Scenario& sc, std::size_t i, fw::TaskKind kind, cons
                     why + ": expected a configuration away from the singularities of the tasks");
     case fw::Status::kInvalidGain:
     case fw::Status::kGainOutOfRange:
-      scenario_fail(sc, "tasks[].kp, kd, kf_*, null_space, observer or fallback",
+      scenario_fail(sc, "tasks[].kp, kd, kf_*, observer or collision",
                     why + " (dt = " + num_text(dt) + " s)");
     case fw::Status::kInvalidTarget:
     case fw::Status::kTargetOutOfRange:
@@ -187,6 +216,14 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.observer.compensation = ro.observer;
   cfg.fallback.enabled = sc.fallback_enabled;
   cfg.fallback.tau_ext_limit = Vec7::Constant(sc.fallback_limit);
+  cfg.fallback.stiffness = sc.fallback_stiffness;
+  cfg.fallback.damping = sc.fallback_damping;
+  check_joint_gains(sc, "null_space.stiffness", "null_space.damping", sc.null_stiffness,
+                    sc.null_damping, dt);
+  check_joint_gains(sc, "fallback.stiffness", "fallback.damping", sc.fallback_stiffness,
+                    sc.fallback_damping, dt);
+  check_joint_gains(sc, "collision.hold_stiffness", "collision.hold_damping",
+                    sc.collision.hold_stiffness, sc.collision.hold_damping, dt);
   cfg.nominal_dt = dt;
   cfg.sensing = stated_sensor_model(sc);
   cfg.loop = fw::LoopDesign::for_margin_and_delay(sc.loop.inertia_margin, sc.loop.delay_cycles);
@@ -195,6 +232,8 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
   cfg.collision.reaction = sc.collision.reaction == "continue" ? fw::CollisionReaction::kContinue
                            : sc.collision.reaction == "stop"   ? fw::CollisionReaction::kStop
                                                                : fw::CollisionReaction::kReflex;
+  cfg.collision.hold_stiffness = sc.collision.hold_stiffness;
+  cfg.collision.hold_damping = sc.collision.hold_damping;
   cfg.collision.velocity_window = sc.collision.velocity_window;
   cfg.collision.velocity_window_delay = sc.collision.velocity_window_delay;
   cfg.collision.velocity_window_baseline = sc.collision.velocity_window_baseline;

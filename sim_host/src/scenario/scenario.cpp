@@ -16,6 +16,8 @@
 #include <type_traits>
 #include <variant>
 
+#include "lwrctl/board/config_file.hpp"
+
 namespace lwrctl::sim {
 namespace {
 
@@ -257,57 +259,13 @@ std::vector<std::string> key_names(std::initializer_list<const char*> by_code,
   return names;
 }
 
-// JSON with every object's keys unique: nlohmann's parser keeps the last of two equal
-// keys, which would silently drop the first value.
+// JSON with every object's keys unique (board::parse_unique_keys(), the board's files'
+// rule too), a key given twice a ScenarioError naming the field.
 json parse_unique_keys(std::istream& in, const std::filesystem::path& file) {
-  struct Frame {
-    bool array = false;
-    std::size_t index = 0;  // array: index of the current element
-    std::set<std::string> keys;
-    std::string key;  // object: the current key
-  };
-  std::vector<Frame> st;
-  auto element_done = [&] {
-    if (!st.empty() && st.back().array) ++st.back().index;
-  };
-  auto path = [&](const std::string& last) {
-    std::string p;
-    for (std::size_t i = 0; i + 1 < st.size() || (i < st.size() && st[i].array); ++i) {
-      if (st[i].array)
-        p += "[" + std::to_string(st[i].index) + "]";
-      else
-        p += (p.empty() ? "" : ".") + st[i].key;
-    }
-    return p + (p.empty() ? "" : ".") + last;
-  };
-  json::parser_callback_t cb = [&](int, json::parse_event_t ev, json& parsed) {
-    switch (ev) {
-      case json::parse_event_t::object_start:
-        st.push_back(Frame{});
-        break;
-      case json::parse_event_t::array_start:
-        st.push_back(Frame{true, 0, {}, {}});
-        break;
-      case json::parse_event_t::key: {
-        const std::string k = parsed.get<std::string>();
-        if (!st.back().keys.insert(k).second)
-          throw ScenarioError(file.string() + ": field '" + path(k) +
-                              "': given twice (a JSON key must be unique)");
-        st.back().key = k;
-        break;
-      }
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        st.pop_back();
-        element_done();
-        break;
-      case json::parse_event_t::value:
-        element_done();
-        break;
-    }
-    return true;
-  };
-  return json::parse(in, cb);
+  return board::parse_unique_keys(in, [&](const std::string& field) {
+    throw ScenarioError(file.string() + ": field '" + field +
+                        "': given twice (a JSON key must be unique)");
+  });
 }
 
 struct ExpectedTask {
@@ -345,7 +303,7 @@ constexpr double kTargetMax = 1.5;                         // |x_d| [m]
 constexpr double kMassScaleMin = 0.25, kMassScaleMax = 4;  // plant mismatch
 constexpr double kFrictionMax = 100;                       // N m s/rad, N m
 constexpr double kToolRadiusMax = 0.05;                    // m
-constexpr double kEncoderMin = 1000, kEncoderMax = 1e12;   // counts per revolution
+constexpr double kEncoderMin = kEncoderCountsMin, kEncoderMax = kEncoderCountsMax;
 constexpr double kQNoiseMax = 0.05, kQdNoiseMax = 1, kForceNoiseMax = 50;
 constexpr double kGapMax = 0.2;                            // m
 constexpr double kPushForceMax = 1000;                     // |F| [N]
@@ -395,9 +353,13 @@ const std::array<Key<Scenario>, 2> kNullSpaceKeys{{
     {"stiffness", &Scenario::null_stiffness, Check::kVectorNonneg},
     {"damping", &Scenario::null_damping, Check::kVectorNonneg},
 }};
-const std::array<Key<Scenario>, 2> kFallbackKeys{{
+const std::array<Key<Scenario>, 4> kFallbackKeys{{
     {"enabled", &Scenario::fallback_enabled, Check::kFlag},
     {"tau_ext_limit", &Scenario::fallback_limit, Check::kPositive, 0, kTauExtLimitMax, "N m"},
+    {"stiffness", &Scenario::fallback_stiffness, Check::kVector, 0,
+     firmware::limits::kMaxJointStiffness, "N m/rad"},
+    {"damping", &Scenario::fallback_damping, Check::kVector, 0, firmware::limits::kMaxJointDamping,
+     "N m s/rad"},
 }};
 const std::array<Key<MismatchOptions>, 5> kMismatchKeys{{
     {"mass_scale", &MismatchOptions::mass_scale, Check::kRange, kMassScaleMin, kMassScaleMax},
@@ -442,7 +404,7 @@ const std::array<Key<LoopScenario>, 3> kLoopKeys{{
     {"inertia_margin", &LoopScenario::inertia_margin, Check::kRange, 0.1, 1},
     {"delay_cycles", &LoopScenario::delay_cycles, Check::kWhole, 0, 3},
 }};
-const std::array<Key<CollisionScenario>, 8> kCollisionKeys{{
+const std::array<Key<CollisionScenario>, 10> kCollisionKeys{{
     {"enabled", &CollisionScenario::enabled, Check::kFlag},
     {"velocity_window", &CollisionScenario::velocity_window, Check::kWhole, 0,
      firmware::kMaxVelocityWindow},
@@ -454,6 +416,10 @@ const std::array<Key<CollisionScenario>, 8> kCollisionKeys{{
     {"derived_levels", &CollisionScenario::derived_levels, Check::kFlag},
     {"derived_window_levels", &CollisionScenario::derived_window_levels, Check::kFlag},
     {"noise_at_pose", &CollisionScenario::noise_at_pose, Check::kFlag},
+    {"hold_stiffness", &CollisionScenario::hold_stiffness, Check::kVector, 0,
+     firmware::limits::kMaxJointStiffness, "N m/rad"},
+    {"hold_damping", &CollisionScenario::hold_damping, Check::kVector, 0,
+     firmware::limits::kMaxJointDamping, "N m s/rad"},
 }};
 const std::array<Key<Impactor>, 8> kImpactKeys{{
     {"speed", &Impactor::speed, Check::kRange, 0.01, 5.0, "m/s"},

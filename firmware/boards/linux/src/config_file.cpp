@@ -2,6 +2,8 @@
 
 #include <cctype>
 #include <fstream>
+#include <functional>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <set>
@@ -15,14 +17,75 @@ void config_fail(const std::string& file, const std::string& key, const std::str
   throw ConfigError(file + ": key '" + key + "': " + what);
 }
 
+json parse_unique_keys(std::istream& in,
+                       const std::function<void(const std::string&)>& on_duplicate) {
+  struct Frame {
+    bool array = false;
+    std::size_t index = 0;  // array: index of the current element
+    std::set<std::string> keys;
+    std::string key;  // object: the current key
+  };
+  std::vector<Frame> st;
+  auto element_done = [&] {
+    if (!st.empty() && st.back().array) ++st.back().index;
+  };
+  auto path = [&](const std::string& last) {
+    // (Appended piece by piece: GCC 12's -Wrestrict misfires on the concatenations.)
+    std::string p;
+    for (std::size_t i = 0; i + 1 < st.size() || (i < st.size() && st[i].array); ++i) {
+      if (st[i].array) {
+        p.append("[").append(std::to_string(st[i].index)).append("]");
+      } else {
+        if (!p.empty()) p.append(".");
+        p.append(st[i].key);
+      }
+    }
+    if (!p.empty()) p.append(".");
+    return p.append(last);
+  };
+  json::parser_callback_t cb = [&](int, json::parse_event_t ev, json& parsed) {
+    switch (ev) {
+      case json::parse_event_t::object_start:
+        st.push_back(Frame{});
+        break;
+      case json::parse_event_t::array_start:
+        st.push_back(Frame{true, 0, {}, {}});
+        break;
+      case json::parse_event_t::key: {
+        const std::string k = parsed.get<std::string>();
+        if (!st.back().keys.insert(k).second) on_duplicate(path(k));
+        st.back().key = k;
+        break;
+      }
+      case json::parse_event_t::object_end:
+      case json::parse_event_t::array_end:
+        st.pop_back();
+        element_done();
+        break;
+      case json::parse_event_t::value:
+        element_done();
+        break;
+    }
+    return true;
+  };
+  return json::parse(in, cb);
+}
+
 json load_json_object(const std::filesystem::path& file) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec))
+    throw ConfigError(file.string() + ": is a directory, expected a JSON file");
   std::ifstream f(file);
   if (!f) throw ConfigError(file.string() + ": cannot be read");
   json j;
   try {
-    j = json::parse(f);
+    j = parse_unique_keys(f, [&](const std::string& key) {
+      config_fail(file.string(), key, "given twice (a JSON key must be unique)");
+    });
   } catch (const json::parse_error& e) {
     throw ConfigError(file.string() + ": not JSON: " + e.what());
+  } catch (const std::ios_base::failure& e) {
+    throw ConfigError(file.string() + ": cannot be read: " + e.what());
   }
   if (!j.is_object()) throw ConfigError(file.string() + ": expected a JSON object at the top");
   return j;
@@ -66,6 +129,11 @@ double JsonAt::number_in(const json& v, const std::string& key, double lo, doubl
 
 long JsonAt::integer_in(const json& v, const std::string& key, long lo, long hi) const {
   if (!v.is_number_integer()) config_fail(file, key, "expected a whole number");
+  if (v.is_number_unsigned() &&
+      v.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<long>::max()))
+    config_fail(file, key,
+                std::to_string(v.get<std::uint64_t>()) + " is outside the accepted range [" +
+                    std::to_string(lo) + ", " + std::to_string(hi) + "]");
   const long x = v.get<long>();
   if (x < lo || x > hi)
     config_fail(file, key,
@@ -216,10 +284,18 @@ BusFile load_bus_file(const std::filesystem::path& path) {
   if (j.contains("heartbeat_producer_ms"))
     c.heartbeat_producer_ms = static_cast<std::uint16_t>(
         at.integer_in(j["heartbeat_producer_ms"], "heartbeat_producer_ms", 1, 1000));
-  if (j.contains("heartbeat_timeout_ms"))
+  if (j.contains("heartbeat_timeout_ms")) {
     c.heartbeat_timeout_ns =
         ms_to_ns(at.number_in(j["heartbeat_timeout_ms"], "heartbeat_timeout_ms",
                               2.0 * c.heartbeat_producer_ms, 1e7, "ms"));
+  } else if (static_cast<double>(c.heartbeat_timeout_ns) < 2e6 * c.heartbeat_producer_ms) {
+    // The default consumer timeout must cover two producer periods too (CiA 301: a
+    // consumer time shorter than the producer's period reports a lost node every period).
+    config_fail(file, "heartbeat_timeout_ms",
+                "missing: the default " + std::to_string(c.heartbeat_timeout_ns / 1'000'000) +
+                    " ms is below 2 x " + "heartbeat_producer_ms = " +
+                    std::to_string(2 * c.heartbeat_producer_ms) + " ms; give heartbeat_timeout_ms");
+  }
   if (j.contains("sdo_timeout_ms"))
     c.sdo_timeout_ns = ms_to_ns(at.number_in(j["sdo_timeout_ms"], "sdo_timeout_ms", 1, 1e7, "ms"));
   auto torque_object = [&](const json& v, const std::string& k) {

@@ -91,8 +91,8 @@ double parse_number(const char* opt, const std::string& v, double lo, double hi,
   }
   if (!ok || used != v.size() || !std::isfinite(x) || x < lo || x > hi) {
     std::ostringstream m;
-    m << opt << ": expected a number in [" << lo << ", " << hi << "] " << unit << ", got '"
-      << v.substr(0, 40) << "'";
+    m << opt << ": expected a number in [" << lo << ", " << hi << "]" << (*unit != '\0' ? " " : "")
+      << unit << ", got '" << v.substr(0, 40) << "'";
     throw std::invalid_argument(m.str());
   }
   return x;
@@ -105,6 +105,16 @@ std::vector<std::string> parse_can_list(const std::string& list) {
     if (!s.empty()) out.push_back(s);
   if (out.empty() || out.size() > hal::kMaxBuses)
     throw std::invalid_argument("--can: expected one or two interfaces, like vcan0 or vcan0,vcan2");
+  // The bus file's rule for its interface names: distinct, 1-15 characters (IFNAMSIZ).
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    if (out[i].size() > 15)
+      throw std::invalid_argument("--can: interface name '" + out[i] +
+                                  "' is longer than 15 characters");
+    for (std::size_t k = 0; k < i; ++k)
+      if (out[k] == out[i])
+        throw std::invalid_argument("--can: interface '" + out[i] +
+                                    "' is given twice (one interface per bus)");
+  }
   return out;
 }
 
@@ -180,6 +190,12 @@ void check_bus_options(const BusOptions& o) {
     return;
   }
   if (o.ifaces.empty()) throw std::invalid_argument("--can IFACE is required");
+  if (const double producer = hal::JointDrivesConfig{}.heartbeat_producer_ms;
+      o.heartbeat_timeout_ms < 2.0 * producer)
+    throw std::invalid_argument(
+        "--heartbeat-timeout-ms: expected at least 2 x the heartbeat "
+        "producer time " +
+        std::to_string(static_cast<int>(producer)) + " ms");
   const int buses = parse_bus_layout(o.layout).buses;
   if (static_cast<int>(o.ifaces.size()) != buses)
     throw std::invalid_argument("--can: the bus layout " + o.layout + " needs " +
@@ -207,6 +223,10 @@ void apply_bus_file(BusOptions& o, const BusFile& b) {
     for (hal::NodeSettings& n : c.per_node) n.sdo_timeout_ns = 0;
   }
   if (given("--heartbeat-timeout-ms")) {
+    if (o.heartbeat_timeout_ms < 2.0 * c.heartbeat_producer_ms)
+      throw std::invalid_argument(
+          "--heartbeat-timeout-ms: expected at least 2 x the bus file's heartbeat_producer_ms = " +
+          std::to_string(2 * c.heartbeat_producer_ms) + " ms");
     c.heartbeat_timeout_ns = static_cast<std::uint64_t>(o.heartbeat_timeout_ms * 1e6);
     for (hal::NodeSettings& n : c.per_node) n.heartbeat_timeout_ns = 0;
   }

@@ -88,7 +88,9 @@ class Controller {
   explicit Controller(const model::Params& params) noexcept;
 
   // Validates and stores the configuration (gains, targets, limits). Not real-time
-  // critical but heap-free too. Resets the controller to "not started".
+  // critical but heap-free too. Accepted: resets the controller to "not started" (start()
+  // again). Refused: changes nothing; a running controller keeps running on the
+  // configuration it had.
   [[nodiscard]] Status configure(const Config<Stack>& config) noexcept;
 
   // Arms the controller at the measured state: observer p(0) = M(q0) qd0, r(0) = 0,

@@ -97,8 +97,9 @@ Controller<Stack>::Controller(const model::Params& params) noexcept : params_(pa
 
 template <class Stack>
 Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
-  configured_ = false;
-  started_ = false;
+  // Every check comes before any member changes: a refused configuration leaves the
+  // controller as it was (configured and running on the previous one, if it was), so a
+  // bad reconfiguration of a running arm does not drop it to zero torque.
   using detail::finite_nonneg;
   const double dt = c.nominal_dt;
   if (!(dt > 0.0 && dt <= limits::kMaxDt)) return Status::kInvalidGain;
@@ -231,6 +232,9 @@ Status Controller<Stack>::configure(const Config<Stack>& c) noexcept {
   for (std::size_t i = 0; i < c.tasks.size(); ++i)
     if (!detail::task_gains_in_range(Stack::kTables.tasks[i].kind, c.tasks[i].gains, dt, s.f_max))
       return Status::kGainOutOfRange;
+  // Accepted: from here on the controller is reconfigured, and not started.
+  configured_ = false;
+  started_ = false;
   // The estimator's steady-state gains (sensing.hpp) at the inertia of q_d, the
   // configuration the arm works about.
   estimator_gains_ = EstimatorGains{};

@@ -20,6 +20,9 @@
 
 namespace lwrctl::sim {
 
+// The plant encoder's accepted resolution (plant.sensor.encoder_counts_per_rev; 0: none).
+inline constexpr double kEncoderCountsMin = 1000, kEncoderCountsMax = 1e12;
+
 struct ScenarioError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
@@ -68,6 +71,11 @@ struct CollisionScenario {
   // velocity_window_model(): t_W and s) instead of the tuned velocity_window_torque and
   // velocity_window_margin. Off: the tuned ones.
   bool derived_window_levels = false;
+  // The joint impedance after the reflex or the stop (firmware CollisionConfig::
+  // hold_stiffness, hold_damping; its damping is also the reflex's D). The firmware's
+  // defaults are for dt <= 2 ms (damping >= 4 dt stiffness, config.hpp limits).
+  Vec7 hold_stiffness = firmware::CollisionConfig{}.hold_stiffness;
+  Vec7 hold_damping = firmware::CollisionConfig{}.hold_damping;
 };
 
 // The controller's stated sensor model (firmware sensing.hpp, Config::sensing): what the
@@ -106,6 +114,10 @@ struct Scenario {
   std::string discretization = "trapezoid";
   bool fallback_enabled = true;
   double fallback_limit = 40;  // N m on every joint
+  // The section 5.4 joint impedance (firmware FallbackConfig::stiffness, damping). The
+  // firmware's defaults are for dt <= 1 ms (damping >= 4 dt stiffness, config.hpp limits).
+  Vec7 fallback_stiffness = firmware::FallbackConfig{}.stiffness;
+  Vec7 fallback_damping = firmware::FallbackConfig{}.damping;
   PlantOptions plant;
   std::optional<double> platform_gap_below_tip;  // m; else plant.platform.top_center
   std::vector<Push> pushes;

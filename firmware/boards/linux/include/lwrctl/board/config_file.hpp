@@ -9,7 +9,9 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <initializer_list>
+#include <istream>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
@@ -29,7 +31,14 @@ struct ConfigError : std::runtime_error {
 [[noreturn]] void config_fail(const std::string& file, const std::string& key,
                               const std::string& what);
 
-// A JSON object from a file; ConfigError when unreadable, not JSON or not an object.
+// JSON with every object's keys unique: nlohmann's parser keeps the last of two equal
+// keys, which would silently drop the first value. on_duplicate(path) is called with the
+// key's path ("a.b[2].c") and must throw.
+nlohmann::json parse_unique_keys(std::istream& in,
+                                 const std::function<void(const std::string&)>& on_duplicate);
+
+// A JSON object from a file; ConfigError when unreadable (or a directory), not JSON, not
+// an object, or with a key given twice in one object.
 nlohmann::json load_json_object(const std::filesystem::path& file);
 
 // Readers of one value at `key` (for the messages).
