@@ -11,10 +11,11 @@ element assignment on the returned copy does not reach the configuration.
 """
 from ._lwrctl.controller import (CaseI, CaseII, CaseIII, BasisConfig, CollisionConfig, CollisionReaction,
                                  CollisionReport, ContactForce, DlsConfig, FallbackConfig, NullSpaceConfig,
-                                 ObserverConfig, ObserverDiscretization, ObserverTorqueTiming, SafetyConfig,
-                                 StatusError, TaskConfig, TaskGains, TaskTarget, limits)
+                                 LoopDesign, ObserverConfig, ObserverDiscretization, ObserverTorqueTiming,
+                                 SafetyConfig, SensorModel, StatusError, TaskConfig, TaskGains, TaskTarget,
+                                 limits)
 
 __all__ = ["CaseI", "CaseII", "CaseIII", "BasisConfig", "CollisionConfig", "CollisionReaction",
-           "CollisionReport", "ContactForce", "DlsConfig", "FallbackConfig", "NullSpaceConfig",
-           "ObserverConfig", "ObserverDiscretization", "ObserverTorqueTiming", "SafetyConfig",
-           "StatusError", "TaskConfig", "TaskGains", "TaskTarget", "limits"]
+           "CollisionReport", "ContactForce", "DlsConfig", "FallbackConfig", "LoopDesign",
+           "NullSpaceConfig", "ObserverConfig", "ObserverDiscretization", "ObserverTorqueTiming", "SafetyConfig",
+           "SensorModel", "StatusError", "TaskConfig", "TaskGains", "TaskTarget", "limits"]

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <string>
@@ -270,6 +271,11 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
     throw py::value_error("torque_object: \"fine\" or \"per-mille\", got \"" + torque_object +
                           "\"");
   const auto mapping = joint_drives_mapping(drives, sensor, torque_object == "fine");
+  // An ifstream opens a directory on Linux and then reads nothing: an empty log, not an
+  // error, unless it is asked.
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw py::value_error(path + ": is a directory, not a candump log");
   std::ifstream in(path);
   if (!in) throw py::value_error(path + ": cannot open");
   std::map<int, std::uint16_t> last_cw;  // per node, for the fault-reset edge
@@ -392,6 +398,7 @@ py::list read_candump(const std::string& path, const std::vector<int>& drives, i
     }
     out.append(r);
   }
+  if (in.bad()) throw py::value_error(path + ": read error after line " + std::to_string(line_no));
   return out;
 }
 

@@ -50,7 +50,28 @@ inline py::array_t<double, py::array::c_style> as_float64(py::handle obj, const 
   if (!ok)
     throw py::value_error(std::string(name) + ": expected shape " + expected_text(shape) +
                           ", got " + shape_text(a));
-  return py::array_t<double, py::array::c_style>::ensure(a);
+  // Already C-contiguous float64: no copy, ensure() cannot fail.
+  using CArray = py::array_t<double, py::array::c_style>;
+  if (a.flags() & py::array::c_style) {
+    CArray c = CArray::ensure(a);
+    if (c) return c;
+  }
+  // Else a copy, made by numpy.ascontiguousarray rather than CArray::ensure(), which
+  // returns a null array on failure and clears numpy's error (a huge broadcast view, e.g.
+  // np.broadcast_to(q, (10**12, 7)), cannot be copied: MemoryError, not a null pointer).
+  try {
+    py::object copy = py::module_::import("numpy").attr("ascontiguousarray")(a);
+    CArray c = CArray::ensure(copy);
+    if (c) return c;
+  } catch (py::error_already_set& e) {
+    const bool memory = e.matches(PyExc_MemoryError);
+    const std::string what = std::string(name) + ": cannot make a C-contiguous float64 copy of " +
+                             "the " + shape_text(a) + " array" + (memory ? " (out of memory)" : "");
+    py::raise_from(e, memory ? PyExc_MemoryError : PyExc_ValueError, what.c_str());
+    throw py::error_already_set();
+  }
+  throw py::value_error(std::string(name) + ": cannot make a C-contiguous float64 copy of the " +
+                        shape_text(a) + " array");
 }
 
 // Fixed-size Eigen matrix (R x C; a vector when C == 1) from a numpy array of shape (R,)

@@ -3,7 +3,7 @@
 // and set_null_space_target() run the C++ checks; a refused call raises StatusError with
 // the status' C++ name and the configuration fields that cause it (found by the C++
 // checks themselves: each field changed from default_config() is put back in turn, and
-// the fields whose reset changes the status are named).
+// the fields whose reset changes the status are named; see culprit_fields()).
 #include "lwrctl/firmware/controller.hpp"
 
 #include <array>
@@ -126,6 +126,8 @@ PyObject* g_status_error = nullptr;
     msg += " in ";
     for (std::size_t i = 0; i < fields.size(); ++i) msg += (i ? ", " : "") + fields[i];
   }
+  // No field is at fault: the controller holds no configuration yet.
+  if (s == Status::kNotConfigured) msg += ": call configure() first";
   py::object e = py::handle(g_status_error)(msg);
   e.attr("status") = status_cpp_name(s);
   e.attr("description") = fw::status_name(s);
@@ -149,21 +151,63 @@ void visit_fields(fw::Config<Stack>& a, const fw::Config<Stack>& b, F&& f) {
       });
 }
 
-// The fields whose reset to default_config() changes the refused status `s` (the C++
-// checks decide; a scratch controller runs them).
+// The status of `cfg` with the fields marked in `reset` (by visit order) put back to
+// default_config(), as the C++ checks of a scratch controller see it.
+template <class Stack>
+Status status_with_reset(fw::Controller<Stack>& scratch, const fw::Config<Stack>& cfg,
+                         const fw::Config<Stack>& def, const std::vector<bool>& reset) {
+  fw::Config<Stack> probe = cfg;
+  std::size_t i = 0;
+  visit_fields(probe, def, [&](const std::string&, auto& field, const auto& default_value) {
+    if (reset[i++]) field = default_value;
+  });
+  return scratch.configure(probe);
+}
+
+// The fields responsible for the refused status `s` (the C++ checks decide; a scratch
+// controller runs them). First the fields whose reset to default_config() alone changes
+// the status. If there is none (the same fault in two fields: either one still refuses),
+// a culprit set: fields are reset cumulatively until the status changes, the field that
+// changed it is kept reset and the scan starts again, until the status is no longer `s`;
+// then every kept field whose reset is not needed (the status stays changed without it)
+// is dropped. The set is empty only if default_config() itself is refused.
 template <class Stack>
 std::vector<std::string> culprit_fields(const model::Params& params, const fw::Config<Stack>& cfg,
                                         Status s) {
   fw::Controller<Stack> scratch(params);
   const fw::Config<Stack> def = fw::default_config<Stack>();
   fw::Config<Stack> probe = cfg;
+  std::vector<std::string> names;
+  visit_fields(probe, def,
+               [&](const std::string& name, auto&, const auto&) { names.push_back(name); });
+  const std::size_t n = names.size();
   std::vector<std::string> fields;
-  visit_fields(probe, def, [&](const std::string& name, auto& field, const auto& default_value) {
-    const auto saved = field;
-    field = default_value;
-    if (scratch.configure(probe) != s) fields.push_back(name);
-    field = saved;
-  });
+  for (std::size_t i = 0; i < n; ++i) {
+    std::vector<bool> only(n, false);
+    only[i] = true;
+    if (status_with_reset(scratch, cfg, def, only) != s) fields.push_back(names[i]);
+  }
+  if (!fields.empty()) return fields;
+
+  std::vector<bool> kept(n, false);
+  while (status_with_reset(scratch, cfg, def, kept) == s) {
+    std::vector<bool> reset = kept;
+    std::size_t changed = n;
+    for (std::size_t i = 0; i < n && changed == n; ++i) {
+      if (kept[i]) continue;
+      reset[i] = true;
+      if (status_with_reset(scratch, cfg, def, reset) != s) changed = i;
+    }
+    if (changed == n) break;  // every field reset and still `s`: default_config() is refused
+    kept[changed] = true;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!kept[i]) continue;
+    kept[i] = false;
+    if (status_with_reset(scratch, cfg, def, kept) == s) kept[i] = true;  // needed
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    if (kept[i]) fields.push_back(names[i]);
   return fields;
 }
 
@@ -564,6 +608,7 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
             std::array<fw::TaskTarget, kTasks> t{};
             for (std::size_t i = 0; i < kTasks; ++i) t[i] = targets[i];
             const Status s = c.set_targets(t);
+            if (s == Status::kNotConfigured) raise_status("set_targets", s, {});
             if (s != Status::kOk) {
               std::vector<std::string> fields;
               for (std::size_t i = 0; i < kTasks; ++i) {
@@ -581,7 +626,11 @@ void bind_stack(py::module_& m, const char* name, const char* doc) {
           "set_null_space_target",
           [](Ctrl& c, py::handle q_d) {
             const Status s = c.set_null_space_target(to_eigen<7, 1>(q_d, "q_d"));
-            if (s != Status::kOk) raise_status("set_null_space_target", s, {"null_space.q_d"});
+            if (s != Status::kOk)
+              raise_status("set_null_space_target", s,
+                           s == Status::kNotConfigured
+                               ? std::vector<std::string>{}
+                               : std::vector<std::string>{"null_space.q_d"});
           },
           py::arg("q_d"))
       .def("clear_fault", &Ctrl::clear_fault)

@@ -125,14 +125,28 @@ py::array_t<double> out_array(const States& s, std::vector<py::ssize_t> shape) {
   return py::array_t<double>(shape);
 }
 
+// A Frame, or its index as any Python or numpy integer (operator.index). A bool is refused
+// (True would be LINK2), and an index outside 0..7 is a ValueError, also one beyond a C long.
 Frame frame_arg(py::handle obj) {
   if (py::isinstance<Frame>(obj)) return obj.cast<Frame>();
-  if (!py::isinstance<py::int_>(obj))
-    throw py::value_error("frame: expected a Frame or an int 0..7");
-  const int f = obj.cast<int>();
-  if (f < 0 || f >= static_cast<int>(model::kNumFrames))
-    throw py::value_error("frame: expected 0..7 (Frame.LINK1..LINK7, TOOL), got " +
-                          std::to_string(f));
+  const std::string expected = "frame: expected a Frame or an int 0..7 (Frame.LINK1..LINK7, TOOL)";
+  const auto got_type = [&] {
+    return expected + ", got " + std::string(py::str(py::type::handle_of(obj).attr("__name__")));
+  };
+  const bool is_bool =
+      PyBool_Check(obj.ptr()) || py::isinstance(obj, py::module_::import("numpy").attr("bool_"));
+  if (is_bool || !PyIndex_Check(obj.ptr())) throw py::value_error(got_type());
+  PyObject* index = PyNumber_Index(obj.ptr());
+  if (!index) {
+    PyErr_Clear();
+    throw py::value_error(got_type());
+  }
+  const py::int_ i = py::reinterpret_steal<py::int_>(index);
+  int overflow = 0;
+  const long long f = PyLong_AsLongLongAndOverflow(i.ptr(), &overflow);
+  if (f == -1 && PyErr_Occurred()) throw py::error_already_set();
+  if (overflow != 0 || f < 0 || f >= static_cast<long long>(model::kNumFrames))
+    throw py::value_error(expected + ", got " + std::string(py::repr(i)));
   return static_cast<Frame>(f);
 }
 

@@ -12,7 +12,7 @@ add_executable(lwrctl_py_reference reference.cpp)
 target_link_libraries(lwrctl_py_reference PRIVATE lwrctl_firmware lwrctl_model)
 lwrctl_warnings(lwrctl_py_reference)
 
-foreach(suite model controller sim can errors install examples)
+foreach(suite model controller sim can errors stubs install examples)
   add_test(NAME python.${suite}
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_${suite}.py)
   set_tests_properties(python.${suite} PROPERTIES

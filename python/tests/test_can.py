@@ -102,3 +102,8 @@ def test_drive_fault_run_shows_emcy_and_fault_states(tmp_path):
     states = [s for _, s in can.cia402_states(recs)[4]]
     assert states[-1] in ("fault reaction active", "fault") and "operation enabled" in states
     assert [s for _, s in can.cia402_states(recs)[3]][-1] != "fault"
+
+
+def test_directory_is_no_log(tmp_path):
+    with pytest.raises(ValueError, match="is a directory"):
+        can.read_candump(str(tmp_path))

@@ -190,3 +190,107 @@ def test_estimator_fields_are_named():
     cfg.sensing.unmodelled_torque = t
     e = refused(ctrl, cfg)
     assert set(e.fields) == {"sensing.estimator", "sensing.unmodelled_torque"}
+
+
+# A huge broadcast view (stride 0; 56 TB as a copy): its C-contiguous copy fails at once
+# (numpy asks for the whole block and is refused). It runs in a child process under an
+# address-space limit, so that neither the crash it was (a null array used: SIGSEGV) nor a
+# kernel that overcommits can take the test run down; the child first checks that the copy
+# does fail fast there.
+_HUGE_VIEW = r"""
+import resource, sys
+import numpy as np
+from lwrctl.model import Model
+limit = 8 << 30
+resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+huge = np.broadcast_to(np.zeros(7), (10**12, 7))
+try:
+    np.ascontiguousarray(huge)
+    sys.exit("numpy copied the view: this environment cannot show the failure")
+except MemoryError:
+    pass
+m = Model()
+calls = {
+    "fk": lambda: m.fk(huge),
+    "dynamics": lambda: m.dynamics(np.zeros((1, 7)), huge),
+    "jacobian": lambda: m.jacobian(huge, 0),
+}
+for label, call in calls.items():
+    try:
+        call()
+        print(label, "no error", sep="\t")
+    except Exception as e:
+        print(label, type(e).__name__, e, sep="\t")
+"""
+
+
+def test_huge_broadcast_view_raises_memory_error_naming_the_argument():
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", _HUGE_VIEW], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, (r.returncode, r.stdout, r.stderr)
+    got = {label: (kind, msg) for label, kind, msg in (line.split("\t", 2) for line in r.stdout.splitlines())}
+    for label, name in [("fk", "q"), ("dynamics", "qd"), ("jacobian", "q")]:
+        kind, msg = got[label]
+        assert kind == "MemoryError", (label, kind, msg)
+        assert msg.startswith(name + ": ") and "(1000000000000, 7)" in msg, (label, msg)
+
+
+def test_non_contiguous_inputs_are_copied():
+    """The copy path (a strided (7,) view) gives the values of the contiguous array."""
+    m = Model()
+    q = np.linspace(-1, 1, 14)[::2]
+    assert not q.flags.c_contiguous
+    assert np.array_equal(m.fk(q), m.fk(q.copy()))
+    a, b = CaseII(), CaseII()
+    for c in (a, b):
+        c.configure(CaseII.Config())
+    a.start(q)
+    b.start(q.copy())
+    assert np.array_equal(a.step(q, q * 0).tau, b.step(q.copy(), np.zeros(7)).tau)
+
+
+def test_same_fault_in_two_fields_names_both():
+    """Either field alone still refuses (a single reset does not change the status): the
+    culprit set is both."""
+    cfg = CaseIII.Config()
+    cfg.tasks[0].gains.kd = np.full(3, 500.0)            # kd dt = 0.5 > 0.2
+    cfg.tasks[1].gains.kd = np.array([500.0, 500.0, 0.0])
+    e = refused(CaseIII(), cfg)
+    assert e.status == "kGainOutOfRange"
+    assert e.fields == ["tasks[0].gains.kd", "tasks[1].gains.kd"]
+    assert "tasks[0].gains.kd, tasks[1].gains.kd" in str(e)
+    # Three fields, one of them with another fault: every faulty field of the status named.
+    cfg.null_space.q_d = np.full(7, 0.1)                  # in range: not named
+    cfg.observer.gain = np.full(7, 50.0)
+    e = refused(CaseIII(), cfg)
+    assert e.fields == ["tasks[0].gains.kd", "tasks[1].gains.kd"]
+
+
+def test_not_configured_names_no_field():
+    targets = [CaseIII.Config().tasks[i].target for i in range(CaseIII.num_tasks)]
+    with pytest.raises(StatusError) as e:
+        CaseIII().set_targets(targets)
+    assert e.value.status == "kNotConfigured"
+    assert e.value.fields == []
+    assert "configure() first" in str(e.value)
+    with pytest.raises(StatusError) as e:
+        CaseIII().set_null_space_target(np.zeros(7))
+    assert e.value.status == "kNotConfigured" and e.value.fields == []
+
+
+@pytest.mark.parametrize("index", [2, np.int64(2), np.int32(2), np.uint8(2)])
+def test_frame_takes_python_and_numpy_integers(index):
+    m = Model()
+    q = np.linspace(-0.5, 0.5, 7)
+    assert np.array_equal(m.jacobian(q, index), m.jacobian(q, Frame.LINK3))
+    assert np.array_equal(m.point_position(q, index), m.point_position(q, Frame.LINK3))
+
+
+@pytest.mark.parametrize("bad", [True, False, np.True_, 2.0, "2", None, 8, -1, 2**70, -2**70,
+                                 np.int64(8), np.uint64(2**63)])
+def test_frame_refuses_bools_floats_and_out_of_range(bad):
+    with pytest.raises((ValueError, TypeError), match="frame") as e:
+        Model().jacobian(np.zeros(7), bad)
+    if isinstance(bad, (int, np.integer)) and not isinstance(bad, bool):
+        assert e.type is ValueError and str(int(bad)) in str(e.value)
