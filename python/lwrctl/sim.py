@@ -12,7 +12,7 @@ import json
 import os
 import tempfile
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -63,39 +63,101 @@ def read_timeseries(path: Union[str, os.PathLike]) -> Dict[str, np.ndarray]:
     return {name: data[:, i].copy() for i, name in enumerate(header)}
 
 
+def _non_finite(value: Any, where: str) -> Optional[Tuple[str, float]]:
+    """The path ("q0[2]") and value of the first NaN or infinity in a scenario dict, or None."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return where, value
+    children: List[Tuple[str, Any]] = []
+    if isinstance(value, dict):
+        children = [(f"{where}.{k}" if where else str(k), v) for k, v in value.items()]
+    elif isinstance(value, (list, tuple)):
+        children = [(f"{where}[{i}]", v) for i, v in enumerate(value)]
+    for path, v in children:
+        found = _non_finite(v, path)
+        if found is not None:
+            return found
+    return None
+
+
+# A scenario dict is written under this fixed name: its "name" is not yet validated (a
+# name with "/" or ".." must not become a path) when the file is written.
+_DICT_FILE = "scenario.json"
+
+
+def _dict_label(scenario: Dict[str, Any]) -> str:
+    """How messages name a dict scenario (instead of its temporary file)."""
+    name = scenario.get("name")
+    return f"scenario dict {name!r}" if isinstance(name, str) else "scenario dict"
+
+
 def _scenario_file(scenario, tmp: str) -> str:
     if isinstance(scenario, dict):
-        path = os.path.join(tmp, str(scenario.get("name", "scenario")) + ".json")
+        try:
+            text = json.dumps(scenario, allow_nan=False)
+        except ValueError:
+            # JSON has no NaN or infinity: the C++ reader would see a syntax error in a
+            # temporary file.
+            found = _non_finite(scenario, "")
+            if found is None:
+                raise
+            raise ScenarioError(f"{_dict_label(scenario)}: field '{found[0]}': {found[1]!r} is not "
+                                "a finite number (JSON has no NaN or infinity)") from None
+        path = os.path.join(tmp, _DICT_FILE)
         with open(path, "w") as f:
-            json.dump(scenario, f)
+            f.write(text)
         return path
     return os.fspath(scenario)
 
 
+def _sequence_of_str(value: Union[str, Sequence[str]], name: str) -> List[str]:
+    """A str is one entry (not its characters); else every entry must be a str."""
+    if isinstance(value, (str, os.PathLike)):
+        return [os.fspath(value)]
+    try:
+        items = list(value)
+    except TypeError:
+        raise TypeError(f"{name}: expected a str or a sequence of str, got {type(value).__name__}") from None
+    for v in items:
+        if not isinstance(v, (str, os.PathLike)):
+            raise TypeError(f"{name}: expected a str or a sequence of str, got an entry of type "
+                            f"{type(v).__name__}")
+    return [os.fspath(v) for v in items]
+
+
 def run(scenario: Union[str, os.PathLike, Dict[str, Any]], observer: bool = True,
         duration: Optional[float] = None, out_dir: Optional[Union[str, os.PathLike]] = None,
-        transport: str = "direct", torque_object: str = "fine", bus_layout: str = "two-fd",
-        drive_fault_at: Optional[float] = None, feedback_loss_at: Optional[float] = None,
-        feedback_loss_cycles: int = 0, max_steps: int = 1_000_000) -> RunResult:
+        transport: str = "direct", torque_object: Optional[str] = None,
+        bus_layout: Optional[str] = None, drive_fault_at: Optional[float] = None,
+        feedback_loss_at: Optional[float] = None, feedback_loss_cycles: Optional[int] = None,
+        max_steps: int = 1_000_000) -> RunResult:
     """Runs one scenario (sim::run_scenario; the GIL is released during the run).
 
     scenario: "case1" / "case2" / "case3" / "impact_link4", a path, or a dict in the same
-    JSON format. observer=False is the paper's run without the observer compensation
-    (eq. 23-25 without -Lambda^-1 Jbar^#T r). out_dir keeps the run's files (CSV,
-    summary.json); else they go to a temporary folder. transport="canopen" runs through the
-    in-process CANopen bus (bus.log in out_dir) with torque_object "fine" / "per-mille" and
-    bus_layout "two-fd" / "one-fd" / "one-classic"; there drive_fault_at (joint 4's drive
-    faults from then on) and feedback_loss_at / feedback_loss_cycles (joint 4's feedback
-    PDO lost) inject bus faults (RunOptions of sim_host/include/lwrctl/sim/runner.hpp).
-    max_steps bounds the run (RunLimits). Raises ScenarioError (a ValueError naming the
-    field) for an invalid scenario.
+    JSON format (finite numbers only). observer=False is the paper's run without the observer
+    compensation (eq. 23-25 without -Lambda^-1 Jbar^#T r). out_dir keeps the run's files (CSV,
+    summary.json); else they go to a temporary folder. transport is "direct" or "canopen":
+    "canopen" runs through the in-process CANopen bus (bus.log in out_dir) with torque_object
+    "fine" (default) / "per-mille" and bus_layout "two-fd" (default) / "one-fd" /
+    "one-classic"; there drive_fault_at (joint 4's drive faults from then on) and
+    feedback_loss_at with feedback_loss_cycles (joint 4's feedback PDO lost for that many
+    cycles) inject bus faults (RunOptions of sim_host/include/lwrctl/sim/runner.hpp). These
+    options need transport="canopen", and a fault time must be > 0 and before the end of the
+    run, as `lwrctl-sim run` checks them (sim::apply_run_request): else ValueError naming the
+    argument. max_steps bounds the run (RunLimits). Raises ScenarioError (a ValueError naming
+    the field) for an invalid scenario.
     """
     with tempfile.TemporaryDirectory(prefix="lwrctl-sim-") as tmp:
         file = _scenario_file(scenario, tmp)
         run_dir = os.fspath(out_dir) if out_dir is not None else os.path.join(tmp, "run")
-        summary = json.loads(_sim.run_scenario(file, observer, duration, run_dir, transport,
-                                               torque_object, bus_layout, drive_fault_at,
-                                               feedback_loss_at, feedback_loss_cycles, max_steps))
+        try:
+            summary = json.loads(_sim.run_scenario(file, observer, duration, run_dir, transport,
+                                                   torque_object, bus_layout, drive_fault_at,
+                                                   feedback_loss_at, feedback_loss_cycles,
+                                                   max_steps))
+        except ScenarioError as e:
+            if isinstance(scenario, dict) and file in str(e):
+                raise ScenarioError(str(e).replace(file, _dict_label(scenario))) from None
+            raise
         csv = os.path.join(run_dir, "timeseries.csv")
         series = read_timeseries(csv) if os.path.exists(csv) else {}
     return RunResult(summary=summary, series=series)
@@ -113,13 +175,19 @@ class DemoResult:
         return tables[0] if tables else []
 
 
-def demo(cases: Sequence[str] = ("case1", "case2", "case3"), duration: Optional[float] = None,
-         out_dir: Optional[Union[str, os.PathLike]] = None,
-         transports: Sequence[str] = ("direct",)) -> DemoResult:
-    """The demo of scripts/demo (sim::run_demo): every case with and without the observer."""
+def demo(cases: Union[str, Sequence[str]] = ("case1", "case2", "case3"),
+         duration: Optional[float] = None, out_dir: Optional[Union[str, os.PathLike]] = None,
+         transports: Union[str, Sequence[str]] = ("direct",)) -> DemoResult:
+    """The demo of scripts/demo (sim::run_demo): every case with and without the observer.
+
+    cases: scenario names or files (a str is one case); two of one scenario name are refused
+    (their folders would overwrite each other). transports: "direct" and/or "canopen".
+    """
+    case_list = _sequence_of_str(cases, "cases")
+    transport_list = _sequence_of_str(transports, "transports")
     with tempfile.TemporaryDirectory(prefix="lwrctl-demo-") as tmp:
         d = os.fspath(out_dir) if out_dir is not None else tmp
-        table, runs = _sim.run_demo(d, list(cases), duration, list(transports))
+        table, runs = _sim.run_demo(d, case_list, duration, transport_list)
     return DemoResult(table=table, runs=[json.loads(r) for r in runs])
 
 

@@ -36,37 +36,47 @@ void bind_sim(py::module_& m) {
   m.def(
       "run_scenario",
       [](const std::string& file, bool observer, std::optional<double> duration,
-         const std::string& out_dir, const std::string& transport, const std::string& torque_object,
-         const std::string& bus_layout, std::optional<double> drive_fault_at,
-         std::optional<double> feedback_loss_at, int feedback_loss_cycles, long long max_steps) {
+         const std::string& out_dir, const std::string& transport,
+         std::optional<std::string> torque_object, std::optional<std::string> bus_layout,
+         std::optional<double> drive_fault_at, std::optional<double> feedback_loss_at,
+         std::optional<long long> feedback_loss_cycles, long long max_steps) {
+        // The command line's bound of --max-steps (cli.cpp).
+        constexpr long long kMaxSteps = 1'000'000'000'000;
+        if (max_steps < 1 || max_steps > kMaxSteps)
+          throw py::value_error("max_steps: expected a whole number from 1 to " +
+                                std::to_string(kMaxSteps) + ", got " + std::to_string(max_steps));
         std::string summary;
         {
           py::gil_scoped_release release;
           const sim::Scenario sc = sim::load_scenario(sim::scenario_path(file));
           sim::RunOptions ro;
           ro.observer = observer;
-          ro.duration = duration;
           ro.out_dir = out_dir;
           ro.plots = false;
           ro.progress = false;
-          ro.transport = transport;
-          ro.torque_object = torque_object;
-          ro.bus_layout = bus_layout;
-          ro.drive_fault_at = drive_fault_at;
-          ro.feedback_loss_at = feedback_loss_at;
-          ro.feedback_loss_cycles = feedback_loss_cycles;
           ro.limits.max_steps = max_steps;
+          // The checks of `lwrctl-sim run`, naming the Python arguments.
+          sim::RunRequest req;
+          req.transport = transport;
+          req.torque_object = torque_object;
+          req.bus_layout = bus_layout;
+          req.duration = duration;
+          req.drive_fault_at = drive_fault_at;
+          req.feedback_loss_at = feedback_loss_at;
+          req.feedback_loss_cycles = feedback_loss_cycles;
+          sim::apply_run_request(req, sc.duration, sim::OptionNames::python(), ro);
           summary = sim::run_scenario(sc, ro).dump();
         }
         return summary;
       },
       py::arg("file"), py::arg("observer") = true, py::arg("duration") = py::none(),
-      py::arg("out_dir") = "", py::arg("transport") = "direct", py::arg("torque_object") = "fine",
-      py::arg("bus_layout") = "two-fd", py::arg("drive_fault_at") = py::none(),
-      py::arg("feedback_loss_at") = py::none(), py::arg("feedback_loss_cycles") = 0,
+      py::arg("out_dir") = "", py::arg("transport") = "direct",
+      py::arg("torque_object") = py::none(), py::arg("bus_layout") = py::none(),
+      py::arg("drive_fault_at") = py::none(), py::arg("feedback_loss_at") = py::none(),
+      py::arg("feedback_loss_cycles") = py::none(),
       py::arg("max_steps") = sim::RunLimits{}.max_steps,
-      "sim::run_scenario: the summary as JSON text; with out_dir also timeseries.csv and "
-      "summary.json there.");
+      "sim::run_scenario after the command line's checks (sim::apply_run_request): the summary "
+      "as JSON text; with out_dir also timeseries.csv and summary.json there.");
 
   m.def(
       "run_demo",
@@ -81,6 +91,7 @@ void bind_sim(py::module_& m) {
           d.plots = false;
           d.duration = duration;
           d.transports = transports;
+          d.names = sim::OptionNames::python();
           r = sim::run_demo(d);
         }
         std::vector<std::string> runs;

@@ -118,6 +118,9 @@ robustness  the randomized robustness study of docs/results.md (issue 18): N run
        out/robustness). --estimator on: the controller with its velocity estimator
        (sensing.estimator, docs/controller.md; default off, as in the firmware) in every
        run and its twins; --estimator-scale X its process noise scale (default 1).
+       --window S: each impact run's length (default 0.8 s), --case-duration S: each
+       false-alarm run's at most (default 15 s); both 0.001 to 1000 s (at most
+       --max-steps' default of cycles), else exit 2.
        Exit 0 when every run was made, whatever they showed.
 
 --transport T    direct (default of run): the controller's torque goes straight into the
@@ -138,7 +141,8 @@ robustness  the randomized robustness study of docs/results.md (issue 18): N run
                  layout that fits 1 ms under 70 % load at 1 / 5 Mbit/s); one-fd / one-classic:
                  every node on can0 (docs/hal.md "Bus budget").
 --drive-fault-at S  canopen only: the drive of joint 4 raises an over-temperature
-                 fault at t = S (tests the fault path: exit 7, result "bus_fault").
+                 fault at t = S, S > 0 and before the end of the run (tests the fault
+                 path: exit 7, result "bus_fault").
 --mcap           also write DIR/run.mcap (joint states, DH frames as transforms, forces,
                  residual, mode, collision events; JSON channels for Foxglove / Lichtblick)
 --no-replay      no DIR/replay.html (written by default: open it in a browser, offline)
@@ -564,23 +568,16 @@ int run_main(const RunArgs& r) {
   RunOptions ro;
   ro.observer = r.observer;
   ro.plots = r.plots;
-  ro.duration = r.duration;
   ro.limits = r.limits;
+  // The checks lwrctl.sim.run makes too (apply_run_request, runner.hpp).
+  RunRequest req;
+  req.transport = r.transport;
+  req.torque_object = r.torque_object;
+  req.bus_layout = r.bus_layout;
+  req.duration = r.duration;
+  req.drive_fault_at = r.drive_fault_at;
+  apply_run_request(req, sc.duration, OptionNames{}, ro);
   const bool canopen = r.transport == "canopen";
-  if (r.drive_fault_at && !canopen)
-    throw std::invalid_argument("--drive-fault-at needs --transport canopen");
-  if (r.torque_object && !canopen)
-    throw std::invalid_argument("--torque-object needs --transport canopen");
-  if (r.bus_layout && !canopen)
-    throw std::invalid_argument("--bus-layout needs --transport canopen");
-  ro.transport = r.transport;
-  if (r.torque_object) ro.torque_object = *r.torque_object;
-  if (r.bus_layout) ro.bus_layout = *r.bus_layout;
-  ro.drive_fault_at = r.drive_fault_at;
-  const double end = r.duration.value_or(sc.duration);
-  if (r.drive_fault_at && *r.drive_fault_at >= end)
-    throw std::invalid_argument("--drive-fault-at: " + num_text(*r.drive_fault_at) +
-                                " s is not before the end of the run (" + num_text(end) + " s)");
   ro.mcap = r.mcap;
   ro.replay = r.replay;
   ro.tag = r.observer ? "observer" : "no observer";

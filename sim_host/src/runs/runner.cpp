@@ -10,12 +10,12 @@
 #include <memory>
 #include <sstream>
 
-#include "runs/closed_loop.hpp"
 #include "plant/ground_truth.hpp"
-#include "report/output.hpp"
 #include "record/replay.hpp"
-#include "runs/setup.hpp"
+#include "report/output.hpp"
 #include "report/statistics.hpp"
+#include "runs/closed_loop.hpp"
+#include "runs/setup.hpp"
 
 namespace lwrctl::sim {
 namespace {
@@ -86,7 +86,9 @@ class Recorder final : public StepSink {
   [[nodiscard]] const std::optional<NonFinite>& bus_fault() const { return bus_fault_; }
   [[nodiscard]] const std::optional<NonFinite>& plant_limit() const { return plant_limit_; }
 
-  [[nodiscard]] double replay_seconds() const { return std::chrono::duration<double>(replay_time_).count(); }
+  [[nodiscard]] double replay_seconds() const {
+    return std::chrono::duration<double>(replay_time_).count();
+  }
 
  private:
   ReplayRecorder* replay_;
@@ -102,8 +104,7 @@ class Recorder final : public StepSink {
                num_text(tr.qd[j]) + " rad/s)";
       if (tr.q[j] < desc_.q_min[j] || tr.q[j] > desc_.q_max[j])
         return "joint " + std::to_string(j + 1) + " beyond its limit (q = " + num_text(tr.q[j]) +
-               " rad, limits " + num_text(desc_.q_min[j]) + " .. " + num_text(desc_.q_max[j]) +
-               ")";
+               " rad, limits " + num_text(desc_.q_min[j]) + " .. " + num_text(desc_.q_max[j]) + ")";
     }
     return {};
   }
@@ -168,12 +169,95 @@ void check_impact_points(const Scenario& sc, const Plant& plant) {
     }
     if (distance > 2e-3)
       throw ScenarioError(sc.file.string() + ": field 'impacts[" + std::to_string(i) +
-                          "].point': " + num_text(1e3 * distance) + " mm from the surface of link " +
-                          std::to_string(m.link) + " (expected a point on it, within 2 mm)");
+                          "].point': " + num_text(1e3 * distance) +
+                          " mm from the surface of link " + std::to_string(m.link) +
+                          " (expected a point on it, within 2 mm)");
   }
 }
 
 }  // namespace
+
+OptionNames OptionNames::python() {
+  OptionNames n;
+  n.duration = "duration";
+  n.max_steps = "max_steps";
+  n.max_csv_bytes = "the CSV bound (RunLimits::max_csv_bytes)";
+  n.transport = "transport";
+  n.torque_object = "torque_object";
+  n.bus_layout = "bus_layout";
+  n.drive_fault_at = "drive_fault_at";
+  n.feedback_loss_at = "feedback_loss_at";
+  n.feedback_loss_cycles = "feedback_loss_cycles";
+  n.canopen = "transport=\"canopen\"";
+  n.cases = "cases";
+  n.transports = "transports";
+  return n;
+}
+
+namespace {
+
+// A time option: finite and > 0 (the command line's parse_duration()).
+void check_time(const std::string& name, double v) {
+  if (!(std::isfinite(v) && v > 0))
+    throw std::invalid_argument(name + ": expected a number > 0 s, got " + num_text(v));
+}
+
+}  // namespace
+
+void apply_run_request(const RunRequest& r, double scenario_duration, const OptionNames& names,
+                       RunOptions& ro) {
+  if (r.transport != "direct" && r.transport != "canopen")
+    throw std::invalid_argument(names.transport + ": expected direct or canopen, got '" +
+                                r.transport.substr(0, 40) + "'");
+  const bool canopen = r.transport == "canopen";
+  // Options of the bus would silently do nothing in a direct run.
+  const auto need_canopen = [&](bool given, const std::string& name) {
+    if (given && !canopen) throw std::invalid_argument(name + " needs " + names.canopen);
+  };
+  need_canopen(r.drive_fault_at.has_value(), names.drive_fault_at);
+  need_canopen(r.torque_object.has_value(), names.torque_object);
+  need_canopen(r.bus_layout.has_value(), names.bus_layout);
+  need_canopen(r.feedback_loss_at.has_value(), names.feedback_loss_at);
+  need_canopen(r.feedback_loss_cycles.has_value(), names.feedback_loss_cycles);
+  if (r.torque_object && *r.torque_object != "fine" && *r.torque_object != "per-mille")
+    throw std::invalid_argument(names.torque_object + ": expected fine or per-mille, got '" +
+                                r.torque_object->substr(0, 40) + "'");
+  if (r.bus_layout && *r.bus_layout != "two-fd" && *r.bus_layout != "one-fd" &&
+      *r.bus_layout != "one-classic")
+    throw std::invalid_argument(names.bus_layout +
+                                ": expected two-fd, one-fd or one-classic, got '" +
+                                r.bus_layout->substr(0, 40) + "'");
+  if (r.duration) check_time(names.duration, *r.duration);
+  const double end = r.duration.value_or(scenario_duration);
+  // A fault at or after the end never happens: the run would report none.
+  const auto inside = [&](const std::optional<double>& t, const std::string& name) {
+    if (!t) return;
+    check_time(name, *t);
+    if (*t >= end)
+      throw std::invalid_argument(name + ": " + num_text(*t) +
+                                  " s is not before the end of the run (" + num_text(end) + " s)");
+  };
+  inside(r.drive_fault_at, names.drive_fault_at);
+  inside(r.feedback_loss_at, names.feedback_loss_at);
+  if (r.feedback_loss_at.has_value() != r.feedback_loss_cycles.has_value())
+    throw std::invalid_argument(
+        r.feedback_loss_at ? names.feedback_loss_at + " needs " + names.feedback_loss_cycles
+                           : names.feedback_loss_cycles + " needs " + names.feedback_loss_at);
+  constexpr long long kMaxLossCycles = 1'000'000'000;
+  if (r.feedback_loss_cycles &&
+      (*r.feedback_loss_cycles < 1 || *r.feedback_loss_cycles > kMaxLossCycles))
+    throw std::invalid_argument(
+        names.feedback_loss_cycles + ": expected a whole number from 1 to " +
+        std::to_string(kMaxLossCycles) + ", got " + std::to_string(*r.feedback_loss_cycles));
+  ro.transport = r.transport;
+  if (r.torque_object) ro.torque_object = *r.torque_object;
+  if (r.bus_layout) ro.bus_layout = *r.bus_layout;
+  ro.duration = r.duration;
+  ro.drive_fault_at = r.drive_fault_at;
+  ro.feedback_loss_at = r.feedback_loss_at;
+  ro.feedback_loss_cycles = static_cast<int>(r.feedback_loss_cycles.value_or(0));
+  ro.names = names;
+}
 
 json run_scenario(const Scenario& sc, const RunOptions& ro) {
   const auto wall0 = Clock::now();
@@ -232,7 +316,8 @@ json run_scenario(const Scenario& sc, const RunOptions& ro) {
   in.bus_fault = bus_fault;
   in.plant_limit = plant_stop;
   json s = make_summary(in);
-  if (replay) s["replay"] = write_replay_outputs(*replay, ro, sc.name + " (" + ro.tag + ")", replay_s);
+  if (replay)
+    s["replay"] = write_replay_outputs(*replay, ro, sc.name + " (" + ro.tag + ")", replay_s);
   if (!ro.out_dir.empty()) {
     write_text_file(ro.out_dir / "summary.json", s.dump(2) + "\n");
     if (ro.plots) {
@@ -256,7 +341,6 @@ int run_exit_code(const json& summary, bool check) {
 }
 
 namespace {
-
 
 // "" for a run that ended "ok", else e.g. " [fallback]".
 std::string mark(const json& run) {
@@ -323,8 +407,8 @@ std::string comparison_table(const std::vector<std::pair<json, json>>& runs) {
         if (a.is_number() && b.is_number() && a.get<double>() > 0)
           std::snprintf(ratio, sizeof ratio, "%.1f", b.get<double>() / a.get<double>());
         o << "| " << with["scenario"].get<std::string>() << " | " << tw["label"].get<std::string>()
-          << " | " << name << " | " << format_task_value(a, unit) << mw << " | " << format_task_value(b, unit) << mn << " | "
-          << ratio << " |\n";
+          << " | " << name << " | " << format_task_value(a, unit) << mw << " | "
+          << format_task_value(b, unit) << mn << " | " << ratio << " |\n";
       }
     }
     for (const json* r : {&with, &without})
@@ -347,14 +431,15 @@ std::string transport_table(const std::vector<std::pair<json, json>>& runs) {
   o << "|---|---|---|---|---|---|\n";
   for (const auto& [dr, cr] : runs) {
     const std::string md = mark(dr), mc = mark(cr);
-    const bool obs = dr["observer_compensation"].is_boolean() ? dr["observer_compensation"].get<bool>() : true;
+    const bool obs =
+        dr["observer_compensation"].is_boolean() ? dr["observer_compensation"].get<bool>() : true;
     for (std::size_t i = 0; i < dr["tasks"].size(); ++i) {
       const json& td = dr["tasks"][i];
       const json& tc = cr["tasks"][i];
       const std::string unit = td["unit"];
       for (const char* name : {"pushes", "all.hold", "all"}) {
-        o << "| " << dr["scenario"].get<std::string>() << " | " << (obs ? "with" : "without") << " | "
-          << td["label"].get<std::string>() << " | " << name << " | "
+        o << "| " << dr["scenario"].get<std::string>() << " | " << (obs ? "with" : "without")
+          << " | " << td["label"].get<std::string>() << " | " << name << " | "
           << format_task_value(td["windows"][name]["rms"], unit) << md << " | "
           << format_task_value(tc["windows"][name]["rms"], unit) << mc << " |\n";
       }
@@ -369,36 +454,57 @@ DemoResult run_demo(const DemoOptions& d) {
   make_output_dir(d.out_dir);
   DemoResult res;
   if (d.transports.empty() || d.transports.size() > 2)
-    throw std::invalid_argument("demo: one or two transports");
+    throw std::invalid_argument(d.names.transports + ": one or two transports");
+  for (const std::string& tr : d.transports)
+    if (tr != "direct" && tr != "canopen")
+      throw std::invalid_argument(d.names.transports + ": expected direct or canopen, got '" +
+                                  tr.substr(0, 40) + "'");
+  if (d.transports.size() == 2 && d.transports[0] == d.transports[1])
+    throw std::invalid_argument(d.names.transports + ": '" + d.transports[0] + "' twice");
+  if (d.duration && !(std::isfinite(*d.duration) && *d.duration > 0))
+    throw std::invalid_argument(d.names.duration + ": expected a number > 0 s, got " +
+                                num_text(*d.duration));
+  // Every case's runs go to folders by its scenario name: two cases of one name would
+  // overwrite each other's (checked before the first run).
+  std::vector<Scenario> scenarios;
   for (const std::string& c : d.cases) {
-    const Scenario sc = load_scenario(scenario_path(c));
+    scenarios.push_back(load_scenario(scenario_path(c)));
+    for (std::size_t i = 0; i + 1 < scenarios.size(); ++i)
+      if (scenarios[i].name == scenarios.back().name)
+        throw std::invalid_argument(d.names.cases + ": '" + d.cases[i] + "' and '" + c +
+                                    "' are both scenario '" + scenarios.back().name +
+                                    "' (their run folders would overwrite each other)");
+  }
+  for (const Scenario& sc : scenarios) {
     std::pair<json, json> pair;
     for (bool obs : {true, false}) {
-     json first_transport;
-     for (std::size_t ti = 0; ti < d.transports.size(); ++ti) {
-      const std::string& tr = d.transports[ti];
-      RunOptions ro;
-      ro.observer = obs;
-      ro.transport = tr;
-      ro.torque_object = d.torque_object;
-      ro.out_dir = d.out_dir / (sc.name + (obs ? "_obs" : "_noobs") + (tr == "direct" ? "" : "_" + tr));
-      ro.plots = d.plots;
-      ro.duration = d.duration;
-      ro.limits = d.limits;
-      ro.mcap = d.mcap;
-      ro.replay = d.replay;
-      ro.tag = std::string(obs ? "observer" : "no observer") + (tr == "direct" ? "" : ", " + tr);
-      json s = run_scenario(sc, ro);
-      std::cerr << "  " << sc.name << " (" << ro.tag << "): " << s["wall_time_s"].get<double>()
-                << " s -> " << ro.out_dir.string() << "\n";
-      res.runs.push_back(s);
-      if (ti == 0) {
-        first_transport = s;
-        (obs ? pair.first : pair.second) = std::move(s);
-      } else {
-        by_transport.emplace_back(first_transport, std::move(s));
+      json first_transport;
+      for (std::size_t ti = 0; ti < d.transports.size(); ++ti) {
+        const std::string& tr = d.transports[ti];
+        RunOptions ro;
+        ro.observer = obs;
+        ro.transport = tr;
+        ro.torque_object = d.torque_object;
+        ro.out_dir =
+            d.out_dir / (sc.name + (obs ? "_obs" : "_noobs") + (tr == "direct" ? "" : "_" + tr));
+        ro.plots = d.plots;
+        ro.duration = d.duration;
+        ro.limits = d.limits;
+        ro.mcap = d.mcap;
+        ro.replay = d.replay;
+        ro.names = d.names;
+        ro.tag = std::string(obs ? "observer" : "no observer") + (tr == "direct" ? "" : ", " + tr);
+        json s = run_scenario(sc, ro);
+        std::cerr << "  " << sc.name << " (" << ro.tag << "): " << s["wall_time_s"].get<double>()
+                  << " s -> " << ro.out_dir.string() << "\n";
+        res.runs.push_back(s);
+        if (ti == 0) {
+          first_transport = s;
+          (obs ? pair.first : pair.second) = std::move(s);
+        } else {
+          by_transport.emplace_back(first_transport, std::move(s));
+        }
       }
-     }
     }
     runs.push_back(std::move(pair));
   }

@@ -54,7 +54,7 @@ namespace {
 [[noreturn]] void limit_fail(const Scenario& sc, const RunOptions& ro, const std::string& field,
                              const std::string& what) {
   if (ro.duration)
-    throw std::invalid_argument("--duration " + num_text(*ro.duration) + " s: " + what);
+    throw std::invalid_argument(ro.names.duration + " " + num_text(*ro.duration) + " s: " + what);
   scenario_fail(sc, field, what);
 }
 
@@ -324,7 +324,7 @@ RunPlan plan_run(const Scenario& sc, const RunOptions& ro) {
                num_text(p.duration) + " s is " + num_text(steps) +
                    " steps of dt = " + num_text(p.dt) + " s; at most " +
                    std::to_string(ro.limits.max_steps) + " steps (" + num_text(max_steps * p.dt) +
-                   " s) are allowed (--max-steps raises the limit)");
+                   " s) are allowed (" + ro.names.max_steps + " raises the limit)");
   p.steps = std::lround(p.duration / p.dt);
   return p;
 }
@@ -341,16 +341,17 @@ void check_csv_bound(const Scenario& sc, const RunOptions& ro, const RunPlan& pl
   const std::string size =
       num_text(static_cast<double>(head) + static_cast<double>(rows) * static_cast<double>(row));
   const std::string what = "the CSV could reach " + size + " bytes (" + std::to_string(rows) +
-                           " rows of up to " + std::to_string(row) +
-                           " bytes), above --max-csv-bytes " + std::to_string(limit);
+                           " rows of up to " + std::to_string(row) + " bytes), above " +
+                           ro.names.max_csv_bytes + " " + std::to_string(limit);
   if (ro.duration)
-    limit_fail(sc, ro, "duration", what + " (a shorter run, or raise --max-csv-bytes)");
+    limit_fail(sc, ro, "duration",
+               what + " (a shorter run, or raise " + ro.names.max_csv_bytes + ")");
   const std::uintmax_t max_rows = head <= limit ? (limit - head) / row : 0;
-  if (max_rows == 0) scenario_fail(sc, "csv_every", what + "; raise --max-csv-bytes");
+  if (max_rows == 0) scenario_fail(sc, "csv_every", what + "; raise " + ro.names.max_csv_bytes);
   const std::uintmax_t min_every = (steps + max_rows - 1) / max_rows;
   scenario_fail(sc, "csv_every",
                 what + ": expected a whole number from " + std::to_string(min_every) +
-                    " to 1000000 for this run, or raise --max-csv-bytes");
+                    " to 1000000 for this run, or raise " + ro.names.max_csv_bytes);
 }
 
 RobotDescription load_robot(const Scenario& sc) {

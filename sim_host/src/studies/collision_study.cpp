@@ -1141,6 +1141,21 @@ void check_study_options(const StudyOptions& opt) {
         std::to_string(kMaxSensorDelay) + " cycles");
   if (!(opt.mass_error >= 0 && opt.mass_error <= 0.5))
     throw std::invalid_argument("--mass-error: 0 to 0.5");
+  // The runs' lengths: every impact run is `window` long, every Case I-III false-alarm run
+  // min(its case's duration, case_duration). Each must be a run plan_run() accepts (at
+  // least one cycle, at most RunLimits::max_steps of them) at the cases' dt, else its
+  // error would blame the case file's field 'duration'; a NaN would pass std::min.
+  constexpr double kCaseDt = 1e-3;  // sim_host/scenarios/case*.json
+  const double max_duration = static_cast<double>(RunLimits{}.max_steps) * kCaseDt;
+  const auto check_length = [&](const char* name, double v) {
+    if (!(std::isfinite(v) && v >= kCaseDt && v <= max_duration))
+      throw std::invalid_argument(std::string(name) + ": expected a number of seconds from " +
+                                  num_text(kCaseDt) + " (one cycle of the cases' dt) to " +
+                                  num_text(max_duration) + " (RunLimits::max_steps cycles), got " +
+                                  num_text(v));
+  };
+  check_length("--window", opt.window);
+  check_length("--case-duration", opt.case_duration);
   if (opt.trace_index >= opt.count)
     throw std::invalid_argument("--trace-index: " + std::to_string(opt.trace_index) +
                                 " is not one of the study's impacts (0 to --count - 1 = " +

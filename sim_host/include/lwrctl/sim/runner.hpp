@@ -54,6 +54,42 @@ struct RunLimits {
   std::uintmax_t max_csv_bytes = 256ull << 20;  // CSV bound: rows x the longest row
 };
 
+// How the messages of a run's checks name its options: the command line's flags (the
+// default) or the arguments of the Python entry points (python(), lwrctl.sim.run / demo).
+struct OptionNames {
+  std::string duration = "--duration";
+  std::string max_steps = "--max-steps";
+  std::string max_csv_bytes = "--max-csv-bytes";
+  std::string transport = "--transport";
+  std::string torque_object = "--torque-object";
+  std::string bus_layout = "--bus-layout";
+  std::string drive_fault_at = "--drive-fault-at";
+  std::string feedback_loss_at = "feedback_loss_at";  // no flag: library and Python callers
+  std::string feedback_loss_cycles = "feedback_loss_cycles";
+  std::string canopen = "--transport canopen";  // what an option of the bus needs
+  std::string cases = "--cases";
+  std::string transports = "--transport";  // demo
+  static OptionNames python();
+};
+
+// The transport options of one run as a caller gives them (unset: not given).
+struct RunRequest {
+  std::string transport = "direct";
+  std::optional<std::string> torque_object, bus_layout;
+  std::optional<double> duration, drive_fault_at, feedback_loss_at;
+  std::optional<long long> feedback_loss_cycles;
+};
+
+struct RunOptions;
+// The checks of `lwrctl-sim run`'s options, for every caller that has them (the command
+// line, lwrctl.sim.run): transport direct or canopen; torque object, bus layout, drive
+// fault and feedback loss only with canopen, each of a valid value; a duration, a fault
+// time > 0 and finite; a fault inside the run (before duration, else the scenario's
+// `scenario_duration`); a feedback loss of 1 or more cycles. Throws std::invalid_argument
+// naming the option as `names` does; else copies the request into `ro` (and `names`).
+void apply_run_request(const RunRequest&, double scenario_duration, const OptionNames& names,
+                       RunOptions& ro);
+
 struct RunOptions {
   bool observer = true;              // observer compensation in eq. 23-25
   std::filesystem::path out_dir;     // empty: write nothing
@@ -87,6 +123,7 @@ struct RunOptions {
   RunLimits limits;
   bool replay = true;  // replay.html in out_dir (issue 22; sim_host/src/replay.hpp)
   bool mcap = false;   // run.mcap in out_dir (issue 22)
+  OptionNames names;   // of the limit checks' messages (duration, max steps, CSV bound)
 };
 
 // Runs one scenario and returns its summary (the content of summary.json). A run
@@ -112,6 +149,7 @@ struct DemoOptions {
   std::vector<std::string> transports = {"direct"};
   std::string torque_object = "fine";  // of the canopen runs (RunOptions::torque_object)
   bool mcap = false, replay = true;    // RunOptions::mcap, ::replay of every run (issue 22)
+  OptionNames names;                   // of the checks' messages (duration, cases, transports)
 };
 struct DemoResult {
   std::string table;                 // markdown, also written to out_dir/table.md
@@ -120,7 +158,9 @@ struct DemoResult {
 
 // The demo: every case with and without the observer compensation, then one table
 // (case, task, interval, error with observer, error without, ratio). Returns it as
-// markdown; also writes DIR/table.md and DIR/<case>_{obs,noobs}/...
+// markdown; also writes DIR/table.md and DIR/<case>_{obs,noobs}/... Throws
+// std::invalid_argument for a transport other than direct or canopen (one or two,
+// distinct), a duration not > 0, or two cases of one scenario name (one folder).
 DemoResult run_demo(const DemoOptions&);
 std::string run_demo(const std::filesystem::path& out_dir, const std::vector<std::string>& cases,
                      bool plots, std::optional<double> duration);
