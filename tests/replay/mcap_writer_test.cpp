@@ -1,5 +1,6 @@
-// The MCAP writer's pieces against the specification's fixed points (mcap.dev/spec); the
-// whole file is read back by an independent reader in mcap_test.cjs (@mcap/core).
+// The replay recorder's events, and the MCAP writer's pieces against the specification's fixed
+// points (mcap.dev/spec); the whole file is read back by an independent reader in mcap_test.cjs
+// (@mcap/core).
 #include "record/mcap_writer.hpp"
 
 #include <gtest/gtest.h>
@@ -8,7 +9,14 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <nlohmann/json.hpp>
 #include <string>
+
+#include "lwrctl/sim/plant.hpp"
+#include "lwrctl/sim/scenario.hpp"
+#include "plant/ground_truth.hpp"
+#include "record/replay.hpp"
+#include "runs/setup.hpp"
 
 namespace lwrctl::sim {
 namespace {
@@ -71,6 +79,41 @@ TEST(McapWriter, FileLayoutFooterAndCrcs) {
   EXPECT_EQ(f[data_end], '\x0F');
   EXPECT_EQ(u64_at(f, data_end + 1), 4u);
   EXPECT_EQ(u32_at(f, data_end + 9), crc(f, 0, data_end));
+}
+
+// The replay's events past 100 s are at their cycle (times to the microsecond, not 5
+// significant digits), and a mode that chatters every cycle keeps the file bounded: the
+// first kMaxReplayEvents changes, and the count of the others.
+TEST(ReplayRecorder, EventTimesAtTheirCycleAndEventsBounded) {
+  const Scenario sc = load_scenario(scenario_path("case1"));
+  const RobotDescription desc = load_robot(sc);
+  const double dt = 1e-3;
+  const PlantOptions po = plant_options(sc, desc, dt);
+  Plant plant(desc, po);
+  plant.reset(sc.q0, sc.qd0);
+  const ControllerSetup ctl = make_controller(sc, RunOptions{}, dt);
+  GroundTruth truth(desc, ctl.layout);
+  const TruthSample ts = truth.update(plant);
+  ReplayRecorder rec(sc, truth.layout(), plant, po, 200.0, dt);
+  const Measurement m = plant.measure();
+  ControllerReply out;
+  const long k0 = 120004;  // t = 120.004 s: 5 significant digits would say 120.00
+  const std::size_t n = kMaxReplayEvents + 50;
+  for (std::size_t i = 0; i < n; ++i) {
+    const long k = k0 + static_cast<long>(i);
+    out.mode = i % 2 ? firmware::Mode::kSafeHold : firmware::Mode::kTasks;
+    rec.on_step(k, static_cast<double>(k) * dt, m, out, ts, plant);
+  }
+  EXPECT_EQ(rec.events().size(), kMaxReplayEvents);
+  EXPECT_EQ(rec.events_dropped(), 50);
+  const nlohmann::json j = nlohmann::json::parse(rec.data_json("t"));
+  ASSERT_EQ(j["events"].size(), kMaxReplayEvents);
+  EXPECT_DOUBLE_EQ(j["events"][0][0].get<double>(), 120.004);
+  EXPECT_DOUBLE_EQ(j["events"][1][0].get<double>(), 120.005);
+  EXPECT_EQ(j["events"][1][1].get<int>(), static_cast<int>(firmware::Mode::kSafeHold));
+  EXPECT_EQ(j["events_dropped"].get<long>(), 50);
+  for (std::size_t i = 1; i < j["t"].size(); ++i)
+    EXPECT_GT(j["t"][i].get<double>(), j["t"][i - 1].get<double>()) << i;
 }
 
 }  // namespace

@@ -176,6 +176,12 @@ for case in CASES:
             a, b = t2["windows"][w], t1["windows"][w]
             if b["rms"] is None:
                 continue
+            if a["rms"] is None:
+                # The two-process run has no sample in a window the in-process one has
+                # (it ended early): a failure to report, not a TypeError to crash on.
+                check(False, f"{case} {t2['label']} {w}: no data in the two-process run "
+                      f"(plant: {plant['result']})")
+                continue
             lo, hi = windows[w]
             late = sum(1 for t in late_t if lo <= t < hi)
             print(f"| {case} | {t2['label']} | {w} | {late} | {a['rms']:.6g} / {a['max']:.6g} | "

@@ -33,6 +33,10 @@ class CandumpLog final : public can::FrameMonitor {
     std::array<char, can::kCandumpLineMax> line{};
     std::size_t n = 0;
     if (can::format_candump(f, iface_, line, n) == hal::Status::kOk) {
+      if (text_->size() + n > kMaxBusLogBytes) {
+        ++*lost_;
+        return;
+      }
       try {
         text_->append(line.data(), n);
       } catch (...) {
@@ -239,6 +243,7 @@ void CanopenBus::quick_stop(const std::string& why) {
 }
 const std::string& CanopenBus::error() const { return impl_->error; }
 const std::string& CanopenBus::log() const { return impl_->log_text; }
+std::size_t CanopenBus::log_lost() const { return impl_->log_lost; }
 long CanopenBus::cycles() const { return impl_->cycles; }
 
 void write_bus_log(const CanopenBus& bus, const std::filesystem::path& dir) {
@@ -247,6 +252,11 @@ void write_bus_log(const CanopenBus& bus, const std::filesystem::path& dir) {
   out << bus.log();
   out.close();
   if (!out) throw OutputError("cannot write " + file.string());
+  if (bus.log_lost() > 0)
+    std::fprintf(stderr,
+                 "lwrctl-sim: note: %s holds the first %zu bytes; %zu frames after them "
+                 "are not logged (kMaxBusLogBytes)\n",
+                 file.string().c_str(), bus.log().size(), bus.log_lost());
 }
 
 }  // namespace lwrctl::sim

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "lwrctl/hal/can/candump.hpp"
+#include "lwrctl/sim/canopen_transport.hpp"
 #include "lwrctl/sim/runner.hpp"
 
 namespace lwrctl::sim {
@@ -33,6 +34,10 @@ void LoggedSocketCan::record(const hal::can::Frame& f) noexcept {
   std::array<char, hal::can::kCandumpLineMax> line{};
   std::size_t n = 0;
   if (hal::can::format_candump(g, iface_, line, n) != hal::Status::kOk) return;
+  if (log_.size() + n > kMaxBusLogBytes) {
+    keep_ = false;  // the bound of bus.log (canopen_transport.hpp)
+    return;
+  }
   try {
     log_.append(line.data(), n);
   } catch (...) {

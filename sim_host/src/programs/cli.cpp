@@ -430,8 +430,11 @@ int collisions_main(const std::vector<std::string>& a) {
   }
   const std::filesystem::path dir = c.out ? *c.out : "out/collisions";
   if (c.trace) {
+    // The scenario first: a missing or bad one is exit 3 with no folder made.
+    const std::filesystem::path file = scenario_path(*c.trace);
+    (void)load_scenario(file);
     make_output_dir(dir);
-    const json f = trace_impact_scenario(scenario_path(*c.trace), dir / "trace.csv");
+    const json f = trace_impact_scenario(file, dir / "trace.csv");
     std::cout << f.dump(1) << "\n" << (dir / "trace.csv").string() << "\n";
     return kExitOk;
   }

@@ -38,6 +38,21 @@ void put_number(std::string& s, double v) {
   s.append(b, r.ptr);
 }
 
+// Times: fixed to the microsecond, trailing zeros dropped (5 significant digits would be
+// 10 ms resolution past 100 s, 5 cycles off where events are "at their cycle").
+void put_time(std::string& s, double t) {
+  if (!std::isfinite(t)) {
+    s += "null";
+    return;
+  }
+  char b[48];
+  const auto r = std::to_chars(b, b + sizeof b, t, std::chars_format::fixed, 6);
+  std::string_view v(b, static_cast<std::size_t>(r.ptr - b));
+  while (v.size() > 1 && v.back() == '0') v.remove_suffix(1);
+  if (v.back() == '.') v.remove_suffix(1);
+  s += v;
+}
+
 void put_array(std::string& s, const std::vector<double>& v) {
   s += '[';
   for (std::size_t i = 0; i < v.size(); ++i) {
@@ -219,7 +234,10 @@ void ReplayRecorder::on_step(long k, double t, const Measurement& m, const Contr
   if (!have_event_ || ev.mode != last_event_.mode ||
       ev.contact_class != last_event_.contact_class || ev.link != last_event_.link ||
       ev.reacting != last_event_.reacting) {
-    events_.push_back(ev);
+    if (events_.size() < kMaxReplayEvents)
+      events_.push_back(ev);
+    else
+      ++events_dropped_;
     last_event_ = ev;
     have_event_ = true;
   }
@@ -270,8 +288,12 @@ std::string ReplayRecorder::data_json(const std::string& title) const {
   std::string s;
   s.reserve(64 * 1024 + t_.size() * 1200);
   nlohmann::json meta = {{"title", title}, {"scenario", sc_.name}};
-  s += "{\"meta\":" + meta.dump() + ",\"scene\":" + scene_ + ",\"t\":";
-  put_array(s, t_);
+  s += "{\"meta\":" + meta.dump() + ",\"scene\":" + scene_ + ",\"t\":[";
+  for (std::size_t i = 0; i < t_.size(); ++i) {
+    if (i) s += ',';
+    put_time(s, t_[i]);
+  }
+  s += ']';
   for (const Series& se : series_) {
     s += ",\"" + se.name + "\":{\"stride\":" + std::to_string(se.stride) + ",\"v\":";
     put_array(s, se.v);
@@ -290,13 +312,13 @@ std::string ReplayRecorder::data_json(const std::string& title) const {
     const ReplayEvent& e = events_[i];
     if (i) s += ',';
     s += '[';
-    put_number(s, e.t);
+    put_time(s, e.t);
     char b[48];
     std::snprintf(b, sizeof b, ",%d,%d,%d,%d]", e.mode, e.contact_class, e.link,
                   e.reacting ? 1 : 0);
     s += b;
   }
-  s += "]}";
+  s += "],\"events_dropped\":" + std::to_string(events_dropped_) + "}";
   return s;
 }
 

@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "plant/ground_truth.hpp"
 #include "lwrctl/sim/plant.hpp"
 #include "lwrctl/sim/scenario.hpp"
 #include "lwrctl/sim/transport.hpp"
+#include "plant/ground_truth.hpp"
 
 namespace lwrctl::sim {
 
@@ -24,6 +24,9 @@ inline constexpr double kReplaySamplePeriod = 0.02;  // s, 50 Hz: what the eye n
 inline constexpr double kMinReplaySamples = 1000;    // shorter runs: finer (a 15 s run: 15 ms)
 inline constexpr long kMaxReplaySamples = 3000;
 inline constexpr std::uintmax_t kMaxReplayBytes = 5u * 1024u * 1024u;
+// Mode and collision changes kept (a run whose mode chatters every cycle would otherwise
+// pass kMaxReplayBytes and lose its replay): the first ones, and the count of the rest.
+inline constexpr std::size_t kMaxReplayEvents = 20000;
 
 // A change of the controller's mode or of the collision pipeline's report, at the cycle
 // it happened (not decimated).
@@ -68,6 +71,7 @@ class ReplayRecorder {
   [[nodiscard]] const std::vector<Series>& series() const { return series_; }
   [[nodiscard]] const Series& get(const std::string& name) const;
   [[nodiscard]] const std::vector<ReplayEvent>& events() const { return events_; }
+  [[nodiscard]] long events_dropped() const { return events_dropped_; }
   [[nodiscard]] const std::vector<std::string>& task_labels() const { return task_labels_; }
   [[nodiscard]] const std::vector<int>& modes() const { return mode_; }
 
@@ -82,6 +86,7 @@ class ReplayRecorder {
   std::vector<Series> series_;
   std::vector<int> mode_, contact_class_, coll_link_, coll_fitted_;
   std::vector<ReplayEvent> events_;
+  long events_dropped_ = 0;  // changes after the first kMaxReplayEvents
   bool have_event_ = false;
   ReplayEvent last_event_{};
   // Indices into series_ (filled in the constructor; series_ does not grow afterwards).

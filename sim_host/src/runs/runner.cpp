@@ -137,8 +137,12 @@ class Recorder final : public StepSink {
 // (summary.json: pushes[].in_run = false, windows without samples = null).
 void note_cut(const Scenario& sc, double duration) {
   std::string pushes, intervals;
+  std::vector<std::string> named;  // an interval with two pushes (case3's D) is named once
   for (const Push& p : sc.pushes)
-    if (p.t_start >= duration) pushes += (pushes.empty() ? "" : ", ") + p.interval;
+    if (p.t_start >= duration && std::find(named.begin(), named.end(), p.interval) == named.end()) {
+      named.push_back(p.interval);
+      pushes += (pushes.empty() ? "" : ", ") + p.interval;
+    }
   for (const Interval& i : sc.intervals)
     if (i.start >= duration) intervals += (intervals.empty() ? "" : ", ") + i.name;
   if (pushes.empty() && intervals.empty()) return;

@@ -2,8 +2,9 @@
 // The controller behind the CANopen bus (issue 9 section 4): the firmware Controller<Stack>
 // reads and writes through the hal's JointDrives facade on one port of each of two
 // InprocBuses (CanopenOptions::buses); the strict emulated CiA 402 drives (nodes 1-7)
-// and the force/torque sensor node (node 8) sit on another port of their bus and sample / drive the Bullet plant through the
-// JointPlantIo / TipForceSource seam (sim_host/emulated/include/lwrctl/emulated/plant_io.hpp).
+// and the force/torque sensor node (node 8) sit on another port of their bus and sample / drive the
+// Bullet plant through the JointPlantIo / TipForceSource seam
+// (sim_host/emulated/include/lwrctl/emulated/plant_io.hpp).
 //
 // Lock-step, one call of cycle(m, dt) per control cycle k (docs/hal.md, "The canopen
 // transport"):
@@ -35,8 +36,11 @@
 
 namespace lwrctl::sim {
 
+// The bound of bus.log (as the CSV's default, RunLimits::max_csv_bytes).
+inline constexpr std::size_t kMaxBusLogBytes = std::size_t{256} << 20;
+
 struct CanopenOptions {
-  double dt = 0.001;                             // SYNC period [s]
+  double dt = 0.001;  // SYNC period [s]
   Vec7 rated_torque =
       Vec7::Constant(176.0);  // 0x6076 of each drive [N m] (per mille unit; 0x6072 limit)
   // The target / actual torque objects the facade maps. 0.1 mN m (0x2071 / 0x2077) by
@@ -49,8 +53,8 @@ struct CanopenOptions {
   // classic frames.
   int buses = 2;
   hal::cia301::PdoFormat pdo_format = hal::cia301::PdoFormat::kFdBrs;
-  std::string iface = "can0";                    // interface name of the first bus in bus.log
-  std::string iface2 = "can1";                   // and of the second
+  std::string iface = "can0";   // interface name of the first bus in bus.log
+  std::string iface2 = "can1";  // and of the second
   // Fault injection for the tests: from this time on (s after start), the drive of
   // joint `fault_joint` (0..6) reports an over-temperature fault (EMCY 0x4310).
   std::optional<double> fault_at;
@@ -83,7 +87,10 @@ class CanopenBus {
   void quick_stop(const std::string& why);
   // Empty while the bus is fine.
   [[nodiscard]] const std::string& error() const;
-  [[nodiscard]] const std::string& log() const;  // candump -l lines of every delivered frame
+  // candump -l lines of every delivered frame, up to kMaxBusLogBytes (a 1000 s run's
+  // log would be about 1 GB); the frames after that are counted, not logged.
+  [[nodiscard]] const std::string& log() const;
+  [[nodiscard]] std::size_t log_lost() const;
   [[nodiscard]] long cycles() const;
 
  private:
