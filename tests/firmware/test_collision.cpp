@@ -1304,6 +1304,55 @@ TEST(VelocityWindowModel, DerivedTermPassesAnIntendedPushTheTunedOneFlags) {
   }
 }
 
+// The window rests while the section 5.4 fallback blends or holds (its model term is the
+// task law's; on seed 2's fast motion the impedance's settling after a platform strike
+// fired it 74 times with no contact): a step that it flags in the tasks is not its alarm
+// in the fallback, and it tests again once the tasks are back. The residual's levels are
+// set out of reach here, so that only the window could fire.
+TEST(VelocityWindowModel, RestsWhileTheFallbackHolds) {
+  ImpactRig<CaseII> rig;
+  auto& cc = rig.cfg.collision;
+  cc.enabled = true;
+  cc.reaction = CollisionReaction::kContinue;
+  cc.lower = Vec7::Constant(400.0);
+  cc.upper = Vec7::Constant(900.0);
+  cc.impact = Vec7::Constant(900.0);
+  cc.velocity_window = 5;
+  rig.cfg.sensing.plausibility = true;
+  rig.cfg.fallback.enabled = true;  // limit 40 N m
+  rig.start();
+  rig.run(300);
+  ASSERT_EQ(rig.first_class, -1);
+  Vec7 push = Vec7::Zero();
+  push(1) = 60.0;  // above the fallback's limit on joint 2, slowly (20 N m/s at most)
+  rig.set_push(push, 3.0);
+  rig.run(3300);
+  ASSERT_GE(rig.out.fallback_blend, 1.0) << "the fallback holds";
+  ASSERT_EQ(rig.first_collision, -1) << "a slow push is no window alarm";
+  // A 15 N m step on joint 4 in the fallback's impedance.
+  Vec7 step = push;
+  step(3) = 15.0;
+  rig.set_push(step, 0.001);
+  for (int k = 0; k < 100; ++k) {
+    rig.run(1);
+    ASSERT_GT(rig.out.fallback_blend, 0.0) << k;
+    ASSERT_NE(rig.out.collision.contact_class, ContactClass::kCollision) << "cycle " << k;
+  }
+  // Back in the tasks (the push gone, hold_time and blend_out_time passed), the window
+  // flags the same step again.
+  rig.set_push(Vec7::Zero(), 0.001);
+  rig.run(3000);
+  ASSERT_EQ(rig.out.fallback_blend, 0.0);
+  rig.first_collision = -1;
+  const long t0 = rig.cycle_count;
+  Vec7 alone = Vec7::Zero();
+  alone(3) = 15.0;
+  rig.set_push(alone, 0.001);
+  rig.run(100);
+  ASSERT_GE(rig.first_collision, 0);
+  EXPECT_LE(rig.first_collision - t0, 8);
+}
+
 // Continue: the torque is exactly the controller's without collision handling.
 TEST(CollisionReaction, ContinueTorqueIsTheTasksTorque) {
   ImpactRig<CaseIII> on;

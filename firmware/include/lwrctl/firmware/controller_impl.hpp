@@ -516,7 +516,11 @@ void Controller<Stack>::update_collision(const Input& in, const Vec7& p, const V
   if (cc.velocity_window > 0) {
     // The velocity-window test (collision.hpp): sensing_.accel is still the prediction made
     // in the last cycle (sensing_predict() runs after this), a_(k-1); the checked qd.
-    if (anchor || !sensing_.have_accel) velocity_window_reset(velocity_window_);
+    // Nor while the section 5.4 fallback blends or holds: its model term is that of the
+    // task law's motion (docs/collisions.md: after a platform strike the impedance's
+    // settling fired it 74 times on seed 2); it refills after the blend ends.
+    if (anchor || !sensing_.have_accel || fallback_.blend > 0.0)
+      velocity_window_reset(velocity_window_);
     // The friction term of the joints that stopped or were stuck in the window's span
     // (none configured, the tuned term: no counters).
     const Vec7 friction =
