@@ -110,6 +110,7 @@ void bind_sim(py::module_& m) {
         {
           py::gil_scoped_release release;
           sim::StudyOptions o;
+          o.python_names = true;  // messages name the arguments, not the CLI's flags
           o.count = count;
           o.pushes = pushes;
           o.seed = seed;

@@ -244,8 +244,8 @@ def test_collision_study_checks_window_and_case_duration(option, value):
     with pytest.raises(ValueError) as e:
         sim.collision_study(count=1, pushes=0, false_alarms=False, **{option: value})
     assert not isinstance(e.value, sim.ScenarioError), str(e.value)
-    flag = "--" + option.replace("_", "-")
-    assert str(e.value).startswith(flag + ":"), str(e.value)
+    # The Python argument's name, not the command line's flag.
+    assert str(e.value).startswith(option + ":"), str(e.value)
 
 
 @pytest.mark.parametrize("flag, value", [("--window", "5000"), ("--case-duration", "1e9")])

@@ -1129,8 +1129,17 @@ namespace {
 
 // The options' ranges (the command line checks them too; a library caller may not).
 void check_study_options(const StudyOptions& opt) {
-  if (opt.count < 0 || opt.count > 100000) throw std::invalid_argument("--count: 0 to 100000");
-  if (opt.pushes < 0 || opt.pushes > 100000) throw std::invalid_argument("--pushes: 0 to 100000");
+  // The name of option `flag` ("--case-duration") as the caller spells it.
+  const auto name = [&](const std::string& flag) {
+    if (!opt.python_names) return flag;
+    std::string n = flag.substr(2);
+    std::replace(n.begin(), n.end(), '-', '_');
+    return n;
+  };
+  if (opt.count < 0 || opt.count > 100000)
+    throw std::invalid_argument(name("--count") + ": 0 to 100000");
+  if (opt.pushes < 0 || opt.pushes > 100000)
+    throw std::invalid_argument(name("--pushes") + ": 0 to 100000");
   if (opt.jobs < 1 || opt.jobs > 64) throw std::invalid_argument("--jobs: expected 1 to 64");
   if (opt.seeds.size() > 1000) throw std::invalid_argument("--seeds: at most 1000 seeds");
   if (!(opt.q_noise >= 0 && opt.q_noise <= 0.01) || !(opt.qd_noise >= 0 && opt.qd_noise <= 1) ||
@@ -1147,15 +1156,15 @@ void check_study_options(const StudyOptions& opt) {
   // error would blame the case file's field 'duration'; a NaN would pass std::min.
   constexpr double kCaseDt = 1e-3;  // sim_host/scenarios/case*.json
   const double max_duration = static_cast<double>(RunLimits{}.max_steps) * kCaseDt;
-  const auto check_length = [&](const char* name, double v) {
+  const auto check_length = [&](const std::string& option, double v) {
     if (!(std::isfinite(v) && v >= kCaseDt && v <= max_duration))
-      throw std::invalid_argument(std::string(name) + ": expected a number of seconds from " +
+      throw std::invalid_argument(option + ": expected a number of seconds from " +
                                   num_text(kCaseDt) + " (one cycle of the cases' dt) to " +
                                   num_text(max_duration) + " (RunLimits::max_steps cycles), got " +
                                   num_text(v));
   };
-  check_length("--window", opt.window);
-  check_length("--case-duration", opt.case_duration);
+  check_length(name("--window"), opt.window);
+  check_length(name("--case-duration"), opt.case_duration);
   if (opt.trace_index >= opt.count)
     throw std::invalid_argument("--trace-index: " + std::to_string(opt.trace_index) +
                                 " is not one of the study's impacts (0 to --count - 1 = " +

@@ -13,6 +13,9 @@
 namespace lwrctl::sim {
 
 struct StudyOptions {
+  // The option names in check_study_options()' messages: the command line's ("--count",
+  // "--window") or, from the Python module, its arguments ("count", "window").
+  bool python_names = false;
   int count = 200;         // randomized impacts per seed
   int pushes = 60;         // randomized pushing bodies (Impactor::push_time) per seed
   std::uint64_t seed = 1;  // the seed when `seeds` is empty
