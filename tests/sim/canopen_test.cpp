@@ -20,6 +20,7 @@
 
 #include "lwrctl/hal/can/candump.hpp"
 #include "lwrctl/model/lwr4.hpp"
+#include "lwrctl/sim/canopen_transport.hpp"
 #include "lwrctl/sim/runner.hpp"
 #include "lwrctl/sim/scenario.hpp"
 #include "short_scenarios.hpp"
@@ -175,10 +176,37 @@ TEST(CanopenTransport, LostFeedbackPdosFollowTheStaleDataLadder) {
   EXPECT_EQ(cycles_of(long_loss, "stale_data"), 21);  // the 21st latches
 }
 
+// bus.log is bounded (CanopenOptions::max_log_bytes, kMaxBusLogBytes by default): whole
+// candump lines up to the bound, the frames after it counted, the bus unaffected.
+TEST(CanopenTransport, BusLogStopsAtItsBoundAndCountsTheRest) {
+  for (const std::size_t bound : {std::size_t{4096}, kMaxBusLogBytes}) {
+    CanopenOptions o;
+    o.max_log_bytes = bound;
+    CanopenBus bus(o);
+    const Measurement m{};
+    ASSERT_TRUE(bus.bring_up(m)) << bus.error();
+    Measurement seen;
+    Vec7 applied;
+    for (int k = 0; k < 200; ++k) {
+      ASSERT_TRUE(bus.sample(m, seen, applied)) << bus.error();
+      ASSERT_TRUE(bus.write(Vec7::Zero())) << bus.error();
+    }
+    EXPECT_LE(bus.log().size(), bound);
+    ASSERT_FALSE(bus.log().empty());
+    EXPECT_EQ(bus.log().back(), '\n');  // whole lines
+    if (bound == 4096) {
+      EXPECT_GT(bus.log_lost(), 1000u);  // about 24 frames per cycle
+    } else {
+      EXPECT_EQ(bus.log_lost(), 0u);
+    }
+  }
+}
+
 TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
   Scenario s = load_scenario(scenario_path("case2"));
   s.duration = 0.05;
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_log_test";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / "lwrctl_canopen_log_test";
   std::filesystem::remove_all(dir);
   const json c = run(s, "canopen", dir);
   ASSERT_EQ(c["result"]["status"], "ok") << c["result"].dump();
@@ -194,7 +222,8 @@ TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
     ++lines;
     hal::can::Frame f{};
     std::string_view iface;
-    if (hal::can::parse_candump(line, f, iface) != hal::Status::kOk || (iface != "can0" && iface != "can1")) {
+    if (hal::can::parse_candump(line, f, iface) != hal::Status::kOk ||
+        (iface != "can0" && iface != "can1")) {
       ++bad;
       continue;
     }
@@ -217,13 +246,14 @@ TEST(CanopenTransport, BusLogHasTheExpectedCobIds) {
   for (std::uint32_t n = 1; n <= 7; ++n) {
     auto& count = on[n <= 4 ? "can0" : "can1"];
     auto& other = on[n <= 4 ? "can1" : "can0"];
-    EXPECT_GE(count[0x600 + n], 5u) << n;     // SDO requests (configuration)
+    EXPECT_GE(count[0x600 + n], 5u) << n;                // SDO requests (configuration)
     EXPECT_EQ(count[0x580 + n], count[0x600 + n]) << n;  // each answered
-    EXPECT_GE(count[0x200 + n], steps) << n;  // RPDO1: controlword, target torque
-    EXPECT_GE(count[0x180 + n], steps) << n;  // TPDO1
-    EXPECT_GE(count[0x280 + n], steps) << n;  // TPDO2
-    EXPECT_GE(count[0x700 + n], 1u) << n;     // heartbeat
-    EXPECT_EQ(other[0x200 + n] + other[0x180 + n] + other[0x600 + n], 0u) << n;  // nothing on the other bus
+    EXPECT_GE(count[0x200 + n], steps) << n;             // RPDO1: controlword, target torque
+    EXPECT_GE(count[0x180 + n], steps) << n;             // TPDO1
+    EXPECT_GE(count[0x280 + n], steps) << n;             // TPDO2
+    EXPECT_GE(count[0x700 + n], 1u) << n;                // heartbeat
+    EXPECT_EQ(other[0x200 + n] + other[0x180 + n] + other[0x600 + n], 0u)
+        << n;  // nothing on the other bus
   }
   auto& count = on["can1"];
   EXPECT_GE(count[0x608], 5u);     // the facade configures the sensor too
@@ -317,7 +347,8 @@ TEST(CanopenTransport, TorqueObjectOptionOnTheCommandLine) {
 TEST(CanopenTransport, DriveFaultIsAReportedBusFaultNotACrash) {
   Scenario s = load_scenario(scenario_path("case2"));
   s.duration = 0.2;
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "lwrctl_canopen_fault_test";
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / "lwrctl_canopen_fault_test";
   std::filesystem::remove_all(dir);
   const json c = run(s, "canopen", dir, 0.05);
   const json& r = c["result"];
@@ -349,7 +380,8 @@ TEST(CanopenTransport, DemoWithBothTransportsAddsTheSideBySideTable) {
   const DemoResult r = run_demo(d);
   ASSERT_EQ(r.runs.size(), 4u);
   EXPECT_NE(r.table.find("| case | task | interval | RMS error with observer"), std::string::npos);
-  EXPECT_NE(r.table.find("| case | observer | task | interval | RMS error direct | canopen |"), std::string::npos);
+  EXPECT_NE(r.table.find("| case | observer | task | interval | RMS error direct | canopen |"),
+            std::string::npos);
   EXPECT_TRUE(std::filesystem::exists(d.out_dir / "case2_obs" / "summary.json"));
   EXPECT_FALSE(std::filesystem::exists(d.out_dir / "case2_obs" / "bus.log"));
   EXPECT_TRUE(std::filesystem::exists(d.out_dir / "case2_noobs_canopen" / "bus.log"));

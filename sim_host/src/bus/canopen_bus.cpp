@@ -27,13 +27,13 @@ namespace {
 // One bus's frames in candump -l lines, appended to a log shared by the buses.
 class CandumpLog final : public can::FrameMonitor {
  public:
-  CandumpLog(std::string iface, std::string& text, std::size_t& lost)
-      : iface_(std::move(iface)), text_(&text), lost_(&lost) {}
+  CandumpLog(std::string iface, std::string& text, std::size_t& lost, std::size_t max_bytes)
+      : iface_(std::move(iface)), text_(&text), lost_(&lost), max_bytes_(max_bytes) {}
   void on_delivered(const can::Frame& f, std::size_t) noexcept override {
     std::array<char, can::kCandumpLineMax> line{};
     std::size_t n = 0;
     if (can::format_candump(f, iface_, line, n) == hal::Status::kOk) {
-      if (text_->size() + n > kMaxBusLogBytes) {
+      if (text_->size() + n > max_bytes_) {  // whole lines only, within the bound
         ++*lost_;
         return;
       }
@@ -51,13 +51,15 @@ class CandumpLog final : public can::FrameMonitor {
   std::string iface_;
   std::string* text_;
   std::size_t* lost_;
+  std::size_t max_bytes_;
 };
 
 }  // namespace
 
 // One CAN bus of the rig: the facade's port, the nodes' port (a NodeRack) and its log.
 struct RigBus {
-  RigBus(const std::string& iface, std::string& text, std::size_t& lost) : log(iface, text, lost) {
+  RigBus(const std::string& iface, std::string& text, std::size_t& lost, std::size_t max_bytes)
+      : log(iface, text, lost, max_bytes) {
     bus.set_monitor(&log);
   }
   can::InprocBus bus;
@@ -71,8 +73,9 @@ struct CanopenBus::Impl {
   explicit Impl(const CanopenOptions& o) : opt(o) {
     if (o.buses != 1 && o.buses != 2) throw std::invalid_argument("CANopen: buses must be 1 or 2");
     cycle_ns = static_cast<std::uint64_t>(std::llround(o.dt * 1e9));
-    buses.push_back(std::make_unique<RigBus>(o.iface, log_text, log_lost));
-    if (o.buses == 2) buses.push_back(std::make_unique<RigBus>(o.iface2, log_text, log_lost));
+    buses.push_back(std::make_unique<RigBus>(o.iface, log_text, log_lost, o.max_log_bytes));
+    if (o.buses == 2)
+      buses.push_back(std::make_unique<RigBus>(o.iface2, log_text, log_lost, o.max_log_bytes));
     ArmDrives arm;
     arm.rated_torque = o.rated_torque;
     facade = facade_config(arm, BusLayout{o.buses, o.pdo_format}, o.dt, o.torque_object);

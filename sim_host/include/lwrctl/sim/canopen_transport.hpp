@@ -64,6 +64,8 @@ struct CanopenOptions {
   std::optional<double> feedback_loss_at;
   int feedback_loss_cycles = 0;
   int feedback_loss_joint = 3;
+  // The bound of the candump log (bus.log); the frames beyond it are counted (log_lost()).
+  std::size_t max_log_bytes = kMaxBusLogBytes;
 };
 
 // The bus, the facade, the emulated nodes and the candump log (no controller).
