@@ -104,17 +104,12 @@ struct Args {
 
 Args parse(const std::vector<std::string>& a) {
   Args r;
-  std::vector<std::string> seen;  // an option given twice is refused, not "the last one wins"
+  board::refuse_repeated_options(a);
   for (std::size_t i = 0; i < a.size(); ++i) {
     auto value = [&](const char* opt) {
       if (i + 1 >= a.size()) throw std::invalid_argument(std::string(opt) + " needs a value");
       return a[++i];
     };
-    if (a[i].rfind("--", 0) == 0) {
-      if (std::find(seen.begin(), seen.end(), a[i]) != seen.end())
-        throw std::invalid_argument(a[i] + " is given twice");
-      seen.push_back(a[i]);
-    }
     if (board::parse_bus_option(a, i, r.bus)) continue;
     if (a[i] == "--controller") {
       r.controller_file = value("--controller");

@@ -10,6 +10,7 @@
 #include <memory>
 #include <sstream>
 
+#include "lwrctl/board/arm_bus.hpp"
 #include "plant/ground_truth.hpp"
 #include "record/replay.hpp"
 #include "report/output.hpp"
@@ -206,13 +207,32 @@ void check_time(const std::string& name, double v) {
     throw std::invalid_argument(name + ": expected a number > 0 s, got " + num_text(v));
 }
 
+// A transport of a run or of the demo: direct or canopen.
+void check_transport(const std::string& name, const std::string& transport) {
+  if (transport != "direct" && transport != "canopen")
+    throw std::invalid_argument(name + ": expected direct or canopen, got '" +
+                                transport.substr(0, 40) + "'");
+}
+
+// A value of the bus's options, by the board library's parser of it (parse_torque_object(),
+// parse_bus_layout(): one list of the accepted values), its message naming the option.
+template <class Parse>
+void check_bus_value(const std::string& name, const std::optional<std::string>& value,
+                     Parse parse) {
+  if (!value) return;
+  try {
+    (void)parse(*value);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();  // "torque object: expected ..., got '...'"
+    throw std::invalid_argument(name + what.substr(what.find(':')));
+  }
+}
+
 }  // namespace
 
 void apply_run_request(const RunRequest& r, double scenario_duration, const OptionNames& names,
                        RunOptions& ro) {
-  if (r.transport != "direct" && r.transport != "canopen")
-    throw std::invalid_argument(names.transport + ": expected direct or canopen, got '" +
-                                r.transport.substr(0, 40) + "'");
+  check_transport(names.transport, r.transport);
   const bool canopen = r.transport == "canopen";
   // Options of the bus would silently do nothing in a direct run.
   const auto need_canopen = [&](bool given, const std::string& name) {
@@ -223,14 +243,8 @@ void apply_run_request(const RunRequest& r, double scenario_duration, const Opti
   need_canopen(r.bus_layout.has_value(), names.bus_layout);
   need_canopen(r.feedback_loss_at.has_value(), names.feedback_loss_at);
   need_canopen(r.feedback_loss_cycles.has_value(), names.feedback_loss_cycles);
-  if (r.torque_object && *r.torque_object != "fine" && *r.torque_object != "per-mille")
-    throw std::invalid_argument(names.torque_object + ": expected fine or per-mille, got '" +
-                                r.torque_object->substr(0, 40) + "'");
-  if (r.bus_layout && *r.bus_layout != "two-fd" && *r.bus_layout != "one-fd" &&
-      *r.bus_layout != "one-classic")
-    throw std::invalid_argument(names.bus_layout +
-                                ": expected two-fd, one-fd or one-classic, got '" +
-                                r.bus_layout->substr(0, 40) + "'");
+  check_bus_value(names.torque_object, r.torque_object, board::parse_torque_object);
+  check_bus_value(names.bus_layout, r.bus_layout, board::parse_bus_layout);
   if (r.duration) check_time(names.duration, *r.duration);
   const double end = r.duration.value_or(scenario_duration);
   // A fault at or after the end never happens: the run would report none.
@@ -459,15 +473,10 @@ DemoResult run_demo(const DemoOptions& d) {
   DemoResult res;
   if (d.transports.empty() || d.transports.size() > 2)
     throw std::invalid_argument(d.names.transports + ": one or two transports");
-  for (const std::string& tr : d.transports)
-    if (tr != "direct" && tr != "canopen")
-      throw std::invalid_argument(d.names.transports + ": expected direct or canopen, got '" +
-                                  tr.substr(0, 40) + "'");
+  for (const std::string& tr : d.transports) check_transport(d.names.transports, tr);
   if (d.transports.size() == 2 && d.transports[0] == d.transports[1])
     throw std::invalid_argument(d.names.transports + ": '" + d.transports[0] + "' twice");
-  if (d.duration && !(std::isfinite(*d.duration) && *d.duration > 0))
-    throw std::invalid_argument(d.names.duration + ": expected a number > 0 s, got " +
-                                num_text(*d.duration));
+  if (d.duration) check_time(d.names.duration, *d.duration);
   // Every case's runs go to folders by its scenario name: two cases of one name would
   // overwrite each other's (checked before the first run).
   std::vector<Scenario> scenarios;

@@ -277,13 +277,7 @@ ControllerSetup make_for(const Scenario& sc, const RunOptions& ro, double dt) {
     // The rated torque is the joint's torque limit: 0x6072 = 1000 per mille clamps there,
     // whichever torque object carries the target.
     co.rated_torque = mp.tau_max;
-    if (ro.torque_object == "fine")
-      co.torque_object = hal::TorqueObject::kTargetTorqueFine;
-    else if (ro.torque_object == "per-mille")
-      co.torque_object = hal::TorqueObject::kTargetTorquePerMille;
-    else
-      throw std::invalid_argument("torque object: expected fine or per-mille, got '" +
-                                  ro.torque_object + "'");
+    co.torque_object = board::parse_torque_object(ro.torque_object);
     const BusLayout layout = parse_bus_layout(ro.bus_layout);
     co.buses = layout.buses;
     co.pdo_format = layout.pdo_format;

@@ -303,7 +303,6 @@ constexpr double kTargetMax = 1.5;                         // |x_d| [m]
 constexpr double kMassScaleMin = 0.25, kMassScaleMax = 4;  // plant mismatch
 constexpr double kFrictionMax = 100;                       // N m s/rad, N m
 constexpr double kToolRadiusMax = 0.05;                    // m
-constexpr double kEncoderMin = kEncoderCountsMin, kEncoderMax = kEncoderCountsMax;
 constexpr double kQNoiseMax = 0.05, kQdNoiseMax = 1, kForceNoiseMax = 50;
 constexpr double kGapMax = 0.2;                            // m
 constexpr double kPushForceMax = 1000;                     // |F| [N]
@@ -390,7 +389,7 @@ const std::array<Key<PlatformOptions>, 3> kPlatformKeys{{
 const std::array<Key<SensingScenario>, 8> kSensingKeys{{
     {"plausibility", &SensingScenario::plausibility, Check::kFlag},
     {"encoder_counts_per_rev", &SensingScenario::encoder_counts_per_rev, Check::kRange, 0,
-     kEncoderMax},
+     kEncoderCountsMax},
     {"q_noise", &SensingScenario::q_noise, Check::kRange, 0, 0.01, "rad"},
     {"qd_noise", &SensingScenario::qd_noise, Check::kRange, 0, 1, "rad/s"},
     {"tare_force_at_start", &SensingScenario::tare_force_at_start, Check::kFlag},
@@ -749,11 +748,11 @@ class ScenarioParts {
                       kSensorKeys));
     SensorOptions& o = s_.plant.sensor;
     const double counts = r_.num(se, "encoder_counts_per_rev", "plant.sensor", 0);
-    if (counts != 0 &&
-        !(counts == std::floor(counts) && counts >= kEncoderMin && counts <= kEncoderMax))
+    if (counts != 0 && !(counts == std::floor(counts) && counts >= kEncoderCountsMin &&
+                         counts <= kEncoderCountsMax))
       r_.fail("plant.sensor.encoder_counts_per_rev",
               num_text(counts) + ": expected 0 (no quantization) or a whole number from " +
-                  num_text(kEncoderMin) + " to " + num_text(kEncoderMax));
+                  num_text(kEncoderCountsMin) + " to " + num_text(kEncoderCountsMax));
     o.encoder_counts_per_rev = counts;
     read_keys(r_, se, "plant.sensor", kSensorKeys, o);
     if (se.contains("glitches")) glitches(se.at("glitches"));

@@ -78,7 +78,24 @@ std::string read_first_line(const char* path) {
   return s;
 }
 
+// --heartbeat-timeout-ms against the producer time it consumes (a bus file's
+// heartbeat_producer_ms, else the facade's default): at least two producer periods, the
+// bus file's own rule (CiA 301: a shorter consumer time reports a lost node every period).
+void check_heartbeat_timeout(double timeout_ms, double producer_ms) {
+  if (timeout_ms < 2.0 * producer_ms)
+    throw std::invalid_argument(
+        "--heartbeat-timeout-ms: expected at least 2 x the heartbeat producer time " +
+        std::to_string(static_cast<int>(producer_ms)) +
+        " ms = " + std::to_string(static_cast<int>(2.0 * producer_ms)) + " ms");
+}
+
 }  // namespace
+
+void refuse_repeated_options(const std::vector<std::string>& args) {
+  for (auto it = args.begin(); it != args.end(); ++it)
+    if (it->rfind("--", 0) == 0 && std::find(args.begin(), it, *it) != it)
+      throw std::invalid_argument(*it + " is given twice");
+}
 
 double parse_number(const char* opt, const std::string& v, double lo, double hi, const char* unit) {
   std::size_t used = 0;
@@ -190,12 +207,7 @@ void check_bus_options(const BusOptions& o) {
     return;
   }
   if (o.ifaces.empty()) throw std::invalid_argument("--can IFACE is required");
-  if (const double producer = hal::JointDrivesConfig{}.heartbeat_producer_ms;
-      o.heartbeat_timeout_ms < 2.0 * producer)
-    throw std::invalid_argument(
-        "--heartbeat-timeout-ms: expected at least 2 x the heartbeat "
-        "producer time " +
-        std::to_string(static_cast<int>(producer)) + " ms");
+  check_heartbeat_timeout(o.heartbeat_timeout_ms, hal::JointDrivesConfig{}.heartbeat_producer_ms);
   const int buses = parse_bus_layout(o.layout).buses;
   if (static_cast<int>(o.ifaces.size()) != buses)
     throw std::invalid_argument("--can: the bus layout " + o.layout + " needs " +
@@ -223,10 +235,7 @@ void apply_bus_file(BusOptions& o, const BusFile& b) {
     for (hal::NodeSettings& n : c.per_node) n.sdo_timeout_ns = 0;
   }
   if (given("--heartbeat-timeout-ms")) {
-    if (o.heartbeat_timeout_ms < 2.0 * c.heartbeat_producer_ms)
-      throw std::invalid_argument(
-          "--heartbeat-timeout-ms: expected at least 2 x the bus file's heartbeat_producer_ms = " +
-          std::to_string(2 * c.heartbeat_producer_ms) + " ms");
+    check_heartbeat_timeout(o.heartbeat_timeout_ms, c.heartbeat_producer_ms);
     c.heartbeat_timeout_ns = static_cast<std::uint64_t>(o.heartbeat_timeout_ms * 1e6);
     for (hal::NodeSettings& n : c.per_node) n.heartbeat_timeout_ns = 0;
   }

@@ -46,6 +46,9 @@ struct BusOptions {
   std::vector<std::string> given;
 };
 
+// An option ("--x") given twice in `args` is refused (std::invalid_argument naming it), not
+// "the last one wins": lwrctl-board's and lwrctl-ctrl's command lines.
+void refuse_repeated_options(const std::vector<std::string>& args);
 // A number option in [lo, hi] (hi inclusive); std::invalid_argument naming the option.
 double parse_number(const char* opt, const std::string& v, double lo, double hi, const char* unit);
 // "vcan0,vcan2" -> {"vcan0", "vcan2"}; std::invalid_argument for an empty name.
